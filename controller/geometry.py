@@ -1,0 +1,100 @@
+"""Tank geometry (SPEC 1-2): walls, the start box, its door and the milling circle.
+
+World frame: cm, origin at the tank centre, x right, y up; angles in rad counter-clockwise from +x.
+Plain floats on purpose: these functions run inside the 25 Hz loop, where numpy on 2-vectors is slower.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from controller.config import ProtocolConfig, TankConfig
+
+_CORNER_SIGNS = {
+    "bottom_left": (-1.0, -1.0),
+    "bottom_right": (1.0, -1.0),
+    "top_left": (-1.0, 1.0),
+    "top_right": (1.0, 1.0),
+}
+
+
+@dataclass(frozen=True)
+class Tank:
+    """The experimental area and the start box (a right triangle with its right angle in one corner)."""
+
+    half_width_cm: float
+    half_height_cm: float
+    box_corner: tuple[float, float]
+    box_leg_cm: float
+    door_width_cm: float
+    sx: float  # direction from the box corner into the tank along x (+1 or -1)
+    sy: float
+
+    @classmethod
+    def from_config(cls, cfg: TankConfig) -> "Tank":
+        sx, sy = _CORNER_SIGNS[cfg.start_box_corner]
+        hw, hh = cfg.width_cm / 2, cfg.height_cm / 2
+        return cls(hw, hh, (sx * hw, sy * hh), cfg.start_box_leg_cm, cfg.door_width_cm, -sx, -sy)
+
+    # -- walls ---------------------------------------------------------------------------------------
+    def wall_distance(self, x: float, y: float) -> float:
+        """Distance (cm) to the nearest wall; negative outside the tank."""
+        return min(self.half_width_cm - abs(x), self.half_height_cm - abs(y))
+
+    def clamp(self, x: float, y: float, margin_cm: float = 0.0) -> tuple[float, float]:
+        """The point moved inside the walls by at least ``margin_cm``."""
+        lx, ly = self.half_width_cm - margin_cm, self.half_height_cm - margin_cm
+        return (min(max(x, -lx), lx), min(max(y, -ly), ly))
+
+    def inside(self, x: float, y: float) -> bool:
+        return abs(x) <= self.half_width_cm and abs(y) <= self.half_height_cm
+
+    # -- start box -----------------------------------------------------------------------------------
+    def box_depth(self, x: float, y: float) -> float:
+        """Signed distance (cm) from the box's hypotenuse, positive inside the triangle's side.
+
+        The triangle is {u >= 0, v >= 0, u + v <= leg} with u, v measured from the box corner into
+        the tank; the hypotenuse is the line u + v = leg.
+        """
+        u = (x - self.box_corner[0]) * self.sx
+        v = (y - self.box_corner[1]) * self.sy
+        return (self.box_leg_cm - u - v) / math.sqrt(2.0)
+
+    def in_box(self, x: float, y: float) -> bool:
+        return self.box_depth(x, y) > 0.0 and self.inside(x, y)
+
+    @property
+    def door(self) -> tuple[float, float]:
+        """Centre of the door: the middle of the hypotenuse."""
+        h = self.box_leg_cm / 2
+        return (self.box_corner[0] + self.sx * h, self.box_corner[1] + self.sy * h)
+
+    @property
+    def door_normal(self) -> tuple[float, float]:
+        """Unit vector out of the door, towards the tank centre."""
+        r = 1 / math.sqrt(2.0)
+        return (self.sx * r, self.sy * r)
+
+    def box_triangle(self) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        cx, cy = self.box_corner
+        return ((cx, cy), (cx + self.sx * self.box_leg_cm, cy), (cx, cy + self.sy * self.box_leg_cm))
+
+    # -- lead corners (SPEC 6) -------------------------------------------------------------------------
+    def corner_targets(self, inset_cm: float) -> list[tuple[float, float]]:
+        """The four lead targets in clockwise order (seen from above, y up), starting top-right."""
+        ax, ay = self.half_width_cm - inset_cm, self.half_height_cm - inset_cm
+        return [(ax, ay), (ax, -ay), (-ax, -ay), (-ax, ay)]
+
+
+def milling_centre(tank: Tank, protocol: ProtocolConfig) -> tuple[float, float]:
+    """SPEC 2: the milling circle's centre lies in front of the door, on the line door -> tank centre."""
+    dx, dy = tank.door
+    nx, ny = tank.door_normal
+    d = protocol.milling_centre_from_door_cm
+    return (dx + nx * d, dy + ny * d)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi

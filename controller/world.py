@@ -1,0 +1,67 @@
+"""What the control loop sees and drives: the world behind one small interface.
+
+A world is either simulated (controller.sim.world.SimulatedWorld: guppies and a differential-drive robot,
+observed as true poses or through a rendered camera frame and the tracker) or the real tank (a camera and
+the robot link). The loop (controller.loop) only ever talks to this interface.
+
+Units: positions in cm (world frame, y up), headings in rad, speeds in cm/s, time in s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+
+@dataclass(slots=True)
+class Pose:
+    x_cm: float
+    y_cm: float
+    heading_rad: float
+
+
+@dataclass(slots=True)
+class Observation:
+    """One control step's view of the tank.
+
+    ``fish`` has one entry per live fish, ``None`` where that fish is lost this step.
+    ``robot`` is the replica's pose (None when lost, or when the world has no robot).
+    ``quality`` is the tracking quality in [0, 1] (1.0 for ground truth).
+    ``truth_fish`` / ``truth_robot`` carry the true poses in simulation (None on a real tank).
+    """
+
+    t_s: float
+    fish: list[Pose | None]
+    robot: Pose | None
+    quality: float = 1.0
+    truth_fish: list[Pose] | None = None
+    truth_robot: Pose | None = None
+    fish_quality: list[float] = field(default_factory=list)
+
+
+class World(Protocol):
+    """The tank as the control loop uses it. One call of ``advance`` is one control step (dt_s)."""
+
+    dt_s: float
+    n_fish: int
+    has_robot: bool
+
+    def observe(self) -> Observation:
+        """The poses at the current step."""
+        ...
+
+    def command(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:
+        """The robot's next target (None: hold still) and its speed cap for this step."""
+        ...
+
+    def advance(self) -> None:
+        """Let one control step pass (simulation integrates; a real tank waits for the next frame)."""
+        ...
+
+    def set_door_open(self, is_open: bool) -> None: ...
+
+    def remove_lid(self) -> None: ...
+
+    def remove_box(self) -> None: ...
+
+    def close(self) -> None: ...
