@@ -45,6 +45,10 @@ class ProtocolConfig(_Section):
     trial_duration_s: float = Field(600.0, gt=0, le=24 * 3600)
     lid_prompt_after_s: float = Field(180.0, ge=0, description="after the door opened")
     box_prompt_after_s: float = Field(180.0, ge=0, description="after the lid prompt")
+    max_emergence_s: float = Field(
+        900.0, gt=0, description="a fish still in the box this long after the door opened ends the trial"
+    )
+    experimenter_reaction_s: float = Field(2.0, ge=0, description="the simulated experimenter's delay")
     fish_body_length_cm: float = Field(3.0, gt=0, description="the whole body must leave the box")
     milling_speed_cm_s: float = Field(8.0, gt=0)
     milling_diameter_cm: float = Field(20.0, gt=0)

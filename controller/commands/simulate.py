@@ -1,0 +1,93 @@
+"""`tankside simulate`: one whole trial in the simulated tank, unpaced, to a track file and a summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from controller.cli import UsageError, add_config_option
+from controller.config import load_config
+from controller.loop import ROBOT_MODES, run_unpaced, simulated_trial
+
+MAX_DURATION_S = 24 * 3600.0
+MAX_FISH = 50
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run one trial (SPEC 2 timeline) in the simulated tank and write its track file",
+        description=(
+            "Run one complete trial in the simulated tank, faster than real time. With --robot none, "
+            "simulate a group of fish without the robot and without the start box."
+        ),
+    )
+    p.add_argument("--mode", choices=ROBOT_MODES, default="competent", help="carefulness policy (default competent)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fish population, the robot and the policy")
+    p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: protocol.trial_duration_s)")
+    p.add_argument("--out", metavar="FILE", help="track file to write (default: tankside-MODE-seedN.hdf5)")
+    p.add_argument("--json", action="store_true", help="print the per-trial summary as one JSON object")
+    p.add_argument("--fish", type=int, default=1, metavar="N", help="number of live fish (default 1)")
+    p.add_argument("--robot", choices=("sim", "none"), default="sim", help="'none': fish only, no start box")
+    p.add_argument("--camera", action="store_true", help="feed the behaviour with poses tracked on rendered frames")
+    p.add_argument("--resolution", type=int, default=1024, metavar="PX", help="camera resolution (default 1024)")
+    add_config_option(p)
+    p.set_defaults(func=run)
+
+
+def _check(args: argparse.Namespace) -> None:
+    if args.duration is not None and not (0 < args.duration <= MAX_DURATION_S):
+        raise UsageError(f"--duration must be more than 0 and at most {MAX_DURATION_S:.0f} s, got {args.duration:g}")
+    if not (1 <= args.fish <= MAX_FISH):
+        raise UsageError(f"--fish must be between 1 and {MAX_FISH}, got {args.fish}")
+    if args.camera and not (64 <= args.resolution <= 2040):
+        raise UsageError(f"--resolution must be between 64 and 2040 px, got {args.resolution}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+
+
+def run(args: argparse.Namespace) -> int:
+    _check(args)
+    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration is not None else None
+    cfg = load_config(args.config, overrides)
+    robot = args.robot == "sim"
+    mode = args.mode if robot else None
+    out = Path(args.out) if args.out else Path(f"tankside-{mode or 'fish'}-seed{args.seed}.hdf5")
+    if out.parent and not out.parent.exists():
+        raise UsageError(f"the folder of --out does not exist: {out.parent}")
+    trial = simulated_trial(
+        cfg, mode, args.seed, out, n_fish=args.fish, robot=robot, camera=args.camera, resolution=args.resolution
+    )
+    summary = run_unpaced(trial) or {}
+    tracking = getattr(trial.world, "accuracy", None)
+    if callable(tracking):
+        summary["tracking"] = tracking()
+    if args.json:
+        json.dump(_finite(summary), sys.stdout, allow_nan=False, default=_json_default)
+        sys.stdout.write("\n")
+    else:
+        print(f"track file: {out}")
+        for key, value in summary.items():
+            print(f"{key:>28}: {value}")
+    return 0
+
+
+def _finite(o):
+    """NaN and infinities become null, so the output is strict JSON."""
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    return o
+
+
+def _json_default(o):
+    try:
+        return float(o)
+    except Exception:  # pragma: no cover - defensive
+        return str(o)

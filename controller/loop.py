@@ -1,0 +1,363 @@
+"""The control step and the trial timeline (SPEC 2): one implementation for every world and pace.
+
+One call of :meth:`TrialRun.step` is one control step (dt = 1 / control_rate_hz):
+
+    observe the world -> advance the timeline (prompts, acknowledgements, emergence)
+    -> behaviour (milling, or the mode's approach / lead) -> command the robot -> record -> advance
+
+The world is simulated or real (controller.world.World); the pace is the caller's: unpaced in
+``tankside simulate`` (:func:`run_unpaced`), real time or faster in the service (controller.pacing).
+
+Timeline (SPEC 2): fish in the closed box, robot milling (acclimatisation) -> the door opens (prompt
+``door_opened``) -> milling until the fish has left the box with its whole body (emergence; prompts to
+remove the lid and then the box fall due after 3 min each) -> the trial clock starts and the mode's
+behaviour runs -> at the trial duration the robot stops and the trial ends.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from controller import __version__
+from controller.config import TanksideConfig, dump_config
+from controller.experimenter import PROMPTS, Experimenter, SimulatedExperimenter
+from controller.geometry import Tank
+from controller.record import Event, Phase, Stage, StepRecord
+from controller.world import Observation, Pose, World
+
+ROBOT_MODES = ("competent", "fixed", "random", "inverse")
+
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """What a trial is: the mode (or None for fish without a robot), seed and the timeline's use."""
+
+    mode: str | None
+    seed: int
+    use_start_box: bool = True
+
+
+def fish_has_left_box(tank: Tank, fish: Pose, body_length_cm: float) -> bool:
+    """SPEC 2: the whole body (body_length_cm) is outside the start-box triangle.
+
+    Conservative for any heading: the body's centre lies at least half a body length beyond the
+    hypotenuse (box_depth is the signed distance from it, positive inside).
+    """
+    return tank.box_depth(fish.x_cm, fish.y_cm) <= -0.5 * body_length_cm
+
+
+class TrialRun:
+    """One trial, stepped by its caller. Thread use: step() from one thread; request_stop(),
+    abort() and acknowledge() may come from another (they only set flags or queue acknowledgements)."""
+
+    def __init__(
+        self,
+        cfg: TanksideConfig,
+        *,
+        plan: TrialPlan,
+        world: World,
+        track_path: str | Path | None,
+        experimenter: Experimenter | None = None,
+        behaviour_rng: np.random.Generator | None = None,
+        extra_attrs: dict | None = None,
+    ) -> None:
+        from controller.tracks import TrackWriter  # local: keeps import of the loop light
+
+        self.cfg = cfg
+        self.plan = plan
+        self.world = world
+        self.tank = Tank.from_config(cfg.tank)
+        self.dt_s = cfg.dt_s
+        self.experimenter = experimenter or SimulatedExperimenter(cfg.protocol.experimenter_reaction_s)
+        self._tmpdir = None
+        if track_path is None:
+            self._tmpdir = tempfile.TemporaryDirectory(prefix="tankside-")
+            track_path = Path(self._tmpdir.name) / "trial.hdf5"
+        self.track_path = Path(track_path)
+
+        if plan.mode is not None:
+            if plan.mode not in ROBOT_MODES:
+                raise ValueError(f"unknown mode {plan.mode!r}; expected one of {', '.join(ROBOT_MODES)}")
+            if not world.has_robot:
+                raise ValueError(f"mode {plan.mode!r} needs a robot in the world")
+            from controller.behaviour import Behaviour
+
+            rng = behaviour_rng if behaviour_rng is not None else np.random.default_rng(plan.seed)
+            self.behaviour = Behaviour(cfg, plan.mode, rng, self.tank)
+        else:
+            self.behaviour = None
+
+        fish_names = [f"fish_{i + 1}" for i in range(world.n_fish)]
+        robot_name = "robot_1" if world.has_robot else None
+        attrs = {
+            "mode": plan.mode or "none",
+            "seed": plan.seed,
+            "software": f"tankside {__version__}",
+            "configuration_toml": dump_config(cfg),
+            "use_start_box": plan.use_start_box,
+            **(extra_attrs or {}),
+        }
+        self.writer = TrackWriter(
+            self.track_path,
+            fish_names=fish_names,
+            robot_name=robot_name,
+            dt_s=self.dt_s,
+            attrs=attrs,
+            truth=True,
+        )
+        self.events: list[Event] = []
+        self.pending_prompts: list[str] = []
+        self.step_index = 0
+        self.status = "running"
+        self.done = False
+        self._stop_reason: str | None = None
+        self._abort_reason: str | None = None
+        self._door_open_t: float | None = None
+        self._lid_prompt_t: float | None = None
+        self._trial_start_t: float | None = None
+        self._prompted: set[str] = set()
+        self._body_length_cm = cfg.protocol.fish_body_length_cm
+        self._acclimatisation_s = cfg.protocol.acclimatisation_s
+        self._lid_after_s = cfg.protocol.lid_prompt_after_s
+        self._box_after_s = cfg.protocol.box_prompt_after_s
+        self._max_emergence_s = cfg.protocol.max_emergence_s
+        self._duration_s = cfg.protocol.trial_duration_s
+        self._last_decision = None
+
+        if plan.use_start_box and plan.mode is not None:
+            self.stage = Stage.ACCLIMATISATION
+            world.set_door_open(False)
+        else:
+            self.stage = Stage.TRIAL
+            self._trial_start_t = 0.0
+            if self.behaviour is not None:
+                self.behaviour.start_trial(0.0)
+
+    # -- requests from outside (any thread) ----------------------------------------------------------
+    def request_stop(self, reason: str = "stopped by the experimenter") -> None:
+        """End the trial early at the next step; the data are kept and analysed."""
+        self._stop_reason = reason
+
+    def abort(self, reason: str = "aborted by the experimenter") -> None:
+        """End the trial at the next step; the track is kept but the trial does not count."""
+        self._abort_reason = reason
+
+    def acknowledge(self, kind: str) -> None:
+        ack = getattr(self.experimenter, "acknowledge", None)
+        if ack is None:
+            raise ValueError("this trial's experimenter is simulated; it acknowledges by itself")
+        ack(kind)
+
+    # -- the step --------------------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.dt_s
+
+    @property
+    def trial_time_s(self) -> float | None:
+        return None if self._trial_start_t is None else self.t_s - self._trial_start_t
+
+    def _event(self, t_s: float, type_: str, text: str) -> None:
+        ev = Event(t_s, type_, text)
+        self.events.append(ev)
+        self.writer.add_event(ev)
+
+    def _prompt(self, kind: str, t_s: float) -> None:
+        self._prompted.add(kind)
+        self.pending_prompts.append(kind)
+        self.experimenter.prompt(kind, t_s)
+        self._event(t_s, "prompt", f"{kind}: {PROMPTS[kind]}")
+
+    def _acknowledged(self, kind: str, t_s: float) -> None:
+        if kind not in self.pending_prompts:
+            self._event(t_s, "note", f"acknowledgement {kind} without a pending prompt ignored")
+            return
+        self.pending_prompts.remove(kind)
+        self._event(t_s, "ack", kind)
+        if kind == "door_opened":
+            self.world.set_door_open(True)
+            self._door_open_t = t_s
+            self.stage = Stage.EMERGENCE
+            self._event(t_s, "stage", "emergence: door open, milling until the fish has left the box")
+        elif kind == "lid_removed":
+            self.world.remove_lid()
+        elif kind == "box_removed":
+            self.world.remove_box()
+
+    def _timeline(self, obs: Observation, t: float) -> None:
+        for kind in self.experimenter.poll(t):
+            self._acknowledged(kind, t)
+        stage = self.stage
+        if stage == Stage.ACCLIMATISATION:
+            if t >= self._acclimatisation_s and "door_opened" not in self._prompted:
+                self._prompt("door_opened", t)
+        elif stage == Stage.EMERGENCE:
+            since_door = t - self._door_open_t
+            if since_door >= self._lid_after_s and "lid_removed" not in self._prompted:
+                self._lid_prompt_t = t
+                self._prompt("lid_removed", t)
+            if (
+                self._lid_prompt_t is not None
+                and t - self._lid_prompt_t >= self._box_after_s
+                and "box_removed" not in self._prompted
+            ):
+                self._prompt("box_removed", t)
+            fish = obs.fish[0] if obs.fish else None
+            if fish is not None and fish_has_left_box(self.tank, fish, self._body_length_cm):
+                self.stage = Stage.TRIAL
+                self._trial_start_t = t
+                self._event(t, "stage", f"trial: the fish left the start box {since_door:.2f} s after the door opened")
+                self.behaviour.start_trial(t)
+            elif since_door >= self._max_emergence_s:
+                self._stop_reason = f"the fish did not leave the start box within {self._max_emergence_s:.0f} s"
+        elif stage == Stage.TRIAL:
+            if t - self._trial_start_t >= self._duration_s - 1e-9:
+                self._end(t, "completed", f"trial duration {self._duration_s:.0f} s reached")
+
+    def _end(self, t: float, status: str, reason: str) -> None:
+        self.status = status
+        self.stage = Stage.ENDED
+        self._event(t, "stage", f"ended ({status}): {reason}")
+
+    def step(self) -> StepRecord:
+        """One control step. Returns the record of what was seen and done."""
+        if self.done:
+            raise RuntimeError("the trial has ended")
+        t = self.t_s
+        world = self.world
+        obs = world.observe()
+        if self._abort_reason is not None:
+            self._end(t, "aborted", self._abort_reason)
+        elif self._stop_reason is not None:
+            self._end(t, "stopped", self._stop_reason)
+        else:
+            self._timeline(obs, t)
+
+        stage = self.stage
+        behaviour = self.behaviour
+        fish0 = obs.fish[0] if obs.fish else None
+        if behaviour is None:
+            phase, target, cap = Phase.STOPPED, None, 0.0
+            carefulness = avoidance = follow = math.nan
+            if stage == Stage.ENDED:
+                pass
+        else:
+            if stage == Stage.TRIAL:
+                d = behaviour.step(fish0, obs.robot, t)
+            elif stage == Stage.ENDED:
+                d = behaviour.stop(t)
+            else:
+                d = behaviour.mill(obs.robot, t)
+            for ev in d.events:
+                self.events.append(ev)
+                self.writer.add_event(ev)
+            phase, target, cap = d.phase, d.target_cm, d.speed_cap_cm_s
+            carefulness, avoidance, follow = d.carefulness, d.avoidance_score, d.follow_score
+            if world.has_robot:
+                world.command(target, cap)
+
+        rec = StepRecord(
+            step=self.step_index,
+            t_s=t,
+            stage=stage,
+            phase=phase,
+            fish=obs.fish,
+            robot=obs.robot,
+            target_cm=target,
+            carefulness=carefulness,
+            avoidance_score=avoidance,
+            follow_score=follow,
+            quality=obs.quality,
+            truth_fish=obs.truth_fish,
+            truth_robot=obs.truth_robot,
+            trial_time_s=None if self._trial_start_t is None else t - self._trial_start_t,
+        )
+        self.writer.append(rec)
+        self.step_index += 1
+        if stage == Stage.ENDED:
+            self.done = True
+        else:
+            world.advance()
+        return rec
+
+    # -- the end ---------------------------------------------------------------------------------------
+    def finish(self) -> dict | None:
+        """Close the track file and return the per-trial summary (SPEC 8); None for an aborted trial.
+
+        The summary is computed from the written file by the same code as ``tankside analyze``, so
+        both always give the same numbers.
+        """
+        from controller.analysis.summary import summarise
+        from controller.tracks import read_track
+
+        self.writer.close()
+        self.world.close()
+        if self.status == "aborted":
+            return None
+        summary = summarise(read_track(self.track_path), self.cfg)
+        write_summary(self.track_path, summary)
+        return summary
+
+    def cleanup(self) -> None:
+        if self._tmpdir is not None:
+            self._tmpdir.cleanup()
+
+
+def write_summary(path: Path, summary: dict) -> None:
+    """Store the summary with the track (attribute ``/tankside.summary``, JSON)."""
+    import json
+
+    import h5py
+
+    with h5py.File(path, "a") as f:
+        f.require_group("tankside").attrs["summary"] = json.dumps(summary)
+
+
+def run_unpaced(run: TrialRun) -> dict | None:
+    """Step the trial as fast as the machine allows and return its summary."""
+    step = run.step
+    while not run.done:
+        step()
+    return run.finish()
+
+
+def simulated_trial(
+    cfg: TanksideConfig,
+    mode: str | None,
+    seed: int,
+    track_path: str | Path | None,
+    *,
+    n_fish: int = 1,
+    robot: bool = True,
+    camera: bool = False,
+    resolution: int = 1024,
+    experimenter: Experimenter | None = None,
+) -> TrialRun:
+    """A trial in the simulated tank. ``mode=None`` with ``robot=False``: fish only, no start box."""
+    from controller.sim.world import SimulatedWorld
+
+    seeds = np.random.SeedSequence(seed).spawn(3)
+    use_box = robot and mode is not None
+    world: World = SimulatedWorld(
+        cfg, np.random.default_rng(seeds[0]), n_fish=n_fish, with_robot=robot, fish_in_box=use_box
+    )
+    extra = {"world": "simulated", "camera": bool(camera)}
+    if camera:
+        from controller.tracking.world import TrackedWorld
+
+        world = TrackedWorld(world, cfg, resolution=resolution, seed=int(seeds[2].generate_state(1)[0]))
+        extra["camera_resolution_px"] = resolution
+    return TrialRun(
+        cfg,
+        plan=TrialPlan(mode=mode if robot else None, seed=seed, use_start_box=use_box),
+        world=world,
+        track_path=track_path,
+        experimenter=experimenter,
+        behaviour_rng=np.random.default_rng(seeds[1]),
+        extra_attrs=extra,
+    )
