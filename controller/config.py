@@ -136,7 +136,7 @@ class LeadConfig(_Section):
 
 # ---------------------------------------------------------------------------------------------- SPEC 7
 class RobotConfig(_Section):
-    """SPEC 7: the robot and its low-level control (simulated differential drive)."""
+    """SPEC 7: the robot and its low-level control (simulated differential drive). See docs/robot.md."""
 
     wheel_diameter_cm: float = Field(6.4, gt=0)
     wheel_distance_cm: float = Field(8.4, gt=0)
@@ -144,15 +144,21 @@ class RobotConfig(_Section):
     speed_cap_cm_s: float = Field(35.0, gt=0)
     target_margin_cm: float = Field(5.0, ge=0, description="targets are clamped this far inside the walls")
     body_length_cm: float = Field(3.5, gt=0, description="the replica on top of the robot")
+    body_radius_cm: float = Field(4.4, ge=0, description="the robot's centre stays this far inside the walls")
     accel_cm_s2: float = Field(40.0, gt=0, description="linear ramp of forward speed")
+    decel_cm_s2: float = Field(80.0, gt=0, description="linear ramp down of forward speed")
     stop_ramp_cm: float = Field(4.0, ge=0, description="speed ramps down linearly within this of the target")
     rotate_first_rad: float = Field(0.6, gt=0, description="above this heading error the robot turns on the spot")
+    max_turn_rate_rad_s: float = Field(6.0, gt=0, description="limit of the heading controller's output")
+    motor_time_constant_s: float = Field(0.06, ge=0, description="first-order lag of the wheel motors")
     heading_kp: float = Field(6.0, ge=0)
     heading_ki: float = Field(0.0, ge=0)
     heading_kd: float = Field(0.2, ge=0)
-    speed_kp: float = Field(8.0, ge=0)
-    speed_ki: float = Field(0.5, ge=0)
+    heading_i_limit: float = Field(1.0, ge=0, description="rad s, anti wind-up")
+    speed_kp: float = Field(1.0, ge=0, description="on top of the feed-forward speed reference")
+    speed_ki: float = Field(2.0, ge=0)
     speed_kd: float = Field(0.0, ge=0)
+    speed_i_limit: float = Field(2.0, ge=0, description="cm, anti wind-up")
     arrive_cm: float = Field(0.5, gt=0)
 
     @property
@@ -183,6 +189,51 @@ class AnalysisConfig(_Section):
     follow_before_approaches_s: float = Field(30.0, ge=0, description="X in 'approaches before X s of following'")
 
 
+# ---------------------------------------------------------------------------------------------- tracking
+class CameraConfig(_Section):
+    """The simulated top camera (controller.sim.camera): what the rendered frames look like.
+
+    Grey levels are 0..255; the image is square and shows the tank plus ``margin_cm`` of wall on each side.
+    """
+
+    resolution_px: int = Field(1024, ge=64, le=2040)
+    margin_cm: float = Field(4.0, ge=0, description="wall visible around the 100 x 100 cm area")
+    floor_level: float = Field(190.0, ge=0, le=255)
+    wall_level: float = Field(90.0, ge=0, le=255)
+    lighting_falloff: float = Field(0.18, ge=0, lt=1, description="relative darkening at the image corners")
+    lighting_gradient: float = Field(0.06, ge=0, lt=1, description="relative left-right lighting gradient")
+    box_wall_level: float = Field(120.0, ge=0, le=255, description="the start box's hypotenuse wall")
+    box_wall_cm: float = Field(0.5, gt=0, description="thickness of the box wall seen from above")
+    lid_darkening: float = Field(0.08, ge=0, lt=1, description="the box lid tints the floor under it")
+    fish_level: float = Field(55.0, ge=0, le=255)
+    robot_level: float = Field(40.0, ge=0, le=255, description="the replica is painted a little darker")
+    body_width_ratio: float = Field(0.22, gt=0, le=1, description="body width / body length")
+    noise_sigma: float = Field(3.0, ge=0, description="sensor noise, grey levels")
+    noise_bank_size: int = Field(8, ge=1, le=64, description="precomputed noise frames, rotated per frame")
+    blur_sigma_cm: float = Field(0.04, ge=0, description="slight optical blur")
+
+
+class TrackingConfig(_Section):
+    """The tracker (controller.tracking): background, detection, identities. Lengths in cm of the tank."""
+
+    threshold: float = Field(35.0, gt=0, le=255, description="background minus frame, grey levels")
+    min_area_cm2: float = Field(0.4, gt=0, description="smaller dark blobs are noise")
+    max_area_cm2: float = Field(12.0, gt=0, description="larger dark blobs are not animals")
+    detect_px_per_cm: float = Field(5.0, gt=0, description="full-frame detection runs subsampled to about this")
+    roi_margin_cm: float = Field(2.5, gt=0, description="ROI half-size beyond half a body length")
+    roi_mode: bool = Field(True, description="search around the predictions; full frame when a target is lost")
+    max_missed_frames: int = Field(5, ge=0, description="a missed target is predicted this many frames, then lost")
+    gate_cm: float = Field(6.0, gt=0, description="a blob farther than this from a prediction is not that target")
+    velocity_gain: float = Field(0.5, gt=0, le=1, description="constant-velocity filter: velocity update gain")
+    heading_min_speed_cm_s: float = Field(2.0, ge=0, description="slower motion says nothing about head and tail")
+    heading_flip_frames: int = Field(4, ge=1, description="motion must contradict the heading this long to flip")
+    split_iterations: int = Field(4, ge=1, description="k-lines iterations when splitting a merged blob")
+    background_samples: int = Field(25, ge=3, description="frames in the initial median background")
+    background_rate: float = Field(0.02, ge=0, le=1, description="slow background update per stripe visit")
+    background_stripes: int = Field(25, ge=1, description="the update visits one stripe of rows per frame")
+    identity_margin_cm: float = Field(0.5, ge=0, description="accuracy report: how much nearer another truth must be")
+
+
 class TanksideConfig(_Section):
     """Everything configurable, with the SPEC defaults. Sections mirror SPEC.md."""
 
@@ -195,6 +246,8 @@ class TanksideConfig(_Section):
     robot: RobotConfig = RobotConfig()
     guppy: GuppyConfig = GuppyConfig()
     analysis: AnalysisConfig = AnalysisConfig()
+    camera: CameraConfig = CameraConfig()
+    tracking: TrackingConfig = TrackingConfig()
 
     @property
     def dt_s(self) -> float:
