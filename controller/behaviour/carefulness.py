@@ -1,0 +1,187 @@
+"""SPEC 4: the carefulness policies of the four modes, one small class each behind one protocol.
+
+The machine (behaviour/machine.py) calls, per trial:
+
+    policy.reset()                          # start of a trial
+    policy.begin_approach(t_s)              # each approach phase starts (random draws its bin here)
+    a = policy.update(avoidance)            # every trial step whose scores advanced (competent, inverse)
+    policy.end_approach(t_s)                # each approach phase ends (random corrects chi here)
+    policy.value                            # the carefulness to use / report now
+
+Outside approach: competent and inverse keep integrating (their score runs all trial long); fixed and
+random report the value they use in approach (random: the last one drawn).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+
+from controller.config import CarefulnessConfig
+from controller.metrics import carefulness_update_function
+
+N_BINS = 10
+
+
+class CarefulnessPolicy(Protocol):
+    mode: str
+    value: float
+
+    def reset(self) -> None: ...
+
+    def begin_approach(self, t_s: float) -> None: ...
+
+    def end_approach(self, t_s: float) -> None: ...
+
+    def update(self, avoidance: float) -> float: ...
+
+
+class AdaptiveCarefulness:
+    """SPEC 4 competent (sign +1) and inverse (sign -1): a_t integrates (E_t - 0.5) every trial step.
+
+    ``cfg.form`` chooses the binding integrator form or the paper's printed form (which collapses).
+    """
+
+    __slots__ = ("mode", "value", "_initial", "_eta", "_base", "_dt", "_sign", "_update")
+
+    def __init__(self, cfg: CarefulnessConfig, dt_s: float, *, inverse: bool = False):
+        self.mode = "inverse" if inverse else "competent"
+        self._initial = float(cfg.initial)
+        self._eta = float(cfg.eta)
+        self._base = float(cfg.baseline)
+        self._dt = float(dt_s)
+        self._sign = -1.0 if inverse else 1.0
+        self._update = carefulness_update_function(cfg.form)
+        self.value = self._initial
+
+    def reset(self) -> None:
+        self.value = self._initial
+
+    def begin_approach(self, t_s: float) -> None:
+        pass
+
+    def end_approach(self, t_s: float) -> None:
+        pass
+
+    def update(self, avoidance: float) -> float:
+        self.value = a = self._update(self.value, avoidance, self._eta, self._base, self._dt, self._sign)
+        return a
+
+
+class FixedCarefulness:
+    """SPEC 4 fixed: a = 0.528 (cfg.fixed_value) in every approach phase."""
+
+    __slots__ = ("mode", "value")
+
+    def __init__(self, cfg: CarefulnessConfig):
+        self.mode = "fixed"
+        self.value = float(cfg.fixed_value)
+
+    def reset(self) -> None:
+        pass
+
+    def begin_approach(self, t_s: float) -> None:
+        pass
+
+    def end_approach(self, t_s: float) -> None:
+        pass
+
+    def update(self, avoidance: float) -> float:
+        return self.value
+
+
+def bin_centres(n_bins: int = N_BINS) -> tuple[float, ...]:
+    """SPEC 4: the centres of the bins [0, .1], (.1, .2], ..., (.9, 1]: 0.05, 0.15, ..., 0.95."""
+    return tuple((k + 0.5) / n_bins for k in range(n_bins))
+
+
+def carefulness_bin(a: float, n_bins: int = N_BINS) -> int:
+    """SPEC 4 table: bin index of a carefulness value; bin 0 is [0, .1], bin k>0 is (k/10, (k+1)/10]."""
+    k = math.ceil(a * n_bins) - 1
+    return min(max(k, 0), n_bins - 1)
+
+
+def draw_bin(weights, u: float) -> int:
+    """The bin k whose cumulative normalised weight first exceeds u in [0, 1) (inverse-CDF draw)."""
+    total = 0.0
+    for w in weights:
+        total += w
+    target = u * total
+    acc = 0.0
+    last = 0
+    for k, w in enumerate(weights):
+        if w > 0.0:
+            last = k
+            acc += w
+            if target < acc:
+                return k
+    return last  # rounding at u close to 1
+
+
+class RandomCarefulness:
+    """SPEC 4 random: each approach phase uses the centre of a bin drawn from chi (normalised).
+
+    chi starts as the reference distribution. When an approach phase that used bin k ends after T s,
+    chi_k <- max(0, chi_k - T / trial_duration). When chi is all zero it is reset to the reference.
+    """
+
+    __slots__ = ("mode", "value", "chi", "bin", "draws", "_reference", "_centres", "_trial_s", "_rng", "_t0",
+                 "_initial")
+
+    def __init__(self, cfg: CarefulnessConfig, rng: np.random.Generator, trial_duration_s: float):
+        self.mode = "random"
+        self._reference = tuple(float(w) for w in cfg.reference_distribution)
+        self._centres = bin_centres(len(self._reference))
+        self._trial_s = float(trial_duration_s)
+        self._rng = rng
+        self._initial = float(cfg.initial)
+        self.draws: list[int] = []  # bins drawn, in order (for the record and the tests)
+        self.reset()
+
+    def reset(self) -> None:
+        """chi back to the reference distribution; no bin in use."""
+        self.chi = list(self._reference)
+        self.bin: int | None = None
+        self.value = self._initial
+        self._t0: float | None = None
+
+    def begin_approach(self, t_s: float) -> None:
+        if not any(w > 0.0 for w in self.chi):
+            self.chi = list(self._reference)
+        k = draw_bin(self.chi, float(self._rng.random()))
+        self.bin = k
+        self.draws.append(k)
+        self.value = self._centres[k]
+        self._t0 = t_s
+
+    def end_approach(self, t_s: float) -> None:
+        if self.bin is None or self._t0 is None:
+            return
+        duration = t_s - self._t0
+        k = self.bin
+        self.chi[k] = max(0.0, self.chi[k] - duration / self._trial_s)
+        self._t0 = None
+        if not any(w > 0.0 for w in self.chi):
+            self.chi = list(self._reference)
+
+    def update(self, avoidance: float) -> float:
+        return self.value
+
+
+MODES = ("competent", "fixed", "random", "inverse")
+
+
+def make_policy(mode: str, cfg: CarefulnessConfig, dt_s: float, rng: np.random.Generator,
+                trial_duration_s: float) -> CarefulnessPolicy:
+    """The carefulness policy of one of MODES."""
+    if mode == "competent":
+        return AdaptiveCarefulness(cfg, dt_s)
+    if mode == "inverse":
+        return AdaptiveCarefulness(cfg, dt_s, inverse=True)
+    if mode == "fixed":
+        return FixedCarefulness(cfg)
+    if mode == "random":
+        return RandomCarefulness(cfg, rng, trial_duration_s)
+    raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")

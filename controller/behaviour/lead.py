@@ -1,0 +1,104 @@
+"""SPEC 6: the lead phase. Corner targets clockwise, 15 cm bursts, wait for the fish before each burst.
+
+Positions in cm (world frame, y up). The lose rule (fish beyond 28 cm for more than 1 s) is the
+machine's (behaviour/machine.py), because it changes the phase.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: float) -> int:
+    """SPEC 6: the next corner clockwise (seen from above, y up) from the robot's position.
+
+    The angles are taken about the tank centre. A corner exactly in the robot's direction counts as
+    passed (the next one is chosen). ``corners_cw`` are listed clockwise.
+    """
+    theta_r = math.atan2(ry, rx)
+    best, best_d = 0, math.inf
+    two_pi = 2.0 * math.pi
+    for k, (cx, cy) in enumerate(corners_cw):
+        d = (theta_r - math.atan2(cy, cx)) % two_pi  # clockwise angle from the robot to the corner
+        if d <= 1e-12:
+            d = two_pi
+        if d < best_d:
+            best, best_d = k, d
+    return best
+
+
+def burst_target(rx: float, ry: float, cx: float, cy: float, burst_cm: float) -> tuple[float, float, bool]:
+    """SPEC 6: the point ``burst_cm`` (15 cm) along the line from the robot to the corner, or the corner
+    itself if it is closer. Returns (x, y, is_corner)."""
+    vx = cx - rx
+    vy = cy - ry
+    n = math.sqrt(vx * vx + vy * vy)
+    if n <= burst_cm:
+        return cx, cy, True
+    k = burst_cm / n
+    return rx + k * vx, ry + k * vy, False
+
+
+class LeadState:
+    """The lead phase's own state: which corner, the current burst, waiting or not.
+
+    ``begin(rx, ry)`` at the start of each lead phase; then ``target(rx, ry, fish_distance_cm)`` each
+    step returns the target. A burst ends when the robot is within ``done_cm`` of its target; the next
+    burst starts as soon as the fish is within ``wait_within_cm`` (until then the robot holds its target).
+    """
+
+    __slots__ = ("corners", "burst_cm", "wait_within_cm", "done_cm", "corner_index", "burst", "burst_is_corner",
+                 "waiting", "corners_visited", "bursts", "_lx", "_ly")
+
+    def __init__(self, corners_cw: list[tuple[float, float]], burst_cm: float, wait_within_cm: float, done_cm: float,
+                 limits_cm: tuple[float, float] = (math.inf, math.inf)):
+        """``limits_cm``: burst targets are clamped to |x| <= lx, |y| <= ly (the robot's target margin), so
+        that a burst the machine clamps can still be reached."""
+        self._lx, self._ly = float(limits_cm[0]), float(limits_cm[1])
+        self.corners = [(float(x), float(y)) for x, y in corners_cw]
+        self.burst_cm = float(burst_cm)
+        self.wait_within_cm = float(wait_within_cm)
+        self.done_cm = float(done_cm)
+        self.corner_index = 0
+        self.burst: tuple[float, float] | None = None
+        self.burst_is_corner = False
+        self.waiting = False
+        self.corners_visited: list[int] = []  # corner indices reached, in order (record and tests)
+        self.bursts = 0
+
+    @property
+    def corner(self) -> tuple[float, float]:
+        return self.corners[self.corner_index]
+
+    def begin(self, rx: float, ry: float) -> None:
+        self.corner_index = first_corner_index(self.corners, rx, ry)
+        self.burst = None
+        self.burst_is_corner = False
+        self.waiting = False
+
+    def target(self, rx: float, ry: float, fish_distance_cm: float) -> tuple[float, float]:
+        burst = self.burst
+        if burst is not None:
+            dx = burst[0] - rx
+            dy = burst[1] - ry
+            if math.sqrt(dx * dx + dy * dy) > self.done_cm:
+                return burst  # the burst is under way
+            if self.burst_is_corner:  # the corner is reached: on to the next one clockwise
+                self.corners_visited.append(self.corner_index)
+                self.corner_index = (self.corner_index + 1) % len(self.corners)
+                self.burst_is_corner = False
+        if fish_distance_cm <= self.wait_within_cm:
+            cx, cy = self.corners[self.corner_index]
+            x, y, is_corner = burst_target(rx, ry, cx, cy, self.burst_cm)
+            lx, ly = self._lx, self._ly
+            x = min(max(x, -lx), lx)
+            y = min(max(y, -ly), ly)
+            self.burst = burst = (x, y)
+            self.burst_is_corner = is_corner
+            self.waiting = False
+            self.bursts += 1
+            return burst
+        self.waiting = True
+        if burst is None:  # hold where the lead phase began
+            self.burst = burst = (min(max(rx, -self._lx), self._lx), min(max(ry, -self._ly), self._ly))
+        return burst
