@@ -53,6 +53,8 @@ class ProtocolConfig(_Section):
     milling_speed_cm_s: float = Field(8.0, gt=0)
     milling_diameter_cm: float = Field(20.0, gt=0)
     milling_centre_from_door_cm: float = Field(15.0, ge=0)
+    # added by helper "behaviour" (not in SPEC): how far ahead on the circle the milling target lies
+    milling_lookahead_s: float = Field(1.0, gt=0, description="milling target: this much arc ahead at milling speed")
 
     @property
     def dt_s(self) -> float:
@@ -132,6 +134,8 @@ class LeadConfig(_Section):
     wait_within_cm: float = Field(28.0, gt=0)
     lose_after_s: float = Field(1.0, ge=0)
     speed_factor: float = Field(0.8717, gt=0)
+    # added by helper "behaviour" (not in SPEC): when a burst counts as done
+    burst_done_cm: float = Field(1.0, gt=0, description="a burst has ended when the robot is this close to its target")
 
 
 # ---------------------------------------------------------------------------------------------- SPEC 7
