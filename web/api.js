@@ -1,0 +1,123 @@
+// REST client for /api. Every failure becomes an ApiError whose message a person can act on.
+import { h } from "./dom.js";
+
+const TOKEN_KEY = "tankside.token";
+
+export function getToken() {
+  try { return localStorage.getItem(TOKEN_KEY) || ""; } catch { return ""; }
+}
+export function setToken(token) {
+  try {
+    if (token) localStorage.setItem(TOKEN_KEY, token); else localStorage.removeItem(TOKEN_KEY);
+  } catch { /* private mode: keep going without persisting */ }
+}
+
+export class ApiError extends Error {
+  constructor(message, status, detail) {
+    super(message);
+    this.name = "ApiError";
+    this.status = status;
+    this.detail = detail;
+  }
+}
+
+const FIELD_NAMES = {
+  tag: "Tag", holding_tank: "Holding tank", sex: "Sex", arrived_on: "Arrived on", notes: "Notes",
+  standard_length_mm: "Standard length (mm)", name: "Name", control_mode: "Control mode",
+  trial_duration_s: "Trial duration (s)", first_mode: "First mode", fish_id: "Fish", count: "Number of trials",
+  fish_ids: "Fish", type: "Event type", text: "Text",
+};
+
+/** Turn FastAPI's {"detail": ...} into one readable sentence. */
+export function describeDetail(status, detail) {
+  if (Array.isArray(detail)) {
+    // 422 from validation: [{loc: ["body", "tag"], msg: "..."}]
+    const parts = detail.map((d) => {
+      const loc = Array.isArray(d.loc) ? d.loc.filter((p) => p !== "body" && p !== "query" && p !== "path") : [];
+      const key = loc.length ? String(loc[loc.length - 1]) : "";
+      const label = FIELD_NAMES[key] || key;
+      const msg = String(d.msg || "is not valid").replace(/^Value error, /, "");
+      return label ? `${label}: ${msg}` : msg;
+    });
+    return parts.join("; ");
+  }
+  if (detail && typeof detail === "object") return detail.message || JSON.stringify(detail);
+  if (typeof detail === "string" && detail) return detail;
+  if (status === 404) return "Not found: it may have been deleted. Reload the page.";
+  if (status === 409) return "That conflicts with the current state. Reload the page and try again.";
+  if (status === 401 || status === 403) return "This service needs an access token: enter it under “Access token” at the bottom of the page.";
+  if (status >= 500) return "The service had an internal error; see its log. Nothing was changed.";
+  return `The request failed (HTTP ${status}).`;
+}
+
+export async function api(method, path, body) {
+  const headers = { Accept: "application/json" };
+  const token = getToken();
+  if (token) headers.Authorization = `Bearer ${token}`;
+  let payload;
+  if (body !== undefined) {
+    headers["Content-Type"] = "application/json";
+    payload = JSON.stringify(body);
+  }
+  let res;
+  try {
+    res = await fetch(path, { method, headers, body: payload });
+  } catch {
+    throw new ApiError("Cannot reach the Tankside service. Is it still running? Check the connection and try again.", 0, null);
+  }
+  const text = await res.text();
+  let data = null;
+  if (text) {
+    try { data = JSON.parse(text); } catch { data = text; }
+  }
+  if (!res.ok) {
+    const detail = data && typeof data === "object" && "detail" in data ? data.detail : (typeof data === "string" ? data : null);
+    throw new ApiError(describeDetail(res.status, detail), res.status, detail);
+  }
+  return data;
+}
+
+export const get = (path) => api("GET", path);
+export const post = (path, body = {}) => api("POST", path, body);
+export const patch = (path, body) => api("PATCH", path, body);
+export const del = (path) => api("DELETE", path);
+
+/**
+ * A place for the error of one control: an element placed right next to it.
+ * run(fn) clears the message, disables the control while fn runs, and shows fn's error, if any.
+ */
+export function errorSlot(control) {
+  const el = h("p", { class: "error", role: "alert", hidden: true });
+  if (control) {
+    if (!el.id) el.id = `err-${Math.random().toString(36).slice(2, 9)}`;
+    const described = control.getAttribute("aria-describedby");
+    control.setAttribute("aria-describedby", described ? `${described} ${el.id}` : el.id);
+  }
+  const slot = {
+    el,
+    show(err) {
+      el.textContent = err instanceof Error ? err.message : String(err);
+      el.hidden = false;
+    },
+    clear() {
+      el.textContent = "";
+      el.hidden = true;
+    },
+    failed: false,
+    async run(fn, busyControl = control) {
+      slot.clear();
+      slot.failed = false;
+      if (busyControl) busyControl.disabled = true;
+      try {
+        return await fn();
+      } catch (err) {
+        slot.failed = true;
+        slot.show(err);
+        return undefined;
+      } finally {
+        if (busyControl) busyControl.disabled = false;
+      }
+    },
+  };
+  return slot;
+}

@@ -1,0 +1,86 @@
+// The panel's entry: hash routing, the one live connection, the connection badge and the global
+// notices (the body size request after a trial ends).
+import { h, setChildren } from "./dom.js";
+import { getToken, setToken } from "./api.js";
+import { askBodySize, ENDED } from "./bodysize.js";
+import { LiveConnection } from "./live.js";
+import * as livePage from "./pages/live.js";
+import * as queuePage from "./pages/queue.js";
+import * as fishPage from "./pages/fish.js";
+import * as experimentsPage from "./pages/experiments.js";
+import * as trialPage from "./pages/trial.js";
+
+const live = new LiveConnection();
+window.tankside = { live, stats: live.stats };
+
+const ROUTES = [
+  [/^#\/live$/, livePage, "live"],
+  [/^#\/queue$/, queuePage, "queue"],
+  [/^#\/fish$/, fishPage, "fish"],
+  [/^#\/experiments$/, experimentsPage, "experiments"],
+  [/^#\/trials\/(\d+)$/, trialPage, "queue"],
+];
+
+let unmount = null;
+
+function route() {
+  const hash = location.hash || "#/live";
+  let match = null;
+  for (const [re, page, nav] of ROUTES) {
+    const m = hash.match(re);
+    if (m) { match = { page, nav, params: m.slice(1) }; break; }
+  }
+  const main = document.getElementById("main");
+  if (unmount) { try { unmount(); } catch (err) { console.error(err); } unmount = null; }
+  setChildren(main);
+  if (!match) {
+    main.appendChild(h("section", {}, h("h1", { text: "Page not found" }), h("p", {}, "There is no page at this address. ", h("a", { href: "#/live", text: "Go to the live page" }), ".")));
+    return;
+  }
+  for (const a of document.querySelectorAll("nav a")) {
+    if (a.dataset.page === match.nav) a.setAttribute("aria-current", "page"); else a.removeAttribute("aria-current");
+  }
+  unmount = match.page.mount(main, { live, params: match.params }) || null;
+  main.focus({ preventScroll: true });
+}
+
+// --- connection badge --------------------------------------------------------------------------------
+const connEl = document.getElementById("connection");
+let connTimer = null;
+function showConnection({ status, retryAt }) {
+  clearInterval(connTimer);
+  connEl.className = `connection ${status}`;
+  if (status === "connected") {
+    setChildren(connEl, "Live: connected");
+  } else if (status === "disconnected") {
+    const button = h("button", { type: "button", class: "small", onclick: () => live.reconnectNow(), text: "Reconnect now" });
+    const text = h("span");
+    const tick = () => { text.textContent = `Live connection lost: reconnecting in ${Math.max(0, Math.ceil((retryAt - Date.now()) / 1000))} s `; };
+    tick();
+    connTimer = setInterval(tick, 500);
+    setChildren(connEl, text, button);
+  } else {
+    setChildren(connEl, status === "reconnecting" ? "Reconnecting…" : "Connecting…");
+  }
+  document.body.classList.toggle("offline", status !== "connected");
+}
+live.on("status", (s) => { if (s.status) showConnection(s); });
+
+live.on("trial", (trial) => {
+  if (trial && ENDED.has(trial.status) && trial.status !== "aborted") askBodySize(trial);
+});
+
+// --- access token ----------------------------------------------------------------------------------------
+const tokenForm = document.getElementById("token-form");
+const tokenInput = document.getElementById("token-input");
+tokenInput.value = getToken();
+tokenForm.addEventListener("submit", (ev) => {
+  ev.preventDefault();
+  setToken(tokenInput.value.trim());
+  tokenForm.appendChild(h("span", { class: "ok", text: " Saved." }));
+});
+
+window.addEventListener("hashchange", route);
+if (!location.hash) history.replaceState(null, "", "#/live");
+route();
+live.start();

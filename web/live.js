@@ -1,0 +1,340 @@
+// The live connection: WebSocket /ws/live with reconnect and back-off, catch-up from GET /api/live,
+// and the running trial's state (latest telemetry, whole-trial series, trails, prompts).
+import { get } from "./api.js";
+
+const PHASES = ["milling", "approach", "lead", "stopped"];
+const PHASE_CODE = Object.fromEntries(PHASES.map((p, i) => [p, i]));
+export const LEAD = PHASE_CODE.lead;
+
+/**
+ * The per-trial series, one sample per telemetry message (every step is kept).
+ * Memory is bounded: past `cap` samples the series is halved (every second sample kept) and the
+ * stride doubles, so a trial of any length costs at most `cap` samples per series.
+ */
+export class Series {
+  constructor(cap = 40000) {
+    this.cap = cap;
+    this.reset();
+  }
+  reset() {
+    this.n = 0;
+    this.stride = 1;
+    this.skip = 0;
+    this.t = new Float64Array(1024);
+    this.c = new Float32Array(1024);
+    this.e = new Float32Array(1024);
+    this.o = new Float32Array(1024);
+    this.p = new Uint8Array(1024);
+    this.version = 0;
+  }
+  _grow() {
+    const size = Math.min(this.t.length * 2, this.cap);
+    for (const k of ["t", "c", "e", "o", "p"]) {
+      const next = new this[k].constructor(size);
+      next.set(this[k].subarray(0, this.n));
+      this[k] = next;
+    }
+  }
+  _halve() {
+    const m = Math.floor(this.n / 2);
+    for (const k of ["t", "c", "e", "o", "p"]) {
+      const a = this[k];
+      for (let i = 0; i < m; i++) a[i] = a[2 * i];
+    }
+    this.n = m;
+    this.stride *= 2;
+  }
+  push(t, c, e, o, phase) {
+    if (this.stride > 1) {
+      this.skip = (this.skip + 1) % this.stride;
+      if (this.skip !== 0) return;
+    }
+    if (this.n && t < this.t[this.n - 1]) return; // out of order (late message after catch-up)
+    if (this.n === this.t.length) {
+      if (this.t.length < this.cap) this._grow();
+      else this._halve();
+    }
+    const i = this.n++;
+    this.t[i] = t;
+    this.c[i] = c ?? NaN;
+    this.e[i] = e ?? NaN;
+    this.o[i] = o ?? NaN;
+    this.p[i] = typeof phase === "number" ? phase : (PHASE_CODE[phase] ?? 0);
+    this.version++;
+  }
+  /** Replace everything with a trace object of GET /api/live ({t_s, phase, carefulness, ...}). */
+  load(trace) {
+    this.reset();
+    if (!trace || !Array.isArray(trace.t_s)) return;
+    const { t_s, phase = [], carefulness = [], avoidance_score = [], follow_score = [] } = trace;
+    for (let i = 0; i < t_s.length; i++) this.push(t_s[i], carefulness[i], avoidance_score[i], follow_score[i], phase[i]);
+  }
+  get last() { return this.n ? this.t[this.n - 1] : -Infinity; }
+  /**
+   * At most `points` samples for drawing (plain arrays for uPlot) and the lead intervals
+   * [[t0, t1], ...] computed from every stored sample.
+   */
+  view(points = 1200) {
+    const n = this.n;
+    const k = Math.max(1, Math.ceil(n / points));
+    const m = Math.ceil(n / k);
+    const t = new Array(m), c = new Array(m), e = new Array(m), o = new Array(m);
+    for (let j = 0, i = 0; i < n; i += k, j++) {
+      t[j] = this.t[i]; c[j] = nan(this.c[i]); e[j] = nan(this.e[i]); o[j] = nan(this.o[i]);
+    }
+    if (n && (n - 1) % k !== 0) { // always end on the newest sample
+      t.push(this.t[n - 1]); c.push(nan(this.c[n - 1])); e.push(nan(this.e[n - 1])); o.push(nan(this.o[n - 1]));
+    }
+    const lead = [];
+    let start = null;
+    for (let i = 0; i < n; i++) {
+      const inLead = this.p[i] === LEAD;
+      if (inLead && start === null) start = this.t[i];
+      if (!inLead && start !== null) { lead.push([start, this.t[i]]); start = null; }
+    }
+    if (start !== null) lead.push([start, this.t[n - 1]]);
+    return { t, c, e, o, lead };
+  }
+}
+
+function nan(x) { return Number.isNaN(x) ? null : x; }
+
+/** A fixed-size ring of recent (x, y) points: the trail of one animal. */
+export class Trail {
+  constructor(size) {
+    this.size = size;
+    this.x = new Float32Array(size);
+    this.y = new Float32Array(size);
+    this.n = 0;
+    this.head = 0;
+  }
+  clear() { this.n = 0; this.head = 0; }
+  push(x, y) {
+    this.x[this.head] = x;
+    this.y[this.head] = y;
+    this.head = (this.head + 1) % this.size;
+    if (this.n < this.size) this.n++;
+  }
+  /** Calls fn(x, y, i) from the oldest to the newest point. */
+  forEach(fn) {
+    const start = (this.head - this.n + this.size) % this.size;
+    for (let i = 0; i < this.n; i++) {
+      const j = (start + i) % this.size;
+      fn(this.x[j], this.y[j], i);
+    }
+  }
+}
+
+/**
+ * One live connection for the whole panel. Listeners: on("status"|"state"|"telemetry"|"event"|"prompt"|"trial", fn).
+ * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry}
+ */
+export class LiveConnection {
+  constructor({ trailSeconds = 5, rateHz = 25 } = {}) {
+    this.listeners = new Map();
+    this.ws = null;
+    this.attempt = 0;
+    this.retryTimer = null;
+    this.retryAt = null;
+    this.connection = "connecting";
+    this.live = null;
+    this.trial = null;
+    this.last = null;
+    this.stage = null;
+    this.prompts = [];
+    this.geometry = null;
+    this.viewerUrl = null;
+    this.series = new Series();
+    this.trailSize = Math.round(trailSeconds * rateHz);
+    this.fishTrails = [];
+    this.robotTrail = new Trail(this.trailSize);
+    this.stats = { messages: 0, telemetry: 0, reconnects: 0, lastStep: null, lastArrival: 0, maxHandleMs: 0 };
+    this.stopped = false;
+  }
+
+  on(type, fn) {
+    if (!this.listeners.has(type)) this.listeners.set(type, new Set());
+    this.listeners.get(type).add(fn);
+    return () => this.listeners.get(type).delete(fn);
+  }
+  emit(type, payload) {
+    for (const fn of this.listeners.get(type) || []) {
+      try { fn(payload); } catch (err) { console.error(err); }
+    }
+  }
+
+  start() {
+    this.stopped = false;
+    this._open();
+  }
+  stop() {
+    this.stopped = true;
+    clearTimeout(this.retryTimer);
+    if (this.ws) this.ws.close();
+  }
+  /** Reconnect now (the "Reconnect now" button). */
+  reconnectNow() {
+    clearTimeout(this.retryTimer);
+    this.attempt = 0;
+    if (this.ws && this.ws.readyState <= 1) this.ws.close();
+    this._open();
+  }
+
+  _setConnection(status) {
+    this.connection = status;
+    this.emit("status", { status, retryAt: this.retryAt, attempt: this.attempt });
+  }
+
+  _open() {
+    if (this.stopped) return;
+    const scheme = location.protocol === "https:" ? "wss" : "ws";
+    this._setConnection(this.attempt ? "reconnecting" : "connecting");
+    let ws;
+    try {
+      ws = new WebSocket(`${scheme}://${location.host}/ws/live`);
+    } catch {
+      this._scheduleRetry();
+      return;
+    }
+    this.ws = ws;
+    ws.onopen = () => {
+      const wasRetry = this.attempt > 0;
+      this.attempt = 0;
+      this.retryAt = null;
+      if (wasRetry) this.stats.reconnects++;
+      this._setConnection("connected");
+      // Catch up: the hello message carries the state too, but the REST call also fills in what
+      // happened while we were away even if the hello is dropped or the server is older.
+      this.refresh();
+    };
+    ws.onmessage = (ev) => this._onMessage(ev.data);
+    ws.onclose = () => {
+      if (this.ws !== ws) return;
+      this.ws = null;
+      this._scheduleRetry();
+    };
+    ws.onerror = () => { /* onclose follows */ };
+  }
+
+  _scheduleRetry() {
+    if (this.stopped) return;
+    this.attempt++;
+    const delay = Math.min(10000, 500 * 2 ** (this.attempt - 1)) * (0.8 + 0.4 * Math.random());
+    this.retryAt = Date.now() + delay;
+    this._setConnection("disconnected");
+    clearTimeout(this.retryTimer);
+    this.retryTimer = setTimeout(() => this._open(), delay);
+  }
+
+  /** GET /api/live and replace the state with it. */
+  async refresh() {
+    try {
+      const live = await get("/api/live");
+      this._applyLive(live);
+    } catch (err) {
+      this.emit("status", { status: this.connection, error: err.message });
+    }
+  }
+
+  _applyLive(live) {
+    if (!live) return;
+    this.live = live;
+    if (live.geometry) this.geometry = live.geometry;
+    this.viewerUrl = live.viewer_url || null;
+    const prevTrialId = this.trial ? this.trial.id : null;
+    this.trial = live.trial || null;
+    this.stage = live.stage || null;
+    this.last = live.last || null;
+    this.prompts = Array.isArray(live.pending_prompts) ? live.pending_prompts.slice() : [];
+    // The REST trace is downsampled; keep our own full-rate samples when they cover it.
+    const trace = live.trace;
+    const newTrial = !this.trial || this.trial.id !== prevTrialId;
+    if (newTrial || !this.series.n || (trace && trace.t_s && trace.t_s.length && this.series.t[0] > trace.t_s[0] + 1e-9)) {
+      this.series.load(trace);
+    } else if (trace && trace.t_s && trace.t_s.length) {
+      // Append what we missed while disconnected (samples later than ours).
+      const lastT = this.series.last;
+      for (let i = 0; i < trace.t_s.length; i++) {
+        if (trace.t_s[i] > lastT) this.series.push(trace.t_s[i], trace.carefulness[i], trace.avoidance_score[i], trace.follow_score[i], trace.phase[i]);
+      }
+    }
+    if (newTrial) this._clearTrails();
+    this.emit("state", this);
+  }
+
+  _clearTrails() {
+    this.robotTrail.clear();
+    for (const t of this.fishTrails) t.clear();
+  }
+
+  _onMessage(data) {
+    const t0 = performance.now();
+    let msg;
+    try { msg = JSON.parse(data); } catch { return; }
+    this.stats.messages++;
+    switch (msg.type) {
+      case "hello":
+        this._applyLive(msg.live);
+        break;
+      case "telemetry":
+        this._onTelemetry(msg);
+        break;
+      case "event":
+        if (this.trial && msg.trial_id === this.trial.id) {
+          if (!Array.isArray(this.trial.events)) this.trial.events = [];
+          this.trial.events.push(msg.event);
+          if (msg.event && msg.event.type === "ack") this.prompts = this.prompts.filter((p) => p.kind !== msg.event.text);
+        }
+        this.emit("event", msg);
+        break;
+      case "prompt":
+        if (!this.prompts.some((p) => p.kind === msg.kind)) this.prompts.push({ kind: msg.kind, text: msg.text });
+        this.emit("prompt", msg);
+        this.emit("state", this);
+        break;
+      case "trial": {
+        const tr = msg.trial;
+        if (tr && tr.status === "running") {
+          if (!this.trial || this.trial.id !== tr.id) {
+            this.series.reset();
+            this._clearTrails();
+            this.prompts = [];
+          }
+          this.trial = tr;
+        } else if (tr && this.trial && this.trial.id === tr.id) {
+          this.trial = null;
+          this.prompts = [];
+          this.stage = "ended";
+        }
+        this.emit("trial", tr);
+        this.emit("state", this);
+        break;
+      }
+      default:
+        break;
+    }
+    const dt = performance.now() - t0;
+    if (dt > this.stats.maxHandleMs) this.stats.maxHandleMs = dt;
+  }
+
+  _onTelemetry(m) {
+    this.stats.telemetry++;
+    this.stats.lastStep = m.step;
+    this.stats.lastT = m.t_s;
+    this.stats.lastArrival = performance.now();
+    this.last = m;
+    this.stage = m.stage;
+    const fish = m.fish || [];
+    while (this.fishTrails.length < fish.length) this.fishTrails.push(new Trail(this.trailSize));
+    for (let i = 0; i < fish.length; i++) if (fish[i]) this.fishTrails[i].push(fish[i].x_cm, fish[i].y_cm);
+    if (m.robot) this.robotTrail.push(m.robot.x_cm, m.robot.y_cm);
+    this.series.push(m.t_s, m.carefulness, m.avoidance_score, m.follow_score, m.phase);
+    this.emit("telemetry", m);
+  }
+
+  /** The prompt was acknowledged through the API: drop it here at once. */
+  dropPrompt(kind) {
+    this.prompts = this.prompts.filter((p) => p.kind !== kind);
+    this.emit("state", this);
+  }
+}
