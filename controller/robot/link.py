@@ -1,0 +1,31 @@
+"""The link to the real robot (SPEC 7): what the controller sends it, independent of the transport.
+
+The real RoboFish robot runs its own low-level control (rotate towards the target, then drive, with PID
+controllers of heading and speed and linear ramps); the controller only tells it, once per control step,
+where to go next and how fast it may go. A UDP, serial or ROS implementation satisfies this protocol; the
+simulated robot (:class:`controller.robot.simulated.SimulatedRobot`) offers the same ``send``.
+
+Units: the target in world centimetres (origin at the tank centre, y up, SPEC 1); the speed cap in cm/s.
+A target of ``None`` means "hold still" (tracking lost, phase stopped).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+
+@runtime_checkable
+class RobotLink(Protocol):
+    """Send the robot its next target and speed cap; one call per control step."""
+
+    def send(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:
+        """Set the next target (None: stop and hold still) and the speed cap for this step.
+
+        Implementations clamp the target cfg.robot.target_margin_cm inside the walls and the cap to
+        cfg.robot.speed_cap_cm_s before it reaches the motors; they must not block the control loop.
+        """
+        ...
+
+    def close(self) -> None:
+        """Stop the robot and release the transport."""
+        ...

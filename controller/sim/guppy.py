@@ -1,0 +1,456 @@
+"""The simulated guppy (SPEC 11): burst-and-coast swimming, walls, start box, replica, avoidance, groups.
+
+Every control step (cheap, plain floats): the speed coasts down (exp(-dt / coast_decay_s)), the heading turns
+by the current kick's spread turn plus a small jitter, the fish moves, and walls and the start box stop it.
+The robot's approach feeds the personal zone (gym-guppy: x zone_grow per step inside, x zone_shrink outside)
+and an escape hazard. At a kick (every tau s, Calovi et al. 2018) the heavier work is done: the heading
+change = wall term + noise + fish-fish attraction and alignment + attraction to and alignment with the
+replica (weighted by the fish's current interest) + the door term while leaving the box; and the kick speed.
+
+Formulas (all gains in cfg.guppy, sources in docs/guppy-model.md):
+
+- kick duration  tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2)                    (Calovi 2018)
+- wall term      gamma_w * exp(-(r_w / l_w)^2) * sin(theta_w) * (1 + eps_w cos 2 theta_w), summed over the
+                 walls; theta_w = heading - direction to the wall                          (Calovi 2018)
+- noise          gamma_R * (1 - alpha * f_w(r_w,min)) * N(0, 1)                            (Calovi 2018)
+- attraction     gamma_a * (d - d0) / d0 / (1 + (d / l_a)^2) * sin(psi)     psi = bearing of the other fish
+- alignment      gamma_al * exp(-(d / l_al)^2) * sin(phi_j - phi)
+- replica        the same two forms towards the robot, times interest_now, equilibrium distance
+                 max(follow_distance, personal zone radius); the kick speed rises to catch up.
+- interest_now   interest0 * (floor + (1 - floor) exp(-t_free / habituation_s)) * (1 - wariness)
+- escape hazard  rate * closeness^2 * max(0, u - tolerance) / speed_scale * directness^k * (z / z0)
+                 * (1 + sens * wariness)  + zone_rate * directness (robot inside the personal zone)
+                 u = robot speed towards the fish, directness = u / |v_robot|, closeness = 1 - d / range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.config import TanksideConfig
+from controller.geometry import Tank
+from controller.sim.population import GuppyTraits
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_SQRT_HALF = math.sqrt(0.5)
+
+
+def wrap(a: float) -> float:
+    return (a + _PI) % _TWO_PI - _PI
+
+
+def kick_duration_s(tau_min_s: float, tau_mean_s: float, u1: float, u2: float) -> float:
+    """SPEC 11 (Calovi 2018): tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2), u1, u2 in (0, 1]."""
+    return tau_min_s - 0.5 * (tau_mean_s - tau_min_s) * math.log(u1 * u2)
+
+
+def wall_turn_rad(gamma: float, length_cm: float, epsilon: float, r_w_cm: float, theta_w_rad: float) -> float:
+    """SPEC 11 wall term: gamma * exp(-(r_w/l_w)^2) * sin(theta_w) * (1 + eps cos 2 theta_w).
+
+    theta_w = heading - direction towards the wall; a positive result turns counter-clockwise (away from a
+    wall on the right).
+    """
+    q = r_w_cm / length_cm
+    return gamma * math.exp(-q * q) * math.sin(theta_w_rad) * (1.0 + epsilon * math.cos(2.0 * theta_w_rad))
+
+
+def attraction_turn_rad(gamma: float, d0_cm: float, length_cm: float, d_cm: float, psi_rad: float) -> float:
+    """Calovi-form attraction: gamma * (d - d0)/d0 / (1 + (d/l)^2) * sin(psi); repulsive below d0."""
+    q = d_cm / length_cm
+    return gamma * (d_cm - d0_cm) / d0_cm / (1.0 + q * q) * math.sin(psi_rad)
+
+
+def alignment_turn_rad(gamma: float, length_cm: float, d_cm: float, dphi_rad: float) -> float:
+    """Calovi-form alignment: gamma * exp(-(d/l)^2) * sin(phi_other - phi)."""
+    q = d_cm / length_cm
+    return gamma * math.exp(-q * q) * math.sin(dphi_rad)
+
+
+def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
+                        tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
+                        zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float) -> float:
+    """The escape hazard (1/s) of SPEC 11's avoidance: faster, closer, more head-on -> more likely.
+
+    rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
+    + zone_rate * directness when the robot is inside the personal zone. directness in [0, 1].
+    """
+    if directness <= 0.0:
+        return 0.0
+    excess = approach_cm_s - tolerance_cm_s
+    h = 0.0
+    if excess > 0.0:
+        h = (rate_per_s * closeness * closeness * excess / speed_scale_cm_s * directness ** power
+             * zone_ratio)
+    if in_zone:
+        h += zone_rate_per_s * directness
+    return h * (1.0 + sensitisation * wariness)
+
+
+class Draws:
+    """Normal and uniform variates pre-drawn in blocks from one Generator: deterministic and cheap."""
+
+    __slots__ = ("_rng", "_block", "_normals", "_ni", "_uniforms", "_ui")
+
+    def __init__(self, rng: np.random.Generator, block: int = 4096) -> None:
+        self._rng = rng
+        self._block = block
+        self._normals: list[float] = []
+        self._ni = 0
+        self._uniforms: list[float] = []
+        self._ui = 0
+
+    def normal(self) -> float:
+        i = self._ni
+        if i >= len(self._normals):
+            self._normals = self._rng.standard_normal(self._block).tolist()
+            i = 0
+        self._ni = i + 1
+        return self._normals[i]
+
+    def uniform(self) -> float:
+        """In (0, 1]."""
+        i = self._ui
+        if i >= len(self._uniforms):
+            self._uniforms = (1.0 - self._rng.random(self._block)).tolist()
+            i = 0
+        self._ui = i + 1
+        return self._uniforms[i]
+
+
+class BoxState:
+    """The start box as the world sets it; shared by the world and its fish."""
+
+    __slots__ = ("box_present", "door_open", "lid_present")
+
+    def __init__(self, box_present: bool) -> None:
+        self.box_present = box_present
+        self.door_open = False
+        self.lid_present = box_present
+
+
+class SimulatedGuppy:
+    """One simulated fish. The world calls :meth:`step` once per control step."""
+
+    def __init__(self, cfg: TanksideConfig, traits: GuppyTraits, draws: Draws, tank: Tank, box: BoxState,
+                 x_cm: float, y_cm: float, heading_rad: float, in_box: bool) -> None:
+        g = cfg.guppy
+        dt = cfg.dt_s
+        self.dt_s = dt
+        self.traits = traits
+        self._d = draws
+        self._box = box
+        self.body_length_cm = traits.body_length_cm
+        # kinematics
+        self._decay = math.exp(-dt / g.coast_decay_s)
+        self._tau_min = g.kick_tau_min_s
+        self._tau_mean = g.kick_tau_mean_s
+        self._v_kick = traits.kick_speed_cm_s
+        self._v_kick_sd = g.kick_speed_kick_log_sd
+        self._rest_p = traits.rest_probability
+        self._rest_mean = g.rest_mean_s
+        self._v_rest = g.rest_kick_speed_cm_s
+        self._turn_steps = max(1, int(round(g.turn_spread_s / dt)))
+        self._jitter = g.heading_jitter_rad
+        # walls
+        self._hw = tank.half_width_cm
+        self._hh = tank.half_height_cm
+        self._lim_x = tank.half_width_cm - g.wall_clearance_cm
+        self._lim_y = tank.half_height_cm - g.wall_clearance_cm
+        self._gw, self._lw, self._ew = g.wall_gamma, g.wall_length_cm, g.wall_epsilon
+        self._gr, self._alpha = g.noise_gamma, g.noise_wall_alpha
+        # social
+        self._ga, self._la, self._d0 = g.attraction_gamma, g.attraction_length_cm, g.attraction_d0_cm
+        self._gal, self._lal = g.alignment_gamma, g.alignment_length_cm
+        self.school: list[SimulatedGuppy] = [self]
+        # replica
+        self._interest0 = traits.interest0
+        self._hab = traits.habituation_s
+        self._floor = g.interest_floor
+        self._rep_range = g.replica_range_cm
+        self._grep, self._garep = g.replica_attraction_gamma, g.replica_alignment_gamma
+        self._follow_d = g.follow_distance_cm
+        self._follow_gain = g.follow_gain_per_s
+        self._follow_vmax = g.follow_speed_max_cm_s
+        # avoidance
+        self._zone_r = traits.zone_radius_cm
+        self._z0 = g.zone_factor_initial
+        self._zmin, self._zmax = g.zone_factor_min, g.zone_factor_max
+        self._grow, self._shrink = traits.zone_grow, g.zone_shrink
+        self._tol = traits.tolerance_cm_s
+        self._threat_range = g.threat_range_cm
+        self._speed_scale = g.threat_speed_scale_cm_s
+        self._dpow = g.directness_power
+        self._esc_rate, self._zone_rate = g.escape_rate_per_s, g.zone_escape_rate_per_s
+        self._v_esc = g.escape_speed_cm_s
+        self._esc_sd = g.escape_heading_sd_rad
+        self._esc_steps = max(1, int(round(g.escape_turn_s / dt)))
+        self._refractory = g.escape_refractory_s
+        self._w_gain = g.wariness_gain
+        self._w_decay = math.exp(-dt / g.wariness_decay_s)
+        self._w_sens = g.wariness_sensitisation
+        # box
+        self._bcx, self._bcy = tank.box_corner
+        self._bsx, self._bsy = tank.sx, tank.sy
+        self._leg = tank.box_leg_cm
+        self._door_half = 0.5 * tank.door_width_cm - 0.25  # a guppy is about 0.5 cm wide
+        self._door_x, self._door_y = tank.door
+        nx, ny = tank.door_normal
+        self._exit_x, self._exit_y = self._door_x + 3.0 * nx, self._door_y + 3.0 * ny
+        self._emerge_rate = g.emergence_rate_per_s * traits.emergence_drive
+        self._emerge_pull = g.emergence_replica_pull
+        self._emerge_range = g.emergence_replica_range_cm
+        self._lid_urge = g.lid_urge_factor
+        self._patience = g.exit_patience_s
+        self._door_steer = g.door_steer
+
+        # state
+        self.x_cm = float(x_cm)
+        self.y_cm = float(y_cm)
+        self.heading_rad = wrap(float(heading_rad))
+        self.speed_cm_s = 0.0
+        self.t_s = 0.0
+        self.in_box = bool(in_box)
+        self.free_since_s = None if in_box else 0.0
+        self.zone_factor = self._z0
+        self.wariness = 0.0
+        self.escapes = 0
+        self.resting = False
+        self._rest_until = 0.0
+        self._turn_left = 0
+        self._turn_per_step = 0.0
+        self._kick_left = self._d.uniform() * self._tau_mean
+        self._refr_left = 0.0
+        self._exiting_until = -1.0
+        self._last_kick_t = 0.0
+
+    # -- derived -----------------------------------------------------------------------------------
+    def interest_now(self) -> float:
+        """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * (1 - wariness); 0 inside the box."""
+        if self.free_since_s is None:
+            return 0.0
+        fade = self._floor + (1.0 - self._floor) * math.exp(-(self.t_s - self.free_since_s) / self._hab)
+        return self._interest0 * fade * (1.0 - self.wariness)
+
+    @property
+    def zone_radius_cm(self) -> float:
+        return self._zone_r * self.zone_factor
+
+    # -- one control step --------------------------------------------------------------------------
+    def step(self, has_robot: bool, rx: float, ry: float, rvx: float, rvy: float, r_heading: float) -> None:
+        dt = self.dt_s
+        self.t_s += dt
+        x, y, h = self.x_cm, self.y_cm, self.heading_rad
+        box = self._box
+        if has_robot and not (self.in_box and box.box_present):
+            dx = x - rx
+            dy = y - ry
+            dist = math.sqrt(dx * dx + dy * dy) + 1e-9
+            z = self.zone_factor
+            in_zone = dist < self._zone_r * z
+            if in_zone:
+                z *= self._grow
+                if z > self._zmax:
+                    z = self._zmax
+            else:
+                z *= self._shrink
+                if z < self._zmin:
+                    z = self._zmin
+            self.zone_factor = z
+            if self._refr_left > 0.0:
+                self._refr_left -= dt
+            elif dist < self._threat_range:
+                u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
+                if u > 0.0:
+                    directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
+                    hz = escape_hazard_per_s(self._esc_rate, self._zone_rate, 1.0 - dist / self._threat_range,
+                                             u, self._tol, self._speed_scale, directness, self._dpow,
+                                             z / self._z0, in_zone, self._w_sens, self.wariness)
+                    if hz > 0.0 and self._d.uniform() < hz * dt:
+                        self._escape(dx, dy)
+        if self.wariness > 0.0:
+            self.wariness *= self._w_decay
+
+        self._kick_left -= dt
+        if self._kick_left <= 0.0:
+            self._kick(has_robot, rx, ry, rvx, rvy, r_heading)
+
+        # heading: the kick's spread turn plus jitter
+        h = self.heading_rad
+        if self._turn_left > 0:
+            h += self._turn_per_step
+            self._turn_left -= 1
+        if self._jitter > 0.0 and self.speed_cm_s > 0.5:
+            h += self._jitter * self._d.normal()
+        h = (h + _PI) % _TWO_PI - _PI
+        v = self.speed_cm_s * self._decay
+        self.speed_cm_s = v
+        nx = x + v * math.cos(h) * dt
+        ny = y + v * math.sin(h) * dt
+        # tank walls: stop at the wall and slide along it
+        lx, ly = self._lim_x, self._lim_y
+        if nx > lx or nx < -lx:
+            nx = lx if nx > lx else -lx
+            h = 0.5 * _PI if math.sin(h) >= 0.0 else -0.5 * _PI
+        if ny > ly or ny < -ly:
+            ny = ly if ny > ly else -ly
+            h = 0.0 if math.cos(h) >= 0.0 else _PI
+        if box.box_present:
+            nx, ny, h = self._box_collide(x, y, nx, ny, h)
+        self.x_cm, self.y_cm, self.heading_rad = nx, ny, h
+
+    def _box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
+        sx, sy = self._bsx, self._bsy
+        leg = self._leg
+        nu = (nx - self._bcx) * sx
+        nv = (ny - self._bcy) * sy
+        new_inside = nu + nv < leg
+        if new_inside == self.in_box:
+            return nx, ny, h
+        # crossing the hypotenuse: only through the open door
+        if self._box.door_open and abs(nu - nv) * _SQRT_HALF < self._door_half:
+            self.in_box = new_inside
+            if not new_inside and self.free_since_s is None:
+                self.free_since_s = self.t_s
+            return nx, ny, h
+        # blocked: stay and slide along the hypotenuse (direction (sx, -sy) / sqrt 2 or its opposite)
+        tx, ty = sx * _SQRT_HALF, -sy * _SQRT_HALF
+        if math.cos(h) * tx + math.sin(h) * ty < 0.0:
+            tx, ty = -tx, -ty
+        # at the acute corners of the triangle the slide would run into a tank wall: slide the other way
+        if abs(x + tx) > self._lim_x or abs(y + ty) > self._lim_y:
+            tx, ty = -tx, -ty
+        self.speed_cm_s *= 0.5
+        return x, y, math.atan2(ty, tx)
+
+    # -- heavier work, at kicks ----------------------------------------------------------------------
+    def _escape(self, dx: float, dy: float) -> None:
+        """A fast start away from the robot (dx, dy = fish - robot)."""
+        d = self._d
+        away = math.atan2(dy, dx) + self._esc_sd * d.normal()
+        turn = wrap(away - self.heading_rad) + self._wall_sum(self.x_cm, self.y_cm, away)[0]
+        self._turn_left = self._esc_steps
+        self._turn_per_step = turn / self._esc_steps
+        self.speed_cm_s = self._v_esc * math.exp(0.2 * d.normal())
+        self._kick_left = kick_duration_s(self._tau_min, self._tau_mean, d.uniform(), d.uniform())
+        self._refr_left = self._refractory
+        self.wariness += self._w_gain * (1.0 - self.wariness)
+        self.resting = False
+        self.escapes += 1
+
+    def _wall_sum(self, x: float, y: float, h: float) -> tuple[float, float]:
+        """(wall turn summed over the four walls and, if present, the box's hypotenuse; min wall distance)."""
+        gw, lw, ew = self._gw, self._lw, self._ew
+        reach = 3.0 * lw
+        turn = 0.0
+        rmin = 1e9
+        # (distance, direction towards the wall) for x = +hw, x = -hw, y = +hh, y = -hh
+        r = self._hw - x
+        if r < rmin:
+            rmin = r
+        if r < reach:
+            turn += wall_turn_rad(gw, lw, ew, r, wrap(h))
+        r = self._hw + x
+        if r < rmin:
+            rmin = r
+        if r < reach:
+            turn += wall_turn_rad(gw, lw, ew, r, wrap(h - _PI))
+        r = self._hh - y
+        if r < rmin:
+            rmin = r
+        if r < reach:
+            turn += wall_turn_rad(gw, lw, ew, r, wrap(h - 0.5 * _PI))
+        r = self._hh + y
+        if r < rmin:
+            rmin = r
+        if r < reach:
+            turn += wall_turn_rad(gw, lw, ew, r, wrap(h + 0.5 * _PI))
+        box = self._box
+        if box.box_present:
+            sx, sy = self._bsx, self._bsy
+            u = (x - self._bcx) * sx
+            v = (y - self._bcy) * sy
+            depth = (self._leg - u - v) * _SQRT_HALF  # > 0 inside
+            r = abs(depth)
+            at_door = box.door_open and abs(u - v) * _SQRT_HALF < self._door_half + 1.0
+            if r < reach and not at_door:
+                # direction towards the hypotenuse: out of the box (sx, sy) from inside, the opposite outside
+                wdir = math.atan2(sy, sx) if depth > 0.0 else math.atan2(-sy, -sx)
+                turn += wall_turn_rad(gw, lw, ew, r, wrap(h - wdir))
+                if r < rmin:
+                    rmin = r
+        return turn, rmin
+
+    def _kick(self, has_robot: bool, rx: float, ry: float, rvx: float, rvy: float, r_heading: float) -> None:
+        d = self._d
+        t = self.t_s
+        x, y, h = self.x_cm, self.y_cm, self.heading_rad
+        self._kick_left = kick_duration_s(self._tau_min, self._tau_mean, d.uniform(), d.uniform())
+        # pauses
+        if self.resting:
+            if t >= self._rest_until:
+                self.resting = False
+        elif d.uniform() < self._rest_p:
+            self.resting = True
+            self._rest_until = t - self._rest_mean * math.log(d.uniform())
+        wall, rmin = self._wall_sum(x, y, h)
+        q = rmin / self._lw
+        turn = wall + self._gr * (1.0 - self._alpha * math.exp(-q * q)) * d.normal()
+        v0 = (self._v_rest if self.resting else self._v_kick) * math.exp(self._v_kick_sd * d.normal())
+        # other fish
+        if len(self.school) > 1:
+            for o in self.school:
+                if o is self:
+                    continue
+                ox, oy = o.x_cm - x, o.y_cm - y
+                dd = math.sqrt(ox * ox + oy * oy) + 1e-9
+                psi = math.atan2(oy, ox) - h
+                turn += attraction_turn_rad(self._ga, self._d0, self._la, dd, psi)
+                turn += alignment_turn_rad(self._gal, self._lal, dd, o.heading_rad - h)
+        box = self._box
+        inside = self.in_box and box.box_present
+        # the replica
+        if has_robot and not inside:
+            interest = self.interest_now()
+            if interest > 0.01:
+                ox, oy = rx - x, ry - y
+                dd = math.sqrt(ox * ox + oy * oy) + 1e-9
+                if dd < self._rep_range:
+                    d0 = max(self._follow_d, self._zone_r * self.zone_factor)
+                    psi = math.atan2(oy, ox) - h
+                    turn += interest * attraction_turn_rad(self._grep, d0, self._rep_range, dd, psi)
+                    if rvx * rvx + rvy * rvy > 1.0:
+                        turn += interest * alignment_turn_rad(self._garep, self._rep_range, dd, r_heading - h)
+                    if dd > d0 and math.cos(psi) > 0.0:
+                        catch = self._follow_gain * (dd - d0) + math.sqrt(rvx * rvx + rvy * rvy)
+                        catch = interest * min(catch, self._follow_vmax)
+                        if catch > v0:
+                            v0 = catch
+                            self.resting = False
+        # leaving the start box
+        if inside and box.door_open:
+            if t < self._exiting_until:
+                bearing = math.atan2(self._exit_y - y, self._exit_x - x)
+                turn = (1.0 - self._door_steer) * turn + self._door_steer * wrap(bearing - h)
+                if v0 < self._v_kick:
+                    v0 = self._v_kick
+                self.resting = False
+            else:
+                rate = self._emerge_rate * (1.0 if box.lid_present else self._lid_urge)
+                if has_robot:
+                    ddx, ddy = rx - self._door_x, ry - self._door_y
+                    near = math.exp(-(ddx * ddx + ddy * ddy) / (self._emerge_range * self._emerge_range))
+                    rate *= 1.0 + self._emerge_pull * self._interest0 * near
+                if d.uniform() < rate * (t - self._last_kick_t):
+                    self._exiting_until = t + self._patience
+        self._last_kick_t = t
+        if turn > _PI:
+            turn = _PI
+        elif turn < -_PI:
+            turn = -_PI
+        n = self._turn_steps
+        self._turn_left = n
+        self._turn_per_step = turn / n
+        self.speed_cm_s = v0

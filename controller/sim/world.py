@@ -1,0 +1,138 @@
+"""The simulated tank (controller.world.World): guppies of SPEC 11 and the differential-drive robot of SPEC 7.
+
+    w = SimulatedWorld(cfg, rng, n_fish=1, with_robot=True, fish_in_box=True)
+    w.command(target_cm, speed_cap_cm_s); w.advance(); obs = w.observe()
+
+The observation is the truth (``truth_fish`` / ``truth_robot`` set too); the camera renderer
+(controller.sim.camera) reads ``box_present``, ``lid_present``, ``door_open``, ``fish_body_lengths_cm`` and
+the poses to draw a frame instead. Deterministic given the Generator: the population is drawn from it first,
+then the start poses, then every later random number in blocks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.config import TanksideConfig
+from controller.geometry import Tank, milling_centre
+from controller.robot.simulated import SimulatedRobot
+from controller.sim.guppy import BoxState, Draws, SimulatedGuppy
+from controller.sim.population import GuppyTraits, draw_population
+from controller.world import Observation, Pose
+
+
+class SimulatedWorld:
+    """Simulated fish and robot behind the World interface (one ``advance`` = one control step)."""
+
+    def __init__(self, cfg: TanksideConfig, rng: np.random.Generator, n_fish: int = 1, with_robot: bool = True,
+                 fish_in_box: bool = True, traits: list[GuppyTraits] | None = None) -> None:
+        if n_fish < 0:
+            raise ValueError("n_fish must be >= 0")
+        self.cfg = cfg
+        self.dt_s = cfg.dt_s
+        self.n_fish = int(n_fish)
+        self.has_robot = bool(with_robot)
+        self.tank = Tank.from_config(cfg.tank)
+        self.t_s = 0.0
+        self.step_index = 0
+        self._box = BoxState(box_present=bool(fish_in_box))
+        self.traits = list(traits) if traits is not None else draw_population(cfg.guppy, rng, self.n_fish)
+        if len(self.traits) != self.n_fish:
+            raise ValueError("traits must have one entry per fish")
+        draws = Draws(rng)
+        self.fish: list[SimulatedGuppy] = []
+        for tr in self.traits:
+            x, y = self._start_position(rng, fish_in_box, tr.body_length_cm)
+            h = float(rng.uniform(-math.pi, math.pi))
+            self.fish.append(SimulatedGuppy(cfg, tr, draws, self.tank, self._box, x, y, h, in_box=fish_in_box))
+        for f in self.fish:
+            f.school = self.fish
+        self.fish_body_lengths_cm = [f.body_length_cm for f in self.fish]
+        self.robot: SimulatedRobot | None = None
+        if self.has_robot:
+            cx, cy = milling_centre(self.tank, cfg.protocol)
+            r = 0.5 * cfg.protocol.milling_diameter_cm
+            # on the circle, on the far side from the door, heading along the circle (counter-clockwise)
+            nx, ny = self.tank.door_normal
+            x, y = cx + r * nx, cy + r * ny
+            self.robot = SimulatedRobot(cfg, self.tank, x, y, math.atan2(nx, -ny))
+        self._rx_prev = self.robot.x_cm if self.robot else 0.0
+        self._ry_prev = self.robot.y_cm if self.robot else 0.0
+
+    def _start_position(self, rng: np.random.Generator, in_box: bool, body_cm: float) -> tuple[float, float]:
+        tank = self.tank
+        margin = max(self.cfg.guppy.wall_clearance_cm, 0.5 * body_cm)
+        if in_box:
+            # uniform in the triangle, kept away from its sides
+            while True:
+                u, v = rng.uniform(margin, tank.box_leg_cm - margin, size=2)
+                if u + v < tank.box_leg_cm - 2.0 * margin:
+                    break
+            return (tank.box_corner[0] + tank.sx * u, tank.box_corner[1] + tank.sy * v)
+        lx = tank.half_width_cm - margin
+        ly = tank.half_height_cm - margin
+        return (float(rng.uniform(-lx, lx)), float(rng.uniform(-ly, ly)))
+
+    # -- read-only state for the renderer and the loop ---------------------------------------------
+    @property
+    def box_present(self) -> bool:
+        return self._box.box_present
+
+    @property
+    def lid_present(self) -> bool:
+        return self._box.lid_present
+
+    @property
+    def door_open(self) -> bool:
+        return self._box.door_open
+
+    # -- World interface ------------------------------------------------------------------------------
+    def observe(self) -> Observation:
+        fish = [Pose(f.x_cm, f.y_cm, f.heading_rad) for f in self.fish]
+        rob = self.robot
+        robot = Pose(rob.x_cm, rob.y_cm, rob.heading_rad) if rob is not None else None
+        return Observation(self.t_s, fish, robot, 1.0, list(fish), robot, [1.0] * len(fish))
+
+    def command(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:
+        if self.robot is not None:
+            self.robot.send(target_cm, speed_cap_cm_s)
+
+    def advance(self) -> None:
+        rob = self.robot
+        if rob is not None:
+            rob.step()
+            rx, ry, rh = rob.x_cm, rob.y_cm, rob.heading_rad
+            inv_dt = 1.0 / self.dt_s
+            rvx = (rx - self._rx_prev) * inv_dt
+            rvy = (ry - self._ry_prev) * inv_dt
+            self._rx_prev, self._ry_prev = rx, ry
+            for f in self.fish:
+                f.step(True, rx, ry, rvx, rvy, rh)
+        else:
+            for f in self.fish:
+                f.step(False, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.step_index += 1
+        self.t_s = self.step_index * self.dt_s
+
+    def set_door_open(self, is_open: bool) -> None:
+        self._box.door_open = bool(is_open)
+
+    def remove_lid(self) -> None:
+        self._box.lid_present = False
+
+    def remove_box(self) -> None:
+        box = self._box
+        box.box_present = False
+        box.lid_present = False
+        box.door_open = False
+        for f in self.fish:
+            if f.in_box:
+                f.in_box = False
+                if f.free_since_s is None:
+                    f.free_since_s = f.t_s
+
+    def close(self) -> None:
+        if self.robot is not None:
+            self.robot.close()
