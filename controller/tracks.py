@@ -255,8 +255,8 @@ def _read_tankside(ts: h5py.Group, track: Track) -> None:
     if pj is not None:
         track.params = json.loads(_attr_value(pj))
     else:
-        track.params = {k: _attr_value(v) for k, v in ts.attrs.items() if k != "summary_json"}
-    sj = ts.attrs.get("summary_json")
+        track.params = {k: _attr_value(v) for k, v in ts.attrs.items() if k not in ("summary_json", "summary")}
+    sj = ts.attrs.get("summary_json", ts.attrs.get("summary"))
     if sj is not None:
         track.summary = json.loads(_attr_value(sj))
     if "truth" in ts:

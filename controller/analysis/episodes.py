@@ -1,0 +1,71 @@
+"""Follow episodes (SPEC 8).
+
+Raw following is ``lead AND O_t > threshold``. Gaps shorter than ``bridge_steps`` between two stretches
+of following are bridged (binary closing with a flat element of ``bridge_steps``), then episodes shorter
+than ``min_steps`` are dropped (binary opening with a flat element of ``min_steps``).
+
+The borders need care. ``scipy.ndimage`` treats everything outside the array as False
+(``border_value=0``): a closing would then erode stretches that touch the ends, and an opening would drop
+an episode the trial cut short. SPEC 8 keeps episodes touching the trial's start or end, because their
+true length is unknown (censored): so the mask is padded with False before the closing (no gap between
+the border and an episode is ever "bridged"), and a stretch touching either end survives the opening
+whatever its length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The True stretches of a 1-D mask as (start, end) index pairs, end exclusive."""
+    m = np.asarray(mask, dtype=bool).ravel()
+    if m.size == 0:
+        return []
+    d = np.diff(np.concatenate(([False], m, [False])).astype(np.int8))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def bridge_gaps(mask: np.ndarray, bridge_steps: int) -> np.ndarray:
+    """Binary closing (SPEC 8): fill False gaps shorter than ``bridge_steps`` between two True stretches."""
+    m = np.asarray(mask, dtype=bool).ravel()
+    if bridge_steps <= 1 or m.size == 0:
+        return m.copy()
+    pad = bridge_steps + 1
+    padded = np.concatenate((np.zeros(pad, bool), m, np.zeros(pad, bool)))
+    closed = ndimage.binary_closing(padded, structure=np.ones(bridge_steps, dtype=bool))
+    return closed[pad:-pad]
+
+
+def drop_short(mask: np.ndarray, min_steps: int) -> np.ndarray:
+    """Binary opening (SPEC 8): drop True stretches shorter than ``min_steps``, except those touching
+    the first or the last sample (kept whatever their length)."""
+    m = np.asarray(mask, dtype=bool).ravel()
+    if min_steps <= 1 or m.size == 0:
+        return m.copy()
+    opened = ndimage.binary_opening(m, structure=np.ones(min_steps, dtype=bool))
+    # restore the stretches the border cut short (ndimage's border_value=0 erodes them)
+    for start, end in runs(m):
+        if start == 0 or end == m.size:
+            opened[start:end] = True
+    return opened
+
+
+def follow_mask(lead_mask, follow_score, threshold: float, bridge_steps: int, min_steps: int) -> np.ndarray:
+    """SPEC 8: (lead AND O > threshold), closed with ``bridge_steps``, opened with ``min_steps``."""
+    lead = np.asarray(lead_mask, dtype=bool).ravel()
+    o = np.asarray(follow_score, dtype=np.float64).ravel()
+    if lead.shape != o.shape:
+        raise ValueError(f"lead_mask and follow_score differ in length: {lead.size} and {o.size}")
+    with np.errstate(invalid="ignore"):
+        raw = lead & (o > threshold)  # NaN scores never count as following
+    return drop_short(bridge_gaps(raw, bridge_steps), min_steps)
+
+
+def follow_episodes(lead_mask, follow_score, threshold: float, bridge_steps: int,
+                    min_steps: int) -> list[tuple[int, int]]:
+    """SPEC 8 follow episodes as (start, end) step indices, end exclusive."""
+    return runs(follow_mask(lead_mask, follow_score, threshold, bridge_steps, min_steps))
