@@ -1,0 +1,116 @@
+"""The FastAPI app: ``create_app(settings)`` and its lifespan.
+
+At start the lifespan applies the database migrations, marks trials left running by a crash as
+interrupted (their tracks read and analysed) and starts the tank controller service. At shutdown a
+running trial is ended and stored as interrupted.
+
+Run it with ``tankside serve`` or with any ASGI server:
+``uvicorn server.app:create_app --factory`` (settings from TANKSIDE_* variables, server/settings.py).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from sqlalchemy.exc import IntegrityError
+
+from controller import __version__
+from controller.config import load_config
+from server import db
+from server.live import TelemetryHub
+from server.routes import experiments, fish, health, live, trials
+from server.settings import ServiceConfig
+from server.tank import TankService
+
+log = logging.getLogger("tankside.service")
+
+
+def _field(loc) -> str:
+    parts = [str(p) for p in loc if p not in ("body", "query", "path")]
+    return ".".join(parts) or "body"
+
+
+def _reason(msg: str) -> str:
+    return msg.removeprefix("Value error, ")
+
+
+async def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
+    errors = [{"field": _field(e.get("loc", ())), "reason": _reason(e.get("msg", "invalid"))} for e in exc.errors()]
+    detail = "; ".join(f"{e['field']}: {e['reason']}" for e in errors)
+    return JSONResponse({"detail": detail, "errors": errors}, status_code=422)
+
+
+async def _integrity_error(_request: Request, exc: IntegrityError) -> JSONResponse:
+    return JSONResponse({"detail": f"conflicts with stored data: {str(exc.orig).splitlines()[0]}"}, status_code=409)
+
+
+def create_app(settings: ServiceConfig | None = None) -> FastAPI:
+    """The service. ``settings`` default: from the TANKSIDE_* environment variables."""
+    settings = (settings or ServiceConfig.from_env()).check()
+    cfg = load_config(settings.config_path)
+    hub = TelemetryHub()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        settings.tracks_dir.mkdir(parents=True, exist_ok=True)
+        await asyncio.to_thread(db.upgrade, settings.database_url)
+        engine = db.make_engine(settings.database_url)
+        tank = TankService(settings, engine, hub, cfg, asyncio.get_running_loop())
+        interrupted = await asyncio.to_thread(tank.recover)
+        if interrupted:
+            log.warning("trials %s were running when the service last stopped: marked interrupted", interrupted)
+        app.state.engine = engine
+        app.state.tank = tank
+        # Plug-ins of the live stream go here, e.g. the 3-D viewer (server/viewer.py):
+        #   viewer = start_viewer(host, port); hub.subscribers.append(viewer.update); tank.viewer_url = viewer.url
+        try:
+            yield
+        finally:
+            await asyncio.to_thread(tank.shutdown)
+            engine.dispose()
+
+    app = FastAPI(
+        title="Tankside",
+        version=__version__,
+        description="Closed-loop leadership experiments with a robot fish: fish, experiments, the trial "
+        "queue, the tank controller and its live stream. See docs/api.md.",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.hub = hub
+    app.add_exception_handler(RequestValidationError, _validation_error)
+    app.add_exception_handler(IntegrityError, _integrity_error)
+    for r in (health, fish, experiments, trials, live):
+        app.include_router(r.router)
+    _mount_web(app, settings.resolved_web_dir)
+    return app
+
+
+def _mount_web(app: FastAPI, web: Path) -> None:
+    """The browser panel: web/ at /, and web/node_modules/<pkg>/ at /vendor/<pkg>/ (dist/ first)."""
+    modules = web / "node_modules"
+
+    @app.get("/vendor/{package}/{path:path}", include_in_schema=False)
+    def vendor(package: str, path: str):
+        root = modules / package
+        for base in (root / "dist", root):
+            f = (base / path).resolve()
+            if f.is_file() and f.is_relative_to(modules.resolve()):
+                return FileResponse(f)
+        raise HTTPException(404, f"/vendor/{package}/{path} not found (is the panel built? see docs/service.md)")
+
+    if (web / "index.html").is_file():
+        app.mount("/", StaticFiles(directory=web, html=True), name="web")
+    else:
+        @app.get("/", include_in_schema=False)
+        def root():
+            return {"service": "tankside", "version": __version__, "api": "/docs",
+                    "panel": "not built (web/index.html missing)"}

@@ -1,0 +1,268 @@
+"""Tables and API schemas (SQLModel): for each resource Base -> Create / Update -> table -> Public.
+
+Tables: fish, body_size, experiment, trial, trial_event. Times are stored as UTC and sent with a "Z".
+The schema itself is created by migrations/versions/0001_initial.py; keep the two in step
+(tests/test_migrations.py compares them).
+"""
+
+from __future__ import annotations
+
+from datetime import date, datetime, timezone
+from typing import Annotated, Any, Literal
+
+from pydantic import ConfigDict, PlainSerializer, field_validator, model_validator
+from sqlalchemy import JSON, Column, Index, text
+from sqlmodel import Field, SQLModel
+
+CONTROL_MODES = ("fixed", "random", "inverse")
+MODES = ("competent", *CONTROL_MODES)
+TRIAL_STATUSES = ("queued", "running", "completed", "stopped", "aborted", "interrupted")
+FINISHED_STATUSES = ("completed", "stopped", "aborted", "interrupted")
+ACK_KINDS = ("door_opened", "lid_removed", "box_removed")
+EVENT_TYPES = (*ACK_KINDS, "note")
+
+ControlMode = Literal["fixed", "random", "inverse"]
+Mode = Literal["competent", "fixed", "random", "inverse"]
+Sex = Literal["female", "male", "unknown"]
+
+# SQL conditions shared by the tables' partial unique indexes and by scheduling (text, so that the
+# migration can use exactly the same).
+TRIAL_HOLDS_FISH_SQL = "NOT (status = 'aborted' AND started_at IS NULL)"
+TRIAL_RUNNING_SQL = "status = 'running'"
+
+
+def utcnow() -> datetime:
+    """Now, in UTC (aware; the database gives times back in UTC)."""
+    return datetime.now(timezone.utc)
+
+
+def _utc_iso(d: datetime | None) -> str | None:
+    if d is None:
+        return None
+    if d.tzinfo is not None:
+        d = d.astimezone(timezone.utc).replace(tzinfo=None)
+    return d.isoformat(timespec="milliseconds") + "Z"
+
+
+UTCDateTime = Annotated[datetime, PlainSerializer(_utc_iso, return_type=str)]
+
+
+class _Input(SQLModel):
+    """Request bodies refuse unknown keys, so a typo is a 422 naming the key."""
+
+    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True)
+
+
+# -------------------------------------------------------------------------------------------- fish
+class FishBase(SQLModel):
+    tag: str = Field(min_length=1, max_length=64)
+    holding_tank: str | None = Field(default=None, max_length=64)
+    sex: str | None = Field(default=None, max_length=16)
+    arrived_on: date | None = None
+    notes: str | None = Field(default=None, max_length=2000)
+
+
+class FishCreate(FishBase, _Input):
+    tag: str = Field(min_length=1, max_length=64)
+    sex: Sex | None = None
+
+
+class FishUpdate(_Input):
+    tag: str | None = Field(default=None, min_length=1, max_length=64)
+    holding_tank: str | None = Field(default=None, max_length=64)
+    sex: Sex | None = None
+    arrived_on: date | None = None
+    notes: str | None = Field(default=None, max_length=2000)
+
+
+class Fish(FishBase, table=True):
+    id: int | None = Field(default=None, primary_key=True)
+    tag: str = Field(max_length=64, unique=True, index=True)
+    created_at: datetime = Field(default_factory=utcnow)
+
+
+class FishPublic(FishBase):
+    id: int
+    created_at: UTCDateTime
+    trial_id: int | None = None  # the trial that holds this fish (queued, running or done), if any
+    trial_status: str | None = None
+    standard_length_mm: float | None = None  # the latest body size
+
+
+# -------------------------------------------------------------------------------------- body sizes
+class BodySizeBase(SQLModel):
+    standard_length_mm: float = Field(ge=5.0, le=80.0)
+
+
+class BodySizeCreate(BodySizeBase, _Input):
+    notes: str | None = Field(default=None, max_length=500)
+
+
+class BodySize(BodySizeBase, table=True):
+    __tablename__ = "body_size"
+
+    id: int | None = Field(default=None, primary_key=True)
+    fish_id: int = Field(foreign_key="fish.id", index=True, ondelete="CASCADE")
+    measured_at: datetime = Field(default_factory=utcnow)
+    notes: str | None = Field(default=None, max_length=500)
+
+
+class BodySizePublic(BodySizeBase):
+    id: int
+    fish_id: int
+    measured_at: UTCDateTime
+    notes: str | None = None
+
+
+# ------------------------------------------------------------------------------------- experiments
+class ExperimentBase(SQLModel):
+    name: str = Field(min_length=1, max_length=120)
+    control_mode: str = Field(max_length=16)
+    trial_duration_s: float = Field(default=600.0, gt=0, le=24 * 3600)
+    first_mode: str = Field(default="competent", max_length=16)
+    description: str | None = Field(default=None, max_length=2000)
+
+
+class ExperimentCreate(ExperimentBase, _Input):
+    name: str = Field(min_length=1, max_length=120)
+    control_mode: ControlMode
+    first_mode: Mode = "competent"
+
+    @model_validator(mode="after")
+    def _first_mode_is_one_of_the_two(self) -> "ExperimentCreate":
+        if self.first_mode not in ("competent", self.control_mode):
+            raise ValueError(
+                f"first_mode must be 'competent' or the control mode {self.control_mode!r}, "
+                f"not {self.first_mode!r}"
+            )
+        return self
+
+
+class ExperimentUpdate(_Input):
+    name: str | None = Field(default=None, min_length=1, max_length=120)
+    description: str | None = Field(default=None, max_length=2000)
+
+
+class Experiment(ExperimentBase, table=True):
+    id: int | None = Field(default=None, primary_key=True)
+    name: str = Field(max_length=120, unique=True, index=True)
+    created_at: datetime = Field(default_factory=utcnow)
+
+
+class ExperimentPublic(ExperimentBase):
+    id: int
+    created_at: UTCDateTime
+    modes: list[str]  # [competent, control_mode]
+    counts: dict[str, dict[str, int]]  # mode -> status -> number of trials
+    next_mode: str  # the mode the next queued trial gets
+
+
+# ------------------------------------------------------------------------------------------ trials
+class Trial(SQLModel, table=True):
+    """One fish's trial in one experiment. ``id`` is also the queue order."""
+
+    __table_args__ = (
+        # A fish is held by at most one trial (one that was never started and then aborted frees it).
+        Index("uq_trial_fish_held", "fish_id", unique=True,
+              sqlite_where=text(TRIAL_HOLDS_FISH_SQL), postgresql_where=text(TRIAL_HOLDS_FISH_SQL)),
+        # One trial at a time: at most one row is running.
+        Index("uq_trial_one_running", "status", unique=True,
+              sqlite_where=text(TRIAL_RUNNING_SQL), postgresql_where=text(TRIAL_RUNNING_SQL)),
+    )
+
+    id: int | None = Field(default=None, primary_key=True)
+    experiment_id: int = Field(foreign_key="experiment.id", index=True)
+    fish_id: int = Field(foreign_key="fish.id", index=True)
+    mode: str = Field(max_length=16)
+    status: str = Field(default="queued", max_length=16, index=True)
+    seed: int
+    created_at: datetime = Field(default_factory=utcnow)
+    started_at: datetime | None = None
+    ended_at: datetime | None = None
+    end_reason: str | None = Field(default=None, max_length=500)
+    track_file: str | None = Field(default=None, max_length=500)  # relative to the data folder
+    summary: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))
+
+
+class TrialQueue(_Input):
+    fish_id: int | None = Field(default=None, ge=1)
+
+
+class TrialBatch(_Input):
+    count: int | None = Field(default=None, ge=1, le=200)
+    fish_ids: list[int] | None = Field(default=None, min_length=1, max_length=200)
+
+    @model_validator(mode="after")
+    def _one_of(self) -> "TrialBatch":
+        if (self.count is None) == (self.fish_ids is None):
+            raise ValueError("give either count or fish_ids")
+        if self.fish_ids is not None and len(set(self.fish_ids)) != len(self.fish_ids):
+            raise ValueError("fish_ids lists a fish twice")
+        return self
+
+
+class PromptPublic(SQLModel):
+    kind: str
+    text: str
+    due_at_s: float | None
+    acknowledged: bool
+
+
+class TrialEventPublic(SQLModel):
+    t_s: float | None
+    type: str
+    text: str
+
+
+class TrialPublic(SQLModel):
+    id: int
+    experiment_id: int
+    fish_id: int
+    fish_tag: str
+    mode: str
+    status: str
+    queue_position: int | None
+    seed: int
+    created_at: UTCDateTime
+    started_at: UTCDateTime | None
+    ended_at: UTCDateTime | None
+    end_reason: str | None
+    track_available: bool
+    prompts: list[PromptPublic]
+    events: list[TrialEventPublic]
+    summary: dict[str, Any] | None
+
+
+# ------------------------------------------------------------------------------------ trial events
+class TrialEventCreate(_Input):
+    type: Literal["door_opened", "lid_removed", "box_removed", "note"]
+    text: str | None = Field(default=None, max_length=2000)
+
+    @field_validator("text")
+    @classmethod
+    def _strip(cls, v: str | None) -> str | None:
+        return v.strip() if v is not None else None
+
+    @model_validator(mode="after")
+    def _note_has_text(self) -> "TrialEventCreate":
+        if self.type == "note" and not self.text:
+            raise ValueError("a note needs a text")
+        return self
+
+
+class TrialEvent(SQLModel, table=True):
+    """The trial's record of prompts, acknowledgements, phase changes and notes.
+
+    ``t_s`` is the time in the track (s since the fish was placed in the box); None for entries made
+    outside a running trial (notes before or after). ``source``: controller or api.
+    """
+
+    __tablename__ = "trial_event"
+
+    id: int | None = Field(default=None, primary_key=True)
+    trial_id: int = Field(foreign_key="trial.id", index=True, ondelete="CASCADE")
+    t_s: float | None = None
+    type: str = Field(max_length=32)
+    text: str = Field(default="", max_length=2000)
+    source: str = Field(default="controller", max_length=16)
+    created_at: datetime = Field(default_factory=utcnow)

@@ -1,0 +1,1 @@
+"""The REST API, one module per resource (fish, experiments, trials, live, health)."""

@@ -1,0 +1,116 @@
+"""/api/experiments: set up experiments and queue their trials (mode alternation: server/scheduling.py)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, Request
+from sqlalchemy.exc import IntegrityError
+from sqlmodel import col, select
+
+from server.deps import AuthDep, SessionDep
+from server.models import (
+    Experiment,
+    ExperimentCreate,
+    ExperimentPublic,
+    ExperimentUpdate,
+    Trial,
+    TrialBatch,
+    TrialPublic,
+    TrialQueue,
+)
+from server.scheduling import Conflict, NotFound, pick_fish, queue_trials
+from server.views import experiment_public, trials_public
+
+router = APIRouter(prefix="/api/experiments", tags=["experiments"], dependencies=[AuthDep])
+
+
+def get_experiment_or_404(session, experiment_id: int) -> Experiment:
+    exp = session.get(Experiment, experiment_id)
+    if exp is None:
+        raise HTTPException(404, f"experiment {experiment_id} not found")
+    return exp
+
+
+def _name_taken(session, name: str, other_than: int | None = None) -> None:
+    found = session.exec(select(Experiment).where(Experiment.name == name)).first()
+    if found is not None and found.id != other_than:
+        raise HTTPException(409, f"an experiment named {name!r} exists already (experiment {found.id})")
+
+
+@router.post("", response_model=ExperimentPublic, status_code=201)
+def create_experiment(body: ExperimentCreate, session: SessionDep):
+    _name_taken(session, body.name)
+    exp = Experiment.model_validate(body)
+    session.add(exp)
+    try:
+        session.commit()
+    except IntegrityError:
+        session.rollback()
+        raise HTTPException(409, f"an experiment named {body.name!r} exists already") from None
+    session.refresh(exp)
+    return experiment_public(session, exp)
+
+
+@router.get("", response_model=list[ExperimentPublic])
+def list_experiments(session: SessionDep):
+    return [experiment_public(session, e) for e in session.exec(select(Experiment).order_by(col(Experiment.id)))]
+
+
+@router.get("/{experiment_id}", response_model=ExperimentPublic)
+def get_experiment(experiment_id: int, session: SessionDep):
+    return experiment_public(session, get_experiment_or_404(session, experiment_id))
+
+
+@router.patch("/{experiment_id}", response_model=ExperimentPublic)
+def update_experiment(experiment_id: int, body: ExperimentUpdate, session: SessionDep):
+    exp = get_experiment_or_404(session, experiment_id)
+    data = body.model_dump(exclude_unset=True)
+    if "name" in data:
+        if data["name"] is None:
+            raise HTTPException(422, "name: an experiment needs a name")
+        _name_taken(session, data["name"], other_than=exp.id)
+    exp.sqlmodel_update(data)
+    session.add(exp)
+    session.commit()
+    session.refresh(exp)
+    return experiment_public(session, exp)
+
+
+def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None):
+    try:
+        fish = pick_fish(session, fish_ids, count)
+        trials = queue_trials(session, exp, fish)
+        session.commit()
+    except NotFound as err:
+        session.rollback()
+        raise HTTPException(404, str(err)) from None
+    except Conflict as err:
+        session.rollback()
+        raise HTTPException(409, str(err)) from None
+    except IntegrityError:  # another request queued the same fish at the same moment
+        session.rollback()
+        raise HTTPException(409, "a fish was queued by another request at the same time; try again") from None
+    for t in trials:
+        session.refresh(t)
+    return trials_public(session, trials, request.app.state.settings.data_dir)
+
+
+@router.post("/{experiment_id}/trials", response_model=TrialPublic, status_code=201)
+def queue_trial(experiment_id: int, request: Request, session: SessionDep, body: TrialQueue | None = None):
+    """Queue one trial: for ``fish_id``, or without it for the next fish due."""
+    exp = get_experiment_or_404(session, experiment_id)
+    fish_id = body.fish_id if body else None
+    return _queue(request, session, exp, [fish_id] if fish_id is not None else None, None if fish_id else 1)[0]
+
+
+@router.post("/{experiment_id}/trials/batch", response_model=list[TrialPublic], status_code=201)
+def queue_batch(experiment_id: int, body: TrialBatch, request: Request, session: SessionDep):
+    """Queue several trials in one transaction: ``count`` fish due, or the listed ``fish_ids``."""
+    exp = get_experiment_or_404(session, experiment_id)
+    return _queue(request, session, exp, body.fish_ids, body.count)
+
+
+@router.get("/{experiment_id}/trials", response_model=list[TrialPublic])
+def list_experiment_trials(experiment_id: int, request: Request, session: SessionDep):
+    exp = get_experiment_or_404(session, experiment_id)
+    rows = list(session.exec(select(Trial).where(Trial.experiment_id == exp.id).order_by(col(Trial.id))))
+    return trials_public(session, rows, request.app.state.settings.data_dir)

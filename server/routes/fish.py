@@ -1,0 +1,113 @@
+"""/api/fish: register fish, list the fish due, body sizes."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, Query, Response
+from sqlalchemy.exc import IntegrityError
+from sqlmodel import col, select
+
+from server.deps import AuthDep, SessionDep
+from server.models import BodySize, BodySizeCreate, BodySizePublic, Fish, FishCreate, FishPublic, FishUpdate, Trial
+from server.scheduling import due_fish
+from server.views import fish_public
+
+router = APIRouter(prefix="/api/fish", tags=["fish"], dependencies=[AuthDep])
+
+
+def get_fish_or_404(session, fish_id: int) -> Fish:
+    fish = session.get(Fish, fish_id)
+    if fish is None:
+        raise HTTPException(404, f"fish {fish_id} not found")
+    return fish
+
+
+def _tag_taken(session, tag: str, other_than: int | None = None) -> None:
+    q = select(Fish).where(Fish.tag == tag)
+    found = session.exec(q).first()
+    if found is not None and found.id != other_than:
+        raise HTTPException(409, f"a fish with tag {tag!r} is already registered (fish {found.id})")
+
+
+@router.post("", response_model=FishPublic, status_code=201)
+def register_fish(body: FishCreate, session: SessionDep):
+    _tag_taken(session, body.tag)
+    fish = Fish.model_validate(body)
+    session.add(fish)
+    try:
+        session.commit()
+    except IntegrityError:
+        session.rollback()
+        raise HTTPException(409, f"a fish with tag {body.tag!r} is already registered") from None
+    session.refresh(fish)
+    return fish_public(session, fish)
+
+
+@router.get("", response_model=list[FishPublic])
+def list_fish(
+    session: SessionDep,
+    due: bool | None = Query(None, description="true: only fish due (never tested, not queued), oldest arrival first"),
+):
+    if due:
+        rows = due_fish(session)
+    else:
+        rows = list(session.exec(select(Fish).order_by(col(Fish.id))))
+        if due is False:
+            due_ids = {f.id for f in due_fish(session)}
+            rows = [f for f in rows if f.id not in due_ids]
+    return [fish_public(session, f) for f in rows]
+
+
+@router.get("/{fish_id}", response_model=FishPublic)
+def get_fish(fish_id: int, session: SessionDep):
+    return fish_public(session, get_fish_or_404(session, fish_id))
+
+
+@router.patch("/{fish_id}", response_model=FishPublic)
+def update_fish(fish_id: int, body: FishUpdate, session: SessionDep):
+    fish = get_fish_or_404(session, fish_id)
+    data = body.model_dump(exclude_unset=True)
+    if "tag" in data:
+        if data["tag"] is None:
+            raise HTTPException(422, "tag: a fish needs a tag")
+        _tag_taken(session, data["tag"], other_than=fish.id)
+    fish.sqlmodel_update(data)
+    session.add(fish)
+    try:
+        session.commit()
+    except IntegrityError:
+        session.rollback()
+        raise HTTPException(409, f"a fish with tag {data.get('tag')!r} is already registered") from None
+    session.refresh(fish)
+    return fish_public(session, fish)
+
+
+@router.delete("/{fish_id}", status_code=204)
+def delete_fish(fish_id: int, session: SessionDep):
+    fish = get_fish_or_404(session, fish_id)
+    trial = session.exec(select(Trial).where(Trial.fish_id == fish.id).order_by(col(Trial.id))).first()
+    if trial is not None:
+        raise HTTPException(409, f"fish {fish.id} ({fish.tag}) has trial {trial.id} ({trial.status}); "
+                                 "a fish with a trial is kept")
+    for size in session.exec(select(BodySize).where(BodySize.fish_id == fish.id)):
+        session.delete(size)
+    session.delete(fish)
+    session.commit()
+    return Response(status_code=204)
+
+
+@router.post("/{fish_id}/body-sizes", response_model=BodySizePublic, status_code=201)
+def add_body_size(fish_id: int, body: BodySizeCreate, session: SessionDep):
+    fish = get_fish_or_404(session, fish_id)
+    size = BodySize(fish_id=fish.id, standard_length_mm=body.standard_length_mm, notes=body.notes)
+    session.add(size)
+    session.commit()
+    session.refresh(size)
+    return size
+
+
+@router.get("/{fish_id}/body-sizes", response_model=list[BodySizePublic])
+def list_body_sizes(fish_id: int, session: SessionDep):
+    fish = get_fish_or_404(session, fish_id)
+    return list(session.exec(
+        select(BodySize).where(BodySize.fish_id == fish.id).order_by(col(BodySize.measured_at), col(BodySize.id))
+    ))

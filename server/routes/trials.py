@@ -1,0 +1,142 @@
+"""/api/trials: the queue, starting and ending trials, acknowledgements and notes, tracks and traces."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse
+from sqlmodel import col, select
+
+from server.deps import AuthDep, SessionDep, TankDep
+from server.models import ACK_KINDS, Trial, TrialEvent, TrialEventCreate, TrialPublic
+from server.scheduling import Conflict, NotFound
+from server.tank import trace_from_track
+from server.views import trial_public, trials_public
+
+router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[AuthDep])
+
+Status = Literal["queued", "running", "completed", "stopped", "aborted", "interrupted"]
+
+
+def get_trial_or_404(session, trial_id: int) -> Trial:
+    trial = session.get(Trial, trial_id)
+    if trial is None:
+        raise HTTPException(404, f"trial {trial_id} not found")
+    return trial
+
+
+def _public(request: Request, session, trial_id: int) -> TrialPublic:
+    session.expire_all()
+    return trial_public(session, get_trial_or_404(session, trial_id), request.app.state.settings.data_dir)
+
+
+def _control(fn, *args, **kw) -> None:
+    try:
+        fn(*args, **kw)
+    except NotFound as err:
+        raise HTTPException(404, str(err)) from None
+    except Conflict as err:
+        raise HTTPException(409, str(err)) from None
+
+
+@router.get("", response_model=list[TrialPublic])
+def list_trials(
+    request: Request,
+    session: SessionDep,
+    status: Status | None = Query(None),
+    experiment_id: int | None = Query(None, ge=1),
+):
+    """All trials in queue order (the order they were queued), optionally filtered."""
+    q = select(Trial)
+    if status is not None:
+        q = q.where(Trial.status == status)
+    if experiment_id is not None:
+        q = q.where(Trial.experiment_id == experiment_id)
+    rows = list(session.exec(q.order_by(col(Trial.id))))
+    return trials_public(session, rows, request.app.state.settings.data_dir)
+
+
+@router.get("/{trial_id}", response_model=TrialPublic)
+def get_trial(trial_id: int, request: Request, session: SessionDep):
+    return _public(request, session, trial_id)
+
+
+@router.post("/{trial_id}/start", response_model=TrialPublic)
+def start_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
+    """Start a queued trial (409 while another runs or if this one is not queued)."""
+    _control(tank.start, trial_id)
+    return _public(request, session, trial_id)
+
+
+@router.post("/{trial_id}/stop", response_model=TrialPublic)
+def stop_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
+    """End the running trial early; its data are kept and analysed (status stopped)."""
+    _control(tank.stop, trial_id)
+    return _public(request, session, trial_id)
+
+
+@router.post("/{trial_id}/abort", response_model=TrialPublic)
+def abort_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
+    """Abort a running trial (track kept, trial does not count) or take a queued one off the queue."""
+    _control(tank.stop, trial_id, abort=True)
+    return _public(request, session, trial_id)
+
+
+@router.post("/{trial_id}/events", response_model=TrialPublic, status_code=201)
+def add_event(trial_id: int, body: TrialEventCreate, request: Request, session: SessionDep, tank: TankDep):
+    """An acknowledgement (door_opened, lid_removed, box_removed) of a pending prompt of the running
+    trial, or a note (any trial). The acknowledgement is recorded by the controller at its next step."""
+    get_trial_or_404(session, trial_id)
+    if body.type in ACK_KINDS:
+        _control(tank.acknowledge, trial_id, body.type)
+        if body.text:
+            session.add(TrialEvent(trial_id=trial_id, t_s=tank.note_time_s(trial_id), type="note",
+                                   text=f"{body.type}: {body.text}", source="api"))
+            session.commit()
+    else:
+        session.add(TrialEvent(trial_id=trial_id, t_s=tank.note_time_s(trial_id), type="note",
+                               text=body.text or "", source="api"))
+        session.commit()
+    return _public(request, session, trial_id)
+
+
+@router.get("/{trial_id}/track", response_class=FileResponse,
+            responses={200: {"content": {"application/x-hdf5": {}}, "description": "the track file"}})
+def download_track(trial_id: int, request: Request, session: SessionDep):
+    """The trial's track file (robofish HDF5). 409 while the trial runs, 404 if there is none."""
+    trial = get_trial_or_404(session, trial_id)
+    if trial.status == "running":
+        raise HTTPException(409, f"trial {trial_id} is running; its track can be downloaded when it has ended")
+    if trial.track_file is None:
+        raise HTTPException(404, f"trial {trial_id} has no track (status {trial.status})")
+    path = request.app.state.settings.data_dir / trial.track_file
+    if not path.is_file():
+        raise HTTPException(404, f"the track file of trial {trial_id} is missing from the data folder")
+    return FileResponse(path, media_type="application/x-hdf5", filename=path.name)
+
+
+@router.get("/{trial_id}/trace")
+async def trial_trace(trial_id: int, request: Request, tank: TankDep):
+    """The recorded traces (t_s, phase, carefulness, scores, fish_xy, robot_xy) at <= 5 Hz."""
+    live = tank.trace(trial_id)
+    if live is not None:
+        return {"trial_id": trial_id, "running": True, **live}
+
+    def from_track():
+        from sqlmodel import Session
+
+        from controller.tracks import TrackError
+
+        with Session(request.app.state.engine) as s:
+            trial = get_trial_or_404(s, trial_id)
+            if trial.track_file is None:
+                raise HTTPException(404, f"trial {trial_id} has no track yet (status {trial.status})")
+            path = request.app.state.settings.data_dir / trial.track_file
+        try:
+            return {"trial_id": trial_id, "running": False, **trace_from_track(path)}
+        except (TrackError, OSError) as err:
+            raise HTTPException(409, f"the track of trial {trial_id} cannot be read: {err}") from None
+
+    return await run_in_threadpool(from_track)

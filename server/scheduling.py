@@ -1,0 +1,128 @@
+"""Which fish is due and which mode the next trial gets (SPEC 2; issue 4 "Mode alternation").
+
+- A fish is *held* by a trial that is queued, running or finished; a trial that was aborted before it
+  started frees its fish again. A held fish is never queued again, in any experiment.
+- Due fish: registered and not held, oldest arrival first (fish without an arrival date last, then in
+  order of registration).
+- The next trial of an experiment gets the mode (competent or the control mode) with fewer trials that
+  are queued, running or finished, aborted ones not counting; on a tie the opposite of the mode of the
+  experiment's most recent such trial, or ``first_mode`` for the very first.
+"""
+
+from __future__ import annotations
+
+import secrets
+
+from sqlalchemy import and_, exists, func, not_
+from sqlmodel import Session, col, select
+
+from server.models import Experiment, Fish, Trial
+
+
+class Conflict(Exception):
+    """The request conflicts with what is stored (HTTP 409)."""
+
+
+class NotFound(Exception):
+    """An id that does not exist (HTTP 404)."""
+
+
+def holds_fish():
+    """SQL condition on Trial: the trial holds its fish (the same as the unique index's condition)."""
+    return not_(and_(Trial.status == "aborted", col(Trial.started_at).is_(None)))
+
+
+def counts_for_alternation():
+    """SQL condition on Trial: the trial counts for the mode balance (everything but aborted)."""
+    return Trial.status != "aborted"
+
+
+def due_fish(session: Session, limit: int | None = None) -> list[Fish]:
+    held = exists().where(and_(Trial.fish_id == Fish.id, holds_fish()))
+    q = (
+        select(Fish)
+        .where(not_(held))
+        .order_by(col(Fish.arrived_on).is_(None), col(Fish.arrived_on), col(Fish.id))
+    )
+    if limit is not None:
+        q = q.limit(limit)
+    return list(session.exec(q))
+
+
+def holding_trial(session: Session, fish_id: int) -> Trial | None:
+    return session.exec(select(Trial).where(Trial.fish_id == fish_id, holds_fish())).first()
+
+
+def choose_mode(counts: dict[str, int], last_mode: str | None, first_mode: str, control_mode: str) -> str:
+    """Pure rule: fewer trials wins; tie -> opposite of the last, or first_mode when there is none."""
+    a, b = counts.get("competent", 0), counts.get(control_mode, 0)
+    if a != b:
+        return "competent" if a < b else control_mode
+    if last_mode is None:
+        return first_mode
+    return control_mode if last_mode == "competent" else "competent"
+
+
+def next_mode(session: Session, experiment: Experiment) -> str:
+    rows = session.exec(
+        select(Trial.mode, func.count())
+        .where(Trial.experiment_id == experiment.id, counts_for_alternation())
+        .group_by(Trial.mode)
+    ).all()
+    counts = {m: n for m, n in rows}
+    last = session.exec(
+        select(Trial.mode)
+        .where(Trial.experiment_id == experiment.id, counts_for_alternation())
+        .order_by(col(Trial.id).desc())
+        .limit(1)
+    ).first()
+    return choose_mode(counts, last, experiment.first_mode, experiment.control_mode)
+
+
+def new_seed() -> int:
+    """A fresh trial seed (stored with the trial, so the simulated trial can be replayed)."""
+    return secrets.randbelow(2**31 - 1)
+
+
+def queue_trials(session: Session, experiment: Experiment, fish: list[Fish]) -> list[Trial]:
+    """Queue one trial per fish, each with the mode the alternation gives; the caller commits.
+
+    Raises Conflict if a fish is already held by a trial (nothing is added then).
+    """
+    for f in fish:
+        held = holding_trial(session, f.id)
+        if held is not None:
+            raise Conflict(
+                f"fish {f.id} ({f.tag}) already has trial {held.id} ({held.status}) in experiment "
+                f"{held.experiment_id}; each fish is tested once"
+            )
+    trials = []
+    for f in fish:
+        t = Trial(experiment_id=experiment.id, fish_id=f.id, mode=next_mode(session, experiment),
+                  status="queued", seed=new_seed())
+        session.add(t)
+        session.flush()  # the next mode sees this trial
+        trials.append(t)
+    return trials
+
+
+def pick_fish(session: Session, fish_ids: list[int] | None, count: int | None) -> list[Fish]:
+    """The fish to queue: the listed ones (each must exist), or the next ``count`` due fish."""
+    if fish_ids is not None:
+        out = []
+        for fid in fish_ids:
+            f = session.get(Fish, fid)
+            if f is None:
+                raise NotFound(f"fish {fid} not found")
+            out.append(f)
+        return out
+    due = due_fish(session, limit=count)
+    if len(due) < (count or 1):
+        if not due:
+            raise Conflict("no fish is due: register fish first (POST /api/fish)")
+        raise Conflict(f"only {len(due)} fish are due, asked for {count}")
+    return due
+
+
+__all__ = ["Conflict", "NotFound", "choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
+           "holding_trial", "holds_fish"]

@@ -1,0 +1,124 @@
+"""The service's own settings (host, port, database, data folder, tank, pace, token).
+
+They are separate from the controller's configuration (controller/config.py, the SPEC defaults), which
+the service loads from ``config_path`` for every trial. Settings come from ``tankside serve`` options or,
+when the app is started by another ASGI runner (``uvicorn server.app:create_app --factory``), from the
+environment variables ``TANKSIDE_HOST``, ``TANKSIDE_PORT``, ``TANKSIDE_DB``, ``TANKSIDE_DATA``,
+``TANKSIDE_TANK``, ``TANKSIDE_SIM_SPEED``, ``TANKSIDE_TOKEN``, ``TANKSIDE_CONFIG`` and ``TANKSIDE_WEB``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+# Tanks the service can drive. "sim": the simulated tank, prompts acknowledged by the simulated
+# experimenter. "sim-manual": the simulated tank, but prompts wait for POST /api/trials/{id}/events,
+# exactly as on a real tank (whose camera and robot link are not part of the service yet).
+TANKS = ("sim", "sim-manual")
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+DEFAULT_DATA_DIR = "tankside-data"
+DB_FILE_NAME = "tankside.sqlite"
+TRACKS_DIR_NAME = "tracks"
+
+
+class SettingsError(ValueError):
+    """Settings the service cannot start with; the message says what to change."""
+
+
+class ServiceConfig(BaseModel):
+    """How the service runs. Paths may be relative (to the working directory at start)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    host: str = Field("127.0.0.1", min_length=1)
+    port: int = Field(8000, ge=0, le=65535)
+    db_url: str | None = Field(None, description="any SQLAlchemy URL; default: SQLite file in data_dir")
+    data_dir: Path = Path(DEFAULT_DATA_DIR)
+    tank: str = "sim"
+    sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated trials run this many times real time")
+    token: str | None = Field(None, description="bearer token required by every changing request")
+    config_path: Path | None = Field(None, description="controller configuration TOML (SPEC defaults if None)")
+    web_dir: Path | None = Field(None, description="the browser panel's folder; default: web/ of the checkout")
+
+    # -- derived ---------------------------------------------------------------------------------------
+    @property
+    def database_url(self) -> str:
+        if self.db_url:
+            return self.db_url
+        return f"sqlite:///{(self.data_dir / DB_FILE_NAME).resolve()}"
+
+    @property
+    def tracks_dir(self) -> Path:
+        return self.data_dir / TRACKS_DIR_NAME
+
+    @property
+    def resolved_web_dir(self) -> Path:
+        if self.web_dir is not None:
+            return self.web_dir
+        return Path(__file__).resolve().parents[1] / "web"
+
+    def check(self) -> "ServiceConfig":
+        """Refuse settings that are unsafe or unusable (raises SettingsError with one line)."""
+        if self.tank not in TANKS:
+            raise SettingsError(
+                f"tank {self.tank!r} is not available; choose one of {', '.join(TANKS)} "
+                "(the real tank's camera and robot link are not part of the service yet)"
+            )
+        if self.host not in LOOPBACK_HOSTS and not self.token:
+            raise SettingsError(
+                f"refusing to listen on {self.host}: another address than 127.0.0.1 needs a token "
+                "(--token T or TANKSIDE_TOKEN); changing requests then need 'Authorization: Bearer T'"
+            )
+        if self.token is not None and len(self.token) < 8:
+            raise SettingsError("the token must have at least 8 characters")
+        if self.config_path is not None and not Path(self.config_path).is_file():
+            raise SettingsError(f"configuration file not found: {self.config_path}")
+        return self
+
+    # -- sources ---------------------------------------------------------------------------------------
+    @classmethod
+    def build(cls, **values) -> "ServiceConfig":
+        """From keyword values (None = default); raises SettingsError naming the bad value."""
+        clean = {k: v for k, v in values.items() if v is not None}
+        try:
+            return cls(**clean)
+        except ValidationError as err:
+            e = err.errors()[0]
+            key = ".".join(str(p) for p in e["loc"])
+            raise SettingsError(f"bad setting {key}: {e['msg']}") from None
+
+    @classmethod
+    def from_env(cls, environ: dict | None = None) -> "ServiceConfig":
+        env = os.environ if environ is None else environ
+        names = {
+            "host": "TANKSIDE_HOST",
+            "port": "TANKSIDE_PORT",
+            "db_url": "TANKSIDE_DB",
+            "data_dir": "TANKSIDE_DATA",
+            "tank": "TANKSIDE_TANK",
+            "sim_speed": "TANKSIDE_SIM_SPEED",
+            "token": "TANKSIDE_TOKEN",
+            "config_path": "TANKSIDE_CONFIG",
+            "web_dir": "TANKSIDE_WEB",
+        }
+        return cls.build(**{k: env.get(v) or None for k, v in names.items()})
+
+    def to_env(self) -> dict[str, str]:
+        """The environment that makes ``from_env`` give these settings (for worker processes)."""
+        out = {
+            "TANKSIDE_HOST": self.host,
+            "TANKSIDE_PORT": str(self.port),
+            "TANKSIDE_DATA": str(self.data_dir),
+            "TANKSIDE_TANK": self.tank,
+            "TANKSIDE_SIM_SPEED": repr(self.sim_speed),
+        }
+        for key, name in (("db_url", "TANKSIDE_DB"), ("token", "TANKSIDE_TOKEN"),
+                          ("config_path", "TANKSIDE_CONFIG"), ("web_dir", "TANKSIDE_WEB")):
+            v = getattr(self, key)
+            if v is not None:
+                out[name] = str(v)
+        return out

@@ -1,0 +1,492 @@
+"""The tank controller inside the service: one trial at a time, paced, streamed and stored.
+
+A trial runs in its own thread (controller.pacing.PacedRunner). That thread only steps the trial and
+hands records over: telemetry and events hop onto the service's event loop with
+``loop.call_soon_threadsafe`` (to the hub, docs/service.md), database writes go to one writer thread.
+So neither a slow WebSocket client nor a slow request can delay a control step.
+
+- tank ``sim``: the simulated tank; the simulated experimenter acknowledges the prompts by itself.
+- tank ``sim-manual``: the simulated tank, but prompts wait for POST /api/trials/{id}/events, as on a
+  real tank.
+
+When a trial ends its status, end reason and summary (SPEC 8) are stored with the track's path. At start
+(:meth:`TankService.recover`) a trial left ``running`` by a crash is marked ``interrupted``; its track
+(flushed every second while it ran) is read and analysed, and events missing from the database are
+taken from it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sqlmodel import Session, select
+
+from controller.config import TanksideConfig, config_from_dict, config_to_dict
+from controller.experimenter import PROMPTS, ManualExperimenter
+from controller.geometry import Tank, milling_centre
+from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord, Stage
+from server.live import TelemetryHub, finite
+from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
+from server.scheduling import Conflict, NotFound
+from server.settings import TRACKS_DIR_NAME, ServiceConfig
+from server.views import trial_public
+
+log = logging.getLogger("tankside.tank")
+
+TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
+TELEMETRY_MAX_HZ = 25.0  # telemetry messages per second of wall time, at most
+WAIT_FOR_END_S = 30.0  # a stop/abort request waits this long for the trial to be stored
+
+
+def json_safe(v):
+    """Summaries as JSON: numpy scalars and arrays to Python, NaN and infinities to None."""
+    if isinstance(v, dict):
+        return {str(k): json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_safe(x) for x in v]
+    if hasattr(v, "tolist"):  # numpy scalar or array
+        return json_safe(v.tolist())
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    return v
+
+
+def _pose(p) -> dict | None:
+    if p is None:
+        return None
+    return {"x_cm": round(p.x_cm, 3), "y_cm": round(p.y_cm, 3), "heading_rad": round(p.heading_rad, 4)}
+
+
+def _xy(p) -> list | None:
+    return None if p is None else [round(p.x_cm, 2), round(p.y_cm, 2)]
+
+
+def geometry(cfg: TanksideConfig) -> dict:
+    tank = Tank.from_config(cfg.tank)
+    cx, cy = milling_centre(tank, cfg.protocol)
+    return {
+        "width_cm": cfg.tank.width_cm,
+        "height_cm": cfg.tank.height_cm,
+        "box_triangle": [list(p) for p in tank.box_triangle()],
+        "door": list(tank.door),
+        "corner_targets": [list(p) for p in tank.corner_targets(cfg.lead.corner_inset_cm)],
+        "follow_threshold": cfg.analysis.follow_threshold,
+        "milling_centre": [cx, cy],
+        "milling_radius_cm": cfg.protocol.milling_diameter_cm / 2,
+    }
+
+
+def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:
+    """The controller configuration of one trial: the service's, with the experiment's duration."""
+    d = config_to_dict(base)
+    d["protocol"]["trial_duration_s"] = exp.trial_duration_s
+    return config_from_dict(d)
+
+
+def analyse_track(path: Path, cfg: TanksideConfig) -> tuple[dict | None, list[Event], str | None]:
+    """(summary, events, problem) of a track file; summary None and a one-line problem if unreadable."""
+    from controller.analysis.summary import summarise
+    from controller.tracks import TrackError, read_track
+
+    try:
+        track = read_track(path)
+    except TrackError as err:
+        return None, [], f"the track could not be read: {err}"
+    except OSError as err:
+        return None, [], f"the track could not be read: {err}"
+    try:
+        return json_safe(summarise(track, cfg)), list(track.events), None
+    except Exception as err:  # noqa: BLE001 - a summary that fails must not stop recovery
+        return None, list(track.events), f"the track could not be analysed: {err}"
+
+
+def trace_from_track(path: Path, max_hz: float = 1.0 / TRACE_INTERVAL_S) -> dict:
+    """The recorded traces of a trial (for the trial page), downsampled to at most ``max_hz``."""
+    import numpy as np
+
+    from controller.tracks import read_track
+
+    track = read_track(path)
+    every = max(1, int(math.ceil(track.frequency_hz / max_hz - 1e-9)))
+    ts = track.tankside or {}
+    n = track.n_steps
+    idx = np.arange(0, n, every)
+
+    def arr(name):
+        a = ts.get(name)
+        return [finite(x) for x in np.asarray(a, dtype=float)[idx]] if a is not None else [None] * len(idx)
+
+    def codes(name, names):
+        a = ts.get(name)
+        if a is None:
+            return [None] * len(idx)
+        return [names[int(c)] if 0 <= int(c) < len(names) else None for c in np.asarray(a)[idx]]
+
+    def xy(ent):
+        if ent is None:
+            return [None] * len(idx)
+        pos = np.asarray(ent.positions, dtype=float)[idx]
+        return [None if not np.all(np.isfinite(p)) else [round(float(p[0]), 2), round(float(p[1]), 2)] for p in pos]
+
+    t = arr("t_s") if "t_s" in ts else [finite(i * track.dt_s) for i in idx]
+    return {
+        "t_s": t,
+        "trial_time_s": arr("trial_time_s"),
+        "stage": codes("stage", STAGE_NAMES),
+        "phase": codes("phase", PHASE_NAMES),
+        "carefulness": arr("carefulness"),
+        "avoidance_score": arr("avoidance_score"),
+        "follow_score": arr("follow_score"),
+        "fish_xy": xy(track.fish[0] if track.fish else None),
+        "robot_xy": xy(track.robot),
+    }
+
+
+@dataclass
+class ActiveTrial:
+    """The running trial and the bits its runner thread keeps between steps."""
+
+    trial_id: int
+    mode: str
+    track_path: Path
+    cfg: TanksideConfig
+    run: object
+    runner: object = None
+    finished: threading.Event = field(default_factory=threading.Event)
+    next_trace_t: float = -1.0
+    next_publish: float = 0.0
+
+
+class TankService:
+    """Runs trials on the tank, one at a time. Thread-safe: start/stop/acknowledge come from request
+    threads; the runner's callbacks from its own thread; the hub is touched only on the event loop."""
+
+    def __init__(self, settings: ServiceConfig, engine, hub: TelemetryHub, cfg: TanksideConfig, loop) -> None:
+        self.settings = settings
+        self.engine = engine
+        self.hub = hub
+        self.cfg = cfg
+        self.loop = loop
+        self.data_dir = Path(settings.data_dir)
+        self.manual = settings.tank != "sim"
+        self.speed = settings.sim_speed
+        self.geometry = geometry(cfg)
+        self.viewer_url: str | None = None
+        self.active: ActiveTrial | None = None
+        self.last_trial_id: int | None = None
+        self.stopping = False
+        self.last_runner = None  # the last PacedRunner (benchmarks read its step_durations_s)
+        self._lock = threading.Lock()
+        self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
+        self._min_publish_s = 0.9 / TELEMETRY_MAX_HZ
+
+    # -- helpers -------------------------------------------------------------------------------------
+    def _to_loop(self, fn, *args) -> None:
+        try:
+            self.loop.call_soon_threadsafe(fn, *args)
+        except RuntimeError:  # the loop has closed (service shutting down)
+            pass
+
+    def _publish_trial(self, session: Session, trial: Trial) -> dict:
+        pub = trial_public(session, trial, self.data_dir).model_dump(mode="json")
+        self._to_loop(self.hub.publish, {"type": "trial", "trial": pub})
+        return pub
+
+    # -- start-up -------------------------------------------------------------------------------------
+    def recover(self) -> list[int]:
+        """Mark trials left running (the service died) as interrupted; keep and analyse their tracks."""
+        done = []
+        with Session(self.engine) as s:
+            for trial in s.exec(select(Trial).where(Trial.status == "running")).all():
+                exp = s.get(Experiment, trial.experiment_id)
+                reason = "interrupted: the service stopped while the trial was running"
+                if trial.track_file:
+                    path = self.data_dir / trial.track_file
+                    summary, events, problem = analyse_track(path, trial_config(self.cfg, exp))
+                    trial.summary = summary
+                    if problem:
+                        reason += f"; {problem}"
+                    self._merge_events(s, trial.id, events)
+                trial.status = "interrupted"
+                trial.ended_at = utcnow()
+                trial.end_reason = reason
+                s.add(trial)
+                s.add(TrialEvent(trial_id=trial.id, type="note", text=reason, source="service"))
+                done.append(trial.id)
+            s.commit()
+        for tid in done:
+            log.warning("trial %d was running when the service stopped; marked interrupted", tid)
+        return done
+
+    @staticmethod
+    def _merge_events(s: Session, trial_id: int, events: list[Event]) -> None:
+        """Add the track's events that the database does not have yet (lost in the crash)."""
+        have = {(round(e.t_s or 0.0, 3), e.type, e.text)
+                for e in s.exec(select(TrialEvent).where(TrialEvent.trial_id == trial_id))}
+        for ev in events:
+            key = (round(float(ev.t_s), 3), ev.type, ev.text)
+            if key not in have:
+                s.add(TrialEvent(trial_id=trial_id, t_s=float(ev.t_s), type=ev.type, text=ev.text,
+                                 source="track"))
+
+    # -- requests (request threads) ---------------------------------------------------------------------
+    def start(self, trial_id: int) -> None:
+        from controller.loop import simulated_trial
+        from controller.pacing import PacedRunner
+
+        with self._lock:
+            if self.stopping:
+                raise Conflict("the service is shutting down")
+            if self.active is not None:
+                raise Conflict(
+                    f"trial {self.active.trial_id} is running; stop or abort it before starting another"
+                )
+            with Session(self.engine) as s:
+                trial = s.get(Trial, trial_id)
+                if trial is None:
+                    raise NotFound(f"trial {trial_id} not found")
+                if trial.status != "queued":
+                    raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be started")
+                other = s.exec(select(Trial).where(Trial.status == "running")).first()
+                if other is not None:
+                    raise Conflict(f"trial {other.id} is running; stop or abort it before starting another")
+                exp = s.get(Experiment, trial.experiment_id)
+                fish = s.get(Fish, trial.fish_id)
+                cfg = trial_config(self.cfg, exp)
+                rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
+                path = self.data_dir / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                if path.exists():  # left by a start that failed before it was stored
+                    path.unlink()
+                run = simulated_trial(cfg, trial.mode, trial.seed, path,
+                                      experimenter=ManualExperimenter() if self.manual else None)
+                try:
+                    for k, v in (("trial_id", trial.id), ("experiment", exp.name), ("fish_tag", fish.tag),
+                                 ("tank", self.settings.tank)):
+                        run.writer.set_attr(k, v)
+                    trial.status = "running"
+                    trial.started_at = utcnow()
+                    trial.track_file = rel
+                    s.add(trial)
+                    s.commit()
+                    s.refresh(trial)
+                except Exception:
+                    run.writer.close()
+                    run.world.close()
+                    raise
+                active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg, run=run)
+                runner = PacedRunner(
+                    run,
+                    speed=self.speed,
+                    on_record=lambda rec, a=active: self._on_record(a, rec),
+                    on_event=lambda ev, a=active: self._on_event(a, ev),
+                    on_finish=lambda summary, status, a=active: self._db.submit(self._finish, a, summary, status),
+                    name=f"tankside-trial-{trial.id}",
+                )
+                active.runner = runner
+                self.active = active
+                self.last_trial_id = trial.id
+                self.last_runner = runner
+                self._to_loop(self.hub.reset_trace)
+                runner.start()
+                self._publish_trial(s, trial)
+
+    def stop(self, trial_id: int, *, abort: bool = False) -> None:
+        """End the running trial early (stop: data kept and analysed; abort: does not count).
+
+        Aborting a queued trial takes it off the queue (and frees its fish). Waits until stored.
+        """
+        with self._lock:
+            active = self.active
+            if active is None or active.trial_id != trial_id:
+                with Session(self.engine) as s:
+                    trial = s.get(Trial, trial_id)
+                    if trial is None:
+                        raise NotFound(f"trial {trial_id} not found")
+                    if abort and trial.status == "queued":
+                        trial.status = "aborted"
+                        trial.ended_at = utcnow()
+                        trial.end_reason = "aborted before it started"
+                        s.add(trial)
+                        s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
+                        s.commit()
+                        s.refresh(trial)
+                        self._publish_trial(s, trial)
+                        return
+                    what = "a queued or running" if abort else "a running"
+                    raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
+                                   f"{'aborted' if abort else 'stopped'}")
+            if abort:
+                active.runner.abort("aborted by the experimenter")
+            else:
+                active.runner.request_stop("stopped by the experimenter")
+        active.finished.wait(WAIT_FOR_END_S)
+
+    def acknowledge(self, trial_id: int, kind: str) -> None:
+        active = self.active
+        if active is None or active.trial_id != trial_id:
+            self._require_trial(trial_id)
+            raise Conflict(f"trial {trial_id} is not running; acknowledgements are for the running trial")
+        if not self.manual:
+            raise Conflict(
+                "on the simulated tank ('sim') the simulated experimenter acknowledges the prompts; "
+                "run the service with --tank sim-manual to acknowledge them through the API"
+            )
+        pending = list(active.run.pending_prompts)
+        if kind not in pending:
+            raise Conflict(f"no {kind} prompt is pending (pending: {', '.join(pending) or 'none'})")
+        active.runner.acknowledge(kind)
+
+    def note_time_s(self, trial_id: int) -> float | None:
+        """The track time of a note added now (None if the trial is not running)."""
+        active = self.active
+        if active is not None and active.trial_id == trial_id:
+            return round(active.run.t_s, 4)
+        return None
+
+    def _require_trial(self, trial_id: int) -> None:
+        with Session(self.engine) as s:
+            if s.get(Trial, trial_id) is None:
+                raise NotFound(f"trial {trial_id} not found")
+
+    # -- runner callbacks (the runner's thread; keep them short) ---------------------------------------
+    def _on_record(self, a: ActiveTrial, rec: StepRecord) -> None:
+        t = rec.t_s
+        ended = rec.stage == Stage.ENDED
+        if t >= a.next_trace_t or ended:
+            a.next_trace_t = t + TRACE_INTERVAL_S - 1e-9
+            fish = rec.fish[0] if rec.fish else None
+            point = (finite(t), finite(rec.trial_time_s), STAGE_NAMES[rec.stage], PHASE_NAMES[rec.phase],
+                     finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score),
+                     _xy(fish), _xy(rec.robot))
+            self._to_loop(self.hub.add_trace_point, point)
+        now = time.perf_counter()
+        if now >= a.next_publish or ended:
+            a.next_publish = now + self._min_publish_s
+            target = rec.target_cm
+            tel = {
+                "type": "telemetry",
+                "trial_id": a.trial_id,
+                "step": rec.step,
+                "t_s": round(t, 4),
+                "trial_time_s": finite(rec.trial_time_s),
+                "stage": STAGE_NAMES[rec.stage],
+                "phase": PHASE_NAMES[rec.phase],
+                "mode": a.mode,
+                "fish": [_pose(p) for p in rec.fish],
+                "robot": _pose(rec.robot),
+                "target_cm": None if target is None else [round(target[0], 3), round(target[1], 3)],
+                "carefulness": finite(rec.carefulness),
+                "avoidance_score": finite(rec.avoidance_score),
+                "follow_score": finite(rec.follow_score),
+                "quality": finite(rec.quality),
+            }
+            self._to_loop(self.hub.publish_telemetry, tel)
+
+    def _on_event(self, a: ActiveTrial, ev: Event) -> None:
+        t_s, type_, text = float(ev.t_s), ev.type, ev.text
+        self._db.submit(self._store_event, a.trial_id, t_s, type_, text)
+        self._to_loop(self.hub.publish, {"type": "event", "trial_id": a.trial_id, "event": ev.as_dict()})
+        if type_ == "prompt":
+            kind = text.split(":", 1)[0].strip()
+            self._to_loop(self.hub.publish, {"type": "prompt", "trial_id": a.trial_id, "kind": kind,
+                                             "text": PROMPTS.get(kind, text)})
+
+    # -- the database writer thread --------------------------------------------------------------------
+    def _store_event(self, trial_id: int, t_s: float, type_: str, text: str) -> None:
+        try:
+            with Session(self.engine) as s:
+                s.add(TrialEvent(trial_id=trial_id, t_s=round(t_s, 4), type=type_, text=text[:2000]))
+                s.commit()
+        except Exception:
+            log.exception("could not store an event of trial %d", trial_id)
+
+    def _finish(self, a: ActiveTrial, summary: dict | None, status: str) -> None:
+        try:
+            run, runner = a.run, a.runner
+            reason = None
+            for ev in reversed(run.events):
+                if ev.type == "stage" and ev.text.startswith("ended"):
+                    reason = ev.text.split(":", 1)[-1].strip()
+                    break
+            if status == "failed":
+                last = (runner.error or "unknown error").strip().splitlines()[-1]
+                status, reason = "interrupted", f"the controller failed: {last}"
+            elif self.stopping and status in ("stopped", "aborted"):
+                status, reason = "interrupted", "interrupted: the service was shut down during the trial"
+            if status == "interrupted" and summary is None:
+                summary, _, problem = analyse_track(a.track_path, a.cfg)
+                if problem:
+                    reason = f"{reason}; {problem}"
+            with Session(self.engine) as s:
+                trial = s.get(Trial, a.trial_id)
+                trial.status = status
+                trial.ended_at = utcnow()
+                trial.end_reason = (reason or status)[:500]
+                trial.summary = json_safe(summary) if summary is not None else None
+                s.add(trial)
+                s.commit()
+                s.refresh(trial)
+                with self._lock:
+                    if self.active is a:
+                        self.active = None
+                self._publish_trial(s, trial)
+        except Exception:
+            log.exception("could not store the end of trial %d", a.trial_id)
+            with self._lock:
+                if self.active is a:
+                    self.active = None
+        finally:
+            a.finished.set()
+
+    # -- the live state ----------------------------------------------------------------------------------
+    def live_state(self) -> dict:
+        active = self.active
+        trial_id = active.trial_id if active is not None else self.last_trial_id
+        trial = None
+        if trial_id is not None:
+            with Session(self.engine) as s:
+                row = s.get(Trial, trial_id)
+                if row is not None:
+                    trial = trial_public(s, row, self.data_dir).model_dump(mode="json")
+        last = self.hub.last
+        pending = [] if active is None else [{"kind": k, "text": PROMPTS.get(k, k)}
+                                             for k in list(active.run.pending_prompts)]
+        return {
+            "tank": self.settings.tank,
+            "sim_speed": self.speed,
+            "running": active is not None,
+            "trial": trial,
+            "stage": last["stage"] if last else None,
+            "last": last,
+            "trace": self.hub.trace_copy(),
+            "pending_prompts": pending,
+            "geometry": self.geometry,
+            "viewer_url": self.viewer_url,
+        }
+
+    def trace(self, trial_id: int) -> dict | None:
+        """The running trial's trace from memory (None if ``trial_id`` is not running)."""
+        active = self.active
+        if active is not None and active.trial_id == trial_id:
+            return self.hub.trace_copy()
+        return None
+
+    # -- shutdown -----------------------------------------------------------------------------------------
+    def shutdown(self) -> None:
+        """Stop the running trial (stored as interrupted, data analysed) and the writer thread."""
+        self.stopping = True
+        active = self.active
+        if active is not None:
+            active.runner.request_stop("the service was shut down")
+            active.finished.wait(WAIT_FOR_END_S)
+        self._db.shutdown(wait=True)
+
+
+__all__ = ["TankService", "analyse_track", "geometry", "json_safe", "trace_from_track"]

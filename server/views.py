@@ -1,0 +1,117 @@
+"""Rows -> API objects (the Public schemas), with the few queries they need."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sqlmodel import Session, col, func, select
+
+from controller.experimenter import PROMPTS
+from server.models import (
+    BodySize,
+    Experiment,
+    ExperimentPublic,
+    Fish,
+    FishPublic,
+    PromptPublic,
+    Trial,
+    TrialEvent,
+    TrialEventPublic,
+    TrialPublic,
+)
+from server.scheduling import holding_trial, next_mode
+
+
+def fish_public(session: Session, fish: Fish) -> FishPublic:
+    held = holding_trial(session, fish.id)
+    size = session.exec(
+        select(BodySize.standard_length_mm)
+        .where(BodySize.fish_id == fish.id)
+        .order_by(col(BodySize.measured_at).desc(), col(BodySize.id).desc())
+        .limit(1)
+    ).first()
+    return FishPublic.model_validate(
+        fish,
+        update={
+            "trial_id": held.id if held else None,
+            "trial_status": held.status if held else None,
+            "standard_length_mm": size,
+        },
+    )
+
+
+def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
+    modes = ["competent", exp.control_mode]
+    counts: dict[str, dict[str, int]] = {m: {} for m in modes}
+    rows = session.exec(
+        select(Trial.mode, Trial.status, func.count()).where(Trial.experiment_id == exp.id)
+        .group_by(Trial.mode, Trial.status)
+    ).all()
+    for mode, status, n in rows:
+        counts.setdefault(mode, {})[status] = n
+    return ExperimentPublic.model_validate(
+        exp, update={"modes": modes, "counts": counts, "next_mode": next_mode(session, exp)}
+    )
+
+
+def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
+    """The trial's prompts (event type 'prompt', text 'kind: ...') and whether each was acknowledged."""
+    out: list[PromptPublic] = []
+    acked: set[str] = {e.text.strip() for e in events if e.type == "ack"}
+    for e in events:
+        if e.type != "prompt":
+            continue
+        kind = e.text.split(":", 1)[0].strip()
+        out.append(PromptPublic(kind=kind, text=PROMPTS.get(kind, e.text), due_at_s=e.t_s,
+                                acknowledged=kind in acked))
+    return out
+
+
+def _queue_positions(session: Session) -> dict[int, int]:
+    ids = session.exec(select(Trial.id).where(Trial.status == "queued").order_by(col(Trial.id))).all()
+    return {tid: i + 1 for i, tid in enumerate(ids)}
+
+
+def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list[TrialPublic]:
+    if not trials:
+        return []
+    ids = [t.id for t in trials]
+    positions = _queue_positions(session)
+    tags = dict(session.exec(select(Fish.id, Fish.tag).where(col(Fish.id).in_({t.fish_id for t in trials}))).all())
+    events: dict[int, list[TrialEvent]] = {i: [] for i in ids}
+    for e in session.exec(
+        select(TrialEvent).where(col(TrialEvent.trial_id).in_(ids)).order_by(col(TrialEvent.id))
+    ):
+        events[e.trial_id].append(e)
+    out = []
+    for t in trials:
+        evs = events[t.id]
+        out.append(
+            TrialPublic(
+                id=t.id,
+                experiment_id=t.experiment_id,
+                fish_id=t.fish_id,
+                fish_tag=tags.get(t.fish_id, ""),
+                mode=t.mode,
+                status=t.status,
+                queue_position=positions.get(t.id),
+                seed=t.seed,
+                created_at=t.created_at,
+                started_at=t.started_at,
+                ended_at=t.ended_at,
+                end_reason=t.end_reason,
+                track_available=track_available(t, data_dir),
+                prompts=prompts_from_events(evs),
+                events=[TrialEventPublic(t_s=e.t_s, type=e.type, text=e.text) for e in evs],
+                summary=t.summary,
+            )
+        )
+    return out
+
+
+def trial_public(session: Session, trial: Trial, data_dir: Path) -> TrialPublic:
+    return trials_public(session, [trial], data_dir)[0]
+
+
+def track_available(trial: Trial, data_dir: Path) -> bool:
+    return trial.track_file is not None and trial.status != "running" and (data_dir / trial.track_file).is_file()
