@@ -1,0 +1,157 @@
+"""SPEC 4: the carefulness policies (competent, fixed, random with its chi correction, inverse)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.behaviour.carefulness import (
+    AdaptiveCarefulness,
+    FixedCarefulness,
+    RandomCarefulness,
+    bin_centres,
+    carefulness_bin,
+    draw_bin,
+    make_policy,
+)
+from controller.config import REFERENCE_CAREFULNESS, CarefulnessConfig
+
+C = CarefulnessConfig()
+DT = 0.04
+TRIAL_S = 600.0
+REF = np.array(REFERENCE_CAREFULNESS) / sum(REFERENCE_CAREFULNESS)
+
+
+def tvd(p, q) -> float:
+    p = np.asarray(p, float) / np.sum(p)
+    q = np.asarray(q, float) / np.sum(q)
+    return 0.5 * float(np.abs(p - q).sum())
+
+
+def test_bin_centres_and_bins():
+    assert bin_centres() == pytest.approx((0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95))
+    # SPEC 4 table: [0, .1] is bin 0, (.1, .2] bin 1, ..., (.9, 1] bin 9
+    assert carefulness_bin(0.0) == 0 and carefulness_bin(0.1) == 0
+    assert carefulness_bin(0.11) == 1 and carefulness_bin(0.55) == 5
+    assert carefulness_bin(0.95) == 9 and carefulness_bin(1.0) == 9
+
+
+def test_draw_bin_inverse_cdf():
+    # weights (2, 0, 8) normalised (.2, 0, .8): u < .2 -> bin 0; the empty bin 1 is never drawn
+    assert draw_bin([2.0, 0.0, 8.0], 0.0) == 0
+    assert draw_bin([2.0, 0.0, 8.0], 0.19) == 0
+    assert draw_bin([2.0, 0.0, 8.0], 0.2) == 2
+    assert draw_bin([2.0, 0.0, 8.0], 0.999999) == 2
+    assert draw_bin([0.0, 0.0, 1.0], 0.0) == 2
+
+
+def test_random_chi_correction_and_reset():
+    pol = RandomCarefulness(C, np.random.default_rng(5), TRIAL_S)
+    assert pol.chi == list(REFERENCE_CAREFULNESS)
+    pol.begin_approach(10.0)
+    k = pol.bin
+    assert pol.value == pytest.approx((k + 0.5) / 10)  # the bin's centre
+    pol.end_approach(40.0)  # T = 30 s: chi_k <- max(0, chi_k - 30 / 600) = chi_k - 0.05
+    expected = list(REFERENCE_CAREFULNESS)
+    expected[k] = max(0.0, expected[k] - 0.05)
+    assert pol.chi == pytest.approx(expected)
+    assert pol.value == pytest.approx((k + 0.5) / 10)  # still reported after the phase (lead uses the last)
+    # Phases of a whole trial duration zero their bin (every weight < 1). A zeroed bin is never drawn
+    # again, so 10 such phases draw 10 distinct bins, then chi is all zero and resets to the reference.
+    pol.reset()
+    seen = []
+    t = 0.0
+    for i in range(10):
+        pol.begin_approach(t)
+        assert pol.bin not in seen
+        seen.append(pol.bin)
+        t += TRIAL_S
+        pol.end_approach(t)
+        if i < 9:
+            assert sum(w == 0.0 for w in pol.chi) == i + 1
+    assert sorted(seen) == list(range(10))
+    assert pol.chi == list(REFERENCE_CAREFULNESS)  # reset
+
+
+def test_random_time_weighted_distribution_matches_reference():
+    # Many approach phases of random lengths (0.5-60 s); weight each used value by its phase's length.
+    rng = np.random.default_rng(11)
+    pol = RandomCarefulness(C, np.random.default_rng(12), TRIAL_S)
+    time_in_bin = np.zeros(10)
+    t = 0.0
+    for trial in range(40):
+        pol.reset()
+        trial_t = 0.0
+        while trial_t < TRIAL_S:
+            length = float(rng.uniform(0.5, 60.0))
+            pol.begin_approach(t)
+            time_in_bin[carefulness_bin(pol.value)] += length
+            t += length
+            trial_t += length
+            pol.end_approach(t)
+    d = tvd(time_in_bin, REF)
+    assert d < 0.1, d
+    # the check can fail: a uniform policy is 0.29 away from the reference
+    assert tvd(np.ones(10), REF) > 0.25
+
+
+def test_random_correction_pulls_short_runs_towards_reference():
+    # With the correction, each trial's own time-weighted distribution is closer to the reference than
+    # plain sampling from the reference would be (compared over the same random phase lengths).
+    rng = np.random.default_rng(1)
+    corrected, plain = [], []
+    for trial in range(60):
+        lengths = rng.uniform(0.5, 60.0, size=200)
+        lengths = lengths[np.cumsum(lengths) <= TRIAL_S]
+        pol = RandomCarefulness(C, np.random.default_rng(1000 + trial), TRIAL_S)
+        h_c = np.zeros(10)
+        t = 0.0
+        for L in lengths:
+            pol.begin_approach(t)
+            h_c[pol.bin] += L
+            t += L
+            pol.end_approach(t)
+        draws = np.random.default_rng(2000 + trial).choice(10, size=len(lengths), p=REF)
+        h_p = np.bincount(draws, weights=lengths, minlength=10)
+        corrected.append(tvd(h_c, REF))
+        plain.append(tvd(h_p, REF))
+    assert np.mean(corrected) < np.mean(plain)
+
+
+def test_fixed_policy():
+    pol = FixedCarefulness(C)
+    assert pol.value == 0.528
+    pol.begin_approach(0.0)
+    assert pol.update(1.0) == 0.528 and pol.update(0.0) == 0.528
+    pol.end_approach(10.0)
+    assert pol.value == 0.528
+
+
+def test_competent_and_inverse_policies():
+    comp = AdaptiveCarefulness(C, DT)
+    inv = AdaptiveCarefulness(C, DT, inverse=True)
+    # E = 0.9: a = 0.5 + 0.075 * 0.4 * 0.04 = 0.5012; inverse 0.4988
+    assert comp.update(0.9) == pytest.approx(0.5012)
+    assert inv.update(0.9) == pytest.approx(0.4988)
+    comp.reset()
+    assert comp.value == 0.5
+
+
+def test_make_policy_modes_and_bad_mode():
+    rng = np.random.default_rng(0)
+    assert make_policy("competent", C, DT, rng, TRIAL_S).mode == "competent"
+    assert make_policy("inverse", C, DT, rng, TRIAL_S).mode == "inverse"
+    assert make_policy("fixed", C, DT, rng, TRIAL_S).mode == "fixed"
+    assert make_policy("random", C, DT, rng, TRIAL_S).mode == "random"
+    with pytest.raises(ValueError, match="unknown mode"):
+        make_policy("shy", C, DT, rng, TRIAL_S)
+
+
+def test_reference_distribution_from_config():
+    # a pre-trial distribution replaces the reference: all mass in bin 2 -> always 0.25
+    cfg = CarefulnessConfig(reference_distribution=(0, 0, 1, 0, 0, 0, 0, 0, 0, 0))
+    pol = RandomCarefulness(cfg, np.random.default_rng(0), TRIAL_S)
+    for i in range(5):
+        pol.begin_approach(float(i))
+        assert pol.value == pytest.approx(0.25)
+        pol.end_approach(float(i) + 700.0)  # zeroes bin 2 -> reset to the reference, bin 2 again
