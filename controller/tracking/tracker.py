@@ -1,0 +1,388 @@
+"""Identity tracking of N fish and the robot replica from camera frames.
+
+One :meth:`Tracker.update` per frame:
+
+1. **Predict** each target with a constant-velocity filter (position from the last measurement,
+   velocity v <- v + gain * (z - prediction) / dt).
+2. **Detect** (controller.tracking.detection): ROI mode searches only rectangles around the predictions
+   (half size = half a body length + ``roi_margin_cm`` + the predicted step); when a target is missed or
+   lost, or a blob touches its ROI's edge, the frame is searched in full (on the subsampled difference,
+   refined at full resolution).
+3. **Assign** blobs to targets by the Hungarian method (scipy.optimize.linear_sum_assignment) on the
+   distance between blob centroid and prediction, gated at ``gate_cm`` (lost targets: a gate growing with
+   the time lost). For the robot the prediction is replaced by the caller's prior (its commanded / dead
+   reckoned pose) when given: that decides which blob is the replica.
+4. **Contacts**: a target left without a blob whose prediction lies on a blob assigned to another target
+   (one merged blob) gets that blob split among them (k-lines seeded with the predicted body axes).
+5. **Misses** are predicted for up to ``max_missed_frames`` frames (flagged by a low quality), then the
+   target is lost (pose None) until re-detected.
+6. **Head and tail**: the body axis is known mod pi. Its sense is kept continuous with the last heading;
+   it flips only when the motion (faster than ``heading_min_speed_cm_s``) has pointed against it for
+   ``heading_flip_frames`` frames in a row (hysteresis). A new target starts with the sense the body's
+   shape suggests (the heavier head end, third moment).
+
+Per-target quality: 1.0 measured alone, 0.8 measured from a split blob, 0.3 predicted (missed), 0.0 lost.
+The frame's quality is the minimum over the targets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from controller.config import TrackingConfig
+from controller.tracking.background import BackgroundModel
+from controller.tracking.calibration import Calibration
+from controller.tracking.detection import Blob, Detector, split_blob
+from controller.world import Pose
+
+FISH = "fish"
+ROBOT = "robot"
+Q_MEASURED, Q_SPLIT, Q_PREDICTED, Q_LOST = 1.0, 0.8, 0.3, 0.0
+_BIG = 1e9
+_TWO_PI = 2 * math.pi
+
+
+class FrameError(ValueError):
+    """A frame the tracker cannot use (wrong size or type); the message says what was expected."""
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(slots=True)
+class Target:
+    kind: str
+    index: int
+    length_cm: float
+    x: float = 0.0
+    y: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    heading: float = 0.0
+    active: bool = False  # measured and not lost
+    seen: bool = False  # ever measured
+    missed: int = 0
+    flip_count: int = 0
+    occluded: int = 0  # frames carried through an overlap with another body
+    mass: float = 0.0  # running mean of the blob mass (m00) when measured alone
+    area_px: float = 0.0  # running mean of the blob area when measured alone
+    quality: float = Q_LOST
+    t_last_s: float = 0.0  # time of the last measurement
+
+
+@dataclass(slots=True)
+class TrackResult:
+    t_s: float
+    fish: list[Pose | None]
+    robot: Pose | None
+    quality: float
+    fish_quality: list[float]
+    robot_quality: float
+    full_frame: bool  # this frame was searched in full
+    n_blobs: int = 0
+    events: list[str] = field(default_factory=list)
+
+
+class Tracker:
+    def __init__(
+        self,
+        cfg: TrackingConfig,
+        calibration: Calibration,
+        background: BackgroundModel,
+        *,
+        fish_lengths_cm: list[float],
+        robot_length_cm: float | None,
+        dt_s: float = 0.04,
+    ) -> None:
+        self.cfg = cfg
+        self.cal = calibration
+        self.bg = background
+        s = calibration.px_per_cm
+        self.px_per_cm = s
+        factor = max(1, int(s / cfg.detect_px_per_cm))
+        background.set_factor(factor)
+        self.detector = Detector(cfg.threshold, cfg.min_area_cm2 * s * s, cfg.max_area_cm2 * s * s, factor)
+        self.targets = [Target(FISH, i, float(L)) for i, L in enumerate(fish_lengths_cm)]
+        if robot_length_cm is not None:
+            self.targets.append(Target(ROBOT, 0, float(robot_length_cm)))
+        self.n_fish = len(fish_lengths_cm)
+        self.has_robot = robot_length_cm is not None
+        self.dt_s = dt_s
+        self.t_prev: float | None = None
+        self.frames = 0
+        self.full_frames = 0
+        # per-frame constants copied out of the configuration (hot loop)
+        self._gate = cfg.gate_cm
+        self._gain = cfg.velocity_gain
+        self._vmin = cfg.heading_min_speed_cm_s
+        self._flip_n = cfg.heading_flip_frames
+        self._max_missed = cfg.max_missed_frames
+        self._roi_margin = cfg.roi_margin_cm
+        self._roi_mode = cfg.roi_mode
+        self._split_iter = cfg.split_iterations
+        self._min_part = 0.6
+        self._overlap_ratio = 0.85
+        self._max_occluded = int(round(2.0 / dt_s))
+        self._occluded: dict[int, tuple[int, int, int, int]] = {}
+        self.shape = background.shape
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _predict(self, t: Target, dt: float) -> tuple[float, float]:
+        return (t.x + t.vx * dt, t.y + t.vy * dt)
+
+    def _axis_world(self, b: Blob) -> float:
+        return self.cal.direction_to_world(b.u, b.v, math.cos(b.theta), math.sin(b.theta))
+
+    def _roi_rects(self, preds: list[tuple[float, float]], dt: float) -> list[list[int]]:
+        s = self.px_per_cm
+        H, W = self.shape
+        rects = []
+        for t, (px, py) in zip(self.targets, preds):
+            u, v = self.cal.cm_to_px(px, py)
+            half = (0.5 * t.length_cm + self._roi_margin + math.hypot(t.vx, t.vy) * dt * 0.5) * s
+            rects.append([max(0, int(u - half)), max(0, int(v - half)), min(W, int(u + half) + 1),
+                          min(H, int(v + half) + 1)])
+        from controller.tracking.detection import merge_rects
+
+        return merge_rects([r for r in rects if r[0] < r[2] and r[1] < r[3]])
+
+    def check_frame(self, image: np.ndarray) -> None:
+        if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 2:
+            kind = getattr(image, "dtype", type(image).__name__)
+            nd = getattr(image, "ndim", "?")
+            raise FrameError(f"frame must be a 2-D uint8 grey image, got {nd}-D {kind}")
+        if image.shape != self.shape:
+            raise FrameError(
+                f"frame is {image.shape[1]}x{image.shape[0]} px, the calibration/background is "
+                f"{self.shape[1]}x{self.shape[0]} px"
+            )
+
+    # -- the frame ---------------------------------------------------------------------------------
+    def update(
+        self,
+        image: np.ndarray,
+        t_s: float,
+        *,
+        robot_prior_cm: tuple[float, float] | None = None,
+        labels_cm: list[tuple[float, float] | None] | None = None,
+    ) -> TrackResult:
+        """Track one frame. ``robot_prior_cm``: where the robot should be (its commanded / dead-reckoned
+        position), used to pick the replica's blob. ``labels_cm``: positions per target (fish order, then the
+        robot) for targets not yet active, as an operator labels them in a first frame."""
+        self.check_frame(image)
+        dt = self.dt_s if self.t_prev is None else max(1e-6, t_s - self.t_prev)
+        self.t_prev = t_s
+        self.frames += 1
+        targets = self.targets
+        preds = [self._predict(t, dt) for t in targets]
+        if robot_prior_cm is not None and self.has_robot and targets[-1].active:
+            preds[-1] = robot_prior_cm
+
+        all_active = all(t.active and t.missed == 0 for t in targets)
+        full = not (self._roi_mode and all_active)
+        blobs: list[Blob] = []
+        if not full:
+            blobs = self.detector.blobs_in(image, self.bg.image, self._roi_rects(preds, dt))
+            if any(b.touches_edge for b in blobs) or len(blobs) == 0:
+                full = True
+        if full:
+            blobs = self.detector.detect_full(image, self.bg)
+            self.full_frames += 1
+
+        self._occluded = {}
+        assigned = self._assign(blobs, preds, t_s, robot_prior_cm, labels_cm)
+
+        # -- update the targets --------------------------------------------------------------------
+        fish_out: list[Pose | None] = [None] * self.n_fish
+        fish_q = [Q_LOST] * self.n_fish
+        robot_out: Pose | None = None
+        robot_q = Q_LOST
+        events: list[str] = []
+        for j, t in enumerate(targets):
+            b = assigned.get(j)
+            if b is not None:
+                self._measure(t, b, dt, t_s)
+                t.quality = Q_SPLIT if b.split_from >= 0 else Q_MEASURED
+            elif t.active and j in self._occluded and t.occluded < self._max_occluded:
+                t.occluded += 1
+                x1, y1, x2, y2 = self._occluded[j]
+                u, v = self.cal.cm_to_px(*self._predict(t, dt))
+                t.x, t.y = self.cal.px_to_cm(min(max(u, x1), x2), min(max(v, y1), y2))
+                t.quality = Q_PREDICTED
+            elif t.active:
+                t.missed += 1
+                if t.missed > self._max_missed:
+                    t.active = False
+                    t.quality = Q_LOST
+                    t.vx = t.vy = 0.0
+                    events.append(f"{t.kind} {t.index + 1} lost")
+                else:
+                    t.x, t.y = preds[j] if not (t.kind == ROBOT and robot_prior_cm is not None) else self._predict(t, dt)
+                    t.quality = Q_PREDICTED
+            else:
+                t.quality = Q_LOST
+            pose = Pose(t.x, t.y, t.heading) if t.active else None
+            if t.kind == FISH:
+                fish_out[t.index] = pose
+                fish_q[t.index] = t.quality
+            else:
+                robot_out = pose
+                robot_q = t.quality
+
+        self._update_background(image)
+        q = min(t.quality for t in targets) if targets else 1.0
+        return TrackResult(t_s, fish_out, robot_out, q, fish_q, robot_q, full, len(blobs), events)
+
+    def _assign(self, blobs: list[Blob], preds, t_s: float, robot_prior_cm, labels_cm) -> dict[int, Blob]:
+        targets = self.targets
+        nt, nb = len(targets), len(blobs)
+        if nb == 0 or nt == 0:
+            return {}
+        cal = self.cal
+        bxy = [cal.px_to_cm(b.u, b.v) for b in blobs]
+        cost = np.full((nt, nb), _BIG)
+        any_new = False
+        for j, t in enumerate(targets):
+            if t.active:
+                px, py = preds[j]
+                gate = self._gate * (1 + t.missed)
+            else:
+                lab = labels_cm[j] if labels_cm is not None and j < len(labels_cm) else None
+                if lab is None and t.kind == ROBOT and robot_prior_cm is not None:
+                    lab = robot_prior_cm
+                if lab is not None:
+                    px, py = lab
+                    gate = self._gate
+                elif t.seen:  # lost: search around the last position
+                    px, py = t.x, t.y
+                    gate = self._gate + 30.0 * (t_s - t.t_last_s)
+                else:
+                    any_new = True
+                    continue
+            for i, (bx, by) in enumerate(bxy):
+                d = math.hypot(bx - px, by - py)
+                if d <= gate:
+                    cost[j, i] = d
+        rows, cols = linear_sum_assignment(cost)
+        out: dict[int, Blob] = {}
+        used: set[int] = set()
+        for j, i in zip(rows, cols):
+            if cost[j, i] < _BIG:
+                out[int(j)] = blobs[int(i)]
+                used.add(int(i))
+
+        # contacts: an active target without a blob whose prediction lies on another target's blob
+        owners: dict[int, list[int]] = {}
+        for j, t in enumerate(targets):
+            if j in out or not t.active:
+                continue
+            px, py = preds[j]
+            best, best_i = _BIG, -1
+            for i in used:
+                bx, by = bxy[i]
+                d = math.hypot(bx - px, by - py)
+                if d < best:
+                    best, best_i = d, i
+            if best_i >= 0 and best < 0.5 * t.length_cm + 0.5 * max(x.length_cm for x in targets) + 0.5:
+                owners.setdefault(best_i, []).append(j)
+        for i, extra in owners.items():
+            blob = blobs[i]
+            holder = next(j for j, b in out.items() if b is blob)
+            group = [holder] + extra
+            seeds = []
+            s = self.px_per_cm
+            for j in group:
+                t = targets[j]
+                u, v = cal.cm_to_px(*preds[j])
+                du, dv = cal.direction_to_image(preds[j][0], preds[j][1], t.heading)
+                seeds.append((u, v, du, dv, 0.5 * t.length_cm * s * 0.8))
+            areas = [targets[j].area_px for j in group]
+            if all(a > 0 for a in areas) and blob.area_px < self._overlap_ratio * sum(areas):
+                # the bodies overlap (one hides part of the other): any split would be biased, so they are
+                # carried through on their predictions (velocity kept), held inside the blob's box
+                h, w = blob.weights.shape
+                box = (blob.x0, blob.y0, blob.x0 + w, blob.y0 + h)
+                for j in group:
+                    out.pop(j, None)
+                    self._occluded[j] = box
+                continue
+            parts = split_blob(blob, seeds, self._split_iter)
+            for j, part in zip(group, parts):
+                t = targets[j]
+                part.split_from = j
+                # a part much smaller than the body is mostly hidden under the other: its centroid would be
+                # biased, so the target is predicted through the overlap instead (flagged)
+                if t.area_px > 0 and part.area_px < self._min_part * t.area_px:
+                    out.pop(j, None)
+                else:
+                    out[j] = part
+
+        # new targets (never seen, no label): the heaviest free blobs; the robot takes the heaviest
+        if any_new:
+            free = sorted((i for i in range(nb) if i not in used), key=lambda i: -blobs[i].mass)
+            order = [j for j, t in enumerate(targets) if not t.seen and j not in out]
+            order.sort(key=lambda j: 0 if targets[j].kind == ROBOT else 1)
+            for j in order:
+                if not free:
+                    break
+                out[j] = blobs[free.pop(0)]
+        return out
+
+    def _measure(self, t: Target, b: Blob, dt: float, t_s: float) -> None:
+        x, y = self.cal.px_to_cm(b.u, b.v)
+        axis = self._axis_world(b)
+        if t.active:
+            px, py = t.x + t.vx * dt, t.y + t.vy * dt
+            g = self._gain if b.split_from < 0 else 0.5 * self._gain
+            t.vx += g * (x - px) / dt
+            t.vy += g * (y - py) / dt
+            # head/tail: continuity with the last heading, flipped by persistent contrary motion
+            h = axis if math.cos(axis - t.heading) >= 0 else _wrap(axis + math.pi)
+            sp = math.hypot(t.vx, t.vy)
+            if sp > self._vmin and (t.vx * math.cos(h) + t.vy * math.sin(h)) < -0.3 * sp:
+                t.flip_count += 1
+                if t.flip_count >= self._flip_n:
+                    h = _wrap(h + math.pi)
+                    t.flip_count = 0
+            else:
+                t.flip_count = 0
+            t.heading = h
+        else:
+            t.vx = t.vy = 0.0
+            # a new (or re-found) target: the heavier end is the head; the third moment along the axis is
+            # negative towards it (the tail tapers, so mass lies nearer the head than the centroid's far side)
+            h = axis
+            if b.skew > 0:
+                h = _wrap(axis + math.pi)
+            if t.seen and t_s - t.t_last_s < 1.0:
+                h = axis if math.cos(axis - t.heading) >= 0 else _wrap(axis + math.pi)
+            t.heading = h
+            t.flip_count = 0
+            t.active = True
+        t.x, t.y = x, y
+        t.seen = True
+        t.missed = 0
+        t.occluded = 0
+        t.t_last_s = t_s
+        if b.split_from < 0 and b.mass > 0:
+            t.mass = b.mass if t.mass == 0 else 0.95 * t.mass + 0.05 * b.mass
+            t.area_px = b.area_px if t.area_px == 0 else 0.95 * t.area_px + 0.05 * b.area_px
+
+    def _update_background(self, image: np.ndarray) -> None:
+        s = self.px_per_cm
+        rects = []
+        for t in self.targets:
+            if not t.seen:
+                continue
+            u, v = self.cal.cm_to_px(t.x, t.y)
+            half = (t.length_cm + self._roi_margin) * s
+            rects.append((int(u - half), int(v - half), int(u + half) + 1, int(v + half) + 1))
+        # with a target lost the animals' whereabouts are unknown: keep the background as it is
+        if any(not t.active for t in self.targets):
+            return
+        self.bg.update(image, rects)

@@ -1,0 +1,183 @@
+"""A simulated world seen through the camera: the behaviour gets tracked poses, not the truth.
+
+Each :meth:`TrackedWorld.observe` renders the inner world's true state with the simulated top camera
+(controller.sim.camera), tracks the frame (controller.tracking.tracker) and returns the tracked poses
+(None where a target is lost) with the inner world's truth alongside and the tracking quality. Commands,
+the box and the clock are passed through to the inner world.
+
+Set-up, as at the tank: the calibration takes the tank corners as the renderer draws them (an operator
+clicks them once); the background is the median of frames of the empty tank (taken before the animals go
+in); in the first frame each target is labelled at its true position (as an operator marks the fish and
+the replica once), and from then on the tracker is on its own. The robot's prior is dead-reckoned from
+the commands: the last tracked position moved towards the commanded target at the speed cap.
+
+:meth:`accuracy` sums up the tracked poses against the truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.config import TanksideConfig
+from controller.sim.camera import CameraRenderer, entities_from_observation
+from controller.tracking.background import BackgroundModel
+from controller.tracking.calibration import Calibration
+from controller.tracking.tracker import TrackResult, Tracker
+from controller.world import Observation, Pose
+
+
+class AccuracyReport:
+    """Tracking errors against the truth, accumulated frame by frame (positions cm, headings rad)."""
+
+    def __init__(self, n_fish: int, has_robot: bool, identity_margin_cm: float) -> None:
+        self.n = n_fish + (1 if has_robot else 0)
+        self.margin = identity_margin_cm
+        self.pos_err: list[float] = []
+        self.head_err: list[float] = []
+        self.frames = 0
+        self.frames_lost = 0
+        self.frames_predicted = 0
+        self.identity_switches = 0
+        self._swapped = [False] * self.n
+
+    def add(self, tracked: list[Pose | None], truth: list[Pose | None], quality: list[float]) -> None:
+        self.frames += 1
+        if any(p is None for p, t in zip(tracked, truth) if t is not None):
+            self.frames_lost += 1
+        if any(0.0 < q < 0.5 for q in quality):
+            self.frames_predicted += 1
+        for i, (p, t) in enumerate(zip(tracked, truth)):
+            if p is None or t is None:
+                continue
+            e = math.hypot(p.x_cm - t.x_cm, p.y_cm - t.y_cm)
+            self.pos_err.append(e)
+            self.head_err.append(abs((p.heading_rad - t.heading_rad + math.pi) % (2 * math.pi) - math.pi))
+            # an identity switch: this track is nearer (by a margin) to another entity's truth than its own
+            other = min(
+                (math.hypot(p.x_cm - o.x_cm, p.y_cm - o.y_cm) for k, o in enumerate(truth) if k != i and o is not None),
+                default=math.inf,
+            )
+            swapped = other + self.margin < e
+            if swapped and not self._swapped[i]:
+                self.identity_switches += 1
+            self._swapped[i] = swapped
+
+    def summary(self) -> dict:
+        pe = np.asarray(self.pos_err)
+        he = np.degrees(np.asarray(self.head_err))
+        return {
+            "position_error_median_cm": float(np.median(pe)) if pe.size else None,
+            "position_error_p99_cm": float(np.percentile(pe, 99)) if pe.size else None,
+            "heading_error_median_deg": float(np.median(he)) if he.size else None,
+            "identity_switches": int(self.identity_switches),
+            "frames_lost": int(self.frames_lost),
+            "frames": int(self.frames),
+            "frames_predicted": int(self.frames_predicted),
+        }
+
+
+class TrackedWorld:
+    """controller.world.World over a SimulatedWorld, observed through the rendered camera and the tracker."""
+
+    def __init__(self, inner, cfg: TanksideConfig, resolution: int = 1024, seed: int = 0) -> None:
+        self.inner = inner
+        self.cfg = cfg
+        self.dt_s = inner.dt_s
+        self.n_fish = inner.n_fish
+        self.has_robot = inner.has_robot
+        self.renderer = CameraRenderer(cfg.camera, cfg.tank, resolution_px=resolution, seed=seed)
+        self.calibration = Calibration(self.renderer.tank_corners_px(), cfg.tank.width_cm, cfg.tank.height_cm)
+        tc = cfg.tracking
+        _, box = entities_from_observation(inner.observe(), inner, cfg.robot.body_length_cm)
+        empty = [self.renderer.render([], box) for _ in range(min(tc.background_samples, cfg.camera.noise_bank_size * 2))]
+        self.background = BackgroundModel.from_frames(empty, rate=tc.background_rate, stripes=tc.background_stripes)
+        self.tracker = Tracker(
+            tc,
+            self.calibration,
+            self.background,
+            fish_lengths_cm=list(inner.fish_body_lengths_cm),
+            robot_length_cm=cfg.robot.body_length_cm if inner.has_robot else None,
+            dt_s=self.dt_s,
+        )
+        self.report = AccuracyReport(self.n_fish, self.has_robot, tc.identity_margin_cm)
+        self._first = True
+        self._target: tuple[float, float] | None = None
+        self._cap = 0.0
+        self.last_frame: np.ndarray | None = None
+        self.last_result: TrackResult | None = None
+
+    # -- World ------------------------------------------------------------------------------------
+    def observe(self) -> Observation:
+        truth = self.inner.observe()
+        ents, box = entities_from_observation(truth, self.inner, self.cfg.robot.body_length_cm)
+        frame = self.renderer.render(ents, box)
+        labels = None
+        if self._first:
+            labels = [(p.x_cm, p.y_cm) for p in truth.truth_fish]
+            if truth.truth_robot is not None:
+                labels.append((truth.truth_robot.x_cm, truth.truth_robot.y_cm))
+            self._first = False
+        res = self.tracker.update(frame, truth.t_s, robot_prior_cm=self._robot_prior(), labels_cm=labels)
+        self.last_frame, self.last_result = frame, res
+        tracked = list(res.fish) + ([res.robot] if self.has_robot else [])
+        true = list(truth.truth_fish) + ([truth.truth_robot] if self.has_robot else [])
+        quality = list(res.fish_quality) + ([res.robot_quality] if self.has_robot else [])
+        self.report.add(tracked, true, quality)
+        return Observation(
+            truth.t_s,
+            list(res.fish),
+            res.robot,
+            quality=res.quality,
+            truth_fish=truth.truth_fish,
+            truth_robot=truth.truth_robot,
+            fish_quality=list(res.fish_quality),
+        )
+
+    def _robot_prior(self) -> tuple[float, float] | None:
+        """The robot's expected position: last tracked position, moved towards the commanded target."""
+        if not self.has_robot or self._target is None:
+            return None
+        t = self.tracker.targets[-1]
+        if not t.active:
+            return None
+        dx, dy = self._target[0] - t.x, self._target[1] - t.y
+        d = math.hypot(dx, dy)
+        step = min(d, self._cap * self.dt_s)
+        if d < 1e-9:
+            return (t.x, t.y)
+        # blend with the tracker's own constant-velocity prediction: commands say where, not how fast
+        px, py = t.x + dx / d * step, t.y + dy / d * step
+        cx, cy = t.x + t.vx * self.dt_s, t.y + t.vy * self.dt_s
+        return (0.5 * (px + cx), 0.5 * (py + cy))
+
+    def command(self, target_cm, speed_cap_cm_s: float) -> None:
+        self._target = target_cm
+        self._cap = speed_cap_cm_s
+        self.inner.command(target_cm, speed_cap_cm_s)
+
+    def advance(self) -> None:
+        self.inner.advance()
+
+    def set_door_open(self, is_open: bool) -> None:
+        self.inner.set_door_open(is_open)
+
+    def remove_lid(self) -> None:
+        self.inner.remove_lid()
+
+    def remove_box(self) -> None:
+        self.inner.remove_box()
+
+    def close(self) -> None:
+        self.inner.close()
+
+    # -- passthrough of what the renderer and the loop read -----------------------------------------
+    def __getattr__(self, name: str):
+        # box_present, lid_present, door_open, fish_body_lengths_cm, t_s, ... of the inner world
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def accuracy(self) -> dict:
+        return self.report.summary()
