@@ -193,16 +193,54 @@ class ScoreState:
         in_zone = dist < self._zone
         self.in_zone = in_zone
         if self._primed:
+            # Inlined copies of approach_speed_cm_s, avoidance_event / follow_event, avoidance_update and
+            # follow_update (function calls cost ~0.1 us each here): the same float operations in the same
+            # order; tests/test_metrics.py asserts == against those functions and score_arrays.
+            fx0 = self._fx
+            fy0 = self._fy
+            rho_x = self._rx - fx0
+            rho_y = self._ry - fy0
+            norm = math.sqrt(rho_x * rho_x + rho_y * rho_y)
+            if norm == 0.0:
+                d = 0.0
+            else:
+                d = ((fx - fx0) * rho_x + (fy - fy0) * rho_y) / norm / self._dt
             lo = self._lo
             hi = self._hi
-            d = approach_speed_cm_s(self._fx, self._fy, fx, fy, self._rx, self._ry, self._dt)
-            e = avoidance_event(d, lo, hi)
-            o = follow_event(d, lo, hi)
+            e = 0.0
+            o = 0.0
+            if d < 0.0:
+                x = -d
+                if x < lo:
+                    x = lo
+                elif x > hi:
+                    x = hi
+                e = (x - lo) / (hi - lo)
+            elif d > 0.0:
+                x = d
+                if x < lo:
+                    x = lo
+                elif x > hi:
+                    x = hi
+                o = (x - lo) / (hi - lo)
+            i = 1.0 if in_zone else 0.0
+            beta = self._beta_e
+            v = beta * i * self._scale_e * e + (1.0 - beta) * self.avoidance
+            if v < 0.0:
+                v = 0.0
+            elif v > 1.0:
+                v = 1.0
+            self.avoidance = v
+            beta = self._beta_o
+            v = beta * i * self._scale_o * (1.0 + math.exp(-o / self._decay_o)) * o + (1.0 - beta) * self.follow
+            if v < 0.0:
+                v = 0.0
+            elif v > 1.0:
+                v = 1.0
+            self.follow = v
             self.d_cm_s = d
             self.e = e
             self.o = o
-            self.avoidance = avoidance_update(self.avoidance, e, in_zone, self._beta_e, self._scale_e)
-            self.follow = follow_update(self.follow, o, in_zone, self._beta_o, self._scale_o, self._decay_o)
             self.updated = True
         else:
             self._primed = True

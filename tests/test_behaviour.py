@@ -373,3 +373,16 @@ def test_targets_inside_tank_and_scores_in_range(mode, path, seed):
         for v in (d.carefulness, d.avoidance_score, d.follow_score):
             assert 0.0 <= v <= 1.0
         assert d.speed_cap_cm_s > 0.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(pos, pos, heading, pos, pos, st.sampled_from(["fixed", "competent"]))
+def test_machine_target_is_spec5_target(fx, fy, fh, rx, ry, mode):
+    # the step path inlines approach_target for speed: it must give the pure function's target (clamped)
+    b = make(mode)
+    b.start_trial(0.0)
+    d = b.step(Pose(fx, fy, fh), Pose(rx, ry, 0.0), 0.0)
+    if d.phase != Phase.APPROACH:
+        return
+    x, y = approach_target(fx, fy, fh, rx, ry, d.carefulness, CFG.approach.target_distance_cm, CFG.approach.max_turn_rad)
+    assert d.target_cm == pytest.approx(TANK.clamp(x, y, CFG.robot.target_margin_cm), abs=1e-9)

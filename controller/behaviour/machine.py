@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.behaviour.approach import approach_target
 from controller.behaviour.carefulness import MODES, AdaptiveCarefulness, RandomCarefulness, make_policy
 from controller.behaviour.lead import LeadState
 from controller.behaviour.milling import milling_lookahead_rad, milling_target
@@ -32,6 +31,11 @@ from controller.record import Event, Phase
 from controller.world import Pose
 
 _NAMES = {p: p.name.lower() for p in Phase}
+# Module-level members compared with ``is`` in the step path (IntEnum ``==`` costs ~0.25 us per comparison).
+_MILLING = Phase.MILLING
+_APPROACH = Phase.APPROACH
+_LEAD = Phase.LEAD
+_STOPPED = Phase.STOPPED
 
 
 @dataclass(slots=True)
@@ -61,6 +65,11 @@ class Behaviour:
         self.scores = ScoreState(cfg.metrics, dt)
         self.policy = make_policy(mode, cfg.carefulness, dt, rng, cfg.protocol.trial_duration_s)
         self._adaptive = isinstance(self.policy, AdaptiveCarefulness)
+        c = cfg.carefulness
+        self._printed = c.form == "printed"
+        self._eta = float(c.eta)
+        self._base = float(c.baseline)
+        self._sign = -1.0 if mode == "inverse" else 1.0
         self._random = isinstance(self.policy, RandomCarefulness)
 
         margin = float(cfg.robot.target_margin_cm)
@@ -84,6 +93,9 @@ class Behaviour:
         self._comfort = float(a.comfort_cm)
         self._too_close = float(a.too_close_cm)
         self._lead_after = float(a.lead_after_s)
+        self._turn_a = math.nan  # cache of cos/sin(a * max_turn)
+        self._turn_c = 1.0
+        self._turn_s = 0.0
 
         # SPEC 6 lead
         ld = cfg.lead
@@ -122,7 +134,7 @@ class Behaviour:
     # -- the contract ----------------------------------------------------------------------------------
     def mill(self, robot: Pose | None, t_s: float) -> Decision:
         """SPEC 2: phase MILLING, the target a little ahead on the milling circle (None if the robot is lost)."""
-        if not self._milling_announced or self.phase != Phase.MILLING:
+        if not self._milling_announced or self.phase is not _MILLING:
             reason = (f"circling {2 * self._mill_r:.0f} cm diameter at {self._mill_cap:.0f} cm/s around "
                       f"({self._mill_cx:.1f}, {self._mill_cy:.1f}) in front of the door")
             self._pending.append(Event(t_s, "phase", f"{_NAMES[self.phase] if self._milling_announced else 'start'}"
@@ -154,8 +166,8 @@ class Behaviour:
 
     def stop(self, t_s: float, reason: str = "trial ended") -> Decision:
         """Phase STOPPED, target None (the robot holds still)."""
-        if self.phase != Phase.STOPPED:
-            if self.phase == Phase.APPROACH:
+        if self.phase is not _STOPPED:
+            if self.phase is _APPROACH:
                 self.policy.end_approach(t_s)
             self._change(t_s, Phase.STOPPED, reason)
         events = self._pending
@@ -166,7 +178,7 @@ class Behaviour:
     def step(self, fish: Pose | None, robot: Pose | None, t_s: float) -> Decision:
         """One trial step (SPEC 3-6). ``fish`` is the fish the robot works with."""
         phase = self.phase
-        if phase != Phase.APPROACH and phase != Phase.LEAD:
+        if phase is not _APPROACH and phase is not _LEAD:
             raise RuntimeError(f"Behaviour.step in phase {_NAMES[phase]}: call start_trial first")
         events = self._pending
         if events:
@@ -175,6 +187,7 @@ class Behaviour:
             events = []
         sc = self.scores
         policy = self.policy
+        dt = self.dt_s
         if fish is None or robot is None:
             sc.mark_lost()
             return Decision(phase, None, self._cap, policy.value, sc.avoidance, sc.follow, events)
@@ -185,13 +198,21 @@ class Behaviour:
         ry = robot.y_cm
         sc.update(fx, fy, rx, ry)
         if self._adaptive and sc.updated:
-            a = policy.update(sc.avoidance)
+            # policy.update inlined: carefulness_integrator / carefulness_printed (SPEC 4), same float ops
+            if self._printed:
+                a = (1.0 - self._eta) * policy.value + self._eta * (self._sign * (sc.avoidance - self._base)) * dt
+            else:
+                a = policy.value + self._eta * (self._sign * (sc.avoidance - self._base)) * dt
+            if a < 0.0:
+                a = 0.0
+            elif a > 1.0:
+                a = 1.0
+            policy.value = a
         else:
             a = policy.value
         dist = sc.distance_cm
-        dt = self.dt_s
 
-        if phase == Phase.APPROACH:
+        if phase is _APPROACH:
             if dist <= self._comfort:
                 self._near_steps += 1
                 near_s = self._near_steps * dt
@@ -202,7 +223,7 @@ class Behaviour:
                     self._pending = []
                     self._far_steps = 0
                     self.lead.begin(rx, ry)
-                    phase = Phase.LEAD
+                    phase = _LEAD
             else:
                 self._near_steps = 0
         else:
@@ -215,12 +236,36 @@ class Behaviour:
                     events.extend(self._pending)
                     self._pending = []
                     a = policy.value
-                    phase = Phase.APPROACH
+                    phase = _APPROACH
             else:
                 self._far_steps = 0
 
-        if phase == Phase.APPROACH:
-            x, y = approach_target(fx, fy, fish.heading_rad, rx, ry, a, self._target_d, self._max_turn)
+        if phase is _APPROACH:
+            # approach_target (SPEC 5) inlined, with cos/sin of a * pi/2 cached while a is unchanged
+            vx = rx - fx
+            vy = ry - fy
+            h = fish.heading_rad
+            ch = math.cos(h)
+            sh = math.sin(h)
+            n = math.sqrt(vx * vx + vy * vy)
+            if n > 0.0:
+                ux = vx / n
+                uy = vy / n
+            else:
+                ux = ch
+                uy = sh
+            if a != self._turn_a:
+                self._turn_a = a
+                nu = a * self._max_turn
+                self._turn_c = math.cos(nu)
+                self._turn_s = math.sin(nu)
+            c = self._turn_c
+            si = self._turn_s if ch * vy - sh * vx > 0.0 else -self._turn_s  # s = +1 robot left of the fish
+            td = self._target_d
+            px = fx + td * ux - rx
+            py = fy + td * uy - ry
+            x = rx + c * px - si * py
+            y = ry + si * px + c * py
             cap = self._v_max * (1.0 - a + self._speed_base) / self._speed_norm
         else:
             x, y = self.lead.target(rx, ry, dist)
