@@ -71,10 +71,24 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
         app.state.tank = tank
         # Plug-ins of the live stream go here, e.g. the 3-D viewer (server/viewer.py):
         #   viewer = start_viewer(host, port); hub.subscribers.append(viewer.update); tank.viewer_url = viewer.url
+        # -- the 3-D viewer (server/viewer.py, helper "web"): optional, the panel works without it --
+        viewer = None
+        if settings.viewer:
+            try:
+                from server.viewer import start_viewer
+
+                viewer = await asyncio.to_thread(start_viewer, settings.host, settings.viewer_port, cfg)
+                hub.subscribers.append(viewer.update)
+                tank.viewer_url = viewer.url
+            except Exception as err:  # noqa: BLE001 - no 3-D view is no reason to stop the service
+                log.warning("the 3-D viewer did not start (%s); the panel works without it", err)
+        # -- end of the 3-D viewer --
         try:
             yield
         finally:
             await asyncio.to_thread(tank.shutdown)
+            if viewer is not None:  # the 3-D viewer (helper "web")
+                await asyncio.to_thread(viewer.close)
             engine.dispose()
 
     app = FastAPI(

@@ -4,7 +4,8 @@ They are separate from the controller's configuration (controller/config.py, the
 the service loads from ``config_path`` for every trial. Settings come from ``tankside serve`` options or,
 when the app is started by another ASGI runner (``uvicorn server.app:create_app --factory``), from the
 environment variables ``TANKSIDE_HOST``, ``TANKSIDE_PORT``, ``TANKSIDE_DB``, ``TANKSIDE_DATA``,
-``TANKSIDE_TANK``, ``TANKSIDE_SIM_SPEED``, ``TANKSIDE_TOKEN``, ``TANKSIDE_CONFIG`` and ``TANKSIDE_WEB``.
+``TANKSIDE_TANK``, ``TANKSIDE_SIM_SPEED``, ``TANKSIDE_TOKEN``, ``TANKSIDE_CONFIG``, ``TANKSIDE_WEB`` and
+``TANKSIDE_TELEMETRY_HZ``.
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ class ServiceConfig(BaseModel):
     token: str | None = Field(None, description="bearer token required by every changing request")
     config_path: Path | None = Field(None, description="controller configuration TOML (SPEC defaults if None)")
     web_dir: Path | None = Field(None, description="the browser panel's folder; default: web/ of the checkout")
+    telemetry_hz: float = Field(25.0, gt=0, le=10000, description="telemetry messages per second of wall time, at most")
+    # -- the 3-D viewer (server/viewer.py, helper "web") --
+    viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) on its own port")
+    viewer_port: int = Field(8081, ge=0, le=65535, description="the 3-D viewer's port (0: any free port)")
 
     # -- derived ---------------------------------------------------------------------------------------
     @property
@@ -104,21 +109,8 @@ class ServiceConfig(BaseModel):
             "token": "TANKSIDE_TOKEN",
             "config_path": "TANKSIDE_CONFIG",
             "web_dir": "TANKSIDE_WEB",
+            "viewer": "TANKSIDE_VIEWER",
+            "viewer_port": "TANKSIDE_VIEWER_PORT",
         }
         return cls.build(**{k: env.get(v) or None for k, v in names.items()})
 
-    def to_env(self) -> dict[str, str]:
-        """The environment that makes ``from_env`` give these settings (for worker processes)."""
-        out = {
-            "TANKSIDE_HOST": self.host,
-            "TANKSIDE_PORT": str(self.port),
-            "TANKSIDE_DATA": str(self.data_dir),
-            "TANKSIDE_TANK": self.tank,
-            "TANKSIDE_SIM_SPEED": repr(self.sim_speed),
-        }
-        for key, name in (("db_url", "TANKSIDE_DB"), ("token", "TANKSIDE_TOKEN"),
-                          ("config_path", "TANKSIDE_CONFIG"), ("web_dir", "TANKSIDE_WEB")):
-            v = getattr(self, key)
-            if v is not None:
-                out[name] = str(v)
-        return out

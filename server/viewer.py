@@ -76,11 +76,15 @@ def heading_wxyz(heading_rad: float) -> tuple[float, float, float, float]:
     return (math.cos(heading_rad / 2), 0.0, 0.0, math.sin(heading_rad / 2))
 
 
-def trail_segments(points: list[tuple[float, float]], z_m: float) -> np.ndarray:
-    """(N-1, 2, 3) line segments in metres joining consecutive (x_cm, y_cm) points."""
+def trail_segments(points: list[tuple[float, float, float]], z_m: float, window_s: float) -> np.ndarray:
+    """(N-1, 2, 3) line segments in metres joining consecutive (x_cm, y_cm, t_s) points of the last
+    ``window_s`` seconds (of trial-record time, so a trail spans the same time at any simulation speed)."""
+    if points:
+        newest = points[-1][2]
+        points = [p for p in points if newest - p[2] <= window_s]
     if len(points) < 2:
         return np.zeros((0, 2, 3), dtype=np.float32)
-    p = np.asarray(points, dtype=np.float32) * CM
+    p = np.asarray([(x, y) for x, y, _ in points], dtype=np.float32) * CM
     seg = np.empty((len(p) - 1, 2, 3), dtype=np.float32)
     seg[:, 0, :2] = p[:-1]
     seg[:, 1, :2] = p[1:]
@@ -97,6 +101,7 @@ class Viewer:
         self.cfg = cfg or TanksideConfig()
         self.tank = Tank.from_config(self.cfg.tank)
         self.period_s = 1.0 / rate_hz
+        self.trail_s = trail_s
         n_trail = max(2, int(round(trail_s * TELEMETRY_HZ)))
         self._lock = threading.Lock()
         self._fish_trails: list[deque] = []
@@ -130,11 +135,12 @@ class Viewer:
                 self._robot_trail.clear()
             while len(self._fish_trails) < len(fish):
                 self._fish_trails.append(deque(maxlen=self._n_trail))
+            t = telemetry.get("t_s") or 0.0
             for trail, f in zip(self._fish_trails, fish):
                 if f is not None:
-                    trail.append((f["x_cm"], f["y_cm"]))
+                    trail.append((f["x_cm"], f["y_cm"], t))
             if robot is not None:
-                self._robot_trail.append((robot["x_cm"], robot["y_cm"]))
+                self._robot_trail.append((robot["x_cm"], robot["y_cm"], t))
             self._latest = telemetry
             self._version += 1
         self.updates += 1
@@ -221,7 +227,7 @@ class Viewer:
                     node.wxyz = heading_wxyz(f.get("heading_rad") or 0.0)
                     node.visible = True
                 pts = fish_trails[i] if i < len(fish_trails) else []
-                self._fish_trail_nodes[i].points = trail_segments(pts, z)
+                self._fish_trail_nodes[i].points = trail_segments(pts, z, self.trail_s)
             r = tel.get("robot")
             if r is None:
                 self._robot.visible = False
@@ -229,7 +235,7 @@ class Viewer:
                 self._robot.position = (r["x_cm"] * CM, r["y_cm"] * CM, z)
                 self._robot.wxyz = heading_wxyz(r.get("heading_rad") or 0.0)
                 self._robot.visible = True
-            self._robot_trail_node.points = trail_segments(robot_trail, z)
+            self._robot_trail_node.points = trail_segments(robot_trail, z, self.trail_s)
             target = tel.get("target_cm")
             if target is None:
                 self._target.visible = False

@@ -72,6 +72,15 @@ export async function api(method, path, body) {
   }
   if (!res.ok) {
     const detail = data && typeof data === "object" && "detail" in data ? data.detail : (typeof data === "string" ? data : null);
+    // 422 from Tankside: {"detail": "field: reason; ...", "errors": [{field, reason}]}: name fields by their labels
+    if (data && Array.isArray(data.errors) && data.errors.length) {
+      const text = data.errors.map((e) => {
+        const key = String(e.field || "").split(".").pop();
+        const label = FIELD_NAMES[key] || key;
+        return label ? `${label}: ${e.reason}` : String(e.reason);
+      }).join("; ");
+      throw new ApiError(text, res.status, detail);
+    }
     throw new ApiError(describeDetail(res.status, detail), res.status, detail);
   }
   return data;

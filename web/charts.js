@@ -49,7 +49,7 @@ export class ScoreChart {
       width: this._width(),
       height: this.height,
       scales: { x: { time: false }, y: { range: [0, 1] } },
-      axes: [{ label: this.xLabel }, { label: "score", values: (u, v) => v.map((x) => x.toFixed(1)) }],
+      axes: [{ label: this.xLabel }, { label: "score" }],
       cursor: { drag: { x: false, y: false } },
       series: [
         { label: "t (s)", value: (u, v) => (v == null ? "–" : v.toFixed(1)) },

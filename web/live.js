@@ -99,28 +99,39 @@ export class Series {
 
 function nan(x) { return Number.isNaN(x) ? null : x; }
 
-/** A fixed-size ring of recent (x, y) points: the trail of one animal. */
+/**
+ * The recent (x, y) points of one animal with their times: a ring of fixed size, drawn only back to
+ * `windowS` seconds of trial-record time before the newest point (so a trail spans the same time at
+ * any simulation speed).
+ */
 export class Trail {
-  constructor(size) {
+  constructor(size, windowS) {
     this.size = size;
+    this.windowS = windowS;
     this.x = new Float32Array(size);
     this.y = new Float32Array(size);
+    this.t = new Float64Array(size);
     this.n = 0;
     this.head = 0;
   }
   clear() { this.n = 0; this.head = 0; }
-  push(x, y) {
+  push(x, y, t) {
     this.x[this.head] = x;
     this.y[this.head] = y;
+    this.t[this.head] = t;
     this.head = (this.head + 1) % this.size;
     if (this.n < this.size) this.n++;
   }
-  /** Calls fn(x, y, i) from the oldest to the newest point. */
+  /** Calls fn(x, y, i) from the oldest point within the window to the newest. */
   forEach(fn) {
+    if (!this.n) return;
+    const newest = this.t[(this.head - 1 + this.size) % this.size];
     const start = (this.head - this.n + this.size) % this.size;
+    let k = 0;
     for (let i = 0; i < this.n; i++) {
       const j = (start + i) % this.size;
-      fn(this.x[j], this.y[j], i);
+      if (newest - this.t[j] > this.windowS) continue;
+      fn(this.x[j], this.y[j], k++);
     }
   }
 }
@@ -146,8 +157,9 @@ export class LiveConnection {
     this.viewerUrl = null;
     this.series = new Series();
     this.trailSize = Math.round(trailSeconds * rateHz);
+    this.trailSeconds = trailSeconds;
     this.fishTrails = [];
-    this.robotTrail = new Trail(this.trailSize);
+    this.robotTrail = new Trail(this.trailSize, this.trailSeconds);
     this.stats = { messages: 0, telemetry: 0, reconnects: 0, lastStep: null, lastArrival: 0, maxHandleMs: 0 };
     this.stopped = false;
   }
@@ -325,9 +337,9 @@ export class LiveConnection {
     this.last = m;
     this.stage = m.stage;
     const fish = m.fish || [];
-    while (this.fishTrails.length < fish.length) this.fishTrails.push(new Trail(this.trailSize));
-    for (let i = 0; i < fish.length; i++) if (fish[i]) this.fishTrails[i].push(fish[i].x_cm, fish[i].y_cm);
-    if (m.robot) this.robotTrail.push(m.robot.x_cm, m.robot.y_cm);
+    while (this.fishTrails.length < fish.length) this.fishTrails.push(new Trail(this.trailSize, this.trailSeconds));
+    for (let i = 0; i < fish.length; i++) if (fish[i]) this.fishTrails[i].push(fish[i].x_cm, fish[i].y_cm, m.t_s);
+    if (m.robot) this.robotTrail.push(m.robot.x_cm, m.robot.y_cm, m.t_s);
     this.series.push(m.t_s, m.carefulness, m.avoidance_score, m.follow_score, m.phase);
     this.emit("telemetry", m);
   }

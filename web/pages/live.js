@@ -46,8 +46,20 @@ export function mount(root, { live }) {
   const chartBox = h("div", { class: "chart" });
   const eventsList = h("ol", { class: "events", "aria-label": "Events of the running trial" });
   const viewerBox = h("details", { class: "viewer" }, h("summary", { text: "3D view" }));
+  const noteInput = h("input", { id: "live-note", type: "text", maxlength: 2000, autocomplete: "off" });
+  const noteBtn = h("button", { type: "submit", text: "Add note" });
+  const noteErr = errorSlot(noteInput);
+  const noteForm = h("form", { class: "inline", novalidate: true, "aria-label": "Add a note to the running trial" },
+    h("div", { class: "field" }, h("label", { for: "live-note", text: "Note" }), noteInput), noteBtn, noteErr.el);
+  noteForm.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    if (!live.trial) { noteErr.show("No trial is running: notes are added to the running trial."); return; }
+    if (!noteInput.value.trim()) { noteErr.show("Note: write something first."); noteInput.focus(); return; }
+    await noteErr.run(() => post(`/api/trials/${live.trial.id}/events`, { type: "note", text: noteInput.value.trim() }), noteBtn);
+    if (!noteErr.failed) noteInput.value = "";
+  });
 
-  const status = h("section", { class: "card status", "aria-label": "Running trial" },
+  const status = h("section", { class: "card trial-status", "aria-label": "Running trial" },
     trialLine, h("p", { class: "badges" }, phaseBadge, " ", modeBadge, " ", stageEl), h("p", {}, clockEl), values,
     h("div", { class: "controls" }, startBtn, stopBtn, abortBtn), nextLine, controlsErr.el, confirmBox);
 
@@ -57,7 +69,7 @@ export function mount(root, { live }) {
     h("div", { class: "live-grid" },
       h("div", { class: "tank-col" }, canvas, legend, viewerBox),
       h("div", { class: "side-col" }, status, promptsBox,
-        h("section", { class: "card" }, h("h2", { text: "Events" }), eventsList))),
+        h("section", { class: "card" }, h("h2", { text: "Events" }), eventsList, noteForm))),
     h("section", { class: "card" }, h("h2", { text: "Scores over the trial" }), chartBox));
 
   const tank = new TankView(canvas);
