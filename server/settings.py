@@ -109,6 +109,7 @@ class ServiceConfig(BaseModel):
             "token": "TANKSIDE_TOKEN",
             "config_path": "TANKSIDE_CONFIG",
             "web_dir": "TANKSIDE_WEB",
+            "telemetry_hz": "TANKSIDE_TELEMETRY_HZ",
             "viewer": "TANKSIDE_VIEWER",
             "viewer_port": "TANKSIDE_VIEWER_PORT",
         }

@@ -40,7 +40,6 @@ from server.views import trial_public
 log = logging.getLogger("tankside.tank")
 
 TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
-TELEMETRY_MAX_HZ = 25.0  # telemetry messages per second of wall time, at most
 WAIT_FOR_END_S = 30.0  # a stop/abort request waits this long for the trial to be stored
 
 
@@ -184,7 +183,8 @@ class TankService:
         self.last_runner = None  # the last PacedRunner (benchmarks read its step_durations_s)
         self._lock = threading.Lock()
         self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
-        self._min_publish_s = 0.9 / TELEMETRY_MAX_HZ
+        # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
+        self._min_publish_s = 0.9 / settings.telemetry_hz
 
     # -- helpers -------------------------------------------------------------------------------------
     def _to_loop(self, fn, *args) -> None:
