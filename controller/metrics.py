@@ -300,16 +300,25 @@ def score_arrays(fish_xy, robot_xy, metrics_cfg: MetricsConfig, dt_s: float) -> 
     beta_e, scale_e = float(metrics_cfg.avoidance_beta), float(metrics_cfg.avoidance_scale)
     beta_o, scale_o = float(metrics_cfg.follow_beta), float(metrics_cfg.follow_scale)
     decay_o = float(metrics_cfg.follow_decay)
-    avoid = np.empty(n)
-    follow = np.empty(n)
     a_t = float(metrics_cfg.avoidance_initial)
     o_t = float(metrics_cfg.follow_initial)
-    for t, (ok, et, ot, iz) in enumerate(zip(valid.tolist(), e.tolist(), o.tolist(), in_zone.tolist())):
+    exp = math.exp
+    keep_e = 1.0 - beta_e
+    keep_o = 1.0 - beta_o
+    av_list = []
+    fo_list = []
+    # avoidance_update / follow_update inlined (same float operations, as in ScoreState.update)
+    for ok, et, ot, iz in zip(valid.tolist(), e.tolist(), o.tolist(), in_zone.tolist()):
         if ok:
-            a_t = avoidance_update(a_t, et, iz, beta_e, scale_e)
-            o_t = follow_update(o_t, ot, iz, beta_o, scale_o, decay_o)
-        avoid[t] = a_t
-        follow[t] = o_t
+            i = 1.0 if iz else 0.0
+            v = beta_e * i * scale_e * et + keep_e * a_t
+            a_t = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+            v = beta_o * i * scale_o * (1.0 + exp(-ot / decay_o)) * ot + keep_o * o_t
+            o_t = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+        av_list.append(a_t)
+        fo_list.append(o_t)
+    avoid = np.array(av_list, dtype=np.float64).reshape(n)
+    follow = np.array(fo_list, dtype=np.float64).reshape(n)
     return {
         "approach_speed_cm_s": d,
         "e": e,

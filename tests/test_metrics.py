@@ -247,6 +247,25 @@ def test_step_and_array_identical(seed, dt):
     assert arr["avoidance"][11] == arr["avoidance"][9]
 
 
+def test_inlined_loops_equal_the_formula_functions():
+    # ScoreState.update and score_arrays inline the formula functions for speed; chaining the functions
+    # themselves must give the very same numbers (==)
+    f, r = _path(4, 1500)
+    arr = score_arrays(f, r, M, DT)
+    lo, hi = M.clip_low_cm_s, M.clip_high_cm_s
+    E, O = M.avoidance_initial, M.follow_initial
+    for t in range(1, f.shape[0]):
+        if not arr["updated"][t]:
+            assert arr["avoidance"][t] == E and arr["follow"][t] == O
+            continue
+        d = approach_speed_cm_s(f[t - 1, 0], f[t - 1, 1], f[t, 0], f[t, 1], r[t - 1, 0], r[t - 1, 1], DT)
+        iz = in_interaction_zone(f[t, 0], f[t, 1], r[t, 0], r[t, 1], M.interaction_zone_cm)
+        E = avoidance_update(E, avoidance_event(d, lo, hi), iz, M.avoidance_beta, M.avoidance_scale)
+        O = follow_update(O, follow_event(d, lo, hi), iz, M.follow_beta, M.follow_scale, M.follow_decay)
+        assert arr["approach_speed_cm_s"][t] == d and arr["in_zone"][t] == iz
+        assert arr["avoidance"][t] == E and arr["follow"][t] == O
+
+
 @pytest.mark.parametrize("form", ["integrator", "printed"])
 @pytest.mark.parametrize("inverse", [False, True])
 def test_carefulness_step_and_array_identical(form, inverse):
