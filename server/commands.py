@@ -17,6 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tank", help="sim (default) or sim-manual (prompts wait for the API, as on a real tank)")
     p.add_argument("--sim-speed", type=float, metavar="X", help="simulated trials run X times real time")
     p.add_argument("--token", help="bearer token every changing request must carry (or TANKSIDE_TOKEN)")
+    p.add_argument("--telemetry-hz", type=float, metavar="HZ",
+                   help="live telemetry messages per second of wall time, at most (default 25)")
     add_config_option(p)
     # the 3-D viewer (server/viewer.py, helper "web")
     p.add_argument("--viewer-port", type=int, metavar="PORT", help="port of the 3-D view (default 8081; 0: any free port)")
@@ -79,7 +81,7 @@ def run_serve(args: argparse.Namespace) -> int:
     from server.app import create_app
 
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
-                         token=args.token, config_path=args.config,
+                         token=args.token, config_path=args.config, telemetry_hz=args.telemetry_hz,
                          viewer=False if args.no_viewer else None, viewer_port=args.viewer_port)
     load_config(settings.config_path)  # a bad configuration is a one-line error before anything starts
     app = create_app(settings)
