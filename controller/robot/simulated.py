@@ -6,8 +6,9 @@ Per control step (dt from the configuration):
 2. Heading: the error e = wrap(bearing to target - heading) goes through the heading PID -> the wanted turn
    rate, limited to ``max_turn_rate_rad_s``.
 3. Forward speed goal: 0 while |e| > ``rotate_first_rad`` (turn on the spot first); otherwise
-   min(cap, v_stop(dist)) * cos(e), where the stop ramp v_stop = speed_cap_cm_s * (dist - arrive) /
-   stop_ramp_cm falls linearly to 0 at the target. cap = min(command cap, ``speed_cap_cm_s``).
+   min(cap, v_stop(dist)) * cos(e), cap = min(command cap, ``speed_cap_cm_s``). The stopping ramp
+   v_stop = sqrt(2 * decel * (dist - arrive - v * motor_lag)) is the speed from which a constant deceleration
+   (a linear ramp in time) ends at the target.
 4. The speed reference follows that goal on linear ramps in time (``accel_cm_s2`` up, ``decel_cm_s2`` down)
    and never exceeds the cap.
 5. Speed PID (feed-forward reference + PID on the speed error) -> the mean wheel speed; the wheel speeds
@@ -82,7 +83,8 @@ class SimulatedRobot:
         self._body_y = tank.half_height_cm - rc.body_radius_cm
         self._accel_step = rc.accel_cm_s2 * dt
         self._decel_step = rc.decel_cm_s2 * dt
-        self._stop_ramp = rc.stop_ramp_cm
+        self._two_decel = 2.0 * rc.decel_cm_s2
+        self._lag_s = rc.motor_time_constant_s
         self._arrive = rc.arrive_cm
         self._rotate_first = rc.rotate_first_rad
         self._max_turn = rc.max_turn_rate_rad_s
@@ -157,7 +159,10 @@ class SimulatedRobot:
                 if e > self._rotate_first or e < -self._rotate_first:
                     v_goal = 0.0  # rotate on the spot first
                 else:
-                    v_stop = self._cap_max * (dist - self._arrive) / self._stop_ramp if self._stop_ramp > 0 else cap
+                    # stopping ramp: the speed at which a constant deceleration stops at the target
+                    # (linear in time), allowing for the motor lag
+                    room = dist - self._arrive - self.speed_cm_s * self._lag_s
+                    v_stop = math.sqrt(self._two_decel * room) if room > 0.0 else 0.0
                     v_goal = (cap if cap < v_stop else v_stop) * math.cos(e)
         # linear ramps of the speed reference
         ref = self.speed_ref_cm_s
