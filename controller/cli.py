@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from controller.config import ConfigError
+from controller.errors import UsageError
 
 # (module, attribute) of every command's register function, in the order `--help` lists them.
 COMMAND_MODULES = [
@@ -22,10 +23,6 @@ COMMAND_MODULES = [
     "controller.commands.config",
     "server.commands",
 ]
-
-
-class UsageError(Exception):
-    """An error in what the user asked for; printed as one line, exit status 2."""
 
 
 def build_parser() -> argparse.ArgumentParser:

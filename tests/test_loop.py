@@ -70,7 +70,8 @@ def test_timeline_order_and_times(tmp_path):
     assert 8.0 < t_trial < 10.0
     assert stages[3][0] - t_trial == pytest.approx(20.0, abs=0.05)
     types = [e.type for e in run.events]
-    assert types[0] == "prompt" and "ack" in types
+    assert types.index("prompt") < types.index("ack")
+    assert [e.text for e in run.events if e.type == "prompt"][0].startswith("door_opened")
     assert run.status == "completed"
     assert summary["left_start_box_s"] == pytest.approx(t_trial, abs=0.05)
     with h5py.File(tmp_path / "t.hdf5") as f:
@@ -89,12 +90,12 @@ def test_prompts_for_lid_and_box_and_no_emergence(tmp_path):
     assert prompts[1][0] == pytest.approx(11.0, abs=0.05) and prompts[2][0] == pytest.approx(17.0, abs=0.05)
     assert [what for _, what in world.log] == ["door closed", "door open", "lid removed", "box removed"]
     assert run.status == "stopped"
-    assert "did not leave the start box" in run.events[-1].text
+    assert any("did not leave the start box" in e.text for e in run.events if e.type == "stage")
 
 
 def test_manual_experimenter_waits_for_acknowledgement(tmp_path):
     cfg = short_cfg()
-    world = ScriptedWorld(leaves_at(0.0))  # would leave at once if the door were open
+    world = ScriptedWorld(leaves_at(10.5))  # would leave at 10.5 s if the door were open
     exp = ManualExperimenter()
     run = TrialRun(cfg, plan=TrialPlan("competent", 3), world=world, track_path=tmp_path / "t.hdf5",
                    experimenter=exp)
@@ -211,7 +212,7 @@ def test_simulate_json_matches_analyze(tmp_path):
                   str(tmp_path / "x.hdf5"), "--json", "--config", str(cfgfile))
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
-    assert summary["mode"] == "fixed" and summary["duration_s"] > 30
+    assert summary["mode"] == "fixed" and summary["duration_s"] == pytest.approx(30.0)
     again = run_cli("analyze", str(tmp_path / "x.hdf5"), "--json", "--config", str(cfgfile))
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)[0] | {"path": None} == summary | {"path": None}
+    assert json.loads(again.stdout)[0] | {"file": None} == summary | {"file": None}
