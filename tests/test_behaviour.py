@@ -386,3 +386,24 @@ def test_machine_target_is_spec5_target(fx, fy, fh, rx, ry, mode):
         return
     x, y = approach_target(fx, fy, fh, rx, ry, d.carefulness, CFG.approach.target_distance_cm, CFG.approach.max_turn_rad)
     assert d.target_cm == pytest.approx(TANK.clamp(x, y, CFG.robot.target_margin_cm), abs=1e-9)
+
+
+def test_nan_poses_are_lost_and_nan_heading_gives_a_finite_target():
+    b = make()
+    b.start_trial(0.0)
+    d0 = b.step(Pose(0, 0, 0), Pose(20, 0, 0), 0.0)
+    d = b.step(Pose(float("nan"), 0, 0), Pose(20, 0, 0), DT)
+    assert d.target_cm is None and d.avoidance_score == d0.avoidance_score
+    d = b.step(Pose(0, 0, float("nan")), Pose(20, 0, 0), 2 * DT)
+    assert d.target_cm is not None and all(math.isfinite(v) for v in d.target_cm)
+
+
+def test_random_mode_corrects_chi_with_the_approach_duration():
+    # approach from t = 0 to the lead switch at t = 50 * 0.04 = 2.0 s: chi_k drops by 2.0 / 600
+    b = make("random", seed=9)
+    b.start_trial(0.0)
+    k = b.policy.bin
+    before = b.policy.chi[k]
+    run(b, lambda k_: (0, 0, 0), lambda k_: (8, 0, 0), 51)
+    assert b.phase == Phase.LEAD
+    assert b.policy.chi[k] == pytest.approx(before - 2.0 / 600)

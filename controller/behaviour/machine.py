@@ -197,6 +197,9 @@ class Behaviour:
         rx = robot.x_cm
         ry = robot.y_cm
         sc.update(fx, fy, rx, ry)
+        dist = sc.distance_cm
+        if dist != dist:  # NaN coordinates: lost like None (ScoreState has marked it)
+            return Decision(phase, None, self._cap, policy.value, sc.avoidance, sc.follow, events)
         if self._adaptive and sc.updated:
             # policy.update inlined: carefulness_integrator / carefulness_printed (SPEC 4), same float ops
             if self._printed:
@@ -210,7 +213,6 @@ class Behaviour:
             policy.value = a
         else:
             a = policy.value
-        dist = sc.distance_cm
 
         if phase is _APPROACH:
             if dist <= self._comfort:
@@ -245,6 +247,8 @@ class Behaviour:
             vx = rx - fx
             vy = ry - fy
             h = fish.heading_rad
+            if h != h:  # heading unknown (NaN): take +x, so the target stays finite
+                h = 0.0
             ch = math.cos(h)
             sh = math.sin(h)
             n = math.sqrt(vx * vx + vy * vy)
