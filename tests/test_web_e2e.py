@@ -192,7 +192,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     assert "HTTP" not in err.first.inner_text()
 
     # an experiment (trial duration 600 s: at speed 20 it would run 30 s; we stop it earlier)
-    pg.get_by_role("link", name="Experiments").click()
+    pg.get_by_role("navigation").get_by_role("link", name="Experiments").click()
     pg.get_by_label("Name").fill("E2E competent vs fixed")
     pg.get_by_label("Control mode").select_option("fixed")
     pg.get_by_label("Trial duration (s)").fill("600")
@@ -200,7 +200,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     expect(pg.get_by_role("heading", name="E2E competent vs fixed")).to_be_visible()
 
     # queue a trial for the next fish due, and start it
-    pg.get_by_role("link", name="Queue").click()
+    pg.get_by_role("navigation").get_by_role("link", name="Queue").click()
     pg.get_by_role("button", name="Queue a trial").click()
     expect(pg.get_by_role("table").filter(has_text="Queued (1)")).to_be_visible()
     expect(pg.get_by_role("cell", name=tag)).to_be_visible()

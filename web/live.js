@@ -254,7 +254,9 @@ export class LiveConnection {
     if (live.geometry) this.geometry = live.geometry;
     this.viewerUrl = live.viewer_url || null;
     const prevTrialId = this.trial ? this.trial.id : null;
-    this.trial = live.trial || null;
+    // /api/live names the last trial even when it has ended; only a running one is "the trial" here.
+    this.lastTrial = live.trial || null;
+    this.trial = live.running && live.trial && live.trial.status === "running" ? live.trial : null;
     this.stage = live.stage || null;
     this.last = live.last || null;
     this.prompts = Array.isArray(live.pending_prompts) ? live.pending_prompts.slice() : [];
