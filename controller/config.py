@@ -297,7 +297,7 @@ class TrackingConfig(_Section):
     min_area_cm2: float = Field(0.4, gt=0, description="smaller dark blobs are noise")
     max_area_cm2: float = Field(12.0, gt=0, description="larger dark blobs are not animals")
     detect_px_per_cm: float = Field(5.0, gt=0, description="full-frame detection runs subsampled to about this")
-    roi_margin_cm: float = Field(2.5, gt=0, description="ROI half-size beyond half a body length")
+    roi_margin_cm: float = Field(2.0, gt=0, description="ROI half-size beyond half a body length")
     roi_mode: bool = Field(True, description="search around the predictions; full frame when a target is lost")
     max_missed_frames: int = Field(5, ge=0, description="a missed target is predicted this many frames, then lost")
     gate_cm: float = Field(6.0, gt=0, description="a blob farther than this from a prediction is not that target")
