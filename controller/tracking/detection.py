@@ -40,7 +40,7 @@ class Blob:
     skew: float  # normalised third moment along (cos theta, sin theta)
     x0: int  # offset of ``weights`` in the image
     y0: int
-    weights: np.ndarray  # float32 darkness within the blob (0 elsewhere)
+    weights: np.ndarray  # darkness within the blob, 0 elsewhere (uint8, or float32 for split parts)
     touches_edge: bool = False
     mass: float = 0.0  # m00: darkness x area
     split_from: int = -1  # index of the seed target when this part comes from a split
@@ -122,15 +122,23 @@ class Detector:
         for x1, y1, x2, y2 in rects:
             d = cv2.subtract(bg_image[y1:y2, x1:x2], frame[y1:y2, x1:x2])
             _, m = cv2.threshold(d, thr, 255, cv2.THRESH_BINARY)
-            n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-            for i in range(1, n):
-                bx, by, bw, bh, area = (int(v) for v in stats[i])
+            contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            rw, rh = x2 - x1, y2 - y1
+            for c in contours:
+                bx, by, bw, bh = cv2.boundingRect(c)
+                if bw * bh < amin:
+                    continue
+                sub_m = m[by : by + bh, bx : bx + bw]
+                if len(contours) > 1:  # keep only this contour's pixels
+                    fill = np.zeros((bh, bw), np.uint8)
+                    cv2.drawContours(fill, [c], -1, 255, -1, offset=(-bx, -by))
+                    sub_m = cv2.bitwise_and(sub_m, fill)
+                area = cv2.countNonZero(sub_m)
                 if area < amin or area > amax:
                     continue
-                lab = labels[by : by + bh, bx : bx + bw] == i
-                wts = np.where(lab, d[by : by + bh, bx : bx + bw], 0).astype(np.float32)
-                edge = (bx == 0 and x1 > 0) or (by == 0 and y1 > 0) or (bx + bw == x2 - x1 and x2 < W) or (
-                    by + bh == y2 - y1 and y2 < H
+                wts = cv2.bitwise_and(d[by : by + bh, bx : bx + bw], sub_m)
+                edge = (bx == 0 and x1 > 0) or (by == 0 and y1 > 0) or (bx + bw == rw and x2 < W) or (
+                    by + bh == rh and y2 < H
                 )
                 b = blob_from_weights(wts, x1 + bx, y1 + by, area, edge)
                 if b is not None:

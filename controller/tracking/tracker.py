@@ -126,6 +126,7 @@ class Tracker:
         self._roi_mode = cfg.roi_mode
         self._split_iter = cfg.split_iterations
         self._min_part = 0.6
+        self._bg_every = cfg.background_every_frames
         self._overlap_ratio = 0.85
         self._max_occluded = int(round(2.0 / dt_s))
         self._occluded: dict[int, tuple[int, int, int, int]] = {}
@@ -234,7 +235,8 @@ class Tracker:
                 robot_out = pose
                 robot_q = t.quality
 
-        self._update_background(image)
+        if self.frames % self._bg_every == 0:
+            self._update_background(image)
         q = min(t.quality for t in targets) if targets else 1.0
         return TrackResult(t_s, fish_out, robot_out, q, fish_q, robot_q, full, len(blobs), events)
 
