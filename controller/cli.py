@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "controller.commands.analyze",
     "controller.commands.evaluate",
     "controller.commands.track",
+    "controller.commands.insilico",
     "controller.commands.config",
     "server.commands",
 ]
