@@ -116,6 +116,8 @@ def trace_from_track(path: Path, max_hz: float = 1.0 / TRACE_INTERVAL_S) -> dict
     ts = track.tankside or {}
     n = track.n_steps
     idx = np.arange(0, n, every)
+    if n and idx[-1] != n - 1:  # always end with the last sample (the trial's end)
+        idx = np.append(idx, n - 1)
 
     def arr(name):
         a = ts.get(name)

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 
 from server.client import TanksideClient
 
@@ -125,3 +126,27 @@ class ServerProcess:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """One service per test module: simulated tank at high speed, short timeline."""
+    folder = tmp_path_factory.mktemp("service")
+    with ServerProcess(folder / "data", config=fast_config(folder)) as srv:
+        yield srv
+
+
+@pytest.fixture(scope="module")
+def client(server):
+    with server.client() as c:
+        yield c
+
+
+def unique(prefix: str) -> str:
+    """A name no other test of the module uses (modules share their server)."""
+    global _counter
+    _counter += 1
+    return f"{prefix}-{_counter}-{os.getpid()}"
+
+
+_counter = 0
