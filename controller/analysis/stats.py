@@ -16,7 +16,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats as sps
 
 
 def _clean(x: Sequence[float | None]) -> np.ndarray:
@@ -46,6 +45,8 @@ def mann_whitney(x1: Sequence[float], x2: Sequence[float]) -> dict:
     a, b = _clean(x1), _clean(x2)
     if a.size == 0 or b.size == 0:
         raise ValueError(f"Mann-Whitney U needs two non-empty groups (got N1={a.size}, N2={b.size})")
+    from scipy import stats as sps  # local: scipy.stats costs ~0.5 s to import, commands load this module
+
     res = sps.mannwhitneyu(a, b, alternative="two-sided")
     u1 = float(res.statistic)
     return {
@@ -85,6 +86,8 @@ def unpaired_t(x1: Sequence[float], x2: Sequence[float]) -> dict:
     a, b = _clean(x1), _clean(x2)
     if a.size < 2 or b.size < 2:
         raise ValueError(f"a t-test needs at least 2 values per group (got N1={a.size}, N2={b.size})")
+    from scipy import stats as sps
+
     res = sps.ttest_ind(a, b, equal_var=True)
     t, p = float(res.statistic), float(res.pvalue)
     return {"t": t, "P": p, "df": int(a.size + b.size - 2), "N1": int(a.size), "N2": int(b.size),
