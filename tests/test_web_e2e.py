@@ -8,19 +8,14 @@ in test-artifacts/.
 
 from __future__ import annotations
 
-import json
-import os
 import re
-import signal
-import socket
-import subprocess
-import sys
 import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
+import httpx
 import pytest
+
+from tests.server_process import ServerProcess, fast_config
 
 CHROMIUM = "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,14 +23,6 @@ ARTIFACTS = ROOT / "test-artifacts"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--disable-quic"]
 SIM_SPEED = 20.0
-# A short protocol: the door prompt falls due after 2 s; a fish still in the box is prompted for the lid
-# after 20 s (all simulated time).
-CONFIG_TOML = """
-[protocol]
-acclimatisation_s = 2.0
-lid_prompt_after_s = 20.0
-box_prompt_after_s = 20.0
-"""
 
 pytestmark = [pytest.mark.browser]
 
@@ -50,72 +37,26 @@ expect = sync_api.expect
 
 
 # ---------------------------------------------------------------------------------------------- server
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Server:
-    """A real `tankside serve` process on a free port (restartable on the same port and data folder)."""
-
-    def __init__(self, data_dir: Path, config: Path, *, tank: str = "sim-manual", speed: float = SIM_SPEED,
-                 viewer: bool = False) -> None:
-        self.data_dir, self.config, self.tank, self.speed, self.viewer = data_dir, config, tank, speed, viewer
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.proc: subprocess.Popen | None = None
-        self.log = data_dir / "server.log"
+class PanelServer(ServerProcess):
+    """The service helper's test server (tests/server_process.py), with the 3-D viewer on a free port."""
 
     def command(self) -> list[str]:
-        cmd = [sys.executable, "-m", "controller.cli", "serve", "--host", "127.0.0.1", "--port", str(self.port),
-               "--data", str(self.data_dir), "--tank", self.tank, "--sim-speed", str(self.speed),
-               "--config", str(self.config)]
-        cmd += ["--viewer-port", "0"] if self.viewer else ["--no-viewer"]
-        return cmd
-
-    def start(self) -> "Server":
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(self.command(), cwd=ROOT, env=env, stdout=self.log.open("ab"),
-                                     stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"tankside serve exited with {self.proc.returncode}:\n{self.log.read_text()[-3000:]}")
-            try:
-                with urllib.request.urlopen(self.url + "/api/health", timeout=1) as r:
-                    if r.status == 200:
-                        return self
-            except (urllib.error.URLError, ConnectionError, OSError):
-                time.sleep(0.1)
-        raise RuntimeError(f"tankside serve did not answer within 30 s:\n{self.log.read_text()[-3000:]}")
-
-    def stop(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
-        self.proc = None
+        cmd = [c for c in super().command() if c != "--no-viewer"]
+        return cmd + ["--viewer-port", "0"]
 
     def api(self, method: str, path: str, body: dict | None = None):
-        data = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(self.url + path, data=data, method=method,
-                                     headers={"Content-Type": "application/json"})
-        with urllib.request.urlopen(req, timeout=10) as r:
-            text = r.read()
-        return json.loads(text) if text else None
+        r = httpx.request(method, self.url + path, json=body, timeout=10)
+        r.raise_for_status()
+        return r.json() if r.content else None
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     d = tmp_path_factory.mktemp("web-e2e")
-    cfg = d / "short.toml"
-    cfg.write_text(CONFIG_TOML)
-    srv = Server(d / "data", cfg, viewer=True)
-    (d / "data").mkdir()
+    # A short protocol: the door prompt falls due after 2 s; a fish still in the box is prompted for the
+    # lid after 20 s (simulated time). The trial duration comes from the experiment.
+    cfg = fast_config(d, lid_prompt_after_s=20.0, box_prompt_after_s=20.0)
+    srv = PanelServer(d / "data", config=cfg, speed=SIM_SPEED, tank="sim-manual")
     srv.start()
     yield srv
     srv.stop()
@@ -221,6 +162,15 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     assert img1 != img0, "the tank drawing did not change"
     drawn = pg.evaluate("() => document.querySelector('.chart .u-over') !== null")
     assert drawn, "the score chart is not drawn"
+
+    # the 3-D view (viser, its own port) opens inside the page
+    pg.get_by_text("3D view", exact=True).click()
+    frame = pg.get_by_title("3D view of the tank (viser)")
+    expect(frame).to_be_visible()
+    viewer_url = frame.get_attribute("src")
+    assert httpx.get(viewer_url, timeout=5).status_code == 200
+    pg.get_by_text("3D view", exact=True).click()  # closing it unloads the view (WebGL costs CPU)
+    expect(frame).to_have_count(0)
 
     # the door prompt waits for the experimenter: acknowledge it with its button
     door = pg.get_by_role("button", name="Door opened")

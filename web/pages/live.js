@@ -146,11 +146,20 @@ export function mount(root, { live }) {
     const src = viewerSrc(url);
     if (note.dataset.url === src) return;
     note.dataset.url = src;
-    const load = () => { if (!note.querySelector("iframe")) note.appendChild(h("iframe", { src, title: "3D view of the tank (viser)", loading: "lazy" })); };
+    const load = () => { if (!note.querySelector("iframe")) note.appendChild(h("iframe", { src, title: "3D view of the tank (viser)" })); };
     setChildren(note, h("p", {}, h("a", { href: src, target: "_blank", rel: "noopener", text: "Open the 3D view in its own tab" })));
     if (viewerBox.open) load();
-    viewerBox.addEventListener("toggle", () => { if (viewerBox.open) load(); }, { once: false });
   }
+  // The 3-D view costs CPU (WebGL): it is loaded only while "3D view" is open, and unloaded when closed.
+  viewerBox.addEventListener("toggle", () => {
+    const body = viewerBox.querySelector(".viewer-body");
+    const src = body && body.dataset.url;
+    if (viewerBox.open && src) {
+      if (!body.querySelector("iframe")) body.appendChild(h("iframe", { src, title: "3D view of the tank (viser)" }));
+    } else if (body) {
+      body.querySelector("iframe")?.remove();
+    }
+  });
 
   /** Everything that changes only with the state (not per telemetry message). */
   function renderStatic() {

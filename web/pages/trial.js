@@ -6,21 +6,27 @@ import { ScoreChart, leadIntervals } from "../charts.js";
 import { askBodySize } from "../bodysize.js";
 
 const SUMMARY_LABELS = {
-  follow_episode_count: "Follow episodes",
-  episode_count: "Follow episodes",
+  mode: "Mode",
+  status: "Status",
+  fish: "Fish (in the track)",
+  frequency_hz: "Frame rate (Hz)",
+  file_duration_s: "Recorded (s)",
+  duration_s: "Trial duration (s)",
+  left_start_box_s: "Time to leave the start box (s)",
+  follow_episodes: "Follow episodes (start–end, s)",
+  follow_count: "Follow episodes",
   follow_total_s: "Total following (s)",
-  total_follow_s: "Total following (s)",
   follow_mean_s: "Mean follow episode (s)",
-  mean_episode_s: "Mean follow episode (s)",
   approach_count: "Approach phases",
   approaches_before_follow: "Approaches before following",
-  mean_avoidance: "Mean avoidance score",
-  mean_avoidance_score: "Mean avoidance score",
-  mean_carefulness: "Mean carefulness",
-  mean_robot_speed_approach_cm_s: "Mean robot speed in approach (cm/s)",
-  mean_fish_speed_approach_cm_s: "Mean fish speed in approach (cm/s)",
-  mean_approach_duration_s: "Mean approach duration (s)",
-  time_to_leave_box_s: "Time to leave the start box (s)",
+  follow_before_approaches_s: "… counted until this much following (s)",
+  approach_duration_mean_s: "Mean approach duration (s)",
+  follow_by_approach_s: "Following after each approach (s)",
+  avoidance_mean: "Mean avoidance score",
+  carefulness_mean: "Mean carefulness",
+  robot_speed_approach_mean: "Mean robot speed in approach (cm/s)",
+  fish_speed_approach_mean: "Mean fish speed in approach (cm/s)",
+  fish_speed_mean: "Mean fish speed (cm/s)",
 };
 
 export function mount(root, { params, live }) {
@@ -73,8 +79,8 @@ export function mount(root, { params, live }) {
 
   function renderEvents(evs) {
     setChildren(events, h("h2", { text: `Events (${evs.length})` }),
-      evs.length ? h("table", {}, h("thead", {}, h("tr", {}, ...["t (s)", "type", "text"].map((c) => h("th", { scope: "col", text: c })))),
-        h("tbody", {}, ...evs.map((e) => h("tr", {}, h("td", { text: num(e.t_s, 2) }), h("td", { text: e.type }), h("td", { text: e.text })))))
+      evs.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...["t (s)", "type", "text"].map((c) => h("th", { scope: "col", text: c })))),
+        h("tbody", {}, ...evs.map((e) => h("tr", {}, h("td", { text: num(e.t_s, 2) }), h("td", { text: e.type }), h("td", { text: e.text }))))))
         : h("p", { class: "muted", text: "No events." }));
   }
 
