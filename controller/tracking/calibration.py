@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import cv2
 import numpy as np
 
 
@@ -65,6 +64,22 @@ def check_corners(pts: list[tuple[float, float]]) -> None:
         raise CalibrationError("the first tank corner must be the top-left one (clockwise from top-left)")
 
 
+def homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The 3x3 projective map taking four src points to four dst points (float64, h33 = 1).
+
+    Each pair gives two rows of the linear system A h = b in the eight unknowns h11..h32:
+    u' = (h11 u + h12 v + h13) / (h31 u + h32 v + 1), v' likewise.
+    """
+    A = np.zeros((8, 8))
+    b = np.zeros(8)
+    for k, ((u, v), (x, y)) in enumerate(zip(src, dst)):
+        A[2 * k] = [u, v, 1, 0, 0, 0, -u * x, -v * x]
+        A[2 * k + 1] = [0, 0, 0, u, v, 1, -u * y, -v * y]
+        b[2 * k], b[2 * k + 1] = x, y
+    h = np.linalg.solve(A, b)
+    return np.append(h, 1.0).reshape(3, 3)
+
+
 class Calibration:
     """Homography between image pixels and the world frame (cm, y up)."""
 
@@ -74,8 +89,7 @@ class Calibration:
         self.corners_px = pts
         hw, hh = width_cm / 2, height_cm / 2
         world = np.array([(-hw, hh), (hw, hh), (hw, -hh), (-hw, -hh)], np.float64)
-        H = cv2.getPerspectiveTransform(np.array(pts, np.float32), world.astype(np.float32))
-        H = np.asarray(H, np.float64)
+        H = homography(np.array(pts, np.float64), world)
         self.H = H / H[2, 2]
         self.Hinv = np.linalg.inv(self.H)
         self.Hinv /= self.Hinv[2, 2]
