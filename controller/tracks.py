@@ -274,7 +274,7 @@ _monotonic = time.monotonic
 
 def _put(d: h5py.Dataset, n0: int, n1: int, values: np.ndarray) -> None:
     d.resize(n1, axis=0)
-    d[n0:n1] = values
+    d.write_direct(np.ascontiguousarray(values, dtype=d.dtype), dest_sel=np.s_[n0:n1])
 
 
 def _poses(poses: list) -> tuple[np.ndarray, np.ndarray]:
@@ -287,7 +287,7 @@ def _poses(poses: list) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _xy(points: list) -> np.ndarray:
-    return np.array([_NAN2 if q is None else (q[0], q[1]) for q in points], dtype=np.float64).reshape(-1, 2)
+    return np.array([_NAN2 if q is None else q for q in points], dtype=np.float64).reshape(-1, 2)
 
 
 def _columns(recs: list[StepRecord]) -> dict[str, np.ndarray]:
@@ -296,8 +296,8 @@ def _columns(recs: list[StepRecord]) -> dict[str, np.ndarray]:
         "t_s": np.array([r.t_s for r in recs], dtype=np.float64),
         "trial_time_s": np.array([nan if r.trial_time_s is None else r.trial_time_s for r in recs],
                                  dtype=np.float64),
-        "stage": np.array([int(r.stage) for r in recs], dtype=np.int8),
-        "phase": np.array([int(r.phase) for r in recs], dtype=np.int8),
+        "stage": np.array([r.stage for r in recs], dtype=np.int8),  # IntEnum values
+        "phase": np.array([r.phase for r in recs], dtype=np.int8),
         "carefulness": np.array([r.carefulness for r in recs], dtype=np.float64),
         "avoidance_score": np.array([r.avoidance_score for r in recs], dtype=np.float64),
         "follow_score": np.array([r.follow_score for r in recs], dtype=np.float64),
