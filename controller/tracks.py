@@ -140,8 +140,9 @@ def _open(p: Path) -> h5py.File:
         return h5py.File(p, "r")
     except OSError:
         pass
-    try:  # a file still open by a SWMR writer, or one whose writer was killed
-        return h5py.File(p, "r", swmr=True)
+    # a file being written by another process (a running trial) is locked: read its last flushed state
+    try:
+        return h5py.File(p, "r", locking=False)
     except OSError:
         raise TrackError(f"{p}: truncated or damaged HDF5 file") from None
 

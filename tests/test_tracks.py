@@ -168,6 +168,15 @@ def test_sigkill_mid_write_leaves_a_readable_file(tmp_path):
             if not line:
                 break
             flushed.append(int(line))
+        # while the writer runs (and holds the HDF5 lock), its last flushed state can be read
+        live = None
+        for _ in range(5):  # a read that lands inside a flush may fail: retry
+            try:
+                live = read_track(path)
+                break
+            except TrackError:
+                time.sleep(0.01)
+        assert live is not None and live.n_steps >= flushed[-1] and live.params["mode"] == "fixed"
         time.sleep(0.05)  # kill it somewhere between two flushes (or inside one)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
