@@ -87,8 +87,34 @@ def run_serve(args: argparse.Namespace) -> int:
     app = create_app(settings)
     print(f"tankside: serving on http://{_url_host(settings.host)}:{settings.port} "
           f"(tank {settings.tank}, sim speed {settings.sim_speed:g}, data {settings.data_dir})", file=sys.stderr)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level, ws="websockets-sansio")
+    sock = listening_socket(settings.host, settings.port)
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=args.log_level,
+                            ws="websockets-sansio")
+    uvicorn.Server(config).run(sockets=[sock])
     return 0
+
+
+# Send buffer of every connection (accepted sockets inherit it from the listening one). The kernel's
+# default grows to 4 MB: minutes of stale telemetry for a stalled WebSocket client before the hub's
+# drop-oldest queue even sees it. 128 KiB (the kernel doubles it) is a few seconds' worth.
+SEND_BUFFER_BYTES = 128 * 1024
+
+
+def listening_socket(host: str, port: int):
+    import socket
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
+    try:
+        sock.bind((host, port))
+    except OSError as err:
+        sock.close()
+        raise UsageError(f"cannot listen on {host}:{port}: {err.strerror or err}") from None
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock
 
 
 def _url_host(host: str) -> str:
