@@ -154,6 +154,11 @@ class SimulatedGuppy:
         self._v_rest = g.rest_kick_speed_cm_s
         self._turn_steps = max(1, int(round(g.turn_spread_s / dt)))
         self._jitter = g.heading_jitter_rad
+        self._wob_a = math.exp(-dt / g.wobble_time_s)
+        self._wob_rest = g.wobble_rest_rad * math.sqrt(1.0 - self._wob_a * self._wob_a)
+        self._wob_speed = g.wobble_per_cm_s_rad * math.sqrt(1.0 - self._wob_a * self._wob_a)
+        self._wob_vmax = g.wobble_speed_max_cm_s
+        self._thig_g, self._thig_r = g.thigmotaxis_gamma, g.thigmotaxis_distance_cm
         # walls
         self._hw = tank.half_width_cm
         self._hh = tank.half_height_cm
@@ -164,6 +169,9 @@ class SimulatedGuppy:
         # social
         self._ga, self._la, self._d0 = g.attraction_gamma, g.attraction_length_cm, g.attraction_d0_cm
         self._gal, self._lal = g.alignment_gamma, g.alignment_length_cm
+        self._speed_match = g.speed_matching_gain
+        self._wake_cm = g.wake_distance_cm
+        self._rest_contagion = g.rest_contagion
         self.school: list[SimulatedGuppy] = [self]
         # replica
         self._interest0 = traits.interest0
@@ -210,6 +218,8 @@ class SimulatedGuppy:
         self.x_cm = float(x_cm)
         self.y_cm = float(y_cm)
         self.heading_rad = wrap(float(heading_rad))
+        self.wobble_rad = 0.0
+        self.body_heading_rad = self.heading_rad
         self.speed_cm_s = 0.0
         self.t_s = 0.0
         self.in_box = bool(in_box)
@@ -282,11 +292,14 @@ class SimulatedGuppy:
         if self._turn_left > 0:
             h += self._turn_per_step
             self._turn_left -= 1
-        if self._jitter > 0.0 and self.speed_cm_s > 0.5:
+        if self._jitter > 0.0:
             h += self._jitter * self._d.normal()
         h = (h + _PI) % _TWO_PI - _PI
         v = self.speed_cm_s * self._decay
         self.speed_cm_s = v
+        # body undulation: the body axis wobbles about the swimming direction, more at speed
+        vw = v if v < self._wob_vmax else self._wob_vmax
+        self.wobble_rad = self._wob_a * self.wobble_rad + (self._wob_rest + self._wob_speed * vw) * self._d.normal()
         nx = x + v * math.cos(h) * dt
         ny = y + v * math.sin(h) * dt
         # tank walls: stop at the wall and slide along it
@@ -300,6 +313,7 @@ class SimulatedGuppy:
         if box.box_present:
             nx, ny, h = self._box_collide(x, y, nx, ny, h)
         self.x_cm, self.y_cm, self.heading_rad = nx, ny, h
+        self.body_heading_rad = (h + self.wobble_rad + _PI) % _TWO_PI - _PI
 
     def _box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
         sx, sy = self._bsx, self._bsy
@@ -309,8 +323,14 @@ class SimulatedGuppy:
         new_inside = nu + nv < leg
         if new_inside == self.in_box:
             return nx, ny, h
-        # crossing the hypotenuse: only through the open door
-        if self._box.door_open and abs(nu - nv) * _SQRT_HALF < self._door_half:
+        # crossing the hypotenuse: only through the open door (where the step crosses the line)
+        u = (x - self._bcx) * sx
+        v = (y - self._bcy) * sy
+        d_old = leg - u - v
+        d_new = leg - nu - nv
+        frac = d_old / (d_old - d_new) if d_old != d_new else 0.0
+        along = (u - v + frac * ((nu - u) - (nv - v))) * _SQRT_HALF
+        if self._box.door_open and abs(along) < self._door_half:
             self.in_box = new_inside
             if not new_inside and self.free_since_s is None:
                 self.free_since_s = self.t_s
@@ -367,6 +387,18 @@ class SimulatedGuppy:
             rmin = r
         if r < reach:
             turn += wall_turn_rad(gw, lw, ew, r, wrap(h + 0.5 * _PI))
+        if self._thig_g > 0.0 and rmin > self._thig_r:
+            # thigmotaxis: far from the walls, turn towards the nearest one
+            if rmin == self._hw - x:
+                wd = 0.0
+            elif rmin == self._hw + x:
+                wd = _PI
+            elif rmin == self._hh - y:
+                wd = 0.5 * _PI
+            else:
+                wd = -0.5 * _PI
+            excess = (rmin - self._thig_r) / self._thig_r
+            turn += self._thig_g * (excess if excess < 1.0 else 1.0) * math.sin(wd - h)
         box = self._box
         if box.box_present:
             sx, sy = self._bsx, self._bsy
@@ -388,19 +420,28 @@ class SimulatedGuppy:
         t = self.t_s
         x, y, h = self.x_cm, self.y_cm, self.heading_rad
         self._kick_left = kick_duration_s(self._tau_min, self._tau_mean, d.uniform(), d.uniform())
-        # pauses
+        # pauses (contagious: a resting mate nearby makes a pause more likely)
         if self.resting:
             if t >= self._rest_until:
                 self.resting = False
-        elif d.uniform() < self._rest_p:
-            self.resting = True
-            self._rest_until = t - self._rest_mean * math.log(d.uniform())
+        else:
+            p_rest = self._rest_p
+            if len(self.school) > 1:
+                for o in self.school:
+                    if o is not self and o.resting:
+                        ox, oy = o.x_cm - x, o.y_cm - y
+                        if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
+                            p_rest += self._rest_contagion
+            if d.uniform() < p_rest:
+                self.resting = True
+                self._rest_until = t - self._rest_mean * math.log(d.uniform())
         wall, rmin = self._wall_sum(x, y, h)
         q = rmin / self._lw
         turn = wall + self._gr * (1.0 - self._alpha * math.exp(-q * q)) * d.normal()
         v0 = (self._v_rest if self.resting else self._v_kick) * math.exp(self._v_kick_sd * d.normal())
-        # other fish
+        # other fish: attraction, alignment, speed matching (speed up behind, slow down ahead), waking
         if len(self.school) > 1:
+            boost = 0.0
             for o in self.school:
                 if o is self:
                     continue
@@ -409,6 +450,12 @@ class SimulatedGuppy:
                 psi = math.atan2(oy, ox) - h
                 turn += attraction_turn_rad(self._ga, self._d0, self._la, dd, psi)
                 turn += alignment_turn_rad(self._gal, self._lal, dd, o.heading_rad - h)
+                q = (dd - self._d0) / self._la
+                boost += math.cos(psi) * (q if q < 1.0 else 1.0)
+                if self.resting and dd > self._wake_cm and not o.resting:
+                    self.resting = False
+                    v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
+            v0 *= max(0.2, 1.0 + self._speed_match * boost)
         box = self._box
         inside = self.in_box and box.box_present
         # the replica

@@ -27,7 +27,10 @@ class SimulatedWorld:
     """Simulated fish and robot behind the World interface (one ``advance`` = one control step)."""
 
     def __init__(self, cfg: TanksideConfig, rng: np.random.Generator, n_fish: int = 1, with_robot: bool = True,
-                 fish_in_box: bool = True, traits: list[GuppyTraits] | None = None) -> None:
+                 fish_in_box: bool = True, traits: list[GuppyTraits] | None = None,
+                 robot_start: tuple[float, float, float] | None = None) -> None:
+        """``traits`` fixes the fish (else drawn from ``rng``); ``robot_start`` (x_cm, y_cm, heading_rad)
+        replaces the default start on the milling circle (tests, scripted approaches)."""
         if n_fish < 0:
             raise ValueError("n_fish must be >= 0")
         self.cfg = cfg
@@ -57,7 +60,10 @@ class SimulatedWorld:
             # on the circle, on the far side from the door, heading along the circle (counter-clockwise)
             nx, ny = self.tank.door_normal
             x, y = cx + r * nx, cy + r * ny
-            self.robot = SimulatedRobot(cfg, self.tank, x, y, math.atan2(nx, -ny))
+            h = math.atan2(nx, -ny)
+            if robot_start is not None:
+                x, y, h = robot_start
+            self.robot = SimulatedRobot(cfg, self.tank, x, y, h)
         self._rx_prev = self.robot.x_cm if self.robot else 0.0
         self._ry_prev = self.robot.y_cm if self.robot else 0.0
 
@@ -90,7 +96,7 @@ class SimulatedWorld:
 
     # -- World interface ------------------------------------------------------------------------------
     def observe(self) -> Observation:
-        fish = [Pose(f.x_cm, f.y_cm, f.heading_rad) for f in self.fish]
+        fish = [Pose(f.x_cm, f.y_cm, f.body_heading_rad) for f in self.fish]
         rob = self.robot
         robot = Pose(rob.x_cm, rob.y_cm, rob.heading_rad) if rob is not None else None
         return Observation(self.t_s, fish, robot, 1.0, list(fish), robot, [1.0] * len(fish))

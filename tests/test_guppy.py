@@ -1,0 +1,224 @@
+"""The simulated guppy (SPEC 11): formulas by hand, avoidance that depends on the approach, boldness,
+the tank walls and the closed start box."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.config import TanksideConfig
+from controller.metrics import ScoreState
+from controller.sim.guppy import (
+    alignment_turn_rad,
+    attraction_turn_rad,
+    escape_hazard_per_s,
+    kick_duration_s,
+    wall_turn_rad,
+)
+from controller.sim.population import draw_population, draw_traits, tolerance_from_boldness
+from controller.sim.world import SimulatedWorld
+
+CFG = TanksideConfig()
+DT = CFG.dt_s
+
+
+# -- formulas, hand-worked -------------------------------------------------------------------------
+def test_kick_duration_calovi():
+    # u1 = u2 = 1: ln 1 = 0 -> tau_min = 0.2 s
+    assert kick_duration_s(0.2, 0.525, 1.0, 1.0) == pytest.approx(0.2)
+    # u1 = u2 = e^-1: ln(e^-2) = -2 -> 0.2 + (0.525 - 0.2) / 2 * 2 = 0.525 s
+    assert kick_duration_s(0.2, 0.525, math.exp(-1), math.exp(-1)) == pytest.approx(0.525)
+    # the mean over uniform draws is tau_mean (-ln(u1 u2) has mean 2)
+    rng = np.random.default_rng(0)
+    taus = [kick_duration_s(0.2, 0.525, 1 - rng.random(), 1 - rng.random()) for _ in range(20000)]
+    assert np.mean(taus) == pytest.approx(0.525, abs=0.01)
+
+
+def test_wall_term_hand_worked_and_sign():
+    # r_w = l_w = 6, theta_w = pi/2: 0.23 * e^-1 * 1 * (1 + 0.7 cos pi) = 0.23 * 0.36788 * 0.3 = 0.025384
+    assert wall_turn_rad(0.23, 6.0, 0.7, 6.0, math.pi / 2) == pytest.approx(0.025384, abs=1e-6)
+    # theta_w = pi/4: sin = 0.70711, cos(pi/2) = 0 -> 0.23 * 0.367879 * 0.707107 = 0.059830
+    assert wall_turn_rad(0.23, 6.0, 0.7, 6.0, math.pi / 4) == pytest.approx(0.059830, abs=1e-6)
+    # sign: fish at x = 45 heading +y has the wall x = +50 on its right; theta_w = pi/2 - 0 > 0 -> turns
+    # counter-clockwise, i.e. left, away from the wall
+    assert wall_turn_rad(0.23, 6.0, 0.7, 5.0, math.pi / 2 - 0.0) > 0
+    # heading straight at the wall: sin 0 = 0, no preferred side
+    assert wall_turn_rad(0.23, 6.0, 0.7, 5.0, 0.0) == 0.0
+
+
+def test_social_terms_hand_worked():
+    # attraction: 0.3 * (13 - 3) / 3 / (1 + (13/20)^2) * sin(pi/2) = 1.0 / 1.4225 = 0.702988
+    assert attraction_turn_rad(0.3, 3.0, 20.0, 13.0, math.pi / 2) == pytest.approx(0.702988, abs=1e-6)
+    # closer than d0 it repels: d = 2 -> (2 - 3) / 3 < 0
+    assert attraction_turn_rad(0.3, 3.0, 20.0, 2.0, math.pi / 2) < 0
+    # alignment: 0.3 * exp(-(10/10)^2) * sin(pi/2) = 0.110364
+    assert alignment_turn_rad(0.3, 10.0, 10.0, math.pi / 2) == pytest.approx(0.110364, abs=1e-6)
+
+
+def test_escape_hazard_hand_worked():
+    # 6 * 0.5^2 * (20 - 10) / 8 * 1^2 * 1 = 1.875 per s
+    args = dict(rate_per_s=6.0, zone_rate_per_s=2.0, closeness=0.5, approach_cm_s=20.0, tolerance_cm_s=10.0,
+                speed_scale_cm_s=8.0, directness=1.0, power=2.0, zone_ratio=1.0, in_zone=False,
+                sensitisation=2.0, wariness=0.0)
+    assert escape_hazard_per_s(**args) == pytest.approx(1.875)
+    # directness 0.5: x 0.25 -> 0.46875; inside the zone: + 2 * 0.5 = 1.46875; wariness 0.5: x 2 = 2.9375
+    args["directness"] = 0.5
+    assert escape_hazard_per_s(**args) == pytest.approx(0.46875)
+    args["in_zone"] = True
+    assert escape_hazard_per_s(**args) == pytest.approx(1.46875)
+    args["wariness"] = 0.5
+    assert escape_hazard_per_s(**args) == pytest.approx(2.9375)
+    # slower than tolerated and outside the zone: no hazard; moving away (directness <= 0): none
+    args.update(approach_cm_s=9.0, in_zone=False, wariness=0.0)
+    assert escape_hazard_per_s(**args) == 0.0
+    args.update(approach_cm_s=20.0, directness=-0.5, in_zone=True)
+    assert escape_hazard_per_s(**args) == 0.0
+
+
+def test_tolerance_grows_with_boldness():
+    g = CFG.guppy
+    assert tolerance_from_boldness(g, 0.0) == g.tolerance_shy_cm_s
+    assert tolerance_from_boldness(g, 1.0) == g.tolerance_bold_cm_s
+    assert tolerance_from_boldness(g, 0.25) < tolerance_from_boldness(g, 0.75)
+
+
+def test_population_is_seeded_and_varied():
+    a = draw_population(CFG.guppy, np.random.default_rng(5), 30)
+    b = draw_population(CFG.guppy, np.random.default_rng(5), 30)
+    assert a == b
+    bold = [t.boldness for t in a]
+    assert 0.0 <= min(bold) and max(bold) <= 1.0 and np.std(bold) > 0.1
+    assert np.std([t.kick_speed_cm_s for t in a]) > 0.5
+
+
+# -- approaches ------------------------------------------------------------------------------------
+def scripted_approach(seed: int, carefulness: float, boldness: float | None = None, duration_s: float = 25.0):
+    """The SPEC 5 approach with a fixed carefulness a, driven by the simulated robot from 30 cm away.
+
+    Target: 6 cm from the fish towards the robot, rotated about the robot by a * pi/2 towards the fish's
+    direction of motion; cap 30 * (1 - a + 0.2) / 1.2 cm/s (a = 0: 30 cm/s head-on, a = 1: 5 cm/s oblique).
+    Returns (mean avoidance score E_t of SPEC 3, number of escapes, the fish).
+    """
+    traits = [draw_traits(CFG.guppy, np.random.default_rng(seed + 10_000), boldness=boldness)]
+    probe = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False,
+                           traits=traits)
+    fx, fy = probe.fish[0].x_cm, probe.fish[0].y_cm
+    ang = math.atan2(-fy, -fx)
+    rx, ry = probe.tank.clamp(fx + 30 * math.cos(ang), fy + 30 * math.sin(ang), 6.0)
+    w = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=1, with_robot=True, fish_in_box=False,
+                       traits=traits, robot_start=(rx, ry, math.atan2(fy - ry, fx - rx)))
+    scores = ScoreState(CFG.metrics, DT)
+    cap = 30.0 * (1 - carefulness + 0.2) / 1.2
+    e_sum = 0.0
+    n = int(duration_s / DT)
+    for _ in range(n):
+        o = w.observe()
+        f, r = o.fish[0], o.robot
+        scores.update(f.x_cm, f.y_cm, r.x_cm, r.y_cm)
+        e_sum += scores.avoidance
+        dx, dy = r.x_cm - f.x_cm, r.y_cm - f.y_cm
+        d = math.hypot(dx, dy) + 1e-9
+        gx, gy = f.x_cm + 6 * dx / d, f.y_cm + 6 * dy / d
+        side = 1.0 if math.cos(f.heading_rad) * dy - math.sin(f.heading_rad) * dx > 0 else -1.0
+        nu = carefulness * math.pi / 2 * side
+        c, s = math.cos(nu), math.sin(nu)
+        vx, vy = gx - r.x_cm, gy - r.y_cm
+        w.command((r.x_cm + c * vx - s * vy, r.y_cm + s * vx + c * vy), cap)
+        w.advance()
+    return e_sum / n, w.fish[0].escapes, w.fish[0]
+
+
+def test_fast_direct_approach_draws_more_avoidance_than_slow_oblique():
+    seeds = range(24)
+    fast = [scripted_approach(s, 0.0) for s in seeds]
+    slow = [scripted_approach(s, 1.0) for s in seeds]
+    e_fast = np.array([r[0] for r in fast])
+    e_slow = np.array([r[0] for r in slow])
+    esc_fast = np.array([r[1] for r in fast])
+    esc_slow = np.array([r[1] for r in slow])
+    # the SPEC 3 avoidance score: clearly higher on average and for most fish
+    assert e_fast.mean() > e_slow.mean() + 0.1
+    assert (e_fast > e_slow).mean() >= 0.75
+    # escapes: several per fast approach, rare in slow ones
+    assert esc_fast.mean() > 3 * esc_slow.mean() + 1.0
+    # and the memory: fish approached hard end up warier (less interested in the replica)
+    assert np.mean([r[2].wariness for r in fast]) > 2 * np.mean([r[2].wariness for r in slow])
+    assert np.mean([r[2].interest_now() for r in fast]) < np.mean([r[2].interest_now() for r in slow])
+
+
+def test_bolder_fish_tolerate_faster_approaches():
+    seeds = range(24)
+    # a moderately fast approach (a = 0.3: 22.5 cm/s); the same fish but for boldness
+    shy = np.array([scripted_approach(s, 0.3, boldness=0.1)[1] for s in seeds])
+    bold = np.array([scripted_approach(s, 0.3, boldness=0.9)[1] for s in seeds])
+    assert shy.mean() > 2 * bold.mean() + 1.0
+    assert (shy >= bold).mean() >= 0.8
+
+
+def test_personal_zone_grows_inside_and_shrinks_outside():
+    g = CFG.guppy
+    traits = [draw_traits(g, np.random.default_rng(1), boldness=0.5)]
+    # robot parked right next to the fish, not moving: the zone factor grows x zone_grow per step
+    w = SimulatedWorld(CFG, np.random.default_rng(1), n_fish=1, with_robot=True, fish_in_box=False,
+                       traits=traits, robot_start=(0.0, 0.0, 0.0))
+    f = w.fish[0]
+    f.x_cm, f.y_cm, f.speed_cm_s = 1.0, 0.0, 0.0
+    f._kick_left = 10.0  # no kick during the check: the fish stays put
+    z0 = f.zone_factor
+    w.command(None, 0.0)
+    w.advance()
+    assert f.zone_factor == pytest.approx(min(g.zone_factor_max, z0 * traits[0].zone_grow))
+    # far away: x zone_shrink per step
+    f.x_cm, f.y_cm = 40.0, 40.0
+    z1 = f.zone_factor
+    w.advance()
+    assert f.zone_factor == pytest.approx(max(g.zone_factor_min, z1 * g.zone_shrink))
+
+
+def test_interest_fades_over_the_trial():
+    w = SimulatedWorld(CFG, np.random.default_rng(3), n_fish=1, with_robot=False, fish_in_box=False)
+    f = w.fish[0]
+    i0 = f.interest_now()
+    for _ in range(int(180 / DT)):
+        w.advance()
+    i3 = f.interest_now()
+    for _ in range(int(420 / DT)):
+        w.advance()
+    i10 = f.interest_now()
+    assert i0 > i3 > i10 >= f.traits.interest0 * CFG.guppy.interest_floor * (1 - f.wariness) - 1e-12
+
+
+# -- walls and the box -----------------------------------------------------------------------------
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), n_fish=st.integers(1, 4), in_box=st.booleans(),
+       targets=st.lists(st.tuples(st.floats(-70, 70), st.floats(-70, 70), st.floats(0, 40)), min_size=1, max_size=5))
+def test_fish_never_leave_the_tank(seed, n_fish, in_box, targets):
+    w = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=n_fish, with_robot=True, fish_in_box=in_box)
+    w.set_door_open(True)
+    lim = 50.0 - CFG.guppy.wall_clearance_cm + 1e-9
+    for tx, ty, cap in targets:
+        w.command((tx, ty), cap)
+        for _ in range(100):
+            w.advance()
+            for f in w.fish:
+                assert abs(f.x_cm) <= lim and abs(f.y_cm) <= lim
+                assert math.isfinite(f.heading_rad) and f.speed_cm_s >= 0.0
+
+
+def test_fish_stays_in_the_closed_box():
+    for seed in range(10):
+        w = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=1, with_robot=True, fish_in_box=True)
+        tank = w.tank
+        for _ in range(int(90 / DT)):
+            w.advance()
+            f = w.fish[0]
+            assert tank.box_depth(f.x_cm, f.y_cm) > 0.0, f"seed {seed}: fish left the closed box"
+        # removing the lid alone does not open the box
+        w.remove_lid()
+        for _ in range(int(30 / DT)):
+            w.advance()
+            assert tank.box_depth(w.fish[0].x_cm, w.fish[0].y_cm) > 0.0
