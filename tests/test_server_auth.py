@@ -1,0 +1,65 @@
+"""Access: loopback by default; another address only with a token, and then every changing request
+needs 'Authorization: Bearer <token>' (reads stay open)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import httpx
+import pytest
+
+from server.settings import ServiceConfig, SettingsError
+from tests.server_process import TOKEN, ServerProcess, fast_config
+
+
+@pytest.fixture(scope="module")
+def guarded(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("auth")
+    with ServerProcess(folder / "data", config=fast_config(folder), host="0.0.0.0", token=TOKEN) as srv:
+        yield srv
+
+
+def test_another_address_without_a_token_refuses_to_start(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "controller.cli", "serve", "--host", "0.0.0.0", "--port", "0",
+                        "--data", str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert "refusing to listen on 0.0.0.0" in r.stderr and "token" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "tankside.sqlite").exists()  # nothing was started
+    for host in ("192.168.0.10", "::"):
+        with pytest.raises(SettingsError, match="needs a token"):
+            ServiceConfig(host=host).check()
+    assert ServiceConfig(host="127.0.0.1").check().token is None
+    with pytest.raises(SettingsError, match="at least 8"):
+        ServiceConfig(host="0.0.0.0", token="short").check()
+
+
+def test_reads_are_open(guarded):
+    assert httpx.get(guarded.url + "/api/health").json()["auth"] is True
+    assert httpx.get(guarded.url + "/api/fish").status_code == 200
+    assert httpx.get(guarded.url + "/api/live").status_code == 200
+
+
+@pytest.mark.parametrize("header", [None, "Bearer wrong-token-xyz", TOKEN, f"Basic {TOKEN}"])
+def test_changes_need_the_token(guarded, header):
+    headers = {"Authorization": header} if header else {}
+    before = httpx.get(guarded.url + "/api/fish").json()
+    for method, path, body in (("POST", "/api/fish", {"tag": "intruder"}),
+                               ("POST", "/api/experiments", {"name": "x", "control_mode": "fixed"}),
+                               ("PATCH", "/api/fish/1", {"notes": "x"}),
+                               ("DELETE", "/api/fish/1", None),
+                               ("POST", "/api/trials/1/start", None)):
+        r = httpx.request(method, guarded.url + path, json=body, headers=headers)
+        assert r.status_code == 401, (method, path)
+        assert "Authorization: Bearer" in r.json()["detail"]
+    assert httpx.get(guarded.url + "/api/fish").json() == before  # refused requests changed nothing
+
+
+def test_with_the_token_everything_works(guarded):
+    with guarded.client(token=TOKEN) as c:
+        f = c.register_fish("authorised")
+        e = c.create_experiment("with token", "fixed", trial_duration_s=20)
+        t = c.queue_trial(e["id"], fish_id=f["id"])
+        c.start(t["id"])
+        assert c.wait(t["id"], timeout_s=120)["status"] == "completed"
+        assert c.add_body_size(f["id"], 22.0)["standard_length_mm"] == 22.0
