@@ -96,16 +96,18 @@ def main() -> None:
           f"  ratio to baseline {fps_roi / base:.2f}  (target >= 3000 frames/s; "
           f"{tr_roi.full_frames} of {tr_roi.frames} frames searched in full)")
 
-    # per-frame latency percentiles of the ROI tracker (what a control step pays)
-    tr, step = make(True)
-    lat = []
-    for i, f in enumerate(frames):
-        t0 = time.perf_counter()
-        step(i, f)
-        lat.append(time.perf_counter() - t0)
+    # per-frame latency of the ROI tracker (what a control step pays), four passes with a fresh tracker;
+    # each pass's first frame is the initial full-frame search, reported on its own
+    lat, first = [], []
+    for _ in range(4):
+        _, step = make(True)
+        for i, f in enumerate(frames):
+            t0 = time.perf_counter()
+            step(i, f)
+            (first if i == 0 else lat).append(time.perf_counter() - t0)
     lat_ms = np.array(lat) * 1e3
-    print(f"ROI tracker latency: median {np.median(lat_ms):.3f} ms, p99 {np.percentile(lat_ms, 99):.3f} ms, "
-          f"max {lat_ms.max():.3f} ms")
+    print(f"ROI tracker latency per frame: median {np.median(lat_ms):.3f} ms, p99 {np.percentile(lat_ms, 99):.3f} ms, "
+          f"max {lat_ms.max():.3f} ms; first frame (full search) {1e3 * np.median(first):.3f} ms")
 
 
 if __name__ == "__main__":
