@@ -19,6 +19,7 @@ COMMAND_MODULES = [
     "controller.commands.simulate",
     "controller.commands.analyze",
     "controller.commands.evaluate",
+    "controller.commands.stats",
     "controller.commands.track",
     "controller.commands.insilico",
     "controller.commands.config",

@@ -82,3 +82,42 @@ def test_compare_treatments_by_summary_key():
     out = compare_treatments(s1, s2, keys=("approach_count", "carefulness_mean"))
     assert out["approach_count"]["CLES"] == 0.0 and out["approach_count"]["U"] == 0.0
     assert out["carefulness_mean"] is None
+
+
+def _trial(path, n_approaches: int):
+    """A trial of n approach phases of 1 s, each followed by 9 s of lead with O = 0.2 (no following)."""
+    from controller.record import Phase, Stage, StepRecord
+    from controller.tracks import TrackWriter
+    from controller.world import Pose
+
+    w = TrackWriter(path, fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04, attrs={"mode": "x"})
+    for i in range(250 * n_approaches):
+        phase = Phase.APPROACH if i % 250 < 25 else Phase.LEAD
+        w.append(StepRecord(i, i * 0.04, Stage.TRIAL, phase, [Pose(0, 0, 0)], Pose(5, 0, 0), None,
+                            0.5, 0.5, 0.2))
+    w.close()
+    return str(path)
+
+
+def test_stats_command(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    a = [_trial(tmp_path / f"a{k}.hdf5", k) for k in (1, 2)]
+    b = [_trial(tmp_path / f"b{k}.hdf5", k) for k in (3, 4)]
+    r = subprocess.run([sys.executable, "-m", "controller.cli", "stats", *a, "--against", *b, "--json",
+                        "--body-sizes", "20,22", "--against-body-sizes", "23,25"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    # approach counts [1, 2] vs [3, 4]: every pair lower -> U1 = 0, CLES = 0; exact P = 2 / C(4, 2) = 1/3
+    ac = out["comparison"]["approach_count"]
+    assert ac["U"] == 0.0 and ac["CLES"] == 0.0 and ac["P"] == pytest.approx(1 / 3)
+    assert out["comparison"]["approaches_before_follow"] is None  # nobody followed
+    # body sizes [20, 22] vs [23, 25]: means 21, 24, variances 2, 2 -> t = -3 / sqrt(2/2 + 2/2) = -2.1213
+    assert out["body_sizes_t"]["t"] == pytest.approx(-3 / math.sqrt(2)) and out["body_sizes_t"]["df"] == 2
+    assert [row["N2"] for row in out["follow_by_approach_t"]] == [2, 2, 2, 1]
+    r = subprocess.run([sys.executable, "-m", "controller.cli", "stats", a[0], "--against", str(tmp_path / "no.hdf5")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "no such file" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -77,7 +77,7 @@ def format_mann_whitney(r: dict, names: tuple[str, str] = ("1", "2")) -> str:
     for name, key in zip(names, ("median_range_1", "median_range_2")):
         m, lo, hi = r[key]
         parts.append(f"{name}: {_fmt(m)} [{_fmt(lo)} {_fmt(hi)}]")
-    cl = f"{r['CLES']:.2f}".lstrip("0") if r["CLES"] < 1 else "1"
+    cl = "1" if r["CLES"] >= 1 else "0" if r["CLES"] <= 0 else f"{r['CLES']:.2f}".lstrip("0")
     return ", ".join(parts) + f", N1/N2={r['N1']}/{r['N2']}, U={r['U']:g}, {_p(r['P'])}, CLES={cl}"
 
 
