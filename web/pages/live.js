@@ -117,7 +117,13 @@ export function mount(root, { live }) {
       promptsList.appendChild(h("li", { class: "muted", text: "No prompt waiting." }));
       return;
     }
+    const simulated = live.live && live.live.tank === "sim"; // the simulated experimenter answers by itself
     for (const p of live.prompts) {
+      if (simulated) {
+        promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text || PROMPT_TEXT[p.kind] || p.kind }), " ",
+          h("span", { class: "muted", text: "(simulated tank: the simulated experimenter does this)" })));
+        continue;
+      }
       const label = ACK_LABELS[p.kind] || `Done: ${p.kind}`;
       const btn = h("button", { type: "button", class: "primary", text: label });
       const err = errorSlot(btn);
