@@ -1,0 +1,126 @@
+"""A trial on the real tank: the same TrialRun (controller.loop) over a RealTankWorld.
+
+    run = real_trial(cfg, "competent", seed, "trial.hdf5", camera="0", tank_corners="x,y;x,y;x,y;x,y",
+                     robot_udp="192.168.1.20:9000", experimenter=ManualExperimenter())
+
+Mirrors controller.loop.simulated_trial: the same seeds for the behaviour, the same timeline, the same
+track file; the experimenter acknowledges the prompts (door, lid, box) through ``run.acknowledge``. The
+world's own events (camera lost / back, tracking losses) go into the trial's events and the track file,
+and the camera and link counters are stored with the track as the parameter ``hardware``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from controller.config import TanksideConfig
+from controller.experimenter import Experimenter, ManualExperimenter
+from controller.hardware.robot_udp import AddressError, UdpRobotLink
+from controller.hardware.settings import DEFAULT, HardwareSettings
+from controller.hardware.world import HardwareError, RealTankWorld, load_background
+from controller.loop import TrialPlan, TrialRun
+from controller.record import Event
+from controller.tracking.calibration import Calibration, CalibrationError
+from controller.tracking.sources import LiveCameraSource, SourceError, VideoFileSource
+
+
+class RealTrialRun(TrialRun):
+    """TrialRun over a RealTankWorld: records the world's events and, at the end, its counters."""
+
+    def __init__(self, cfg: TanksideConfig, *, world: RealTankWorld, **kw) -> None:
+        super().__init__(cfg, world=world, **kw)
+        world.on_event = self._world_event
+
+    def _world_event(self, ev: Event) -> None:
+        ev = Event(self.t_s, ev.type, ev.text)  # on the trial's clock
+        self.events.append(ev)
+        self.writer.add_event(ev)
+
+    def finish(self) -> dict | None:
+        self.writer.set_attr("hardware", self.world.stats())
+        return super().finish()
+
+
+def open_camera(camera: str, settings: HardwareSettings = DEFAULT, fps: float | None = None):
+    """A FrameSource for ``camera``: a device index ("0"), a video file, or a stream URL (rtsp://, http://)."""
+    text = str(camera).strip()
+    try:
+        if text.isdigit():
+            return LiveCameraSource(int(text), timeout_s=settings.frame_timeout_s)
+        if "://" in text:
+            return LiveCameraSource(text, timeout_s=settings.frame_timeout_s)
+        if Path(text).is_file():
+            return VideoFileSource(text, fps=fps)
+    except SourceError as err:
+        raise HardwareError(f"--camera: {err}") from None
+    raise HardwareError(f"--camera {text!r}: not a device index (0, 1 ...), an existing video file or a stream URL")
+
+
+def trial_on_world(cfg: TanksideConfig, mode: str | None, seed: int, track_path: str | Path | None,
+                   world: RealTankWorld, *, experimenter: Experimenter | None = None,
+                   extra_attrs: dict | None = None) -> RealTrialRun:
+    """The trial over an already built world (e.g. one fed by the robot emulator's camera)."""
+    seeds = np.random.SeedSequence(seed).spawn(3)  # as simulated_trial: seeds[1] drives the behaviour
+    return RealTrialRun(
+        cfg,
+        plan=TrialPlan(mode=mode if world.has_robot else None, seed=seed,
+                       use_start_box=world.has_robot and mode is not None),
+        world=world,
+        track_path=track_path,
+        experimenter=experimenter if experimenter is not None else ManualExperimenter(),
+        behaviour_rng=np.random.default_rng(seeds[1]),
+        extra_attrs={"world": "real", **(extra_attrs or {})},
+    )
+
+
+def real_trial(
+    cfg: TanksideConfig,
+    mode: str | None,
+    seed: int,
+    track_path: str | Path | None,
+    *,
+    camera: str,
+    tank_corners: str,
+    robot_udp: str | None,
+    experimenter: Experimenter | None = None,
+    n_fish: int = 1,
+    background: str | None = None,
+    fps: float | None = None,
+    settings: HardwareSettings = DEFAULT,
+) -> RealTrialRun:
+    """A trial on the real tank. ``camera``: device index, video file or stream URL; ``tank_corners``:
+    ``"x,y;x,y;x,y;x,y"`` px clockwise from the top-left; ``robot_udp``: ``"host:port"`` of the robot
+    (None: fish only, ``mode`` must be None); ``background``: an image of the empty tank (else the median of
+    start-up frames). Raises HardwareError (a ValueError) with a one-line message on a bad set-up."""
+    if mode is not None and robot_udp is None:
+        raise HardwareError(f"mode {mode!r} needs the robot: give --robot-udp host:port")
+    try:
+        cal = Calibration.from_text(tank_corners, cfg.tank.width_cm, cfg.tank.height_cm)
+    except CalibrationError as err:
+        raise HardwareError(str(err)) from None
+    bg = load_background(background) if background is not None else None
+    link = None
+    if robot_udp is not None:
+        try:
+            link = UdpRobotLink(robot_udp, cfg, settings=settings)
+        except AddressError as err:
+            raise HardwareError(str(err)) from None
+    try:
+        source = open_camera(camera, settings, fps)
+    except HardwareError:
+        if link is not None:
+            link.close()
+        raise
+    try:
+        world = RealTankWorld(cfg, source, cal, link, n_fish=n_fish, background=bg, settings=settings)
+        return trial_on_world(cfg, mode, seed, track_path, world, experimenter=experimenter, extra_attrs={
+            "camera": str(camera), "tank_corners_px": cal.as_text(), "robot_udp": robot_udp or "",
+            "background": str(background) if background else "median of start-up frames",
+        })
+    except BaseException:
+        if link is not None:
+            link.close()
+        source.close()
+        raise

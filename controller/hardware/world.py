@@ -1,0 +1,266 @@
+"""The real tank behind controller.world.World: a camera, the calibration, the tracker and the robot link.
+
+One :meth:`RealTankWorld.observe` per control step reads the next camera frame (waiting at most
+``frame_timeout_s``), tracks it (controller.tracking.tracker) and returns the tracked poses. There is no
+truth on a real tank (``truth_fish`` / ``truth_robot`` are None). A step without a frame (the camera timed
+out, failed or ended, or sent a frame of the wrong size) is *lost*: every pose None and quality 0, so the
+behaviour holds the robot still, and this world also refuses to send a target in such a step
+(defence in depth). Lost frames are counted (:meth:`stats`) and announced as events when the camera state
+changes.
+
+:meth:`command` sends the target over the link (controller.robot.link.RobotLink, e.g. the UDP link of
+controller.hardware.robot_udp) together with the replica's tracked pose when the link takes it.
+:meth:`advance` only counts the step: time passes in the real world, and the next ``observe`` waits for
+the next frame. The door, the lid and the box are the experimenter's hands: the timeline prompts them and
+``set_door_open`` / ``remove_lid`` / ``remove_box`` only note that they were done.
+
+The replica's prior for the tracker (which blob is the robot): the robot's own odometry when it reports
+one that is fresh, otherwise the last tracked position moved towards the commanded target at the speed cap
+(blended with the constant-velocity prediction), as in controller.tracking.world.TrackedWorld.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from controller.config import TanksideConfig
+from controller.hardware.settings import DEFAULT, HardwareSettings
+from controller.record import Event
+from controller.tracking.background import BackgroundModel, median_background
+from controller.tracking.calibration import Calibration
+from controller.tracking.sources import to_grey
+from controller.tracking.tracker import FrameError, Tracker
+from controller.world import Observation, Pose
+
+
+class HardwareError(ValueError):
+    """A real-tank set-up that cannot start (camera, corners, background, robot address); one line."""
+
+
+def load_background(path: str | Path) -> np.ndarray:
+    """An image of the empty tank (any format OpenCV reads) as a grey uint8 array."""
+    p = Path(path)
+    if not p.is_file():
+        raise HardwareError(f"background image not found: {p}")
+    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise HardwareError(f"cannot read the background image {p} (not an image OpenCV reads)")
+    if img.dtype != np.uint8:
+        img = cv2.convertScaleAbs(img, alpha=255.0 / max(1.0, float(img.max())))
+    return np.ascontiguousarray(to_grey(img))
+
+
+def sample_background(source, n: int, interval_s: float, timeout_s: float) -> np.ndarray:
+    """The median of ``n`` frames of ``source``: spread over the whole file for a video (``sample``), else
+    frames at least ``interval_s`` apart as they come (a live camera: the animals should be moving)."""
+    sample = getattr(source, "sample", None)
+    frames: list[np.ndarray] = []
+    if callable(sample):
+        frames = sample(n)
+    else:
+        last_t = -math.inf
+        while len(frames) < n:
+            f = source.read(timeout_s)
+            if f is None:
+                raise HardwareError(f"the camera gave {len(frames)} of {n} background frames, then: {source.status}")
+            if f.t_s - last_t >= interval_s:
+                frames.append(f.image)
+                last_t = f.t_s
+    if not frames:
+        raise HardwareError("no frame could be read from the camera for the background")
+    try:
+        return median_background(frames)
+    except ValueError as err:
+        raise HardwareError(f"background frames: {err}") from None
+
+
+class RealTankWorld:
+    """controller.world.World of a real tank (or of the robot emulator); see the module docstring.
+
+    ``on_event(Event)`` (optional) receives the world's events (camera lost / back, tracking losses);
+    the trial built by :func:`controller.hardware.trial.real_trial` records them with its own.
+    """
+
+    def __init__(
+        self,
+        cfg: TanksideConfig,
+        source,
+        calibration: Calibration,
+        link=None,
+        *,
+        n_fish: int = 1,
+        background: np.ndarray | None = None,
+        fish_lengths_cm: list[float] | None = None,
+        labels_cm: list[tuple[float, float] | None] | None = None,
+        settings: HardwareSettings = DEFAULT,
+        on_event: Callable[[Event], None] | None = None,
+    ) -> None:
+        if n_fish < 1:
+            raise HardwareError(f"a real tank needs at least one fish to track, got {n_fish}")
+        self.cfg = cfg
+        self.dt_s = cfg.dt_s
+        self.n_fish = int(n_fish)
+        self.link = link
+        self.has_robot = link is not None
+        self.source = source
+        self.calibration = calibration
+        self.settings = settings
+        self.on_event = on_event
+        self._timeout = settings.frame_timeout_s
+        self._odo_age = settings.odometry_max_age_s
+        tc = cfg.tracking
+        if background is None:
+            background = sample_background(source, tc.background_samples, settings.background_interval_s,
+                                           self._timeout)
+        h, w = background.shape[:2]
+        for x, y in calibration.corners_px:
+            if not (-0.5 <= x <= w + 0.5 and -0.5 <= y <= h + 0.5):
+                raise HardwareError(f"tank corner ({x:g}, {y:g}) lies outside the {w}x{h} px camera frame")
+        self.background = BackgroundModel(background, rate=tc.background_rate, stripes=tc.background_stripes)
+        lengths = list(fish_lengths_cm) if fish_lengths_cm is not None else [cfg.guppy.body_length_cm] * self.n_fish
+        if len(lengths) != self.n_fish:
+            raise HardwareError(f"fish_lengths_cm has {len(lengths)} entries for {self.n_fish} fish")
+        self.tracker = Tracker(tc, calibration, self.background, fish_lengths_cm=lengths,
+                               robot_length_cm=cfg.robot.body_length_cm if self.has_robot else None,
+                               dt_s=self.dt_s)
+        self._labels = labels_cm
+        self._tells_pose = hasattr(link, "camera_pose")
+        self._polls = callable(getattr(link, "poll", None))
+        self._odometry = getattr(link, "fresh_odometry", None)
+        self.step_index = 0
+        self.frames = 0
+        self.frames_lost = 0
+        self.bad_frames = 0
+        self.first_lost_t_s: float | None = None
+        self._lost_now = False
+        self._camera_ok = True
+        self._target: tuple[float, float] | None = None
+        self._cap = 0.0
+        self.door_open = False
+        self.lid_present = True
+        self.box_present = True
+        self.last_frame: np.ndarray | None = None
+        self.last_result = None
+        self._lost_fish_obs = [None] * self.n_fish
+        self._lost_quality = [0.0] * self.n_fish
+
+    # -- events ---------------------------------------------------------------------------------------
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.dt_s
+
+    def _event(self, type_: str, text: str) -> None:
+        if self.on_event is not None:
+            self.on_event(Event(self.t_s, type_, text))
+
+    def _lost(self, why: str) -> Observation:
+        self.frames_lost += 1
+        self._lost_now = True
+        if self.first_lost_t_s is None:
+            self.first_lost_t_s = self.t_s
+        if self._camera_ok:
+            self._camera_ok = False
+            self._event("camera", f"frame lost ({why}); the robot holds still until frames are back")
+        if self._tells_pose:
+            self.link.camera_pose = None
+        return Observation(self.t_s, list(self._lost_fish_obs), None, 0.0, None, None, list(self._lost_quality))
+
+    # -- World ----------------------------------------------------------------------------------------
+    def observe(self) -> Observation:
+        if self._polls:
+            self.link.poll()
+        src = self.source
+        if src.status != "ok":
+            return self._lost(f"camera {src.status}")
+        frame = src.read(self._timeout)
+        if frame is None:
+            return self._lost(f"camera {src.status}" if src.status != "ok" else "no frame within the timeout")
+        image = frame.image
+        labels = None
+        if self.frames == 0 and self._labels is not None:
+            labels = self._labels
+        try:
+            res = self.tracker.update(image, frame.t_s, robot_prior_cm=self._robot_prior(), labels_cm=labels)
+        except FrameError as err:
+            self.bad_frames += 1
+            return self._lost(f"bad frame: {err}")
+        self.frames += 1
+        self._lost_now = False
+        if not self._camera_ok:
+            self._camera_ok = True
+            self._event("camera", f"frames are back after {self.frames_lost} lost")
+        for text in res.events:
+            self._event("tracking", text)
+        self.last_frame, self.last_result = image, res
+        if self._tells_pose:
+            self.link.camera_pose = res.robot
+        return Observation(self.t_s, list(res.fish), res.robot, quality=res.quality, truth_fish=None,
+                           truth_robot=None, fish_quality=list(res.fish_quality))
+
+    def _robot_prior(self) -> tuple[float, float] | None:
+        if not self.has_robot:
+            return None
+        if self._odometry is not None:
+            p = self._odometry(self._odo_age)
+            if p is not None:
+                return (p.x_cm, p.y_cm)
+        if self._target is None:
+            return None
+        t = self.tracker.targets[-1]
+        if not t.active:
+            return None
+        dx, dy = self._target[0] - t.x, self._target[1] - t.y
+        d = math.hypot(dx, dy)
+        if d < 1e-9:
+            return (t.x, t.y)
+        step = min(d, self._cap * self.dt_s)
+        px, py = t.x + dx / d * step, t.y + dy / d * step
+        cx, cy = t.x + t.vx * self.dt_s, t.y + t.vy * self.dt_s
+        return (0.5 * (px + cx), 0.5 * (py + cy))
+
+    def command(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:
+        if self.link is None:
+            return
+        if self._lost_now:  # no frame this step: whatever the loop says, the robot holds still
+            target_cm = None
+        self._target = target_cm
+        self._cap = speed_cap_cm_s
+        self.link.send(target_cm, speed_cap_cm_s)
+
+    def advance(self) -> None:
+        self.step_index += 1  # the real world moves on by itself; observe() waits for its next frame
+
+    def set_door_open(self, is_open: bool) -> None:
+        self.door_open = bool(is_open)  # done by hand at the tank (the prompt's acknowledgement)
+
+    def remove_lid(self) -> None:
+        self.lid_present = False
+
+    def remove_box(self) -> None:
+        self.box_present = False
+        self.lid_present = False
+
+    def stats(self) -> dict:
+        """Camera and link counters (frames, frames lost, camera status, datagrams ...)."""
+        out = {
+            "frames": self.frames,
+            "frames_lost": self.frames_lost,
+            "bad_frames": self.bad_frames,
+            "first_lost_t_s": self.first_lost_t_s,
+            "camera_status": self.source.status,
+            "full_frame_searches": self.tracker.full_frames,
+        }
+        link_stats = getattr(self.link, "stats", None)
+        if callable(link_stats):
+            out.update(link_stats())
+        return out
+
+    def close(self) -> None:
+        if self.link is not None:
+            self.link.close()  # the UDP link sends a last "hold still"
+        self.source.close()
