@@ -1,0 +1,56 @@
+"""Head and tail on the real robot trial (data/robot-trials): its fish orientations come from a naive rule
+(the direction of motion, frame by frame) and jump by more than 120 degrees over a thousand times in 11
+minutes. The tracker's rule (continuity + hysteresis, controller.tracking.tracker.resolve_heading), fed the
+same body axis mod pi, keeps the heading steady and still points along the motion when the fish swims."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.config import TrackingConfig
+from controller.tracking.tracker import resolve_heading
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "robot-trials"
+
+
+def _flips(h: np.ndarray) -> int:
+    d = np.abs((np.diff(h) + np.pi) % (2 * np.pi) - np.pi)
+    return int((d > math.radians(120)).sum())
+
+
+def test_hysteresis_removes_the_naive_head_tail_flips_of_the_real_trial():
+    files = sorted(DATA.glob("*.hdf5")) if DATA.is_dir() else []
+    if not files:
+        pytest.skip(f"real data not found at {DATA} (the checkout's sibling shared/data)")
+    from controller.tracks import read_track
+
+    tr = read_track(files[0])
+    fish = tr.fish[0]
+    dt = 1.0 / tr.frequency_hz
+    pos = fish.positions.astype(float)
+    naive = np.arctan2(fish.orientations[:, 1], fish.orientations[:, 0]).astype(float)
+    # what a second-moment tracker measures: the axis, its sense unknown (here: the file's, mod pi)
+    axis = np.mod(naive, math.pi)
+    tc = TrackingConfig()  # the tracker's defaults: filter gain, minimum speed, flip frames
+    g = tc.velocity_gain
+    h, vx, vy, fc = float(axis[0]), 0.0, 0.0, 0
+    out = [h]
+    for k in range(1, len(pos)):
+        px, py = pos[k - 1, 0] + vx * dt, pos[k - 1, 1] + vy * dt
+        vx += g * (pos[k, 0] - px) / dt
+        vy += g * (pos[k, 1] - py) / dt
+        h, fc = resolve_heading(float(axis[k]), h, vx, vy, fc, tc.heading_min_speed_cm_s, tc.heading_flip_frames)
+        out.append(h)
+    out = np.array(out)
+    n_naive, n_ours = _flips(naive), _flips(out)
+    assert n_naive > 1000
+    assert n_ours < n_naive / 5
+    # where the fish clearly swims (> 5 cm/s over 4 frames, 0.2 s), the heading points along the motion
+    v = (pos[4:] - pos[:-4]) / (4 * dt)
+    moving = np.hypot(v[:, 0], v[:, 1]) > 5.0
+    along = np.cos(out[2:-2] - np.arctan2(v[:, 1], v[:, 0]))[moving] > 0
+    assert along.mean() > 0.9
