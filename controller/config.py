@@ -306,7 +306,7 @@ class TrackingConfig(_Section):
     gate_cm: float = Field(6.0, gt=0, description="a blob farther than this from a prediction is not that target")
     velocity_gain: float = Field(0.5, gt=0, le=1, description="constant-velocity filter: velocity update gain")
     heading_min_speed_cm_s: float = Field(2.0, ge=0, description="slower motion says nothing about head and tail")
-    heading_flip_frames: int = Field(4, ge=1, description="motion must contradict the heading this long to flip")
+    heading_flip_frames: int = Field(3, ge=1, description="motion must contradict the heading this long to flip")
     split_iterations: int = Field(4, ge=1, description="k-lines iterations when splitting a merged blob")
     background_samples: int = Field(25, ge=3, description="frames in the initial median background")
     background_rate: float = Field(0.05, ge=0, le=1, description="slow background update per stripe visit")

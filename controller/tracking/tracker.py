@@ -54,6 +54,24 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % _TWO_PI - math.pi
 
 
+def resolve_heading(axis_rad: float, prev_heading_rad: float, vx: float, vy: float, flip_count: int,
+                    min_speed: float, flip_frames: int) -> tuple[float, int]:
+    """Head and tail of a body whose axis is known mod pi: (heading, new flip count).
+
+    The sense nearest the previous heading is kept (continuity); it flips only when the motion (v faster
+    than ``min_speed``) has pointed against it, by more than ~107 degrees (v . h < -0.3 |v|), for
+    ``flip_frames`` frames in a row (hysteresis).
+    """
+    h = axis_rad if math.cos(axis_rad - prev_heading_rad) >= 0 else _wrap(axis_rad + math.pi)
+    sp = math.hypot(vx, vy)
+    if sp > min_speed and (vx * math.cos(h) + vy * math.sin(h)) < -0.3 * sp:
+        flip_count += 1
+        if flip_count >= flip_frames:
+            return _wrap(h + math.pi), 0
+        return h, flip_count
+    return h, 0
+
+
 @dataclass(slots=True)
 class Target:
     kind: str
@@ -343,17 +361,8 @@ class Tracker:
             g = self._gain if b.split_from < 0 else 0.5 * self._gain
             t.vx += g * (x - px) / dt
             t.vy += g * (y - py) / dt
-            # head/tail: continuity with the last heading, flipped by persistent contrary motion
-            h = axis if math.cos(axis - t.heading) >= 0 else _wrap(axis + math.pi)
-            sp = math.hypot(t.vx, t.vy)
-            if sp > self._vmin and (t.vx * math.cos(h) + t.vy * math.sin(h)) < -0.3 * sp:
-                t.flip_count += 1
-                if t.flip_count >= self._flip_n:
-                    h = _wrap(h + math.pi)
-                    t.flip_count = 0
-            else:
-                t.flip_count = 0
-            t.heading = h
+            t.heading, t.flip_count = resolve_heading(axis, t.heading, t.vx, t.vy, t.flip_count, self._vmin,
+                                                      self._flip_n)
         else:
             t.vx = t.vy = 0.0
             # a new (or re-found) target: the heavier end is the head; the third moment along the axis is
