@@ -236,3 +236,23 @@ def test_empty_tank_and_bad_frames():
         rig.tracker.update(np.zeros((768, 768), np.float32), 1.0)
     with pytest.raises(FrameError, match="2-D"):
         rig.tracker.update(np.zeros((768, 768, 3), np.uint8), 1.0)
+
+
+@pytest.mark.parametrize("offset_cm", [0.0, 0.6])
+def test_fish_darting_across_the_replica_while_it_turns_on_the_spot(offset_cm):
+    # seen in a simulated trial: the replica turns on the spot (9 degrees a frame) while the fish speeds
+    # up from 10 to 20 cm/s and swims right across it; identities must survive the overlap
+    rig = Rig()
+
+    def fish(t):
+        v0, a = 10.0, 10.0  # cm/s, cm/s^2
+        s = v0 * t + 0.5 * a * t * t
+        return (-12 + s, offset_cm, 0.0)
+
+    def robot(t):
+        return (0.0, 0.0, math.radians(-40 + 225 * t))
+
+    worst, res, f, r = run_scene(rig, [fish], robot, 45)
+    assert f[0][0] > 8  # the fish is well past the replica
+    assert worst.max() < 1.0
+    assert err(res.fish[0], f[0]) < 0.1 and err(res.robot, r) < 0.1

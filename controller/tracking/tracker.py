@@ -82,6 +82,7 @@ class Target:
     vx: float = 0.0
     vy: float = 0.0
     heading: float = 0.0
+    omega: float = 0.0  # turn rate, rad/s
     active: bool = False  # measured and not lost
     seen: bool = False  # ever measured
     missed: int = 0
@@ -145,6 +146,7 @@ class Tracker:
         self._split_iter = cfg.split_iterations
         self._min_part = 0.6
         self._bg_every = cfg.background_every_frames
+        self._dt_last = dt_s
         self._overlap_ratio = 0.85
         self._max_occluded = int(round(2.0 / dt_s))
         self._occluded: dict[int, tuple[int, int, int, int]] = {}
@@ -196,6 +198,7 @@ class Tracker:
         self.check_frame(image)
         dt = self.dt_s if self.t_prev is None else max(1e-6, t_s - self.t_prev)
         self.t_prev = t_s
+        self._dt_last = dt
         self.frames += 1
         targets = self.targets
         preds = [self._predict(t, dt) for t in targets]
@@ -319,7 +322,7 @@ class Tracker:
             for j in group:
                 t = targets[j]
                 u, v = cal.cm_to_px(*preds[j])
-                du, dv = cal.direction_to_image(preds[j][0], preds[j][1], t.heading)
+                du, dv = cal.direction_to_image(preds[j][0], preds[j][1], t.heading + t.omega * self._dt_last)
                 seeds.append((u, v, du, dv, 0.5 * t.length_cm * s * 0.8))
             areas = [targets[j].area_px for j in group]
             if all(a > 0 for a in areas) and blob.area_px < self._overlap_ratio * sum(areas):
@@ -358,13 +361,18 @@ class Tracker:
         axis = self._axis_world(b)
         if t.active:
             px, py = t.x + t.vx * dt, t.y + t.vy * dt
-            g = self._gain if b.split_from < 0 else 0.5 * self._gain
+            # a part of a split blob is a weaker measurement: the velocity learns from it only slowly
+            g = self._gain if b.split_from < 0 else 0.25 * self._gain
             t.vx += g * (x - px) / dt
             t.vy += g * (y - py) / dt
-            t.heading, t.flip_count = resolve_heading(axis, t.heading, t.vx, t.vy, t.flip_count, self._vmin,
-                                                      self._flip_n)
+            h, t.flip_count = resolve_heading(axis, t.heading + t.omega * dt, t.vx, t.vy, t.flip_count,
+                                              self._vmin, self._flip_n)
+            turn = _wrap(h - t.heading)
+            # turn rate (for the predicted body axis at contacts); a flip is not a turn
+            t.omega = 0.5 * t.omega + 0.5 * (turn / dt) if abs(turn) < 0.5 * math.pi else 0.0
+            t.heading = h
         else:
-            t.vx = t.vy = 0.0
+            t.vx = t.vy = t.omega = 0.0
             # a new (or re-found) target: the heavier end is the head; the third moment along the axis is
             # negative towards it (the tail tapers, so mass lies nearer the head than the centroid's far side)
             h = axis

@@ -136,20 +136,25 @@ class TrackedWorld:
         )
 
     def _robot_prior(self) -> tuple[float, float] | None:
-        """The robot's expected position: last tracked position, moved towards the commanded target."""
+        """The robot's expected position: the last tracked position moved towards the commanded target.
+
+        The robot drives along its heading (it turns on the spot first, SPEC 7), so the commanded step is
+        scaled by the cosine of the heading error (zero while it turns), then averaged with the tracker's
+        constant-velocity prediction (the commands say where to, not how fast it gets going)."""
         if not self.has_robot or self._target is None:
             return None
         t = self.tracker.targets[-1]
         if not t.active:
             return None
+        dt = self.dt_s
+        cx, cy = t.x + t.vx * dt, t.y + t.vy * dt
         dx, dy = self._target[0] - t.x, self._target[1] - t.y
         d = math.hypot(dx, dy)
-        step = min(d, self._cap * self.dt_s)
         if d < 1e-9:
-            return (t.x, t.y)
-        # blend with the tracker's own constant-velocity prediction: commands say where, not how fast
+            return (0.5 * (t.x + cx), 0.5 * (t.y + cy))
+        along = max(0.0, (dx * math.cos(t.heading) + dy * math.sin(t.heading)) / d)
+        step = min(d, self._cap * dt) * along
         px, py = t.x + dx / d * step, t.y + dy / d * step
-        cx, cy = t.x + t.vx * self.dt_s, t.y + t.vy * self.dt_s
         return (0.5 * (px + cx), 0.5 * (py + cy))
 
     def command(self, target_cm, speed_cap_cm_s: float) -> None:
