@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from controller.config import TanksideConfig, load_config
+from controller.config import load_config
 from controller.sim.world import SimulatedWorld
 from controller.tracking.world import TrackedWorld
 
