@@ -182,6 +182,11 @@ class SimulatedGuppy:
         self._follow_d = g.follow_distance_cm
         self._follow_gain = g.follow_gain_per_s
         self._follow_vmax = g.follow_speed_max_cm_s
+        self._follow_start = g.follow_start_rate_per_s
+        self._follow_stop = g.follow_stop_rate_per_s
+        self._idle_gain = g.idle_attraction
+        self._keep_away = g.keep_away_cm
+        self._keep_gain = g.keep_away_gain
         # avoidance
         self._zone_r = traits.zone_radius_cm
         self._z0 = g.zone_factor_initial
@@ -227,6 +232,8 @@ class SimulatedGuppy:
         self.zone_factor = self._z0
         self.wariness = 0.0
         self.escapes = 0
+        self.following = False
+        self.follow_bouts = 0
         self.resting = False
         self._rest_until = 0.0
         self._turn_left = 0
@@ -358,6 +365,7 @@ class SimulatedGuppy:
         self._refr_left = self._refractory
         self.wariness += self._w_gain * (1.0 - self.wariness)
         self.resting = False
+        self.following = False
         self.escapes += 1
 
     def _wall_sum(self, x: float, y: float, h: float) -> tuple[float, float]:
@@ -458,24 +466,42 @@ class SimulatedGuppy:
             v0 *= max(0.2, 1.0 + self._speed_match * boost)
         box = self._box
         inside = self.in_box and box.box_present
-        # the replica
+        # the replica: following bouts start (rate x interest) and end (rate x (1 - interest)); while
+        # following, the full attraction and alignment and a catch-up kick speed; otherwise a weak pull
         if has_robot and not inside:
             interest = self.interest_now()
-            if interest > 0.01:
-                ox, oy = rx - x, ry - y
-                dd = math.sqrt(ox * ox + oy * oy) + 1e-9
-                if dd < self._rep_range:
-                    d0 = max(self._follow_d, self._zone_r * self.zone_factor)
-                    psi = math.atan2(oy, ox) - h
-                    turn += interest * attraction_turn_rad(self._grep, d0, self._rep_range, dd, psi)
-                    if rvx * rvx + rvy * rvy > 1.0:
-                        turn += interest * alignment_turn_rad(self._garep, self._rep_range, dd, r_heading - h)
-                    if dd > d0 and math.cos(psi) > 0.0:
-                        catch = self._follow_gain * (dd - d0) + math.sqrt(rvx * rvx + rvy * rvy)
-                        catch = interest * min(catch, self._follow_vmax)
-                        if catch > v0:
-                            v0 = catch
-                            self.resting = False
+            ox, oy = rx - x, ry - y
+            dd = math.sqrt(ox * ox + oy * oy) + 1e-9
+            elapsed = t - self._last_kick_t
+            if self.following:
+                if dd > self._rep_range or d.uniform() < self._follow_stop * (1.0 - interest) * elapsed:
+                    self.following = False
+            elif dd < self._rep_range and d.uniform() < self._follow_start * interest * elapsed:
+                self.following = True
+                self.follow_bouts += 1
+            if dd < self._rep_range:
+                zone = self._zone_r * self.zone_factor
+                psi = math.atan2(oy, ox) - h
+                rv2 = rvx * rvx + rvy * rvy
+                if self.following:
+                    gain = 1.0
+                    d0 = self._follow_d if self._follow_d > zone else zone
+                else:
+                    # outside a bout the fish keeps its distance, the more the less interested it is
+                    d0 = self._follow_d + self._keep_away * (1.0 - interest)
+                    if zone > d0:
+                        d0 = zone
+                    gain = self._keep_gain * (1.0 - interest) if dd < d0 else self._idle_gain * interest
+                turn += gain * attraction_turn_rad(self._grep, d0, self._rep_range, dd, psi)
+                if rv2 > 1.0:
+                    turn += gain * alignment_turn_rad(self._garep, self._rep_range, dd, r_heading - h)
+                if self.following and dd > d0 and math.cos(psi) > 0.0:
+                    catch = self._follow_gain * (dd - d0) + math.sqrt(rv2)
+                    if catch > self._follow_vmax:
+                        catch = self._follow_vmax
+                    if catch > v0:
+                        v0 = catch
+                        self.resting = False
         # leaving the start box
         if inside and box.door_open:
             if t < self._exiting_until:
