@@ -94,12 +94,17 @@ def test_commands_round_trip(cfg, robot_socket):
         # the robot side's decoder reads what the link writes
         d = decode_command(raw)
         assert d["seq"] == 5 and d["target_cm"] == (0.0, 0.0) and d["robot_pose"] == (4.123, -2.0, 1.5708)
-        assert link.sent == 5
+        link.camera_pose = Pose(math.nan, 0.0, 0.0)  # never NaN on the wire (JSON has none)
+        link.send((0.0, 0.0), 5.0)
+        raw, _ = robot_socket.recvfrom(4096)
+        assert b"NaN" not in raw and json.loads(raw)["robot_pose"] is None
+        link.camera_pose = None
+        assert link.sent == 6
     finally:
         link.close()
     # close: one last "hold still"; later sends are no-ops
     m = _recv(robot_socket)
-    assert m["seq"] == 6 and m["target_cm"] is None and m["speed_cap_cm_s"] == 0.0
+    assert m["seq"] == 7 and m["target_cm"] is None and m["speed_cap_cm_s"] == 0.0
     link.send((1.0, 1.0), 5.0)
     robot_socket.settimeout(0.2)
     with pytest.raises(socket.timeout):

@@ -374,3 +374,47 @@ def test_frames_of_the_wrong_size_are_lost_not_a_crash(cfg, video, tmp_path, rob
     run.abort("test")
     run.finish()
     assert all(g["target_cm"] is None for g in drain(robot_socket))
+
+
+# -- the command-line tools ------------------------------------------------------------------------------------
+def _python(*args, stdin=None, timeout=60):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, timeout=timeout, input=stdin)
+
+
+def test_background_tool_photographs_the_tank(video, tmp_path, capsys):
+    path, _ = video
+    out = tmp_path / "empty.png"
+    p = _python("-m", "controller.hardware.background", "--camera", str(path), "--out", str(out), "--frames", "9")
+    assert p.returncode == 0, p.stderr
+    img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    assert img.shape == (RES, RES)
+    # the median over the whole video holds neither the fish nor the replica: at the robot's circle the
+    # floor is as light as elsewhere (the replica is drawn at grey level 40, the floor ~190 minus lighting)
+    ren = CameraRenderer(load_config(None).camera, load_config(None).tank, resolution_px=RES, seed=5)
+    u, v = ren.world_to_px(*robot_pose(0.0)[:2])
+    assert img[int(round(v)), int(round(u))] > 120
+    from controller.hardware.background import main as background_main
+
+    assert background_main(["--camera", str(tmp_path / "no.avi"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a device index" in err
+
+
+def test_trial_tool_refuses_bad_setups_in_one_line(video, tmp_path, capsys):
+    from controller.hardware.__main__ import main
+
+    path, corners = video
+    base = ["--camera", str(path), "--out", str(tmp_path / "t.hdf5")]
+    for extra, words in [
+        (["--tank-corners", "1,2;3,4", "--robot-udp", "127.0.0.1:9"], "exactly four points"),
+        (["--tank-corners", corners, "--robot-udp", "127.0.0.1"], "host:port"),
+        (["--tank-corners", corners], "needs the robot"),
+        (["--tank-corners", corners, "--robot-udp", "127.0.0.1:9", "--config", str(tmp_path / "no.toml")],
+         "configuration file not found"),
+    ]:
+        assert main(base + extra) == 2
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1, err

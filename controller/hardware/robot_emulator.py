@@ -301,11 +301,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resolution", type=int, default=None, help="camera frame size in px (default: config)")
     p.add_argument("--speed", type=float, default=1.0, help="times real time")
     p.add_argument("--config", default=None, help="TOML configuration")
+    p.add_argument("--background-out", metavar="IMAGE", help="write a photograph of the empty tank here")
     args = p.parse_args(argv)
     try:
         cfg = load_config(args.config)
         em = RobotEmulator(cfg, listen=args.listen, n_fish=args.fish, seed=args.seed,
                            resolution_px=args.resolution)
+        if args.background_out:
+            import cv2
+
+            if not cv2.imwrite(args.background_out, em.empty_frame()):
+                raise ValueError(f"cannot write {args.background_out}")
         em.start(args.speed)
         url = em.serve_mjpeg(args.mjpeg)
     except (ValueError, OSError) as err:
@@ -314,17 +320,28 @@ def main(argv: list[str] | None = None) -> int:
     print(f"robot (UDP): {em.address_text}\ncamera (MJPEG): {url}\n--tank-corners \"{em.tank_corners_text()}\"\n"
           "type door / lid / box (the experimenter's hands), fail (pull the camera cable), quit",
           file=sys.stderr, flush=True)
+    import signal
+
+    signal.signal(signal.SIGTERM, lambda *_: em._stop.set())
     actions = {"door": em.open_door, "lid": em.remove_lid, "box": em.remove_box, "fail": em.fail_camera}
-    try:
+
+    def keys() -> None:
         for line in sys.stdin:
             word = line.strip().lower()
             if word in ("quit", "exit"):
-                break
+                em._stop.set()
+                return
             if word in actions:
                 actions[word]()
                 print(f"done: {word}", file=sys.stderr, flush=True)
             elif word:
                 print(f"unknown: {word!r} (door, lid, box, fail, quit)", file=sys.stderr, flush=True)
+        # stdin closed (run in the background): keep going until SIGTERM / Ctrl-C
+
+    threading.Thread(target=keys, name="keys", daemon=True).start()
+    try:
+        while not em._stop.wait(0.5):
+            pass
     except KeyboardInterrupt:
         pass
     finally:

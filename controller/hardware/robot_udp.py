@@ -95,10 +95,13 @@ class OdometryReport:
 
 def encode_command(seq: int, t_s: float, target_cm: tuple[float, float] | None, speed_cap_cm_s: float,
                    robot_pose: Pose | None = None) -> bytes:
-    """The command datagram (see the module docstring); floats rounded to 0.1 mm / 1 mrad."""
+    """The command datagram (see the module docstring); floats rounded to 1 um / 0.1 mrad (~17 us)."""
     target = None if target_cm is None else [round(target_cm[0], 3), round(target_cm[1], 3)]
-    pose = None if robot_pose is None else [round(robot_pose.x_cm, 3), round(robot_pose.y_cm, 3),
-                                            round(robot_pose.heading_rad, 4)]
+    pose = None
+    if robot_pose is not None:
+        x, y, h = robot_pose.x_cm, robot_pose.y_cm, robot_pose.heading_rad
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(h):  # JSON has no NaN
+            pose = [round(x, 3), round(y, 3), round(h, 4)]
     return json.dumps(
         {"v": PROTOCOL_VERSION, "seq": seq, "t_s": round(t_s, 4), "target_cm": target,
          "speed_cap_cm_s": round(speed_cap_cm_s, 3), "robot_pose": pose},
