@@ -210,3 +210,22 @@ def test_emulator_drives_the_robot_and_reports(cfg):
     finally:
         link.close()
         em.close()
+
+
+@pytest.mark.timeout(30)
+def test_emulator_in_real_time_is_a_live_camera(cfg):
+    em = RobotEmulator(cfg, resolution_px=128, seed=2)
+    try:
+        em.start(speed=4.0)
+        cam = em.camera(lockstep=False, timeout_s=1.0)
+        frames = [cam.read() for _ in range(10)]
+        assert all(f is not None and f.image.shape == (128, 128) for f in frames)
+        idx = [f.index for f in frames]
+        assert idx == sorted(set(idx))  # each frame once, newest first: never an old one again
+        assert all(b.t_s > a.t_s for a, b in zip(frames, frames[1:]))
+        em.fail_camera()
+        assert cam.read(timeout_s=0.3) is None or cam.read(timeout_s=0.3) is None
+        assert cam.status.startswith("failed") and "emulated failure" in cam.status
+        assert cam.read() is None  # stays failed
+    finally:
+        em.close()

@@ -65,8 +65,7 @@ def trial_on_world(cfg: TanksideConfig, mode: str | None, seed: int, track_path:
     seeds = np.random.SeedSequence(seed).spawn(3)  # as simulated_trial: seeds[1] drives the behaviour
     return RealTrialRun(
         cfg,
-        plan=TrialPlan(mode=mode if world.has_robot else None, seed=seed,
-                       use_start_box=world.has_robot and mode is not None),
+        plan=TrialPlan(mode=mode, seed=seed, use_start_box=world.has_robot and mode is not None),
         world=world,
         track_path=track_path,
         experimenter=experimenter if experimenter is not None else ManualExperimenter(),
