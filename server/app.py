@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import sys
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -30,6 +31,8 @@ from server.settings import ServiceConfig
 from server.tank import TankService
 
 log = logging.getLogger("tankside.service")
+
+GIL_SWITCH_INTERVAL_S = 0.001
 
 
 def _field(loc) -> str:
@@ -59,6 +62,10 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # The trial's thread shares the GIL with the event loop (requests, WebSocket clients). A thread
+        # that wants the GIL waits up to the switch interval (default 5 ms); 1 ms bounds the delay a
+        # busy loop can add to a control step.
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         settings.tracks_dir.mkdir(parents=True, exist_ok=True)
         await asyncio.to_thread(db.upgrade, settings.database_url)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import hmac
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
@@ -16,7 +16,9 @@ from server.tank import TankService
 READ_METHODS = ("GET", "HEAD", "OPTIONS")
 
 
-def get_session(request: Request) -> Iterator[Session]:
+# The dependencies are async on purpose: FastAPI runs sync ones in its thread pool, and each hop to a
+# thread costs far more than these few lines (on a loaded machine, milliseconds).
+async def get_session(request: Request) -> AsyncIterator[Session]:
     """One session per request; a request that fails is rolled back, so it changes nothing."""
     with Session(request.app.state.engine) as session:
         try:
@@ -26,15 +28,15 @@ def get_session(request: Request) -> Iterator[Session]:
             raise
 
 
-def get_tank(request: Request) -> TankService:
+async def get_tank(request: Request) -> TankService:
     return request.app.state.tank
 
 
-def get_hub(request: Request) -> TelemetryHub:
+async def get_hub(request: Request) -> TelemetryHub:
     return request.app.state.hub
 
 
-def get_settings(request: Request) -> ServiceConfig:
+async def get_settings(request: Request) -> ServiceConfig:
     return request.app.state.settings
 
 
@@ -44,7 +46,7 @@ HubDep = Annotated[TelemetryHub, Depends(get_hub)]
 SettingsDep = Annotated[ServiceConfig, Depends(get_settings)]
 
 
-def require_token(request: Request) -> None:
+async def require_token(request: Request) -> None:
     """With a token configured, every changing request needs ``Authorization: Bearer <token>``."""
     token = request.app.state.settings.token
     if token is None or request.method in READ_METHODS:

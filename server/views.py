@@ -19,25 +19,35 @@ from server.models import (
     TrialEventPublic,
     TrialPublic,
 )
-from server.scheduling import holding_trial, next_mode
+from server.scheduling import holds_fish, next_mode
 
 
 def fish_public(session: Session, fish: Fish) -> FishPublic:
-    held = holding_trial(session, fish.id)
-    size = session.exec(
-        select(BodySize.standard_length_mm)
-        .where(BodySize.fish_id == fish.id)
-        .order_by(col(BodySize.measured_at).desc(), col(BodySize.id).desc())
-        .limit(1)
-    ).first()
-    return FishPublic.model_validate(
-        fish,
-        update={
-            "trial_id": held.id if held else None,
-            "trial_status": held.status if held else None,
-            "standard_length_mm": size,
-        },
-    )
+    return fishes_public(session, [fish])[0]
+
+
+def fishes_public(session: Session, fishes: list[Fish]) -> list[FishPublic]:
+    """Fish with the trial that holds each (if any) and the latest body size: three queries in all."""
+    if not fishes:
+        return []
+    ids = [f.id for f in fishes]
+    held = {t.fish_id: t for t in session.exec(select(Trial).where(col(Trial.fish_id).in_(ids), holds_fish()))}
+    sizes: dict[int, float] = {}
+    for fid, mm in session.exec(
+        select(BodySize.fish_id, BodySize.standard_length_mm)
+        .where(col(BodySize.fish_id).in_(ids))
+        .order_by(col(BodySize.measured_at), col(BodySize.id))
+    ):
+        sizes[fid] = mm  # ascending: the last one wins
+    out = []
+    for f in fishes:
+        t = held.get(f.id)
+        out.append(FishPublic.model_validate(f, update={
+            "trial_id": t.id if t else None,
+            "trial_status": t.status if t else None,
+            "standard_length_mm": sizes.get(f.id),
+        }))
+    return out
 
 
 def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:

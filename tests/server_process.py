@@ -68,7 +68,7 @@ class ServerProcess:
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", "controller.cli", "serve", "--host", self.host, "--port", str(self.port),
                "--data", str(self.data_dir), "--tank", self.tank, "--sim-speed", str(self.speed),
-               "--log-level", "warning", "--no-viewer"]
+               "--log-level", os.environ.get("TANKSIDE_TEST_LOG_LEVEL", "warning"), "--no-viewer"]
         if self.config is not None:
             cmd += ["--config", str(self.config)]
         if self.token is not None:

@@ -51,12 +51,12 @@ def create_experiment(body: ExperimentCreate, session: SessionDep):
 
 
 @router.get("", response_model=list[ExperimentPublic])
-def list_experiments(session: SessionDep):
+async def list_experiments(session: SessionDep):
     return [experiment_public(session, e) for e in session.exec(select(Experiment).order_by(col(Experiment.id)))]
 
 
 @router.get("/{experiment_id}", response_model=ExperimentPublic)
-def get_experiment(experiment_id: int, session: SessionDep):
+async def get_experiment(experiment_id: int, session: SessionDep):
     return experiment_public(session, get_experiment_or_404(session, experiment_id))
 
 
@@ -110,7 +110,7 @@ def queue_batch(experiment_id: int, body: TrialBatch, request: Request, session:
 
 
 @router.get("/{experiment_id}/trials", response_model=list[TrialPublic])
-def list_experiment_trials(experiment_id: int, request: Request, session: SessionDep):
+async def list_experiment_trials(experiment_id: int, request: Request, session: SessionDep):
     exp = get_experiment_or_404(session, experiment_id)
     rows = list(session.exec(select(Trial).where(Trial.experiment_id == exp.id).order_by(col(Trial.id))))
     return trials_public(session, rows, request.app.state.settings.data_dir)

@@ -9,7 +9,7 @@ from sqlmodel import col, select
 from server.deps import AuthDep, SessionDep
 from server.models import BodySize, BodySizeCreate, BodySizePublic, Fish, FishCreate, FishPublic, FishUpdate, Trial
 from server.scheduling import due_fish
-from server.views import fish_public
+from server.views import fish_public, fishes_public
 
 router = APIRouter(prefix="/api/fish", tags=["fish"], dependencies=[AuthDep])
 
@@ -43,7 +43,7 @@ def register_fish(body: FishCreate, session: SessionDep):
 
 
 @router.get("", response_model=list[FishPublic])
-def list_fish(
+async def list_fish(
     session: SessionDep,
     due: bool | None = Query(None, description="true: only fish due (never tested, not queued), oldest arrival first"),
 ):
@@ -54,11 +54,11 @@ def list_fish(
         if due is False:
             due_ids = {f.id for f in due_fish(session)}
             rows = [f for f in rows if f.id not in due_ids]
-    return [fish_public(session, f) for f in rows]
+    return fishes_public(session, rows)
 
 
 @router.get("/{fish_id}", response_model=FishPublic)
-def get_fish(fish_id: int, session: SessionDep):
+async def get_fish(fish_id: int, session: SessionDep):
     return fish_public(session, get_fish_or_404(session, fish_id))
 
 
@@ -106,7 +106,7 @@ def add_body_size(fish_id: int, body: BodySizeCreate, session: SessionDep):
 
 
 @router.get("/{fish_id}/body-sizes", response_model=list[BodySizePublic])
-def list_body_sizes(fish_id: int, session: SessionDep):
+async def list_body_sizes(fish_id: int, session: SessionDep):
     fish = get_fish_or_404(session, fish_id)
     return list(session.exec(
         select(BodySize).where(BodySize.fish_id == fish.id).order_by(col(BodySize.measured_at), col(BodySize.id))

@@ -12,7 +12,7 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/api/health")
-def health(session: SessionDep, settings: SettingsDep, tank: TankDep):
+async def health(session: SessionDep, settings: SettingsDep, tank: TankDep):
     try:
         revision = session.exec(text("SELECT version_num FROM alembic_version")).scalar()
     except Exception as err:  # noqa: BLE001
@@ -26,4 +26,29 @@ def health(session: SessionDep, settings: SettingsDep, tank: TankDep):
         "sim_speed": settings.sim_speed,
         "running_trial_id": active.trial_id if active is not None else None,
         "auth": settings.token is not None,
+    }
+
+
+@router.get("/api/health/steps")
+async def control_step_times(tank: TankDep):
+    """Compute time of the control steps of the running (or last) trial: is the loop keeping up?"""
+    runner = tank.last_runner
+    if runner is None:
+        return {"trial_id": None, "n": 0}
+    durations = sorted(list(runner.step_durations_s))
+    n = len(durations)
+    if n == 0:
+        return {"trial_id": tank.last_trial_id, "n": 0}
+
+    def pct(q: float) -> float:
+        return round(1000.0 * durations[min(n - 1, int(q * n))], 4)
+
+    return {
+        "trial_id": tank.last_trial_id,
+        "n": n,
+        "mean_ms": round(1000.0 * sum(durations) / n, 4),
+        "p50_ms": pct(0.50),
+        "p99_ms": pct(0.99),
+        "max_ms": round(1000.0 * durations[-1], 4),
+        "period_ms": round(1000.0 * runner.run_.dt_s / runner.speed, 4),
     }

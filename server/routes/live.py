@@ -15,7 +15,7 @@ router = APIRouter(tags=["live"])
 
 
 @router.get("/api/live")
-def live_state(tank: TankDep):
+async def live_state(tank: TankDep):
     return tank.live_state()
 
 

@@ -42,7 +42,7 @@ def _control(fn, *args, **kw) -> None:
 
 
 @router.get("", response_model=list[TrialPublic])
-def list_trials(
+async def list_trials(
     request: Request,
     session: SessionDep,
     status: Status | None = Query(None),
@@ -59,7 +59,7 @@ def list_trials(
 
 
 @router.get("/{trial_id}", response_model=TrialPublic)
-def get_trial(trial_id: int, request: Request, session: SessionDep):
+async def get_trial(trial_id: int, request: Request, session: SessionDep):
     return _public(request, session, trial_id)
 
 
@@ -104,7 +104,7 @@ def add_event(trial_id: int, body: TrialEventCreate, request: Request, session: 
 
 @router.get("/{trial_id}/track", response_class=FileResponse,
             responses={200: {"content": {"application/x-hdf5": {}}, "description": "the track file"}})
-def download_track(trial_id: int, request: Request, session: SessionDep):
+async def download_track(trial_id: int, request: Request, session: SessionDep):
     """The trial's track file (robofish HDF5). 409 while the trial runs, 404 if there is none."""
     trial = get_trial_or_404(session, trial_id)
     if trial.status == "running":
