@@ -293,10 +293,11 @@ def test_camera_failing_mid_trial(cfg, tmp_path):
 @pytest.mark.timeout(120)
 def test_real_time_through_the_mjpeg_camera(tmp_path):
     """The rehearsal path: the emulator in real time, its camera opened by URL like an IP camera
-    (LiveCameraSource), the trial paced by PacedRunner, prompts acknowledged from another thread."""
+    (LiveCameraSource), the trial paced by PacedRunner, prompts acknowledged from another thread; the
+    camera is unplugged mid-trial and plugged back: the robot holds still, then the trial goes on."""
     from controller.pacing import PacedRunner
 
-    cfg = load_config(None, {"protocol": {"acclimatisation_s": 1.0, "trial_duration_s": 4.0,
+    cfg = load_config(None, {"protocol": {"acclimatisation_s": 1.0, "trial_duration_s": 6.0,
                                           "lid_prompt_after_s": 0.5, "box_prompt_after_s": 0.5,
                                           "max_emergence_s": 30.0}})
     speed = 2.0
@@ -308,13 +309,15 @@ def test_real_time_through_the_mjpeg_camera(tmp_path):
     hands = {"door_opened": em.open_door, "lid_removed": em.remove_lid, "box_removed": em.remove_box}
     finished = threading.Event()
     result = {}
+    recs = []
     try:
         run = real_trial(cfg, "competent", 5, tmp_path / "rt.hdf5", camera=url, tank_corners=em.tank_corners_text(),
                          robot_udp=em.address_text, background=str(bg))
-        runner = PacedRunner(run, speed=speed,
+        runner = PacedRunner(run, speed=speed, on_record=recs.append,
                              on_finish=lambda s, status: (result.update(summary=s, status=status), finished.set()))
         runner.start()
         done = set()
+        unplugged = None
         deadline = time.monotonic() + 90
         while not finished.is_set() and time.monotonic() < deadline:
             for kind in list(run.pending_prompts):
@@ -322,6 +325,12 @@ def test_real_time_through_the_mjpeg_camera(tmp_path):
                     hands[kind]()
                     runner.acknowledge(kind)
                     done.add(kind)
+            tt = run.trial_time_s
+            if unplugged is None and tt is not None and tt >= 1.0:
+                em.fail_camera()
+                unplugged = time.monotonic()
+            elif unplugged is not None and em.camera_failed and time.monotonic() - unplugged > 1.0:
+                em.restore_camera()
             time.sleep(0.02)
         assert finished.wait(5), "the trial did not finish"
         runner.join(5)
@@ -330,9 +339,18 @@ def test_real_time_through_the_mjpeg_camera(tmp_path):
     assert runner.error is None, runner.error
     assert result["status"] == "completed"
     s = result["summary"]
-    assert s["left_start_box_s"] is not None and s["duration_s"] == pytest.approx(4.0, abs=0.05)
+    assert s["left_start_box_s"] is not None and s["duration_s"] == pytest.approx(6.0, abs=0.05)
     hw = read_track(tmp_path / "rt.hdf5").params["hardware"]
-    assert hw["frames"] > 0.95 * run.step_index and hw["odometry_reports"] > 0
+    assert hw["camera_reconnects"] >= 1 and hw["frames_lost"] > 10
+    assert hw["frames"] + hw["frames_lost"] == run.step_index and hw["odometry_reports"] > 0
+    cam = [e for e in run.events if e.type == "camera"]
+    assert len(cam) == 2 and "holds still" in cam[0].text and "back" in cam[1].text
+    t_lost, t_back = cam[0].t_s, cam[1].t_s
+    lost = [r for r in recs if t_lost - 1e-9 <= r.t_s < t_back - 1e-9]
+    assert len(lost) > 10 and lost[0].stage == Stage.TRIAL
+    assert all(r.quality == 0.0 and r.fish == [None] and r.robot is None and r.target_cm is None for r in lost)
+    back = [r for r in recs if r.t_s >= t_back - 1e-9]
+    assert any(r.target_cm is not None for r in back)  # the robot moves on once frames are back
     assert len(em.commands) >= 0.95 * run.step_index
 
 

@@ -43,6 +43,9 @@ class MjpegServer:
                 if path != "/stream.mjpg":
                     self.send_error(404, "try /stream.mjpg or /frame.jpg")
                     return
+                if emulator.camera_failed is not None:
+                    self.send_error(503, "the camera is unplugged")
+                    return
                 self.send_response(200)
                 self.send_header("Content-Type", f"multipart/x-mixed-replace; boundary={BOUNDARY}")
                 self.send_header("Cache-Control", "no-cache")

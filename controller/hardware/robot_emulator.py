@@ -119,6 +119,10 @@ class RobotEmulator:
     def fail_camera(self, reason: str = "the camera stopped delivering frames (emulated failure)") -> None:
         self.camera_failed = reason
 
+    def restore_camera(self) -> None:
+        """The cable is back: frames flow again (a lockstep camera that has failed stays failed)."""
+        self.camera_failed = None
+
     # -- one control step of the emulated tank ------------------------------------------------------
     def _receive(self) -> None:
         newest = None
@@ -318,12 +322,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"robot emulator: {err}", file=sys.stderr)
         return 2
     print(f"robot (UDP): {em.address_text}\ncamera (MJPEG): {url}\n--tank-corners \"{em.tank_corners_text()}\"\n"
-          "type door / lid / box (the experimenter's hands), fail (pull the camera cable), quit",
+          "type door / lid / box (the experimenter's hands), fail / restore (pull / plug the camera cable), quit",
           file=sys.stderr, flush=True)
     import signal
 
     signal.signal(signal.SIGTERM, lambda *_: em._stop.set())
-    actions = {"door": em.open_door, "lid": em.remove_lid, "box": em.remove_box, "fail": em.fail_camera}
+    actions = {"door": em.open_door, "lid": em.remove_lid, "box": em.remove_box, "fail": em.fail_camera,
+               "restore": em.restore_camera}
 
     def keys() -> None:
         for line in sys.stdin:
@@ -335,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
                 actions[word]()
                 print(f"done: {word}", file=sys.stderr, flush=True)
             elif word:
-                print(f"unknown: {word!r} (door, lid, box, fail, quit)", file=sys.stderr, flush=True)
+                print(f"unknown: {word!r} (door, lid, box, fail, restore, quit)", file=sys.stderr, flush=True)
         # stdin closed (run in the background): keep going until SIGTERM / Ctrl-C
 
     threading.Thread(target=keys, name="keys", daemon=True).start()

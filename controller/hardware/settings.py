@@ -15,6 +15,8 @@ class HardwareSettings:
     # camera
     frame_timeout_s: float = 0.5
     """observe() waits at most this long for the next camera frame; then the step counts as lost."""
+    camera_retry_s: float = 1.0
+    """a live camera (device or URL) that failed is reopened every this many s; 0: never."""
     background_interval_s: float = 0.2
     """without an empty-tank image, the start-up background is the median of frames this far apart."""
     # robot link

@@ -17,6 +17,7 @@ import numpy as np
 
 from controller.config import TanksideConfig
 from controller.experimenter import Experimenter, ManualExperimenter
+from controller.hardware.camera import ReconnectingCamera
 from controller.hardware.robot_udp import AddressError, UdpRobotLink
 from controller.hardware.settings import DEFAULT, HardwareSettings
 from controller.hardware.world import HardwareError, RealTankWorld, load_background
@@ -44,13 +45,20 @@ class RealTrialRun(TrialRun):
 
 
 def open_camera(camera: str, settings: HardwareSettings = DEFAULT, fps: float | None = None):
-    """A FrameSource for ``camera``: a device index ("0"), a video file, or a stream URL (rtsp://, http://)."""
+    """A FrameSource for ``camera``: a device index ("0"), a video file, or a stream URL (rtsp://, http://).
+    A live camera is reopened in the background when it fails (``settings.camera_retry_s``)."""
     text = str(camera).strip()
     try:
-        if text.isdigit():
-            return LiveCameraSource(int(text), timeout_s=settings.frame_timeout_s)
-        if "://" in text:
-            return LiveCameraSource(text, timeout_s=settings.frame_timeout_s)
+        if text.isdigit() or "://" in text:
+            device = int(text) if text.isdigit() else text
+
+            def opener() -> LiveCameraSource:
+                return LiveCameraSource(device, timeout_s=settings.frame_timeout_s)
+
+            first = opener()
+            if settings.camera_retry_s > 0:  # reopened in the background if it fails mid-trial
+                return ReconnectingCamera(opener, settings.camera_retry_s, first=first)
+            return first
         if Path(text).is_file():
             return VideoFileSource(text, fps=fps)
     except SourceError as err:

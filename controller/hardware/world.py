@@ -3,7 +3,7 @@
 One :meth:`RealTankWorld.observe` per control step reads the next camera frame (waiting at most
 ``frame_timeout_s``), tracks it (controller.tracking.tracker) and returns the tracked poses. There is no
 truth on a real tank (``truth_fish`` / ``truth_robot`` are None). A step without a frame (the camera timed
-out, failed or ended, or sent a frame of the wrong size) is *lost*: every pose None and quality 0, so the
+out, failed, ended or is being reopened, or sent a frame of the wrong size) is *lost*: every pose None and quality 0, so the
 behaviour holds the robot still, and this world also refuses to send a target in such a step
 (defence in depth). Lost frames are counted (:meth:`stats`) and announced as events when the camera state
 changes.
@@ -175,9 +175,10 @@ class RealTankWorld:
         if self._polls:
             self.link.poll()
         src = self.source
-        if src.status != "ok":
-            return self._lost(f"camera {src.status}")
-        frame = src.read(self._timeout)
+        status = src.status
+        if status == "ended" or status.startswith("failed"):  # for good: do not wait on it again
+            return self._lost(f"camera {status}")
+        frame = src.read(self._timeout)  # "ok", or a camera being reopened ("reconnecting: ...")
         if frame is None:
             return self._lost(f"camera {src.status}" if src.status != "ok" else "no frame within the timeout")
         image = frame.image
@@ -255,6 +256,8 @@ class RealTankWorld:
             "camera_status": self.source.status,
             "full_frame_searches": self.tracker.full_frames,
         }
+        if hasattr(self.source, "reconnects"):
+            out["camera_reconnects"] = self.source.reconnects
         link_stats = getattr(self.link, "stats", None)
         if callable(link_stats):
             out.update(link_stats())
