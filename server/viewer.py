@@ -46,6 +46,7 @@ ROBOT_RGB = (31, 111, 178)
 TARGET_RGB = (22, 160, 133)
 CORNER_RGB = (142, 68, 173)
 BOX_RGB = (160, 120, 60)
+ANIMAL_SCALE = 2.0  # fish and replica are drawn twice life size so that they stay visible from above
 
 
 def fish_mesh(length_cm: float) -> tuple[np.ndarray, np.ndarray]:
@@ -152,7 +153,7 @@ class Viewer:
         t = self.tank
         w, h = 2 * t.half_width_cm, 2 * t.half_height_cm
         try:
-            self.server.initial_camera.position = (0.0, -1.1 * h * CM, 1.0 * h * CM)
+            self.server.initial_camera.position = (0.0, -0.75 * h * CM, 0.8 * h * CM)
             self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
         except Exception:  # older viser: keep its default camera
             pass
@@ -185,16 +186,21 @@ class Viewer:
                              position=(x * CM, y * CM, -FLOOR_CM * CM + 0.5 * CM))
         z = -SWIM_DEPTH_CM * CM
         self._z = z
-        rv, rf = fish_mesh(self.cfg.robot.body_length_cm)
+        rv, rf = fish_mesh(self.cfg.robot.body_length_cm * ANIMAL_SCALE)
         self._robot = sc.add_mesh_simple("/robot/replica", rv, rf, color=ROBOT_RGB, position=(0.0, 0.0, z),
                                          visible=False)
-        self._fv, self._ff = fish_mesh(self.cfg.guppy.body_length_cm)
+        self._fv, self._ff = fish_mesh(self.cfg.guppy.body_length_cm * ANIMAL_SCALE)
         self._fish: list = []
         self._fish_trail_nodes: list = []
         self._robot_trail_node = sc.add_line_segments("/robot/trail", np.zeros((0, 2, 3), np.float32), ROBOT_RGB,
-                                                      thickness=0.25 * CM)
-        self._target = sc.add_icosphere("/robot/target", radius=0.7 * CM, color=TARGET_RGB, position=(0.0, 0.0, z),
+                                                      thickness=0.4 * CM)
+        self._target = sc.add_icosphere("/robot/target", radius=1.0 * CM, color=TARGET_RGB, position=(0.0, 0.0, z),
                                         visible=False)
+
+    def _trail_node(self, name: str, segments: np.ndarray, rgb: tuple[int, int, int]):
+        """The trail as a whole new node of the same name (replaces the old one). Assigning ``points``
+        of another length to the existing node is not redrawn reliably by viser's client."""
+        return self.server.scene.add_line_segments(name, segments, rgb, thickness=0.4 * CM)
 
     def _ensure_fish(self, n: int) -> None:
         sc = self.server.scene
@@ -203,7 +209,7 @@ class Viewer:
             self._fish.append(sc.add_mesh_simple(f"/fish/{i}/body", self._fv, self._ff, color=FISH_RGB,
                                                  position=(0.0, 0.0, self._z), visible=False))
             self._fish_trail_nodes.append(sc.add_line_segments(f"/fish/{i}/trail", np.zeros((0, 2, 3), np.float32),
-                                                               FISH_RGB, thickness=0.25 * CM))
+                                                               FISH_RGB, thickness=0.4 * CM))
 
     def _draw(self) -> None:
         with self._lock:
@@ -227,7 +233,8 @@ class Viewer:
                     node.wxyz = heading_wxyz(f.get("heading_rad") or 0.0)
                     node.visible = True
                 pts = fish_trails[i] if i < len(fish_trails) else []
-                self._fish_trail_nodes[i].points = trail_segments(pts, z, self.trail_s)
+                self._fish_trail_nodes[i] = self._trail_node(f"/fish/{i}/trail", trail_segments(pts, z, self.trail_s),
+                                                             FISH_RGB)
             r = tel.get("robot")
             if r is None:
                 self._robot.visible = False
@@ -235,7 +242,8 @@ class Viewer:
                 self._robot.position = (r["x_cm"] * CM, r["y_cm"] * CM, z)
                 self._robot.wxyz = heading_wxyz(r.get("heading_rad") or 0.0)
                 self._robot.visible = True
-            self._robot_trail_node.points = trail_segments(robot_trail, z, self.trail_s)
+            self._robot_trail_node = self._trail_node("/robot/trail", trail_segments(robot_trail, z, self.trail_s),
+                                                      ROBOT_RGB)
             target = tel.get("target_cm")
             if target is None:
                 self._target.visible = False

@@ -74,6 +74,9 @@ def test_the_scene_follows_the_telemetry(viewer):
     assert viewer.updates == 200 and 1 <= viewer.frames_sent < 200
     # the trail spans 5 s of trial time: 125 steps of 0.04 s -> 125 segments at most
     assert 100 <= len(viewer._robot_trail_node.points) <= 125
+    # each trail ends at its animal
+    np.testing.assert_allclose(viewer._robot_trail_node.points[-1, 1], viewer._robot.position, atol=1e-6)
+    np.testing.assert_allclose(viewer._fish_trail_nodes[0].points[-1, 1], viewer._fish[0].position, atol=1e-6)
 
 
 def test_lost_robot_is_hidden_and_a_new_trial_clears_the_trails(viewer):

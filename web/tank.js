@@ -123,7 +123,7 @@ export class TankView {
   _animal(pose, color, lengthCm, outline) {
     if (!pose) return;
     const ctx = this.ctx;
-    const L = Math.max(8, lengthCm * this.scale);
+    const L = Math.max(14, lengthCm * this.scale * 1.3); // drawn a little larger than life to stay visible
     const x = this.px(pose.x_cm), y = this.py(pose.y_cm);
     const a = -(pose.heading_rad || 0); // canvas y points down
     ctx.save();

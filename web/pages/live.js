@@ -103,6 +103,7 @@ export function mount(root, { live }) {
     setChildren(confirmBox, h("p", { text: `Abort trial #${live.trial.id}? The robot stops at once; the track is kept but the trial does not count.` }), yes, " ", no, err.el);
     confirmBox.hidden = false;
     no.addEventListener("click", () => { confirmBox.hidden = true; abortBtn.focus(); });
+    confirmBox.onkeydown = (ev) => { if (ev.key === "Escape") no.click(); };
     yes.addEventListener("click", () => err.run(async () => {
       await post(`/api/trials/${live.trial.id}/abort`);
       confirmBox.hidden = true;
