@@ -40,7 +40,7 @@ export function mount(root) {
     const modes = ["competent", ex.control_mode];
     return h("article", { class: "experiment", "aria-label": `Experiment ${ex.name}` },
       h("h3", { text: ex.name }),
-      h("p", {}, `Competent vs ${ex.control_mode} · trial duration ${ex.trial_duration_s} s · first mode ${ex.first_mode ?? "competent"} · `, h("a", { href: "#/queue", text: "its trial queue" })),
+      h("p", {}, `Competent vs ${ex.control_mode} · trial duration ${ex.trial_duration_s} s · first mode ${ex.first_mode ?? "competent"}${ex.next_mode ? ` · the next trial queued gets ${ex.next_mode}` : ""} · `, h("a", { href: "#/queue", text: "its trial queue" })),
       h("table", {},
         h("caption", { text: "Trials per mode and status" }),
         h("thead", {}, h("tr", {}, h("th", { scope: "col", text: "Mode" }), ...STATUSES.map((s) => h("th", { scope: "col", text: s })), h("th", { scope: "col", text: "total" }))),
