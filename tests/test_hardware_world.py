@@ -436,3 +436,41 @@ def test_trial_tool_refuses_bad_setups_in_one_line(video, tmp_path, capsys):
         assert main(base + extra) == 2
         err = capsys.readouterr().err
         assert words in err and err.count("\n") == 1, err
+
+
+@pytest.mark.timeout(30)
+def test_reconnecting_camera_comes_back_with_a_continuous_clock(cfg):
+    from controller.hardware.camera import ReconnectingCamera
+    from controller.tracking.sources import SourceError
+
+    em = RobotEmulator(cfg, resolution_px=128, seed=1)
+    opened = []
+
+    def opener():
+        if em.camera_failed:
+            raise SourceError("cannot open camera 0")  # still unplugged
+        cam = em.camera()
+        opened.append(cam)
+        return cam
+
+    rc = ReconnectingCamera(opener, retry_s=0.05)
+    try:
+        first = [rc.read() for _ in range(3)]
+        assert [f.index for f in first] == [0, 1, 2] and rc.status == "ok"
+        em.fail_camera()
+        assert rc.read() is None and rc.status.startswith("reconnecting: camera failed")
+        assert rc.read() is None  # returns at once while it is down
+        time.sleep(0.2)
+        assert rc.status.startswith("reconnecting") and "retry: cannot open camera 0" in rc.status
+        em.restore_camera()
+        deadline = time.monotonic() + 5
+        while rc.status != "ok" and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert rc.status == "ok" and rc.reconnects == 1 and len(opened) == 2
+        f = rc.read()
+        assert f is not None and f.index == 3 and f.t_s > first[-1].t_s  # the clock went on
+        assert opened[0].status.startswith("failed")  # the old one was closed / left behind
+    finally:
+        rc.close()
+        em.close()
+    assert rc.status == "ended" and rc.read() is None

@@ -55,15 +55,16 @@ class ReconnectingCamera:
             self.failures += 1
             self.last_failure = why
             self.status = f"reconnecting: {why}"
+        # a previous reconnect thread has finished its job (it set the inner source that just failed);
+        # closing a stuck device can take seconds: done in the new thread, never in the control step
+        self._thread = threading.Thread(target=self._reconnect, args=(inner,), name="camera-reconnect", daemon=True)
+        self._thread.start()
+
+    def _reconnect(self, old) -> None:
         try:
-            inner.close()
+            old.close()
         except Exception:
             pass
-        if self._thread is None or not self._thread.is_alive():
-            self._thread = threading.Thread(target=self._reconnect, name="camera-reconnect", daemon=True)
-            self._thread.start()
-
-    def _reconnect(self) -> None:
         while not self._stop.wait(self.retry_s):
             try:
                 src = self._opener()
@@ -79,6 +80,13 @@ class ReconnectingCamera:
                 self.reconnects += 1
                 self.status = "ok"
             return
+
+    def __iter__(self):
+        while True:
+            f = self.read()
+            if f is None:
+                return
+            yield f.t_s, f.image
 
     def close(self) -> None:
         self._stop.set()
