@@ -35,7 +35,7 @@ from controller.tracking.background import BackgroundModel, median_background
 from controller.tracking.calibration import Calibration
 from controller.tracking.sources import to_grey
 from controller.tracking.tracker import FrameError, Tracker
-from controller.world import Observation, Pose
+from controller.world import Observation
 
 
 class HardwareError(ValueError):
