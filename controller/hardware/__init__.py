@@ -2,7 +2,7 @@
 
     from controller.hardware import real_trial
     run = real_trial(cfg, "competent", seed, "trial.hdf5", camera="0", tank_corners="x,y;...",
-                     robot_udp="192.168.1.20:9000", experimenter=ManualExperimenter())
+                     robot_udp="robot-bridge.local:9000", experimenter=ManualExperimenter())
 
 - robot_udp: :class:`UdpRobotLink` (the wire protocol of docs/hardware.md);
 - world: :class:`RealTankWorld` (controller.world.World from a FrameSource, calibration, tracker, link);

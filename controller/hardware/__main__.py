@@ -1,6 +1,6 @@
 """``python -m controller.hardware``: run one trial on the real tank (or the emulator) from a terminal.
 
-    python -m controller.hardware --camera 0 --tank-corners "x,y;x,y;x,y;x,y" --robot-udp 192.168.1.20:9000 \
+    python -m controller.hardware --camera 0 --tank-corners "x,y;x,y;x,y;x,y" --robot-udp robot-bridge.local:9000 \
         --mode competent --seed 1 --out trial.hdf5 [--background empty.png] [--config FILE]
 
 The trial is paced in real time (controller.pacing.PacedRunner). Prompts and camera events are printed;

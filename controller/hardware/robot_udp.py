@@ -59,9 +59,9 @@ def parse_address(text: str, *, option: str = "--robot-udp", any_port: bool = Fa
     else:
         host, sep, port_text = s.rpartition(":")
         if not sep:
-            raise AddressError(f"{option}: {text!r} is not 'host:port' (e.g. 192.168.1.20:9000)")
+            raise AddressError(f"{option}: {text!r} is not 'host:port' (e.g. robot-bridge.local:9000)")
     if not host:
-        raise AddressError(f"{option}: {text!r} has no host (e.g. 192.168.1.20:9000)")
+        raise AddressError(f"{option}: {text!r} has no host (e.g. robot-bridge.local:9000)")
     try:
         port = int(port_text)
     except ValueError:

@@ -1,7 +1,7 @@
 """A trial on the real tank: the same TrialRun (controller.loop) over a RealTankWorld.
 
     run = real_trial(cfg, "competent", seed, "trial.hdf5", camera="0", tank_corners="x,y;x,y;x,y;x,y",
-                     robot_udp="192.168.1.20:9000", experimenter=ManualExperimenter())
+                     robot_udp="robot-bridge.local:9000", experimenter=ManualExperimenter())
 
 Mirrors controller.loop.simulated_trial: the same seeds for the behaviour, the same timeline, the same
 track file; the experimenter acknowledges the prompts (door, lid, box) through ``run.acknowledge``. The
