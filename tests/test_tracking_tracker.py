@@ -256,3 +256,27 @@ def test_fish_darting_across_the_replica_while_it_turns_on_the_spot(offset_cm):
     assert f[0][0] > 8  # the fish is well past the replica
     assert worst.max() < 1.0
     assert err(res.fish[0], f[0]) < 0.1 and err(res.robot, r) < 0.1
+
+
+@pytest.mark.parametrize("lateral_end_cm", [0.0, 0.5])
+def test_replica_overtaking_the_fish_over_its_body(lateral_end_cm):
+    # seen in a simulated trial: side by side, same heading; the replica speeds up and drives over the
+    # fish (their bodies overlap for about a second) and on ahead of it
+    rig = Rig()
+    h = math.radians(-56)
+    c, s = math.cos(h), math.sin(h)
+
+    def fish(t):
+        a = 8 * t
+        return (-10 + a * c, 10 + a * s, h)
+
+    def robot(t):
+        a = -1.0 + 8 * t + 0.5 * 12 * t * t  # cm along the heading, accelerating at 12 cm/s^2
+        lat = 1.8 + (lateral_end_cm - 1.8) * min(1.0, t / 0.8)  # closing in from the side
+        return (-10 + a * c - lat * s, 10 + a * s + lat * c, h)
+
+    worst, res, f, r = run_scene(rig, [fish], robot, 60)
+    along = (r[0] - f[0][0]) * c + (r[1] - f[0][1]) * s
+    assert along > 5  # the replica is well ahead now
+    assert worst.max() < 1.0
+    assert err(res.fish[0], f[0]) < 0.1 and err(res.robot, r) < 0.1

@@ -197,3 +197,55 @@ def split_blob(blob: Blob, seeds: list[tuple[float, float, float, float, float]]
         b.split_from = j
         parts.append(b)
     return parts
+
+
+def anchor_ends(blob: Blob, seeds: list[tuple[float, float, float, float, float, float, float]]) -> list[tuple[float, float] | None]:
+    """Centres of overlapping bodies from their free ends (the part of each body the other does not hide).
+
+    ``seeds``: per body (u, v, du, dv, front_px, rear_px, half_width_px): predicted centre, unit heading
+    in the image, the distances from the centroid to the snout and to the tail tip, and half the body width.
+    For each body the pixels of the merged blob within 1.5 half widths of its predicted axis are projected
+    onto it; the other body's centre lies ahead of it (or behind), so its rear end (or front end) is free:
+    centre = free end + rear (or - front) along the axis, sideways the mean of the pixels near that end.
+    None where no pixel is near the axis, or where the free end as predicted lies under the other body."""
+    ys, xs = np.nonzero(blob.weights)
+    px = xs.astype(np.float64) + blob.x0
+    py = ys.astype(np.float64) + blob.y0
+    out: list[tuple[float, float] | None] = []
+    for j, (u, v, du, dv, front, rear, hw) in enumerate(seeds):
+        rx, ry = px - u, py - v
+        s = rx * du + ry * dv
+        q = -rx * dv + ry * du
+        near = np.abs(q) < 1.5 * hw
+        if not near.any():
+            out.append(None)
+            continue
+        ahead = sum(((o[0] - u) * du + (o[1] - v) * dv) for k, o in enumerate(seeds) if k != j)
+        # the free end, as predicted; if another body's predicted axis covers it, it is not free after all
+        # (a longer body lying over a shorter one hides it entirely): no estimate
+        sign = -1.0 if ahead >= 0 else 1.0
+        ex = u + sign * (rear if sign < 0 else front) * du
+        ey = v + sign * (rear if sign < 0 else front) * dv
+        covered = False
+        for k, (ku, kv, kdu, kdv, kf, kr, khw) in enumerate(seeds):
+            if k == j:
+                continue
+            t = min(max((ex - ku) * kdu + (ey - kv) * kdv, -kr), kf)
+            if math.hypot(ex - ku - t * kdu, ey - kv - t * kdv) < khw + 1.0:
+                covered = True
+        if covered:
+            out.append(None)
+            continue
+        sn = s[near]
+        length = front + rear
+        if ahead >= 0:
+            end = float(sn.min())
+            cs = end + rear
+            region = near & (s < end + 0.3 * length)
+        else:
+            end = float(sn.max())
+            cs = end - front
+            region = near & (s > end - 0.3 * length)
+        cq = float(q[region].mean()) if region.any() else 0.0
+        out.append((u + cs * du - cq * dv, v + cs * dv + cq * du))
+    return out

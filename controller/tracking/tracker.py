@@ -36,12 +36,12 @@ from scipy.optimize import linear_sum_assignment
 from controller.config import TrackingConfig
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
-from controller.tracking.detection import Blob, Detector, split_blob
+from controller.tracking.detection import Blob, Detector, anchor_ends, split_blob
 from controller.world import Pose
 
 FISH = "fish"
 ROBOT = "robot"
-Q_MEASURED, Q_SPLIT, Q_PREDICTED, Q_LOST = 1.0, 0.8, 0.3, 0.0
+Q_MEASURED, Q_SPLIT, Q_ANCHORED, Q_PREDICTED, Q_LOST = 1.0, 0.8, 0.5, 0.3, 0.0
 _BIG = 1e9
 _TWO_PI = 2 * math.pi
 
@@ -88,6 +88,11 @@ class Target:
     missed: int = 0
     flip_count: int = 0
     occluded: int = 0  # frames carried through an overlap with another body
+    front_px: float = 0.0  # centroid to snout along the heading, px (measured when alone)
+    rear_px: float = 0.0  # centroid to tail tip
+    half_width_px: float = 0.0
+    n_measured: int = 0
+    contact_frame: int = -(10**9)  # the last frame it was measured from a shared blob
     mass: float = 0.0  # running mean of the blob mass (m00) when measured alone
     area_px: float = 0.0  # running mean of the blob area when measured alone
     quality: float = Q_LOST
@@ -147,9 +152,12 @@ class Tracker:
         self._min_part = 0.6
         self._bg_every = cfg.background_every_frames
         self._dt_last = dt_s
-        self._overlap_ratio = 0.85
+        self._overlap_ratio = cfg.overlap_area_ratio
+        self._recent = int(round(1.0 / dt_s))
+        self._mass_margin = math.log(1.2)
+        self.identity_swaps = 0  # identities corrected by the mass check after a contact
         self._max_occluded = int(round(2.0 / dt_s))
-        self._occluded: dict[int, tuple[int, int, int, int]] = {}
+        self._occluded: dict[int, tuple[tuple[int, int, int, int], tuple[float, float] | None]] = {}
         self.shape = background.shape
 
     # -- helpers -----------------------------------------------------------------------------------
@@ -230,12 +238,24 @@ class Tracker:
             if b is not None:
                 self._measure(t, b, dt, t_s)
                 t.quality = Q_SPLIT if b.split_from >= 0 else Q_MEASURED
+                if b.split_from >= 0:
+                    t.contact_frame = self.frames
             elif t.active and j in self._occluded and t.occluded < self._max_occluded:
                 t.occluded += 1
-                x1, y1, x2, y2 = self._occluded[j]
-                u, v = self.cal.cm_to_px(*self._predict(t, dt))
-                t.x, t.y = self.cal.px_to_cm(min(max(u, x1), x2), min(max(v, y1), y2))
-                t.quality = Q_PREDICTED
+                t.contact_frame = self.frames
+                (x1, y1, x2, y2), anchored = self._occluded[j]
+                px, py = self._predict(t, dt)
+                if anchored is not None:
+                    ax, ay = self.cal.px_to_cm(*anchored)
+                    g = 0.25 * self._gain
+                    t.vx += g * (ax - px) / dt
+                    t.vy += g * (ay - py) / dt
+                    t.x, t.y = ax, ay
+                    t.quality = Q_ANCHORED
+                else:
+                    u, v = self.cal.cm_to_px(px, py)
+                    t.x, t.y = self.cal.px_to_cm(min(max(u, x1), x2), min(max(v, y1), y2))
+                    t.quality = Q_PREDICTED
             elif t.active:
                 t.missed += 1
                 if t.missed > self._max_missed:
@@ -326,13 +346,22 @@ class Tracker:
                 seeds.append((u, v, du, dv, 0.5 * t.length_cm * s * 0.8))
             areas = [targets[j].area_px for j in group]
             if all(a > 0 for a in areas) and blob.area_px < self._overlap_ratio * sum(areas):
-                # the bodies overlap (one hides part of the other): any split would be biased, so they are
-                # carried through on their predictions (velocity kept), held inside the blob's box
+                # the bodies overlap (one hides part of the other): a split would be biased. Each body is
+                # placed from its free end instead (anchor_ends); without one it is carried on its
+                # prediction (velocity kept), held inside the blob's box
                 h, w = blob.weights.shape
                 box = (blob.x0, blob.y0, blob.x0 + w, blob.y0 + h)
-                for j in group:
+                ext = []
+                for j, sd in zip(group, seeds):
+                    t = targets[j]
+                    L = t.length_cm * s
+                    ext.append((*sd[:4], t.front_px or 0.5 * L, t.rear_px or 0.5 * L, t.half_width_px or 0.12 * L))
+                anchors = anchor_ends(blob, ext)
+                for j, sd, a in zip(group, seeds, anchors):
                     out.pop(j, None)
-                    self._occluded[j] = box
+                    if a is not None and math.hypot(a[0] - sd[0], a[1] - sd[1]) > 0.3 * targets[j].length_cm * s:
+                        a = None  # implausibly far from the prediction
+                    self._occluded[j] = (box, a)
                 continue
             parts = split_blob(blob, seeds, self._split_iter)
             for j, part in zip(group, parts):
@@ -345,6 +374,8 @@ class Tracker:
                 else:
                     out[j] = part
 
+        self._check_identities_after_contact(out)
+
         # new targets (never seen, no label): the heaviest free blobs; the robot takes the heaviest
         if any_new:
             free = sorted((i for i in range(nb) if i not in used), key=lambda i: -blobs[i].mass)
@@ -355,6 +386,28 @@ class Tracker:
                     break
                 out[j] = blobs[free.pop(0)]
         return out
+
+    def _check_identities_after_contact(self, out: dict[int, Blob]) -> None:
+        """Targets that touched in the last second and now have blobs of their own again: if their blobs'
+        masses (darkness x area: the replica is bigger and darker than a guppy) fit better the other way
+        round, swap them. Only between targets whose learnt masses differ by more than 25 %."""
+        recent = [j for j, t in enumerate(self.targets)
+                  if j in out and out[j].split_from < 0 and t.mass > 0 and self.frames - t.contact_frame <= self._recent]
+        for a in range(len(recent)):
+            for b in range(a + 1, len(recent)):
+                i, j = recent[a], recent[b]
+                ti, tj = self.targets[i], self.targets[j]
+                if max(ti.mass, tj.mass) < 1.25 * min(ti.mass, tj.mass):
+                    continue
+                bi, bj = out[i], out[j]
+                keep = abs(math.log(bi.mass / ti.mass)) + abs(math.log(bj.mass / tj.mass))
+                swap = abs(math.log(bj.mass / ti.mass)) + abs(math.log(bi.mass / tj.mass))
+                if swap + self._mass_margin < keep:
+                    out[i], out[j] = bj, bi
+                    for t in (ti, tj):  # start afresh: velocity and heading belonged to the other
+                        t.active = False
+                        t.t_last_s = -1e9
+                    self.identity_swaps += 1
 
     def _measure(self, t: Target, b: Blob, dt: float, t_s: float) -> None:
         x, y = self.cal.px_to_cm(b.u, b.v)
@@ -391,6 +444,27 @@ class Tracker:
         if b.split_from < 0 and b.mass > 0:
             t.mass = b.mass if t.mass == 0 else 0.95 * t.mass + 0.05 * b.mass
             t.area_px = b.area_px if t.area_px == 0 else 0.95 * t.area_px + 0.05 * b.area_px
+            if t.n_measured % 8 == 0:
+                self._learn_extents(t, b)
+            t.n_measured += 1
+
+    def _learn_extents(self, t: Target, b: Blob) -> None:
+        """Running means of the body's extents from its centroid (for placing it by a free end)."""
+        ys, xs = np.nonzero(b.weights)
+        if len(xs) < 3:
+            return
+        du, dv = self.cal.direction_to_image(t.x, t.y, t.heading)
+        rx = xs + (b.x0 - b.u)
+        ry = ys + (b.y0 - b.v)
+        s = rx * du + ry * dv
+        q = -rx * dv + ry * du
+        f, r, w = float(s.max()), float(-s.min()), float(np.abs(q).max())
+        if t.front_px == 0:
+            t.front_px, t.rear_px, t.half_width_px = f, r, w
+        else:
+            t.front_px += 0.2 * (f - t.front_px)
+            t.rear_px += 0.2 * (r - t.rear_px)
+            t.half_width_px += 0.2 * (w - t.half_width_px)
 
     def _update_background(self, image: np.ndarray) -> None:
         s = self.px_per_cm
