@@ -313,11 +313,11 @@ class TrackingConfig(_Section):
     heading_min_speed_cm_s: float = Field(2.0, ge=0, description="slower motion says nothing about head and tail")
     heading_flip_frames: int = Field(3, ge=1, description="motion must contradict the heading this long to flip")
     split_iterations: int = Field(4, ge=1, description="k-lines iterations when splitting a merged blob")
-    background_samples: int = Field(25, ge=3, description="frames in the initial median background")
-    background_rate: float = Field(0.05, ge=0, le=1, description="slow background update per stripe visit")
     overlap_area_ratio: float = Field(
         0.92, gt=0, le=1, description="a merged blob smaller than this x the bodies' areas: they overlap"
     )
+    background_samples: int = Field(25, ge=3, description="frames in the initial median background")
+    background_rate: float = Field(0.05, ge=0, le=1, description="slow background update per stripe visit")
     background_stripes: int = Field(50, ge=1, description="each update visits one stripe of rows")
     background_every_frames: int = Field(5, ge=1, description="one stripe update every this many frames")
     identity_margin_cm: float = Field(0.5, ge=0, description="accuracy report: how much nearer another truth must be")
