@@ -321,6 +321,7 @@ class TrackingConfig(_Section):
     background_stripes: int = Field(50, ge=1, description="each update visits one stripe of rows")
     background_every_frames: int = Field(5, ge=1, description="one stripe update every this many frames")
     identity_margin_cm: float = Field(0.5, ge=0, description="accuracy report: how much nearer another truth must be")
+    identity_min_frames: int = Field(3, ge=1, description="accuracy report: a switch lasts at least this many frames")
 
 
 class TanksideConfig(_Section):
