@@ -75,12 +75,17 @@ def test_accuracy_counts_switches_and_lost_frames():
     from controller.tracking.world import AccuracyReport
     from controller.world import Pose
 
-    rep = AccuracyReport(1, True, identity_margin_cm=0.5)
+    rep = AccuracyReport(1, True, identity_margin_cm=0.5, identity_min_frames=2)
     a, b = Pose(0, 0, 0), Pose(10, 0, math.pi)
     rep.add([a, b], [a, b], [1.0, 1.0])
-    rep.add([b, a], [a, b], [1.0, 1.0])  # swapped: both tracks sit on the other's truth
+    rep.add([b, a], [a, b], [1.0, 1.0])  # one frame on the other's truth: not yet a switch
+    rep.add([a, b], [a, b], [1.0, 1.0])
+    rep.add([b, a], [a, b], [1.0, 1.0])  # swapped for two frames: both tracks switched
+    rep.add([b, a], [a, b], [1.0, 1.0])
     rep.add([b, a], [a, b], [1.0, 1.0])  # still swapped: no new switch
     rep.add([None, b], [a, b], [0.0, 1.0])
     s = rep.summary()
-    assert s["identity_switches"] == 2 and s["frames_lost"] == 1 and s["frames"] == 4
-    assert s["position_error_median_cm"] == pytest.approx(10.0)  # 0, 0, 10, 10, 10, 10, 0 -> median 10
+    assert s["identity_switches"] == 2 and s["frames_swapped"] == 8
+    assert s["frames_lost"] == 1 and s["frames"] == 7
+    # errors 0,0 | 10,10 | 0,0 | 10,10 x3 | 0 -> 13 values, 8 of them 10: median 10
+    assert s["position_error_median_cm"] == pytest.approx(10.0)

@@ -31,16 +31,18 @@ from controller.world import Observation, Pose
 class AccuracyReport:
     """Tracking errors against the truth, accumulated frame by frame (positions cm, headings rad)."""
 
-    def __init__(self, n_fish: int, has_robot: bool, identity_margin_cm: float) -> None:
+    def __init__(self, n_fish: int, has_robot: bool, identity_margin_cm: float, identity_min_frames: int = 1) -> None:
         self.n = n_fish + (1 if has_robot else 0)
         self.margin = identity_margin_cm
+        self.min_frames = max(1, int(identity_min_frames))
+        self.frames_swapped = 0
         self.pos_err: list[float] = []
         self.head_err: list[float] = []
         self.frames = 0
         self.frames_lost = 0
         self.frames_predicted = 0
         self.identity_switches = 0
-        self._swapped = [False] * self.n
+        self._swapped = [0] * self.n  # consecutive frames on another entity's truth
 
     def add(self, tracked: list[Pose | None], truth: list[Pose | None], quality: list[float]) -> None:
         self.frames += 1
@@ -54,15 +56,19 @@ class AccuracyReport:
             e = math.hypot(p.x_cm - t.x_cm, p.y_cm - t.y_cm)
             self.pos_err.append(e)
             self.head_err.append(abs((p.heading_rad - t.heading_rad + math.pi) % (2 * math.pi) - math.pi))
-            # an identity switch: this track is nearer (by a margin) to another entity's truth than its own
+            # an identity switch: this track is nearer (by a margin) to another entity's truth than its own,
+            # for at least min_frames frames in a row (single frames of a bad split count as frames_swapped)
             other = min(
                 (math.hypot(p.x_cm - o.x_cm, p.y_cm - o.y_cm) for k, o in enumerate(truth) if k != i and o is not None),
                 default=math.inf,
             )
-            swapped = other + self.margin < e
-            if swapped and not self._swapped[i]:
-                self.identity_switches += 1
-            self._swapped[i] = swapped
+            if other + self.margin < e:
+                self._swapped[i] += 1
+                self.frames_swapped += 1
+                if self._swapped[i] == self.min_frames:  # long enough to be a switch, not a bad split
+                    self.identity_switches += 1
+            else:
+                self._swapped[i] = 0
 
     def summary(self) -> dict:
         pe = np.asarray(self.pos_err)
@@ -75,6 +81,7 @@ class AccuracyReport:
             "frames_lost": int(self.frames_lost),
             "frames": int(self.frames),
             "frames_predicted": int(self.frames_predicted),
+            "frames_swapped": int(self.frames_swapped),
         }
 
 
@@ -101,7 +108,7 @@ class TrackedWorld:
             robot_length_cm=cfg.robot.body_length_cm if inner.has_robot else None,
             dt_s=self.dt_s,
         )
-        self.report = AccuracyReport(self.n_fish, self.has_robot, tc.identity_margin_cm)
+        self.report = AccuracyReport(self.n_fish, self.has_robot, tc.identity_margin_cm, tc.identity_min_frames)
         self._first = True
         self._target: tuple[float, float] | None = None
         self._cap = 0.0
