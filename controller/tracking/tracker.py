@@ -387,6 +387,17 @@ class Tracker:
                 out[j] = blobs[free.pop(0)]
         return out
 
+    def _masses_say_swap(self, ti: Target, tj: Target, bi: Blob, bj: Blob) -> bool:
+        """Do blobs bi, bj (now given to ti, tj) fit the targets' learnt masses better the other way round?
+        Only for targets whose masses differ by more than 25 %; by a factor 1.2 at least."""
+        if ti.mass <= 0 or tj.mass <= 0 or bi.mass <= 0 or bj.mass <= 0:
+            return False
+        if max(ti.mass, tj.mass) < 1.25 * min(ti.mass, tj.mass):
+            return False
+        keep = abs(math.log(bi.mass / ti.mass)) + abs(math.log(bj.mass / tj.mass))
+        swap = abs(math.log(bj.mass / ti.mass)) + abs(math.log(bi.mass / tj.mass))
+        return swap + self._mass_margin < keep
+
     def _check_identities_after_contact(self, out: dict[int, Blob]) -> None:
         """Targets that touched in the last second and now have blobs of their own again: if their blobs'
         masses (darkness x area: the replica is bigger and darker than a guppy) fit better the other way
@@ -397,12 +408,8 @@ class Tracker:
             for b in range(a + 1, len(recent)):
                 i, j = recent[a], recent[b]
                 ti, tj = self.targets[i], self.targets[j]
-                if max(ti.mass, tj.mass) < 1.25 * min(ti.mass, tj.mass):
-                    continue
                 bi, bj = out[i], out[j]
-                keep = abs(math.log(bi.mass / ti.mass)) + abs(math.log(bj.mass / tj.mass))
-                swap = abs(math.log(bj.mass / ti.mass)) + abs(math.log(bi.mass / tj.mass))
-                if swap + self._mass_margin < keep:
+                if self._masses_say_swap(ti, tj, bi, bj):
                     out[i], out[j] = bj, bi
                     for t in (ti, tj):  # start afresh: velocity and heading belonged to the other
                         t.active = False
