@@ -109,6 +109,7 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
     app.state.hub = hub
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(IntegrityError, _integrity_error)
+    app.add_middleware(live.ExposeWriteBuffer)
     for r in (health, fish, experiments, trials, live):
         app.include_router(r.router)
     _mount_web(app, settings.resolved_web_dir)

@@ -1,9 +1,10 @@
 """The tank controller inside the service: one trial at a time, paced, streamed and stored.
 
-A trial runs in its own thread (controller.pacing.PacedRunner). That thread only steps the trial and
-hands records over: telemetry and events hop onto the service's event loop with
-``loop.call_soon_threadsafe`` (to the hub, docs/service.md), database writes go to one writer thread.
-So neither a slow WebSocket client nor a slow request can delay a control step.
+A trial runs in its own worker process (server/worker.py: controller.pacing.PacedRunner stepping
+controller.loop's TrialRun), so the control loop never waits for the service's GIL. The worker sends
+telemetry, trace points and events over a pipe; one reader thread here hops them onto the event loop
+with ``loop.call_soon_threadsafe`` (to the hub, docs/service.md) and hands database writes to one writer
+thread. So neither a slow WebSocket client nor a slow request can delay a control step.
 
 - tank ``sim``: the simulated tank; the simulated experimenter acknowledges the prompts by itself.
 - tank ``sim-manual``: the simulated tank, but prompts wait for POST /api/trials/{id}/events, as on a
@@ -19,8 +20,8 @@ from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
 import threading
-import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,9 +29,9 @@ from pathlib import Path
 from sqlmodel import Session, select
 
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
-from controller.experimenter import PROMPTS, ManualExperimenter
+from controller.experimenter import PROMPTS
 from controller.geometry import Tank, milling_centre
-from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord, Stage
+from controller.record import PHASE_NAMES, STAGE_NAMES, Event
 from server.live import TelemetryHub, finite
 from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
 from server.scheduling import Conflict, NotFound
@@ -41,6 +42,13 @@ log = logging.getLogger("tankside.tank")
 
 TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 WAIT_FOR_END_S = 30.0  # a stop/abort request waits this long for the trial to be stored
+WAIT_FOR_WORKER_S = 60.0  # a start waits this long for the worker to have built the trial
+TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may still be closing its track
+# Modules the fork server imports once, so that each trial's worker starts in milliseconds.
+WORKER_PRELOAD = ["controller.loop", "controller.pacing", "controller.sim.world", "controller.behaviour",
+                  "controller.tracks", "controller.analysis.summary", "server.worker"]
+_mp = multiprocessing.get_context("forkserver")
+_mp.set_forkserver_preload(WORKER_PRELOAD)
 
 
 def json_safe(v):
@@ -54,16 +62,6 @@ def json_safe(v):
     if isinstance(v, float):
         return v if math.isfinite(v) else None
     return v
-
-
-def _pose(p) -> dict | None:
-    if p is None:
-        return None
-    return {"x_cm": round(p.x_cm, 3), "y_cm": round(p.y_cm, 3), "heading_rad": round(p.heading_rad, 4)}
-
-
-def _xy(p) -> list | None:
-    return None if p is None else [round(p.x_cm, 2), round(p.y_cm, 2)]
 
 
 def geometry(cfg: TanksideConfig) -> dict:
@@ -88,17 +86,23 @@ def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:
     return config_from_dict(d)
 
 
-def analyse_track(path: Path, cfg: TanksideConfig) -> tuple[dict | None, list[Event], str | None]:
-    """(summary, events, problem) of a track file; summary None and a one-line problem if unreadable."""
+def analyse_track(path: Path, cfg: TanksideConfig, retry_s: float = 0.0) -> tuple[dict | None, list[Event], str | None]:
+    """(summary, events, problem) of a track file; summary None and a one-line problem if unreadable.
+    ``retry_s``: keep trying this long (a file still open for writing by another process)."""
     from controller.analysis.summary import summarise
     from controller.tracks import TrackError, read_track
 
-    try:
-        track = read_track(path)
-    except TrackError as err:
-        return None, [], f"the track could not be read: {err}"
-    except OSError as err:
-        return None, [], f"the track could not be read: {err}"
+    import time
+
+    deadline = time.monotonic() + retry_s
+    while True:
+        try:
+            track = read_track(path)
+            break
+        except (TrackError, OSError) as err:
+            if time.monotonic() >= deadline:
+                return None, [], f"the track could not be read: {err}"
+            time.sleep(0.2)
     try:
         return json_safe(summarise(track, cfg)), list(track.events), None
     except Exception as err:  # noqa: BLE001 - a summary that fails must not stop recovery
@@ -149,24 +153,43 @@ def trace_from_track(path: Path, max_hz: float = 1.0 / TRACE_INTERVAL_S) -> dict
     }
 
 
+def _start_fork_server() -> None:
+    """Start the fork server (it imports the controller once) before the first trial needs it."""
+    from multiprocessing import forkserver
+
+    try:
+        forkserver.ensure_running()
+    except Exception:  # noqa: BLE001 - the first trial will start it, just more slowly
+        log.exception("the fork server did not start")
+
+
 @dataclass
 class ActiveTrial:
-    """The running trial and the bits its runner thread keeps between steps."""
+    """The running trial as the service sees it: its worker process and what the worker reported."""
 
     trial_id: int
     mode: str
     track_path: Path
     cfg: TanksideConfig
-    run: object
-    runner: object = None
+    proc: object = None
+    conn: object = None
+    pending_prompts: list[str] = field(default_factory=list)
+    t_s: float = 0.0
+    step_durations_s: list[float] = field(default_factory=list)
     finished: threading.Event = field(default_factory=threading.Event)
-    next_trace_t: float = -1.0
-    next_publish: float = 0.0
+    send_lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def command(self, *cmd) -> None:
+        with self.send_lock:
+            try:
+                self.conn.send(cmd)
+            except (BrokenPipeError, OSError):
+                pass  # the worker has ended already
 
 
 class TankService:
     """Runs trials on the tank, one at a time. Thread-safe: start/stop/acknowledge come from request
-    threads; the runner's callbacks from its own thread; the hub is touched only on the event loop."""
+    threads, the worker's messages from the reader thread; the hub is touched only on the event loop."""
 
     def __init__(self, settings: ServiceConfig, engine, hub: TelemetryHub, cfg: TanksideConfig, loop) -> None:
         self.settings = settings
@@ -182,10 +205,11 @@ class TankService:
         self.active: ActiveTrial | None = None
         self.last_trial_id: int | None = None
         self.stopping = False
-        self.last_runner = None  # the last PacedRunner (benchmarks read its step_durations_s)
+        self.last_steps: list[float] = []  # compute time of each control step of the last trial (s)
         self._lock = threading.Lock()
         self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
         # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
+        threading.Thread(target=_start_fork_server, daemon=True, name="tankside-forkserver").start()
         self._min_publish_s = 0.9 / settings.telemetry_hz
 
     # -- helpers -------------------------------------------------------------------------------------
@@ -210,7 +234,7 @@ class TankService:
                 reason = "interrupted: the service stopped while the trial was running"
                 if trial.track_file:
                     path = self.data_dir / trial.track_file
-                    summary, events, problem = analyse_track(path, trial_config(self.cfg, exp))
+                    summary, events, problem = analyse_track(path, trial_config(self.cfg, exp), TRACK_BUSY_RETRY_S)
                     trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
@@ -239,9 +263,6 @@ class TankService:
 
     # -- requests (request threads) ---------------------------------------------------------------------
     def start(self, trial_id: int) -> None:
-        from controller.loop import simulated_trial
-        from controller.pacing import PacedRunner
-
         with self._lock:
             if self.stopping:
                 raise Conflict("the service is shutting down")
@@ -266,12 +287,15 @@ class TankService:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 if path.exists():  # left by a start that failed before it was stored
                     path.unlink()
-                run = simulated_trial(cfg, trial.mode, trial.seed, path,
-                                      experimenter=ManualExperimenter() if self.manual else None)
+                active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg)
+                self._spawn(active, {
+                    "cfg": config_to_dict(cfg), "mode": trial.mode, "seed": trial.seed,
+                    "track_path": str(path), "manual": self.manual, "speed": self.speed,
+                    "min_publish_s": self._min_publish_s, "trial_id": trial.id,
+                    "attrs": {"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
+                              "tank": self.settings.tank},
+                })
                 try:
-                    for k, v in (("trial_id", trial.id), ("experiment", exp.name), ("fish_tag", fish.tag),
-                                 ("tank", self.settings.tank)):
-                        run.writer.set_attr(k, v)
                     trial.status = "running"
                     trial.started_at = utcnow()
                     trial.track_file = rel
@@ -279,25 +303,37 @@ class TankService:
                     s.commit()
                     s.refresh(trial)
                 except Exception:
-                    run.writer.close()
-                    run.world.close()
+                    active.command("abort", "the trial could not be stored as running")
                     raise
-                active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg, run=run)
-                runner = PacedRunner(
-                    run,
-                    speed=self.speed,
-                    on_record=lambda rec, a=active: self._on_record(a, rec),
-                    on_event=lambda ev, a=active: self._on_event(a, ev),
-                    on_finish=lambda summary, status, a=active: self._db.submit(self._finish, a, summary, status),
-                    name=f"tankside-trial-{trial.id}",
-                )
-                active.runner = runner
                 self.active = active
                 self.last_trial_id = trial.id
-                self.last_runner = runner
+                self.last_steps = active.step_durations_s
                 self._to_loop(self.hub.reset_trace)
-                runner.start()
+                threading.Thread(target=self._read_worker, args=(active,), daemon=True,
+                                 name=f"tankside-reader-{trial.id}").start()
                 self._publish_trial(s, trial)
+
+    def _spawn(self, active: ActiveTrial, job: dict) -> None:
+        """Start the trial's worker and wait until it has built the trial (or failed to)."""
+        from server.worker import run_trial_worker
+
+        parent, child = _mp.Pipe()
+        proc = _mp.Process(target=run_trial_worker, args=(child, job), name=f"tankside-trial-{job['trial_id']}",
+                           daemon=True)
+        proc.start()
+        child.close()
+        if not parent.poll(WAIT_FOR_WORKER_S):
+            proc.kill()
+            raise RuntimeError(f"the trial worker did not start within {WAIT_FOR_WORKER_S:.0f} s")
+        try:
+            msg = parent.recv()
+        except EOFError:
+            proc.join(5)
+            raise RuntimeError(f"the trial worker died while starting (exit code {proc.exitcode})") from None
+        if msg[0] == "error":
+            proc.join(5)
+            raise RuntimeError("the trial could not be built: " + msg[1].strip().splitlines()[-1])
+        active.proc, active.conn = proc, parent
 
     def stop(self, trial_id: int, *, abort: bool = False) -> None:
         """End the running trial early (stop: data kept and analysed; abort: does not count).
@@ -325,9 +361,9 @@ class TankService:
                     raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
                                    f"{'aborted' if abort else 'stopped'}")
             if abort:
-                active.runner.abort("aborted by the experimenter")
+                active.command("abort", "aborted by the experimenter")
             else:
-                active.runner.request_stop("stopped by the experimenter")
+                active.command("stop", "stopped by the experimenter")
         active.finished.wait(WAIT_FOR_END_S)
 
     def acknowledge(self, trial_id: int, kind: str) -> None:
@@ -340,16 +376,16 @@ class TankService:
                 "on the simulated tank ('sim') the simulated experimenter acknowledges the prompts; "
                 "run the service with --tank sim-manual to acknowledge them through the API"
             )
-        pending = list(active.run.pending_prompts)
+        pending = list(active.pending_prompts)
         if kind not in pending:
             raise Conflict(f"no {kind} prompt is pending (pending: {', '.join(pending) or 'none'})")
-        active.runner.acknowledge(kind)
+        active.command("ack", kind)
 
     def note_time_s(self, trial_id: int) -> float | None:
         """The track time of a note added now (None if the trial is not running)."""
         active = self.active
         if active is not None and active.trial_id == trial_id:
-            return round(active.run.t_s, 4)
+            return round(active.t_s, 4)
         return None
 
     def _require_trial(self, trial_id: int) -> None:
@@ -357,48 +393,41 @@ class TankService:
             if s.get(Trial, trial_id) is None:
                 raise NotFound(f"trial {trial_id} not found")
 
-    # -- runner callbacks (the runner's thread; keep them short) ---------------------------------------
-    def _on_record(self, a: ActiveTrial, rec: StepRecord) -> None:
-        t = rec.t_s
-        ended = rec.stage == Stage.ENDED
-        if t >= a.next_trace_t or ended:
-            a.next_trace_t = t + TRACE_INTERVAL_S - 1e-9
-            fish = rec.fish[0] if rec.fish else None
-            point = (finite(t), finite(rec.trial_time_s), STAGE_NAMES[rec.stage], PHASE_NAMES[rec.phase],
-                     finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score),
-                     _xy(fish), _xy(rec.robot))
-            self._to_loop(self.hub.add_trace_point, point)
-        now = time.perf_counter()
-        if now >= a.next_publish or ended:
-            a.next_publish = now + self._min_publish_s
-            target = rec.target_cm
-            tel = {
-                "type": "telemetry",
-                "trial_id": a.trial_id,
-                "step": rec.step,
-                "t_s": round(t, 4),
-                "trial_time_s": finite(rec.trial_time_s),
-                "stage": STAGE_NAMES[rec.stage],
-                "phase": PHASE_NAMES[rec.phase],
-                "mode": a.mode,
-                "fish": [_pose(p) for p in rec.fish],
-                "robot": _pose(rec.robot),
-                "target_cm": None if target is None else [round(target[0], 3), round(target[1], 3)],
-                "carefulness": finite(rec.carefulness),
-                "avoidance_score": finite(rec.avoidance_score),
-                "follow_score": finite(rec.follow_score),
-                "quality": finite(rec.quality),
-            }
-            self._to_loop(self.hub.publish_telemetry, tel)
-
-    def _on_event(self, a: ActiveTrial, ev: Event) -> None:
-        t_s, type_, text = float(ev.t_s), ev.type, ev.text
-        self._db.submit(self._store_event, a.trial_id, t_s, type_, text)
-        self._to_loop(self.hub.publish, {"type": "event", "trial_id": a.trial_id, "event": ev.as_dict()})
-        if type_ == "prompt":
-            kind = text.split(":", 1)[0].strip()
-            self._to_loop(self.hub.publish, {"type": "prompt", "trial_id": a.trial_id, "kind": kind,
-                                             "text": PROMPTS.get(kind, text)})
+    # -- the worker's messages (the reader thread) -------------------------------------------------------
+    def _read_worker(self, a: ActiveTrial) -> None:
+        hub, to_loop, trial_id = self.hub, self._to_loop, a.trial_id
+        finish = None
+        while True:
+            try:
+                msg = a.conn.recv()
+            except (EOFError, OSError):
+                break
+            kind = msg[0]
+            if kind == "tel":
+                a.t_s = msg[1]["t_s"]
+                to_loop(hub.publish_telemetry, msg[1])
+            elif kind == "trace":
+                to_loop(hub.add_trace_point, msg[1])
+            elif kind == "event":
+                _, t_s, type_, text, pending = msg
+                a.pending_prompts = pending
+                self._db.submit(self._store_event, trial_id, t_s, type_, text)
+                to_loop(hub.publish, {"type": "event", "trial_id": trial_id,
+                                      "event": {"t_s": round(t_s, 4), "type": type_, "text": text}})
+                if type_ == "prompt":
+                    k = text.split(":", 1)[0].strip()
+                    to_loop(hub.publish, {"type": "prompt", "trial_id": trial_id, "kind": k,
+                                          "text": PROMPTS.get(k, text)})
+            elif kind == "steps":
+                a.step_durations_s.extend(msg[1])
+            elif kind == "finish":
+                finish = msg[1:]
+                break
+        a.conn.close()
+        a.proc.join(10)
+        if finish is None:
+            finish = (None, "failed", None, f"the trial worker ended unexpectedly (exit code {a.proc.exitcode})")
+        self._db.submit(self._finish, a, *finish)
 
     # -- the database writer thread --------------------------------------------------------------------
     def _store_event(self, trial_id: int, t_s: float, type_: str, text: str) -> None:
@@ -409,16 +438,11 @@ class TankService:
         except Exception:
             log.exception("could not store an event of trial %d", trial_id)
 
-    def _finish(self, a: ActiveTrial, summary: dict | None, status: str) -> None:
+    def _finish(self, a: ActiveTrial, summary: dict | None, status: str, reason: str | None,
+                error: str | None) -> None:
         try:
-            run, runner = a.run, a.runner
-            reason = None
-            for ev in reversed(run.events):
-                if ev.type == "stage" and ev.text.startswith("ended"):
-                    reason = ev.text.split(":", 1)[-1].strip()
-                    break
             if status == "failed":
-                last = (runner.error or "unknown error").strip().splitlines()[-1]
+                last = (error or "unknown error").strip().splitlines()[-1]
                 status, reason = "interrupted", f"the controller failed: {last}"
             elif self.stopping and status in ("stopped", "aborted"):
                 status, reason = "interrupted", "interrupted: the service was shut down during the trial"
@@ -459,7 +483,7 @@ class TankService:
                     trial = trial_public(s, row, self.data_dir).model_dump(mode="json")
         last = self.hub.last
         pending = [] if active is None else [{"kind": k, "text": PROMPTS.get(k, k)}
-                                             for k in list(active.run.pending_prompts)]
+                                             for k in list(active.pending_prompts)]
         return {
             "tank": self.settings.tank,
             "sim_speed": self.speed,
@@ -471,6 +495,7 @@ class TankService:
             "pending_prompts": pending,
             "geometry": self.geometry,
             "viewer_url": self.viewer_url,
+            "clients": [{"queued": c.queue.qsize(), "dropped": c.dropped} for c in list(self.hub.clients)],
         }
 
     def trace(self, trial_id: int) -> dict | None:
@@ -486,7 +511,7 @@ class TankService:
         self.stopping = True
         active = self.active
         if active is not None:
-            active.runner.request_stop("the service was shut down")
+            active.command("stop", "the service was shut down")
             active.finished.wait(WAIT_FOR_END_S)
         self._db.shutdown(wait=True)
 

@@ -83,7 +83,7 @@ def test_a_whole_experiment_through_the_client(tmp_path, capsys):
             assert s["mode"] == t["mode"] and s["follow_count"] >= 0
             if t["status"] == "completed":  # (the stopped one may have ended before its trial clock ran)
                 assert abs(s["duration_s"] - 20.0) < 0.1 and 0 <= s["avoidance_mean"] <= 1
-            assert t["prompts"][0]["kind"] == "door_opened" and t["prompts"][0]["acknowledged"]
+                assert t["prompts"][0]["kind"] == "door_opened" and t["prompts"][0]["acknowledged"]
             track = read_track(c.download_track(t["id"], tmp_path / f"trial-{t['id']}.hdf5"))
             assert track.params["mode"] == t["mode"] and int(track.params["seed"]) == t["seed"]
             assert track.robot is not None and track.n_steps > 20 * 25 * (t["status"] == "completed")
@@ -92,7 +92,9 @@ def test_a_whole_experiment_through_the_client(tmp_path, capsys):
             mine = [m for m in messages if m.get("trial_id") == t["id"] or m.get("trial", {}).get("id") == t["id"]]
             statuses = [m["trial"]["status"] for m in mine if m["type"] == "trial"]
             assert statuses[0] == "running" and statuses[-1] == t["status"]
-            assert any(m["type"] == "telemetry" for m in mine) and any(m["type"] == "prompt" for m in mine)
+            assert any(m["type"] == "telemetry" for m in mine)
+            if t["status"] == "completed":
+                assert any(m["type"] == "prompt" for m in mine)
         assert messages[0]["type"] == "hello"
 
         # the same through `tankside client`

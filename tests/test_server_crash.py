@@ -11,7 +11,7 @@ import time
 from controller.tracks import read_track
 from tests.server_process import ServerProcess, fast_config
 
-SPEED = 50.0
+SPEED = 100.0
 FLUSH_INTERVAL_S = 1.0  # TrackWriter's default (wall clock)
 
 

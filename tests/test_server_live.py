@@ -62,7 +62,9 @@ def test_hello_then_the_trial_as_it_happens(client, server):
     assert any(m["trial_time_s"] is None for m in tel[:1])  # before the trial clock
     events = [m["event"] for m in by_type["event"]]
     assert all(set(e) == {"t_s", "type", "text"} for e in events)
-    assert [e["text"] for e in events if e["type"] == "ack"] == ["door_opened"]
+    acks = [e["text"] for e in events if e["type"] == "ack"]
+    prompted = [e["text"].split(":")[0] for e in events if e["type"] == "prompt"]
+    assert acks[0] == "door_opened" and acks == prompted  # (lid and box too if the fish stayed in)
     assert by_type["prompt"][0] == {"type": "prompt", "trial_id": t["id"], "kind": "door_opened",
                                     "text": "Open the door of the start box"}
     # GET /api/live keeps the last trial, its last telemetry and its 5 Hz trace
@@ -75,18 +77,19 @@ def test_hello_then_the_trial_as_it_happens(client, server):
 
 
 def stalled_connection(url: str):
-    """A client that reads the hello and then nothing: tiny receive buffer, frames queue of one."""
+    """A client that reads the hello and then nothing: tiny receive buffer, frames queue of one, no
+    compression (compressed, a few thousand telemetry messages fit into the socket buffers)."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # before connecting: the window stays small
     sock.connect(("127.0.0.1", int(url.rsplit(":", 1)[1].split("/")[0])))
-    return connect(url, sock=sock, max_queue=1)
+    return connect(url, sock=sock, max_queue=1, compression=None)
 
 
 def test_a_stalled_client_loses_only_its_own_oldest_messages(tmp_path):
-    # every step sent (telemetry up to 10 kHz, 200 x real time) so that the stalled client's buffers
-    # (socket send buffer 256 KiB, see server/commands.py, + 256 queued messages) overflow within a second
-    srv = ServerProcess(tmp_path / "data", config=fast_config(tmp_path), speed=200,
-                        extra_args=("--telemetry-hz", "10000"))
+    # 1000 telemetry messages per second (100 x real time) so that the stalled client's buffers (socket
+    # send buffer 256 KiB, see server/commands.py, + 256 queued messages: ~1500 messages) overflow soon
+    srv = ServerProcess(tmp_path / "data", config=fast_config(tmp_path), speed=100,
+                        extra_args=("--telemetry-hz", "1000"))
     with srv, srv.client() as c:
         t = one_trial(c, duration_s=300.0)
         stalled = stalled_connection(srv.ws_url)
@@ -110,7 +113,7 @@ def test_a_stalled_client_loses_only_its_own_oldest_messages(tmp_path):
     assert good[-1]["trial"]["status"] == "completed" and good_steps[-1] == late_steps[-1]
     # the stalled one kept its newest messages (the end) but lost a long run of old ones
     assert len(late_steps) < len(good_steps), (len(late_steps), len(good_steps))
-    assert max_gap(late_steps) > 10 * max_gap(good_steps)
+    assert max_gap(late_steps) > max(256, max_gap(good_steps))  # more than its whole queue in one run
 
 
 def test_the_hub_drops_the_oldest_message_of_a_full_queue():

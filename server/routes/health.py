@@ -32,10 +32,7 @@ async def health(session: SessionDep, settings: SettingsDep, tank: TankDep):
 @router.get("/api/health/steps")
 async def control_step_times(tank: TankDep):
     """Compute time of the control steps of the running (or last) trial: is the loop keeping up?"""
-    runner = tank.last_runner
-    if runner is None:
-        return {"trial_id": None, "n": 0}
-    durations = sorted(list(runner.step_durations_s))
+    durations = sorted(tank.last_steps)
     n = len(durations)
     if n == 0:
         return {"trial_id": tank.last_trial_id, "n": 0}
@@ -50,5 +47,5 @@ async def control_step_times(tank: TankDep):
         "p50_ms": pct(0.50),
         "p99_ms": pct(0.99),
         "max_ms": round(1000.0 * durations[-1], 4),
-        "period_ms": round(1000.0 * runner.run_.dt_s / runner.speed, 4),
+        "period_ms": round(1000.0 * tank.cfg.dt_s / tank.speed, 4),
     }

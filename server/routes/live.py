@@ -13,6 +13,36 @@ from server.live import encode
 
 router = APIRouter(tags=["live"])
 
+# A client whose connection holds more than this many unsent bytes gets nothing more until it has read
+# them: its queue fills and drops its oldest messages. (The ASGI server's own flow control is not relied
+# upon: uvicorn's websockets-sansio buffers without limit.)
+WRITE_BUFFER_LIMIT_BYTES = 64 * 1024
+WRITE_WAIT_S = 0.02
+
+
+WRITE_BUFFER_KEY = "tankside.write_buffer_size"
+
+
+class ExposeWriteBuffer:
+    """ASGI middleware: for WebSocket connections served by uvicorn, puts the transport's
+    ``get_write_buffer_size`` into the scope, so that the live stream can see a client falling behind."""
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send) -> None:
+        if scope["type"] == "websocket":
+            transport = getattr(getattr(send, "__self__", None), "transport", None)
+            fn = getattr(transport, "get_write_buffer_size", None)
+            if callable(fn):
+                scope[WRITE_BUFFER_KEY] = fn
+        await self.app(scope, receive, send)
+
+
+def _unsent_bytes(ws: WebSocket):
+    """The connection's unsent bytes (a callable), where the ASGI server lets us see them."""
+    return ws.scope.get(WRITE_BUFFER_KEY)
+
 
 @router.get("/api/live")
 async def live_state(tank: TankDep):
@@ -31,10 +61,16 @@ async def live_stream(ws: WebSocket):
         state = await run_in_threadpool(tank.live_state)
         await ws.send_text(encode({"type": "hello", "live": state}))
 
+        unsent = _unsent_bytes(ws)
+
         async def send() -> None:
             q = client.queue
             while True:
-                await ws.send_text(await q.get())
+                text = await q.get()
+                if unsent is not None:
+                    while unsent() > WRITE_BUFFER_LIMIT_BYTES:
+                        await asyncio.sleep(WRITE_WAIT_S)
+                await ws.send_text(text)
 
         async def receive() -> None:
             while True:
