@@ -156,6 +156,7 @@ class Tracker:
         self._recent = int(round(1.0 / dt_s))
         self._mass_margin = math.log(1.2)
         self.identity_swaps = 0  # identities corrected by the mass check after a contact
+        self._trust_prior = False  # set by callers whose robot prior is a motion model (see TrackedWorld)
         self._max_occluded = int(round(2.0 / dt_s))
         self._occluded: dict[int, tuple[tuple[int, int, int, int], tuple[float, float] | None]] = {}
         self.shape = background.shape
@@ -245,7 +246,11 @@ class Tracker:
                 t.contact_frame = self.frames
                 (x1, y1, x2, y2), anchored = self._occluded[j]
                 px, py = self._predict(t, dt)
-                if anchored is not None:
+                if t.kind == ROBOT and robot_prior_cm is not None and self._trust_prior:
+                    # in an overlap the robot's own motion model knows better than any end of the blob
+                    t.x, t.y = robot_prior_cm
+                    t.quality = Q_ANCHORED
+                elif anchored is not None:
                     ax, ay = self.cal.px_to_cm(*anchored)
                     g = 0.25 * self._gain
                     t.vx += g * (ax - px) / dt

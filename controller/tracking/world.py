@@ -9,7 +9,9 @@ Set-up, as at the tank: the calibration takes the tank corners as the renderer d
 clicks them once); the background is the median of frames of the empty tank (taken before the animals go
 in); in the first frame each target is labelled at its true position (as an operator marks the fish and
 the replica once), and from then on the tracker is on its own. The robot's prior is dead-reckoned from
-the commands: the last tracked position moved towards the commanded target at the speed cap.
+the commands: the SPEC 7 drive model (controller.robot.simulated) run on the commands from the last pose at
+which the robot was tracked on its own, as a real robot's odometry would report it. In an overlap with a
+fish the robot is placed there, and the fish by its free end.
 
 :meth:`accuracy` sums up the tracked poses against the truth.
 """
@@ -110,6 +112,8 @@ class TrackedWorld:
         )
         self.report = AccuracyReport(self.n_fish, self.has_robot, tc.identity_margin_cm, tc.identity_min_frames)
         self._first = True
+        self._model = None  # the robot's motion model, started at its first tracked pose
+        self.tracker._trust_prior = True
         self._target: tuple[float, float] | None = None
         self._cap = 0.0
         self.last_frame: np.ndarray | None = None
@@ -128,6 +132,7 @@ class TrackedWorld:
             self._first = False
         res = self.tracker.update(frame, truth.t_s, robot_prior_cm=self._robot_prior(), labels_cm=labels)
         self.last_frame, self.last_result = frame, res
+        self._sync_model(res)
         tracked = list(res.fish) + ([res.robot] if self.has_robot else [])
         true = list(truth.truth_fish) + ([truth.truth_robot] if self.has_robot else [])
         quality = list(res.fish_quality) + ([res.robot_quality] if self.has_robot else [])
@@ -143,34 +148,41 @@ class TrackedWorld:
         )
 
     def _robot_prior(self) -> tuple[float, float] | None:
-        """The robot's expected position: the last tracked position moved towards the commanded target.
-
-        The robot drives along its heading (it turns on the spot first, SPEC 7), so the commanded step is
-        scaled by the cosine of the heading error (zero while it turns), then averaged with the tracker's
-        constant-velocity prediction (the commands say where to, not how fast it gets going)."""
-        if not self.has_robot or self._target is None:
+        """The robot's expected position: its motion model (the SPEC 7 differential drive of
+        controller.robot.simulated, the controller's knowledge of its own robot) run on the commands
+        from the last well-tracked pose, as odometry would report it on a real robot."""
+        if self._model is None or not self.tracker.targets[-1].active:
             return None
-        t = self.tracker.targets[-1]
-        if not t.active:
-            return None
-        dt = self.dt_s
-        cx, cy = t.x + t.vx * dt, t.y + t.vy * dt
-        dx, dy = self._target[0] - t.x, self._target[1] - t.y
-        d = math.hypot(dx, dy)
-        if d < 1e-9:
-            return (0.5 * (t.x + cx), 0.5 * (t.y + cy))
-        along = max(0.0, (dx * math.cos(t.heading) + dy * math.sin(t.heading)) / d)
-        step = min(d, self._cap * dt) * along
-        px, py = t.x + dx / d * step, t.y + dy / d * step
-        return (0.5 * (px + cx), 0.5 * (py + cy))
+        return (self._model.x_cm, self._model.y_cm)
 
     def command(self, target_cm, speed_cap_cm_s: float) -> None:
         self._target = target_cm
         self._cap = speed_cap_cm_s
+        if self._model is not None:
+            self._model.send(target_cm, speed_cap_cm_s)
         self.inner.command(target_cm, speed_cap_cm_s)
 
     def advance(self) -> None:
+        if self._model is not None:
+            self._model.step()
         self.inner.advance()
+
+    def _sync_model(self, res: TrackResult) -> None:
+        """Put the motion model back onto the tracked pose whenever the robot was measured on its own."""
+        if not self.has_robot:
+            return
+        r = res.robot
+        if r is None or res.robot_quality < 1.0:
+            return
+        if self._model is None:
+            from controller.geometry import Tank
+            from controller.robot.simulated import SimulatedRobot
+
+            self._model = SimulatedRobot(self.cfg, Tank.from_config(self.cfg.tank), r.x_cm, r.y_cm, r.heading_rad)
+            if self._target is not None:
+                self._model.send(self._target, self._cap)
+        else:
+            self._model.x_cm, self._model.y_cm, self._model.heading_rad = r.x_cm, r.y_cm, r.heading_rad
 
     def set_door_open(self, is_open: bool) -> None:
         self.inner.set_door_open(is_open)
