@@ -25,6 +25,7 @@ from sqlalchemy.exc import IntegrityError
 from controller import __version__
 from controller.config import load_config
 from server import db
+from server.cache import ResponseCache
 from server.live import TelemetryHub
 from server.routes import experiments, fish, health, live, trials
 from server.settings import ServiceConfig
@@ -110,6 +111,7 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(IntegrityError, _integrity_error)
     app.add_middleware(live.ExposeWriteBuffer)
+    app.add_middleware(ResponseCache)
     for r in (health, fish, experiments, trials, live):
         app.include_router(r.router)
     _mount_web(app, settings.resolved_web_dir)

@@ -90,6 +90,21 @@ def current_revision(url: str) -> str | None:
         engine.dispose()
 
 
+class DataVersion:
+    """A counter bumped by every commit of this process's sessions: GET responses and views computed at
+    one version stay valid until the next commit (all writes go through this process)."""
+
+    def __init__(self) -> None:
+        self.value = 0
+
+    def bump(self, *_args) -> None:
+        self.value += 1
+
+
+data_version = DataVersion()
+event.listen(Session, "after_commit", data_version.bump)
+
+
 def session_factory(engine: Engine):
     def get_session() -> Iterator[Session]:
         with Session(engine) as session:

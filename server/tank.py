@@ -32,6 +32,7 @@ from controller.config import TanksideConfig, config_from_dict, config_to_dict
 from controller.experimenter import PROMPTS
 from controller.geometry import Tank, milling_centre
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event
+from server.db import data_version
 from server.live import TelemetryHub, finite
 from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
 from server.scheduling import Conflict, NotFound
@@ -205,6 +206,7 @@ class TankService:
         self.active: ActiveTrial | None = None
         self.last_trial_id: int | None = None
         self.stopping = False
+        self._live_trial: tuple | None = None  # ((trial id, data version), trial dict)
         self.last_steps: list[float] = []  # compute time of each control step of the last trial (s)
         self._lock = threading.Lock()
         self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
@@ -477,10 +479,16 @@ class TankService:
         trial_id = active.trial_id if active is not None else self.last_trial_id
         trial = None
         if trial_id is not None:
-            with Session(self.engine) as s:
-                row = s.get(Trial, trial_id)
-                if row is not None:
-                    trial = trial_public(s, row, self.data_dir).model_dump(mode="json")
+            version = data_version.value
+            cached = self._live_trial
+            if cached is not None and cached[0] == (trial_id, version):
+                trial = cached[1]
+            else:
+                with Session(self.engine) as s:
+                    row = s.get(Trial, trial_id)
+                    if row is not None:
+                        trial = trial_public(s, row, self.data_dir).model_dump(mode="json")
+                self._live_trial = ((trial_id, version), trial)
         last = self.hub.last
         pending = [] if active is None else [{"kind": k, "text": PROMPTS.get(k, k)}
                                              for k in list(active.pending_prompts)]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
-from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 
 from server.deps import TankDep
@@ -46,7 +46,9 @@ def _unsent_bytes(ws: WebSocket):
 
 @router.get("/api/live")
 async def live_state(tank: TankDep):
-    return tank.live_state()
+    """The current state (the hello message's ``live`` object). Encoded here in one go: the trace
+    grows to thousands of numbers, which FastAPI's generic encoder would walk one by one."""
+    return Response(encode(tank.live_state()), media_type="application/json")
 
 
 @router.websocket("/ws/live")
