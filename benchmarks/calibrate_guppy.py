@@ -111,9 +111,11 @@ def main(argv: list[str] | None = None) -> int:
     print("real percentiles 10/50/90:",
           "  ".join(f"{n} {np.percentile(v, [10, 50, 90]).round(2).tolist()}" for n, v in zip(FEATURES, real_f)))
     rows = []
+    all_sims = []
     t0 = time.perf_counter()
     for b in range(args.batches):
         sims = [simulate_pair(cfg, 1000 * b + k, args.duration) for k in range(len(real))]
+        all_sims += sims
         sim_f = pooled(sims, rate)
         rows.append(distances(sim_f, real_f))
         print(f"batch {b} (seeds {1000 * b}..{1000 * b + len(real) - 1}): "
@@ -126,13 +128,15 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(f"{'feature':22s} {'sim W mean':>10s} {'sim W max':>10s} {'target':>7s} {'floor(files)':>12s} "
           f"{'floor(time)':>11s} {'gym-guppy':>9s}")
-    ok = True
+    all_w = distances(pooled(all_sims, rate), real_f)
     for i, n in enumerate(FEATURES):
-        ok &= worst[i] <= TARGETS[i]
         print(f"{n:22s} {mean[i]:10.3f} {worst[i]:10.3f} {TARGETS[i]:7.2f} {floor_files[i]:12.3f} "
               f"{floor_time[i]:11.3f} {GYM_GUPPY[i]:9.2f}")
-    print(f"simulated {args.batches * len(real)} pair recordings of {args.duration:.0f} s in {elapsed:.1f} s;"
-          f" all targets met: {ok}")
+    good = sum(all(r[i] <= TARGETS[i] for i in range(3)) for r in rows)
+    print(f"all {len(all_sims)} simulated pairs pooled: " + "  ".join(f"{n} W={w:.3f}" for n, w in zip(FEATURES, all_w)))
+    print(f"simulated {args.batches * len(real)} pair recordings of {args.duration:.0f} s in {elapsed:.1f} s; "
+          f"batches meeting all three targets: {good} of {len(rows)}; mean over batches meets them: "
+          f"{all(mean[i] <= TARGETS[i] for i in range(3))}")
     return 0
 
 

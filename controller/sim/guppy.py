@@ -152,6 +152,7 @@ class SimulatedGuppy:
         self._rest_p = traits.rest_probability
         self._rest_mean = g.rest_mean_s
         self._v_rest = g.rest_kick_speed_cm_s
+        self._v_rest_sd = g.rest_kick_log_sd
         self._turn_steps = max(1, int(round(g.turn_spread_s / dt)))
         self._jitter = g.heading_jitter_rad
         self._wob_a = math.exp(-dt / g.wobble_time_s)
@@ -166,12 +167,14 @@ class SimulatedGuppy:
         self._lim_y = tank.half_height_cm - g.wall_clearance_cm
         self._gw, self._lw, self._ew = g.wall_gamma, g.wall_length_cm, g.wall_epsilon
         self._gr, self._alpha = g.noise_gamma, g.noise_wall_alpha
+        self._deflect = g.wall_deflection_rad
         # social
         self._ga, self._la, self._d0 = g.attraction_gamma, g.attraction_length_cm, g.attraction_d0_cm
         self._gal, self._lal = g.alignment_gamma, g.alignment_length_cm
         self._speed_match = g.speed_matching_gain
         self._wake_cm = g.wake_distance_cm
         self._rest_contagion = g.rest_contagion
+        self._rest_refractory = g.rest_refractory_s
         self.school: list[SimulatedGuppy] = [self]
         # replica
         self._interest0 = traits.interest0
@@ -187,6 +190,7 @@ class SimulatedGuppy:
         self._idle_gain = g.idle_attraction
         self._keep_away = g.keep_away_cm
         self._keep_gain = g.keep_away_gain
+        self._keep_speed = g.keep_away_speed_cm_s
         # avoidance
         self._zone_r = traits.zone_radius_cm
         self._z0 = g.zone_factor_initial
@@ -236,6 +240,7 @@ class SimulatedGuppy:
         self.follow_bouts = 0
         self.resting = False
         self._rest_until = 0.0
+        self._active_until = 0.0
         self._turn_left = 0
         self._turn_per_step = 0.0
         self._kick_left = self._d.uniform() * self._tau_mean
@@ -311,12 +316,17 @@ class SimulatedGuppy:
         ny = y + v * math.sin(h) * dt
         # tank walls: stop at the wall and slide along it
         lx, ly = self._lim_x, self._lim_y
+        # (the new heading runs along the wall, turned wall_deflection_rad away from it)
         if nx > lx or nx < -lx:
+            away = -1.0 if nx > 0.0 else 1.0  # +x side: turn towards -x
+            up = math.sin(h) >= 0.0
             nx = lx if nx > lx else -lx
-            h = 0.5 * _PI if math.sin(h) >= 0.0 else -0.5 * _PI
+            h = (0.5 * _PI if up else -0.5 * _PI) + (-away if up else away) * self._deflect
         if ny > ly or ny < -ly:
+            away = -1.0 if ny > 0.0 else 1.0
+            right = math.cos(h) >= 0.0
             ny = ly if ny > ly else -ly
-            h = 0.0 if math.cos(h) >= 0.0 else _PI
+            h = (0.0 if right else _PI) + (away if right else -away) * self._deflect
         if box.box_present:
             nx, ny, h = self._box_collide(x, y, nx, ny, h)
         self.x_cm, self.y_cm, self.heading_rad = nx, ny, h
@@ -337,7 +347,8 @@ class SimulatedGuppy:
         d_new = leg - nu - nv
         frac = d_old / (d_old - d_new) if d_old != d_new else 0.0
         along = (u - v + frac * ((nu - u) - (nv - v))) * _SQRT_HALF
-        if self._box.door_open and abs(along) < self._door_half:
+        # out only while the fish has decided to leave (a shy fish does not slip out by chance); back in: never
+        if self._box.door_open and self.in_box and self.t_s < self._exiting_until and abs(along) < self._door_half:
             self.in_box = new_inside
             if not new_inside and self.free_since_s is None:
                 self.free_since_s = self.t_s
@@ -414,7 +425,8 @@ class SimulatedGuppy:
             v = (y - self._bcy) * sy
             depth = (self._leg - u - v) * _SQRT_HALF  # > 0 inside
             r = abs(depth)
-            at_door = box.door_open and abs(u - v) * _SQRT_HALF < self._door_half + 1.0
+            at_door = (box.door_open and self.t_s < self._exiting_until
+                       and abs(u - v) * _SQRT_HALF < self._door_half + 1.0)
             if r < reach and not at_door:
                 # direction towards the hypotenuse: out of the box (sx, sy) from inside, the opposite outside
                 wdir = math.atan2(sy, sx) if depth > 0.0 else math.atan2(-sy, -sx)
@@ -432,7 +444,8 @@ class SimulatedGuppy:
         if self.resting:
             if t >= self._rest_until:
                 self.resting = False
-        else:
+                self._active_until = t + self._rest_refractory
+        elif t >= self._active_until:
             p_rest = self._rest_p
             if len(self.school) > 1:
                 for o in self.school:
@@ -446,7 +459,10 @@ class SimulatedGuppy:
         wall, rmin = self._wall_sum(x, y, h)
         q = rmin / self._lw
         turn = wall + self._gr * (1.0 - self._alpha * math.exp(-q * q)) * d.normal()
-        v0 = (self._v_rest if self.resting else self._v_kick) * math.exp(self._v_kick_sd * d.normal())
+        if self.resting:
+            v0 = self._v_rest * math.exp(self._v_rest_sd * d.normal())
+        else:
+            v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
         # other fish: attraction, alignment, speed matching (speed up behind, slow down ahead), waking
         if len(self.school) > 1:
             boost = 0.0
@@ -462,6 +478,7 @@ class SimulatedGuppy:
                 boost += math.cos(psi) * (q if q < 1.0 else 1.0)
                 if self.resting and dd > self._wake_cm and not o.resting:
                     self.resting = False
+                    self._active_until = t + self._rest_refractory
                     v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
             v0 *= max(0.2, 1.0 + self._speed_match * boost)
         box = self._box
@@ -491,7 +508,14 @@ class SimulatedGuppy:
                     d0 = self._follow_d + self._keep_away * (1.0 - interest)
                     if zone > d0:
                         d0 = zone
-                    gain = self._keep_gain * (1.0 - interest) if dd < d0 else self._idle_gain * interest
+                    if dd < d0:
+                        gain = self._keep_gain * (1.0 - interest)
+                        keep = self._keep_speed * (1.0 - interest)
+                        if keep > v0:
+                            v0 = keep
+                            self.resting = False
+                    else:
+                        gain = self._idle_gain * interest
                 turn += gain * attraction_turn_rad(self._grep, d0, self._rep_range, dd, psi)
                 if rv2 > 1.0:
                     turn += gain * alignment_turn_rad(self._garep, self._rep_range, dd, r_heading - h)
