@@ -77,3 +77,24 @@ def test_a_killed_service_keeps_everything_and_marks_the_trial_interrupted(tmp_p
             assert c.abort(t2["id"])["status"] == "aborted"
     finally:
         srv.stop()
+
+
+def test_a_graceful_shutdown_stores_the_running_trial_as_interrupted(tmp_path):
+    srv = ServerProcess(tmp_path / "data", config=fast_config(tmp_path), speed=SPEED)
+    srv.start()
+    try:
+        with srv.client() as c:
+            f = c.register_fish("graceful")
+            e = c.create_experiment("graceful", "fixed", trial_duration_s=600)
+            t = c.queue_trial(e["id"], fish_id=f["id"])
+            c.start(t["id"])
+            wait_for(lambda: c.trial(t["id"])["events"], what="the first events")
+        # SIGTERM: uvicorn runs the lifespan's shutdown, then exits by the signal it caught (-15)
+        assert srv.stop() in (0, -15)
+        srv.start()
+        with srv.client() as c:
+            t = c.trial(t["id"])
+            assert t["status"] == "interrupted" and "shut down" in t["end_reason"]
+            assert t["summary"] is not None and t["track_available"]
+    finally:
+        srv.stop()
