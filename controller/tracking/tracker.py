@@ -155,6 +155,7 @@ class Tracker:
         self._overlap_ratio = cfg.overlap_area_ratio
         self._recent = int(round(1.0 / dt_s))
         self._mass_margin = math.log(1.2)
+        self._mass_min_ratio = 1.25
         self.identity_swaps = 0  # identities corrected by the mass check after a contact
         self._trust_prior = False  # set by callers whose robot prior is a motion model (see TrackedWorld)
         self._max_occluded = int(round(2.0 / dt_s))
@@ -397,7 +398,7 @@ class Tracker:
         Only for targets whose masses differ by more than 25 %; by a factor 1.2 at least."""
         if ti.mass <= 0 or tj.mass <= 0 or bi.mass <= 0 or bj.mass <= 0:
             return False
-        if max(ti.mass, tj.mass) < 1.25 * min(ti.mass, tj.mass):
+        if max(ti.mass, tj.mass) < self._mass_min_ratio * min(ti.mass, tj.mass):
             return False
         keep = abs(math.log(bi.mass / ti.mass)) + abs(math.log(bj.mass / tj.mass))
         swap = abs(math.log(bj.mass / ti.mass)) + abs(math.log(bi.mass / tj.mass))
