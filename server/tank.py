@@ -48,8 +48,11 @@ TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may sti
 # Modules the fork server imports once, so that each trial's worker starts in milliseconds.
 WORKER_PRELOAD = ["controller.loop", "controller.pacing", "controller.sim.world", "controller.behaviour",
                   "controller.tracks", "controller.analysis.summary", "server.worker"]
-_mp = multiprocessing.get_context("forkserver")
-_mp.set_forkserver_preload(WORKER_PRELOAD)
+try:
+    _mp = multiprocessing.get_context("forkserver")
+    _mp.set_forkserver_preload(WORKER_PRELOAD)
+except ValueError:  # no fork server on this platform (Windows): each trial's worker imports by itself
+    _mp = multiprocessing.get_context("spawn")
 
 
 def json_safe(v):
@@ -156,6 +159,8 @@ def trace_from_track(path: Path, max_hz: float = 1.0 / TRACE_INTERVAL_S) -> dict
 
 def _start_fork_server() -> None:
     """Start the fork server (it imports the controller once) before the first trial needs it."""
+    if _mp.get_start_method() != "forkserver":
+        return
     from multiprocessing import forkserver
 
     try:
