@@ -3,6 +3,7 @@ and the bad inputs (one-line message, exit status 2)."""
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
 import sys
@@ -76,6 +77,10 @@ def test_track_a_video_back_into_a_track_file(video, tmp_path):
     want_h = np.array([truth(k)[0][2] for k in range(N)])
     assert np.median(np.abs((h - want_h + np.pi) % (2 * np.pi) - np.pi)) < math.radians(10)
     assert tr.tankside is not None and "quality" in tr.tankside
+    # A tracked video has no behaviour phases: analyze takes every frame as lead, as for a foreign file.
+    a = tankside("analyze", str(out), "--json")
+    assert a.returncode == 0, a.stderr
+    assert "no phase information: every frame taken as lead" in json.loads(a.stdout)[0]["notes"]
 
 
 @pytest.mark.parametrize(

@@ -73,7 +73,8 @@ def summarise(track: Track, cfg: TanksideConfig) -> dict:
     if len(track.fish) > 1:
         notes.append(f"{len(track.fish)} fish in the file: metrics for {fish.name!r}")
     ts = track.tankside
-    ours = ts is not None and "phase" in ts and "stage" in ts
+    # A file tracked from a video (`tankside track`) has a /tankside group but no behaviour phases.
+    ours = ts is not None and "phase" in ts and "stage" in ts and track.params.get("phases_known", True)
     phase = None
     careful = None
     left_box_s = None
