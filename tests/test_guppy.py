@@ -159,24 +159,26 @@ def test_bolder_fish_tolerate_faster_approaches():
     assert (shy >= bold).mean() >= 0.8
 
 
-def test_personal_zone_grows_inside_and_shrinks_outside():
+def test_personal_zone_grows_while_intruded_and_shrinks_otherwise():
     g = CFG.guppy
     traits = [draw_traits(g, np.random.default_rng(1), boldness=0.5)]
-    # robot parked right next to the fish, not moving: the zone factor grows x zone_grow per step
-    w = SimulatedWorld(CFG, np.random.default_rng(1), n_fish=1, with_robot=True, fish_in_box=False,
-                       traits=traits, robot_start=(0.0, 0.0, 0.0))
+    w = SimulatedWorld(CFG, np.random.default_rng(1), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
     f = w.fish[0]
     f.x_cm, f.y_cm, f.speed_cm_s = 1.0, 0.0, 0.0
-    f._kick_left = 10.0  # no kick during the check: the fish stays put
-    z0 = f.zone_factor
-    w.command(None, 0.0)
-    w.advance()
+    f._kick_left = 100.0  # no kick during the check
+    f._refr_left = 100.0  # and no escape
+    f.zone_factor = z0 = 0.5
+    # robot at the origin moving towards the fish at 5 cm/s, inside the zone: x zone_grow per step
+    f.step(True, 0.0, 0.0, 5.0, 0.0, 0.0)
     assert f.zone_factor == pytest.approx(min(g.zone_factor_max, z0 * traits[0].zone_grow))
-    # far away: x zone_shrink per step
-    f.x_cm, f.y_cm = 40.0, 40.0
+    # inside but not coming closer (a fish that swims up to a resting replica): x zone_shrink
     z1 = f.zone_factor
-    w.advance()
+    f.step(True, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert f.zone_factor == pytest.approx(max(g.zone_factor_min, z1 * g.zone_shrink))
+    # far away: x zone_shrink per step, down to the minimum
+    for _ in range(500):
+        f.step(True, -45.0, -45.0, 5.0, 5.0, 0.8)
+    assert f.zone_factor == pytest.approx(g.zone_factor_min)
 
 
 def test_interest_fades_over_the_trial():

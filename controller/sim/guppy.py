@@ -195,6 +195,7 @@ class SimulatedGuppy:
         self._zone_r = traits.zone_radius_cm
         self._z0 = g.zone_factor_initial
         self._zmin, self._zmax = g.zone_factor_min, g.zone_factor_max
+        self._intrusion = g.zone_intrusion_speed_cm_s
         self._grow, self._shrink = traits.zone_grow, g.zone_shrink
         self._tol = traits.tolerance_cm_s
         self._threat_range = g.threat_range_cm
@@ -270,9 +271,11 @@ class SimulatedGuppy:
             dx = x - rx
             dy = y - ry
             dist = math.sqrt(dx * dx + dy * dy) + 1e-9
+            u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
             z = self.zone_factor
             in_zone = dist < self._zone_r * z
-            if in_zone:
+            if in_zone and u > self._intrusion:
+                # intruded upon: the robot is inside the zone and coming closer
                 z *= self._grow
                 if z > self._zmax:
                     z = self._zmax
@@ -284,7 +287,6 @@ class SimulatedGuppy:
             if self._refr_left > 0.0:
                 self._refr_left -= dt
             elif dist < self._threat_range:
-                u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
                 if u > 0.0:
                     directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
                     hz = escape_hazard_per_s(self._esc_rate, self._zone_rate, 1.0 - dist / self._threat_range,
