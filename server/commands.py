@@ -85,10 +85,11 @@ def run_serve(args: argparse.Namespace) -> int:
                          viewer=False if args.no_viewer else None, viewer_port=args.viewer_port)
     load_config(settings.config_path)  # a bad configuration is a one-line error before anything starts
     app = create_app(settings)
-    print(f"tankside: serving on http://{_url_host(settings.host)}:{settings.port} "
-          f"(tank {settings.tank}, sim speed {settings.sim_speed:g}, data {settings.data_dir})", file=sys.stderr)
     sock = listening_socket(settings.host, settings.port)
-    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=args.log_level,
+    port = sock.getsockname()[1]  # (--port 0: any free port)
+    print(f"tankside: serving on http://{_url_host(settings.host)}:{port} "
+          f"(tank {settings.tank}, sim speed {settings.sim_speed:g}, data {settings.data_dir})", file=sys.stderr)
+    config = uvicorn.Config(app, host=settings.host, port=port, log_level=args.log_level,
                             ws="websockets-sansio")
     uvicorn.Server(config).run(sockets=[sock])
     return 0
