@@ -38,6 +38,9 @@ def test_reads_are_open(guarded):
     assert httpx.get(guarded.url + "/api/health").json()["auth"] is True
     assert httpx.get(guarded.url + "/api/fish").status_code == 200
     assert httpx.get(guarded.url + "/api/live").status_code == 200
+    paths = httpx.get(guarded.url + "/openapi.json").json()["paths"]
+    assert {"/api/fish", "/api/experiments/{experiment_id}/trials/batch", "/api/trials/{trial_id}/events",
+            "/api/trials/{trial_id}/track", "/api/live", "/api/health"} <= set(paths)
 
 
 @pytest.mark.parametrize("header", [None, "Bearer wrong-token-xyz", TOKEN, f"Basic {TOKEN}"])
