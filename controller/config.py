@@ -175,6 +175,7 @@ class GuppyConfig(_Section):
 
     # burst-and-coast swimming (Calovi et al. 2018; speeds calibrated on data/live-pairs)
     body_length_cm: float = Field(3.0, gt=0)
+    body_width_ratio: float = Field(0.17, gt=0, lt=1, description="body width / length (passing the door)")
     body_length_sd_cm: float = Field(0.3, ge=0)
     kick_tau_min_s: float = Field(0.2, gt=0)
     kick_tau_mean_s: float = Field(0.525, gt=0)
@@ -256,6 +257,8 @@ class GuppyConfig(_Section):
     escape_heading_sd_rad: float = Field(0.4, ge=0)
     escape_turn_s: float = Field(0.08, gt=0)
     escape_refractory_s: float = Field(1.0, ge=0)
+    flee_duration_s: float = Field(4.0, ge=0, description="after an escape, keep kicking away from the robot this long")
+    flee_speed_cm_s: float = Field(15.0, ge=0, description="kick speed while fleeing")
     wariness_gain: float = Field(0.25, ge=0, le=1, description="added (times 1 - w) at each escape")
     wariness_decay_s: float = Field(180.0, gt=0)
     wariness_sensitisation: float = Field(2.0, ge=0, description="escape hazard x (1 + this * w)")

@@ -1,13 +1,15 @@
 """The simulated guppy (SPEC 11): burst-and-coast swimming, walls, start box, replica, avoidance, groups.
 
 Every control step (cheap, plain floats): the speed coasts down (exp(-dt / coast_decay_s)), the heading turns
-by the current kick's spread turn plus a small jitter, the fish moves, and walls and the start box stop it.
-The robot's approach feeds the personal zone (gym-guppy: x zone_grow per step inside, x zone_shrink outside)
-and an escape hazard. At a kick (every tau s, Calovi et al. 2018) the heavier work is done: the heading
-change = wall term + noise + fish-fish attraction and alignment + attraction to and alignment with the
-replica (weighted by the fish's current interest) + the door term while leaving the box; and the kick speed.
+by the current kick's spread turn, the body axis wobbles about it (the reported heading), the fish moves, and
+walls and the start box stop it. The robot's approach feeds the personal zone (gym-guppy: x zone_grow per
+step while the robot is inside and coming closer, x zone_shrink otherwise) and an escape hazard. At a kick
+(every tau s, Calovi et al. 2018) the heavier work is done: pauses, the heading change = wall term + noise +
+thigmotaxis + fish-fish attraction and alignment + the replica terms + the door term while leaving the box,
+and the kick speed (with speed matching in groups, catching up while following, swimming off while keeping
+away). The full description with every parameter's source: docs/guppy-model.md.
 
-Formulas (all gains in cfg.guppy, sources in docs/guppy-model.md):
+Formulas (gains in cfg.guppy):
 
 - kick duration  tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2)                    (Calovi 2018)
 - wall term      gamma_w * exp(-(r_w / l_w)^2) * sin(theta_w) * (1 + eps_w cos 2 theta_w), summed over the
@@ -15,8 +17,9 @@ Formulas (all gains in cfg.guppy, sources in docs/guppy-model.md):
 - noise          gamma_R * (1 - alpha * f_w(r_w,min)) * N(0, 1)                            (Calovi 2018)
 - attraction     gamma_a * (d - d0) / d0 / (1 + (d / l_a)^2) * sin(psi)     psi = bearing of the other fish
 - alignment      gamma_al * exp(-(d / l_al)^2) * sin(phi_j - phi)
-- replica        the same two forms towards the robot, times interest_now, equilibrium distance
-                 max(follow_distance, personal zone radius); the kick speed rises to catch up.
+- replica        the same two forms towards the robot: full strength in a following bout (which starts at
+                 a rate x interest_now and ends at a rate x (1 - interest_now)), otherwise a weak pull from
+                 afar and a push away inside follow_distance + keep_away * (1 - interest_now)
 - interest_now   interest0 * (floor + (1 - floor) exp(-t_free / habituation_s)) * (1 - wariness)
 - escape hazard  rate * closeness^2 * max(0, u - tolerance) / speed_scale * directness^k * (z / z0)
                  * (1 + sens * wariness)  + zone_rate * directness (robot inside the personal zone)
@@ -206,6 +209,8 @@ class SimulatedGuppy:
         self._esc_sd = g.escape_heading_sd_rad
         self._esc_steps = max(1, int(round(g.escape_turn_s / dt)))
         self._refractory = g.escape_refractory_s
+        self._flee_s = g.flee_duration_s
+        self._flee_speed = g.flee_speed_cm_s
         self._w_gain = g.wariness_gain
         self._w_decay = math.exp(-dt / g.wariness_decay_s)
         self._w_sens = g.wariness_sensitisation
@@ -213,10 +218,12 @@ class SimulatedGuppy:
         self._bcx, self._bcy = tank.box_corner
         self._bsx, self._bsy = tank.sx, tank.sy
         self._leg = tank.box_leg_cm
-        self._door_half = 0.5 * tank.door_width_cm - 0.25  # a guppy is about 0.5 cm wide
+        # the fish's centre must pass the door posts by half its body width
+        self._door_half = 0.5 * tank.door_width_cm - 0.5 * g.body_width_ratio * traits.body_length_cm
         self._door_x, self._door_y = tank.door
         nx, ny = tank.door_normal
-        self._exit_x, self._exit_y = self._door_x + 3.0 * nx, self._door_y + 3.0 * ny
+        out = traits.body_length_cm  # a leaving fish aims one body length beyond the door (SPEC 2)
+        self._exit_x, self._exit_y = self._door_x + out * nx, self._door_y + out * ny
         self._emerge_rate = g.emergence_rate_per_s * traits.emergence_drive
         self._emerge_pull = g.emergence_replica_pull
         self._emerge_range = g.emergence_replica_range_cm
@@ -246,6 +253,7 @@ class SimulatedGuppy:
         self._turn_per_step = 0.0
         self._kick_left = self._d.uniform() * self._tau_mean
         self._refr_left = 0.0
+        self._flee_until = -1.0
         self._exiting_until = -1.0
         self._last_kick_t = 0.0
 
@@ -256,6 +264,19 @@ class SimulatedGuppy:
             return 0.0
         fade = self._floor + (1.0 - self._floor) * math.exp(-(self.t_s - self.free_since_s) / self._hab)
         return self._interest0 * fade * (1.0 - self.wariness)
+
+    def exit_hazard_per_s(self, has_robot: bool, rx: float, ry: float) -> float:
+        """Rate (1/s) of deciding to leave the open box: emergence_rate * drive * (lid_urge once the lid is
+        off) * (1 + pull * interest0 * exp(-(d_replica_door / range)^2)); 0 while the door is closed."""
+        box = self._box
+        if not (box.box_present and box.door_open and self.in_box):
+            return 0.0
+        rate = self._emerge_rate * (1.0 if box.lid_present else self._lid_urge)
+        if has_robot:
+            ddx, ddy = rx - self._door_x, ry - self._door_y
+            near = math.exp(-(ddx * ddx + ddy * ddy) / (self._emerge_range * self._emerge_range))
+            rate *= 1.0 + self._emerge_pull * self._interest0 * near
+        return rate
 
     @property
     def zone_radius_cm(self) -> float:
@@ -376,6 +397,7 @@ class SimulatedGuppy:
         self.speed_cm_s = self._v_esc * math.exp(0.2 * d.normal())
         self._kick_left = kick_duration_s(self._tau_min, self._tau_mean, d.uniform(), d.uniform())
         self._refr_left = self._refractory
+        self._flee_until = self.t_s + self._flee_s
         self.wariness += self._w_gain * (1.0 - self.wariness)
         self.resting = False
         self.following = False
@@ -485,6 +507,13 @@ class SimulatedGuppy:
             v0 *= max(0.2, 1.0 + self._speed_match * boost)
         box = self._box
         inside = self.in_box and box.box_present
+        # fleeing: for a while after an escape the fish keeps swimming fast away from the robot
+        if has_robot and t < self._flee_until:
+            away = math.atan2(y - ry, x - rx)
+            turn = 0.5 * turn + 0.5 * wrap(away - h)
+            vf = self._flee_speed * math.exp(self._v_kick_sd * d.normal())
+            if vf > v0:
+                v0 = vf
         # the replica: following bouts start (rate x interest) and end (rate x (1 - interest)); while
         # following, the full attraction and alignment and a catch-up kick speed; otherwise a weak pull
         if has_robot and not inside:
@@ -536,13 +565,7 @@ class SimulatedGuppy:
                 if v0 < self._v_kick:
                     v0 = self._v_kick
                 self.resting = False
-            else:
-                rate = self._emerge_rate * (1.0 if box.lid_present else self._lid_urge)
-                if has_robot:
-                    ddx, ddy = rx - self._door_x, ry - self._door_y
-                    near = math.exp(-(ddx * ddx + ddy * ddy) / (self._emerge_range * self._emerge_range))
-                    rate *= 1.0 + self._emerge_pull * self._interest0 * near
-                if d.uniform() < rate * (t - self._last_kick_t):
+            elif d.uniform() < self.exit_hazard_per_s(has_robot, rx, ry) * (t - self._last_kick_t):
                     self._exiting_until = t + self._patience
         self._last_kick_t = t
         if turn > _PI:
