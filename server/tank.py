@@ -216,8 +216,8 @@ class TankService:
         self._lock = threading.Lock()
         self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
         # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
-        threading.Thread(target=_start_fork_server, daemon=True, name="tankside-forkserver").start()
         self._min_publish_s = 0.9 / settings.telemetry_hz
+        threading.Thread(target=_start_fork_server, daemon=True, name="tankside-forkserver").start()
 
     # -- helpers -------------------------------------------------------------------------------------
     def _to_loop(self, fn, *args) -> None:
