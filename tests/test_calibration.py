@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 LIVE_PAIRS = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "live-pairs"
-SEEDS = range(4)
+SEEDS = range(8)  # pool at least 8 simulated pairs: the real pairs differ a lot from one another
 
 
 def cli(*args):
