@@ -108,7 +108,7 @@ class TrialRun:
             robot_name=robot_name,
             dt_s=self.dt_s,
             attrs=attrs,
-            truth=True,
+            truth=getattr(world, "provides_truth", True),
         )
         self.events: list[Event] = []
         self.pending_prompts: list[str] = []
@@ -244,8 +244,6 @@ class TrialRun:
         if behaviour is None:
             phase, target, cap = Phase.STOPPED, None, 0.0
             carefulness = avoidance = follow = math.nan
-            if stage == Stage.ENDED:
-                pass
         else:
             if stage == Stage.TRIAL:
                 d = behaviour.step(fish0, obs.robot, t)

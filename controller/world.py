@@ -45,6 +45,7 @@ class World(Protocol):
     dt_s: float
     n_fish: int
     has_robot: bool
+    provides_truth: bool  # optional, default True: observations carry true poses (recorded under /tankside/truth)
 
     def observe(self) -> Observation:
         """The poses at the current step."""

@@ -168,6 +168,7 @@ def test_trial_from_a_video_file(cfg, video, robot_socket, tmp_path):
     # the track file reads back and analyses to the same numbers; it tells where it came from
     tr = read_track(out)
     assert tr.n_steps == len(recs)
+    assert tr.truth is None  # a real tank knows only what the camera sees
     again = summarise(tr, cfg)
     assert again["left_start_box_s"] == summary["left_start_box_s"]
     assert tr.params["world"] == "real" and tr.params["camera"] == str(path)
@@ -474,3 +475,4 @@ def test_reconnecting_camera_comes_back_with_a_continuous_clock(cfg):
         rc.close()
         em.close()
     assert rc.status == "ended" and rc.read() is None
+

@@ -86,6 +86,8 @@ class RealTankWorld:
     the trial built by :func:`controller.hardware.trial.real_trial` records them with its own.
     """
 
+    provides_truth = False  # a real tank knows only what the camera sees: no /tankside/truth in its tracks
+
     def __init__(
         self,
         cfg: TanksideConfig,
