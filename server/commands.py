@@ -14,12 +14,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     _service_options(p)
     p.add_argument("--host", help="address to listen on (default 127.0.0.1; any other needs --token)")
     p.add_argument("--port", type=int, help="port (default 8000)")
-    p.add_argument("--tank", help="sim (default) or sim-manual (prompts wait for the API, as on a real tank)")
+    p.add_argument("--tank", help="sim (default), sim-manual (prompts wait for the API, as on a real tank) or real")
     p.add_argument("--sim-speed", type=float, metavar="X", help="simulated trials run X times real time")
     p.add_argument("--token", help="bearer token every changing request must carry (or TANKSIDE_TOKEN)")
     p.add_argument("--telemetry-hz", type=float, metavar="HZ",
                    help="live telemetry messages per second of wall time, at most (default 25)")
     add_config_option(p)
+    # the real tank (--tank real; controller.hardware, docs/hardware.md)
+    p.add_argument("--camera", metavar="SOURCE", help="real tank: camera device index (0, 1 ...), video file or stream URL")
+    p.add_argument("--tank-corners", metavar="X,Y;X,Y;X,Y;X,Y",
+                   help="real tank: the tank's corners in px, clockwise from the top-left of the image")
+    p.add_argument("--robot-udp", metavar="HOST:PORT", help="real tank: the robot's UDP address")
+    p.add_argument("--background", metavar="IMAGE", help="real tank: image of the empty tank (default: median of start-up frames)")
     # the 3-D viewer (server/viewer.py, helper "web")
     p.add_argument("--viewer-port", type=int, metavar="PORT", help="port of the 3-D view (default 8081; 0: any free port)")
     p.add_argument("--no-viewer", action="store_true", help="do not serve the 3-D view (the panel works without it)")
@@ -82,13 +88,17 @@ def run_serve(args: argparse.Namespace) -> int:
 
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
                          token=args.token, config_path=args.config, telemetry_hz=args.telemetry_hz,
-                         viewer=False if args.no_viewer else None, viewer_port=args.viewer_port)
+                         viewer=False if args.no_viewer else None, viewer_port=args.viewer_port,
+                         camera=args.camera, tank_corners=args.tank_corners, robot_udp=args.robot_udp,
+                         background=args.background)
     load_config(settings.config_path)  # a bad configuration is a one-line error before anything starts
     app = create_app(settings)
     sock = listening_socket(settings.host, settings.port)
     port = sock.getsockname()[1]  # (--port 0: any free port)
-    print(f"tankside: serving on http://{_url_host(settings.host)}:{port} "
-          f"(tank {settings.tank}, sim speed {settings.sim_speed:g}, data {settings.data_dir})", file=sys.stderr)
+    tank = (f"tank real: camera {settings.camera}, robot {settings.robot_udp}" if settings.tank == "real"
+            else f"tank {settings.tank}, sim speed {settings.sim_speed:g}")
+    print(f"tankside: serving on http://{_url_host(settings.host)}:{port} ({tank}, data {settings.data_dir})",
+          file=sys.stderr)
     config = uvicorn.Config(app, host=settings.host, port=port, log_level=args.log_level,
                             ws="websockets-sansio")
     uvicorn.Server(config).run(sockets=[sock])

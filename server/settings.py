@@ -5,7 +5,8 @@ the service loads from ``config_path`` for every trial. Settings come from ``tan
 when the app is started by another ASGI runner (``uvicorn server.app:create_app --factory``), from the
 environment variables ``TANKSIDE_HOST``, ``TANKSIDE_PORT``, ``TANKSIDE_DB``, ``TANKSIDE_DATA``,
 ``TANKSIDE_TANK``, ``TANKSIDE_SIM_SPEED``, ``TANKSIDE_TOKEN``, ``TANKSIDE_CONFIG``, ``TANKSIDE_WEB`` and
-``TANKSIDE_TELEMETRY_HZ``.
+``TANKSIDE_TELEMETRY_HZ``; for the real tank ``TANKSIDE_CAMERA``, ``TANKSIDE_TANK_CORNERS``,
+``TANKSIDE_ROBOT_UDP`` and ``TANKSIDE_BACKGROUND``.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 # Tanks the service can drive. "sim": the simulated tank, prompts acknowledged by the simulated
 # experimenter. "sim-manual": the simulated tank, but prompts wait for POST /api/trials/{id}/events,
-# exactly as on a real tank (whose camera and robot link are not part of the service yet).
-TANKS = ("sim", "sim-manual")
+# exactly as on a real tank. "real": the real tank (controller.hardware: camera, tracker, UDP robot link),
+# prompts wait for the API.
+TANKS = ("sim", "sim-manual", "real")
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 DEFAULT_DATA_DIR = "tankside-data"
@@ -48,6 +50,11 @@ class ServiceConfig(BaseModel):
     # -- the 3-D viewer (server/viewer.py, helper "web") --
     viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) on its own port")
     viewer_port: int = Field(8081, ge=0, le=65535, description="the 3-D viewer's port (0: any free port)")
+    # -- the real tank (tank "real"; controller.hardware, docs/hardware.md) --
+    camera: str | None = Field(None, description="camera: device index (0, 1 ...), video file or stream URL")
+    tank_corners: str | None = Field(None, description="tank corners in px, 'x,y;x,y;x,y;x,y' clockwise from top-left")
+    robot_udp: str | None = Field(None, description="the robot's UDP address 'host:port'")
+    background: Path | None = Field(None, description="image of the empty tank (default: median of start-up frames)")
 
     # -- derived ---------------------------------------------------------------------------------------
     @property
@@ -69,10 +76,7 @@ class ServiceConfig(BaseModel):
     def check(self) -> "ServiceConfig":
         """Refuse settings that are unsafe or unusable (raises SettingsError with one line)."""
         if self.tank not in TANKS:
-            raise SettingsError(
-                f"tank {self.tank!r} is not available; choose one of {', '.join(TANKS)} "
-                "(the real tank's camera and robot link are not part of the service yet)"
-            )
+            raise SettingsError(f"tank {self.tank!r} is not available; choose one of {', '.join(TANKS)}")
         if self.host not in LOOPBACK_HOSTS and not self.token:
             raise SettingsError(
                 f"refusing to listen on {self.host}: another address than 127.0.0.1 needs a token "
@@ -82,7 +86,45 @@ class ServiceConfig(BaseModel):
             raise SettingsError("the token must have at least 8 characters")
         if self.config_path is not None and not Path(self.config_path).is_file():
             raise SettingsError(f"configuration file not found: {self.config_path}")
+        if self.tank == "real":
+            self._check_real_tank()
         return self
+
+    def _check_real_tank(self) -> None:
+        """The real tank's set-up, checked without opening the camera (it is opened for each trial)."""
+        from controller.hardware.robot_udp import AddressError, parse_address, resolve
+        from controller.tracking.calibration import Calibration, CalibrationError
+
+        missing = [f"{opt} ({env})" for opt, env, v in (
+            ("--camera", "TANKSIDE_CAMERA", self.camera),
+            ("--tank-corners", "TANKSIDE_TANK_CORNERS", self.tank_corners),
+            ("--robot-udp", "TANKSIDE_ROBOT_UDP", self.robot_udp)) if not v]
+        if missing:
+            raise SettingsError(
+                "the real tank needs " + ", ".join(missing) + ": the camera (device index, video file or "
+                "stream URL), the tank corners 'x,y;x,y;x,y;x,y' in px clockwise from the top-left, and "
+                "the robot's host:port (docs/hardware.md)"
+            )
+        cam = self.camera.strip()
+        if not (cam.isdigit() or "://" in cam or Path(cam).is_file()):
+            raise SettingsError(f"--camera {cam!r}: not a device index (0, 1 ...), an existing video file or a "
+                                "stream URL (rtsp://..., http://...)")
+        try:
+            Calibration.from_text(self.tank_corners)
+        except CalibrationError as err:
+            msg = str(err)
+            raise SettingsError(msg if msg.startswith("--tank-corners") else f"--tank-corners: {msg}") from None
+        try:
+            resolve(*parse_address(self.robot_udp, option="--robot-udp"), option="--robot-udp")
+        except AddressError as err:
+            raise SettingsError(str(err)) from None
+        if self.background is not None:
+            from controller.hardware.world import HardwareError, load_background
+
+            try:
+                load_background(self.background)
+            except HardwareError as err:
+                raise SettingsError(f"--background: {err}") from None
 
     # -- sources ---------------------------------------------------------------------------------------
     @classmethod
@@ -112,6 +154,10 @@ class ServiceConfig(BaseModel):
             "telemetry_hz": "TANKSIDE_TELEMETRY_HZ",
             "viewer": "TANKSIDE_VIEWER",
             "viewer_port": "TANKSIDE_VIEWER_PORT",
+            "camera": "TANKSIDE_CAMERA",
+            "tank_corners": "TANKSIDE_TANK_CORNERS",
+            "robot_udp": "TANKSIDE_ROBOT_UDP",
+            "background": "TANKSIDE_BACKGROUND",
         }
         return cls.build(**{k: env.get(v) or None for k, v in names.items()})
 

@@ -9,6 +9,9 @@ thread. So neither a slow WebSocket client nor a slow request can delay a contro
 - tank ``sim``: the simulated tank; the simulated experimenter acknowledges the prompts by itself.
 - tank ``sim-manual``: the simulated tank, but prompts wait for POST /api/trials/{id}/events, as on a
   real tank.
+- tank ``real``: the real tank (controller.hardware.real_trial: camera, tracker, UDP robot link), in real
+  time; prompts wait for the API. The camera is opened by each trial's worker; a camera that does not
+  open refuses the start (409, the trial stays queued).
 
 When a trial ends its status, end reason and summary (SPEC 8) are stored with the track's path. At start
 (:meth:`TankService.recover`) a trial left ``running`` by a crash is marked ``interrupted``; its track
@@ -47,7 +50,7 @@ WAIT_FOR_WORKER_S = 60.0  # a start waits this long for the worker to have built
 TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may still be closing its track
 # Modules the fork server imports once, so that each trial's worker starts in milliseconds.
 WORKER_PRELOAD = ["controller.loop", "controller.pacing", "controller.sim.world", "controller.behaviour",
-                  "controller.tracks", "controller.analysis.summary", "server.worker"]
+                  "controller.tracks", "controller.analysis.summary", "controller.hardware.trial", "server.worker"]
 try:
     _mp = multiprocessing.get_context("forkserver")
     _mp.set_forkserver_preload(WORKER_PRELOAD)
@@ -205,7 +208,7 @@ class TankService:
         self.loop = loop
         self.data_dir = Path(settings.data_dir)
         self.manual = settings.tank != "sim"
-        self.speed = settings.sim_speed
+        self.speed = 1.0 if settings.tank == "real" else settings.sim_speed  # the real tank: real time
         self.geometry = geometry(cfg)
         self.viewer_url: str | None = None
         self.active: ActiveTrial | None = None
@@ -295,12 +298,13 @@ class TankService:
                 if path.exists():  # left by a start that failed before it was stored
                     path.unlink()
                 active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg)
-                self._spawn(active, {
+                self._spawn_or_conflict(active, {
                     "cfg": config_to_dict(cfg), "mode": trial.mode, "seed": trial.seed,
                     "track_path": str(path), "manual": self.manual, "speed": self.speed,
                     "min_publish_s": self._min_publish_s, "trial_id": trial.id,
                     "attrs": {"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
                               "tank": self.settings.tank},
+                    "real": self._real_tank_job(),
                 })
                 try:
                     trial.status = "running"
@@ -319,6 +323,22 @@ class TankService:
                 threading.Thread(target=self._read_worker, args=(active,), daemon=True,
                                  name=f"tankside-reader-{trial.id}").start()
                 self._publish_trial(s, trial)
+
+    def _real_tank_job(self) -> dict | None:
+        """The real tank's set-up for the worker (controller.hardware.real_trial), None on a simulated tank."""
+        st = self.settings
+        if st.tank != "real":
+            return None
+        return {"camera": st.camera, "tank_corners": st.tank_corners, "robot_udp": st.robot_udp,
+                "background": None if st.background is None else str(Path(st.background).resolve())}
+
+    def _spawn_or_conflict(self, active: ActiveTrial, job: dict) -> None:
+        """_spawn; a trial that could not be built (a camera that does not open ...) is a Conflict (409)
+        naming the reason, and the trial stays queued."""
+        try:
+            self._spawn(active, job)
+        except RuntimeError as err:
+            raise Conflict(str(err)) from None
 
     def _spawn(self, active: ActiveTrial, job: dict) -> None:
         """Start the trial's worker and wait until it has built the trial (or failed to)."""
@@ -381,7 +401,7 @@ class TankService:
         if not self.manual:
             raise Conflict(
                 "on the simulated tank ('sim') the simulated experimenter acknowledges the prompts; "
-                "run the service with --tank sim-manual to acknowledge them through the API"
+                "run the service with --tank sim-manual (or real) to acknowledge them through the API"
             )
         pending = list(active.pending_prompts)
         if kind not in pending:

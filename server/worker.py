@@ -43,13 +43,53 @@ def _xy(p) -> list | None:
     return None if p is None else [round(p.x_cm, 2), round(p.y_cm, 2)]
 
 
-def run_trial_worker(conn, job: dict) -> None:
-    """The child process's main function. ``job``: cfg (dict), mode, seed, track_path, manual, speed,
-    min_publish_s, trial_id, attrs."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the service, which stops the trial
+def telemetry_message(rec, trial_id: int, mode: str) -> dict:
+    """The live telemetry message of one step record (sent to the service, JSON-encoded there once)."""
+    target = rec.target_cm
+    return {
+        "type": "telemetry",
+        "trial_id": trial_id,
+        "step": rec.step,
+        "t_s": round(rec.t_s, 4),
+        "trial_time_s": finite(rec.trial_time_s),
+        "stage": STAGE_NAMES[rec.stage],
+        "phase": PHASE_NAMES[rec.phase],
+        "mode": mode,
+        "fish": [_pose(p) for p in rec.fish],
+        "robot": _pose(rec.robot),
+        "target_cm": None if target is None else [round(target[0], 3), round(target[1], 3)],
+        "carefulness": finite(rec.carefulness),
+        "avoidance_score": finite(rec.avoidance_score),
+        "follow_score": finite(rec.follow_score),
+        "quality": finite(rec.quality),
+    }
+
+
+def build_trial(job: dict):
+    """The TrialRun of a job: the simulated tank, or the real one (``job["real"]``: camera, tank_corners,
+    robot_udp, background; controller.hardware.real_trial). Prompts wait for acknowledgements when
+    ``job["manual"]``."""
     from controller.config import config_from_dict
     from controller.experimenter import ManualExperimenter
+
+    cfg = config_from_dict(job["cfg"])
+    experimenter = ManualExperimenter() if job["manual"] else None
+    real = job.get("real")
+    if real:
+        from controller.hardware import real_trial
+
+        return real_trial(cfg, job["mode"], job["seed"], job["track_path"], camera=real["camera"],
+                          tank_corners=real["tank_corners"], robot_udp=real["robot_udp"],
+                          experimenter=experimenter or ManualExperimenter(), background=real["background"])
     from controller.loop import simulated_trial
+
+    return simulated_trial(cfg, job["mode"], job["seed"], job["track_path"], experimenter=experimenter)
+
+
+def run_trial_worker(conn, job: dict) -> None:
+    """The child process's main function. ``job``: cfg (dict), mode, seed, track_path, manual, speed,
+    min_publish_s, trial_id, attrs, real (None on a simulated tank)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the service, which stops the trial
     from controller.pacing import PacedRunner
 
     lock = threading.Lock()
@@ -62,11 +102,13 @@ def run_trial_worker(conn, job: dict) -> None:
                 pass
 
     try:
-        cfg = config_from_dict(job["cfg"])
-        run = simulated_trial(cfg, job["mode"], job["seed"], job["track_path"],
-                              experimenter=ManualExperimenter() if job["manual"] else None)
+        run = build_trial(job)
         for k, v in job["attrs"].items():
             run.writer.set_attr(k, v)
+    except ValueError as err:  # a bad set-up (controller.hardware.HardwareError ...): its one-line message
+        send(("error", str(err).strip() or traceback.format_exc()))
+        conn.close()
+        return
     except Exception:
         send(("error", traceback.format_exc()))
         conn.close()
@@ -97,24 +139,7 @@ def run_trial_worker(conn, job: dict) -> None:
         now = time.perf_counter()
         if now >= state["next_publish"] or ended:
             state["next_publish"] = now + min_publish_s
-            target = rec.target_cm
-            send(("tel", {
-                "type": "telemetry",
-                "trial_id": trial_id,
-                "step": rec.step,
-                "t_s": round(t, 4),
-                "trial_time_s": finite(rec.trial_time_s),
-                "stage": STAGE_NAMES[rec.stage],
-                "phase": PHASE_NAMES[rec.phase],
-                "mode": mode,
-                "fish": [_pose(p) for p in rec.fish],
-                "robot": _pose(rec.robot),
-                "target_cm": None if target is None else [round(target[0], 3), round(target[1], 3)],
-                "carefulness": finite(rec.carefulness),
-                "avoidance_score": finite(rec.avoidance_score),
-                "follow_score": finite(rec.follow_score),
-                "quality": finite(rec.quality),
-            }))
+            send(("tel", telemetry_message(rec, trial_id, mode)))
         if now >= state["next_steps"]:
             flush_steps(now)
 

@@ -8,7 +8,7 @@ from controller.cli import main
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--tank", "real"], "tank 'real' is not available"),
+    (["--tank", "moon"], "tank 'moon' is not available"),
     (["--host", "10.0.0.7"], "refusing to listen on 10.0.0.7"),
     (["--host", "0.0.0.0", "--token", "short"], "at least 8 characters"),
     (["--sim-speed", "0"], "bad setting sim_speed"),
