@@ -224,3 +224,57 @@ def test_fish_stays_in_the_closed_box():
         for _ in range(int(30 / DT)):
             w.advance()
             assert tank.box_depth(w.fish[0].x_cm, w.fish[0].y_cm) > 0.0
+
+
+# -- bodies do not overlap ----------------------------------------------------------------------------
+def test_axis_gap_by_hand():
+    from controller.sim.guppy import axis_gap_cm
+
+    # side by side: A along x at (0, 0), B along x at (0, 1), half lengths 1 -> 1 cm apart, B -> A is (0, -1)
+    g, ex, ey = axis_gap_cm(0, 0, 1, 0, 1, 0, 1, 1, 0, 1)
+    assert g == pytest.approx(1.0) and (ex, ey) == pytest.approx((0.0, -1.0))
+    # end to side: A's tip (1, 0), B along y at (3, 0): 2 cm, from B towards A (-1, 0)
+    g, ex, ey = axis_gap_cm(0, 0, 1, 0, 1, 3, 0, 0, 1, 1)
+    assert g == pytest.approx(2.0) and (ex, ey) == pytest.approx((-1.0, 0.0))
+    # tip to tip, skewed: A from (-1, 0) to (1, 0), B at (2, 2) along 45 deg, half sqrt 2: its end (1, 1)
+    # lies 1 cm above A's tip (1, 0)
+    s = math.sqrt(0.5)
+    g, ex, ey = axis_gap_cm(0, 0, 1, 0, 1, 2, 2, s, s, math.sqrt(2))
+    assert g == pytest.approx(1.0) and (ex, ey) == pytest.approx((0.0, -1.0))
+    # crossing at the centres: 0
+    assert axis_gap_cm(0, 0, 1, 0, 1, 0, 0, 0, 1, 1)[0] == 0.0
+
+
+def test_repulsion_turn_by_hand():
+    from controller.sim.guppy import repulsion_turn_rad
+
+    # gamma 0.6, range 3, body at 1.5 cm on the left (psi = +90 deg): -0.6 * (1 - 0.5) * 1 = -0.3 (turn right)
+    assert repulsion_turn_rad(0.6, 3.0, 1.5, math.pi / 2) == pytest.approx(-0.3)
+    assert repulsion_turn_rad(0.6, 3.0, 3.5, math.pi / 2) == 0.0
+
+
+@pytest.mark.parametrize("in_box", [True, False])
+def test_bodies_at_most_touch(in_box):
+    """Three fish and the replica: the hard core keeps every pair of body axes (capsules) apart, also
+    crowded in the closed start box; the pushes never move a fish through the box's wall."""
+    from controller.sim.guppy import axis_gap_cm
+
+    w = SimulatedWorld(CFG, np.random.default_rng(3), n_fish=3, with_robot=True, fish_in_box=in_box)
+    tank = w.tank
+    worst = 0.0
+    for k in range(int(60 / DT)):
+        if not in_box:
+            w.command((20.0 * math.cos(k * 0.01), 20.0 * math.sin(k * 0.01)), 10.0)
+        w.advance()
+        f = w.fish
+        for i in range(3):
+            a = f[i]
+            if in_box:
+                assert tank.box_depth(a.x_cm, a.y_cm) > 0.0
+            for b in f[i + 1:]:
+                g = axis_gap_cm(a.x_cm, a.y_cm, math.cos(a.body_heading_rad), math.sin(a.body_heading_rad),
+                                a.core_half_cm, b.x_cm, b.y_cm, math.cos(b.body_heading_rad),
+                                math.sin(b.body_heading_rad), b.core_half_cm)[0]
+                worst = max(worst, a.core_radius_cm + b.core_radius_cm - g)
+    assert w.contacts > 0  # they did meet
+    assert worst < 0.25  # at most a brief, slight overlap (cm) where walls squeeze a crowd

@@ -72,6 +72,99 @@ def alignment_turn_rad(gamma: float, length_cm: float, d_cm: float, dphi_rad: fl
     return gamma * math.exp(-q * q) * math.sin(dphi_rad)
 
 
+def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: float) -> float:
+    """Soft body-body repulsion at a kick: -gamma * (1 - d / range) * sin(psi) for d < range, else 0.
+
+    psi = bearing of the other body relative to the heading; the fish turns away from a body beside it
+    (one straight ahead is left to the hard core, :func:`separate_bodies`)."""
+    if d_cm >= range_cm:
+        return 0.0
+    return -gamma * (1.0 - d_cm / range_cm) * math.sin(psi_rad)
+
+
+def axis_gap_cm(ax: float, ay: float, aux: float, auy: float, ah: float,
+                bx: float, by: float, bux: float, buy: float, bh: float) -> tuple[float, float, float]:
+    """Closest approach of two body axes (segments centre +- half length * unit direction).
+
+    Returns (distance, ex, ey): ex, ey the unit vector from B's closest point towards A's (any unit vector
+    when they cross). Clamped alternation of the two 1-D minimisations (Ericson 2005, 5.1.9)."""
+    rx, ry = ax - bx, ay - by
+    c = aux * bux + auy * buy
+    d1 = aux * rx + auy * ry
+    e1 = bux * rx + buy * ry
+    den = 1.0 - c * c
+    s = (c * e1 - d1) / den if den > 1e-9 else 0.0
+    s = ah if s > ah else (-ah if s < -ah else s)
+    t = e1 + s * c
+    if t > bh or t < -bh:
+        t = bh if t > bh else -bh
+        s = t * c - d1
+        s = ah if s > ah else (-ah if s < -ah else s)
+    gx = rx + s * aux - t * bux
+    gy = ry + s * auy - t * buy
+    g = math.sqrt(gx * gx + gy * gy)
+    if g < 1e-9:
+        # axes cross: part them sideways to A's axis
+        return 0.0, -auy, aux
+    return g, gx / g, gy / g
+
+
+def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, robot_core: tuple[float, float]) -> int:
+    """Hard core (SPEC 11 groups, docs/guppy-model.md): no two bodies overlap.
+
+    Each body is a capsule along its body axis (half length ``core_half_cm``, radius ``core_radius_cm``).
+    Overlapping fish are pushed apart along the line between their axes' closest points, half each; a fish
+    overlapping the replica is pushed by the whole overlap (the robot is not moved). Pushes respect the
+    walls and the start box (:meth:`SimulatedGuppy.nudge`). Only near pairs (centres closer than the two
+    half lengths plus radii) are evaluated. Returns the number of contacts resolved."""
+    n = len(fish)
+    contacts = 0
+    box_on = n > 0 and fish[0]._box.box_present
+    for i in range(n):
+        a = fish[i]
+        ar, ah = a.core_radius_cm, a.core_half_cm
+        for j in range(i + 1, n):
+            b = fish[j]
+            if box_on and a.in_box != b.in_box:
+                continue  # the box wall is between them
+            reach = ah + b.core_half_cm + ar + b.core_radius_cm
+            dx, dy = a.x_cm - b.x_cm, a.y_cm - b.y_cm
+            if dx > reach or dx < -reach or dy > reach or dy < -reach:
+                continue
+            ha, hb = a.body_heading_rad, b.body_heading_rad
+            g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), ah,
+                                    b.x_cm, b.y_cm, math.cos(hb), math.sin(hb), b.core_half_cm)
+            overlap = ar + b.core_radius_cm - g
+            if overlap > 0.0:
+                contacts += 1
+                half = 0.5 * overlap
+                moved_a = a.nudge(half * ex, half * ey)
+                moved_b = b.nudge(-half * ex, -half * ey)
+                if not moved_a:  # blocked by a wall: the other takes the whole push
+                    b.nudge(-half * ex, -half * ey)
+                elif not moved_b:
+                    a.nudge(half * ex, half * ey)
+    if robot_xyh is not None:
+        rx, ry, rh = robot_xyh
+        rr, rhl = robot_core
+        rux, ruy = math.cos(rh), math.sin(rh)
+        for a in fish:
+            if box_on and a.in_box:
+                continue
+            reach = a.core_half_cm + rhl + a.core_radius_cm + rr
+            dx, dy = a.x_cm - rx, a.y_cm - ry
+            if dx > reach or dx < -reach or dy > reach or dy < -reach:
+                continue
+            ha = a.body_heading_rad
+            g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), a.core_half_cm,
+                                    rx, ry, rux, ruy, rhl)
+            overlap = a.core_radius_cm + rr - g
+            if overlap > 0.0:
+                contacts += 1
+                a.nudge(overlap * ex, overlap * ey)
+    return contacts
+
+
 def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
                         tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
                         zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float) -> float:
@@ -179,11 +272,16 @@ class SimulatedGuppy:
         self._rest_contagion = g.rest_contagion
         self._rest_refractory = g.rest_refractory_s
         self.school: list[SimulatedGuppy] = [self]
+        # body-body contacts: hard core (a capsule along the body axis) and soft repulsion
+        self.core_radius_cm = 0.5 * g.contact_distance_cm * traits.body_length_cm / g.body_length_cm
+        self.core_half_cm = max(0.0, 0.5 * traits.body_length_cm - self.core_radius_cm)
+        self._rep_range = g.repulsion_range_cm
+        self._rep_gamma = g.repulsion_gamma
         # replica
         self._interest0 = traits.interest0
         self._hab = traits.habituation_s
         self._floor = g.interest_floor
-        self._rep_range = g.replica_range_cm
+        self._replica_range = g.replica_range_cm
         self._grep, self._garep = g.replica_attraction_gamma, g.replica_alignment_gamma
         self._follow_d = g.follow_distance_cm
         self._follow_gain = g.follow_gain_per_s
@@ -355,6 +453,29 @@ class SimulatedGuppy:
         self.x_cm, self.y_cm, self.heading_rad = nx, ny, h
         self.body_heading_rad = (h + self.wobble_rad + _PI) % _TWO_PI - _PI
 
+    def nudge(self, dx_cm: float, dy_cm: float) -> bool:
+        """Move by (dx, dy) after a body contact, within the walls and not through the start box's wall
+        (a push across it slides along it). False when a wall took most of the push."""
+        nx, ny = self.x_cm + dx_cm, self.y_cm + dy_cm
+        lx, ly = self._lim_x, self._lim_y
+        nx = lx if nx > lx else (-lx if nx < -lx else nx)
+        ny = ly if ny > ly else (-ly if ny < -ly else ny)
+        if self._box.box_present:
+            sx, sy = self._bsx, self._bsy
+            excess = (nx - self._bcx) * sx + (ny - self._bcy) * sy - self._leg  # u + v - leg, < 0 inside
+            if (excess < 0.0) != self.in_box:
+                # back onto this side of the hypotenuse along its normal (sx, sy) / sqrt 2
+                back = excess + (1e-6 if self.in_box else -1e-6)
+                nx -= 0.5 * back * sx
+                ny -= 0.5 * back * sy
+                nx = lx if nx > lx else (-lx if nx < -lx else nx)
+                ny = ly if ny > ly else (-ly if ny < -ly else ny)
+                if ((nx - self._bcx) * sx + (ny - self._bcy) * sy < self._leg) != self.in_box:
+                    return False
+        mx, my = nx - self.x_cm, ny - self.y_cm
+        self.x_cm, self.y_cm = nx, ny
+        return mx * mx + my * my > 0.25 * (dx_cm * dx_cm + dy_cm * dy_cm)
+
     def _box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
         sx, sy = self._bsx, self._bsy
         leg = self._leg
@@ -498,6 +619,8 @@ class SimulatedGuppy:
                 psi = math.atan2(oy, ox) - h
                 turn += attraction_turn_rad(self._ga, self._d0, self._la, dd, psi)
                 turn += alignment_turn_rad(self._gal, self._lal, dd, o.heading_rad - h)
+                if dd < self._rep_range:
+                    turn += repulsion_turn_rad(self._rep_gamma, self._rep_range, dd, psi)
                 q = (dd - self._d0) / self._la
                 boost += math.cos(psi) * (q if q < 1.0 else 1.0)
                 if self.resting and dd > self._wake_cm and not o.resting:
@@ -522,12 +645,14 @@ class SimulatedGuppy:
             dd = math.sqrt(ox * ox + oy * oy) + 1e-9
             elapsed = t - self._last_kick_t
             if self.following:
-                if dd > self._rep_range or d.uniform() < self._follow_stop * (1.0 - interest) * elapsed:
+                if dd > self._replica_range or d.uniform() < self._follow_stop * (1.0 - interest) * elapsed:
                     self.following = False
-            elif dd < self._rep_range and d.uniform() < self._follow_start * interest * elapsed:
+            elif dd < self._replica_range and d.uniform() < self._follow_start * interest * elapsed:
                 self.following = True
                 self.follow_bouts += 1
             if dd < self._rep_range:
+                turn += repulsion_turn_rad(self._rep_gamma, self._rep_range, dd, math.atan2(oy, ox) - h)
+            if dd < self._replica_range:
                 zone = self._zone_r * self.zone_factor
                 psi = math.atan2(oy, ox) - h
                 rv2 = rvx * rvx + rvy * rvy
@@ -547,9 +672,9 @@ class SimulatedGuppy:
                             self.resting = False
                     else:
                         gain = self._idle_gain * interest
-                turn += gain * attraction_turn_rad(self._grep, d0, self._rep_range, dd, psi)
+                turn += gain * attraction_turn_rad(self._grep, d0, self._replica_range, dd, psi)
                 if rv2 > 1.0:
-                    turn += gain * alignment_turn_rad(self._garep, self._rep_range, dd, r_heading - h)
+                    turn += gain * alignment_turn_rad(self._garep, self._replica_range, dd, r_heading - h)
                 if self.following and dd > d0 and math.cos(psi) > 0.0:
                     catch = self._follow_gain * (dd - d0) + math.sqrt(rv2)
                     if catch > self._follow_vmax:

@@ -18,7 +18,7 @@ import numpy as np
 from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
 from controller.robot.simulated import SimulatedRobot
-from controller.sim.guppy import BoxState, Draws, SimulatedGuppy
+from controller.sim.guppy import BoxState, Draws, SimulatedGuppy, separate_bodies
 from controller.sim.population import GuppyTraits, draw_population
 from controller.world import Observation, Pose
 
@@ -46,8 +46,14 @@ class SimulatedWorld:
             raise ValueError("traits must have one entry per fish")
         draws = Draws(rng)
         self.fish: list[SimulatedGuppy] = []
+        placed: list[tuple[float, float, float]] = []
         for tr in self.traits:
-            x, y = self._start_position(rng, fish_in_box, tr.body_length_cm)
+            # bodies do not overlap: a start position within a body length of another fish is drawn again
+            for _ in range(50):
+                x, y = self._start_position(rng, fish_in_box, tr.body_length_cm)
+                if all(math.hypot(x - px, y - py) >= 0.5 * (tr.body_length_cm + pl) for px, py, pl in placed):
+                    break
+            placed.append((x, y, tr.body_length_cm))
             h = float(rng.uniform(-math.pi, math.pi))
             self.fish.append(SimulatedGuppy(cfg, tr, draws, self.tank, self._box, x, y, h, in_box=fish_in_box))
         for f in self.fish:
@@ -64,6 +70,12 @@ class SimulatedWorld:
             if robot_start is not None:
                 x, y, h = robot_start
             self.robot = SimulatedRobot(cfg, self.tank, x, y, h)
+        g = cfg.guppy
+        r_core = 0.5 * g.contact_distance_cm * cfg.robot.body_length_cm / g.body_length_cm
+        self._robot_core = (r_core, max(0.0, 0.5 * cfg.robot.body_length_cm - r_core))
+        self._contacts = self.n_fish > 1 or (self.has_robot and self.n_fish > 0)
+        self.contacts = 0  # body-body contacts resolved by the hard core so far
+        self._contact_passes = 8
         self._rx_prev = self.robot.x_cm if self.robot else 0.0
         self._ry_prev = self.robot.y_cm if self.robot else 0.0
 
@@ -116,11 +128,23 @@ class SimulatedWorld:
             self._rx_prev, self._ry_prev = rx, ry
             for f in self.fish:
                 f.step(True, rx, ry, rvx, rvy, rh)
+            if self._contacts:
+                self._separate((rx, ry, rh))
         else:
             for f in self.fish:
                 f.step(False, 0.0, 0.0, 0.0, 0.0, 0.0)
+            if self._contacts:
+                self._separate(None)
         self.step_index += 1
         self.t_s = self.step_index * self.dt_s
+
+    def _separate(self, robot_xyh) -> None:
+        """The hard core: a few passes of separate_bodies (a push can cause another contact in a crowd)."""
+        for _ in range(self._contact_passes):
+            n = separate_bodies(self.fish, robot_xyh, self._robot_core)
+            self.contacts += n
+            if n == 0:
+                break
 
     def set_door_open(self, is_open: bool) -> None:
         self._box.door_open = bool(is_open)
