@@ -215,6 +215,12 @@ class GuppyConfig(_Section):
     speed_matching_gain: float = Field(0.735, ge=0, description="kick speed x (1 + gain * cos(psi) * (d - d0) / l_a)")
     wake_distance_cm: float = Field(15.872, gt=0, description="a resting fish wakes when an active mate is farther")
     rest_contagion: float = Field(0.077, ge=0, le=1, description="added to the pause chance per resting mate nearby")
+    # bodies do not overlap (fish-fish and fish-replica; data/live-pairs: centres < 1 cm apart in 0.5 % of frames)
+    contact_distance_cm: float = Field(
+        0.8, ge=0, description="hard core: body axes (capsules) of a 3 cm body at least this far apart"
+    )
+    repulsion_range_cm: float = Field(3.0, ge=0, description="soft repulsion from bodies nearer than this")
+    repulsion_gamma: float = Field(0.6, ge=0, description="turn away from a near body at a kick, x (1 - d / range)")
     # the replica: attraction, following, interest (paper: most following in the first 3 minutes)
     interest_mean: float = Field(0.6, gt=0, lt=1)
     interest_concentration: float = Field(3.0, gt=0)
