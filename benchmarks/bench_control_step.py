@@ -1,0 +1,178 @@
+"""One whole control step (track, behave, command, record, publish) at 2040 x 2040 px, on one core.
+
+Issue 3's target: the controller's step under 5 ms at the 99th percentile at 2040 x 2040.
+
+The trial: controller.loop.simulated_trial(..., camera=True, resolution=2040), a TrialRun over a
+TrackedWorld (the simulated tank rendered by the camera model, then tracked). Per step it measures
+
+- **step**: ``run.step()`` as a whole: observe (render + track), timeline, behave, command, record;
+- **render**: the simulated camera's rendering inside observe. On a real tank the camera does this, so it
+  is the simulation's cost, not the controller's;
+- **controller step** = step - render: what the control loop itself costs per frame (track, behave,
+  command, record);
+- **track**: the tracker's update alone (controller.tracking.tracker.Tracker.update);
+- **publish**: what the service does with the step's record: the telemetry message built by
+  server.worker.telemetry_message, pickled as the worker's pipe sends it, and JSON-encoded once as the
+  service's hub does (server.live.encode);
+- **baseline**: bare OpenCV on the same frame (absdiff against the background, threshold, findContours
+  on the full frame), the least any tracker must do; ratio = controller step / baseline.
+
+The track file is flushed every 25 steps (its real-time cadence: once a second of wall time), inside the
+timed step. The protocol is shortened (``--acclimatisation``, ``--trial``) so that the run takes a minute; the steps
+cover milling, emergence and the trial. The timers wrap the renderer's and the tracker's methods on this
+one world instance (nothing in the controller is changed).
+
+Run: .venv/bin/python benchmarks/bench_control_step.py [--resolution 2040] [--trial 40] [--cpu 0]
+     [--profile out.prof]   (cProfile of the controller's part; sorted by cumulative time)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from controller.config import load_config
+from controller.loop import simulated_trial
+from server.live import encode
+from server.worker import telemetry_message
+
+
+def pct(a, q: float) -> float:
+    return float(np.percentile(np.asarray(a) * 1e3, q))
+
+
+def row(name: str, a) -> str:
+    a = np.asarray(a)
+    return (f"  {name:<34} p50 {pct(a, 50):7.3f} ms   p99 {pct(a, 99):7.3f} ms   max {a.max() * 1e3:7.2f} ms"
+            f"   mean {a.mean() * 1e3:6.3f} ms")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--resolution", type=int, default=2040)
+    ap.add_argument("--acclimatisation", type=float, default=4.0, help="s (protocol.acclimatisation_s)")
+    ap.add_argument("--trial", type=float, default=40.0, help="s (protocol.trial_duration_s)")
+    ap.add_argument("--mode", default="competent")
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--cpu", type=int, default=None, help="the core to run on (default: the first allowed)")
+    ap.add_argument("--profile", metavar="FILE", help="cProfile the steps into FILE and print the top entries")
+    ap.add_argument("--dump", metavar="FILE", help="save the per-step times (s) and stages as .npz")
+    args = ap.parse_args()
+
+    cpu = args.cpu if args.cpu is not None else min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    cv2.setNumThreads(1)
+    cfg = load_config(None, {"protocol": {"acclimatisation_s": args.acclimatisation, "trial_duration_s": args.trial,
+                                          "lid_prompt_after_s": 2.0, "box_prompt_after_s": 2.0,
+                                          "experimenter_reaction_s": 0.5},
+                             "camera": {"resolution_px": args.resolution}})
+    tmp = tempfile.TemporaryDirectory()
+    run = simulated_trial(cfg, args.mode, args.seed, Path(tmp.name) / "bench.hdf5", camera=True,
+                          resolution=args.resolution)
+    world = run.world
+    renderer, tracker = world.renderer, world.tracker
+    timing = {"render": 0.0, "track": 0.0}
+    perf = time.perf_counter
+
+    render_fn, update_fn = renderer.render, tracker.update
+
+    def timed_render(*a, **kw):
+        t0 = perf()
+        out = render_fn(*a, **kw)
+        timing["render"] += perf() - t0
+        return out
+
+    def timed_update(*a, **kw):
+        t0 = perf()
+        out = update_fn(*a, **kw)
+        timing["track"] += perf() - t0
+        return out
+
+    renderer.render, tracker.update = timed_render, timed_update
+    # The track file is flushed every flush_interval_s of wall time (controller/tracks.py): in real time
+    # every 25 steps. Unpaced, this loop runs ~10x faster than real time and would flush 10x less often
+    # per step, so the flush is done here by step count, inside the timed step, at the real-time cadence.
+    writer = run.writer
+    flush_every = max(1, round(writer.flush_interval_s / cfg.dt_s))
+    writer.flush_interval_s = float("inf")
+    bg = world.background.image
+    thr = cfg.tracking.threshold
+
+    step_s, render_s, track_s, publish_s, pickle_s, baseline_s, stages = [], [], [], [], [], [], []
+    profiler = None
+    if args.profile:
+        import cProfile
+
+        profiler = cProfile.Profile()
+    print(f"control step at {args.resolution}x{args.resolution} px, one core (cpu {cpu}); "
+          f"mode {args.mode}, trial {args.trial:g} s after {args.acclimatisation:g} s of acclimatisation")
+    wall0 = perf()
+    while not run.done:
+        timing["render"] = timing["track"] = 0.0
+        if profiler is not None:
+            profiler.enable()
+        t0 = perf()
+        rec = run.step()
+        if rec.step % flush_every == flush_every - 1:
+            writer.flush()
+        t1 = perf()
+        if profiler is not None:
+            profiler.disable()
+        msg = telemetry_message(rec, 1, args.mode)
+        blob = pickle.dumps(("tel", msg))
+        t2 = perf()
+        encode(pickle.loads(blob)[1])
+        t3 = perf()
+        frame = world.last_frame
+        d = cv2.absdiff(frame, bg)
+        _, b = cv2.threshold(d, thr, 255, cv2.THRESH_BINARY)
+        cv2.findContours(b, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        t4 = perf()
+        step_s.append(t1 - t0)
+        render_s.append(timing["render"])
+        track_s.append(timing["track"])
+        publish_s.append(t3 - t1)
+        pickle_s.append(t2 - t1)
+        baseline_s.append(t4 - t3)
+        stages.append(rec.stage)
+    wall = perf() - wall0
+    summary = run.finish()
+    step = np.asarray(step_s)
+    render = np.asarray(render_s)
+    controller = step - render
+    publish = np.asarray(publish_s)
+    print(f"{len(step)} steps in {wall:.1f} s; trial {summary and summary.get('duration_s')} s; "
+          f"tracking accuracy: {json.dumps(world.accuracy())}")
+    print(row("whole step (render + controller)", step))
+    print(row("  render (simulated camera)", render))
+    print(row("controller step (step - render)", controller))
+    print(row("  of which tracking", track_s))
+    print(row("  of which the rest (behave, record)", controller - np.asarray(track_s)))
+    print(row("publish (message + pickle + JSON)", publish))
+    print(row("controller step + publish", controller + publish))
+    print(row("baseline: absdiff+threshold+contours", baseline_s))
+    c99, b99 = pct(controller + publish, 99), pct(baseline_s, 99)
+    print(f"  controller step + publish p99 / baseline p99: {c99 / b99:.2f}   "
+          f"(p50: {pct(controller + publish, 50) / pct(baseline_s, 50):.2f})")
+    print(f"  target: controller step + publish p99 < 5 ms: {'met' if c99 < 5.0 else 'NOT met'} ({c99:.3f} ms)")
+    if args.dump:
+        np.savez(args.dump, step=step, render=render, track=np.asarray(track_s), publish=publish,
+                 baseline=np.asarray(baseline_s), stage=np.asarray([int(x) for x in stages]))
+    if profiler is not None:
+        import pstats
+
+        profiler.dump_stats(args.profile)
+        pstats.Stats(profiler).sort_stats("cumulative").print_stats(25)
+    tmp.cleanup()
+
+
+if __name__ == "__main__":
+    main()
