@@ -219,6 +219,9 @@ class GuppyConfig(_Section):
     contact_distance_cm: float = Field(
         0.8, ge=0, description="hard core: body axes (capsules) of a 3 cm body at least this far apart"
     )
+    contact_push_speed_cm_s: float = Field(
+        8.0, gt=0, description="a deep overlap (axes crossing) is undone at most this fast, no jumps"
+    )
     repulsion_range_cm: float = Field(3.0, ge=0, description="soft repulsion from bodies nearer than this")
     repulsion_gamma: float = Field(0.6, ge=0, description="turn away from a near body at a kick, x (1 - d / range)")
     # the replica: attraction, following, interest (paper: most following in the first 3 minutes)

@@ -262,6 +262,7 @@ def test_bodies_at_most_touch(in_box):
     w = SimulatedWorld(CFG, np.random.default_rng(3), n_fish=3, with_robot=True, fish_in_box=in_box)
     tank = w.tank
     worst = 0.0
+    deep = pairs = 0
     for k in range(int(60 / DT)):
         if not in_box:
             w.command((20.0 * math.cos(k * 0.01), 20.0 * math.sin(k * 0.01)), 10.0)
@@ -275,6 +276,12 @@ def test_bodies_at_most_touch(in_box):
                 g = axis_gap_cm(a.x_cm, a.y_cm, math.cos(a.body_heading_rad), math.sin(a.body_heading_rad),
                                 a.core_half_cm, b.x_cm, b.y_cm, math.cos(b.body_heading_rad),
                                 math.sin(b.body_heading_rad), b.core_half_cm)[0]
-                worst = max(worst, a.core_radius_cm + b.core_radius_cm - g)
+                overlap = a.core_radius_cm + b.core_radius_cm - g
+                worst = max(worst, overlap)
+                deep += overlap > 0.2
+                pairs += 1
     assert w.contacts > 0  # they did meet
-    assert worst < 0.25  # at most a brief, slight overlap (cm) where walls squeeze a crowd
+    # at most touching: overlaps deeper than 0.2 cm are rare and brief (when two axes cross, the overlap is
+    # undone over a few steps at contact_push_speed_cm_s rather than by a jump)
+    assert deep < 0.05 * pairs
+    assert worst < 1.5 * CFG.guppy.contact_distance_cm

@@ -104,19 +104,24 @@ def axis_gap_cm(ax: float, ay: float, aux: float, auy: float, ah: float,
     gy = ry + s * auy - t * buy
     g = math.sqrt(gx * gx + gy * gy)
     if g < 1e-9:
-        # axes cross: part them sideways to A's axis
+        # axes cross: part them along the line between the centres (sideways to A's axis if they coincide)
+        r = math.sqrt(rx * rx + ry * ry)
+        if r > 1e-9:
+            return 0.0, rx / r, ry / r
         return 0.0, -auy, aux
     return g, gx / g, gy / g
 
 
-def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, robot_core: tuple[float, float]) -> int:
+def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, robot_core: tuple[float, float],
+                    max_push_cm: float = 1e9) -> int:
     """Hard core (SPEC 11 groups, docs/guppy-model.md): no two bodies overlap.
 
     Each body is a capsule along its body axis (half length ``core_half_cm``, radius ``core_radius_cm``).
     Overlapping fish are pushed apart along the line between their axes' closest points, half each; a fish
     overlapping the replica is pushed by the whole overlap (the robot is not moved). Pushes respect the
     walls and the start box (:meth:`SimulatedGuppy.nudge`). Only near pairs (centres closer than the two
-    half lengths plus radii) are evaluated. Returns the number of contacts resolved."""
+    half lengths plus radii) are evaluated. A push is at most ``max_push_cm`` (a deep overlap, e.g. axes
+    crossing, is undone over a few steps instead of a jump). Returns the number of contacts resolved."""
     n = len(fish)
     contacts = 0
     box_on = n > 0 and fish[0]._box.box_present
@@ -137,6 +142,8 @@ def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, ro
             overlap = ar + b.core_radius_cm - g
             if overlap > 0.0:
                 contacts += 1
+                if overlap > max_push_cm:
+                    overlap = max_push_cm
                 half = 0.5 * overlap
                 moved_a = a.nudge(half * ex, half * ey)
                 moved_b = b.nudge(-half * ex, -half * ey)
@@ -161,6 +168,8 @@ def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, ro
             overlap = a.core_radius_cm + rr - g
             if overlap > 0.0:
                 contacts += 1
+                if overlap > max_push_cm:
+                    overlap = max_push_cm
                 a.nudge(overlap * ex, overlap * ey)
     return contacts
 

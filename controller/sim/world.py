@@ -75,7 +75,8 @@ class SimulatedWorld:
         self._robot_core = (r_core, max(0.0, 0.5 * cfg.robot.body_length_cm - r_core))
         self._contacts = self.n_fish > 1 or (self.has_robot and self.n_fish > 0)
         self.contacts = 0  # body-body contacts resolved by the hard core so far
-        self._contact_passes = 8
+        self._contact_passes = 2
+        self._max_push_cm = g.contact_push_speed_cm_s * cfg.dt_s
         self._rx_prev = self.robot.x_cm if self.robot else 0.0
         self._ry_prev = self.robot.y_cm if self.robot else 0.0
 
@@ -141,7 +142,7 @@ class SimulatedWorld:
     def _separate(self, robot_xyh) -> None:
         """The hard core: a few passes of separate_bodies (a push can cause another contact in a crowd)."""
         for _ in range(self._contact_passes):
-            n = separate_bodies(self.fish, robot_xyh, self._robot_core)
+            n = separate_bodies(self.fish, robot_xyh, self._robot_core, self._max_push_cm)
             self.contacts += n
             if n == 0:
                 break
