@@ -16,10 +16,6 @@ from pathlib import Path
 from controller.cli import UsageError, add_config_option
 from controller.config import load_config
 from controller.record import Phase, Stage, StepRecord
-from controller.tracking.background import BackgroundModel
-from controller.tracking.calibration import Calibration, CalibrationError
-from controller.tracking.sources import SourceError, VideoFileSource
-from controller.tracking.tracker import FrameError, Tracker
 
 MAX_FISH = 50
 NO_FISH_FRAMES = 250  # give up when no animal at all was found in this many first frames
@@ -59,6 +55,12 @@ def _progress(done: int, total: int | None, t0: float, last: list[float], final:
 
 
 def run(args: argparse.Namespace) -> int:
+    # imported here, not at the top: `tankside --help` and the other commands need not load the tracker
+    from controller.tracking.background import BackgroundModel
+    from controller.tracking.calibration import Calibration, CalibrationError
+    from controller.tracking.sources import SourceError, VideoFileSource
+    from controller.tracking.tracker import FrameError, Tracker
+
     from controller.tracks import TrackWriter
 
     cfg = load_config(args.config)
