@@ -328,6 +328,8 @@ class SimulatedGuppy:
         # the fish's centre must pass the door posts by half its body width
         self._door_half = 0.5 * tank.door_width_cm - 0.5 * g.body_width_ratio * traits.body_length_cm
         self._door_x, self._door_y = tank.door
+        self._door_open_half = 0.5 * tank.door_width_cm
+        self._box_clear_cm = g.wall_clearance_cm
         nx, ny = tank.door_normal
         out = traits.body_length_cm  # a leaving fish aims one body length beyond the door (SPEC 2)
         self._exit_x, self._exit_y = self._door_x + out * nx, self._door_y + out * ny
@@ -459,6 +461,7 @@ class SimulatedGuppy:
             h = (0.0 if right else _PI) + (away if right else -away) * self._deflect
         if box.box_present:
             nx, ny, h = self._box_collide(x, y, nx, ny, h)
+            nx, ny = self._box_clear(nx, ny)
         self.x_cm, self.y_cm, self.heading_rad = nx, ny, h
         self.body_heading_rad = (h + self.wobble_rad + _PI) % _TWO_PI - _PI
 
@@ -481,9 +484,36 @@ class SimulatedGuppy:
                 ny = ly if ny > ly else (-ly if ny < -ly else ny)
                 if ((nx - self._bcx) * sx + (ny - self._bcy) * sy < self._leg) != self.in_box:
                     return False
+            nx, ny = self._box_clear(nx, ny)
         mx, my = nx - self.x_cm, ny - self.y_cm
         self.x_cm, self.y_cm = nx, ny
         return mx * mx + my * my > 0.25 * (dx_cm * dx_cm + dy_cm * dy_cm)
+
+    def _box_clear(self, x: float, y: float) -> tuple[float, float]:
+        """The box's hypotenuse is a wall too: the centre keeps ``wall_clearance_cm`` from it on the fish's
+        side (the body does not lie over the wall), except in the open doorway."""
+        sx, sy = self._bsx, self._bsy
+        u = (x - self._bcx) * sx
+        v = (y - self._bcy) * sy
+        depth = (self._leg - u - v) * _SQRT_HALF  # > 0 inside
+        c = self._box_clear_cm
+        if self.in_box:
+            if depth >= c:
+                return x, y
+            shift = depth - c  # < 0: move inwards
+        else:
+            if depth <= -c:
+                return x, y
+            shift = depth + c  # > 0: move outwards
+        box = self._box
+        if box.door_open and abs(u - v) * _SQRT_HALF < self._door_open_half:
+            return x, y
+        x += shift * sx * _SQRT_HALF
+        y += shift * sy * _SQRT_HALF
+        lx, ly = self._lim_x, self._lim_y
+        x = lx if x > lx else (-lx if x < -lx else x)
+        y = ly if y > ly else (-ly if y < -ly else y)
+        return x, y
 
     def _box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
         sx, sy = self._bsx, self._bsy

@@ -156,6 +156,8 @@ class Tracker:
         self._recent = int(round(1.0 / dt_s))
         self._mass_margin = math.log(1.2)
         self._mass_min_ratio = 1.25
+        self._swap_ambiguity = 0.3  # body lengths (see _check_identities_after_contact)
+        self._anchor_max = 0.3  # body lengths: an end anchor farther from the prediction is not trusted
         self.identity_swaps = 0  # identities corrected by the mass check after a contact
         self._trust_prior = False  # set by callers whose robot prior is a motion model (see TrackedWorld)
         self._max_occluded = int(round(2.0 / dt_s))
@@ -365,7 +367,7 @@ class Tracker:
                 anchors = anchor_ends(blob, ext)
                 for j, sd, a in zip(group, seeds, anchors):
                     out.pop(j, None)
-                    if a is not None and math.hypot(a[0] - sd[0], a[1] - sd[1]) > 0.3 * targets[j].length_cm * s:
+                    if a is not None and math.hypot(a[0] - sd[0], a[1] - sd[1]) > self._anchor_max * targets[j].length_cm * s:
                         a = None  # implausibly far from the prediction
                     self._occluded[j] = (box, a)
                 continue
@@ -380,7 +382,7 @@ class Tracker:
                 else:
                     out[j] = part
 
-        self._check_identities_after_contact(out)
+        self._check_identities_after_contact(out, preds)
 
         # new targets (never seen, no label): the heaviest free blobs; the robot takes the heaviest
         if any_new:
@@ -404,10 +406,13 @@ class Tracker:
         swap = abs(math.log(bj.mass / ti.mass)) + abs(math.log(bi.mass / tj.mass))
         return swap + self._mass_margin < keep
 
-    def _check_identities_after_contact(self, out: dict[int, Blob]) -> None:
+    def _check_identities_after_contact(self, out: dict[int, Blob], preds) -> None:
         """Targets that touched in the last second and now have blobs of their own again: if their blobs'
         masses (darkness x area: the replica is bigger and darker than a guppy) fit better the other way
-        round, swap them. Only between targets whose learnt masses differ by more than 25 %."""
+        round, swap them. Only between targets whose learnt masses differ by more than 25 %, and only where
+        the positions leave the identities open: the crossed assignment is at most ``_swap_ambiguity``
+        body lengths farther from the predictions than the kept one (a guppy's learnt mass varies with
+        the lighting across the tank by more than two guppies differ; motion is the better witness)."""
         recent = [j for j, t in enumerate(self.targets)
                   if j in out and out[j].split_from < 0 and t.mass > 0 and self.frames - t.contact_frame <= self._recent]
         for a in range(len(recent)):
@@ -415,6 +420,12 @@ class Tracker:
                 i, j = recent[a], recent[b]
                 ti, tj = self.targets[i], self.targets[j]
                 bi, bj = out[i], out[j]
+                (pix, piy), (pjx, pjy) = preds[i], preds[j]
+                (bix, biy), (bjx, bjy) = self.cal.px_to_cm(bi.u, bi.v), self.cal.px_to_cm(bj.u, bj.v)
+                keep = math.hypot(bix - pix, biy - piy) + math.hypot(bjx - pjx, bjy - pjy)
+                cross = math.hypot(bjx - pix, bjy - piy) + math.hypot(bix - pjx, biy - pjy)
+                if cross - keep > self._swap_ambiguity * min(ti.length_cm, tj.length_cm):
+                    continue
                 if self._masses_say_swap(ti, tj, bi, bj):
                     out[i], out[j] = bj, bi
                     for t in (ti, tj):  # start afresh: velocity and heading belonged to the other
