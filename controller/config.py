@@ -224,6 +224,9 @@ class GuppyConfig(_Section):
     )
     repulsion_range_cm: float = Field(3.0, ge=0, description="soft repulsion from bodies nearer than this")
     repulsion_gamma: float = Field(0.6, ge=0, description="turn away from a near body at a kick, x (1 - d / range)")
+    repulsion_brake: float = Field(
+        1.0, ge=0, le=1, description="kick speed x (1 - brake (1 - d / range) cos psi) for a near body ahead"
+    )
     # the replica: attraction, following, interest (paper: most following in the first 3 minutes)
     interest_mean: float = Field(0.6, gt=0, lt=1)
     interest_concentration: float = Field(3.0, gt=0)

@@ -286,6 +286,7 @@ class SimulatedGuppy:
         self.core_half_cm = max(0.0, 0.5 * traits.body_length_cm - self.core_radius_cm)
         self._rep_range = g.repulsion_range_cm
         self._rep_gamma = g.repulsion_gamma
+        self._rep_brake = g.repulsion_brake
         # replica
         self._interest0 = traits.interest0
         self._hab = traits.habituation_s
@@ -648,6 +649,7 @@ class SimulatedGuppy:
         else:
             v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
         # other fish: attraction, alignment, speed matching (speed up behind, slow down ahead), waking
+        brake = 1.0
         if len(self.school) > 1:
             boost = 0.0
             for o in self.school:
@@ -660,13 +662,16 @@ class SimulatedGuppy:
                 turn += alignment_turn_rad(self._gal, self._lal, dd, o.heading_rad - h)
                 if dd < self._rep_range:
                     turn += repulsion_turn_rad(self._rep_gamma, self._rep_range, dd, psi)
+                    c = math.cos(psi)
+                    if c > 0.0:  # a body ahead: do not swim into it
+                        brake *= 1.0 - self._rep_brake * (1.0 - dd / self._rep_range) * c
                 q = (dd - self._d0) / self._la
                 boost += math.cos(psi) * (q if q < 1.0 else 1.0)
                 if self.resting and dd > self._wake_cm and not o.resting:
                     self.resting = False
                     self._active_until = t + self._rest_refractory
                     v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
-            v0 *= max(0.2, 1.0 + self._speed_match * boost)
+            v0 *= max(0.2, 1.0 + self._speed_match * boost) * (brake if brake > 0.0 else 0.0)
         box = self._box
         inside = self.in_box and box.box_present
         # fleeing: for a while after an escape the fish keeps swimming fast away from the robot
