@@ -156,6 +156,7 @@ class Tracker:
         self._recent = int(round(1.0 / dt_s))
         self._mass_margin = math.log(1.2)
         self._mass_min_ratio = 1.25
+        self._seat_cost = 0.5  # cm: the extra cost of sharing a blob another target holds
         self._swap_ambiguity = 0.3  # body lengths (see _check_identities_after_contact)
         self._anchor_max = 0.3  # body lengths: an end anchor farther from the prediction is not trusted
         self.identity_swaps = 0  # identities corrected by the mass check after a contact
@@ -319,18 +320,30 @@ class Tracker:
                 d = math.hypot(bx - px, by - py)
                 if d <= gate:
                     cost[j, i] = d
+        # capacity: a blob as large as k bodies (k fish touching) can take k targets. Its columns are
+        # repeated k times (a second seat costs a little more, so a lone target keeps a blob of its own)
+        cap = self._capacities(blobs) if nt > 1 else [1] * nb
+        seats = [i for i in range(nb) for _ in range(cap[i])]
+        if len(seats) > nb:
+            extra = np.array([0.0 if k == 0 or seats[k - 1] != i else self._seat_cost for k, i in enumerate(seats)])
+            cost = cost[:, seats] + extra[None, :]
         rows, cols = linear_sum_assignment(cost)
         out: dict[int, Blob] = {}
         used: set[int] = set()
-        for j, i in zip(rows, cols):
-            if cost[j, i] < _BIG:
-                out[int(j)] = blobs[int(i)]
-                used.add(int(i))
+        owners: dict[int, list[int]] = {}
+        for j, c in zip(rows, cols):
+            if cost[j, c] < _BIG:
+                i = seats[int(c)]
+                if i in used:
+                    owners.setdefault(i, []).append(int(j))
+                else:
+                    out[int(j)] = blobs[i]
+                    used.add(i)
 
         # contacts: an active target without a blob whose prediction lies on another target's blob
-        owners: dict[int, list[int]] = {}
+        seated = {j for js in owners.values() for j in js}
         for j, t in enumerate(targets):
-            if j in out or not t.active:
+            if j in out or j in seated or not t.active:
                 continue
             px, py = preds[j]
             best, best_i = _BIG, -1
@@ -394,6 +407,16 @@ class Tracker:
                     break
                 out[j] = blobs[free.pop(0)]
         return out
+
+    def _capacities(self, blobs: list[Blob]) -> list[int]:
+        """How many bodies each blob holds, from its area and the targets' learnt areas: round(area / the
+        median fish area), at least 1 (a blob smaller than that is one body, partly hidden)."""
+        areas = sorted(t.area_px for t in self.targets if t.kind == FISH and t.area_px > 0)
+        if not areas:
+            return [1] * len(blobs)
+        a = areas[len(areas) // 2]
+        n = len(self.targets)
+        return [min(n, max(1, int(b.area_px / a + 0.5))) for b in blobs]
 
     def _masses_say_swap(self, ti: Target, tj: Target, bi: Blob, bj: Blob) -> bool:
         """Do blobs bi, bj (now given to ti, tj) fit the targets' learnt masses better the other way round?
