@@ -225,7 +225,7 @@ class GuppyConfig(_Section):
     repulsion_range_cm: float = Field(3.0, ge=0, description="soft repulsion from bodies nearer than this")
     repulsion_gamma: float = Field(0.6, ge=0, description="turn away from a near body at a kick, x (1 - d / range)")
     repulsion_brake: float = Field(
-        1.0, ge=0, le=1, description="kick speed x (1 - brake (1 - d / range) cos psi) for a near body ahead"
+        0.5, ge=0, le=1, description="kick speed x (1 - brake (1 - d / range) cos psi) for a near body ahead"
     )
     # the replica: attraction, following, interest (paper: most following in the first 3 minutes)
     interest_mean: float = Field(0.6, gt=0, lt=1)
@@ -335,7 +335,7 @@ class TrackingConfig(_Section):
     heading_flip_frames: int = Field(3, ge=1, description="motion must contradict the heading this long to flip")
     split_iterations: int = Field(4, ge=1, description="k-lines iterations when splitting a merged blob")
     overlap_area_ratio: float = Field(
-        0.92, gt=0, le=1, description="a merged blob smaller than this x the bodies' areas: they overlap"
+        0.85, gt=0, le=1, description="a merged blob smaller than this x the bodies' areas: they overlap"
     )
     background_samples: int = Field(25, ge=3, description="frames in the initial median background")
     background_rate: float = Field(0.05, ge=0, le=1, description="slow background update per stripe visit")
