@@ -11,7 +11,8 @@ One :meth:`Tracker.update` per frame:
 3. **Assign** blobs to targets by the Hungarian method (scipy.optimize.linear_sum_assignment) on the
    distance between blob centroid and prediction, gated at ``gate_cm`` (lost targets: a gate growing with
    the time lost). For the robot the prediction is replaced by the caller's prior (its commanded / dead
-   reckoned pose) when given: that decides which blob is the replica.
+   reckoned pose) when given: that decides which blob is the replica. A blob as large as k bodies
+   (``round(area / median fish area)``) has k seats, so touching fish share their merged blob.
 4. **Contacts**: a target left without a blob whose prediction lies on a blob assigned to another target
    (one merged blob) gets that blob split among them (k-lines seeded with the predicted body axes).
 5. **Misses** are predicted for up to ``max_missed_frames`` frames (flagged by a low quality), then the
