@@ -7,6 +7,7 @@ from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
+from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session
 
 from server.live import TelemetryHub
@@ -62,3 +63,13 @@ async def require_token(request: Request) -> None:
 
 
 AuthDep = Depends(require_token)
+
+
+def commit_or_409(session: Session, conflict: str) -> None:
+    """Commit; if the database refuses it (a unique or partial index), roll back and answer 409 with
+    ``conflict``, so that a failed request changes nothing."""
+    try:
+        session.commit()
+    except IntegrityError:
+        session.rollback()
+        raise HTTPException(409, conflict) from None

@@ -113,9 +113,8 @@ def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def decode_command(data: bytes) -> dict | None:
-    """A command datagram as a dict with ``seq`` (int), ``target_cm`` (tuple or None), ``speed_cap_cm_s``
-    (float >= 0), ``t_s`` and ``robot_pose`` (tuple or None); None if it is not a valid command."""
+def _sequenced_message(data: bytes) -> dict | None:
+    """A datagram's JSON object if it has a valid ``seq`` (a non-negative int), else None."""
     try:
         msg = json.loads(data.decode())
     except (UnicodeDecodeError, ValueError):
@@ -125,6 +124,16 @@ def decode_command(data: bytes) -> dict | None:
     seq = msg.get("seq")
     if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
         return None
+    return msg
+
+
+def decode_command(data: bytes) -> dict | None:
+    """A command datagram as a dict with ``seq`` (int), ``target_cm`` (tuple or None), ``speed_cap_cm_s``
+    (float >= 0), ``t_s`` and ``robot_pose`` (tuple or None); None if it is not a valid command."""
+    msg = _sequenced_message(data)
+    if msg is None:
+        return None
+    seq = msg["seq"]
     target = msg.get("target_cm")
     if target is not None:
         if not (isinstance(target, list) and len(target) == 2 and all(_finite(v) for v in target)):
@@ -152,15 +161,10 @@ def encode_report(seq: int, pose: Pose, ack: int | None = None) -> bytes:
 
 def decode_report(data: bytes) -> tuple[int, Pose, int | None] | None:
     """An odometry report -> (seq, pose, ack); None if it is not a valid report."""
-    try:
-        msg = json.loads(data.decode())
-    except (UnicodeDecodeError, ValueError):
+    msg = _sequenced_message(data)
+    if msg is None:
         return None
-    if not isinstance(msg, dict):
-        return None
-    seq = msg.get("seq")
-    if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
-        return None
+    seq = msg["seq"]
     x, y, h = msg.get("x_cm"), msg.get("y_cm"), msg.get("heading_rad")
     if not (_finite(x) and _finite(y) and _finite(h)):
         return None

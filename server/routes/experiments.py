@@ -6,7 +6,7 @@ from fastapi import APIRouter, HTTPException, Request
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
-from server.deps import AuthDep, SessionDep
+from server.deps import AuthDep, SessionDep, commit_or_409
 from server.models import (
     Experiment,
     ExperimentCreate,
@@ -41,11 +41,7 @@ def create_experiment(body: ExperimentCreate, session: SessionDep):
     _name_taken(session, body.name)
     exp = Experiment.model_validate(body)
     session.add(exp)
-    try:
-        session.commit()
-    except IntegrityError:
-        session.rollback()
-        raise HTTPException(409, f"an experiment named {body.name!r} exists already") from None
+    commit_or_409(session, f"an experiment named {body.name!r} exists already")
     session.refresh(exp)
     return experiment_public(session, exp)
 

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Query, Response
-from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
-from server.deps import AuthDep, SessionDep
+from server.deps import AuthDep, SessionDep, commit_or_409
 from server.models import BodySize, BodySizeCreate, BodySizePublic, Fish, FishCreate, FishPublic, FishUpdate, Trial
 from server.scheduling import due_fish
 from server.views import fish_public, fishes_public
@@ -33,11 +32,7 @@ def register_fish(body: FishCreate, session: SessionDep):
     _tag_taken(session, body.tag)
     fish = Fish.model_validate(body)
     session.add(fish)
-    try:
-        session.commit()
-    except IntegrityError:
-        session.rollback()
-        raise HTTPException(409, f"a fish with tag {body.tag!r} is already registered") from None
+    commit_or_409(session, f"a fish with tag {body.tag!r} is already registered")
     session.refresh(fish)
     return fish_public(session, fish)
 
@@ -72,11 +67,7 @@ def update_fish(fish_id: int, body: FishUpdate, session: SessionDep):
         _tag_taken(session, data["tag"], other_than=fish.id)
     fish.sqlmodel_update(data)
     session.add(fish)
-    try:
-        session.commit()
-    except IntegrityError:
-        session.rollback()
-        raise HTTPException(409, f"a fish with tag {data.get('tag')!r} is already registered") from None
+    commit_or_409(session, f"a fish with tag {data.get('tag')!r} is already registered")
     session.refresh(fish)
     return fish_public(session, fish)
 
