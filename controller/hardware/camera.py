@@ -13,8 +13,10 @@ import threading
 import time
 from collections.abc import Callable
 
+from controller.tracking.sources import FrameIteration
 
-class ReconnectingCamera:
+
+class ReconnectingCamera(FrameIteration):
     def __init__(self, opener: Callable[[], object], retry_s: float = 1.0, *, first=None,
                  clock=time.monotonic) -> None:
         self._opener = opener
@@ -80,13 +82,6 @@ class ReconnectingCamera:
                 self.reconnects += 1
                 self.status = "ok"
             return
-
-    def __iter__(self):
-        while True:
-            f = self.read()
-            if f is None:
-                return
-            yield f.t_s, f.image
 
     def close(self) -> None:
         self._stop.set()

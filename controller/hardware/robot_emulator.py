@@ -39,7 +39,7 @@ from controller.config import TanksideConfig
 from controller.hardware.robot_udp import decode_command, encode_report, parse_address, resolve
 from controller.hardware.settings import DEFAULT, HardwareSettings
 from controller.sim.camera import CameraRenderer, entities_from_observation
-from controller.tracking.sources import Frame
+from controller.tracking.sources import Frame, FrameIteration
 
 
 class RobotEmulator:
@@ -251,7 +251,7 @@ class RobotEmulator:
         self.sock.close()
 
 
-class EmulatorCamera:
+class EmulatorCamera(FrameIteration):
     """controller.tracking.sources.FrameSource over a RobotEmulator (lockstep or real time)."""
 
     def __init__(self, emulator: RobotEmulator, *, lockstep: bool = True, timeout_s: float = 1.0) -> None:
@@ -281,13 +281,6 @@ class EmulatorCamera:
     def close(self) -> None:
         if self.status == "ok":
             self.status = "ended"
-
-    def __iter__(self):
-        while True:
-            f = self.read()
-            if f is None:
-                return
-            yield f.t_s, f.image
 
 
 # -- standalone -------------------------------------------------------------------------------------------

@@ -50,7 +50,9 @@ def to_grey(img: np.ndarray) -> np.ndarray:
     return img
 
 
-class _IterMixin:
+class FrameIteration:
+    """``for t_s, image in source``: read() until the source ends or fails (gives None)."""
+
     def __iter__(self) -> Iterator[tuple[float, np.ndarray]]:
         while True:
             f = self.read()
@@ -59,7 +61,7 @@ class _IterMixin:
             yield f.t_s, f.image
 
 
-class SimulatedCamera(_IterMixin):
+class SimulatedCamera(FrameIteration):
     """The top camera over a SimulatedWorld-like object: each read renders the world's current truth.
 
     The world is not advanced here (the control loop does that); ``max_frames`` ends the source.
@@ -95,7 +97,7 @@ class SimulatedCamera(_IterMixin):
         self.status = "ended"
 
 
-class VideoFileSource(_IterMixin):
+class VideoFileSource(FrameIteration):
     """Frames of a video file. Raises SourceError if it does not open or holds no frame."""
 
     def __init__(self, path: str | Path, fps: float | None = None) -> None:
@@ -151,7 +153,7 @@ class VideoFileSource(_IterMixin):
             self.status = "ended"
 
 
-class LiveCameraSource(_IterMixin):
+class LiveCameraSource(FrameIteration):
     """A live camera. A reader thread grabs frames into a one-slot queue (the newest wins);
     :meth:`read` waits at most ``timeout_s`` and then reports the camera as failed."""
 
