@@ -286,6 +286,13 @@ def _put(d: h5py.Dataset, n0: int, n1: int, values: np.ndarray) -> None:
     dsid.write(h5py.h5s.create_simple(values.shape), space, values)
 
 
+def _put_poses(pair: tuple, n0: int, n1: int, poses: list) -> None:
+    """Write rows n0:n1 of an entity's (positions, orientations) datasets from a list of poses."""
+    pos, ori = _poses(poses)
+    _put(pair[0], n0, n1, pos)
+    _put(pair[1], n0, n1, ori)
+
+
 def _poses(poses: list) -> tuple[np.ndarray, np.ndarray]:
     """(n, 2) positions and (n, 2) (cos, sin) orientations of Pose-or-None, NaN for None."""
     nan = _NAN
@@ -477,23 +484,15 @@ class TrackWriter:
             for key, d in self._scalar_ds.items():
                 _put(d, n0, n1, cols[key])
             _put(self._target_ds, n0, n1, _xy([r.target_cm for r in recs]))
-            for i, (dp, do) in enumerate(self._fish_ds):
-                pos, ori = _poses([r.fish[i] if i < len(r.fish) else None for r in recs])
-                _put(dp, n0, n1, pos)
-                _put(do, n0, n1, ori)
+            for i, pair in enumerate(self._fish_ds):
+                _put_poses(pair, n0, n1, [r.fish[i] if i < len(r.fish) else None for r in recs])
             if self._robot_ds is not None:
-                pos, ori = _poses([r.robot for r in recs])
-                _put(self._robot_ds[0], n0, n1, pos)
-                _put(self._robot_ds[1], n0, n1, ori)
-            for i, (dp, do) in enumerate(self._truth_fish_ds):
-                pos, ori = _poses([r.truth_fish[i] if r.truth_fish and i < len(r.truth_fish) else None
-                                   for r in recs])
-                _put(dp, n0, n1, pos)
-                _put(do, n0, n1, ori)
+                _put_poses(self._robot_ds, n0, n1, [r.robot for r in recs])
+            for i, pair in enumerate(self._truth_fish_ds):
+                _put_poses(pair, n0, n1, [r.truth_fish[i] if r.truth_fish and i < len(r.truth_fish) else None
+                                          for r in recs])
             if self._truth_robot_ds is not None:
-                pos, ori = _poses([r.truth_robot for r in recs])
-                _put(self._truth_robot_ds[0], n0, n1, pos)
-                _put(self._truth_robot_ds[1], n0, n1, ori)
+                _put_poses(self._truth_robot_ds, n0, n1, [r.truth_robot for r in recs])
             self.n_written = n1
         if self._events:
             ev = np.array(self._events, dtype=_EVENT_DTYPE)
