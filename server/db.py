@@ -54,19 +54,15 @@ def alembic_config(url: str):
 
 def upgrade(url: str, revision: str = "head") -> None:
     """Apply the migrations up to ``revision`` (creates the SQLite file if needed)."""
-    from alembic import command
-
-    engine = make_engine(url)  # WAL and foreign keys also while migrating
-    try:
-        with engine.begin() as conn:
-            cfg = alembic_config(url)
-            cfg.attributes["connection"] = conn
-            command.upgrade(cfg, revision)
-    finally:
-        engine.dispose()
+    _migrate(url, "upgrade", revision)
 
 
 def downgrade(url: str, revision: str) -> None:
+    _migrate(url, "downgrade", revision)
+
+
+def _migrate(url: str, action: str, revision: str) -> None:
+    """Run Alembic's ``upgrade`` or ``downgrade`` on an engine of ours (WAL, foreign keys) in one transaction."""
     from alembic import command
 
     engine = make_engine(url)
@@ -74,7 +70,7 @@ def downgrade(url: str, revision: str) -> None:
         with engine.begin() as conn:
             cfg = alembic_config(url)
             cfg.attributes["connection"] = conn
-            command.downgrade(cfg, revision)
+            getattr(command, action)(cfg, revision)
     finally:
         engine.dispose()
 

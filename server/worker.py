@@ -14,23 +14,16 @@ If the service dies (the pipe closes) the worker aborts the trial, which closes 
 
 from __future__ import annotations
 
-import math
 import signal
 import threading
 import time
 import traceback
 
 from controller.record import PHASE_NAMES, STAGE_NAMES, Stage
+from server.live import finite
 
 TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 STEPS_EVERY_S = 0.5  # step durations are sent in batches, this often (wall time)
-
-
-def finite(x, ndigits: int = 4):
-    """A JSON-safe number: NaN and infinities become None."""
-    if x is None or not math.isfinite(x):
-        return None
-    return round(float(x), ndigits)
 
 
 def _pose(p) -> dict | None:
