@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 
 from controller.analysis.stats import format_mann_whitney
 from controller.cli import add_config_option
-from controller.commands.simulate import _finite
+from controller.commands import print_json
 from controller.config import load_config
 from controller.errors import UsageError
 from controller.insilico import run_experiment
@@ -42,8 +40,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_experiment(cfg, args.control, args.trials, seed=args.seed, workers=args.workers,
                             out_dir=args.out_dir)
     if args.json:
-        json.dump(_finite(result), sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print_json(result)
         return 0
     print(f"in-silico experiment: competent vs {args.control}, {args.trials} trials")
     for key in SHOWN:

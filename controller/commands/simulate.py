@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
-import sys
 from pathlib import Path
 
 from controller.cli import UsageError, add_config_option
+from controller.commands import print_json
 from controller.config import load_config
 from controller.loop import ROBOT_MODES, run_unpaced, simulated_trial
 
@@ -66,28 +64,9 @@ def run(args: argparse.Namespace) -> int:
     if callable(tracking):
         summary["tracking"] = tracking()
     if args.json:
-        json.dump(_finite(summary), sys.stdout, allow_nan=False, default=_json_default)
-        sys.stdout.write("\n")
+        print_json(summary)
     else:
         print(f"track file: {out}")
         for key, value in summary.items():
             print(f"{key:>28}: {value}")
     return 0
-
-
-def _finite(o):
-    """NaN and infinities become null, so the output is strict JSON."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {k: _finite(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_finite(v) for v in o]
-    return o
-
-
-def _json_default(o):
-    try:
-        return float(o)
-    except Exception:  # pragma: no cover - defensive
-        return str(o)
