@@ -26,6 +26,17 @@ DEFAULT_SPEED = 100.0
 TOKEN = "test-token-1234"
 
 
+def wait_for(pred, timeout_s: float = 30.0, what: str = "condition", poll_s: float = 0.05):
+    """Poll ``pred`` until it gives something truthy (returned) or fail the test after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        v = pred()
+        if v:
+            return v
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))

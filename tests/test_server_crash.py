@@ -10,19 +10,15 @@ import time
 
 from controller.tracks import read_track
 from tests.server_process import ServerProcess, fast_config
+from tests.server_process import wait_for as shared_wait_for
 
 SPEED = 100.0
 FLUSH_INTERVAL_S = 1.0  # TrackWriter's default (wall clock)
 
 
+
 def wait_for(pred, timeout_s: float = 60.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
+    return shared_wait_for(pred, timeout_s, what, poll_s=0.05)
 
 
 def test_a_killed_service_keeps_everything_and_marks_the_trial_interrupted(tmp_path):

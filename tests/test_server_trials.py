@@ -12,6 +12,7 @@ import pytest
 from controller.tracks import read_track
 from server.client import ClientError
 from tests.server_process import ServerProcess, client, fast_config, server, unique  # noqa: F401
+from tests.server_process import wait_for as shared_wait_for
 
 SUMMARY_KEYS = {"follow_count", "follow_total_s", "approach_count", "avoidance_mean", "carefulness_mean"}
 
@@ -28,14 +29,9 @@ def setup_trials(client, n: int, *, control: str = "fixed", duration_s: float = 
     return e, client.queue_batch(e["id"], fish_ids=[f["id"] for f in fs])
 
 
+
 def wait_for(pred, timeout_s: float = 30.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
+    return shared_wait_for(pred, timeout_s, what, poll_s=0.05)
 
 
 def test_a_trial_runs_through_the_timeline_and_is_stored(client, tmp_path):

@@ -16,6 +16,7 @@ import httpx
 import pytest
 
 from tests.server_process import ServerProcess, fast_config
+from tests.server_process import wait_for as shared_wait_for
 
 CHROMIUM = "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,14 +102,9 @@ def live_state(pg) -> dict:
     }""")
 
 
+
 def wait_for(pred, timeout_s: float = 15.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
+    return shared_wait_for(pred, timeout_s, what, poll_s=0.1)
 
 
 # ---------------------------------------------------------------------------------------------- tests
