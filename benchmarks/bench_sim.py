@@ -1,4 +1,4 @@
-"""Per-step cost of the simulated world (SPEC 7 robot + SPEC 11 guppies) against a bare loop.
+"""Per-step cost of the simulated world (docs/method.md §7 robot + docs/method.md §11 guppies) against a bare loop.
 
 Prints microseconds per step of world.command + world.advance + world.observe for 1 fish + robot (the
 simulated trial's case), 2 fish without robot (calibration) and 5 fish + robot, and the full 15 000-step

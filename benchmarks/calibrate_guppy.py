@@ -1,4 +1,4 @@
-"""Calibration of the simulated guppy (SPEC 11) against the real pairs in ../shared/data/live-pairs.
+"""Calibration of the simulated guppy (docs/method.md §11) against the real pairs in ../shared/data/live-pairs.
 
 Two simulated guppies without the robot (SimulatedWorld(n_fish=2, with_robot=False, fish_in_box=False)),
 25 Hz, 360 s per simulated recording, as many recordings as there are real ones. Per fish and frame:
@@ -6,7 +6,7 @@ Two simulated guppies without the robot (SimulatedWorld(n_fish=2, with_robot=Fal
 - speed (cm/s)            |p_t - p_{t-1}| * 25
 - wall distance (cm)      distance to the nearest wall
 - heading change (deg)    wrap(angle(o_t) - angle(o_{t-1})) from the orientation vectors. The data's
-                          orientations are smooth (10-90 % of -6.9..6.5 deg per step, as SPEC 11 states);
+                          orientations are smooth (10-90 % of -6.9..6.5 deg per step, as docs/method.md §11 states);
                           the motion direction is dominated by tracking jitter whenever the fish is slow
                           (1-99 % of -128..129 deg), so the orientation is the one the data supports.
 

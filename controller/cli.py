@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_config_option(p: argparse.ArgumentParser) -> None:
     """Every command takes ``--config FILE`` (TOML, see `tankside config`)."""
-    p.add_argument("--config", metavar="FILE", help="TOML file overriding the SPEC defaults")
+    p.add_argument("--config", metavar="FILE", help="TOML file overriding the documented defaults")
 
 
 def fail(message: str) -> "NoReturn":  # type: ignore[name-defined]  # noqa: F821

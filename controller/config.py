@@ -1,4 +1,4 @@
-"""The one typed configuration of Tankside: every default of SPEC.md lives here.
+"""The one typed configuration of Tankside: every default of docs/method.md lives here.
 
 Each section is a frozen pydantic model that refuses unknown keys, so a typo in a TOML file is reported
 with the key's full dotted name. Units are part of every field name (cm, s, cm_s, rad, hz).
@@ -26,9 +26,9 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 1, 2
+# ---------------------------------------------------------------------------------------------- docs/method.md §1, 2
 class TankConfig(_Section):
-    """SPEC 1-2: the experimental area and the start box. World frame: cm, origin at the centre, y up."""
+    """docs/method.md §1-2: the experimental area and the start box. World frame: cm, origin at the centre, y up."""
 
     width_cm: float = Field(100.0, gt=0)
     height_cm: float = Field(100.0, gt=0)
@@ -38,7 +38,7 @@ class TankConfig(_Section):
 
 
 class ProtocolConfig(_Section):
-    """SPEC 2: the trial timeline."""
+    """docs/method.md §2: the trial timeline."""
 
     control_rate_hz: float = Field(25.0, gt=0, le=1000)
     acclimatisation_s: float = Field(60.0, ge=0)
@@ -53,7 +53,7 @@ class ProtocolConfig(_Section):
     milling_speed_cm_s: float = Field(8.0, gt=0)
     milling_diameter_cm: float = Field(20.0, gt=0)
     milling_centre_from_door_cm: float = Field(15.0, ge=0)
-    # added by helper "behaviour" (not in SPEC): how far ahead on the circle the milling target lies
+    # not in the paper: how far ahead on the circle the milling target lies
     milling_lookahead_s: float = Field(1.0, gt=0, description="milling target: this much arc ahead at milling speed")
 
     @property
@@ -61,9 +61,9 @@ class ProtocolConfig(_Section):
         return 1.0 / self.control_rate_hz
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 3
+# ---------------------------------------------------------------------------------------------- docs/method.md §3
 class MetricsConfig(_Section):
-    """SPEC 3: approach speed, avoidance score, follow score."""
+    """docs/method.md §3: approach speed, avoidance score, follow score."""
 
     clip_low_cm_s: float = Field(2.5, ge=0, description="v_s")
     clip_high_cm_s: float = Field(10.0, gt=0, description="v_p")
@@ -83,7 +83,7 @@ class MetricsConfig(_Section):
         return self
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 4
+# ---------------------------------------------------------------------------------------------- docs/method.md §4
 REFERENCE_CAREFULNESS = (
     0.112739, 0.031610, 0.034126, 0.042342, 0.069718,
     0.080316, 0.065151, 0.108997, 0.126346, 0.328655,
@@ -91,7 +91,7 @@ REFERENCE_CAREFULNESS = (
 
 
 class CarefulnessConfig(_Section):
-    """SPEC 4: the carefulness rules of the four modes."""
+    """docs/method.md §4: the carefulness rules of the four modes."""
 
     eta: float = Field(0.075, gt=0)
     initial: float = Field(0.5, ge=0, le=1)
@@ -112,9 +112,9 @@ class CarefulnessConfig(_Section):
         return v
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 5, 6
+# ---------------------------------------------------------------------------------------------- docs/method.md §5, 6
 class ApproachConfig(_Section):
-    """SPEC 5: the approach phase."""
+    """docs/method.md §5: the approach phase."""
 
     target_distance_cm: float = Field(6.0, gt=0)
     max_turn_rad: float = Field(math.pi / 2, ge=0, le=math.pi)
@@ -127,20 +127,20 @@ class ApproachConfig(_Section):
 
 
 class LeadConfig(_Section):
-    """SPEC 6: the lead phase."""
+    """docs/method.md §6: the lead phase."""
 
     corner_inset_cm: float = Field(10.0, gt=0)
     burst_cm: float = Field(15.0, gt=0)
     wait_within_cm: float = Field(28.0, gt=0)
     lose_after_s: float = Field(1.0, ge=0)
     speed_factor: float = Field(0.8717, gt=0)
-    # added by helper "behaviour" (not in SPEC): when a burst counts as done
+    # not in the paper: when a burst counts as done
     burst_done_cm: float = Field(1.0, gt=0, description="a burst has ended when the robot is this close to its target")
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 7
+# ---------------------------------------------------------------------------------------------- docs/method.md §7
 class RobotConfig(_Section):
-    """SPEC 7: the robot and its low-level control (simulated differential drive). See docs/robot.md."""
+    """docs/method.md §7: the robot and its low-level control (simulated differential drive). See docs/robot.md."""
 
     wheel_diameter_cm: float = Field(6.4, gt=0)
     wheel_distance_cm: float = Field(8.4, gt=0)
@@ -169,9 +169,9 @@ class RobotConfig(_Section):
         return self.top_wheel_rpm / 60.0 * math.pi * self.wheel_diameter_cm
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 11
+# ---------------------------------------------------------------------------------------------- docs/method.md §11
 class GuppyConfig(_Section):
-    """SPEC 11: the simulated guppy. Each parameter's source or calibration is in docs/guppy-model.md."""
+    """docs/method.md §11: the simulated guppy. Each parameter's source or calibration is in docs/guppy-model.md."""
 
     # burst-and-coast swimming (Calovi et al. 2018; speeds calibrated on data/live-pairs)
     body_length_cm: float = Field(3.0, gt=0)
@@ -245,7 +245,7 @@ class GuppyConfig(_Section):
     follow_distance_cm: float = Field(6.0, gt=0)
     follow_gain_per_s: float = Field(1.0, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(18.0, gt=0)
-    # avoidance (gym-guppy adaptive zone, SPEC 11) and individual tolerance
+    # avoidance (gym-guppy adaptive zone, docs/method.md §11) and individual tolerance
     boldness_mean: float = Field(0.5, gt=0, lt=1)
     boldness_concentration: float = Field(4.0, gt=0)
     tolerance_shy_cm_s: float = Field(3.0, ge=0, description="approach speed tolerated by boldness 0")
@@ -285,9 +285,9 @@ class GuppyConfig(_Section):
     door_steer: float = Field(0.8, ge=0, le=1, description="fraction of the bearing to the door turned per kick")
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 8
+# ---------------------------------------------------------------------------------------------- docs/method.md §8
 class AnalysisConfig(_Section):
-    """SPEC 8: follow episodes and the per-trial metrics."""
+    """docs/method.md §8: follow episodes and the per-trial metrics."""
 
     follow_threshold: float = Field(0.4, ge=0, le=1)
     bridge_gap_steps: int = Field(200, ge=0)
@@ -346,7 +346,7 @@ class TrackingConfig(_Section):
 
 
 class TanksideConfig(_Section):
-    """Everything configurable, with the SPEC defaults. Sections mirror SPEC.md."""
+    """Everything configurable, with the documented defaults. Sections mirror docs/method.md."""
 
     tank: TankConfig = TankConfig()
     protocol: ProtocolConfig = ProtocolConfig()
@@ -385,7 +385,7 @@ def config_from_dict(data: dict) -> TanksideConfig:
 
 
 def load_config(path: str | Path | None = None, overrides: dict | None = None) -> TanksideConfig:
-    """The SPEC defaults, updated by a TOML file and then by ``overrides`` (nested dicts)."""
+    """The documented defaults, updated by a TOML file and then by ``overrides`` (nested dicts)."""
     data: dict = {}
     if path is not None:
         p = Path(path)

@@ -1,4 +1,4 @@
-"""The person at the tank, as the timeline (SPEC 2) sees them: prompted, and acknowledging.
+"""The person at the tank, as the timeline (docs/method.md §2) sees them: prompted, and acknowledging.
 
 In simulation the :class:`SimulatedExperimenter` acknowledges each prompt after a short reaction time;
 on a real tank the :class:`ManualExperimenter` waits for acknowledgements that arrive from the API

@@ -1,4 +1,4 @@
-"""Tank geometry (SPEC 1-2): walls, the start box, its door and the milling circle.
+"""Tank geometry (docs/method.md §1-2): walls, the start box, its door and the milling circle.
 
 World frame: cm, origin at the tank centre, x right, y up; angles in rad counter-clockwise from +x.
 Plain floats on purpose: these functions run inside the 25 Hz loop, where numpy on 2-vectors is slower.
@@ -80,7 +80,7 @@ class Tank:
         cx, cy = self.box_corner
         return ((cx, cy), (cx + self.sx * self.box_leg_cm, cy), (cx, cy + self.sy * self.box_leg_cm))
 
-    # -- lead corners (SPEC 6) -------------------------------------------------------------------------
+    # -- lead corners (docs/method.md §6) -------------------------------------------------------------------------
     def corner_targets(self, inset_cm: float) -> list[tuple[float, float]]:
         """The four lead targets in clockwise order (seen from above, y up), starting top-right."""
         ax, ay = self.half_width_cm - inset_cm, self.half_height_cm - inset_cm
@@ -88,7 +88,7 @@ class Tank:
 
 
 def milling_centre(tank: Tank, protocol: ProtocolConfig) -> tuple[float, float]:
-    """SPEC 2: the milling circle's centre lies in front of the door, on the line door -> tank centre."""
+    """docs/method.md §2: the milling circle's centre lies in front of the door, on the line door -> tank centre."""
     dx, dy = tank.door
     nx, ny = tank.door_normal
     d = protocol.milling_centre_from_door_cm

@@ -1,8 +1,8 @@
 """In-silico experiments: many simulated trials of the competent mode against a control mode.
 
-Like the paper's experiments (SPEC 2, 8, 9): trials alternate between the competent mode and the
+Like the paper's experiments (docs/method.md §2, 8, 9): trials alternate between the competent mode and the
 control mode, each simulated fish (one seed of the population) is tested once, and the two treatments
-are compared with the SPEC 8 statistics. Trials run in parallel worker processes; the result does not
+are compared with the docs/method.md §8 statistics. Trials run in parallel worker processes; the result does not
 depend on the number of workers (every trial's seed is fixed by its index).
 """
 

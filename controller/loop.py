@@ -1,4 +1,4 @@
-"""The control step and the trial timeline (SPEC 2): one implementation for every world and pace.
+"""The control step and the trial timeline (docs/method.md §2): one implementation for every world and pace.
 
 One call of :meth:`TrialRun.step` is one control step (dt = 1 / control_rate_hz):
 
@@ -8,7 +8,7 @@ One call of :meth:`TrialRun.step` is one control step (dt = 1 / control_rate_hz)
 The world is simulated or real (controller.world.World); the pace is the caller's: unpaced in
 ``tankside simulate`` (:func:`run_unpaced`), real time or faster in the service (controller.pacing).
 
-Timeline (SPEC 2): fish in the closed box, robot milling (acclimatisation) -> the door opens (prompt
+Timeline (docs/method.md §2): fish in the closed box, robot milling (acclimatisation) -> the door opens (prompt
 ``door_opened``) -> milling until the fish has left the box with its whole body (emergence; prompts to
 remove the lid and then the box fall due after 3 min each) -> the trial clock starts and the mode's
 behaviour runs -> at the trial duration the robot stops and the trial ends.
@@ -43,7 +43,7 @@ class TrialPlan:
 
 
 def fish_has_left_box(tank: Tank, fish: Pose, body_length_cm: float) -> bool:
-    """SPEC 2: the whole body (body_length_cm) is outside the start-box triangle.
+    """docs/method.md §2: the whole body (body_length_cm) is outside the start-box triangle.
 
     Conservative for any heading: the body's centre lies at least half a body length beyond the
     hypotenuse (box_depth is the signed distance from it, positive inside).
@@ -285,7 +285,7 @@ class TrialRun:
 
     # -- the end ---------------------------------------------------------------------------------------
     def finish(self) -> dict | None:
-        """Close the track file and return the per-trial summary (SPEC 8); None for an aborted trial.
+        """Close the track file and return the per-trial summary (docs/method.md §8); None for an aborted trial.
 
         The summary is computed from the written file by the same code as ``tankside analyze``, so
         both always give the same numbers.

@@ -1,4 +1,4 @@
-"""SPEC 3-4 as small pure functions: approach speed, avoidance and follow scores, carefulness.
+"""docs/method.md §3-4 as small pure functions: approach speed, avoidance and follow scores, carefulness.
 
 Two ways to use them, with identical results (``==``, not ``isclose``):
 
@@ -15,7 +15,7 @@ Lost samples (NaN positions): d_t, e_t, o_t are NaN and the scores (and carefuln
 valid sample after a lost one only stores positions (d_t needs two consecutive valid samples), like the
 very first sample of a trial.
 
-Units: positions in cm, d_t in cm/s, dt in s. Frame: SPEC 1 (y up), but nothing here depends on it.
+Units: positions in cm, d_t in cm/s, dt in s. Frame: docs/method.md §1 (y up), but nothing here depends on it.
 """
 
 from __future__ import annotations
@@ -46,14 +46,14 @@ __all__ = [
 ]
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 3
+# ---------------------------------------------------------------------------------------------- docs/method.md §3
 def approach_speed_cm_s(
     fx_prev: float, fy_prev: float, fx: float, fy: float, rx_prev: float, ry_prev: float, dt_s: float
 ) -> float:
-    """SPEC 3: d_t = (phi_t . rho_t) / |rho_t| / dt, in cm/s (positive: the fish moves towards the robot).
+    """docs/method.md §3: d_t = (phi_t . rho_t) / |rho_t| / dt, in cm/s (positive: the fish moves towards the robot).
 
     phi_t = f_t - f_{t-1} (fish motion), rho_t = r_{t-1} - f_{t-1} (fish to robot, previous step).
-    The /dt is SPEC 3's fix of the paper: its clip bounds 2.5 and 10 are speeds. 0.0 when |rho_t| == 0.
+    The /dt is docs/method.md §3's fix of the paper: its clip bounds 2.5 and 10 are speeds. 0.0 when |rho_t| == 0.
     """
     rho_x = rx_prev - fx_prev
     rho_y = ry_prev - fy_prev
@@ -64,51 +64,51 @@ def approach_speed_cm_s(
 
 
 def clip_normalise(x: float, lo: float, hi: float) -> float:
-    """SPEC 3: |x|_lo^hi = (clip(x, lo, hi) - lo) / (hi - lo), in [0, 1]."""
+    """docs/method.md §3: |x|_lo^hi = (clip(x, lo, hi) - lo) / (hi - lo), in [0, 1]."""
     return (min(max(x, lo), hi) - lo) / (hi - lo)
 
 
 def clip01(x: float) -> float:
-    """Clip to [0, 1] (the outer |.|_0^1 of SPEC 3 and 4)."""
+    """Clip to [0, 1] (the outer |.|_0^1 of docs/method.md §3 and 4)."""
     return min(max(x, 0.0), 1.0)
 
 
 def avoidance_event(d_cm_s: float, lo: float, hi: float) -> float:
-    """SPEC 3: e_t = |-d_t|_{v_s}^{v_p} if d_t < 0 else 0 (moving away from the robot)."""
+    """docs/method.md §3: e_t = |-d_t|_{v_s}^{v_p} if d_t < 0 else 0 (moving away from the robot)."""
     return clip_normalise(-d_cm_s, lo, hi) if d_cm_s < 0.0 else 0.0
 
 
 def follow_event(d_cm_s: float, lo: float, hi: float) -> float:
-    """SPEC 3: o_t = |d_t|_{v_s}^{v_p} if d_t > 0 else 0 (moving towards the robot)."""
+    """docs/method.md §3: o_t = |d_t|_{v_s}^{v_p} if d_t > 0 else 0 (moving towards the robot)."""
     return clip_normalise(d_cm_s, lo, hi) if d_cm_s > 0.0 else 0.0
 
 
 def in_interaction_zone(fx: float, fy: float, rx: float, ry: float, zone_cm: float) -> bool:
-    """SPEC 3: I_t = 1 if |f_t - r_t| < d_I (56 cm), current positions."""
+    """docs/method.md §3: I_t = 1 if |f_t - r_t| < d_I (56 cm), current positions."""
     dx = fx - rx
     dy = fy - ry
     return math.sqrt(dx * dx + dy * dy) < zone_cm
 
 
 def avoidance_update(score_prev: float, e: float, in_zone: bool, beta: float, scale: float) -> float:
-    """SPEC 3: E_t = clip(beta * I_t * s_e * e_t + (1 - beta) * E_{t-1}, 0, 1)."""
+    """docs/method.md §3: E_t = clip(beta * I_t * s_e * e_t + (1 - beta) * E_{t-1}, 0, 1)."""
     i = 1.0 if in_zone else 0.0
     return clip01(beta * i * scale * e + (1.0 - beta) * score_prev)
 
 
 def follow_update(score_prev: float, o: float, in_zone: bool, beta: float, scale: float, decay: float) -> float:
-    """SPEC 3: O_t = clip(beta_o * I_t * s_o * (1 + exp(-o_t / 3)) * o_t + (1 - beta_o) * O_{t-1}, 0, 1)."""
+    """docs/method.md §3: O_t = clip(beta_o * I_t * s_o * (1 + exp(-o_t / 3)) * o_t + (1 - beta_o) * O_{t-1}, 0, 1)."""
     i = 1.0 if in_zone else 0.0
     return clip01(beta * i * scale * (1.0 + math.exp(-o / decay)) * o + (1.0 - beta) * score_prev)
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 4
+# ---------------------------------------------------------------------------------------------- docs/method.md §4
 def carefulness_integrator(
     a_prev: float, avoidance: float, eta: float, baseline: float, dt_s: float, sign: float = 1.0
 ) -> float:
-    """SPEC 4 (competent, the binding form): a_t = clip(a_{t-1} + eta * sign * (E_t - b_e) * dt, 0, 1).
+    """docs/method.md §4 (competent, the binding form): a_t = clip(a_{t-1} + eta * sign * (E_t - b_e) * dt, 0, 1).
 
-    sign = +1 competent, -1 inverse (SPEC 4: the sign of (E_t - 0.5) flipped).
+    sign = +1 competent, -1 inverse (docs/method.md §4: the sign of (E_t - 0.5) flipped).
     """
     return clip01(a_prev + eta * (sign * (avoidance - baseline)) * dt_s)
 
@@ -116,16 +116,16 @@ def carefulness_integrator(
 def carefulness_printed(
     a_prev: float, avoidance: float, eta: float, baseline: float, dt_s: float, sign: float = 1.0
 ) -> float:
-    """SPEC 4, the paper's printed form (option ``form = "printed"``):
+    """docs/method.md §4, the paper's printed form (option ``form = "printed"``):
     a_t = clip((1 - eta) * a_{t-1} + eta * sign * (E_t - b_e) * dt, 0, 1).
 
-    It decays a towards (E_t - b_e) * dt <= 0.02 within seconds whatever the fish does (SPEC 4).
+    It decays a towards (E_t - b_e) * dt <= 0.02 within seconds whatever the fish does (docs/method.md §4).
     """
     return clip01((1.0 - eta) * a_prev + eta * (sign * (avoidance - baseline)) * dt_s)
 
 
 def carefulness_update_function(form: str):
-    """The SPEC 4 update for ``cfg.carefulness.form`` ("integrator" or "printed")."""
+    """The docs/method.md §4 update for ``cfg.carefulness.form`` ("integrator" or "printed")."""
     if form == "integrator":
         return carefulness_integrator
     if form == "printed":
@@ -135,7 +135,7 @@ def carefulness_update_function(form: str):
 
 # ---------------------------------------------------------------------------------------------- step-wise
 class ScoreState:
-    """SPEC 3 step by step: call :meth:`update` once per control step with the current positions (cm).
+    """docs/method.md §3 step by step: call :meth:`update` once per control step with the current positions (cm).
 
     The first call (and the first after a lost sample) only stores the positions. NaN in any coordinate,
     or :meth:`mark_lost`, is a lost sample: the scores are held and d_t is NaN.
@@ -165,7 +165,7 @@ class ScoreState:
         self.reset()
 
     def reset(self) -> None:
-        """Back to E_0, O_0 (SPEC 3: at the start of each trial) with no stored positions."""
+        """Back to E_0, O_0 (docs/method.md §3: at the start of each trial) with no stored positions."""
         self.avoidance = self._e0
         self.follow = self._o0
         self._primed = False
@@ -254,7 +254,7 @@ class ScoreState:
 
 # ---------------------------------------------------------------------------------------------- array-wise
 def score_arrays(fish_xy, robot_xy, metrics_cfg: MetricsConfig, dt_s: float) -> dict[str, np.ndarray]:
-    """SPEC 3 over whole tracks: fish_xy and robot_xy are (T, 2) in cm, NaN rows for lost samples.
+    """docs/method.md §3 over whole tracks: fish_xy and robot_xy are (T, 2) in cm, NaN rows for lost samples.
 
     Returns float arrays of length T: "approach_speed_cm_s" (d_t, NaN where it cannot be computed),
     "e", "o" (NaN there too), "in_zone" (bool, False where a position is missing), "avoidance" (E_t),
@@ -339,7 +339,7 @@ def carefulness_arrays(
     inverse: bool = False,
     initial: float | None = None,
 ) -> np.ndarray:
-    """SPEC 4 over a whole trial: a_t from the avoidance scores E_t (competent, or inverse), held where
+    """docs/method.md §4 over a whole trial: a_t from the avoidance scores E_t (competent, or inverse), held where
     ``updated`` is False (lost samples). Uses ``cfg.form``; equal (==) to the loop's step-wise values.
     """
     upd = carefulness_update_function(cfg.form)

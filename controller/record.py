@@ -13,7 +13,7 @@ from controller.world import Pose
 
 
 class Phase(IntEnum):
-    """SPEC 2, 5, 6: what the robot is doing."""
+    """docs/method.md §2, 5, 6: what the robot is doing."""
 
     MILLING = 0
     APPROACH = 1
@@ -22,7 +22,7 @@ class Phase(IntEnum):
 
 
 class Stage(IntEnum):
-    """SPEC 2: where the trial is in its timeline."""
+    """docs/method.md §2: where the trial is in its timeline."""
 
     ACCLIMATISATION = 0  # fish in the closed box, robot milling
     EMERGENCE = 1  # door open, robot milling until the fish has left the box

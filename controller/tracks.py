@@ -1,4 +1,4 @@
-"""Robofish track files (SPEC 10): write one as the trial runs, read any (ours or another tool's).
+"""Robofish track files (docs/method.md §10): write one as the trial runs, read any (ours or another tool's).
 
 Layout (robofish track format 1.0 plus one ``/tankside`` group; see docs/track-format.md)::
 

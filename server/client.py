@@ -156,7 +156,7 @@ class TanksideClient:
             time.sleep(poll_s)
 
     def results(self, trial_id: int) -> dict | None:
-        """The trial's summary (SPEC 8), None until it has ended (or when aborted)."""
+        """The trial's summary (docs/method.md §8), None until it has ended (or when aborted)."""
         return self.trial(trial_id)["summary"]
 
     def trace(self, trial_id: int) -> dict:

@@ -206,7 +206,7 @@ def _client_commands(csub: argparse._SubParsersAction) -> None:
         (["trial_id"], {"type": int}), (["text"], {}))
     add("wait", "wait until a trial has ended and print it", lambda c, a: c.wait(a.trial_id, timeout_s=a.timeout),
         (["trial_id"], {"type": int}), (["--timeout"], {"type": float, "default": 3600.0}))
-    add("results", "print a trial's summary (SPEC 8)", lambda c, a: c.results(a.trial_id),
+    add("results", "print a trial's summary (docs/method.md §8)", lambda c, a: c.results(a.trial_id),
         (["trial_id"], {"type": int}))
     add("track", "download a trial's track file", lambda c, a: str(c.download_track(a.trial_id, a.output)),
         (["trial_id"], {"type": int}), (["-o", "--output"], {"required": True, "metavar": "FILE"}))

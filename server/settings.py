@@ -1,6 +1,6 @@
 """The service's own settings (host, port, database, data folder, tank, pace, token).
 
-They are separate from the controller's configuration (controller/config.py, the SPEC defaults), which
+They are separate from the controller's configuration (controller/config.py, the documented defaults), which
 the service loads from ``config_path`` for every trial. Settings come from ``tankside serve`` options or,
 when the app is started by another ASGI runner (``uvicorn server.app:create_app --factory``), from the
 environment variables ``TANKSIDE_HOST``, ``TANKSIDE_PORT``, ``TANKSIDE_DB``, ``TANKSIDE_DATA``,
@@ -44,7 +44,7 @@ class ServiceConfig(BaseModel):
     tank: str = "sim"
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated trials run this many times real time")
     token: str | None = Field(None, description="bearer token required by every changing request")
-    config_path: Path | None = Field(None, description="controller configuration TOML (SPEC defaults if None)")
+    config_path: Path | None = Field(None, description="controller configuration TOML (documented defaults if None)")
     web_dir: Path | None = Field(None, description="the browser panel's folder; default: web/ of the checkout")
     telemetry_hz: float = Field(25.0, gt=0, le=10000, description="telemetry messages per second of wall time, at most")
     # -- the 3-D viewer (server/viewer.py, helper "web") --

@@ -13,7 +13,7 @@ thread. So neither a slow WebSocket client nor a slow request can delay a contro
   time; prompts wait for the API. The camera is opened by each trial's worker; a camera that does not
   open refuses the start (409, the trial stays queued).
 
-When a trial ends its status, end reason and summary (SPEC 8) are stored with the track's path. At start
+When a trial ends its status, end reason and summary (docs/method.md §8) are stored with the track's path. At start
 (:meth:`TankService.recover`) a trial left ``running`` by a crash is marked ``interrupted``; its track
 (flushed every second while it ran) is read and analysed, and events missing from the database are
 taken from it.

@@ -1,4 +1,4 @@
-"""SPEC 2, 5, 6: targets, speed caps and the phase machine on scripted fish paths."""
+"""docs/method.md §2, 5, 6: targets, speed caps and the phase machine on scripted fish paths."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def phase_events(decisions):
     return [e.text for d in decisions for e in d.events if e.type == "phase"]
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 5 target
+# ---------------------------------------------------------------------------------------------- docs/method.md §5 target
 def test_sign_check_spec5():
     # fish at the origin heading +x, robot at (0, 20), a = 1:
     # cross((1, 0), (0, 20)) = 20 > 0 -> s = +1, nu = +pi/2; g = (0, 6); g - r = (0, -14);
@@ -243,7 +243,7 @@ def test_lead_bursts_are_clamped_so_they_can_end():
     assert abs(x) <= 45.0 and abs(y) <= 45.0
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 2 milling
+# ---------------------------------------------------------------------------------------------- docs/method.md §2 milling
 def test_milling_target_on_circle_ahead():
     cx, cy = milling_centre(TANK, CFG.protocol)
     # door (-40.5, -40.5), normal (1, 1)/sqrt 2, 15 cm ahead: (-40.5 + 10.607, ...) = (-29.893, -29.893)

@@ -1,4 +1,4 @@
-"""SPEC 4: the carefulness policies (competent, fixed, random with its chi correction, inverse)."""
+"""docs/method.md §4: the carefulness policies (competent, fixed, random with its chi correction, inverse)."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def tvd(p, q) -> float:
 
 def test_bin_centres_and_bins():
     assert bin_centres() == pytest.approx((0.05, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.95))
-    # SPEC 4 table: [0, .1] is bin 0, (.1, .2] bin 1, ..., (.9, 1] bin 9
+    # docs/method.md §4 table: [0, .1] is bin 0, (.1, .2] bin 1, ..., (.9, 1] bin 9
     assert carefulness_bin(0.0) == 0 and carefulness_bin(0.1) == 0
     assert carefulness_bin(0.11) == 1 and carefulness_bin(0.55) == 5
     assert carefulness_bin(0.95) == 9 and carefulness_bin(1.0) == 9

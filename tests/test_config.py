@@ -1,4 +1,4 @@
-"""The typed configuration: SPEC defaults, TOML round trip, refusal of bad keys and values."""
+"""The typed configuration: documented defaults, TOML round trip, refusal of bad keys and values."""
 
 import math
 import subprocess

@@ -1,4 +1,4 @@
-"""Follow episodes (SPEC 8) on built masks."""
+"""Follow episodes (docs/method.md §8) on built masks."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from controller.analysis.episodes import bridge_gaps, drop_short, follow_episodes, follow_mask, runs
 
-B = M = 200  # SPEC 8 defaults: bridge gaps < 200 steps, drop episodes < 200 steps
+B = M = 200  # docs/method.md §8 defaults: bridge gaps < 200 steps, drop episodes < 200 steps
 
 
 def _mask(n: int, *stretches: tuple[int, int]) -> np.ndarray:
@@ -81,7 +81,7 @@ def test_zero_parameters_switch_the_steps_off():
 
 
 def _reference(mask: np.ndarray, bridge: int, min_len: int) -> list[tuple[int, int]]:
-    """The SPEC 8 rule written with runs: fill inner gaps < bridge, drop inner runs < min_len."""
+    """The docs/method.md §8 rule written with runs: fill inner gaps < bridge, drop inner runs < min_len."""
     r = runs(mask)
     merged: list[list[int]] = []
     for a, b in r:

@@ -1,4 +1,4 @@
-"""Tank geometry (SPEC 1-2) against hand-worked values."""
+"""Tank geometry (docs/method.md §1-2) against hand-worked values."""
 
 import math
 

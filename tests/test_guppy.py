@@ -1,4 +1,4 @@
-"""The simulated guppy (SPEC 11): formulas by hand, avoidance that depends on the approach, boldness,
+"""The simulated guppy (docs/method.md §11): formulas by hand, avoidance that depends on the approach, boldness,
 the tank walls and the closed start box."""
 
 from __future__ import annotations
@@ -97,11 +97,11 @@ def test_population_is_seeded_and_varied():
 
 # -- approaches ------------------------------------------------------------------------------------
 def scripted_approach(seed: int, carefulness: float, boldness: float | None = None, duration_s: float = 25.0):
-    """The SPEC 5 approach with a fixed carefulness a, driven by the simulated robot from 30 cm away.
+    """The docs/method.md §5 approach with a fixed carefulness a, driven by the simulated robot from 30 cm away.
 
     Target: 6 cm from the fish towards the robot, rotated about the robot by a * pi/2 towards the fish's
     direction of motion; cap 30 * (1 - a + 0.2) / 1.2 cm/s (a = 0: 30 cm/s head-on, a = 1: 5 cm/s oblique).
-    Returns (mean avoidance score E_t of SPEC 3, number of escapes, the fish).
+    Returns (mean avoidance score E_t of docs/method.md §3, number of escapes, the fish).
     """
     traits = [draw_traits(CFG.guppy, np.random.default_rng(seed + 10_000), boldness=boldness)]
     probe = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False,
@@ -140,7 +140,7 @@ def test_fast_direct_approach_draws_more_avoidance_than_slow_oblique():
     e_slow = np.array([r[0] for r in slow])
     esc_fast = np.array([r[1] for r in fast])
     esc_slow = np.array([r[1] for r in slow])
-    # the SPEC 3 avoidance score: clearly higher on average and for most fish
+    # the docs/method.md §3 avoidance score: clearly higher on average and for most fish
     assert e_fast.mean() > e_slow.mean() + 0.1
     assert (e_fast > e_slow).mean() >= 0.75
     # escapes: several per fast approach, rare in slow ones

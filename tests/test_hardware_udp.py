@@ -69,7 +69,7 @@ def test_commands_round_trip(cfg, robot_socket):
         assert m["target_cm"] == [10.5, -3.25] and m["speed_cap_cm_s"] == 12.0
         assert m["robot_pose"] is None and m["t_s"] >= 0.0
 
-        # clamped as SPEC 7 says: target 5 cm inside the 100 x 100 cm walls (|x|, |y| <= 45), cap <= 35
+        # clamped as docs/method.md §7 says: target 5 cm inside the 100 x 100 cm walls (|x|, |y| <= 45), cap <= 35
         link.send((100.0, -47.0), 80.0)
         m = _recv(robot_socket)
         assert m["seq"] == 2 and m["target_cm"] == [45.0, -45.0] and m["speed_cap_cm_s"] == 35.0

@@ -1,4 +1,4 @@
-"""The trial timeline of SPEC 2 and the control loop, on scripted and simulated worlds."""
+"""The trial timeline of docs/method.md §2 and the control loop, on scripted and simulated worlds."""
 
 from __future__ import annotations
 

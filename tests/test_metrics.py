@@ -1,4 +1,4 @@
-"""SPEC 3-4: every formula against hand-worked values, and the step-wise / array-wise identity."""
+"""docs/method.md §3-4: every formula against hand-worked values, and the step-wise / array-wise identity."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ C = CarefulnessConfig()
 DT = 0.04
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 3 d_t
+# ---------------------------------------------------------------------------------------------- docs/method.md §3 d_t
 def test_approach_speed_towards_robot():
     # f: (0,0) -> (0.2, 0.1); r_prev = (10, 0): rho = (10, 0), |rho| = 10,
     # phi . rho = 0.2*10 + 0.1*0 = 2 -> 2/10 = 0.2 cm per step -> 0.2 / 0.04 = 5 cm/s
@@ -52,7 +52,7 @@ def test_approach_speed_uses_dt():
 
 
 def test_approach_speed_zero_rho():
-    # robot exactly on the fish: |rho| = 0 -> 0.0 by definition (SPEC 3 contract)
+    # robot exactly on the fish: |rho| = 0 -> 0.0 by definition (docs/method.md §3 contract)
     assert approach_speed_cm_s(2, 3, 5, 5, 2, 3, DT) == 0.0
 
 
@@ -158,7 +158,7 @@ def test_score_state_lost_sample_holds_and_reprimes():
     assert s.d_cm_s == 0.0 and s.avoidance == pytest.approx(0.9975 * 0.51875)
 
 
-# ---------------------------------------------------------------------------------------------- SPEC 4
+# ---------------------------------------------------------------------------------------------- docs/method.md §4
 def test_carefulness_integrator_hand_values():
     # a = 0.5 + 0.075 * (1 - 0.5) * 0.04 = 0.5 + 0.0015 = 0.5015; inverse: 0.4985
     assert carefulness_integrator(0.5, 1.0, 0.075, 0.5, DT) == pytest.approx(0.5015)

@@ -1,4 +1,4 @@
-"""The simulated robot (SPEC 7): kinematics, rotate-then-drive, ramps, speed cap, walls, PID."""
+"""The simulated robot (docs/method.md §7): kinematics, rotate-then-drive, ramps, speed cap, walls, PID."""
 
 from __future__ import annotations
 

@@ -64,7 +64,7 @@ def test_robot_starts_on_the_milling_circle():
 
 
 def emergence_time_s(seed: int, lid_removed: bool = False, limit_s: float = 600.0, cfg=CFG) -> float:
-    """Seconds from opening the door until the fish's whole body is out of the box (SPEC 2)."""
+    """Seconds from opening the door until the fish's whole body is out of the box (docs/method.md §2)."""
     traits = [draw_traits(cfg.guppy, np.random.default_rng(seed + 500))]
     w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=True, fish_in_box=True, traits=traits)
     if lid_removed:

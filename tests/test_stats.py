@@ -1,4 +1,4 @@
-"""Statistics between treatments (SPEC 8) with hand-worked values."""
+"""Statistics between treatments (docs/method.md §8) with hand-worked values."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The per-trial summary (SPEC 8) on hand-built tracks with known answers, and on the real robot trial."""
+"""The per-trial summary (docs/method.md §8) on hand-built tracks with known answers, and on the real robot trial."""
 
 from __future__ import annotations
 

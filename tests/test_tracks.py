@@ -1,4 +1,4 @@
-"""Track files (SPEC 10): round trip, the real files in ../shared/data, crash safety, bad files."""
+"""Track files (docs/method.md §10): round trip, the real files in ../shared/data, crash safety, bad files."""
 
 from __future__ import annotations
 

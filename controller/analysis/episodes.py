@@ -1,4 +1,4 @@
-"""Follow episodes (SPEC 8).
+"""Follow episodes (docs/method.md §8).
 
 Raw following is ``lead AND O_t > threshold``. Gaps shorter than ``bridge_steps`` between two stretches
 of following are bridged (binary closing with a flat element of ``bridge_steps``), then episodes shorter
@@ -6,7 +6,7 @@ than ``min_steps`` are dropped (binary opening with a flat element of ``min_step
 
 The borders need care. ``scipy.ndimage`` treats everything outside the array as False
 (``border_value=0``): a closing would then erode stretches that touch the ends, and an opening would drop
-an episode the trial cut short. SPEC 8 keeps episodes touching the trial's start or end, because their
+an episode the trial cut short. docs/method.md §8 keeps episodes touching the trial's start or end, because their
 true length is unknown (censored): so the mask is padded with False before the closing (no gap between
 the border and an episode is ever "bridged"), and a stretch touching either end survives the opening
 whatever its length.
@@ -30,7 +30,7 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def bridge_gaps(mask: np.ndarray, bridge_steps: int) -> np.ndarray:
-    """Binary closing (SPEC 8): fill False gaps shorter than ``bridge_steps`` between two True stretches."""
+    """Binary closing (docs/method.md §8): fill False gaps shorter than ``bridge_steps`` between two True stretches."""
     m = np.asarray(mask, dtype=bool).ravel()
     if bridge_steps <= 1 or m.size == 0:
         return m.copy()
@@ -41,7 +41,7 @@ def bridge_gaps(mask: np.ndarray, bridge_steps: int) -> np.ndarray:
 
 
 def drop_short(mask: np.ndarray, min_steps: int) -> np.ndarray:
-    """Binary opening (SPEC 8): drop True stretches shorter than ``min_steps``, except those touching
+    """Binary opening (docs/method.md §8): drop True stretches shorter than ``min_steps``, except those touching
     the first or the last sample (kept whatever their length)."""
     m = np.asarray(mask, dtype=bool).ravel()
     if min_steps <= 1 or m.size == 0:
@@ -55,7 +55,7 @@ def drop_short(mask: np.ndarray, min_steps: int) -> np.ndarray:
 
 
 def follow_mask(lead_mask, follow_score, threshold: float, bridge_steps: int, min_steps: int) -> np.ndarray:
-    """SPEC 8: (lead AND O > threshold), closed with ``bridge_steps``, opened with ``min_steps``."""
+    """docs/method.md §8: (lead AND O > threshold), closed with ``bridge_steps``, opened with ``min_steps``."""
     lead = np.asarray(lead_mask, dtype=bool).ravel()
     o = np.asarray(follow_score, dtype=np.float64).ravel()
     if lead.shape != o.shape:
@@ -67,5 +67,5 @@ def follow_mask(lead_mask, follow_score, threshold: float, bridge_steps: int, mi
 
 def follow_episodes(lead_mask, follow_score, threshold: float, bridge_steps: int,
                     min_steps: int) -> list[tuple[int, int]]:
-    """SPEC 8 follow episodes as (start, end) step indices, end exclusive."""
+    """docs/method.md §8 follow episodes as (start, end) step indices, end exclusive."""
     return runs(follow_mask(lead_mask, follow_score, threshold, bridge_steps, min_steps))

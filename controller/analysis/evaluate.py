@@ -7,7 +7,7 @@ For every fish of every file (the robot only as the other individual):
     wall_distance    distance to the nearest wall                             cm
     iid              distance between individuals (every pair of entities)    cm
     follow           (p_i(t+1) - p_i(t)) . u_ij(t) / dt: how fast fish i moves towards individual j,
-                     u_ij the unit vector from i to j (the SPEC 3 approach speed d, over all pairs)  cm/s
+                     u_ij the unit vector from i to j (the docs/method.md §3 approach speed d, over all pairs)  cm/s
     position_x/_y    position in the tank                                     cm
 
 The two sets are compared quantity by quantity with the 1-D Wasserstein distance

@@ -1,4 +1,4 @@
-"""Statistics between treatments (SPEC 8), as the paper reports them.
+"""Statistics between treatments (docs/method.md §8), as the paper reports them.
 
 - :func:`mann_whitney`: two-sided Mann-Whitney U with U, P, median [min max] of each group, N1/N2 and the
   common-language effect size CLES = P(X1 > X2) + 0.5 P(X1 = X2), counted over all pairs.
@@ -24,7 +24,7 @@ def _clean(x: Sequence[float | None]) -> np.ndarray:
 
 
 def cles(x1: Sequence[float], x2: Sequence[float]) -> float:
-    """P(X1 > X2) + 0.5 P(X1 = X2) over all N1 * N2 pairs (SPEC 8)."""
+    """P(X1 > X2) + 0.5 P(X1 = X2) over all N1 * N2 pairs (docs/method.md §8)."""
     a, b = _clean(x1), _clean(x2)
     if a.size == 0 or b.size == 0:
         raise ValueError("CLES needs two non-empty groups")
@@ -41,7 +41,7 @@ def median_range(x: Sequence[float]) -> tuple[float, float, float] | None:
 
 
 def mann_whitney(x1: Sequence[float], x2: Sequence[float]) -> dict:
-    """Two-sided Mann-Whitney U test between two treatments (SPEC 8). None values are left out."""
+    """Two-sided Mann-Whitney U test between two treatments (docs/method.md §8). None values are left out."""
     a, b = _clean(x1), _clean(x2)
     if a.size == 0 or b.size == 0:
         raise ValueError(f"Mann-Whitney U needs two non-empty groups (got N1={a.size}, N2={b.size})")

@@ -1,11 +1,11 @@
-"""The per-trial metrics of SPEC 8 for any track file (ours or foreign).
+"""The per-trial metrics of docs/method.md §8 for any track file (ours or foreign).
 
 ``summarise(track, cfg)`` is what `tankside analyze` prints and what `tankside simulate` stores with a
 trial: both call it on the written file, so they always agree.
 
 Times are in seconds since the file's first sample. The span analysed ("the trial proper") is, for our
 files, the steps of stage TRIAL (from the moment the fish left the start box to the end of the trial);
-for a foreign file without /tankside, the whole file, with every frame taken as lead (SPEC 8) and the
+for a foreign file without /tankside, the whole file, with every frame taken as lead (docs/method.md §8) and the
 scores computed from the positions with :func:`controller.metrics.score_arrays`.
 """
 
@@ -61,7 +61,7 @@ def _status(track: Track) -> str | None:
 
 
 def summarise(track: Track, cfg: TanksideConfig) -> dict:
-    """SPEC 8 per-trial metrics (see docs/analysis.md for every key)."""
+    """docs/method.md §8 per-trial metrics (see docs/analysis.md for every key)."""
     from controller.metrics import score_arrays  # local: the metrics module is only needed for foreign files
 
     an = cfg.analysis
@@ -102,7 +102,7 @@ def summarise(track: Track, cfg: TanksideConfig) -> dict:
         if robot is not None:
             scores = score_arrays(fish.positions, robot.positions, cfg.metrics, dt)
             follow, avoid = scores["follow"], scores["avoidance"]
-            notes.append("scores computed from the positions (SPEC 3)")
+            notes.append("scores computed from the positions (docs/method.md §3)")
         else:
             follow = avoid = None
             notes.append("no robot entity: no scores, no follow episodes")

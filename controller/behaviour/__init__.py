@@ -1,4 +1,4 @@
-"""The robot's behaviour (SPEC 2, 4, 5, 6): milling, approach and lead as an explicit state machine, and the
+"""The robot's behaviour (docs/method.md §2, 4, 5, 6): milling, approach and lead as an explicit state machine, and the
 carefulness policies of the four modes. Pure and deterministic given the numpy Generator passed in.
 
     from controller.behaviour import Behaviour, Decision, MODES

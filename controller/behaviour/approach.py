@@ -1,4 +1,4 @@
-"""SPEC 5: the approach phase's target and speed cap, as pure functions of plain floats (cm, rad)."""
+"""docs/method.md §5: the approach phase's target and speed cap, as pure functions of plain floats (cm, rad)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 
 def approach_side(fx: float, fy: float, heading_rad: float, rx: float, ry: float) -> float:
-    """SPEC 5: s = +1 if the robot is left of the fish w.r.t. its heading, i.e.
+    """docs/method.md §5: s = +1 if the robot is left of the fish w.r.t. its heading, i.e.
     cross(heading_f, r - f) > 0 in the y-up world frame; else -1."""
     cross = math.cos(heading_rad) * (ry - fy) - math.sin(heading_rad) * (rx - fx)
     return 1.0 if cross > 0.0 else -1.0
@@ -22,7 +22,7 @@ def approach_target(
     target_distance_cm: float,
     max_turn_rad: float,
 ) -> tuple[float, float]:
-    """SPEC 5: tau_t = R(nu_t) (g_t - r_t) + r_t with nu_t = a_t * max_turn (pi/2) * s.
+    """docs/method.md §5: tau_t = R(nu_t) (g_t - r_t) + r_t with nu_t = a_t * max_turn (pi/2) * s.
 
     g_t is ``target_distance_cm`` (6 cm) from the fish on the line from the fish towards the robot.
     When robot and fish coincide, that line is undefined and g_t lies ahead of the fish on its heading.
@@ -51,7 +51,7 @@ def approach_target(
 
 
 def approach_speed_cap_cm_s(carefulness: float, v_max_cm_s: float, speed_base: float, normaliser: float) -> float:
-    """SPEC 5: cap = v_max * s_t / 1.2 with s_t = 1 - a_t + s_c (s_c = 0.2).
+    """docs/method.md §5: cap = v_max * s_t / 1.2 with s_t = 1 - a_t + s_c (s_c = 0.2).
 
     30 cm/s at a = 0, 16.8 cm/s at a = 0.528, 5 cm/s at a = 1.
     """

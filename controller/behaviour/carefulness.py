@@ -1,4 +1,4 @@
-"""SPEC 4: the carefulness policies of the four modes, one small class each behind one protocol.
+"""docs/method.md §4: the carefulness policies of the four modes, one small class each behind one protocol.
 
 The machine (behaviour/machine.py) calls, per trial:
 
@@ -39,7 +39,7 @@ class CarefulnessPolicy(Protocol):
 
 
 class AdaptiveCarefulness:
-    """SPEC 4 competent (sign +1) and inverse (sign -1): a_t integrates (E_t - 0.5) every trial step.
+    """docs/method.md §4 competent (sign +1) and inverse (sign -1): a_t integrates (E_t - 0.5) every trial step.
 
     ``cfg.form`` chooses the binding integrator form or the paper's printed form (which collapses).
     """
@@ -71,7 +71,7 @@ class AdaptiveCarefulness:
 
 
 class FixedCarefulness:
-    """SPEC 4 fixed: a = 0.528 (cfg.fixed_value) in every approach phase."""
+    """docs/method.md §4 fixed: a = 0.528 (cfg.fixed_value) in every approach phase."""
 
     __slots__ = ("mode", "value")
 
@@ -93,12 +93,12 @@ class FixedCarefulness:
 
 
 def bin_centres(n_bins: int = N_BINS) -> tuple[float, ...]:
-    """SPEC 4: the centres of the bins [0, .1], (.1, .2], ..., (.9, 1]: 0.05, 0.15, ..., 0.95."""
+    """docs/method.md §4: the centres of the bins [0, .1], (.1, .2], ..., (.9, 1]: 0.05, 0.15, ..., 0.95."""
     return tuple((k + 0.5) / n_bins for k in range(n_bins))
 
 
 def carefulness_bin(a: float, n_bins: int = N_BINS) -> int:
-    """SPEC 4 table: bin index of a carefulness value; bin 0 is [0, .1], bin k>0 is (k/10, (k+1)/10]."""
+    """docs/method.md §4 table: bin index of a carefulness value; bin 0 is [0, .1], bin k>0 is (k/10, (k+1)/10]."""
     k = math.ceil(a * n_bins) - 1
     return min(max(k, 0), n_bins - 1)
 
@@ -121,7 +121,7 @@ def draw_bin(weights, u: float) -> int:
 
 
 class RandomCarefulness:
-    """SPEC 4 random: each approach phase uses the centre of a bin drawn from chi (normalised).
+    """docs/method.md §4 random: each approach phase uses the centre of a bin drawn from chi (normalised).
 
     chi starts as the reference distribution. When an approach phase that used bin k ends after T s,
     chi_k <- max(0, chi_k - T / trial_duration). When chi is all zero it is reset to the reference.

@@ -1,4 +1,4 @@
-"""SPEC 6: the lead phase. Corner targets clockwise, 15 cm bursts, wait for the fish before each burst.
+"""docs/method.md §6: the lead phase. Corner targets clockwise, 15 cm bursts, wait for the fish before each burst.
 
 Positions in cm (world frame, y up). The lose rule (fish beyond 28 cm for more than 1 s) is the
 machine's (behaviour/machine.py), because it changes the phase.
@@ -10,7 +10,7 @@ import math
 
 
 def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: float) -> int:
-    """SPEC 6: the next corner clockwise (seen from above, y up) from the robot's position.
+    """docs/method.md §6: the next corner clockwise (seen from above, y up) from the robot's position.
 
     The angles are taken about the tank centre. A corner exactly in the robot's direction counts as
     passed (the next one is chosen). ``corners_cw`` are listed clockwise.
@@ -28,7 +28,7 @@ def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: flo
 
 
 def burst_target(rx: float, ry: float, cx: float, cy: float, burst_cm: float) -> tuple[float, float, bool]:
-    """SPEC 6: the point ``burst_cm`` (15 cm) along the line from the robot to the corner, or the corner
+    """docs/method.md §6: the point ``burst_cm`` (15 cm) along the line from the robot to the corner, or the corner
     itself if it is closer. Returns (x, y, is_corner)."""
     vx = cx - rx
     vy = cy - ry

@@ -1,4 +1,4 @@
-"""The behaviour's explicit state machine (SPEC 2, 5, 6) and the mode's carefulness policy (SPEC 4).
+"""The behaviour's explicit state machine (docs/method.md §2, 5, 6) and the mode's carefulness policy (docs/method.md §4).
 
     MILLING --start_trial--> APPROACH --fish within 12 cm for > 2 s, not closer than 6 cm--> LEAD
     LEAD --fish beyond 28 cm for > 1 s--> APPROACH;   APPROACH / LEAD --stop--> STOPPED
@@ -6,7 +6,7 @@
 Every phase change is an Event(t_s, "phase", "<from> -> <to>: <reason>"). The random mode adds an Event
 of type "carefulness" for each bin it draws.
 
-Per trial step: the scores (SPEC 3) advance with the current positions, the carefulness policy integrates
+Per trial step: the scores (docs/method.md §3) advance with the current positions, the carefulness policy integrates
 (competent, inverse), the phase rules run, then the target of the (new) phase is computed and clamped
 ``cfg.robot.target_margin_cm`` inside the walls. A lost fish or robot (None) holds the robot still
 (target None); scores, carefulness and timers do not advance. Timers count valid steps times dt.
@@ -41,7 +41,7 @@ _STOPPED = Phase.STOPPED
 @dataclass(slots=True)
 class Decision:
     """What the behaviour wants this step. ``target_cm`` None: hold still. Scores and carefulness are the
-    values after this step (SPEC 3, 4); ``events`` are the phase changes (and draws) of this step."""
+    values after this step (docs/method.md §3, 4); ``events`` are the phase changes (and draws) of this step."""
 
     phase: Phase
     target_cm: tuple[float, float] | None
@@ -76,14 +76,14 @@ class Behaviour:
         self._lx = tank.half_width_cm - margin
         self._ly = tank.half_height_cm - margin
 
-        # SPEC 2 milling
+        # docs/method.md §2 milling
         p = cfg.protocol
         self._mill_cx, self._mill_cy = milling_centre(tank, p)
         self._mill_r = p.milling_diameter_cm / 2.0
         self._mill_ahead = milling_lookahead_rad(p.milling_speed_cm_s, p.milling_lookahead_s, self._mill_r)
         self._mill_cap = float(p.milling_speed_cm_s)
 
-        # SPEC 5 approach
+        # docs/method.md §5 approach
         a = cfg.approach
         self._target_d = float(a.target_distance_cm)
         self._max_turn = float(a.max_turn_rad)
@@ -97,7 +97,7 @@ class Behaviour:
         self._turn_c = 1.0
         self._turn_s = 0.0
 
-        # SPEC 6 lead
+        # docs/method.md §6 lead
         ld = cfg.lead
         self.lead = LeadState(tank.corner_targets(ld.corner_inset_cm), ld.burst_cm, ld.wait_within_cm,
                               ld.burst_done_cm, (self._lx, self._ly))
@@ -128,12 +128,12 @@ class Behaviour:
                                                            f"carefulness {pol.value:.2f}"))
 
     def approach_cap_cm_s(self, carefulness: float) -> float:
-        """SPEC 5: v_max * (1 - a + s_c) / 1.2."""
+        """docs/method.md §5: v_max * (1 - a + s_c) / 1.2."""
         return self._v_max * (1.0 - carefulness + self._speed_base) / self._speed_norm
 
     # -- the contract ----------------------------------------------------------------------------------
     def mill(self, robot: Pose | None, t_s: float) -> Decision:
-        """SPEC 2: phase MILLING, the target a little ahead on the milling circle (None if the robot is lost)."""
+        """docs/method.md §2: phase MILLING, the target a little ahead on the milling circle (None if the robot is lost)."""
         if not self._milling_announced or self.phase is not _MILLING:
             reason = (f"circling {2 * self._mill_r:.0f} cm diameter at {self._mill_cap:.0f} cm/s around "
                       f"({self._mill_cx:.1f}, {self._mill_cy:.1f}) in front of the door")
@@ -176,7 +176,7 @@ class Behaviour:
         return Decision(Phase.STOPPED, None, 0.0, self.policy.value, sc.avoidance, sc.follow, events)
 
     def step(self, fish: Pose | None, robot: Pose | None, t_s: float) -> Decision:
-        """One trial step (SPEC 3-6). ``fish`` is the fish the robot works with."""
+        """One trial step (docs/method.md §3-6). ``fish`` is the fish the robot works with."""
         phase = self.phase
         if phase is not _APPROACH and phase is not _LEAD:
             raise RuntimeError(f"Behaviour.step in phase {_NAMES[phase]}: call start_trial first")
@@ -201,7 +201,7 @@ class Behaviour:
         if dist != dist:  # NaN coordinates: lost like None (ScoreState has marked it)
             return Decision(phase, None, self._cap, policy.value, sc.avoidance, sc.follow, events)
         if self._adaptive and sc.updated:
-            # policy.update inlined: carefulness_integrator / carefulness_printed (SPEC 4), same float ops
+            # policy.update inlined: carefulness_integrator / carefulness_printed (docs/method.md §4), same float ops
             if self._printed:
                 a = (1.0 - self._eta) * policy.value + self._eta * (self._sign * (sc.avoidance - self._base)) * dt
             else:
@@ -243,7 +243,7 @@ class Behaviour:
                 self._far_steps = 0
 
         if phase is _APPROACH:
-            # approach_target (SPEC 5) inlined, with cos/sin of a * pi/2 cached while a is unchanged
+            # approach_target (docs/method.md §5) inlined, with cos/sin of a * pi/2 cached while a is unchanged
             vx = rx - fx
             vy = ry - fy
             h = fish.heading_rad

@@ -1,4 +1,4 @@
-"""SPEC 2: milling in front of the start box's door.
+"""docs/method.md §2: milling in front of the start box's door.
 
 The robot circles at 8 cm/s on a circle of 20 cm diameter centred 15 cm in front of the door (on the line
 from the door to the tank centre; geometry.milling_centre). The target is the point a little ahead of the

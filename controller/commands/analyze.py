@@ -1,4 +1,4 @@
-"""`tankside analyze FILE...`: the per-trial metrics of SPEC 8 for track files, ours or foreign.
+"""`tankside analyze FILE...`: the per-trial metrics of docs/method.md §8 for track files, ours or foreign.
 
 Bad files (missing, truncated, not HDF5, no fish) are reported on stderr, one line each; the good ones
 are still analysed, and the exit status is 2 if any file was bad.
@@ -33,7 +33,7 @@ COLUMNS = [
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("analyze", help="per-trial metrics (SPEC 8) of track files, ours or foreign")
+    p = sub.add_parser("analyze", help="per-trial metrics (docs/method.md §8) of track files, ours or foreign")
     p.add_argument("files", nargs="+", metavar="FILE", help="robofish track files (HDF5)")
     p.add_argument("--json", action="store_true", help="print a JSON list, one summary object per good file")
     add_config_option(p)

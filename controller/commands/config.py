@@ -9,7 +9,7 @@ from controller.config import dump_config, load_config
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("config", help="print the effective configuration (SPEC defaults + --config) as TOML")
+    p = sub.add_parser("config", help="print the effective configuration (documented defaults + --config) as TOML")
     add_config_option(p)
     p.set_defaults(func=run)
 

@@ -17,7 +17,7 @@ MAX_FISH = 50
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate",
-        help="run one trial (SPEC 2 timeline) in the simulated tank and write its track file",
+        help="run one trial (docs/method.md §2 timeline) in the simulated tank and write its track file",
         description=(
             "Run one complete trial in the simulated tank, faster than real time. With --robot none, "
             "simulate a group of fish without the robot and without the start box."

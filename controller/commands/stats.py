@@ -1,4 +1,4 @@
-"""`tankside stats FILES... --against FILES...`: SPEC 8 statistics between two treatments.
+"""`tankside stats FILES... --against FILES...`: docs/method.md §8 statistics between two treatments.
 
 Each file is analysed (the same summary as `tankside analyze`); then, per summary key, a two-sided
 Mann-Whitney U test with medians [min max], N1/N2 and CLES; Student's t per approach index of the follow
@@ -17,7 +17,7 @@ from controller.errors import UsageError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("stats", help="statistics between two treatments (SPEC 8): Mann-Whitney U, CLES, t-tests")
+    p = sub.add_parser("stats", help="statistics between two treatments (docs/method.md §8): Mann-Whitney U, CLES, t-tests")
     p.add_argument("files", nargs="+", metavar="FILE", help="track files of treatment 1 (e.g. competent)")
     p.add_argument("--against", nargs="+", metavar="FILE", required=True, help="track files of treatment 2")
     p.add_argument("--names", default="1,2", metavar="A,B", help="names of the two treatments (default 1,2)")

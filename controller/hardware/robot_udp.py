@@ -177,7 +177,7 @@ def decode_report(data: bytes) -> tuple[int, Pose, int | None] | None:
 class UdpRobotLink:
     """controller.robot.link.RobotLink over UDP to ``address`` ("host:port" or (host, port)).
 
-    ``send`` clamps the target inside the walls and the cap to ``cfg.robot.speed_cap_cm_s`` (SPEC 7), sends
+    ``send`` clamps the target inside the walls and the cap to ``cfg.robot.speed_cap_cm_s`` (docs/method.md §7), sends
     one datagram and never blocks. ``poll`` reads the robot's reports (non-blocking); ``odometry`` is the
     newest. Counters: ``sent``, ``dropped`` (send buffer full), ``send_errors``, ``reports``,
     ``bad_datagrams``, ``foreign_datagrams``; ``last_error``; ``last_rtt_s`` (from acknowledged commands).

@@ -1,6 +1,6 @@
 """Settings of the real-tank edge: timeouts and limits of the camera and the robot link.
 
-They are properties of the hardware set-up, not of the experiment (SPEC.md has none of them), so they live
+They are properties of the hardware set-up, not of the experiment (docs/method.md has none of them), so they live
 here rather than in the frozen experiment configuration; every hardware class takes a
 :class:`HardwareSettings` (defaults below) and copies the values it needs in ``__init__``.
 """

@@ -1,1 +1,1 @@
-"""The robot: the link protocol of the real robot and the simulated differential drive (SPEC 7)."""
+"""The robot: the link protocol of the real robot and the simulated differential drive (docs/method.md §7)."""

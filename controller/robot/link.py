@@ -1,11 +1,11 @@
-"""The link to the real robot (SPEC 7): what the controller sends it, independent of the transport.
+"""The link to the real robot (docs/method.md §7): what the controller sends it, independent of the transport.
 
 The real RoboFish robot runs its own low-level control (rotate towards the target, then drive, with PID
 controllers of heading and speed and linear ramps); the controller only tells it, once per control step,
 where to go next and how fast it may go. A UDP, serial or ROS implementation satisfies this protocol; the
 simulated robot (:class:`controller.robot.simulated.SimulatedRobot`) offers the same ``send``.
 
-Units: the target in world centimetres (origin at the tank centre, y up, SPEC 1); the speed cap in cm/s.
+Units: the target in world centimetres (origin at the tank centre, y up, docs/method.md §1); the speed cap in cm/s.
 A target of ``None`` means "hold still" (tracking lost, phase stopped).
 """
 

@@ -1,4 +1,4 @@
-"""A small discrete PID controller on plain floats (SPEC 7: the robot's low-level heading and speed control).
+"""A small discrete PID controller on plain floats (docs/method.md §7: the robot's low-level heading and speed control).
 
 One ``update`` per control step; the integral is clamped (anti wind-up) and the derivative is taken on the
 error. Everything is a float attribute so the call costs a few hundred nanoseconds.

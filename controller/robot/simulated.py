@@ -1,8 +1,8 @@
-"""The simulated RoboFish robot: a differential drive that rotates towards its target, then drives (SPEC 7).
+"""The simulated RoboFish robot: a differential drive that rotates towards its target, then drives (docs/method.md §7).
 
 Per control step (dt from the configuration):
 
-1. The target is clamped ``target_margin_cm`` inside the walls (SPEC 7).
+1. The target is clamped ``target_margin_cm`` inside the walls (docs/method.md §7).
 2. Heading: the error e = wrap(bearing to target - heading) goes through the heading PID -> the wanted turn
    rate, limited to ``max_turn_rate_rad_s``.
 3. Forward speed goal: 0 while |e| > ``rotate_first_rad`` (turn on the spot first); otherwise
@@ -34,7 +34,7 @@ _TWO_PI = 2.0 * math.pi
 
 
 def body_velocity(v_left_cm_s: float, v_right_cm_s: float, wheel_distance_cm: float) -> tuple[float, float]:
-    """SPEC 7 differential drive: wheel speeds -> (forward speed cm/s, turn rate rad/s, counter-clockwise)."""
+    """docs/method.md §7 differential drive: wheel speeds -> (forward speed cm/s, turn rate rad/s, counter-clockwise)."""
     return (0.5 * (v_left_cm_s + v_right_cm_s), (v_right_cm_s - v_left_cm_s) / wheel_distance_cm)
 
 
@@ -62,7 +62,7 @@ def wheel_top_speed_cm_s(cfg: RobotConfig) -> float:
 
 
 class SimulatedRobot:
-    """Differential-drive robot of SPEC 7; ``send`` like :class:`controller.robot.link.RobotLink`.
+    """Differential-drive robot of docs/method.md §7; ``send`` like :class:`controller.robot.link.RobotLink`.
 
     Read the state from ``x_cm``, ``y_cm``, ``heading_rad``, ``speed_cm_s`` (forward), ``turn_rate_rad_s``,
     ``v_left_cm_s``, ``v_right_cm_s``; ``target_cm`` is the clamped target in use (None: holding still).

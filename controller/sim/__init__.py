@@ -1,1 +1,1 @@
-"""The simulated tank: guppies (SPEC 11), the world behind controller.world.World, the camera renderer."""
+"""The simulated tank: guppies (docs/method.md §11), the world behind controller.world.World, the camera renderer."""

@@ -1,4 +1,4 @@
-"""The simulated guppy (SPEC 11): burst-and-coast swimming, walls, start box, replica, avoidance, groups.
+"""The simulated guppy (docs/method.md §11): burst-and-coast swimming, walls, start box, replica, avoidance, groups.
 
 Every control step (cheap, plain floats): the speed coasts down (exp(-dt / coast_decay_s)), the heading turns
 by the current kick's spread turn, the body axis wobbles about it (the reported heading), the fish moves, and
@@ -46,12 +46,12 @@ def wrap(a: float) -> float:
 
 
 def kick_duration_s(tau_min_s: float, tau_mean_s: float, u1: float, u2: float) -> float:
-    """SPEC 11 (Calovi 2018): tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2), u1, u2 in (0, 1]."""
+    """docs/method.md §11 (Calovi 2018): tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2), u1, u2 in (0, 1]."""
     return tau_min_s - 0.5 * (tau_mean_s - tau_min_s) * math.log(u1 * u2)
 
 
 def wall_turn_rad(gamma: float, length_cm: float, epsilon: float, r_w_cm: float, theta_w_rad: float) -> float:
-    """SPEC 11 wall term: gamma * exp(-(r_w/l_w)^2) * sin(theta_w) * (1 + eps cos 2 theta_w).
+    """docs/method.md §11 wall term: gamma * exp(-(r_w/l_w)^2) * sin(theta_w) * (1 + eps cos 2 theta_w).
 
     theta_w = heading - direction towards the wall; a positive result turns counter-clockwise (away from a
     wall on the right).
@@ -114,7 +114,7 @@ def axis_gap_cm(ax: float, ay: float, aux: float, auy: float, ah: float,
 
 def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, robot_core: tuple[float, float],
                     max_push_cm: float = 1e9) -> int:
-    """Hard core (SPEC 11 groups, docs/guppy-model.md): no two bodies overlap.
+    """Hard core (docs/method.md §11 groups, docs/guppy-model.md): no two bodies overlap.
 
     Each body is a capsule along its body axis (half length ``core_half_cm``, radius ``core_radius_cm``).
     Overlapping fish are pushed apart along the line between their axes' closest points, half each; a fish
@@ -177,7 +177,7 @@ def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, ro
 def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
                         tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
                         zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float) -> float:
-    """The escape hazard (1/s) of SPEC 11's avoidance: faster, closer, more head-on -> more likely.
+    """The escape hazard (1/s) of docs/method.md §11's avoidance: faster, closer, more head-on -> more likely.
 
     rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
     + zone_rate * directness when the robot is inside the personal zone. directness in [0, 1].
@@ -332,7 +332,7 @@ class SimulatedGuppy:
         self._door_open_half = 0.5 * tank.door_width_cm
         self._box_clear_cm = g.wall_clearance_cm
         nx, ny = tank.door_normal
-        out = traits.body_length_cm  # a leaving fish aims one body length beyond the door (SPEC 2)
+        out = traits.body_length_cm  # a leaving fish aims one body length beyond the door (docs/method.md §2)
         self._exit_x, self._exit_y = self._door_x + out * nx, self._door_y + out * ny
         self._emerge_rate = g.emergence_rate_per_s * traits.emergence_drive
         self._emerge_pull = g.emergence_replica_pull

@@ -1,4 +1,4 @@
-"""Individual differences of simulated guppies, drawn from a seeded population (SPEC 11).
+"""Individual differences of simulated guppies, drawn from a seeded population (docs/method.md §11).
 
 Each fish gets a :class:`GuppyTraits` record at the start of a simulation. The traits are drawn from the
 distributions of ``cfg.guppy`` (documented with their sources in docs/guppy-model.md) with the numpy
@@ -37,7 +37,7 @@ class GuppyTraits:
 
 
 def tolerance_from_boldness(cfg: GuppyConfig, boldness: float) -> float:
-    """SPEC 11: the robot approach speed (cm/s) a fish tolerates grows linearly with boldness."""
+    """docs/method.md §11: the robot approach speed (cm/s) a fish tolerates grows linearly with boldness."""
     return cfg.tolerance_shy_cm_s + boldness * (cfg.tolerance_bold_cm_s - cfg.tolerance_shy_cm_s)
 
 

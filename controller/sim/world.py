@@ -1,4 +1,4 @@
-"""The simulated tank (controller.world.World): guppies of SPEC 11 and the differential-drive robot of SPEC 7.
+"""The simulated tank (controller.world.World): guppies of docs/method.md §11 and the differential-drive robot of docs/method.md §7.
 
     w = SimulatedWorld(cfg, rng, n_fish=1, with_robot=True, fish_in_box=True)
     w.command(target_cm, speed_cap_cm_s); w.advance(); obs = w.observe()

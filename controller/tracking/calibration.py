@@ -1,4 +1,4 @@
-"""Pixel <-> world calibration through a homography from the four tank corners (SPEC 1).
+"""Pixel <-> world calibration through a homography from the four tank corners (docs/method.md §1).
 
 Images are y-down; the world frame is cm with the origin at the tank centre and y up. The operator gives
 the tank's corners in pixels clockwise from the top-left of the image (``--tank-corners

@@ -9,7 +9,7 @@ Set-up, as at the tank: the calibration takes the tank corners as the renderer d
 clicks them once); the background is the median of frames of the empty tank (taken before the animals go
 in); in the first frame each target is labelled at its true position (as an operator marks the fish and
 the replica once), and from then on the tracker is on its own. The robot's prior is dead-reckoned from
-the commands: the SPEC 7 drive model (controller.robot.simulated) run on the commands from the last pose at
+the commands: the docs/method.md §7 drive model (controller.robot.simulated) run on the commands from the last pose at
 which the robot was tracked on its own, as a real robot's odometry would report it. In an overlap with a
 fish the robot is placed there, and the fish by its free end.
 
@@ -148,7 +148,7 @@ class TrackedWorld:
         )
 
     def _robot_prior(self) -> tuple[float, float] | None:
-        """The robot's expected position: its motion model (the SPEC 7 differential drive of
+        """The robot's expected position: its motion model (the docs/method.md §7 differential drive of
         controller.robot.simulated, the controller's knowledge of its own robot) run on the commands
         from the last well-tracked pose, as odometry would report it on a real robot."""
         if self._model is None or not self.tracker.targets[-1].active:

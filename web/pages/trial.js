@@ -1,4 +1,4 @@
-// Trial page: the per-trial summary (SPEC 8), the recorded traces and paths, the events, the track file.
+// Trial page: the per-trial summary, the recorded traces and paths, the events, the track file.
 import { h, setChildren, when, num } from "../dom.js";
 import { get, errorSlot } from "../api.js";
 import { TankView } from "../tank.js";
@@ -73,7 +73,7 @@ export function mount(root, { params, live }) {
       const text = typeof v === "number" ? (Number.isInteger(v) ? String(v) : num(v, 3)) : Array.isArray(v) ? v.map((x) => (Array.isArray(x) ? `${num(x[0], 1)}–${num(x[1], 1)}` : String(x))).join(", ") || "none" : String(v ?? "–");
       rows.push(h("tr", {}, h("th", { scope: "row", text: label }), h("td", { text })));
     }
-    setChildren(summary, h("h2", { text: "Summary (SPEC 8)" }), h("table", { class: "summary" }, h("tbody", {}, ...rows)),
+    setChildren(summary, h("h2", { text: "Summary" }), h("table", { class: "summary" }, h("tbody", {}, ...rows)),
       notes.length ? h("ul", { class: "notes" }, ...notes.map((n) => h("li", { text: String(n) }))) : null);
   }
 
