@@ -1,8 +1,8 @@
 """Tables and API schemas (SQLModel): for each resource Base -> Create / Update -> table -> Public.
 
 Tables: fish, body_size, experiment, trial, trial_event. Times are stored as UTC and sent with a "Z".
-The schema itself is created by migrations/versions/0001_initial.py; keep the two in step
-(tests/test_migrations.py compares them).
+The schema itself is created by the migrations in migrations/versions/ (0001_initial.py, 0002_results.py,
+...); keep the two in step (tests/test_migrations.py compares them).
 """
 
 from __future__ import annotations
@@ -16,12 +16,14 @@ from sqlmodel import Field, SQLModel
 
 CONTROL_MODES = ("fixed", "random", "inverse")
 MODES = ("competent", *CONTROL_MODES)
+EXPERIMENT_KINDS = ("experiment", "pretrial")  # a pre-trial runs the competent mode only
 TRIAL_STATUSES = ("queued", "running", "completed", "stopped", "aborted", "interrupted")
 FINISHED_STATUSES = ("completed", "stopped", "aborted", "interrupted")
 ACK_KINDS = ("door_opened", "lid_removed", "box_removed")
 EVENT_TYPES = (*ACK_KINDS, "note")
 
 ControlMode = Literal["fixed", "random", "inverse"]
+ExperimentKind = Literal["experiment", "pretrial"]
 Mode = Literal["competent", "fixed", "random", "inverse"]
 Sex = Literal["female", "male", "unknown"]
 
@@ -117,19 +119,32 @@ class BodySizePublic(BodySizeBase):
 # ------------------------------------------------------------------------------------- experiments
 class ExperimentBase(SQLModel):
     name: str = Field(min_length=1, max_length=120)
-    control_mode: str = Field(max_length=16)
+    kind: str = Field(default="experiment", max_length=16)  # EXPERIMENT_KINDS
+    control_mode: str | None = Field(default=None, max_length=16)  # None for a pre-trial
     trial_duration_s: float = Field(default=600.0, gt=0, le=24 * 3600)
     first_mode: str = Field(default="competent", max_length=16)
     description: str | None = Field(default=None, max_length=2000)
+    # the pre-trial experiment whose carefulness mean and distribution the control trials use
+    reference_experiment_id: int | None = None
 
 
 class ExperimentCreate(ExperimentBase, _Input):
     name: str = Field(min_length=1, max_length=120)
-    control_mode: ControlMode
+    kind: ExperimentKind = "experiment"
+    control_mode: ControlMode | None = None
     first_mode: Mode = "competent"
+    reference_experiment_id: int | None = Field(default=None, ge=1)
 
     @model_validator(mode="after")
     def _first_mode_is_one_of_the_two(self) -> "ExperimentCreate":
+        if self.kind == "pretrial":
+            if self.control_mode is not None or self.first_mode != "competent":
+                raise ValueError("a pretrial runs the competent mode only: leave out control_mode and first_mode")
+            if self.reference_experiment_id is not None:
+                raise ValueError("a pretrial has no reference_experiment_id (it makes the reference)")
+            return self
+        if self.control_mode is None:
+            raise ValueError("an experiment needs control_mode: 'fixed', 'random' or 'inverse'")
         if self.first_mode not in ("competent", self.control_mode):
             raise ValueError(
                 f"first_mode must be 'competent' or the control mode {self.control_mode!r}, "
@@ -146,6 +161,8 @@ class ExperimentUpdate(_Input):
 class Experiment(ExperimentBase, table=True):
     id: int | None = Field(default=None, primary_key=True)
     name: str = Field(max_length=120, unique=True, index=True)
+    kind: str = Field(default="experiment", max_length=16, sa_column_kwargs={"server_default": "experiment"})
+    reference_experiment_id: int | None = Field(default=None, foreign_key="experiment.id")
     created_at: datetime = Field(default_factory=utcnow)
 
 
@@ -182,6 +199,9 @@ class Trial(SQLModel, table=True):
     end_reason: str | None = Field(default=None, max_length=500)
     track_file: str | None = Field(default=None, max_length=500)  # relative to the data folder
     summary: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))
+    # the carefulness values the trial ran with (docs/method.md §4): the fixed value and the 10 bin weights
+    fixed_value: float | None = None
+    reference_distribution: list[float] | None = Field(default=None, sa_column=Column(JSON))
 
 
 class TrialQueue(_Input):

@@ -17,6 +17,12 @@ from server.models import SQLModel
 TABLES = {"fish", "body_size", "experiment", "trial", "trial_event"}
 
 
+def _head() -> str:
+    from alembic.script import ScriptDirectory
+
+    return ScriptDirectory.from_config(db.alembic_config("sqlite://")).get_current_head()
+
+
 def _url(path) -> str:
     return f"sqlite:///{path}"
 
@@ -24,7 +30,7 @@ def _url(path) -> str:
 def test_upgrade_on_an_empty_file_creates_the_models_schema(tmp_path):
     path = tmp_path / "empty.sqlite"
     db.upgrade(_url(path))
-    assert db.current_revision(_url(path)) == "0001"
+    assert db.current_revision(_url(path)) == _head()
     engine = db.make_engine(_url(path))
     try:
         insp = inspect(engine)
@@ -77,7 +83,7 @@ def test_downgrade_and_upgrade_again(tmp_path):
     assert not TABLES & set(inspect(engine).get_table_names())
     engine.dispose()
     db.upgrade(url)
-    assert db.current_revision(url) == "0001"
+    assert db.current_revision(url) == _head()
 
 
 def test_upgrade_twice_keeps_the_data(tmp_path):
@@ -100,8 +106,32 @@ def test_the_db_upgrade_command_works_from_any_directory(tmp_path):
     r = subprocess.run([sys.executable, "-m", "controller.cli", "db", "upgrade", "--data", str(data)],
                        cwd=elsewhere, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
-    assert "revision 0001" in r.stdout
+    assert f"revision {_head()}" in r.stdout
     assert (data / "tankside.sqlite").is_file()
     r = subprocess.run([sys.executable, "-m", "controller.cli", "db", "upgrade", "--db", "postgresql://nobody@127.0.0.1:1/x"],
                        cwd=elsewhere, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "cannot migrate" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_0002_keeps_existing_experiments_as_experiments_and_adds_the_trial_values(tmp_path):
+    url = _url(tmp_path / "old.sqlite")
+    db.upgrade(url, "0001")
+    con = sqlite3.connect(tmp_path / "old.sqlite")
+    con.execute("INSERT INTO experiment (id, name, control_mode, trial_duration_s, first_mode, created_at) "
+                "VALUES (1, 'e', 'fixed', 600, 'competent', '2026-01-01')")
+    con.commit()
+    con.close()
+    db.upgrade(url, "0002")
+    con = sqlite3.connect(tmp_path / "old.sqlite")
+    assert con.execute("SELECT kind, control_mode, reference_experiment_id FROM experiment").fetchall() == [
+        ("experiment", "fixed", None)]
+    con.execute("INSERT INTO experiment (id, name, kind, trial_duration_s, first_mode, created_at) "
+                "VALUES (2, 'pre', 'pretrial', 600, 'competent', '2026-01-01')")  # no control mode
+    con.commit()
+    cols = {r[1] for r in con.execute("PRAGMA table_info(trial)")}
+    assert {"fixed_value", "reference_distribution"} <= cols
+    con.close()
+    db.downgrade(url, "0001")
+    con = sqlite3.connect(tmp_path / "old.sqlite")
+    assert con.execute("SELECT id, control_mode FROM experiment ORDER BY id").fetchall() == [(1, "fixed"), (2, "fixed")]
+    con.close()
