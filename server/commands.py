@@ -6,7 +6,8 @@ import argparse
 import json
 import sys
 
-from controller.cli import UsageError, add_config_option
+from controller.cli import add_config_option
+from controller.errors import UsageError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 
 import httpx
-import pytest
 
 from server.client import TanksideClient
 
@@ -77,7 +76,7 @@ class ServerProcess:
         return f"ws://127.0.0.1:{self.port}/ws/live"
 
     def command(self) -> list[str]:
-        cmd = [sys.executable, "-m", "controller.cli", "serve", "--host", self.host, "--port", str(self.port),
+        cmd = [sys.executable, "-m", "server.cli", "serve", "--host", self.host, "--port", str(self.port),
                "--data", str(self.data_dir), "--tank", self.tank, "--sim-speed", str(self.speed),
                "--log-level", os.environ.get("TANKSIDE_TEST_LOG_LEVEL", "warning"), "--no-viewer"]
         if self.config is not None:
@@ -137,20 +136,6 @@ class ServerProcess:
 
     def __exit__(self, *exc) -> None:
         self.stop()
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    """One service per test module: simulated tank at high speed, short timeline."""
-    folder = tmp_path_factory.mktemp("service")
-    with ServerProcess(folder / "data", config=fast_config(folder)) as srv:
-        yield srv
-
-
-@pytest.fixture(scope="module")
-def client(server):
-    with server.client() as c:
-        yield c
 
 
 def unique(prefix: str) -> str:

@@ -18,7 +18,7 @@ SEEDS = range(8)  # pool at least 8 simulated pairs: the real pairs differ a lot
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "controller.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "server.cli", *args], capture_output=True, text=True)
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import json
 import subprocess
 import threading
 
-from controller.cli import main
+from server.cli import main
 from controller.tracks import read_track
 from server.client import TanksideClient
 from tests.server_process import ServerProcess, fast_config

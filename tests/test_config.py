@@ -58,12 +58,12 @@ def test_missing_file():
 
 
 def test_cli_config_prints_toml_and_refuses_bad_keys(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "controller.cli", "config"], capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-m", "server.cli", "config"], capture_output=True, text=True)
     assert out.returncode == 0 and "[metrics]" in out.stdout and "interaction_zone_cm = 56.0" in out.stdout
     bad = tmp_path / "bad.toml"
     bad.write_text("[lead]\nspeed = 3\n")
     out = subprocess.run(
-        [sys.executable, "-m", "controller.cli", "config", "--config", str(bad)], capture_output=True, text=True
+        [sys.executable, "-m", "server.cli", "config", "--config", str(bad)], capture_output=True, text=True
     )
     assert out.returncode == 2
     assert "lead.speed: unknown key" in out.stderr and "Traceback" not in out.stderr

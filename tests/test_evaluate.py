@@ -102,17 +102,17 @@ def test_plots_written(tmp_path):
 def test_evaluate_command(tmp_path):
     a = _write(tmp_path / "a.hdf5", 25, 30, seed=5)
     b = _write(tmp_path / "b.hdf5", 25, 30, seed=5, shift_x=2.0)
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "evaluate", str(a), "--against", str(b),
+    r = subprocess.run([sys.executable, "-m", "server.cli", "evaluate", str(a), "--against", str(b),
                         "--json", "--plots", str(tmp_path / "p")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     w = {q["name"]: q["wasserstein"] for q in out["quantities"]}
     assert w["position_x"] == pytest.approx(2.0, abs=1e-4) and w["speed"] == pytest.approx(0.0, abs=1e-3)
     assert len(out["plots"]) == 9 and all(Path(p).is_file() for p in out["plots"])
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "evaluate", str(a), "--against",
+    r = subprocess.run([sys.executable, "-m", "server.cli", "evaluate", str(a), "--against",
                         str(tmp_path / "missing.hdf5")], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "no such file" in r.stderr
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "evaluate", str(a), "--against", str(b)],
+    r = subprocess.run([sys.executable, "-m", "server.cli", "evaluate", str(a), "--against", str(b)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.splitlines()[0].split()[:2] == ["quantity", "unit"]
 

@@ -28,11 +28,11 @@ def test_same_result_with_one_or_two_workers(tmp_path):
 def test_cli_json_and_bad_input(tmp_path):
     cfgfile = tmp_path / "c.toml"
     cfgfile.write_text("[protocol]\nacclimatisation_s = 2.0\n")
-    out = subprocess.run([sys.executable, "-m", "controller.cli", "insilico", "--trials", "2", "--duration", "10",
+    out = subprocess.run([sys.executable, "-m", "server.cli", "insilico", "--trials", "2", "--duration", "10",
                           "--workers", "1", "--json", "--config", str(cfgfile)], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert [t["mode"] for t in result["trials"]] == ["competent", "fixed"]
-    bad = subprocess.run([sys.executable, "-m", "controller.cli", "insilico", "--trials", "1"],
+    bad = subprocess.run([sys.executable, "-m", "server.cli", "insilico", "--trials", "1"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--trials must be between" in bad.stderr

@@ -103,12 +103,12 @@ def test_the_db_upgrade_command_works_from_any_directory(tmp_path):
     elsewhere = tmp_path / "somewhere"
     elsewhere.mkdir()
     data = tmp_path / "data"
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "db", "upgrade", "--data", str(data)],
+    r = subprocess.run([sys.executable, "-m", "server.cli", "db", "upgrade", "--data", str(data)],
                        cwd=elsewhere, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert f"revision {_head()}" in r.stdout
     assert (data / "tankside.sqlite").is_file()
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "db", "upgrade", "--db", "postgresql://nobody@127.0.0.1:1/x"],
+    r = subprocess.run([sys.executable, "-m", "server.cli", "db", "upgrade", "--db", "postgresql://nobody@127.0.0.1:1/x"],
                        cwd=elsewhere, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "cannot migrate" in r.stderr and "Traceback" not in r.stderr
 

@@ -21,7 +21,7 @@ def guarded(tmp_path_factory):
 
 
 def test_another_address_without_a_token_refuses_to_start(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "serve", "--host", "0.0.0.0", "--port", "0",
+    r = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--host", "0.0.0.0", "--port", "0",
                         "--data", str(tmp_path)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "refusing to listen on 0.0.0.0" in r.stderr and "token" in r.stderr and "Traceback" not in r.stderr

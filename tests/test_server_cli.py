@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from controller.cli import main
+from server.cli import main
 
 
 @pytest.mark.parametrize("args, message", [

@@ -63,7 +63,7 @@ def test_a_killed_service_keeps_everything_and_marks_the_trial_interrupted(tmp_p
             track = read_track(path)
             assert track.n_steps >= last_step - 2 * FLUSH_INTERVAL_S * SPEED * 25
             assert track.tankside["trial_time_s"][track.n_steps - 1] > 5
-            r = subprocess.run([sys.executable, "-m", "controller.cli", "analyze", "--json", str(path)],
+            r = subprocess.run([sys.executable, "-m", "server.cli", "analyze", "--json", str(path)],
                                capture_output=True, text=True, timeout=120)
             assert r.returncode == 0, r.stderr
             assert json.loads(r.stdout)[0]["duration_s"] > 5

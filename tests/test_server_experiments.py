@@ -7,7 +7,7 @@ import httpx
 import pytest
 
 from server.client import ClientError
-from tests.server_process import client, server, unique  # noqa: F401  (fixtures)
+from tests.server_process import unique
 
 
 def status_of(fn, *args, **kw) -> tuple[int, str]:

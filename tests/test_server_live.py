@@ -10,7 +10,7 @@ import socket
 from websockets.sync.client import connect
 
 from server.live import LiveClient, TelemetryHub
-from tests.server_process import ServerProcess, client, fast_config, server, unique  # noqa: F401
+from tests.server_process import ServerProcess, fast_config, unique
 
 LIVE_KEYS = {"tank", "running", "trial", "stage", "last", "trace", "pending_prompts", "geometry", "viewer_url"}
 TELEMETRY_KEYS = {"type", "trial_id", "step", "t_s", "trial_time_s", "stage", "phase", "mode", "fish", "robot",

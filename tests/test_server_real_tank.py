@@ -154,7 +154,7 @@ CORNERS = "0,0;100,0;100,100;0,100"
      "clockwise"),
 ])
 def test_bad_real_tank_settings_refuse_to_start_in_one_line(tmp_path, args, says):
-    cmd = [sys.executable, "-m", "controller.cli", "serve", "--tank", "real", "--port", str(free_port()),
+    cmd = [sys.executable, "-m", "server.cli", "serve", "--tank", "real", "--port", str(free_port()),
            "--data", str(tmp_path / "data"), "--no-viewer", *args]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=tmp_path,
                        env={"PATH": "/usr/bin:/bin"})

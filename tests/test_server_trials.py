@@ -11,7 +11,7 @@ import pytest
 
 from controller.tracks import read_track
 from server.client import ClientError
-from tests.server_process import ServerProcess, client, fast_config, server, unique  # noqa: F401
+from tests.server_process import ServerProcess, fast_config, unique
 from tests.server_process import wait_for as shared_wait_for
 
 SUMMARY_KEYS = {"follow_count", "follow_total_s", "approach_count", "avoidance_mean", "carefulness_mean"}

@@ -106,7 +106,7 @@ def test_stats_command(tmp_path):
 
     a = [_trial(tmp_path / f"a{k}.hdf5", k) for k in (1, 2)]
     b = [_trial(tmp_path / f"b{k}.hdf5", k) for k in (3, 4)]
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "stats", *a, "--against", *b, "--json",
+    r = subprocess.run([sys.executable, "-m", "server.cli", "stats", *a, "--against", *b, "--json",
                         "--body-sizes", "20,22", "--against-body-sizes", "23,25"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
@@ -118,6 +118,6 @@ def test_stats_command(tmp_path):
     # body sizes [20, 22] vs [23, 25]: means 21, 24, variances 2, 2 -> t = -3 / sqrt(2/2 + 2/2) = -2.1213
     assert out["body_sizes_t"]["t"] == pytest.approx(-3 / math.sqrt(2)) and out["body_sizes_t"]["df"] == 2
     assert [row["N2"] for row in out["follow_by_approach_t"]] == [2, 2, 2, 1]
-    r = subprocess.run([sys.executable, "-m", "controller.cli", "stats", a[0], "--against", str(tmp_path / "no.hdf5")],
+    r = subprocess.run([sys.executable, "-m", "server.cli", "stats", a[0], "--against", str(tmp_path / "no.hdf5")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "no such file" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -44,7 +44,7 @@ def write_video(path: Path, with_animals: bool = True, n: int = N) -> str:
 
 
 def tankside(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "controller.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "server.cli", *args], capture_output=True, text=True,
                           timeout=120)
 
 
