@@ -2,14 +2,17 @@
 
 Two ways to use them, with identical results (``==``, not ``isclose``):
 
-* step by step inside the 25 Hz loop: :class:`ScoreState` (plain floats and ``math``);
+* step by step inside the 25 Hz loop: :class:`ScoreState` for the scores (plain floats and ``math``);
+  the behaviour machine (controller/behaviour/machine.py) updates the carefulness;
 * over whole arrays offline (a track file): :func:`score_arrays` and :func:`carefulness_arrays`.
 
-The identity holds by construction: the per-sample quantities (d_t, e_t, o_t, I_t) use the same IEEE
-operations in the same order in numpy and in plain Python (+, -, *, / and sqrt are correctly rounded in
-both), and the recursive updates of the scores and of the carefulness are the very same scalar functions
-(:func:`avoidance_update`, :func:`follow_update`, :func:`carefulness_integrator`, :func:`carefulness_printed`)
-called in a loop. tests/test_metrics.py checks it.
+The formulas are the scalar functions below. :meth:`ScoreState.update` and :func:`score_arrays` carry
+inlined copies of :func:`approach_speed_cm_s`, :func:`avoidance_event` / :func:`follow_event`,
+:func:`avoidance_update` and :func:`follow_update` (a function call per sample costs more than the
+arithmetic), with the same IEEE operations in the same order (+, -, *, / and sqrt are correctly rounded
+in numpy and in plain Python), so the results are equal, not close. :func:`carefulness_arrays` calls
+:func:`carefulness_integrator` or :func:`carefulness_printed`. tests/test_metrics.py asserts the
+equality of the copies with the functions and of the step-wise with the array-wise values.
 
 Lost samples (NaN positions): d_t, e_t, o_t are NaN and the scores (and carefulness) are held. The first
 valid sample after a lost one only stores positions (d_t needs two consecutive valid samples), like the

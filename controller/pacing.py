@@ -1,8 +1,9 @@
 """The same control loop, paced: one thread steps a TrialRun every dt / speed seconds of wall time.
 
-The service (server/tank.py) runs trials through :class:`PacedRunner`. Nothing the service does on its
-event loop (requests, WebSocket clients) can delay a control step: the step runs in this thread and the
-callbacks only hand records over (the service hops into asyncio with ``call_soon_threadsafe``).
+The service runs each trial in its own worker process (server/worker.py), where :class:`PacedRunner`
+steps it; the real tank's command line (controller/hardware/__main__.py) uses it too. The callbacks run
+in this thread and only hand the records over (the worker sends them through a pipe), so whatever the
+caller does meanwhile, it does not delay a control step.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from controller.record import Event, StepRecord
 
 
 class PacedRunner(threading.Thread):
-    """Steps ``run`` at ``speed`` times real time (speed 1: 25 Hz of wall time).
+    """Steps ``run`` at ``speed`` times real time (speed 1: one step per ``run.dt_s`` of wall time).
 
     Callbacks run in this thread: ``on_record(StepRecord)`` after every step, ``on_event(Event)`` for
     each new event, ``on_finish(summary | None, status)`` once at the end (status: completed, stopped,

@@ -274,8 +274,7 @@ _monotonic = time.monotonic
 
 
 def _put(d: h5py.Dataset, n0: int, n1: int, values: np.ndarray) -> None:
-    # (helper "integration", issue 3's 5 ms step: the flush runs inside a control step once a second.)
-    # h5py's low-level calls, the same as Dataset.resize + write_direct without their Python overhead:
+    # The flush runs inside a control step once a second. h5py's low-level calls, the same as Dataset.resize + write_direct without their Python overhead:
     # ~75 us instead of ~210 us per dataset, a flush of 25 steps 1.3 ms instead of 3.6 ms (17 datasets).
     values = np.ascontiguousarray(values, dtype=d.dtype)
     dsid = d.id

@@ -47,7 +47,7 @@ class ServiceConfig(BaseModel):
     config_path: Path | None = Field(None, description="controller configuration TOML (documented defaults if None)")
     web_dir: Path | None = Field(None, description="the browser panel's folder; default: web/ of the checkout")
     telemetry_hz: float = Field(25.0, gt=0, le=10000, description="telemetry messages per second of wall time, at most")
-    # -- the 3-D viewer (server/viewer.py, helper "web") --
+    # -- the 3-D viewer (server/viewer.py) --
     viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) on its own port")
     viewer_port: int = Field(8081, ge=0, le=65535, description="the 3-D viewer's port (0: any free port)")
     # -- the real tank (tank "real"; controller.hardware, docs/hardware.md) --

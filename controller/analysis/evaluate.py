@@ -1,4 +1,4 @@
-"""Compare two sets of track files by the distributions a fish model is judged on (issue 2 point 10).
+"""Compare two sets of track files by the distributions a fish model is judged on.
 
 For every fish of every file (the robot only as the other individual):
 
