@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from controller.config import TanksideConfig
 from controller.metrics import ScoreState
-from controller.sim.guppy import (
+from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
     escape_hazard_per_s,
@@ -228,7 +228,7 @@ def test_fish_stays_in_the_closed_box():
 
 # -- bodies do not overlap ----------------------------------------------------------------------------
 def test_axis_gap_by_hand():
-    from controller.sim.guppy import axis_gap_cm
+    from controller.sim.hard_core import axis_gap_cm
 
     # side by side: A along x at (0, 0), B along x at (0, 1), half lengths 1 -> 1 cm apart, B -> A is (0, -1)
     g, ex, ey = axis_gap_cm(0, 0, 1, 0, 1, 0, 1, 1, 0, 1)
@@ -246,7 +246,7 @@ def test_axis_gap_by_hand():
 
 
 def test_repulsion_turn_by_hand():
-    from controller.sim.guppy import repulsion_turn_rad
+    from controller.sim.guppy_formulas import repulsion_turn_rad
 
     # gamma 0.6, range 3, body at 1.5 cm on the left (psi = +90 deg): -0.6 * (1 - 0.5) * 1 = -0.3 (turn right)
     assert repulsion_turn_rad(0.6, 3.0, 1.5, math.pi / 2) == pytest.approx(-0.3)
@@ -257,7 +257,7 @@ def test_repulsion_turn_by_hand():
 def test_bodies_at_most_touch(in_box):
     """Three fish and the replica: the hard core keeps every pair of body axes (capsules) apart, also
     crowded in the closed start box; the pushes never move a fish through the box's wall."""
-    from controller.sim.guppy import axis_gap_cm
+    from controller.sim.hard_core import axis_gap_cm
 
     w = SimulatedWorld(CFG, np.random.default_rng(3), n_fish=3, with_robot=True, fish_in_box=in_box)
     tank = w.tank

@@ -30,199 +30,23 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from controller.config import TanksideConfig
 from controller.geometry import Tank
+from controller.sim.draws import Draws
+from controller.sim.guppy_formulas import (
+    alignment_turn_rad,
+    attraction_turn_rad,
+    escape_hazard_per_s,
+    kick_duration_s,
+    repulsion_turn_rad,
+    wall_turn_rad,
+    wrap,
+)
 from controller.sim.population import GuppyTraits
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _SQRT_HALF = math.sqrt(0.5)
-
-
-def wrap(a: float) -> float:
-    return (a + _PI) % _TWO_PI - _PI
-
-
-def kick_duration_s(tau_min_s: float, tau_mean_s: float, u1: float, u2: float) -> float:
-    """docs/method.md §11 (Calovi 2018): tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2), u1, u2 in (0, 1]."""
-    return tau_min_s - 0.5 * (tau_mean_s - tau_min_s) * math.log(u1 * u2)
-
-
-def wall_turn_rad(gamma: float, length_cm: float, epsilon: float, r_w_cm: float, theta_w_rad: float) -> float:
-    """docs/method.md §11 wall term: gamma * exp(-(r_w/l_w)^2) * sin(theta_w) * (1 + eps cos 2 theta_w).
-
-    theta_w = heading - direction towards the wall; a positive result turns counter-clockwise (away from a
-    wall on the right).
-    """
-    q = r_w_cm / length_cm
-    return gamma * math.exp(-q * q) * math.sin(theta_w_rad) * (1.0 + epsilon * math.cos(2.0 * theta_w_rad))
-
-
-def attraction_turn_rad(gamma: float, d0_cm: float, length_cm: float, d_cm: float, psi_rad: float) -> float:
-    """Calovi-form attraction: gamma * (d - d0)/d0 / (1 + (d/l)^2) * sin(psi); repulsive below d0."""
-    q = d_cm / length_cm
-    return gamma * (d_cm - d0_cm) / d0_cm / (1.0 + q * q) * math.sin(psi_rad)
-
-
-def alignment_turn_rad(gamma: float, length_cm: float, d_cm: float, dphi_rad: float) -> float:
-    """Calovi-form alignment: gamma * exp(-(d/l)^2) * sin(phi_other - phi)."""
-    q = d_cm / length_cm
-    return gamma * math.exp(-q * q) * math.sin(dphi_rad)
-
-
-def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: float) -> float:
-    """Soft body-body repulsion at a kick: -gamma * (1 - d / range) * sin(psi) for d < range, else 0.
-
-    psi = bearing of the other body relative to the heading; the fish turns away from a body beside it
-    (one straight ahead is left to the hard core, :func:`separate_bodies`)."""
-    if d_cm >= range_cm:
-        return 0.0
-    return -gamma * (1.0 - d_cm / range_cm) * math.sin(psi_rad)
-
-
-def axis_gap_cm(ax: float, ay: float, aux: float, auy: float, ah: float,
-                bx: float, by: float, bux: float, buy: float, bh: float) -> tuple[float, float, float]:
-    """Closest approach of two body axes (segments centre +- half length * unit direction).
-
-    Returns (distance, ex, ey): ex, ey the unit vector from B's closest point towards A's (any unit vector
-    when they cross). Clamped alternation of the two 1-D minimisations (Ericson 2005, 5.1.9)."""
-    rx, ry = ax - bx, ay - by
-    c = aux * bux + auy * buy
-    d1 = aux * rx + auy * ry
-    e1 = bux * rx + buy * ry
-    den = 1.0 - c * c
-    s = (c * e1 - d1) / den if den > 1e-9 else 0.0
-    s = ah if s > ah else (-ah if s < -ah else s)
-    t = e1 + s * c
-    if t > bh or t < -bh:
-        t = bh if t > bh else -bh
-        s = t * c - d1
-        s = ah if s > ah else (-ah if s < -ah else s)
-    gx = rx + s * aux - t * bux
-    gy = ry + s * auy - t * buy
-    g = math.sqrt(gx * gx + gy * gy)
-    if g < 1e-9:
-        # axes cross: part them along the line between the centres (sideways to A's axis if they coincide)
-        r = math.sqrt(rx * rx + ry * ry)
-        if r > 1e-9:
-            return 0.0, rx / r, ry / r
-        return 0.0, -auy, aux
-    return g, gx / g, gy / g
-
-
-def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, robot_core: tuple[float, float],
-                    max_push_cm: float = 1e9) -> int:
-    """Hard core (docs/method.md §11 groups, docs/guppy-model.md): no two bodies overlap.
-
-    Each body is a capsule along its body axis (half length ``core_half_cm``, radius ``core_radius_cm``).
-    Overlapping fish are pushed apart along the line between their axes' closest points, half each; a fish
-    overlapping the replica is pushed by the whole overlap (the robot is not moved). Pushes respect the
-    walls and the start box (:meth:`SimulatedGuppy.nudge`). Only near pairs (centres closer than the two
-    half lengths plus radii) are evaluated. A push is at most ``max_push_cm`` (a deep overlap, e.g. axes
-    crossing, is undone over a few steps instead of a jump). Returns the number of contacts resolved."""
-    n = len(fish)
-    contacts = 0
-    box_on = n > 0 and fish[0]._box.box_present
-    for i in range(n):
-        a = fish[i]
-        ar, ah = a.core_radius_cm, a.core_half_cm
-        for j in range(i + 1, n):
-            b = fish[j]
-            if box_on and a.in_box != b.in_box:
-                continue  # the box wall is between them
-            reach = ah + b.core_half_cm + ar + b.core_radius_cm
-            dx, dy = a.x_cm - b.x_cm, a.y_cm - b.y_cm
-            if dx > reach or dx < -reach or dy > reach or dy < -reach:
-                continue
-            ha, hb = a.body_heading_rad, b.body_heading_rad
-            g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), ah,
-                                    b.x_cm, b.y_cm, math.cos(hb), math.sin(hb), b.core_half_cm)
-            overlap = ar + b.core_radius_cm - g
-            if overlap > 0.0:
-                contacts += 1
-                if overlap > max_push_cm:
-                    overlap = max_push_cm
-                half = 0.5 * overlap
-                moved_a = a.nudge(half * ex, half * ey)
-                moved_b = b.nudge(-half * ex, -half * ey)
-                if not moved_a:  # blocked by a wall: the other takes the whole push
-                    b.nudge(-half * ex, -half * ey)
-                elif not moved_b:
-                    a.nudge(half * ex, half * ey)
-    if robot_xyh is not None:
-        rx, ry, rh = robot_xyh
-        rr, rhl = robot_core
-        rux, ruy = math.cos(rh), math.sin(rh)
-        for a in fish:
-            if box_on and a.in_box:
-                continue
-            reach = a.core_half_cm + rhl + a.core_radius_cm + rr
-            dx, dy = a.x_cm - rx, a.y_cm - ry
-            if dx > reach or dx < -reach or dy > reach or dy < -reach:
-                continue
-            ha = a.body_heading_rad
-            g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), a.core_half_cm,
-                                    rx, ry, rux, ruy, rhl)
-            overlap = a.core_radius_cm + rr - g
-            if overlap > 0.0:
-                contacts += 1
-                if overlap > max_push_cm:
-                    overlap = max_push_cm
-                a.nudge(overlap * ex, overlap * ey)
-    return contacts
-
-
-def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
-                        tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
-                        zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float) -> float:
-    """The escape hazard (1/s) of docs/method.md §11's avoidance: faster, closer, more head-on -> more likely.
-
-    rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
-    + zone_rate * directness when the robot is inside the personal zone. directness in [0, 1].
-    """
-    if directness <= 0.0:
-        return 0.0
-    excess = approach_cm_s - tolerance_cm_s
-    h = 0.0
-    if excess > 0.0:
-        h = (rate_per_s * closeness * closeness * excess / speed_scale_cm_s * directness ** power
-             * zone_ratio)
-    if in_zone:
-        h += zone_rate_per_s * directness
-    return h * (1.0 + sensitisation * wariness)
-
-
-class Draws:
-    """Normal and uniform variates pre-drawn in blocks from one Generator: deterministic and cheap."""
-
-    __slots__ = ("_rng", "_block", "_normals", "_ni", "_uniforms", "_ui")
-
-    def __init__(self, rng: np.random.Generator, block: int = 4096) -> None:
-        self._rng = rng
-        self._block = block
-        self._normals: list[float] = []
-        self._ni = 0
-        self._uniforms: list[float] = []
-        self._ui = 0
-
-    def normal(self) -> float:
-        i = self._ni
-        if i >= len(self._normals):
-            self._normals = self._rng.standard_normal(self._block).tolist()
-            i = 0
-        self._ni = i + 1
-        return self._normals[i]
-
-    def uniform(self) -> float:
-        """In (0, 1]."""
-        i = self._ui
-        if i >= len(self._uniforms):
-            self._uniforms = (1.0 - self._rng.random(self._block)).tolist()
-            i = 0
-        self._ui = i + 1
-        return self._uniforms[i]
 
 
 class BoxState:

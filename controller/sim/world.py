@@ -18,7 +18,9 @@ import numpy as np
 from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
 from controller.robot.simulated import SimulatedRobot
-from controller.sim.guppy import BoxState, Draws, SimulatedGuppy, separate_bodies
+from controller.sim.draws import Draws
+from controller.sim.guppy import BoxState, SimulatedGuppy
+from controller.sim.hard_core import separate_bodies
 from controller.sim.population import GuppyTraits, draw_population
 from controller.world import Observation, Pose
 

@@ -1,0 +1,83 @@
+"""The simulated guppy's formulas (docs/method.md §11, docs/guppy-model.md): small pure functions.
+
+Angles in rad, distances in cm, speeds in cm/s, rates per s. Gains come from cfg.guppy.
+
+- kick duration  tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2)                    (Calovi 2018)
+- wall term      gamma_w * exp(-(r_w / l_w)^2) * sin(theta_w) * (1 + eps_w cos 2 theta_w), summed over the
+                 walls; theta_w = heading - direction to the wall                          (Calovi 2018)
+- attraction     gamma_a * (d - d0) / d0 / (1 + (d / l_a)^2) * sin(psi)     psi = bearing of the other fish
+- alignment      gamma_al * exp(-(d / l_al)^2) * sin(phi_j - phi)
+- repulsion      -gamma_r * (1 - d / range) * sin(psi) for d < range
+- escape hazard  rate * closeness^2 * max(0, u - tolerance) / speed_scale * directness^k * (z / z0)
+                 * (1 + sens * wariness)  + zone_rate * directness (robot inside the personal zone)
+                 u = robot speed towards the fish, directness = u / |v_robot|, closeness = 1 - d / range.
+"""
+
+from __future__ import annotations
+
+import math
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap(a: float) -> float:
+    return (a + _PI) % _TWO_PI - _PI
+
+
+def kick_duration_s(tau_min_s: float, tau_mean_s: float, u1: float, u2: float) -> float:
+    """docs/method.md §11 (Calovi 2018): tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2), u1, u2 in (0, 1]."""
+    return tau_min_s - 0.5 * (tau_mean_s - tau_min_s) * math.log(u1 * u2)
+
+
+def wall_turn_rad(gamma: float, length_cm: float, epsilon: float, r_w_cm: float, theta_w_rad: float) -> float:
+    """docs/method.md §11 wall term: gamma * exp(-(r_w/l_w)^2) * sin(theta_w) * (1 + eps cos 2 theta_w).
+
+    theta_w = heading - direction towards the wall; a positive result turns counter-clockwise (away from a
+    wall on the right).
+    """
+    q = r_w_cm / length_cm
+    return gamma * math.exp(-q * q) * math.sin(theta_w_rad) * (1.0 + epsilon * math.cos(2.0 * theta_w_rad))
+
+
+def attraction_turn_rad(gamma: float, d0_cm: float, length_cm: float, d_cm: float, psi_rad: float) -> float:
+    """Calovi-form attraction: gamma * (d - d0)/d0 / (1 + (d/l)^2) * sin(psi); repulsive below d0."""
+    q = d_cm / length_cm
+    return gamma * (d_cm - d0_cm) / d0_cm / (1.0 + q * q) * math.sin(psi_rad)
+
+
+def alignment_turn_rad(gamma: float, length_cm: float, d_cm: float, dphi_rad: float) -> float:
+    """Calovi-form alignment: gamma * exp(-(d/l)^2) * sin(phi_other - phi)."""
+    q = d_cm / length_cm
+    return gamma * math.exp(-q * q) * math.sin(dphi_rad)
+
+
+def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: float) -> float:
+    """Soft body-body repulsion at a kick: -gamma * (1 - d / range) * sin(psi) for d < range, else 0.
+
+    psi = bearing of the other body relative to the heading; the fish turns away from a body beside it
+    (one straight ahead is left to the hard core, :func:`separate_bodies`)."""
+    if d_cm >= range_cm:
+        return 0.0
+    return -gamma * (1.0 - d_cm / range_cm) * math.sin(psi_rad)
+
+
+
+def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
+                        tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
+                        zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float) -> float:
+    """The escape hazard (1/s) of docs/method.md §11's avoidance: faster, closer, more head-on -> more likely.
+
+    rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
+    + zone_rate * directness when the robot is inside the personal zone. directness in [0, 1].
+    """
+    if directness <= 0.0:
+        return 0.0
+    excess = approach_cm_s - tolerance_cm_s
+    h = 0.0
+    if excess > 0.0:
+        h = (rate_per_s * closeness * closeness * excess / speed_scale_cm_s * directness ** power
+             * zone_ratio)
+    if in_zone:
+        h += zone_rate_per_s * directness
+    return h * (1.0 + sensitisation * wariness)
