@@ -5,6 +5,7 @@
 - :func:`t_per_approach_index`: Student's t (equal variances) between treatments for each approach index
   (the follow time after the k-th approach of a trial, ``follow_by_approach_s`` of the summary).
 - :func:`unpaired_t`: unpaired Student's t-test, e.g. for the body sizes of the two groups.
+- :func:`format_mann_whitney`, :func:`format_t`: the one-line texts the paper prints.
 
 U is scipy's statistic for the first group, U1 = #(x1 > x2) + 0.5 #(x1 = x2), so CLES = U1 / (N1 N2);
 U2 = N1 N2 - U1 is given too (the paper quotes either one).
@@ -88,10 +89,27 @@ def unpaired_t(x1: Sequence[float], x2: Sequence[float]) -> dict:
         raise ValueError(f"a t-test needs at least 2 values per group (got N1={a.size}, N2={b.size})")
     from scipy import stats as sps
 
-    res = sps.ttest_ind(a, b, equal_var=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():  # all-equal groups: scipy warns and gives NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = sps.ttest_ind(a, b, equal_var=True)
     t, p = float(res.statistic), float(res.pvalue)
-    return {"t": t, "P": p, "df": int(a.size + b.size - 2), "N1": int(a.size), "N2": int(b.size),
-            "mean_1": float(a.mean()), "mean_2": float(b.mean())}
+    out = {"t": t, "P": p, "df": int(a.size + b.size - 2), "N1": int(a.size), "N2": int(b.size),
+           "mean_1": float(a.mean()), "mean_2": float(b.mean()),
+           "sd_1": float(a.std(ddof=1)), "sd_2": float(b.std(ddof=1))}
+    if not (math.isfinite(t) and math.isfinite(p)):  # no variance in either group: t is undefined
+        out.update(t=None, P=None, note="no variance in either group: t is undefined")
+    return out
+
+
+def format_t(r: dict, names: tuple[str, str] | None = None) -> str:
+    """The paper's style for a t-test, 't_44 = 0.83, P = .41' (|t|; the sign is in ``r['t']``)."""
+    df = r.get("df", r["N1"] + r["N2"] - 2)
+    if r["t"] is None:
+        return f"t_{df} undefined ({r.get('note', 'too few values')})"
+    return f"t_{df} = {abs(r['t']):.2f}, {_p(r['P']).replace('=', ' = ').replace('<', ' < ')}"
 
 
 def t_per_approach_index(per_trial_1: Sequence[Sequence[float]], per_trial_2: Sequence[Sequence[float]],
@@ -114,7 +132,7 @@ def t_per_approach_index(per_trial_1: Sequence[Sequence[float]], per_trial_2: Se
                "t": None, "P": None}
         if len(a) >= 2 and len(b) >= 2:
             r = unpaired_t(a, b)
-            if math.isfinite(r["t"]):
+            if r["t"] is not None:
                 row["t"], row["P"] = r["t"], r["P"]
         out.append(row)
     return out

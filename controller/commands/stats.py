@@ -59,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     from controller.analysis.stats import (
         compare_treatments,
         format_mann_whitney,
+        format_t,
         t_per_approach_index,
         unpaired_t,
     )
@@ -102,5 +103,5 @@ def run(args: argparse.Namespace) -> int:
         print(f"  k={row['index']:<3} {names[0]} {m1} (N={row['N1']}), {names[1]} {m2} (N={row['N2']}): {t}")
     if body is not None:
         print(f"body sizes (mm): {names[0]} mean {body['mean_1']:.1f}, {names[1]} mean {body['mean_2']:.1f}, "
-              f"unpaired t={body['t']:.2f}, df={body['df']}, P={body['P']:.3g}")
+              f"unpaired {format_t(body)}")
     return 0
