@@ -50,9 +50,17 @@ def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, ro
     walls and the start box (:meth:`SimulatedGuppy.nudge`). Only near pairs (centres closer than the two
     half lengths plus radii) are evaluated. A push is at most ``max_push_cm`` (a deep overlap, e.g. axes
     crossing, is undone over a few steps instead of a jump). Returns the number of contacts resolved."""
+    box_on = len(fish) > 0 and fish[0].start_box_present
+    contacts = _part_fish(fish, box_on, max_push_cm)
+    if robot_xyh is not None:
+        contacts += _push_fish_off_replica(fish, box_on, robot_xyh, robot_core, max_push_cm)
+    return contacts
+
+
+def _part_fish(fish: list, box_on: bool, max_push_cm: float) -> int:
+    """Fish-fish contacts: overlapping fish pushed apart, half each (all of it to one a wall blocks)."""
     n = len(fish)
     contacts = 0
-    box_on = n > 0 and fish[0]._box.box_present
     for i in range(n):
         a = fish[i]
         ar, ah = a.core_radius_cm, a.core_half_cm
@@ -79,24 +87,30 @@ def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, ro
                     b.nudge(-half * ex, -half * ey)
                 elif not moved_b:
                     a.nudge(half * ex, half * ey)
-    if robot_xyh is not None:
-        rx, ry, rh = robot_xyh
-        rr, rhl = robot_core
-        rux, ruy = math.cos(rh), math.sin(rh)
-        for a in fish:
-            if box_on and a.in_box:
-                continue
-            reach = a.core_half_cm + rhl + a.core_radius_cm + rr
-            dx, dy = a.x_cm - rx, a.y_cm - ry
-            if dx > reach or dx < -reach or dy > reach or dy < -reach:
-                continue
-            ha = a.body_heading_rad
-            g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), a.core_half_cm,
-                                    rx, ry, rux, ruy, rhl)
-            overlap = a.core_radius_cm + rr - g
-            if overlap > 0.0:
-                contacts += 1
-                if overlap > max_push_cm:
-                    overlap = max_push_cm
-                a.nudge(overlap * ex, overlap * ey)
+    return contacts
+
+
+def _push_fish_off_replica(fish: list, box_on: bool, robot_xyh: tuple[float, float, float],
+                           robot_core: tuple[float, float], max_push_cm: float) -> int:
+    """Fish-replica contacts: a fish overlapping the replica takes the whole push (the robot is driven)."""
+    contacts = 0
+    rx, ry, rh = robot_xyh
+    rr, rhl = robot_core
+    rux, ruy = math.cos(rh), math.sin(rh)
+    for a in fish:
+        if box_on and a.in_box:
+            continue
+        reach = a.core_half_cm + rhl + a.core_radius_cm + rr
+        dx, dy = a.x_cm - rx, a.y_cm - ry
+        if dx > reach or dx < -reach or dy > reach or dy < -reach:
+            continue
+        ha = a.body_heading_rad
+        g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), a.core_half_cm,
+                                rx, ry, rux, ruy, rhl)
+        overlap = a.core_radius_cm + rr - g
+        if overlap > 0.0:
+            contacts += 1
+            if overlap > max_push_cm:
+                overlap = max_push_cm
+            a.nudge(overlap * ex, overlap * ey)
     return contacts

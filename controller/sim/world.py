@@ -19,9 +19,10 @@ from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
 from controller.robot.simulated import SimulatedRobot
 from controller.sim.draws import Draws
-from controller.sim.guppy import BoxState, SimulatedGuppy
+from controller.sim.guppy import SimulatedGuppy
 from controller.sim.hard_core import separate_bodies
 from controller.sim.population import GuppyTraits, draw_population
+from controller.sim.start_box import BoxState
 from controller.world import Observation, Pose
 
 

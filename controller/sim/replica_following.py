@@ -1,0 +1,109 @@
+"""Attraction to the replica (docs/method.md §11; docs/guppy-model.md "Replica: interest, following").
+
+interest_now = interest0 * (floor + (1 - floor) exp(-t_free / habituation)) * (1 - wariness). Following comes
+in bouts, started at a rate x interest_now and ended at a rate x (1 - interest_now) while the replica is within
+``replica_range_cm``. In a bout the fish is attracted to the replica, aligns with its motion and kicks fast
+enough to catch up; outside a bout it keeps its distance (pushed away inside follow_distance + keep_away *
+(1 - interest_now)) and is only weakly pulled from afar. Distances in cm, speeds in cm/s, rates per s.
+"""
+
+from __future__ import annotations
+
+import math
+
+from controller.sim.guppy_formulas import alignment_turn_rad, attraction_turn_rad, repulsion_turn_rad
+from controller.sim.population import GuppyTraits
+
+
+class ReplicaFollowing:
+    """The guppy's response to the replica at a kick. Part of SimulatedGuppy (uses its pose, ``t_s``,
+    ``free_since_s``, ``wariness``, the personal zone, the soft repulsion and the draws ``_d``)."""
+
+    def _init_replica_following(self, g, traits: GuppyTraits) -> None:
+        self._interest0 = traits.interest0
+        self._hab = traits.habituation_s
+        self._floor = g.interest_floor
+        self._replica_range = g.replica_range_cm
+        self._grep, self._garep = g.replica_attraction_gamma, g.replica_alignment_gamma
+        self._follow_d = g.follow_distance_cm
+        self._follow_gain = g.follow_gain_per_s
+        self._follow_vmax = g.follow_speed_max_cm_s
+        self._follow_start = g.follow_start_rate_per_s
+        self._follow_stop = g.follow_stop_rate_per_s
+        self._idle_gain = g.idle_attraction
+        self._keep_away = g.keep_away_cm
+        self._keep_gain = g.keep_away_gain
+        self._keep_speed = g.keep_away_speed_cm_s
+        # state
+        self.following = False
+        self.follow_bouts = 0
+
+    def interest_now(self) -> float:
+        """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * (1 - wariness); 0 inside the box."""
+        if self.free_since_s is None:
+            return 0.0
+        fade = self._floor + (1.0 - self._floor) * math.exp(-(self.t_s - self.free_since_s) / self._hab)
+        return self._interest0 * fade * (1.0 - self.wariness)
+
+    def _respond_to_replica(self, turn: float, v0: float, rx: float, ry: float, rvx: float, rvy: float,
+                            r_heading: float, t: float) -> tuple[float, float]:
+        """At a kick out of the box: the following bout starts or ends, a replica closer than the repulsion
+        range pushes the heading away, and within ``replica_range_cm`` it attracts (turn, kick speed)."""
+        interest = self.interest_now()
+        h = self.heading_rad
+        ox, oy = rx - self.x_cm, ry - self.y_cm
+        dd = math.sqrt(ox * ox + oy * oy) + 1e-9
+        self._start_or_end_bout(dd, interest, t - self._last_kick_t)
+        if dd < self._rep_range:
+            turn += repulsion_turn_rad(self._rep_gamma, self._rep_range, dd, math.atan2(oy, ox) - h)
+        if dd < self._replica_range:
+            turn, v0 = self._attraction_to_replica(turn, v0, dd, math.atan2(oy, ox) - h, interest,
+                                                   rvx, rvy, r_heading)
+        return turn, v0
+
+    def _start_or_end_bout(self, dd: float, interest: float, elapsed: float) -> None:
+        """A bout ends beyond the range or at rate follow_stop * (1 - interest); one starts within the range
+        at rate follow_start * interest (``elapsed``: s since the last kick)."""
+        d = self._d
+        if self.following:
+            if dd > self._replica_range or d.uniform() < self._follow_stop * (1.0 - interest) * elapsed:
+                self.following = False
+        elif dd < self._replica_range and d.uniform() < self._follow_start * interest * elapsed:
+            self.following = True
+            self.follow_bouts += 1
+
+    def _attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
+                               rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
+        """Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing ``psi``: in a
+        bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping away
+        (turn off and swim off when too close) or weakly pulled."""
+        h = self.heading_rad
+        zone = self._zone_r * self.zone_factor
+        rv2 = rvx * rvx + rvy * rvy
+        if self.following:
+            gain = 1.0
+            d0 = self._follow_d if self._follow_d > zone else zone
+        else:
+            # outside a bout the fish keeps its distance, the more the less interested it is
+            d0 = self._follow_d + self._keep_away * (1.0 - interest)
+            if zone > d0:
+                d0 = zone
+            if dd < d0:
+                gain = self._keep_gain * (1.0 - interest)
+                keep = self._keep_speed * (1.0 - interest)
+                if keep > v0:
+                    v0 = keep
+                    self.resting = False
+            else:
+                gain = self._idle_gain * interest
+        turn += gain * attraction_turn_rad(self._grep, d0, self._replica_range, dd, psi)
+        if rv2 > 1.0:
+            turn += gain * alignment_turn_rad(self._garep, self._replica_range, dd, r_heading - h)
+        if self.following and dd > d0 and math.cos(psi) > 0.0:
+            catch = self._follow_gain * (dd - d0) + math.sqrt(rv2)
+            if catch > self._follow_vmax:
+                catch = self._follow_vmax
+            if catch > v0:
+                v0 = catch
+                self.resting = False
+        return turn, v0
