@@ -41,19 +41,22 @@ class CarefulnessPolicy(Protocol):
 class AdaptiveCarefulness:
     """docs/method.md §4 competent (sign +1) and inverse (sign -1): a_t integrates (E_t - 0.5) every trial step.
 
-    ``cfg.form`` chooses the binding integrator form or the paper's printed form (which collapses).
+    ``cfg.form`` chooses the binding integrator form or the paper's printed form (which collapses). This
+    object is the one place that holds the carefulness parameters (eta, baseline, sign) of a running trial.
     """
 
-    __slots__ = ("mode", "value", "_initial", "_eta", "_base", "_dt", "_sign", "_update")
+    __slots__ = ("mode", "value", "_initial", "_eta", "_base", "_dt", "_sign", "_printed", "_keep")
 
     def __init__(self, cfg: CarefulnessConfig, dt_s: float, *, inverse: bool = False):
+        carefulness_update_function(cfg.form)  # rejects an unknown form
         self.mode = "inverse" if inverse else "competent"
         self._initial = float(cfg.initial)
         self._eta = float(cfg.eta)
         self._base = float(cfg.baseline)
         self._dt = float(dt_s)
         self._sign = -1.0 if inverse else 1.0
-        self._update = carefulness_update_function(cfg.form)
+        self._printed = cfg.form == "printed"
+        self._keep = 1.0 - self._eta  # the printed form's (1 - eta)
         self.value = self._initial
 
     def reset(self) -> None:
@@ -66,7 +69,20 @@ class AdaptiveCarefulness:
         pass
 
     def update(self, avoidance: float) -> float:
-        self.value = a = self._update(self.value, avoidance, self._eta, self._base, self._dt, self._sign)
+        """docs/method.md §4: a_t from a_{t-1} and the avoidance score E_t.
+
+        The behaviour's one fast copy of a formula: :func:`controller.metrics.carefulness_integrator`
+        (or :func:`~controller.metrics.carefulness_printed`) inlined, with the same float operations in the
+        same order, because the three nested calls cost about 0.3 us per step (benchmarks/bench_behaviour.py
+        shows it). tests/test_carefulness.py asserts ``==`` against those functions.
+        """
+        step = self._eta * (self._sign * (avoidance - self._base)) * self._dt
+        a = self._keep * self.value + step if self._printed else self.value + step
+        if a < 0.0:  # clip01 (NaN passes through, as with min/max)
+            a = 0.0
+        elif a > 1.0:
+            a = 1.0
+        self.value = a
         return a
 
 

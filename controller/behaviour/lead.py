@@ -1,12 +1,17 @@
 """docs/method.md §6: the lead phase. Corner targets clockwise, 15 cm bursts, wait for the fish before each burst.
 
 Positions in cm (world frame, y up). The lose rule (fish beyond 28 cm for more than 1 s) is the
-machine's (behaviour/machine.py), because it changes the phase.
+machine's (``Behaviour._lead`` in behaviour/machine.py), because it changes the phase.
 """
 
 from __future__ import annotations
 
 import math
+
+
+def lead_speed_cap_cm_s(v_max_cm_s: float, speed_factor: float, normaliser: float) -> float:
+    """docs/method.md §6: the lead phase's speed cap v_max * 0.8717 / 1.2 = 21.79 cm/s (with v_max = 30 cm/s)."""
+    return v_max_cm_s * speed_factor / normaliser
 
 
 def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: float) -> int:

@@ -1,4 +1,5 @@
-"""The behaviour's explicit state machine (docs/method.md §2, 5, 6) and the mode's carefulness policy (docs/method.md §4).
+"""The behaviour's state machine: milling, approach and lead (docs/method.md §2, §5, §6), driven by the scores
+(docs/method.md §3) and the mode's carefulness policy (docs/method.md §4).
 
     MILLING --start_trial--> APPROACH --fish within 12 cm for > 2 s, not closer than 6 cm--> LEAD
     LEAD --fish beyond 28 cm for > 1 s--> APPROACH;   APPROACH / LEAD --stop--> STOPPED
@@ -6,23 +7,26 @@
 Every phase change is an Event(t_s, "phase", "<from> -> <to>: <reason>"). The random mode adds an Event
 of type "carefulness" for each bin it draws.
 
-Per trial step: the scores (docs/method.md §3) advance with the current positions, the carefulness policy integrates
-(competent, inverse), the phase rules run, then the target of the (new) phase is computed and clamped
-``cfg.robot.target_margin_cm`` inside the walls. A lost fish or robot (None) holds the robot still
-(target None); scores, carefulness and timers do not advance. Timers count valid steps times dt.
+One trial step (:meth:`Behaviour.step`): the scores advance with the current positions (docs/method.md §3,
+``ScoreState``), the carefulness policy takes the new avoidance score (docs/method.md §4,
+``policy.update``), then the current phase's method runs: :meth:`Behaviour._approach` or
+:meth:`Behaviour._lead`. Each checks its transition first; after a change the new phase's target is the
+step's target. Targets and speed caps come from the pure functions of approach.py (docs/method.md §5) and
+lead.py (docs/method.md §6) and are clamped ``cfg.robot.target_margin_cm`` inside the walls.
 
-Plain floats only in the step path; configuration values are copied into attributes here.
+A lost fish or robot (None, or NaN coordinates) holds the robot still (target None); scores, carefulness
+and timers do not advance. Timers count valid steps times dt.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.behaviour.carefulness import MODES, AdaptiveCarefulness, RandomCarefulness, make_policy
-from controller.behaviour.lead import LeadState
+from controller.behaviour.approach import approach_speed_cap_cm_s, approach_target
+from controller.behaviour.carefulness import MODES, RandomCarefulness, make_policy
+from controller.behaviour.lead import LeadState, lead_speed_cap_cm_s
 from controller.behaviour.milling import milling_lookahead_rad, milling_target
 from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
@@ -41,7 +45,7 @@ _STOPPED = Phase.STOPPED
 @dataclass(slots=True)
 class Decision:
     """What the behaviour wants this step. ``target_cm`` None: hold still. Scores and carefulness are the
-    values after this step (docs/method.md §3, 4); ``events`` are the phase changes (and draws) of this step."""
+    values after this step (docs/method.md §3, §4); ``events`` are the phase changes (and draws) of this step."""
 
     phase: Phase
     target_cm: tuple[float, float] | None
@@ -62,15 +66,9 @@ class Behaviour:
         self.tank = tank
         dt = float(cfg.dt_s)
         self.dt_s = dt
-        self.scores = ScoreState(cfg.metrics, dt)
-        self.policy = make_policy(mode, cfg.carefulness, dt, rng, cfg.protocol.trial_duration_s)
-        self._adaptive = isinstance(self.policy, AdaptiveCarefulness)
-        c = cfg.carefulness
-        self._printed = c.form == "printed"
-        self._eta = float(c.eta)
-        self._base = float(c.baseline)
-        self._sign = -1.0 if mode == "inverse" else 1.0
-        self._random = isinstance(self.policy, RandomCarefulness)
+        self.scores = ScoreState(cfg.metrics, dt)  # docs/method.md §3
+        self.policy = make_policy(mode, cfg.carefulness, dt, rng, cfg.protocol.trial_duration_s)  # §4
+        self._announce_draws = isinstance(self.policy, RandomCarefulness)
 
         margin = float(cfg.robot.target_margin_cm)
         self._lx = tank.half_width_cm - margin
@@ -93,9 +91,6 @@ class Behaviour:
         self._comfort = float(a.comfort_cm)
         self._too_close = float(a.too_close_cm)
         self._lead_after = float(a.lead_after_s)
-        self._turn_a = math.nan  # cache of cos/sin(a * max_turn)
-        self._turn_c = 1.0
-        self._turn_s = 0.0
 
         # docs/method.md §6 lead
         ld = cfg.lead
@@ -103,7 +98,7 @@ class Behaviour:
                               ld.burst_done_cm, (self._lx, self._ly))
         self._wait_within = float(ld.wait_within_cm)
         self._lose_after = float(ld.lose_after_s)
-        self._lead_cap = self._v_max * float(ld.speed_factor) / self._speed_norm
+        self._lead_cap = lead_speed_cap_cm_s(self._v_max, float(ld.speed_factor), self._speed_norm)
 
         self.phase = Phase.MILLING
         self._pending: list[Event] = []
@@ -112,24 +107,6 @@ class Behaviour:
         self._far_steps = 0  # consecutive valid lead steps with the fish beyond wait_within_cm
         self._cap = self._mill_cap
         self.approach_count = 0
-
-    # -- helpers ---------------------------------------------------------------------------------------
-    def _change(self, t_s: float, new: Phase, reason: str) -> None:
-        self._pending.append(Event(t_s, "phase", f"{_NAMES[self.phase]} -> {_NAMES[new]}: {reason}"))
-        self.phase = new
-
-    def _begin_approach(self, t_s: float) -> None:
-        self.approach_count += 1
-        self._near_steps = 0
-        self.policy.begin_approach(t_s)
-        if self._random:
-            pol = self.policy
-            self._pending.append(Event(t_s, "carefulness", f"approach {self.approach_count}: bin {pol.bin} drawn, "
-                                                           f"carefulness {pol.value:.2f}"))
-
-    def approach_cap_cm_s(self, carefulness: float) -> float:
-        """docs/method.md §5: v_max * (1 - a + s_c) / 1.2."""
-        return self._v_max * (1.0 - carefulness + self._speed_base) / self._speed_norm
 
     # -- the contract ----------------------------------------------------------------------------------
     def mill(self, robot: Pose | None, t_s: float) -> Decision:
@@ -141,16 +118,11 @@ class Behaviour:
                                                      f" -> milling: {reason}"))
             self.phase = Phase.MILLING
             self._milling_announced = True
-        events = self._pending
-        self._pending = []
-        sc = self.scores
+        events = self._take_events()
         if robot is None:
-            target = None
-        else:
-            x, y = milling_target(robot.x_cm, robot.y_cm, self._mill_cx, self._mill_cy, self._mill_r, self._mill_ahead)
-            lx, ly = self._lx, self._ly
-            target = (min(max(x, -lx), lx), min(max(y, -ly), ly))
-        return Decision(Phase.MILLING, target, self._mill_cap, self.policy.value, sc.avoidance, sc.follow, events)
+            return self._hold(_MILLING, self._mill_cap, events)
+        x, y = milling_target(robot.x_cm, robot.y_cm, self._mill_cx, self._mill_cy, self._mill_r, self._mill_ahead)
+        return self._decide(_MILLING, x, y, self._mill_cap, events)
 
     def start_trial(self, t_s: float) -> None:
         """Scores and carefulness to their initial values, phase APPROACH. Its events come with the next
@@ -160,9 +132,7 @@ class Behaviour:
         self.lead.corners_visited.clear()
         self.approach_count = 0
         self._far_steps = 0
-        self._change(t_s, Phase.APPROACH, "trial started")
-        self._begin_approach(t_s)
-        self._cap = self.approach_cap_cm_s(self.policy.value)
+        self._enter_approach(t_s, "trial started")
 
     def stop(self, t_s: float, reason: str = "trial ended") -> Decision:
         """Phase STOPPED, target None (the robot holds still)."""
@@ -170,13 +140,10 @@ class Behaviour:
             if self.phase is _APPROACH:
                 self.policy.end_approach(t_s)
             self._change(t_s, Phase.STOPPED, reason)
-        events = self._pending
-        self._pending = []
-        sc = self.scores
-        return Decision(Phase.STOPPED, None, 0.0, self.policy.value, sc.avoidance, sc.follow, events)
+        return self._hold(_STOPPED, 0.0, self._take_events())
 
     def step(self, fish: Pose | None, robot: Pose | None, t_s: float) -> Decision:
-        """One trial step (docs/method.md §3-6). ``fish`` is the fish the robot works with."""
+        """One trial step (docs/method.md §3-§6). ``fish`` is the fish the robot works with."""
         phase = self.phase
         if phase is not _APPROACH and phase is not _LEAD:
             raise RuntimeError(f"Behaviour.step in phase {_NAMES[phase]}: call start_trial first")
@@ -186,95 +153,116 @@ class Behaviour:
         else:
             events = []
         sc = self.scores
-        policy = self.policy
-        dt = self.dt_s
         if fish is None or robot is None:
             sc.mark_lost()
-            return Decision(phase, None, self._cap, policy.value, sc.avoidance, sc.follow, events)
-
-        fx = fish.x_cm
-        fy = fish.y_cm
-        rx = robot.x_cm
-        ry = robot.y_cm
-        sc.update(fx, fy, rx, ry)
+            return self._hold(phase, self._cap, events)
+        sc.update(fish.x_cm, fish.y_cm, robot.x_cm, robot.y_cm)  # docs/method.md §3
         dist = sc.distance_cm
         if dist != dist:  # NaN coordinates: lost like None (ScoreState has marked it)
-            return Decision(phase, None, self._cap, policy.value, sc.avoidance, sc.follow, events)
-        if self._adaptive and sc.updated:
-            # policy.update inlined: carefulness_integrator / carefulness_printed (docs/method.md §4), same float ops
-            if self._printed:
-                a = (1.0 - self._eta) * policy.value + self._eta * (self._sign * (sc.avoidance - self._base)) * dt
-            else:
-                a = policy.value + self._eta * (self._sign * (sc.avoidance - self._base)) * dt
-            if a < 0.0:
-                a = 0.0
-            elif a > 1.0:
-                a = 1.0
-            policy.value = a
-        else:
-            a = policy.value
-
+            return self._hold(phase, self._cap, events)
+        if sc.updated:
+            self.policy.update(sc.avoidance)  # docs/method.md §4 (fixed and random keep their value)
         if phase is _APPROACH:
-            if dist <= self._comfort:
-                self._near_steps += 1
-                near_s = self._near_steps * dt
-                if near_s > self._lead_after and dist >= self._too_close:
-                    policy.end_approach(t_s)
-                    self._change(t_s, Phase.LEAD, f"fish within {self._comfort:.1f} cm for {near_s:.2f} s")
-                    events.extend(self._pending)
-                    self._pending = []
-                    self._far_steps = 0
-                    self.lead.begin(rx, ry)
-                    phase = _LEAD
-            else:
-                self._near_steps = 0
-        else:
-            if dist > self._wait_within:
-                self._far_steps += 1
-                far_s = self._far_steps * dt
-                if far_s > self._lose_after:
-                    self._change(t_s, Phase.APPROACH, f"fish beyond {self._wait_within:.1f} cm for {far_s:.2f} s")
-                    self._begin_approach(t_s)
-                    events.extend(self._pending)
-                    self._pending = []
-                    a = policy.value
-                    phase = _APPROACH
-            else:
-                self._far_steps = 0
+            return self._approach(fish, robot, dist, t_s, events)
+        return self._lead(fish, robot, dist, t_s, events)
 
-        if phase is _APPROACH:
-            # approach_target (docs/method.md §5) inlined, with cos/sin of a * pi/2 cached while a is unchanged
-            vx = rx - fx
-            vy = ry - fy
-            h = fish.heading_rad
-            if h != h:  # heading unknown (NaN): take +x, so the target stays finite
-                h = 0.0
-            ch = math.cos(h)
-            sh = math.sin(h)
-            n = math.sqrt(vx * vx + vy * vy)
-            if n > 0.0:
-                ux = vx / n
-                uy = vy / n
-            else:
-                ux = ch
-                uy = sh
-            if a != self._turn_a:
-                self._turn_a = a
-                nu = a * self._max_turn
-                self._turn_c = math.cos(nu)
-                self._turn_s = math.sin(nu)
-            c = self._turn_c
-            si = self._turn_s if ch * vy - sh * vx > 0.0 else -self._turn_s  # s = +1 robot left of the fish
-            td = self._target_d
-            px = fx + td * ux - rx
-            py = fy + td * uy - ry
-            x = rx + c * px - si * py
-            y = ry + si * px + c * py
-            cap = self._v_max * (1.0 - a + self._speed_base) / self._speed_norm
+    # -- the phases ------------------------------------------------------------------------------------
+    def _approach(self, fish: Pose, robot: Pose, dist: float, t_s: float, events: list[Event]) -> Decision:
+        """docs/method.md §5. Transition: the fish within ``comfort_cm`` (12 cm) for more than ``lead_after_s``
+        (2 s) of consecutive steps and not closer than ``too_close_cm`` (6 cm) -> LEAD. Otherwise the target
+        rotated by the carefulness, at the carefulness's speed cap."""
+        if dist <= self._comfort:
+            self._near_steps += 1
+            near_s = self._near_steps * self.dt_s
+            if near_s > self._lead_after and dist >= self._too_close:
+                self._enter_lead(t_s, f"fish within {self._comfort:.1f} cm for {near_s:.2f} s", robot, events)
+                return self._lead_decision(robot, dist, events)
         else:
-            x, y = self.lead.target(rx, ry, dist)
-            cap = self._lead_cap
+            self._near_steps = 0
+        return self._approach_decision(fish, robot, events)
+
+    def _lead(self, fish: Pose, robot: Pose, dist: float, t_s: float, events: list[Event]) -> Decision:
+        """docs/method.md §6. Transition: the fish beyond ``wait_within_cm`` (28 cm) for more than
+        ``lose_after_s`` (1 s) of consecutive steps -> APPROACH. Otherwise the next burst towards the corners,
+        clockwise, waiting for the fish before each burst."""
+        if dist > self._wait_within:
+            self._far_steps += 1
+            far_s = self._far_steps * self.dt_s
+            if far_s > self._lose_after:
+                self._enter_approach(t_s, f"fish beyond {self._wait_within:.1f} cm for {far_s:.2f} s", events)
+                return self._approach_decision(fish, robot, events)
+        else:
+            self._far_steps = 0
+        return self._lead_decision(robot, dist, events)
+
+    def _approach_decision(self, fish: Pose, robot: Pose, events: list[Event]) -> Decision:
+        """docs/method.md §5: target and speed cap for the current carefulness."""
+        a = self.policy.value
+        h = fish.heading_rad
+        if h != h:  # heading unknown (NaN): take +x, so the target stays finite
+            h = 0.0
+        x, y = approach_target(fish.x_cm, fish.y_cm, h, robot.x_cm, robot.y_cm, a, self._target_d, self._max_turn)
+        self._cap = cap = approach_speed_cap_cm_s(a, self._v_max, self._speed_base, self._speed_norm)
         lx = self._lx
         ly = self._ly
-        self._cap = cap
-        return Decision(phase, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, a, sc.avoidance, sc.follow, events)
+        sc = self.scores
+        return Decision(_APPROACH, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, a, sc.avoidance, sc.follow, events)
+
+    def _lead_decision(self, robot: Pose, dist: float, events: list[Event]) -> Decision:
+        """docs/method.md §6: the current burst's target (LeadState), at the lead speed cap."""
+        x, y = self.lead.target(robot.x_cm, robot.y_cm, dist)
+        self._cap = cap = self._lead_cap
+        lx = self._lx
+        ly = self._ly
+        sc = self.scores
+        return Decision(_LEAD, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, self.policy.value, sc.avoidance,
+                        sc.follow, events)
+
+    # -- transitions -----------------------------------------------------------------------------------
+    def _enter_approach(self, t_s: float, reason: str, events: list[Event] | None = None) -> None:
+        """Phase APPROACH; the policy begins an approach (random draws its bin, docs/method.md §4)."""
+        self._change(t_s, Phase.APPROACH, reason, events)
+        self.approach_count += 1
+        self._near_steps = 0
+        pol = self.policy
+        pol.begin_approach(t_s)
+        if self._announce_draws:
+            text = f"approach {self.approach_count}: bin {pol.bin} drawn, carefulness {pol.value:.2f}"
+            (self._pending if events is None else events).append(Event(t_s, "carefulness", text))
+        self._cap = approach_speed_cap_cm_s(pol.value, self._v_max, self._speed_base, self._speed_norm)
+
+    def _enter_lead(self, t_s: float, reason: str, robot: Pose, events: list[Event]) -> None:
+        """Phase LEAD; the policy ends its approach (random corrects chi, docs/method.md §4); the first corner
+        is chosen from the robot's position (docs/method.md §6)."""
+        self.policy.end_approach(t_s)
+        self._change(t_s, Phase.LEAD, reason, events)
+        self._far_steps = 0
+        self.lead.begin(robot.x_cm, robot.y_cm)
+
+    def _change(self, t_s: float, new: Phase, reason: str, events: list[Event] | None = None) -> None:
+        """The phase change and its event: into ``events`` (this step's) or, between steps, the pending ones."""
+        ev = Event(t_s, "phase", f"{_NAMES[self.phase]} -> {_NAMES[new]}: {reason}")
+        (self._pending if events is None else events).append(ev)
+        self.phase = new
+
+    # -- decisions -------------------------------------------------------------------------------------
+    def _take_events(self) -> list[Event]:
+        events = self._pending
+        if events:
+            self._pending = []
+            return events
+        return []
+
+    def _decide(self, phase: Phase, x: float, y: float, cap: float, events: list[Event]) -> Decision:
+        """The Decision with the target clamped ``target_margin_cm`` inside the walls. (The approach and lead
+        decisions, which run every step, build theirs the same way without this call.)"""
+        lx = self._lx
+        ly = self._ly
+        sc = self.scores
+        return Decision(phase, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, self.policy.value,
+                        sc.avoidance, sc.follow, events)
+
+    def _hold(self, phase: Phase, cap: float, events: list[Event]) -> Decision:
+        """A Decision with no target: the robot holds still."""
+        sc = self.scores
+        return Decision(phase, None, cap, self.policy.value, sc.avoidance, sc.follow, events)
