@@ -69,8 +69,13 @@ class ServiceConfig(BaseModel):
 
     @property
     def resolved_web_dir(self) -> Path:
+        """The panel: ``web_dir``, else the copy an installed wheel carries (server/static/, made by
+        setup.py), else web/ of the checkout."""
         if self.web_dir is not None:
             return self.web_dir
+        packaged = Path(__file__).resolve().parent / "static"
+        if (packaged / "index.html").is_file():
+            return packaged
         return Path(__file__).resolve().parents[1] / "web"
 
     def check(self) -> "ServiceConfig":

@@ -1,10 +1,25 @@
-"""Fixtures shared by the service tests: one real service per test module (tests/server_process.py)."""
+"""Shared by the tests: the service fixtures (one real service per test module, tests/server_process.py)
+and the ``--wheel`` option that runs tests/test_wheel.py (the built wheel, installed outside the checkout)."""
 
 from __future__ import annotations
 
 import pytest
 
 from tests.server_process import ServerProcess, fast_config
+
+
+def pytest_addoption(parser):
+    parser.addoption("--wheel", action="store_true",
+                     help="also build the wheel, install it in a fresh venv and smoke-test it (slow; scripts/test does)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--wheel"):
+        return
+    skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does, after the suite)")
+    for item in items:
+        if "wheel" in item.keywords:
+            item.add_marker(skip)
 
 
 @pytest.fixture(scope="module")
