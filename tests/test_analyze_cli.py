@@ -12,8 +12,7 @@ import pytest
 from controller.record import Phase, Stage, StepRecord
 from controller.tracks import TrackWriter
 from controller.world import Pose
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+from tests.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
 
 
 def _tankside(*args: str) -> subprocess.CompletedProcess:
@@ -71,9 +70,11 @@ def test_bad_config_is_one_line(tmp_path):
     assert "analysis.follow_treshold" in r.stderr
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="real tracks not found in ../shared/data")
-def test_real_robot_trial_says_every_frame_lead():
-    (p,) = sorted((DATA / "robot-trials").glob("*.hdf5"))
+def test_real_robot_trial_says_every_frame_lead(tmp_path):
+    """The RoboFish lab's robot trial if it is next to the checkout, else a stand-in in its layout."""
+    files = real_data("robot-trials")
+    ref = robot_trial_reference()
+    p = files[0] if files else write_stand_in_robot_trial(tmp_path / ref["file"]["name"], ref)
     r = _tankside("analyze", str(p), "--json")
     assert r.returncode == 0, r.stderr
     (s,) = json.loads(r.stdout)

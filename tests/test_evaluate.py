@@ -10,11 +10,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from scipy.stats import wasserstein_distance
 
 from controller.analysis.evaluate import QUANTITIES, evaluate, follow_over_distance, resample_entity, write_plots
 from controller.tracks import Entity, read_track
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+from tests.reference_data import live_pairs_reference, real_data, write_stand_in_pair
 
 
 def _write(path: Path, rate_hz: float, duration_s: float, shift_x: float = 0.0, seed: int = 0) -> Path:
@@ -117,11 +117,23 @@ def test_evaluate_command(tmp_path):
     assert r.returncode == 0 and r.stdout.splitlines()[0].split()[:2] == ["quantity", "unit"]
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="real tracks not found in ../shared/data")
-def test_real_live_pairs_against_each_other():
-    files = sorted((DATA / "live-pairs").glob("*.hdf5"))
+def test_real_live_pairs_against_each_other(tmp_path):
+    """Two sets of real guppies differ, but little: halves of the data differ by about 1 cm/s in speed.
+    On a plain clone: stand-in files in the real files' layout, their speeds and heading changes drawn from
+    the reference's distributions, which evaluate must find again (tests/reference_data.py)."""
+    files = real_data("live-pairs")
+    if files:
+        tracks = [read_track(p) for p in files]
+        ev = evaluate(tracks[:4], tracks[4:])
+        assert 0.1 < ev.row("speed").wasserstein < 3.0
+        assert ev.row("heading_change").wasserstein < 1.0
+        return
+    ref = live_pairs_reference()
+    files = [write_stand_in_pair(tmp_path / lay["name"], lay, ref, seed) for seed, lay in enumerate(ref["files"])]
     tracks = [read_track(p) for p in files]
+    assert all(t.frequency_hz == 25.0 and [e.name for e in t.fish] == ["1", "2"] for t in tracks)
     ev = evaluate(tracks[:4], tracks[4:])
-    # two sets of real guppies differ, but little (issue 2: halves of the data differ by ~1 cm/s in speed)
-    assert 0.1 < ev.row("speed").wasserstein < 3.0
-    assert ev.row("heading_change").wasserstein < 1.0
+    assert 0.0 < ev.row("speed").wasserstein < 0.3 and ev.row("heading_change").wasserstein < 1.0
+    for name, limit in (("speed", 0.3), ("heading_change", 1.0)):
+        w = wasserstein_distance(ev.values_a[name], ref["quantities"][name]["quantiles"])
+        assert w < limit, (name, w)

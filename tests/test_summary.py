@@ -14,8 +14,7 @@ from controller.config import TanksideConfig, load_config
 from controller.record import Event, Phase, Stage, StepRecord
 from controller.tracks import TrackWriter, read_track
 from controller.world import Pose
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+from tests.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
 DT = 0.04
 
 # The scripted trial (steps at 25 Hz):
@@ -145,9 +144,12 @@ def test_foreign_file_every_frame_lead(tmp_path):
     assert math.isclose(s["duration_s"], 10.0)
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="real tracks not found in ../shared/data")
-def test_real_robot_trial_analyses():
-    (p,) = sorted((DATA / "robot-trials").glob("*.hdf5"))
+def test_real_robot_trial_analyses(tmp_path):
+    """The RoboFish lab's robot trial (20 Hz, no phase record) when it is next to the checkout, otherwise a
+    stand-in in its layout whose fish follows the robot from 60 s to 300 s (tests/reference_data.py)."""
+    ref = robot_trial_reference()
+    files = real_data("robot-trials")
+    p = files[0] if files else write_stand_in_robot_trial(tmp_path / ref["file"]["name"], ref)
     s = summarise(read_track(p), TanksideConfig())
     assert "no phase information: every frame taken as lead" in s["notes"]
     assert s["frequency_hz"] == 20.0 and s["duration_s"] == pytest.approx(13376 / 20)
@@ -156,3 +158,9 @@ def test_real_robot_trial_analyses():
     for a, b in s["follow_episodes"]:
         assert 0.0 <= a < b <= s["duration_s"]
     assert s["follow_total_s"] == pytest.approx(sum(b - a for a, b in s["follow_episodes"]))
+    if files:  # the figures kept in the repository are the real trial's
+        assert s["follow_count"] == ref["summary"]["follow_count"]
+        assert s["follow_total_s"] == pytest.approx(ref["summary"]["follow_total_s"], rel=1e-4)
+        assert s["avoidance_mean"] == pytest.approx(ref["summary"]["avoidance_mean"], rel=1e-4)
+    else:  # the stand-in's following is found, from about when it starts to when it ends
+        assert any(a <= 62.0 and b >= 300.0 for a, b in s["follow_episodes"]), s["follow_episodes"]

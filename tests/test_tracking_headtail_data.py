@@ -1,20 +1,20 @@
-"""Head and tail on the real robot trial (data/robot-trials): its fish orientations come from a naive rule
-(the direction of motion, frame by frame) and jump by more than 120 degrees over a thousand times in 11
-minutes. The tracker's rule (continuity + hysteresis, controller.tracking.tracker.resolve_heading), fed the
-same body axis mod pi, keeps the heading steady and still points along the motion when the fish swims."""
+"""Head and tail on the real robot trial: its fish orientations come from a naive rule (the direction of
+motion, frame by frame) and jump by more than 120 degrees over a thousand times in 11 minutes. The
+tracker's rule (continuity + hysteresis, controller.tracking.tracker.resolve_heading), fed the same body
+axis mod pi, keeps the heading steady and still points along the motion when the fish swims.
+
+The RoboFish lab's trial is used when it is next to the checkout; otherwise a stand-in in its layout with
+the same naive orientations (a fish that rests and swims, with tracking jitter; tests/reference_data.py)."""
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
-import pytest
 
 from controller.config import TrackingConfig
 from controller.tracking.tracker import resolve_heading
-
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "robot-trials"
+from tests.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
 
 
 def _flips(h: np.ndarray) -> int:
@@ -22,13 +22,13 @@ def _flips(h: np.ndarray) -> int:
     return int((d > math.radians(120)).sum())
 
 
-def test_hysteresis_removes_the_naive_head_tail_flips_of_the_real_trial():
-    files = sorted(DATA.glob("*.hdf5")) if DATA.is_dir() else []
-    if not files:
-        pytest.skip(f"real data not found at {DATA} (the checkout's sibling shared/data)")
+def test_hysteresis_removes_the_naive_head_tail_flips_of_the_real_trial(tmp_path):
+    files = real_data("robot-trials")
+    ref = robot_trial_reference()
+    path = files[0] if files else write_stand_in_robot_trial(tmp_path / ref["file"]["name"], ref)
     from controller.tracks import read_track
 
-    tr = read_track(files[0])
+    tr = read_track(path)
     fish = tr.fish[0]
     dt = 1.0 / tr.frequency_hz
     pos = fish.positions.astype(float)
@@ -48,6 +48,8 @@ def test_hysteresis_removes_the_naive_head_tail_flips_of_the_real_trial():
     out = np.array(out)
     n_naive, n_ours = _flips(naive), _flips(out)
     assert n_naive > 1000
+    if files:
+        assert n_naive == ref["naive_head_tail_flips"]
     assert n_ours < n_naive / 5
     # where the fish clearly swims (> 5 cm/s over 4 frames, 0.2 s), the heading points along the motion
     v = (pos[4:] - pos[:-4]) / (4 * dt)

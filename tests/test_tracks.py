@@ -1,4 +1,5 @@
-"""Track files (docs/method.md §10): round trip, the real files in ../shared/data, crash safety, bad files."""
+"""Track files (docs/method.md §10): round trip, the real files (or stand-ins in their layout), crash safety, bad
+files."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -18,9 +18,9 @@ import pytest
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event, Phase, Stage, StepRecord
 from controller.tracks import TrackError, TrackWriter, read_track
 from controller.world import Pose
+from tests.reference_data import (live_pairs_reference, real_data, robot_trial_reference, write_stand_in_pair,
+                                  write_stand_in_robot_trial)
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="real tracks not found in ../shared/data")
 
 
 def _rec(i: int, *, fish_lost: bool = False, robot_lost: bool = False, target=(1.5, -2.5)) -> StepRecord:
@@ -111,9 +111,12 @@ def test_many_flushes_keep_order(tmp_path):
     assert t.summary is None and t.truth is None
 
 
-@needs_data
-def test_real_live_pairs_load():
-    files = sorted((DATA / "live-pairs").glob("*.hdf5"))
+def test_real_live_pairs_load(tmp_path):
+    """The RoboFish lab's live-pair files if they are next to the checkout, else stand-ins in their layout."""
+    files = real_data("live-pairs")
+    if not files:
+        ref = live_pairs_reference()
+        files = [write_stand_in_pair(tmp_path / lay["name"], lay, ref, k) for k, lay in enumerate(ref["files"])]
     assert len(files) == 8
     for p in files:
         t = read_track(p)
@@ -124,9 +127,10 @@ def test_real_live_pairs_load():
         assert np.median(np.hypot(*t.fish[0].orientations.T)) == pytest.approx(1.0, abs=1e-3)
 
 
-@needs_data
-def test_real_robot_trial_loads():
-    (p,) = sorted((DATA / "robot-trials").glob("*.hdf5"))
+def test_real_robot_trial_loads(tmp_path):
+    files = real_data("robot-trials")
+    ref = robot_trial_reference()
+    p = files[0] if files else write_stand_in_robot_trial(tmp_path / ref["file"]["name"], ref)
     t = read_track(p)
     assert t.frequency_hz == 20.0 and t.dt_s == pytest.approx(0.05) and t.n_steps == 13376
     assert [e.name for e in t.fish] == ["fish_1"] and t.robot.name == "robot_1"
