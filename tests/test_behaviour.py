@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from controller.behaviour import MODES, Behaviour, Decision
 from controller.behaviour.approach import approach_side, approach_speed_cap_cm_s, approach_target
-from controller.behaviour.lead import LeadState, burst_target, first_corner_index
+from controller.behaviour.lead import LeadState, burst_target, first_corner_index, lead_speed_cap_cm_s
 from controller.behaviour.milling import milling_target
 from controller.config import TanksideConfig, config_from_dict
 from controller.geometry import Tank, milling_centre
@@ -378,14 +378,56 @@ def test_targets_inside_tank_and_scores_in_range(mode, path, seed):
 @settings(max_examples=200, deadline=None)
 @given(pos, pos, heading, pos, pos, st.sampled_from(["fixed", "competent"]))
 def test_machine_target_is_spec5_target(fx, fy, fh, rx, ry, mode):
-    # the step path inlines approach_target for speed: it must give the pure function's target (clamped)
+    # the machine's approach target and cap are the pure functions' (clamped): equal, not close
     b = make(mode)
     b.start_trial(0.0)
     d = b.step(Pose(fx, fy, fh), Pose(rx, ry, 0.0), 0.0)
-    if d.phase != Phase.APPROACH:
-        return
+    assert d.phase == Phase.APPROACH
     x, y = approach_target(fx, fy, fh, rx, ry, d.carefulness, CFG.approach.target_distance_cm, CFG.approach.max_turn_rad)
-    assert d.target_cm == pytest.approx(TANK.clamp(x, y, CFG.robot.target_margin_cm), abs=1e-9)
+    assert d.target_cm == TANK.clamp(x, y, CFG.robot.target_margin_cm)
+    a = CFG.approach
+    assert d.speed_cap_cm_s == approach_speed_cap_cm_s(d.carefulness, a.v_max_cm_s, a.speed_base, a.speed_normaliser)
+
+
+def test_the_step_that_changes_phase_takes_the_new_phase_target():
+    # approach -> lead: the switching step's target is the first lead burst (15 cm towards the next corner
+    # clockwise from the robot, docs/method.md §6), not an approach target
+    b = make("random", seed=4)
+    b.start_trial(0.0)
+    ds = run(b, lambda k: (2, 0, 0), lambda k: (10, 0, 0), 51)
+    assert ds[50].phase == Phase.LEAD and ds[49].phase == Phase.APPROACH
+    # robot (10, 0) at angle 0: next corner clockwise BR (40, -40); 15 cm along (30, -40)/50 -> (19, -12)
+    assert ds[50].target_cm == pytest.approx((19.0, -12.0))
+    assert ds[50].speed_cap_cm_s == pytest.approx(lead_speed_cap_cm_s(30.0, 0.8717, 1.2))
+    # lead -> approach: the switching step's target and cap use the carefulness drawn for the new approach
+    ds = run(b, lambda k: (-20, 0, 0.5), lambda k: (10, 0, 0), 26, t0=51 * DT)
+    d = ds[25]
+    assert d.phase == Phase.APPROACH and ds[24].phase == Phase.LEAD
+    drawn = [e for e in d.events if e.type == "carefulness"]
+    assert [e.type for e in d.events] == ["phase", "carefulness"] and drawn[0].text.startswith("approach 2:")
+    a_new = (b.policy.draws[1] + 0.5) / 10
+    assert d.carefulness == a_new
+    x, y = approach_target(-20, 0, 0.5, 10, 0, a_new, 6.0, math.pi / 2)
+    assert d.target_cm == TANK.clamp(x, y, CFG.robot.target_margin_cm)
+    assert d.speed_cap_cm_s == approach_speed_cap_cm_s(a_new, 30.0, 0.2, 1.2)
+
+
+def test_lead_speed_cap():
+    # docs/method.md §6: 30 * 0.8717 / 1.2 = 21.7925 cm/s
+    assert lead_speed_cap_cm_s(30.0, 0.8717, 1.2) == pytest.approx(21.7925)
+
+
+def test_printed_form_in_the_machine_matches_offline():
+    cfg = config_from_dict({"carefulness": {"form": "printed"}})
+    b = make("inverse", cfg)
+    b.start_trial(0.0)
+    n = 200
+    ds = run(b, _avoiding_fish, _chasing_robot, n)
+    f = np.array([_avoiding_fish(k)[:2] for k in range(n)])
+    r = np.array([_chasing_robot(k)[:2] for k in range(n)])
+    arr = score_arrays(f, r, cfg.metrics, DT)
+    expected = carefulness_arrays(arr["avoidance"], arr["updated"], cfg.carefulness, DT, inverse=True)
+    assert np.array_equal(np.array([d.carefulness for d in ds]), expected)
 
 
 def test_nan_poses_are_lost_and_nan_heading_gives_a_finite_target():

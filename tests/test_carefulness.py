@@ -15,6 +15,7 @@ from controller.behaviour.carefulness import (
     make_policy,
 )
 from controller.config import REFERENCE_CAREFULNESS, CarefulnessConfig
+from controller.metrics import carefulness_integrator, carefulness_printed
 
 C = CarefulnessConfig()
 DT = 0.04
@@ -135,6 +136,30 @@ def test_competent_and_inverse_policies():
     assert inv.update(0.9) == pytest.approx(0.4988)
     comp.reset()
     assert comp.value == 0.5
+
+
+@pytest.mark.parametrize("form, formula", [("integrator", carefulness_integrator), ("printed", carefulness_printed)])
+@pytest.mark.parametrize("inverse", [False, True])
+def test_adaptive_update_equals_the_formula(form, formula, inverse):
+    # AdaptiveCarefulness.update is an inlined copy of the docs/method.md §4 functions: equal, not close,
+    # over a long run that also clips at 0 and 1 (a large eta drives it into both walls)
+    for eta in (0.075, 40.0):
+        cfg = CarefulnessConfig(form=form, eta=eta)
+        pol = AdaptiveCarefulness(cfg, DT, inverse=inverse)
+        sign = -1.0 if inverse else 1.0
+        a = cfg.initial
+        seen = set()
+        for e in np.random.default_rng(3).random(3000).tolist() + [0.0] * 50 + [1.0] * 50:
+            a = formula(a, e, cfg.eta, cfg.baseline, DT, sign)
+            assert pol.update(e) == a and pol.value == a
+            seen.add(a)
+        if eta > 1.0 and form == "integrator":
+            assert 0.0 in seen and 1.0 in seen  # the clip ran
+
+
+def test_adaptive_rejects_an_unknown_form():
+    with pytest.raises(ValueError, match="integrator"):
+        AdaptiveCarefulness(CarefulnessConfig.model_construct(**{**C.model_dump(), "form": "euler"}), DT)
 
 
 def test_make_policy_modes_and_bad_mode():
