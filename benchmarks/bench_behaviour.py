@@ -2,6 +2,10 @@
 policy) over a scripted 10-minute trial (15 000 steps), each mode, against baselines measured in the same
 run: a bare loop over the same pose arrays, and ScoreState.update alone. Also the offline score_arrays.
 
+The cost of the behaviour's one inlined formula (AdaptiveCarefulness.update, a copy of
+metrics.carefulness_integrator): the competent step is timed again with a policy whose update calls
+carefulness_integrator itself, and the difference is printed.
+
 Target: Behaviour.step + metrics < 15 us per step. Times are CPU time of this process (time.process_time),
 so that other jobs on the machine disturb them less; best of --repeat runs.
 
@@ -17,9 +21,10 @@ import time
 import numpy as np
 
 from controller.behaviour import MODES, Behaviour
+from controller.behaviour.carefulness import AdaptiveCarefulness
 from controller.config import TanksideConfig
 from controller.geometry import Tank
-from controller.metrics import ScoreState, score_arrays
+from controller.metrics import ScoreState, carefulness_update_function, score_arrays
 from controller.world import Pose
 
 N_STEPS = 15_000
@@ -61,8 +66,24 @@ def bench_scores(cfg, fish, robot, dt) -> float:
     return time.process_time() - t0
 
 
-def bench_behaviour(cfg, tank, mode, fish, robot, dt) -> tuple[float, dict]:
+class CarefulnessViaFunction(AdaptiveCarefulness):
+    """The competent policy with its update through metrics.carefulness_integrator (no inlined copy)."""
+
+    __slots__ = ("_formula",)
+
+    def __init__(self, cfg, dt_s):
+        super().__init__(cfg, dt_s)
+        self._formula = carefulness_update_function(cfg.form)
+
+    def update(self, avoidance: float) -> float:
+        self.value = a = self._formula(self.value, avoidance, self._eta, self._base, self._dt, self._sign)
+        return a
+
+
+def bench_behaviour(cfg, tank, mode, fish, robot, dt, via_function: bool = False) -> tuple[float, dict]:
     b = Behaviour(cfg, mode, np.random.default_rng(1), tank)
+    if via_function:
+        b.policy = CarefulnessViaFunction(cfg.carefulness, dt)
     b.start_trial(0.0)
     step = b.step
     phases = {}
@@ -92,12 +113,19 @@ def main() -> None:
     print(f"  baseline bare loop over the poses : {bare * us:7.2f} us/step")
     print(f"  ScoreState.update alone           : {scores * us:7.2f} us/step   ({scores / bare:5.1f} x baseline)")
     worst = 0.0
+    by_mode = {}
     for mode in MODES:
         runs = [bench_behaviour(cfg, tank, mode, fish, robot, dt) for _ in range(args.repeat)]
         t = min(r[0] for r in runs)
+        by_mode[mode] = t
         worst = max(worst, t)
         changes = ", ".join(f"{k} x{v}" for k, v in sorted(runs[0][1].items()))
         print(f"  Behaviour.step ({mode:9s})       : {t * us:7.2f} us/step   ({t / bare:5.1f} x baseline)  [{changes}]")
+    t_fn = min(bench_behaviour(cfg, tank, "competent", fish, robot, dt, via_function=True)[0]
+               for _ in range(args.repeat))
+    saved = t_fn - by_mode["competent"]
+    print(f"  competent, update not inlined     : {t_fn * us:7.2f} us/step   ({t_fn / bare:5.1f} x baseline)  "
+          f"[carefulness_integrator called; the inlined copy saves {saved * us:.2f} us/step]")
     fx = np.array([[p.x_cm, p.y_cm] for p in fish])
     rx = np.array([[p.x_cm, p.y_cm] for p in robot])
     t_arr = min(_timed(lambda: score_arrays(fx, rx, cfg.metrics, dt)) for _ in range(args.repeat))
