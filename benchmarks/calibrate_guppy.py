@@ -1,4 +1,4 @@
-"""Calibration of the simulated guppy (docs/method.md §11) against the real pairs in ../shared/data/live-pairs.
+"""Calibration of the simulated guppy (docs/method.md §11) against real pairs of guppies.
 
 Two simulated guppies without the robot (SimulatedWorld(n_fish=2, with_robot=False, fish_in_box=False)),
 25 Hz, 360 s per simulated recording, as many recordings as there are real ones. Per fish and frame:
@@ -12,13 +12,19 @@ Two simulated guppies without the robot (SimulatedWorld(n_fish=2, with_robot=Fal
 
 The pooled simulated distributions are compared with the pooled real ones by the Wasserstein distance
 (scipy.stats.wasserstein_distance), next to the floor: the same distance between two halves of the real
-data. Usage:  python benchmarks/calibrate_guppy.py [--batches 3] [--data DIR]
+data.
+
+The real pairs are the RoboFish lab's live-pair tracks (robofish 1.0, 25 Hz): with ``--data DIR`` (a folder
+of them) the comparison uses the files; without it, the compact reference kept in the repository
+(tests/data/reference_live_pairs.json, made by benchmarks/make_reference.py: each distribution's 500
+quantiles, which give the same distances to within its ``quantile_error``, and the floors measured on the
+files). Usage:  python benchmarks/calibrate_guppy.py [--batches 3] [--data DIR]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
+import json
 import time
 from pathlib import Path
 
@@ -29,7 +35,7 @@ from scipy.stats import wasserstein_distance
 from controller.config import TanksideConfig, load_config
 from controller.sim.world import SimulatedWorld
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "live-pairs"
+REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference_live_pairs.json"
 FEATURES = ("speed_cm_s", "wall_distance_cm", "heading_change_deg")
 TARGETS = (1.5, 1.2, 0.6)
 GYM_GUPPY = (3.1, 1.8, 2.3)
@@ -90,35 +96,44 @@ def distances(a, b) -> list[float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--data", type=Path, default=None, help="a folder of real live-pair tracks (default: the reference)")
     ap.add_argument("--batches", type=int, default=3, help="independent batches of simulated recordings")
     ap.add_argument("--duration", type=float, default=360.0)
     ap.add_argument("--config", type=Path, default=None)
     args = ap.parse_args(argv)
-    if not args.data.is_dir():
-        print(f"no real data at {args.data}", file=sys.stderr)
-        return 2
+    if args.data is not None and not args.data.is_dir():
+        ap.error(f"--data {args.data}: no such folder (give a folder of live-pair track files)")
     cfg = load_config(args.config)
-    real = real_tracks(args.data)
     rate = cfg.protocol.control_rate_hz
-    real_f = pooled(real, rate)
-    # floor: two halves of the real data (alternate recordings; and first vs second half of each recording)
-    floor_files = distances(pooled(real[0::2], rate), pooled(real[1::2], rate))
-    first = [[(p[: len(p) // 2], o[: len(o) // 2]) for p, o in fish] for fish in real]
-    second = [[(p[len(p) // 2:], o[len(o) // 2:]) for p, o in fish] for fish in real]
-    floor_time = distances(pooled(first, rate), pooled(second, rate))
-    print(f"real data: {len(real)} recordings, {sum(len(f) for f in real)} fish")
+    if args.data is not None:
+        real = real_tracks(args.data)
+        real_f = pooled(real, rate)
+        # floor: two halves of the real data (alternate recordings; and first vs second half of each recording)
+        floor_files = distances(pooled(real[0::2], rate), pooled(real[1::2], rate))
+        first = [[(p[: len(p) // 2], o[: len(o) // 2]) for p, o in fish] for fish in real]
+        second = [[(p[len(p) // 2:], o[len(o) // 2:]) for p, o in fish] for fish in real]
+        floor_time = distances(pooled(first, rate), pooled(second, rate))
+        n_real, n_fish = len(real), sum(len(f) for f in real)
+    else:
+        ref = json.loads(REFERENCE.read_text())
+        keys = ("speed", "wall_distance", "heading_change")  # the order of FEATURES
+        real_f = [np.asarray(ref["quantities"][k]["quantiles"]) for k in keys]
+        floor_files = [ref["floor_wasserstein"]["alternate_files"][k] for k in keys]
+        floor_time = [ref["floor_wasserstein"]["first_vs_second_half"][k] for k in keys]
+        n_real = len(ref["files"])
+        n_fish = sum(sum(c == "fish" for _, c in f["entities"]) for f in ref["files"])
+    print(f"real data: {n_real} recordings, {n_fish} fish" + ("" if args.data else f" (the reference {REFERENCE.name})"))
     print("real percentiles 10/50/90:",
           "  ".join(f"{n} {np.percentile(v, [10, 50, 90]).round(2).tolist()}" for n, v in zip(FEATURES, real_f)))
     rows = []
     all_sims = []
     t0 = time.perf_counter()
     for b in range(args.batches):
-        sims = [simulate_pair(cfg, 1000 * b + k, args.duration) for k in range(len(real))]
+        sims = [simulate_pair(cfg, 1000 * b + k, args.duration) for k in range(n_real)]
         all_sims += sims
         sim_f = pooled(sims, rate)
         rows.append(distances(sim_f, real_f))
-        print(f"batch {b} (seeds {1000 * b}..{1000 * b + len(real) - 1}): "
+        print(f"batch {b} (seeds {1000 * b}..{1000 * b + n_real - 1}): "
               + "  ".join(f"{n} W={w:.3f}" for n, w in zip(FEATURES, rows[-1]))
               + "   sim percentiles 10/50/90: "
               + "  ".join(f"{np.percentile(v, [10, 50, 90]).round(2).tolist()}" for v in sim_f))
@@ -134,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{floor_time[i]:11.3f} {GYM_GUPPY[i]:9.2f}")
     good = sum(all(r[i] <= TARGETS[i] for i in range(3)) for r in rows)
     print(f"all {len(all_sims)} simulated pairs pooled: " + "  ".join(f"{n} W={w:.3f}" for n, w in zip(FEATURES, all_w)))
-    print(f"simulated {args.batches * len(real)} pair recordings of {args.duration:.0f} s in {elapsed:.1f} s; "
+    print(f"simulated {args.batches * n_real} pair recordings of {args.duration:.0f} s in {elapsed:.1f} s; "
           f"batches meeting all three targets: {good} of {len(rows)}; mean over batches meets them: "
           f"{all(mean[i] <= TARGETS[i] for i in range(3))}")
     return 0
