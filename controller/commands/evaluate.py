@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="compare two sets of track files: distributions and Wasserstein distances")
     p.add_argument("files", nargs="+", metavar="FILE", help="the tracks to judge (e.g. simulated)")
     p.add_argument("--against", nargs="+", metavar="FILE", required=True,
-                   help="the reference tracks (e.g. ../shared/data/live-pairs/*.hdf5)")
+                   help="the reference tracks (e.g. real recordings such as the RoboFish lab's live-pair tracks)")
     p.add_argument("--plots", metavar="DIR", help="write PNG plots into this folder")
     p.add_argument("--rate", type=float, metavar="HZ",
                    help="compare at this rate (default: the lowest rate of all files)")
