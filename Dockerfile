@@ -12,7 +12,6 @@ FROM python:3.11-slim
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     TANKSIDE_DATA=/data \
-    TANKSIDE_WEB=/app/web \
     TANKSIDE_HOST=0.0.0.0 \
     TANKSIDE_PORT=8000
 # libglib2.0-0: needed by OpenCV's wheels (camera simulation and tracking)
@@ -20,13 +19,14 @@ RUN apt-get update \
     && apt-get install -y --no-install-recommends libglib2.0-0 \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /app
-COPY pyproject.toml README.md ./
+# installed as the wheel is: the panel and its browser libraries go into the package (setup.py)
+COPY pyproject.toml setup.py MANIFEST.in README.md ./
 COPY controller ./controller
 COPY server ./server
 COPY migrations ./migrations
-RUN pip install --no-cache-dir .
 COPY web ./web
 COPY --from=web /web/node_modules ./web/node_modules
+RUN pip install --no-cache-dir .
 RUN useradd --create-home --uid 1000 tankside && mkdir -p /data && chown tankside /data
 USER tankside
 VOLUME ["/data"]
