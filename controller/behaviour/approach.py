@@ -8,8 +8,12 @@ import math
 def approach_side(fx: float, fy: float, heading_rad: float, rx: float, ry: float) -> float:
     """docs/method.md §5: s = +1 if the robot is left of the fish w.r.t. its heading, i.e.
     cross(heading_f, r - f) > 0 in the y-up world frame; else -1."""
-    cross = math.cos(heading_rad) * (ry - fy) - math.sin(heading_rad) * (rx - fx)
-    return 1.0 if cross > 0.0 else -1.0
+    return _side(math.cos(heading_rad), math.sin(heading_rad), rx - fx, ry - fy)
+
+
+def _side(cos_h: float, sin_h: float, vx: float, vy: float) -> float:
+    """approach_side from the heading's cos/sin and v = r - f (approach_target has them already)."""
+    return 1.0 if cos_h * vy - sin_h * vx > 0.0 else -1.0
 
 
 def approach_target(
@@ -41,8 +45,7 @@ def approach_target(
         uy = sh
     gx = fx + target_distance_cm * ux
     gy = fy + target_distance_cm * uy
-    s = 1.0 if ch * vy - sh * vx > 0.0 else -1.0  # approach_side, inlined (this runs every step)
-    nu = carefulness * max_turn_rad * s
+    nu = carefulness * max_turn_rad * _side(ch, sh, vx, vy)
     c = math.cos(nu)
     si = math.sin(nu)
     px = gx - rx
