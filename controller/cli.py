@@ -23,7 +23,7 @@ def add_config_option(p: argparse.ArgumentParser) -> None:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the controller's sub-commands, in the order `tankside --help` lists them."""
     # imported here: each command module uses add_config_option from this module
-    from controller.commands import analyze, config, evaluate, insilico, simulate, stats, track
+    from controller.commands import analyze, config, evaluate, insilico, power, simulate, stats, study, track
 
-    for command in (simulate, analyze, evaluate, stats, track, insilico, config):
+    for command in (simulate, analyze, evaluate, stats, track, insilico, study, power, config):
         command.register(sub)

@@ -2,20 +2,24 @@
 
 Like the paper's experiments (docs/method.md §2, 8, 9): trials alternate between the competent mode and the
 control mode, each simulated fish (one seed of the population) is tested once, and the two treatments
-are compared with the docs/method.md §8 statistics. Trials run in parallel worker processes; the result does not
-depend on the number of workers (every trial's seed is fixed by its index).
+are compared with the docs/method.md §8 statistics. The trials run in chunks on Dask (controller.sweeps: a
+local cluster of this machine's cores by default, or any cluster); the result does not depend on the
+number of workers or on where they ran (every trial's seed is fixed by its index).
+
+Without a track file (no ``out_dir``) a trial's rows stay in memory and its summary is computed from them
+(controller.memory_track): the same numbers as from the file, without writing and reading it back.
 """
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 from controller.analysis.stats import compare_treatments
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
-from controller.loop import run_unpaced, simulated_trial
+from controller.loop import TrialRun, run_unpaced, simulated_trial
+
+CONTROL_MODES = ("fixed", "random", "inverse")
 
 
 @dataclass(frozen=True)
@@ -36,33 +40,100 @@ def plan_trials(control: str, n_trials: int, seed: int, out_dir: str | Path | No
     return specs
 
 
-def _run(args: tuple[dict, TrialSpec]) -> dict:
-    cfg_dict, spec = args
-    cfg = config_from_dict(cfg_dict)
+def _keep_in_memory(run: TrialRun) -> None:
+    """Replace the run's track file by a MemoryTrack with the same parameters (before the first step)."""
+    from controller.memory_track import MemoryTrack
+
+    file_writer = run.writer
+    params = dict(file_writer._params)
+    file_writer.close()
+    run.cleanup()
+    run.writer = MemoryTrack(fish_names=file_writer.fish_names, robot_name=file_writer.robot_name,
+                             dt_s=file_writer.dt_s, attrs=params)
+
+
+def memory_summary(run: TrialRun) -> dict | None:
+    """Step an in-memory run to its end and summarise it (None for an aborted trial, as TrialRun.finish)."""
+    from controller.analysis.summary import summarise
+
+    step = run.step
+    while not run.done:
+        step()
+    run.writer.close()
+    run.world.close()
+    if run.status == "aborted":
+        return None
+    return summarise(run.writer.track(), run.cfg)
+
+
+def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False) -> dict:
+    """One simulated trial of ``spec`` (its fish is the population's seed ``spec.seed``); its summary
+    with ``trial_index`` and ``seed``. A track file only when ``spec.track_path`` is set.
+
+    ``series``: return ``{"summary": ..., "series": ...}`` instead, with the trial's figure arrays
+    (controller.analysis.series.trial_series: carefulness counts, episodes, ...) for the results object."""
     run = simulated_trial(cfg, spec.mode, spec.seed, spec.track_path)
     try:
-        summary = run_unpaced(run) or {}
+        if spec.track_path is None:
+            _keep_in_memory(run)
+            summary = memory_summary(run)
+        else:
+            summary = run_unpaced(run)
+        arrays = None
+        if series and summary is not None:
+            from controller.analysis.series import trial_series
+            from controller.tracks import read_track
+
+            track = run.writer.track() if spec.track_path is None else read_track(spec.track_path)
+            arrays = trial_series(track, cfg, summary)
     finally:
         run.cleanup()
+    summary = summary or {}
     summary["trial_index"] = spec.index
     summary["seed"] = spec.seed
-    return summary
+    if not series:
+        return summary
+    traits = getattr(run.world, "traits", None)
+    body_mm = round(10.0 * traits[0].body_length_cm, 3) if traits else None
+    return {"summary": summary, "series": arrays, "body_size_mm": body_mm}
+
+
+def run_trial_chunk(shared: dict, specs: list[TrialSpec]) -> list[dict]:
+    """A chunk of trials on one worker: ``shared`` = {"config": config_to_dict(cfg), "series": bool}."""
+    cfg = config_from_dict(shared["config"])
+    with_series = bool(shared.get("series", False))
+    return [run_trial(cfg, s, series=with_series) for s in specs]
+
+
+def run_trials(cfg: TanksideConfig, specs: list[TrialSpec], *, client=None, chunk: int | None = None,
+               progress: bool = False, series: bool = False, on_chunk=None) -> list[dict]:
+    """The summaries of ``specs`` in order (``series``: summary and series records, see run_trial),
+    run on ``client`` (a Dask client; None: here)."""
+    from controller.sweeps import run_sweep
+
+    shared = {"config": config_to_dict(cfg), "series": series}
+    return run_sweep(client, run_trial_chunk, shared, specs, chunk=chunk, progress=progress, on_chunk=on_chunk)
 
 
 def run_experiment(cfg: TanksideConfig, control: str, n_trials: int, *, seed: int = 0,
-                   workers: int | None = None, out_dir: str | Path | None = None) -> dict:
-    """Run the trials and compare the treatments. Returns {"trials": [...], "comparison": {...}}."""
+                   workers: int | None = None, out_dir: str | Path | None = None, scheduler: str | None = None,
+                   chunk: int | None = None, progress: bool = False, client=None) -> dict:
+    """Run the trials and compare the treatments. Returns {"control", "trials": [...], "comparison": {...}}.
+
+    Runs on ``client`` if given, else on a Dask cluster opened here (controller.sweeps.sweep_client:
+    ``scheduler``, else a local cluster of ``workers`` processes; ``workers=1``: in this process)."""
+    from controller.sweeps import sweep_client
+
     if out_dir:
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     specs = plan_trials(control, n_trials, seed, out_dir)
-    cfg_dict = config_to_dict(cfg)
-    workers = max(1, min(workers or os.cpu_count() or 1, len(specs)))
-    if workers == 1:
-        summaries = [_run((cfg_dict, s)) for s in specs]
+    if client is not None:
+        summaries = run_trials(cfg, specs, client=client, chunk=chunk, progress=progress)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            summaries = list(pool.map(_run, [(cfg_dict, s) for s in specs], chunksize=1))
-    competent = [s for s in summaries if s["mode"] == "competent"]
-    controls = [s for s in summaries if s["mode"] == control]
+        with sweep_client(workers=workers if workers is None else min(workers, len(specs)),
+                          scheduler=scheduler) as c:
+            summaries = run_trials(cfg, specs, client=c, chunk=chunk, progress=progress)
+    competent = [s for s in summaries if s.get("mode") == "competent"]
+    controls = [s for s in summaries if s.get("mode") == control]
     comparison = compare_treatments(competent, controls) if competent and controls else {}
     return {"control": control, "trials": summaries, "comparison": comparison}

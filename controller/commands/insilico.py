@@ -3,42 +3,50 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from controller.analysis.stats import format_mann_whitney
 from controller.cli import add_config_option
 from controller.commands import print_json
 from controller.config import load_config
 from controller.errors import UsageError
-from controller.insilico import run_experiment
+from controller.insilico import CONTROL_MODES, run_experiment
+from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
 SHOWN = ("follow_mean_s", "follow_total_s", "approach_count", "avoidance_mean", "carefulness_mean")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("insilico", help="run many simulated trials, competent vs a control mode, with statistics")
-    p.add_argument("--control", choices=("fixed", "random", "inverse"), default="fixed",
-                   help="the control mode (experiment 1: fixed, 2: random, 3: inverse)")
+    p.add_argument("--control", default="fixed", metavar="MODE",
+                   help="the control mode (experiment 1: fixed, 2: random, 3: inverse; default fixed)")
     p.add_argument("--trials", type=int, default=20, metavar="N", help="number of trials, alternating (default 20)")
     p.add_argument("--seed", type=int, default=0, help="trial i simulates the fish of seed SEED + i")
     p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: the protocol's)")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: all cores)")
     p.add_argument("--out-dir", metavar="DIR", help="keep every trial's track file in DIR")
     p.add_argument("--json", action="store_true", help="print trials and comparison as one JSON object")
+    add_sweep_options(p)
     add_config_option(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.control not in CONTROL_MODES:
+        raise UsageError(f"--control must be one of {', '.join(CONTROL_MODES)}, got {args.control!r}")
     if not 2 <= args.trials <= 100_000:
         raise UsageError(f"--trials must be between 2 and 100000, got {args.trials}")
     if args.duration is not None and not 0 < args.duration <= 24 * 3600:
         raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError("--workers must be at least 1")
+    check_sweep_options(args)
     overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration else None
     cfg = load_config(args.config, overrides)
-    result = run_experiment(cfg, args.control, args.trials, seed=args.seed, workers=args.workers,
-                            out_dir=args.out_dir)
+    progress = not args.no_progress and sys.stderr.isatty()
+    try:
+        with sweep_client(args.workers, args.scheduler) as client:
+            result = run_experiment(cfg, args.control, args.trials, seed=args.seed, out_dir=args.out_dir,
+                                    chunk=args.chunk, progress=progress, client=client, workers=1)
+    except SweepError as err:
+        raise UsageError(str(err)) from None
     if args.json:
         print_json(result)
         return 0

@@ -1,0 +1,136 @@
+"""`tankside study`: a planned study in silico (pre-trials, then experiment 1, 2 or 3), with the paper's
+results (controller.study; the results object of controller.analysis.results)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from controller.cli import add_config_option
+from controller.commands import print_json
+from controller.config import load_config
+from controller.errors import UsageError
+from controller.study import EXPERIMENT_CONTROLS, PAPER_FISH, PAPER_PRETRIALS, run_study
+from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
+
+# the paper's measures first (docs/method.md §9), then the other comparisons it reports
+SHOWN = (("follow_mean_s", "mean follow episode (s)"), ("approach_count", "approaches per trial"),
+         ("avoidance_mean", "avoidance score"), ("carefulness_mean", "mean carefulness"),
+         ("approach_duration_mean_s", "approach duration (s)"), ("follow_total_s", "following per trial (s)"),
+         ("approaches_before_follow", "approaches before following"),
+         ("robot_speed_approach_mean", "robot speed in approach (cm/s)"),
+         ("fish_speed_approach_mean", "fish speed in approach (cm/s)"))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help="a planned study in silico: pre-trials, then experiment 1, 2 or 3, "
+                                     "with the paper's statistics")
+    p.add_argument("--experiment", type=int, default=1, metavar="E",
+                   help="1: competent vs fixed, 2: vs random, 3: vs inverse (default 1)")
+    p.add_argument("--fish", type=int, metavar="N", help="fish in the experiment, modes alternating "
+                   "(default: the paper's, 46 for experiment 1, 40 for 2 and 3)")
+    p.add_argument("--pretrials", type=int, default=PAPER_PRETRIALS, metavar="M",
+                   help=f"competent pre-trial fish for the reference distribution (default {PAPER_PRETRIALS}; "
+                        "0: the configured reference)")
+    p.add_argument("--seed", type=int, default=0, help="the study's fish are the population's seeds SEED, SEED+1, ...")
+    p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: the protocol's)")
+    p.add_argument("--out-dir", metavar="DIR", help="keep every trial's track file in DIR")
+    p.add_argument("--report", metavar="FILE", help="also write the results as a report to FILE")
+    p.add_argument("--json", action="store_true", help="print the study as one JSON object")
+    add_sweep_options(p)
+    add_config_option(p)
+    p.set_defaults(func=run)
+
+
+def check(args: argparse.Namespace) -> int:
+    if args.experiment not in EXPERIMENT_CONTROLS:
+        raise UsageError(f"--experiment must be 1 (fixed), 2 (random) or 3 (inverse), got {args.experiment}")
+    fish = args.fish if args.fish is not None else PAPER_FISH[args.experiment]
+    if not 2 <= fish <= 100_000:
+        raise UsageError(f"--fish must be between 2 and 100000 (one fish per treatment at least), got {fish}")
+    if not 0 <= args.pretrials <= 100_000:
+        raise UsageError(f"--pretrials must be between 0 and 100000, got {args.pretrials}")
+    if args.duration is not None and not 0 < args.duration <= 24 * 3600:
+        raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
+    check_sweep_options(args)
+    return fish
+
+
+def run(args: argparse.Namespace) -> int:
+    fish = check(args)
+    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration else None
+    cfg = load_config(args.config, overrides)
+    progress = not args.no_progress and sys.stderr.isatty()
+    try:
+        with sweep_client(args.workers, args.scheduler) as client:
+            study = run_study(cfg, args.experiment, fish, pretrials=args.pretrials, seed=args.seed, client=client,
+                              chunk=args.chunk, progress=progress, out_dir=args.out_dir)
+    except SweepError as err:
+        raise UsageError(str(err)) from None
+    text = format_study(study)
+    if args.report:
+        write_report(study, text, args.report)
+    if args.json:
+        print_json(study)
+    else:
+        print(text)
+    return 0
+
+
+def format_study(study: dict) -> str:
+    """The study in the paper's words: the reference, every comparison, t per approach index, pooled figures."""
+    res = study["results"]
+    control = study["control"]
+    names = ("competent", control)
+    ref = study["reference"]
+    n = res["N"]
+    lines = [f"in-silico study, experiment {study['experiment']}: competent vs {control}, "
+             f"{study['fish']} fish (N1/N2={n.get('competent', 0)}/{n.get(control, 0)}), seed {study['seed']}"]
+    if ref["source"] == "pretrials":
+        lines.append(f"pre-trials: {study['pretrials']} competent fish; reference mean carefulness "
+                     f"{ref['mean']:.3f} (the fixed value)")
+    else:
+        lines.append(f"no pre-trials: the configured reference (fixed value {ref['mean']:.3f})")
+    lines.append("  reference distribution: " + " ".join(f"{w:.3f}" for w in ref["distribution"]))
+    lines.append("comparisons (Mann-Whitney U, two-sided; medians [min max]):")
+    for key, label in SHOWN:
+        r = res["comparison"].get(key)
+        if r is None:
+            continue
+        lines.append(f"  {label:<32} {r.get('text') or r.get('missing')}")
+    rows = [r for r in res.get("follow_by_approach_t", []) if r.get("text")]
+    if rows:
+        lines.append("following after the k-th approach (Student's t):")
+        lines.extend(f"  k={r['index']:<3} {r['text']}" for r in rows)
+    bt = res.get("body_size_t") or {}
+    if bt.get("text"):
+        lines.append(f"body size (mm): {bt['text']}")
+    pooled = res.get("pooled") or {}
+    if pooled.get("text"):
+        lines.append(f"pooled: {pooled['text']}")
+    for m in names:
+        care = (res.get("carefulness") or {}).get(m) or {}
+        if care.get("frequencies"):
+            lines.append(f"carefulness values of {m}: mean {care['mean']:.3f}, bins "
+                         + " ".join(f"{w:.3f}" for w in care["frequencies"]))
+    for lo in res.get("left_out", []):
+        lines.append(f"left out: trial {lo['trial_id']} ({lo['status']}): {lo['reason']}")
+    return "\n".join(lines)
+
+
+def write_report(study: dict, text: str, path: str) -> None:
+    """The report: an HTML file when it ends in .html (the experiment report's layout where available),
+    else the printed text."""
+    from pathlib import Path
+
+    p = Path(path)
+    if p.parent and not p.parent.exists():
+        raise UsageError(f"--report: the folder {p.parent} does not exist")
+    if p.suffix.lower() in (".html", ".htm"):
+        import html
+
+        body = html.escape(text)
+        p.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>Tankside in-silico study</title>"
+                     f"</head><body><pre>{body}</pre></body></html>\n", encoding="utf-8")
+    else:
+        p.write_text(text + "\n", encoding="utf-8")
