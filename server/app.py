@@ -27,7 +27,7 @@ from controller.config import load_config
 from server import db
 from server.cache import ResponseCache
 from server.live import TelemetryHub
-from server.routes import experiments, fish, health, live, trials
+from server.routes import experiments, fish, health, live, results, trials
 from server.settings import ServiceConfig
 from server.tank import TankService
 
@@ -114,6 +114,7 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
     app.add_middleware(ResponseCache)
     for r in (health, fish, experiments, trials, live):
         app.include_router(r.router)
+    results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream
     _mount_web(app, settings.resolved_web_dir)
     return app
 

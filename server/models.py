@@ -251,6 +251,8 @@ class TrialPublic(SQLModel):
     prompts: list[PromptPublic]
     events: list[TrialEventPublic]
     summary: dict[str, Any] | None
+    fixed_value: float | None = None  # the carefulness values the trial runs with (None: the mode uses none)
+    reference_distribution: list[float] | None = None
 
 
 # ------------------------------------------------------------------------------------ trial events

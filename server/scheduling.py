@@ -53,8 +53,11 @@ def holding_trial(session: Session, fish_id: int) -> Trial | None:
     return session.exec(select(Trial).where(Trial.fish_id == fish_id, holds_fish())).first()
 
 
-def choose_mode(counts: dict[str, int], last_mode: str | None, first_mode: str, control_mode: str) -> str:
-    """Pure rule: fewer trials wins; tie -> opposite of the last, or first_mode when there is none."""
+def choose_mode(counts: dict[str, int], last_mode: str | None, first_mode: str, control_mode: str | None) -> str:
+    """Pure rule: fewer trials wins; tie -> opposite of the last, or first_mode when there is none.
+    A pre-trial experiment (no control mode) runs the competent mode only."""
+    if control_mode is None:
+        return "competent"
     a, b = counts.get("competent", 0), counts.get(control_mode, 0)
     if a != b:
         return "competent" if a < b else control_mode

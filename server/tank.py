@@ -36,6 +36,7 @@ from controller.experimenter import PROMPTS
 from controller.geometry import Tank, milling_centre
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event
 from server.db import data_version
+from server.experiment_results import with_trial_values
 from server.live import TelemetryHub, finite
 from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
 from server.scheduling import Conflict, NotFound
@@ -291,7 +292,7 @@ class TankService:
                     raise Conflict(f"trial {other.id} is running; stop or abort it before starting another")
                 exp = s.get(Experiment, trial.experiment_id)
                 fish = s.get(Fish, trial.fish_id)
-                cfg = trial_config(self.cfg, exp)
+                cfg = with_trial_values(trial_config(self.cfg, exp), trial)  # a pre-trial's reference, if any
                 rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
                 path = self.data_dir / rel
                 path.parent.mkdir(parents=True, exist_ok=True)

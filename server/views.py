@@ -51,7 +51,7 @@ def fishes_public(session: Session, fishes: list[Fish]) -> list[FishPublic]:
 
 
 def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
-    modes = ["competent", exp.control_mode]
+    modes = ["competent"] if exp.control_mode is None else ["competent", exp.control_mode]  # a pre-trial: competent only
     counts: dict[str, dict[str, int]] = {m: {} for m in modes}
     rows = session.exec(
         select(Trial.mode, Trial.status, func.count()).where(Trial.experiment_id == exp.id)
@@ -114,6 +114,8 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 prompts=prompts_from_events(evs),
                 events=[TrialEventPublic(t_s=e.t_s, type=e.type, text=e.text) for e in evs],
                 summary=t.summary,
+                fixed_value=t.fixed_value,
+                reference_distribution=t.reference_distribution,
             )
         )
     return out

@@ -17,6 +17,7 @@ from server.models import (
     TrialPublic,
     TrialQueue,
 )
+from server.routes import results
 from server.scheduling import Conflict, NotFound, pick_fish, queue_trials
 from server.views import experiment_public, trials_public
 
@@ -37,8 +38,10 @@ def _name_taken(session, name: str, other_than: int | None = None) -> None:
 
 
 @router.post("", response_model=ExperimentPublic, status_code=201)
-def create_experiment(body: ExperimentCreate, session: SessionDep):
+def create_experiment(body: ExperimentCreate, request: Request, session: SessionDep):
     _name_taken(session, body.name)
+    if body.reference_experiment_id is not None:  # a pre-trial with at least one finished trial
+        results.check_reference(request, session, body.reference_experiment_id)
     exp = Experiment.model_validate(body)
     session.add(exp)
     commit_or_409(session, f"an experiment named {body.name!r} exists already")
@@ -75,6 +78,7 @@ def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | Non
     try:
         fish = pick_fish(session, fish_ids, count)
         trials = queue_trials(session, exp, fish)
+        results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used
         session.commit()
     except NotFound as err:
         session.rollback()
