@@ -12,8 +12,8 @@ TrackedWorld (the simulated tank rendered by the camera model, then tracked). Pe
   command, record);
 - **track**: the tracker's update alone (controller.tracking.tracker.Tracker.update);
 - **publish**: what the service does with the step's record: the telemetry message built by
-  server.worker.telemetry_message, pickled as the worker's pipe sends it, and JSON-encoded once as the
-  service's hub does (server.live.encode);
+  controller.messages.Telemetry.from_record, pickled as the worker's pipe sends it, and its to_json()
+  JSON-encoded once as the service's hub does (server.live.encode);
 - **baseline**: bare OpenCV on the same frame (absdiff against the background, threshold, findContours
   on the full frame), the least any tracker must do; ratio = controller step / baseline.
 
@@ -41,8 +41,8 @@ import numpy as np
 
 from controller.config import load_config
 from controller.loop import simulated_trial
+from controller.messages import Telemetry
 from server.live import encode
-from server.worker import telemetry_message
 
 
 def pct(a, q: float) -> float:
@@ -126,10 +126,10 @@ def main() -> None:
         t1 = perf()
         if profiler is not None:
             profiler.disable()
-        msg = telemetry_message(rec, 1, args.mode)
-        blob = pickle.dumps(("tel", msg))
+        msg = Telemetry.from_record(rec, 1, args.mode)
+        blob = pickle.dumps(msg)
         t2 = perf()
-        encode(pickle.loads(blob)[1])
+        encode(pickle.loads(blob).to_json())
         t3 = perf()
         frame = world.last_frame
         d = cv2.absdiff(frame, bg)

@@ -364,6 +364,14 @@ class TanksideConfig(_Section):
     def dt_s(self) -> float:
         return self.protocol.dt_s
 
+    def with_trial_duration(self, trial_duration_s: float) -> "TanksideConfig":
+        """This configuration with another trial duration (an experiment's), validated as in a file."""
+        try:
+            protocol = ProtocolConfig(**{**dict(self.protocol), "trial_duration_s": trial_duration_s})
+        except ValidationError as err:
+            raise ConfigError(f"bad configuration: protocol.{_describe(err)}") from None
+        return self.model_copy(update={"protocol": protocol})
+
 
 def _describe(err: ValidationError) -> str:
     parts = []

@@ -25,13 +25,11 @@ import numpy as np
 
 from controller import __version__
 from controller.config import TanksideConfig, dump_config
-from controller.experimenter import PROMPTS, Experimenter, SimulatedExperimenter
+from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
-from controller.record import Event, Phase, Stage, StepRecord
+from controller.modes import MODES
+from controller.record import EndReason, Event, Phase, Stage, StepRecord
 from controller.world import Observation, Pose, World
-
-ROBOT_MODES = ("competent", "fixed", "random", "inverse")
-
 
 @dataclass(frozen=True)
 class TrialPlan:
@@ -81,8 +79,8 @@ class TrialRun:
         self.track_path = Path(track_path)
 
         if plan.mode is not None:
-            if plan.mode not in ROBOT_MODES:
-                raise ValueError(f"unknown mode {plan.mode!r}; expected one of {', '.join(ROBOT_MODES)}")
+            if plan.mode not in MODES:
+                raise ValueError(f"unknown mode {plan.mode!r}; expected one of {', '.join(MODES)}")
             if not world.has_robot:
                 raise ValueError(f"mode {plan.mode!r} needs a robot in the world")
             from controller.behaviour import Behaviour
@@ -113,7 +111,8 @@ class TrialRun:
         self.events: list[Event] = []
         self.pending_prompts: list[str] = []
         self.step_index = 0
-        self.status = "running"
+        self.status: str = "running"  # then an EndReason (completed, stopped, aborted)
+        self.end_detail: str | None = None  # why it ended, in words
         self.done = False
         self._stop_reason: str | None = None
         self._abort_reason: str | None = None
@@ -162,8 +161,8 @@ class TrialRun:
     def trial_time_s(self) -> float | None:
         return None if self._trial_start_t is None else self.t_s - self._trial_start_t
 
-    def _event(self, t_s: float, type_: str, text: str) -> None:
-        ev = Event(t_s, type_, text)
+    def _event(self, t_s: float, type_: str, text: str, prompt: str | None = None) -> None:
+        ev = Event(t_s, type_, text, prompt)
         self.events.append(ev)
         self.writer.add_event(ev)
 
@@ -171,14 +170,14 @@ class TrialRun:
         self._prompted.add(kind)
         self.pending_prompts.append(kind)
         self.experimenter.prompt(kind, t_s)
-        self._event(t_s, "prompt", f"{kind}: {PROMPTS[kind]}")
+        self._event(t_s, "prompt", kind, prompt=kind)  # the text is the kind; its words: PROMPTS
 
     def _acknowledged(self, kind: str, t_s: float) -> None:
         if kind not in self.pending_prompts:
             self._event(t_s, "note", f"acknowledgement {kind} without a pending prompt ignored")
             return
         self.pending_prompts.remove(kind)
-        self._event(t_s, "ack", kind)
+        self._event(t_s, "ack", kind, prompt=kind)
         if kind == "door_opened":
             self.world.set_door_open(True)
             self._door_open_t = t_s
@@ -217,10 +216,11 @@ class TrialRun:
                 self._stop_reason = f"the fish did not leave the start box within {self._max_emergence_s:.0f} s"
         elif stage == Stage.TRIAL:
             if t - self._trial_start_t >= self._duration_s - 1e-9:
-                self._end(t, "completed", f"trial duration {self._duration_s:.0f} s reached")
+                self._end(t, EndReason.COMPLETED, f"trial duration {self._duration_s:.0f} s reached")
 
-    def _end(self, t: float, status: str, reason: str) -> None:
+    def _end(self, t: float, status: EndReason, reason: str) -> None:
         self.status = status
+        self.end_detail = reason
         self.stage = Stage.ENDED
         self._event(t, "stage", f"ended ({status}): {reason}")
 
@@ -232,9 +232,9 @@ class TrialRun:
         world = self.world
         obs = world.observe()
         if self._abort_reason is not None:
-            self._end(t, "aborted", self._abort_reason)
+            self._end(t, EndReason.ABORTED, self._abort_reason)
         elif self._stop_reason is not None:
-            self._end(t, "stopped", self._stop_reason)
+            self._end(t, EndReason.STOPPED, self._stop_reason)
         else:
             self._timeline(obs, t)
 
@@ -295,7 +295,7 @@ class TrialRun:
 
         self.writer.close()
         self.world.close()
-        if self.status == "aborted":
+        if self.status == EndReason.ABORTED:
             return None
         summary = summarise(read_track(self.track_path), self.cfg)
         write_summary(self.track_path, summary)

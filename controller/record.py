@@ -7,7 +7,7 @@ with them (attribute ``values``), so the file explains itself.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import IntEnum
+from enum import IntEnum, StrEnum
 
 from controller.world import Pose
 
@@ -34,6 +34,17 @@ PHASE_NAMES = [p.name.lower() for p in Phase]
 STAGE_NAMES = [s.name.lower() for s in Stage]
 
 
+class EndReason(StrEnum):
+    """Why a trial ended (docs/method.md §2): the whole trial duration ran, it was stopped early (by the
+    experimenter, or because the fish did not emerge) with its data kept, aborted (does not count), or
+    the controller failed."""
+
+    COMPLETED = "completed"
+    STOPPED = "stopped"
+    ABORTED = "aborted"
+    FAILED = "failed"
+
+
 @dataclass(slots=True)
 class Event:
     """A pyControl-style log row: time, type, content."""
@@ -41,6 +52,7 @@ class Event:
     t_s: float
     type: str  # e.g. "phase", "stage", "prompt", "ack", "note", "tracking"
     text: str
+    prompt: str | None = None  # prompt and ack events: the prompt's kind (controller.experimenter.PROMPTS)
 
     def as_dict(self) -> dict:
         return {"t_s": round(self.t_s, 4), "type": self.type, "text": self.text}

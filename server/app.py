@@ -16,16 +16,15 @@ import sys
 from contextlib import asynccontextmanager
 from pathlib import Path
 
-from fastapi import FastAPI, HTTPException, Request
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi import FastAPI, HTTPException
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
-from sqlalchemy.exc import IntegrityError
 
 from controller import __version__
 from controller.config import load_config
 from server import db
 from server.cache import ResponseCache
+from server.errors import install_error_handlers
 from server.live import TelemetryHub
 from server.routes import experiments, fish, health, live, results, trials
 from server.settings import ServiceConfig
@@ -34,25 +33,6 @@ from server.tank import TankService
 log = logging.getLogger("tankside.service")
 
 GIL_SWITCH_INTERVAL_S = 0.001
-
-
-def _field(loc) -> str:
-    parts = [str(p) for p in loc if p not in ("body", "query", "path")]
-    return ".".join(parts) or "body"
-
-
-def _reason(msg: str) -> str:
-    return msg.removeprefix("Value error, ")
-
-
-async def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
-    errors = [{"field": _field(e.get("loc", ())), "reason": _reason(e.get("msg", "invalid"))} for e in exc.errors()]
-    detail = "; ".join(f"{e['field']}: {e['reason']}" for e in errors)
-    return JSONResponse({"detail": detail, "errors": errors}, status_code=422)
-
-
-async def _integrity_error(_request: Request, exc: IntegrityError) -> JSONResponse:
-    return JSONResponse({"detail": f"conflicts with stored data: {str(exc.orig).splitlines()[0]}"}, status_code=409)
 
 
 def create_app(settings: ServiceConfig | None = None) -> FastAPI:
@@ -108,8 +88,7 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.hub = hub
-    app.add_exception_handler(RequestValidationError, _validation_error)
-    app.add_exception_handler(IntegrityError, _integrity_error)
+    install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
     app.add_middleware(live.ExposeWriteBuffer)
     app.add_middleware(ResponseCache)
     for r in (health, fish, experiments, trials, live):

@@ -10,6 +10,7 @@ from fastapi import Depends, HTTPException, Request
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session
 
+from server.errors import Conflict
 from server.live import TelemetryHub
 from server.settings import ServiceConfig
 from server.tank import TankService
@@ -66,10 +67,10 @@ AuthDep = Depends(require_token)
 
 
 def commit_or_409(session: Session, conflict: str) -> None:
-    """Commit; if the database refuses it (a unique or partial index), roll back and answer 409 with
-    ``conflict``, so that a failed request changes nothing."""
+    """Commit; if the database refuses it (a unique or partial index), roll back and raise Conflict
+    (409) with ``conflict``, so that a failed request changes nothing."""
     try:
         session.commit()
     except IntegrityError:
         session.rollback()
-        raise HTTPException(409, conflict) from None
+        raise Conflict(conflict) from None

@@ -3,10 +3,10 @@
 Each client has its own bounded queue. Publishing never waits: when a client's queue is full its
 oldest message is dropped, so a slow or stalled client loses only its own stale messages and never
 slows the control loop or the other clients. Messages are encoded to JSON once, for all clients.
-Message formats: docs/api.md ("Live stream").
+The messages are the typed ones of controller/messages.py; their JSON: docs/api.md ("Live messages").
 
 Besides WebSocket clients, ``subscribers`` (callables taking each telemetry dict) are called on the
-event loop for every telemetry message, e.g. the 3-D viewer's ``update``.
+event loop for every telemetry message (its JSON form), e.g. the 3-D viewer's ``update``.
 """
 
 from __future__ import annotations
@@ -14,21 +14,13 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-import math
 from collections.abc import Callable
+
+from controller.messages import TRACE_FIELDS, Event, Prompt, Telemetry, TracePoint
 
 log = logging.getLogger("tankside.live")
 
 QUEUE_SIZE = 256
-TRACE_KEYS = ("t_s", "trial_time_s", "stage", "phase", "carefulness", "avoidance_score", "follow_score",
-              "fish_xy", "robot_xy")
-
-
-def finite(x: float | None, ndigits: int = 4) -> float | None:
-    """A JSON-safe number: NaN and infinities become None."""
-    if x is None or not math.isfinite(x):
-        return None
-    return round(float(x), ndigits)
 
 
 def encode(msg: dict) -> str:
@@ -61,7 +53,7 @@ class TelemetryHub:
         self.clients: set[LiveClient] = set()
         self.subscribers: list[Callable[[dict], None]] = []
         self.last: dict | None = None
-        self.trace: dict[str, list] = {k: [] for k in TRACE_KEYS}
+        self.trace: dict[str, list] = {k: [] for k in TRACE_FIELDS}
         self.published = 0
 
     # -- clients ---------------------------------------------------------------------------------
@@ -80,23 +72,35 @@ class TelemetryHub:
             c.offer(text)
         self.published += 1
 
-    def publish_telemetry(self, tel: dict) -> None:
-        self.last = tel
-        self.publish(tel)
+    def publish_telemetry(self, tel: Telemetry) -> None:
+        msg = tel.to_json()
+        self.last = msg
+        self.publish(msg)
         for fn in self.subscribers:
             try:
-                fn(tel)
+                fn(msg)
             except Exception:  # a broken subscriber must not break the stream
                 log.exception("telemetry subscriber %r failed", fn)
 
+    def publish_event(self, trial_id: int, ev: Event) -> None:
+        self.publish(ev.to_json(trial_id))
+
+    def publish_prompt(self, trial_id: int, prompt: Prompt) -> None:
+        self.publish(prompt.to_json(trial_id))
+
+    def publish_trial(self, trial: dict) -> None:
+        """A trial changed (started, ended ...): ``trial`` is its TrialPublic as JSON."""
+        self.publish({"type": "trial", "trial": trial})
+
     # -- the running trial's trace (<= 5 Hz of trial time) -----------------------------------------
     def reset_trace(self) -> None:
-        self.trace = {k: [] for k in TRACE_KEYS}
+        self.trace = {k: [] for k in TRACE_FIELDS}
         self.last = None
 
-    def add_trace_point(self, point: tuple) -> None:
-        for k, v in zip(TRACE_KEYS, point):
-            self.trace[k].append(v)
+    def add_trace_point(self, point: TracePoint) -> None:
+        trace = self.trace
+        for k in TRACE_FIELDS:
+            trace[k].append(getattr(point, k))
 
     def trace_copy(self) -> dict[str, list]:
         return {k: list(v) for k, v in self.trace.items()}

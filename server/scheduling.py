@@ -16,15 +16,8 @@ import secrets
 from sqlalchemy import and_, exists, func, not_
 from sqlmodel import Session, col, select
 
+from server.errors import Conflict, NotFound
 from server.models import Experiment, Fish, Trial
-
-
-class Conflict(Exception):
-    """The request conflicts with what is stored (HTTP 409)."""
-
-
-class NotFound(Exception):
-    """An id that does not exist (HTTP 404)."""
 
 
 def holds_fish():
@@ -127,5 +120,5 @@ def pick_fish(session: Session, fish_ids: list[int] | None, count: int | None) -
     return due
 
 
-__all__ = ["Conflict", "NotFound", "choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
+__all__ = ["choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
            "holding_trial", "holds_fish"]

@@ -1,10 +1,11 @@
 """The tank controller inside the service: one trial at a time, paced, streamed and stored.
 
-A trial runs in its own worker process (server/worker.py: controller.pacing.PacedRunner stepping
-controller.loop's TrialRun), so the control loop never waits for the service's GIL. The worker sends
-telemetry, trace points and events over a pipe; one reader thread here hops them onto the event loop
-with ``loop.call_soon_threadsafe`` (to the hub, docs/service.md) and hands database writes to one writer
-thread. So neither a slow WebSocket client nor a slow request can delay a control step.
+A trial runs in its own worker process (server/trial_process.py starts it, server/worker.py runs
+controller.pacing.PacedRunner stepping controller.loop's TrialRun), so the control loop never waits for
+the service's GIL. The worker sends the typed messages of controller/messages.py over a pipe; one reader
+thread here hops them onto the event loop with ``loop.call_soon_threadsafe`` (to the hub, server/live.py)
+and hands database writes to one writer thread. So neither a slow WebSocket client nor a slow request
+can delay a control step.
 
 - tank ``sim``: the simulated tank; the simulated experimenter acknowledges the prompts by itself.
 - tank ``sim-manual``: the simulated tank, but prompts wait for POST /api/trials/{id}/events, as on a
@@ -13,17 +14,15 @@ thread. So neither a slow WebSocket client nor a slow request can delay a contro
   time; prompts wait for the API. The camera is opened by each trial's worker; a camera that does not
   open refuses the start (409, the trial stays queued).
 
-When a trial ends its status, end reason and summary (docs/method.md §8) are stored with the track's path. At start
-(:meth:`TankService.recover`) a trial left ``running`` by a crash is marked ``interrupted``; its track
-(flushed every second while it ran) is read and analysed, and events missing from the database are
-taken from it.
+When a trial ends its status, end reason and summary (docs/method.md §8) are stored with the track's path.
+At start (:meth:`TankService.recover`) a trial left ``running`` by a crash is marked ``interrupted``; its
+track (flushed every second while it ran) is read and analysed (server/track_reading.py), and events
+missing from the database are taken from it.
 """
 
 from __future__ import annotations
 
 import logging
-import math
-import multiprocessing
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -31,146 +30,41 @@ from pathlib import Path
 
 from sqlmodel import Session, select
 
-from controller.config import TanksideConfig, config_from_dict, config_to_dict
-from controller.experimenter import PROMPTS
-from controller.geometry import Tank, milling_centre
-from controller.record import PHASE_NAMES, STAGE_NAMES, Event
+from controller.config import TanksideConfig
+from controller.messages import (
+    Abort,
+    Acknowledge,
+    EndReason,
+    Event,
+    Finish,
+    Prompt,
+    StepDurations,
+    Stop,
+    Telemetry,
+    TracePoint,
+)
+from controller.record import Event as LogEvent
 from server.db import data_version
+from server.errors import Conflict, NotFound
 from server.experiment_results import with_trial_values
-from server.live import TelemetryHub, finite
+from server.live import TelemetryHub
 from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
-from server.scheduling import Conflict, NotFound
 from server.settings import TRACKS_DIR_NAME, ServiceConfig
+from server.track_reading import analyse_track
+from server.trial_process import TrialNotBuilt, TrialProcess, start_fork_server_in_background
 from server.views import trial_public
+from server.vocabulary import tank_geometry
+from server.worker import RealTank, TrialJob
 
 log = logging.getLogger("tankside.tank")
 
-TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 WAIT_FOR_END_S = 30.0  # a stop/abort request waits this long for the trial to be stored
-WAIT_FOR_WORKER_S = 60.0  # a start waits this long for the worker to have built the trial
 TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may still be closing its track
-# Modules the fork server imports once, so that each trial's worker starts in milliseconds.
-WORKER_PRELOAD = ["controller.loop", "controller.pacing", "controller.sim.world", "controller.behaviour",
-                  "controller.tracks", "controller.analysis.summary", "controller.hardware.trial", "server.worker"]
-try:
-    _mp = multiprocessing.get_context("forkserver")
-    _mp.set_forkserver_preload(WORKER_PRELOAD)
-except ValueError:  # no fork server on this platform (Windows): each trial's worker imports by itself
-    _mp = multiprocessing.get_context("spawn")
-
-
-def json_safe(v):
-    """Summaries as JSON: numpy scalars and arrays to Python, NaN and infinities to None."""
-    if isinstance(v, dict):
-        return {str(k): json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [json_safe(x) for x in v]
-    if hasattr(v, "tolist"):  # numpy scalar or array
-        return json_safe(v.tolist())
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    return v
-
-
-def geometry(cfg: TanksideConfig) -> dict:
-    tank = Tank.from_config(cfg.tank)
-    cx, cy = milling_centre(tank, cfg.protocol)
-    return {
-        "width_cm": cfg.tank.width_cm,
-        "height_cm": cfg.tank.height_cm,
-        "box_triangle": [list(p) for p in tank.box_triangle()],
-        "door": list(tank.door),
-        "corner_targets": [list(p) for p in tank.corner_targets(cfg.lead.corner_inset_cm)],
-        "follow_threshold": cfg.analysis.follow_threshold,
-        "milling_centre": [cx, cy],
-        "milling_radius_cm": cfg.protocol.milling_diameter_cm / 2,
-    }
 
 
 def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:
     """The controller configuration of one trial: the service's, with the experiment's duration."""
-    d = config_to_dict(base)
-    d["protocol"]["trial_duration_s"] = exp.trial_duration_s
-    return config_from_dict(d)
-
-
-def analyse_track(path: Path, cfg: TanksideConfig, retry_s: float = 0.0) -> tuple[dict | None, list[Event], str | None]:
-    """(summary, events, problem) of a track file; summary None and a one-line problem if unreadable.
-    ``retry_s``: keep trying this long (a file still open for writing by another process)."""
-    from controller.analysis.summary import summarise
-    from controller.tracks import TrackError, read_track
-
-    import time
-
-    deadline = time.monotonic() + retry_s
-    while True:
-        try:
-            track = read_track(path)
-            break
-        except (TrackError, OSError) as err:
-            if time.monotonic() >= deadline:
-                return None, [], f"the track could not be read: {err}"
-            time.sleep(0.2)
-    try:
-        return json_safe(summarise(track, cfg)), list(track.events), None
-    except Exception as err:  # noqa: BLE001 - a summary that fails must not stop recovery
-        return None, list(track.events), f"the track could not be analysed: {err}"
-
-
-def trace_from_track(path: Path, max_hz: float = 1.0 / TRACE_INTERVAL_S) -> dict:
-    """The recorded traces of a trial (for the trial page), downsampled to at most ``max_hz``."""
-    import numpy as np
-
-    from controller.tracks import read_track
-
-    track = read_track(path)
-    every = max(1, int(math.ceil(track.frequency_hz / max_hz - 1e-9)))
-    ts = track.tankside or {}
-    n = track.n_steps
-    idx = np.arange(0, n, every)
-    if n and idx[-1] != n - 1:  # always end with the last sample (the trial's end)
-        idx = np.append(idx, n - 1)
-
-    def arr(name):
-        a = ts.get(name)
-        return [finite(x) for x in np.asarray(a, dtype=float)[idx]] if a is not None else [None] * len(idx)
-
-    def codes(name, names):
-        a = ts.get(name)
-        if a is None:
-            return [None] * len(idx)
-        return [names[int(c)] if 0 <= int(c) < len(names) else None for c in np.asarray(a)[idx]]
-
-    def xy(ent):
-        if ent is None:
-            return [None] * len(idx)
-        pos = np.asarray(ent.positions, dtype=float)[idx]
-        return [None if not np.all(np.isfinite(p)) else [round(float(p[0]), 2), round(float(p[1]), 2)] for p in pos]
-
-    t = arr("t_s") if "t_s" in ts else [finite(i * track.dt_s) for i in idx]
-    return {
-        "t_s": t,
-        "trial_time_s": arr("trial_time_s"),
-        "stage": codes("stage", STAGE_NAMES),
-        "phase": codes("phase", PHASE_NAMES),
-        "carefulness": arr("carefulness"),
-        "avoidance_score": arr("avoidance_score"),
-        "follow_score": arr("follow_score"),
-        "fish_xy": xy(track.fish[0] if track.fish else None),
-        "robot_xy": xy(track.robot),
-    }
-
-
-def _start_fork_server() -> None:
-    """Start the fork server (it imports the controller once) before the first trial needs it."""
-    if _mp.get_start_method() != "forkserver":
-        return
-    from multiprocessing import forkserver
-
-    try:
-        forkserver.ensure_running()
-    except Exception:  # noqa: BLE001 - the first trial will start it, just more slowly
-        log.exception("the fork server did not start")
+    return base.with_trial_duration(exp.trial_duration_s)
 
 
 @dataclass
@@ -181,20 +75,14 @@ class ActiveTrial:
     mode: str
     track_path: Path
     cfg: TanksideConfig
-    proc: object = None
-    conn: object = None
-    pending_prompts: list[str] = field(default_factory=list)
+    process: TrialProcess | None = None
+    pending_prompts: list[Prompt] = field(default_factory=list)
     t_s: float = 0.0
     step_durations_s: list[float] = field(default_factory=list)
     finished: threading.Event = field(default_factory=threading.Event)
-    send_lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def command(self, *cmd) -> None:
-        with self.send_lock:
-            try:
-                self.conn.send(cmd)
-            except (BrokenPipeError, OSError):
-                pass  # the worker has ended already
+    def command(self, cmd) -> None:
+        self.process.command(cmd)
 
 
 class TankService:
@@ -210,7 +98,7 @@ class TankService:
         self.data_dir = Path(settings.data_dir)
         self.manual = settings.tank != "sim"
         self.speed = 1.0 if settings.tank == "real" else settings.sim_speed  # the real tank: real time
-        self.geometry = geometry(cfg)
+        self.geometry = tank_geometry(cfg)
         self.viewer_url: str | None = None
         self.active: ActiveTrial | None = None
         self.last_trial_id: int | None = None
@@ -221,7 +109,7 @@ class TankService:
         self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
         # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
         self._min_publish_s = 0.9 / settings.telemetry_hz
-        threading.Thread(target=_start_fork_server, daemon=True, name="tankside-forkserver").start()
+        start_fork_server_in_background()
 
     # -- helpers -------------------------------------------------------------------------------------
     def _to_loop(self, fn, *args) -> None:
@@ -232,7 +120,7 @@ class TankService:
 
     def _publish_trial(self, session: Session, trial: Trial) -> dict:
         pub = trial_public(session, trial, self.data_dir).model_dump(mode="json")
-        self._to_loop(self.hub.publish, {"type": "trial", "trial": pub})
+        self._to_loop(self.hub.publish_trial, pub)
         return pub
 
     # -- start-up -------------------------------------------------------------------------------------
@@ -262,7 +150,7 @@ class TankService:
         return done
 
     @staticmethod
-    def _merge_events(s: Session, trial_id: int, events: list[Event]) -> None:
+    def _merge_events(s: Session, trial_id: int, events: list[LogEvent]) -> None:
         """Add the track's events that the database does not have yet (lost in the crash)."""
         have = {(round(e.t_s or 0.0, 3), e.type, e.text)
                 for e in s.exec(select(TrialEvent).where(TrialEvent.trial_id == trial_id))}
@@ -299,14 +187,17 @@ class TankService:
                 if path.exists():  # left by a start that failed before it was stored
                     path.unlink()
                 active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg)
-                self._spawn_or_conflict(active, {
-                    "cfg": config_to_dict(cfg), "mode": trial.mode, "seed": trial.seed,
-                    "track_path": str(path), "manual": self.manual, "speed": self.speed,
-                    "min_publish_s": self._min_publish_s, "trial_id": trial.id,
-                    "attrs": {"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
-                              "tank": self.settings.tank},
-                    "real": self._real_tank_job(),
-                })
+                job = TrialJob(
+                    trial_id=trial.id, cfg=cfg, mode=trial.mode, seed=trial.seed, track_path=str(path),
+                    manual=self.manual, speed=self.speed, min_publish_s=self._min_publish_s,
+                    attrs={"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
+                           "tank": self.settings.tank},
+                    real=self._real_tank(),
+                )
+                try:
+                    active.process = TrialProcess.start(job)
+                except TrialNotBuilt as err:  # a camera that does not open ...: 409, the trial stays queued
+                    raise Conflict(str(err)) from None
                 try:
                     trial.status = "running"
                     trial.started_at = utcnow()
@@ -315,7 +206,7 @@ class TankService:
                     s.commit()
                     s.refresh(trial)
                 except Exception:
-                    active.command("abort", "the trial could not be stored as running")
+                    active.command(Abort("the trial could not be stored as running"))
                     raise
                 self.active = active
                 self.last_trial_id = trial.id
@@ -325,43 +216,13 @@ class TankService:
                                  name=f"tankside-reader-{trial.id}").start()
                 self._publish_trial(s, trial)
 
-    def _real_tank_job(self) -> dict | None:
-        """The real tank's set-up for the worker (controller.hardware.real_trial), None on a simulated tank."""
+    def _real_tank(self) -> RealTank | None:
+        """The real tank's set-up for the worker, None on a simulated tank."""
         st = self.settings
         if st.tank != "real":
             return None
-        return {"camera": st.camera, "tank_corners": st.tank_corners, "robot_udp": st.robot_udp,
-                "background": None if st.background is None else str(Path(st.background).resolve())}
-
-    def _spawn_or_conflict(self, active: ActiveTrial, job: dict) -> None:
-        """_spawn; a trial that could not be built (a camera that does not open ...) is a Conflict (409)
-        naming the reason, and the trial stays queued."""
-        try:
-            self._spawn(active, job)
-        except RuntimeError as err:
-            raise Conflict(str(err)) from None
-
-    def _spawn(self, active: ActiveTrial, job: dict) -> None:
-        """Start the trial's worker and wait until it has built the trial (or failed to)."""
-        from server.worker import run_trial_worker
-
-        parent, child = _mp.Pipe()
-        proc = _mp.Process(target=run_trial_worker, args=(child, job), name=f"tankside-trial-{job['trial_id']}",
-                           daemon=True)
-        proc.start()
-        child.close()
-        if not parent.poll(WAIT_FOR_WORKER_S):
-            proc.kill()
-            raise RuntimeError(f"the trial worker did not start within {WAIT_FOR_WORKER_S:.0f} s")
-        try:
-            msg = parent.recv()
-        except EOFError:
-            proc.join(5)
-            raise RuntimeError(f"the trial worker died while starting (exit code {proc.exitcode})") from None
-        if msg[0] == "error":
-            proc.join(5)
-            raise RuntimeError("the trial could not be built: " + msg[1].strip().splitlines()[-1])
-        active.proc, active.conn = proc, parent
+        return RealTank(camera=st.camera, tank_corners=st.tank_corners, robot_udp=st.robot_udp,
+                        background=None if st.background is None else str(Path(st.background).resolve()))
 
     def stop(self, trial_id: int, *, abort: bool = False) -> None:
         """End the running trial early (stop: data kept and analysed; abort: does not count).
@@ -389,9 +250,9 @@ class TankService:
                     raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
                                    f"{'aborted' if abort else 'stopped'}")
             if abort:
-                active.command("abort", "aborted by the experimenter")
+                active.command(Abort("aborted by the experimenter"))
             else:
-                active.command("stop", "stopped by the experimenter")
+                active.command(Stop("stopped by the experimenter"))
         active.finished.wait(WAIT_FOR_END_S)
 
     def acknowledge(self, trial_id: int, kind: str) -> None:
@@ -404,10 +265,10 @@ class TankService:
                 "on the simulated tank ('sim') the simulated experimenter acknowledges the prompts; "
                 "run the service with --tank sim-manual (or real) to acknowledge them through the API"
             )
-        pending = list(active.pending_prompts)
+        pending = [p.kind for p in list(active.pending_prompts)]
         if kind not in pending:
             raise Conflict(f"no {kind} prompt is pending (pending: {', '.join(pending) or 'none'})")
-        active.command("ack", kind)
+        active.command(Acknowledge(kind))
 
     def note_time_s(self, trial_id: int) -> float | None:
         """The track time of a note added now (None if the trial is not running)."""
@@ -424,55 +285,44 @@ class TankService:
     # -- the worker's messages (the reader thread) -------------------------------------------------------
     def _read_worker(self, a: ActiveTrial) -> None:
         hub, to_loop, trial_id = self.hub, self._to_loop, a.trial_id
-        finish = None
-        while True:
-            try:
-                msg = a.conn.recv()
-            except (EOFError, OSError):
-                break
-            kind = msg[0]
-            if kind == "tel":
-                a.t_s = msg[1]["t_s"]
-                to_loop(hub.publish_telemetry, msg[1])
-            elif kind == "trace":
-                to_loop(hub.add_trace_point, msg[1])
-            elif kind == "event":
-                _, t_s, type_, text, pending = msg
-                a.pending_prompts = pending
-                self._db.submit(self._store_event, trial_id, t_s, type_, text)
-                to_loop(hub.publish, {"type": "event", "trial_id": trial_id,
-                                      "event": {"t_s": round(t_s, 4), "type": type_, "text": text}})
-                if type_ == "prompt":
-                    k = text.split(":", 1)[0].strip()
-                    to_loop(hub.publish, {"type": "prompt", "trial_id": trial_id, "kind": k,
-                                          "text": PROMPTS.get(k, text)})
-            elif kind == "steps":
-                a.step_durations_s.extend(msg[1])
-            elif kind == "finish":
-                finish = msg[1:]
-                break
-        a.conn.close()
-        a.proc.join(10)
-        if finish is None:
-            finish = (None, "failed", None, f"the trial worker ended unexpectedly (exit code {a.proc.exitcode})")
-        self._db.submit(self._finish, a, *finish)
+        finish: Finish | None = None
+        for msg in a.process.messages():
+            match msg:
+                case Telemetry():
+                    a.t_s = msg.t_s
+                    to_loop(hub.publish_telemetry, msg)
+                case TracePoint():
+                    to_loop(hub.add_trace_point, msg)
+                case Event():
+                    if msg.type == "ack":
+                        a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt]
+                    self._db.submit(self._store_event, trial_id, msg)
+                    to_loop(hub.publish_event, trial_id, msg)
+                case Prompt():
+                    a.pending_prompts = [*a.pending_prompts, msg]
+                    to_loop(hub.publish_prompt, trial_id, msg)
+                case StepDurations():
+                    a.step_durations_s.extend(msg.durations_s)
+                case Finish():
+                    finish = msg
+        self._db.submit(self._finish, a, finish)
 
     # -- the database writer thread --------------------------------------------------------------------
-    def _store_event(self, trial_id: int, t_s: float, type_: str, text: str) -> None:
+    def _store_event(self, trial_id: int, ev: Event) -> None:
         try:
             with Session(self.engine) as s:
-                s.add(TrialEvent(trial_id=trial_id, t_s=round(t_s, 4), type=type_, text=text[:2000]))
+                s.add(TrialEvent(trial_id=trial_id, t_s=ev.t_s, type=ev.type, text=ev.text[:2000]))
                 s.commit()
         except Exception:
             log.exception("could not store an event of trial %d", trial_id)
 
-    def _finish(self, a: ActiveTrial, summary: dict | None, status: str, reason: str | None,
-                error: str | None) -> None:
+    def _finish(self, a: ActiveTrial, finish: Finish) -> None:
+        summary, status, reason = finish.summary, str(finish.reason), finish.detail
         try:
-            if status == "failed":
-                last = (error or "unknown error").strip().splitlines()[-1]
+            if finish.reason == EndReason.FAILED:
+                last = (finish.error or "unknown error").strip().splitlines()[-1]
                 status, reason = "interrupted", f"the controller failed: {last}"
-            elif self.stopping and status in ("stopped", "aborted"):
+            elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
                 status, reason = "interrupted", "interrupted: the service was shut down during the trial"
             if status == "interrupted" and summary is None:
                 summary, _, problem = analyse_track(a.track_path, a.cfg)
@@ -483,7 +333,7 @@ class TankService:
                 trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = (reason or status)[:500]
-                trial.summary = json_safe(summary) if summary is not None else None
+                trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
                 s.add(trial)
                 s.commit()
                 s.refresh(trial)
@@ -516,8 +366,7 @@ class TankService:
                         trial = trial_public(s, row, self.data_dir).model_dump(mode="json")
                 self._live_trial = ((trial_id, version), trial)
         last = self.hub.last
-        pending = [] if active is None else [{"kind": k, "text": PROMPTS.get(k, k)}
-                                             for k in list(active.pending_prompts)]
+        pending = [] if active is None else [p.public() for p in list(active.pending_prompts)]
         return {
             "tank": self.settings.tank,
             "sim_speed": self.speed,
@@ -545,9 +394,9 @@ class TankService:
         self.stopping = True
         active = self.active
         if active is not None:
-            active.command("stop", "the service was shut down")
+            active.command(Stop("the service was shut down"))
             active.finished.wait(WAIT_FOR_END_S)
         self._db.shutdown(wait=True)
 
 
-__all__ = ["TankService", "analyse_track", "geometry", "json_safe", "trace_from_track"]
+__all__ = ["ActiveTrial", "TankService", "trial_config"]

@@ -65,15 +65,13 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
 
 
 def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
-    """The trial's prompts (event type 'prompt', text 'kind: ...') and whether each was acknowledged."""
+    """The trial's prompts and whether each was acknowledged. The text of a prompt event and of an ack
+    event is the prompt's kind (controller.loop); the words come from controller.experimenter.PROMPTS."""
     out: list[PromptPublic] = []
-    acked: set[str] = {e.text.strip() for e in events if e.type == "ack"}
+    acked: set[str] = {e.text for e in events if e.type == "ack"}
     for e in events:
-        if e.type != "prompt":
-            continue
-        kind = e.text.split(":", 1)[0].strip()
-        out.append(PromptPublic(kind=kind, text=PROMPTS.get(kind, e.text), due_at_s=e.t_s,
-                                acknowledged=kind in acked))
+        if e.type == "prompt" and e.text in PROMPTS:
+            out.append(PromptPublic(kind=e.text, text=PROMPTS[e.text], due_at_s=e.t_s, acknowledged=e.text in acked))
     return out
 
 

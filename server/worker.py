@@ -1,14 +1,11 @@
 """The trial worker: one process per trial, so that the control loop never shares a GIL with the service.
 
-The service (server/tank.py) starts :func:`run_trial_worker` in a child process (multiprocessing
-"forkserver": the controller's modules are imported once, each trial forks in milliseconds). In the
-child, :class:`controller.pacing.PacedRunner` steps the trial in real time (or faster in simulation)
-and its callbacks send small messages over a pipe; the child's main thread forwards the service's
-commands (stop, abort, acknowledge) to the runner.
-
-Messages to the service (tuples): ("started",), ("error", text), ("trace", point), ("tel", telemetry),
-("event", t_s, type, text, pending_prompts), ("steps", [durations s]), ("finish", summary, status,
-reason, error). Commands from the service: ("stop", reason), ("abort", reason), ("ack", kind).
+The service starts :func:`run_trial_worker` in a child process (server/trial_process.py, multiprocessing
+"forkserver": the controller's modules are imported once, each trial forks in milliseconds) with a
+:class:`TrialJob`. In the child, :class:`controller.pacing.PacedRunner` steps the trial in real time (or
+faster in simulation); its callbacks send the typed messages of controller/messages.py over the pipe
+(Started or Error first, then Telemetry, TracePoint, Event, Prompt, StepDurations, and Finish last). The
+child's main thread hands the service's commands (Stop, Abort, Acknowledge) to the runner.
 If the service dies (the pipe closes) the worker aborts the trial, which closes the track file cleanly.
 """
 
@@ -18,70 +15,76 @@ import signal
 import threading
 import time
 import traceback
+from dataclasses import dataclass, field
 
-from controller.record import PHASE_NAMES, STAGE_NAMES, Stage
-from server.live import finite
+from controller.config import TanksideConfig
+from controller.messages import (
+    TRACE_INTERVAL_S,
+    Abort,
+    Acknowledge,
+    EndReason,
+    Error,
+    Event,
+    Finish,
+    Prompt,
+    Started,
+    StepDurations,
+    Stop,
+    Telemetry,
+    TracePoint,
+    json_safe,
+)
+from controller.record import Stage
 
-TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 STEPS_EVERY_S = 0.5  # step durations are sent in batches, this often (wall time)
 
 
-def _pose(p) -> dict | None:
-    if p is None:
-        return None
-    return {"x_cm": round(p.x_cm, 3), "y_cm": round(p.y_cm, 3), "heading_rad": round(p.heading_rad, 4)}
+@dataclass(frozen=True)
+class RealTank:
+    """The real tank's set-up (controller.hardware.real_trial); the camera is opened by each trial."""
+
+    camera: str
+    tank_corners: str
+    robot_udp: str
+    background: str | None = None
 
 
-def _xy(p) -> list | None:
-    return None if p is None else [round(p.x_cm, 2), round(p.y_cm, 2)]
+@dataclass(frozen=True)
+class TrialJob:
+    """What the worker needs to run one trial. ``cfg``: the trial's validated configuration."""
+
+    trial_id: int
+    cfg: TanksideConfig
+    mode: str
+    seed: int
+    track_path: str
+    manual: bool  # prompts wait for acknowledgements from the API (else the simulated experimenter)
+    speed: float  # times real time
+    min_publish_s: float  # at least this much wall time between two Telemetry messages
+    attrs: dict = field(default_factory=dict)  # stored with the track (trial id, experiment, fish tag ...)
+    real: RealTank | None = None  # None: the simulated tank
 
 
-def telemetry_message(rec, trial_id: int, mode: str) -> dict:
-    """The live telemetry message of one step record (sent to the service, JSON-encoded there once)."""
-    target = rec.target_cm
-    return {
-        "type": "telemetry",
-        "trial_id": trial_id,
-        "step": rec.step,
-        "t_s": round(rec.t_s, 4),
-        "trial_time_s": finite(rec.trial_time_s),
-        "stage": STAGE_NAMES[rec.stage],
-        "phase": PHASE_NAMES[rec.phase],
-        "mode": mode,
-        "fish": [_pose(p) for p in rec.fish],
-        "robot": _pose(rec.robot),
-        "target_cm": None if target is None else [round(target[0], 3), round(target[1], 3)],
-        "carefulness": finite(rec.carefulness),
-        "avoidance_score": finite(rec.avoidance_score),
-        "follow_score": finite(rec.follow_score),
-        "quality": finite(rec.quality),
-    }
-
-
-def build_trial(job: dict):
-    """The TrialRun of a job: the simulated tank, or the real one (``job["real"]``: camera, tank_corners,
-    robot_udp, background; controller.hardware.real_trial). Prompts wait for acknowledgements when
-    ``job["manual"]``."""
-    from controller.config import config_from_dict
+def build_trial(job: TrialJob):
+    """The TrialRun of a job: the simulated tank, or the real one. Prompts wait for acknowledgements
+    when ``job.manual`` (always on the real tank)."""
     from controller.experimenter import ManualExperimenter
 
-    cfg = config_from_dict(job["cfg"])
-    experimenter = ManualExperimenter() if job["manual"] else None
-    real = job.get("real")
-    if real:
+    experimenter = ManualExperimenter() if job.manual else None
+    real = job.real
+    if real is not None:
         from controller.hardware import real_trial
 
-        return real_trial(cfg, job["mode"], job["seed"], job["track_path"], camera=real["camera"],
-                          tank_corners=real["tank_corners"], robot_udp=real["robot_udp"],
-                          experimenter=experimenter or ManualExperimenter(), background=real["background"])
+        return real_trial(job.cfg, job.mode, job.seed, job.track_path, camera=real.camera,
+                          tank_corners=real.tank_corners, robot_udp=real.robot_udp,
+                          experimenter=experimenter or ManualExperimenter(), background=real.background)
     from controller.loop import simulated_trial
 
-    return simulated_trial(cfg, job["mode"], job["seed"], job["track_path"], experimenter=experimenter)
+    return simulated_trial(job.cfg, job.mode, job.seed, job.track_path, experimenter=experimenter)
 
 
-def run_trial_worker(conn, job: dict) -> None:
-    """The child process's main function. ``job``: cfg (dict), mode, seed, track_path, manual, speed,
-    min_publish_s, trial_id, attrs, real (None on a simulated tank)."""
+def run_trial_worker(conn, job: TrialJob) -> None:
+    """The child process's main function: build the trial, run it, report over ``conn``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the service, which stops the trial
     from controller.pacing import PacedRunner
 
@@ -96,19 +99,19 @@ def run_trial_worker(conn, job: dict) -> None:
 
     try:
         run = build_trial(job)
-        for k, v in job["attrs"].items():
+        for k, v in job.attrs.items():
             run.writer.set_attr(k, v)
     except ValueError as err:  # a bad set-up (controller.hardware.HardwareError ...): its one-line message
-        send(("error", str(err).strip() or traceback.format_exc()))
+        send(Error(str(err).strip() or traceback.format_exc()))
         conn.close()
         return
     except Exception:
-        send(("error", traceback.format_exc()))
+        send(Error(traceback.format_exc()))
         conn.close()
         return
 
-    trial_id, mode = job["trial_id"], job["mode"]
-    min_publish_s = job["min_publish_s"]
+    trial_id, mode = job.trial_id, job.mode
+    min_publish_s = job.min_publish_s
     state = {"next_trace_t": -1.0, "next_publish": 0.0, "next_steps": 0.0, "sent_steps": 0}
     runner: PacedRunner
 
@@ -116,7 +119,7 @@ def run_trial_worker(conn, job: dict) -> None:
         d = runner.step_durations_s
         n = len(d)
         if n > state["sent_steps"]:
-            send(("steps", d[state["sent_steps"]:n]))
+            send(StepDurations(d[state["sent_steps"]:n]))
             state["sent_steps"] = n
         state["next_steps"] = now + STEPS_EVERY_S
 
@@ -125,32 +128,27 @@ def run_trial_worker(conn, job: dict) -> None:
         ended = rec.stage == Stage.ENDED
         if t >= state["next_trace_t"] or ended:
             state["next_trace_t"] = t + TRACE_INTERVAL_S - 1e-9
-            fish = rec.fish[0] if rec.fish else None
-            send(("trace", (finite(t), finite(rec.trial_time_s), STAGE_NAMES[rec.stage], PHASE_NAMES[rec.phase],
-                            finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score),
-                            _xy(fish), _xy(rec.robot))))
+            send(TracePoint.from_record(rec))
         now = time.perf_counter()
         if now >= state["next_publish"] or ended:
             state["next_publish"] = now + min_publish_s
-            send(("tel", telemetry_message(rec, trial_id, mode)))
+            send(Telemetry.from_record(rec, trial_id, mode))
         if now >= state["next_steps"]:
             flush_steps(now)
 
     def on_event(ev) -> None:
-        send(("event", float(ev.t_s), ev.type, ev.text, list(run.pending_prompts)))
+        send(Event.from_log(ev))
+        if ev.type == "prompt":
+            send(Prompt(ev.prompt, round(float(ev.t_s), 4)))
 
     def on_finish(summary, status) -> None:
         flush_steps(time.perf_counter())
-        reason = None
-        for ev in reversed(run.events):
-            if ev.type == "stage" and ev.text.startswith("ended"):
-                reason = ev.text.split(":", 1)[-1].strip()
-                break
-        send(("finish", summary, status, reason, runner.error))
+        send(Finish(EndReason(status), run.end_detail, None if summary is None else json_safe(summary),
+                    runner.error))
 
-    runner = PacedRunner(run, speed=job["speed"], on_record=on_record, on_event=on_event, on_finish=on_finish,
+    runner = PacedRunner(run, speed=job.speed, on_record=on_record, on_event=on_event, on_finish=on_finish,
                          name=f"tankside-trial-{trial_id}")
-    send(("started",))
+    send(Started())
     runner.start()
     while runner.is_alive():
         try:
@@ -160,15 +158,15 @@ def run_trial_worker(conn, job: dict) -> None:
         except (EOFError, OSError):  # the service has gone: end the trial, keep the track readable
             runner.abort("the service stopped during the trial")
             break
-        op = cmd[0]
-        if op == "stop":
-            runner.request_stop(cmd[1])
-        elif op == "abort":
-            runner.abort(cmd[1])
-        elif op == "ack":
-            try:
-                runner.acknowledge(cmd[1])
-            except ValueError:
-                pass
+        match cmd:
+            case Stop(reason):
+                runner.request_stop(reason)
+            case Abort(reason):
+                runner.abort(reason)
+            case Acknowledge(kind):
+                try:
+                    runner.acknowledge(kind)
+                except ValueError:
+                    pass
     runner.join()
     conn.close()

@@ -9,6 +9,7 @@ import socket
 
 from websockets.sync.client import connect
 
+from controller.messages import Telemetry
 from server.live import LiveClient, TelemetryHub
 from tests.server_process import ServerProcess, fast_config, unique
 
@@ -61,12 +62,15 @@ def test_hello_then_the_trial_as_it_happens(client, server):
     assert tel[-1]["stage"] == "ended" and tel[-1]["trial_time_s"] is not None
     assert any(m["trial_time_s"] is None for m in tel[:1])  # before the trial clock
     events = [m["event"] for m in by_type["event"]]
-    assert all(set(e) == {"t_s", "type", "text"} for e in events)
-    acks = [e["text"] for e in events if e["type"] == "ack"]
-    prompted = [e["text"].split(":")[0] for e in events if e["type"] == "prompt"]
+    assert all(set(e) == {"t_s", "type", "text", "prompt"} for e in events)
+    acks = [e["prompt"] for e in events if e["type"] == "ack"]
+    prompted = [e["prompt"] for e in events if e["type"] == "prompt"]
     assert acks[0] == "door_opened" and acks == prompted  # (lid and box too if the fish stayed in)
-    assert by_type["prompt"][0] == {"type": "prompt", "trial_id": t["id"], "kind": "door_opened",
-                                    "text": "Open the door of the start box"}
+    assert all(e["prompt"] is None for e in events if e["type"] not in ("prompt", "ack"))
+    door = by_type["prompt"][0]
+    assert door == {"type": "prompt", "trial_id": t["id"], "kind": "door_opened",
+                    "text": "Open the door of the start box", "due_at_s": door["due_at_s"]}
+    assert door["due_at_s"] == next(e["t_s"] for e in events if e["type"] == "prompt")
     # GET /api/live keeps the last trial, its last telemetry and its 5 Hz trace
     live = client.live()
     assert not live["running"] and live["trial"]["id"] == t["id"] and live["last"]["stage"] == "ended"
@@ -116,13 +120,19 @@ def test_a_stalled_client_loses_only_its_own_oldest_messages(tmp_path):
     assert max_gap(late_steps) > max(256, max_gap(good_steps))  # more than its whole queue in one run
 
 
+def _telemetry(step: int) -> Telemetry:
+    return Telemetry(trial_id=1, step=step, t_s=step * 0.04, trial_time_s=None, stage="acclimatisation",
+                     phase="milling", mode="competent", fish=[None], robot=None, target_cm=None, carefulness=None,
+                     avoidance_score=None, follow_score=None, quality=1.0)
+
+
 def test_the_hub_drops_the_oldest_message_of_a_full_queue():
     async def scenario():
         hub = TelemetryHub(queue_size=3)
         slow, fast = hub.connect(), hub.connect()
         seen = []
         for i in range(5):
-            hub.publish_telemetry({"type": "telemetry", "step": i})
+            hub.publish_telemetry(_telemetry(i))
             seen.append(json.loads(await fast.queue.get())["step"])
         kept = [json.loads(slow.queue.get_nowait())["step"] for _ in range(slow.queue.qsize())]
         return seen, kept, slow.dropped, fast.dropped, hub.last
@@ -130,7 +140,7 @@ def test_the_hub_drops_the_oldest_message_of_a_full_queue():
     seen, kept, dropped_slow, dropped_fast, last = asyncio.run(scenario())
     assert seen == [0, 1, 2, 3, 4] and dropped_fast == 0
     assert kept == [2, 3, 4] and dropped_slow == 2  # the two oldest went
-    assert last == {"type": "telemetry", "step": 4}
+    assert last == _telemetry(4).to_json() and last["type"] == "telemetry" and last["step"] == 4
 
 
 def test_subscribers_get_every_telemetry_message_and_a_failing_one_does_not_stop_the_others():
@@ -142,6 +152,6 @@ def test_subscribers_get_every_telemetry_message_and_a_failing_one_does_not_stop
 
     hub.subscribers += [broken, got.append]
     for i in range(3):
-        hub.publish_telemetry({"type": "telemetry", "step": i})
+        hub.publish_telemetry(_telemetry(i))
     assert [m["step"] for m in got] == [0, 1, 2]
     assert isinstance(LiveClient().queue, asyncio.Queue)

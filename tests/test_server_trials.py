@@ -145,7 +145,9 @@ def test_prompts_wait_for_the_api_on_a_manual_tank(tmp_path):
         _, (t,) = setup_trials(c, 1)
         c.start(t["id"])
         live = wait_for(lambda: (lambda s: s if s["pending_prompts"] else None)(c.live()), what="the door prompt")
-        assert live["pending_prompts"] == [{"kind": "door_opened", "text": "Open the door of the start box"}]
+        assert live["pending_prompts"] == [{"kind": "door_opened", "text": "Open the door of the start box",
+                                            "due_at_s": live["pending_prompts"][0]["due_at_s"]}]
+        assert live["pending_prompts"][0]["due_at_s"] > 0
         assert live["stage"] == "acclimatisation" or live["stage"] is None
         # nothing happens without the acknowledgement: still pending a while later
         time.sleep(0.5)

@@ -8,7 +8,8 @@ from pathlib import Path
 from controller.cli import UsageError, add_config_option
 from controller.commands import print_json
 from controller.config import load_config
-from controller.loop import ROBOT_MODES, run_unpaced, simulated_trial
+from controller.loop import run_unpaced, simulated_trial
+from controller.modes import MODES
 
 MAX_DURATION_S = 24 * 3600.0
 MAX_FISH = 50
@@ -23,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "simulate a group of fish without the robot and without the start box."
         ),
     )
-    p.add_argument("--mode", choices=ROBOT_MODES, default="competent", help="carefulness policy (default competent)")
+    p.add_argument("--mode", choices=MODES, default="competent", help="carefulness policy (default competent)")
     p.add_argument("--seed", type=int, default=0, help="seed of the fish population, the robot and the policy")
     p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: protocol.trial_duration_s)")
     p.add_argument("--out", metavar="FILE", help="track file to write (default: tankside-MODE-seedN.hdf5)")

@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     from controller.config import ConfigError, load_config
     from controller.hardware.trial import real_trial
     from controller.hardware.world import HardwareError
-    from controller.loop import ROBOT_MODES
+    from controller.modes import MODES
     from controller.pacing import PacedRunner
 
     p = argparse.ArgumentParser(prog="python -m controller.hardware", description=__doc__.split("\n\n")[0])
@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tank-corners", required=True, metavar="X,Y;X,Y;X,Y;X,Y",
                    help="the tank's corners in pixels, clockwise from the top-left")
     p.add_argument("--robot-udp", metavar="HOST:PORT", help="the robot's UDP address")
-    p.add_argument("--mode", choices=ROBOT_MODES, default="competent")
+    p.add_argument("--mode", choices=MODES, default="competent")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fish", type=int, default=1)
     p.add_argument("--out", required=True, metavar="FILE", help="track file to write (.hdf5)")
@@ -49,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def on_event(ev) -> None:
         if ev.type == "prompt":
-            kind = ev.text.split(":")[0]
-            print(f"[{ev.t_s:7.2f} s] >>> {PROMPTS.get(kind, kind)}, then press Enter", file=sys.stderr, flush=True)
+            print(f"[{ev.t_s:7.2f} s] >>> {PROMPTS[ev.prompt]}, then press Enter", file=sys.stderr, flush=True)
         elif ev.type in ("camera", "stage", "ack"):
             print(f"[{ev.t_s:7.2f} s] {ev.type}: {ev.text}", file=sys.stderr, flush=True)
 

@@ -7,6 +7,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, select
 
 from server.deps import AuthDep, SessionDep, commit_or_409
+from server.errors import Conflict, NotFound
 from server.models import (
     Experiment,
     ExperimentCreate,
@@ -18,7 +19,7 @@ from server.models import (
     TrialQueue,
 )
 from server.routes import results
-from server.scheduling import Conflict, NotFound, pick_fish, queue_trials
+from server.scheduling import pick_fish, queue_trials
 from server.views import experiment_public, trials_public
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"], dependencies=[AuthDep])
@@ -27,14 +28,14 @@ router = APIRouter(prefix="/api/experiments", tags=["experiments"], dependencies
 def get_experiment_or_404(session, experiment_id: int) -> Experiment:
     exp = session.get(Experiment, experiment_id)
     if exp is None:
-        raise HTTPException(404, f"experiment {experiment_id} not found")
+        raise NotFound(f"experiment {experiment_id} not found")
     return exp
 
 
 def _name_taken(session, name: str, other_than: int | None = None) -> None:
     found = session.exec(select(Experiment).where(Experiment.name == name)).first()
     if found is not None and found.id != other_than:
-        raise HTTPException(409, f"an experiment named {name!r} exists already (experiment {found.id})")
+        raise Conflict(f"an experiment named {name!r} exists already (experiment {found.id})")
 
 
 @router.post("", response_model=ExperimentPublic, status_code=201)
@@ -75,20 +76,14 @@ def update_experiment(experiment_id: int, body: ExperimentUpdate, session: Sessi
 
 
 def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None):
+    fish = pick_fish(session, fish_ids, count)  # NotFound / Conflict: the session is rolled back (deps)
+    trials = queue_trials(session, exp, fish)
+    results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used
     try:
-        fish = pick_fish(session, fish_ids, count)
-        trials = queue_trials(session, exp, fish)
-        results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used
         session.commit()
-    except NotFound as err:
-        session.rollback()
-        raise HTTPException(404, str(err)) from None
-    except Conflict as err:
-        session.rollback()
-        raise HTTPException(409, str(err)) from None
     except IntegrityError:  # another request queued the same fish at the same moment
         session.rollback()
-        raise HTTPException(409, "a fish was queued by another request at the same time; try again") from None
+        raise Conflict("a fish was queued by another request at the same time; try again") from None
     for t in trials:
         session.refresh(t)
     return trials_public(session, trials, request.app.state.settings.data_dir)

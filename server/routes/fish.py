@@ -6,6 +6,7 @@ from fastapi import APIRouter, HTTPException, Query, Response
 from sqlmodel import col, select
 
 from server.deps import AuthDep, SessionDep, commit_or_409
+from server.errors import Conflict, NotFound
 from server.models import BodySize, BodySizeCreate, BodySizePublic, Fish, FishCreate, FishPublic, FishUpdate, Trial
 from server.scheduling import due_fish
 from server.views import fish_public, fishes_public
@@ -16,7 +17,7 @@ router = APIRouter(prefix="/api/fish", tags=["fish"], dependencies=[AuthDep])
 def get_fish_or_404(session, fish_id: int) -> Fish:
     fish = session.get(Fish, fish_id)
     if fish is None:
-        raise HTTPException(404, f"fish {fish_id} not found")
+        raise NotFound(f"fish {fish_id} not found")
     return fish
 
 
@@ -24,7 +25,7 @@ def _tag_taken(session, tag: str, other_than: int | None = None) -> None:
     q = select(Fish).where(Fish.tag == tag)
     found = session.exec(q).first()
     if found is not None and found.id != other_than:
-        raise HTTPException(409, f"a fish with tag {tag!r} is already registered (fish {found.id})")
+        raise Conflict(f"a fish with tag {tag!r} is already registered (fish {found.id})")
 
 
 @router.post("", response_model=FishPublic, status_code=201)
@@ -77,8 +78,8 @@ def delete_fish(fish_id: int, session: SessionDep):
     fish = get_fish_or_404(session, fish_id)
     trial = session.exec(select(Trial).where(Trial.fish_id == fish.id).order_by(col(Trial.id))).first()
     if trial is not None:
-        raise HTTPException(409, f"fish {fish.id} ({fish.tag}) has trial {trial.id} ({trial.status}); "
-                                 "a fish with a trial is kept")
+        raise Conflict(f"fish {fish.id} ({fish.tag}) has trial {trial.id} ({trial.status}); "
+                       "a fish with a trial is kept")
     for size in session.exec(select(BodySize).where(BodySize.fish_id == fish.id)):
         session.delete(size)
     session.delete(fish)

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from sqlmodel import col, select
 
 from server.deps import AuthDep, SessionDep, TankDep
+from server.errors import Conflict, NotFound
 from server.models import ACK_KINDS, Trial, TrialEvent, TrialEventCreate, TrialPublic
-from server.scheduling import Conflict, NotFound
-from server.tank import trace_from_track
+from server.track_reading import trace_from_track
 from server.views import trial_public, trials_public
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[AuthDep])
@@ -23,22 +23,13 @@ Status = Literal["queued", "running", "completed", "stopped", "aborted", "interr
 def get_trial_or_404(session, trial_id: int) -> Trial:
     trial = session.get(Trial, trial_id)
     if trial is None:
-        raise HTTPException(404, f"trial {trial_id} not found")
+        raise NotFound(f"trial {trial_id} not found")
     return trial
 
 
 def _public(request: Request, session, trial_id: int) -> TrialPublic:
     session.expire_all()
     return trial_public(session, get_trial_or_404(session, trial_id), request.app.state.settings.data_dir)
-
-
-def _control(fn, *args, **kw) -> None:
-    try:
-        fn(*args, **kw)
-    except NotFound as err:
-        raise HTTPException(404, str(err)) from None
-    except Conflict as err:
-        raise HTTPException(409, str(err)) from None
 
 
 @router.get("", response_model=list[TrialPublic])
@@ -66,21 +57,21 @@ async def get_trial(trial_id: int, request: Request, session: SessionDep):
 @router.post("/{trial_id}/start", response_model=TrialPublic)
 def start_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
     """Start a queued trial (409 while another runs or if this one is not queued)."""
-    _control(tank.start, trial_id)
+    tank.start(trial_id)
     return _public(request, session, trial_id)
 
 
 @router.post("/{trial_id}/stop", response_model=TrialPublic)
 def stop_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
     """End the running trial early; its data are kept and analysed (status stopped)."""
-    _control(tank.stop, trial_id)
+    tank.stop(trial_id)
     return _public(request, session, trial_id)
 
 
 @router.post("/{trial_id}/abort", response_model=TrialPublic)
 def abort_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
     """Abort a running trial (track kept, trial does not count) or take a queued one off the queue."""
-    _control(tank.stop, trial_id, abort=True)
+    tank.stop(trial_id, abort=True)
     return _public(request, session, trial_id)
 
 
@@ -90,7 +81,7 @@ def add_event(trial_id: int, body: TrialEventCreate, request: Request, session: 
     trial, or a note (any trial). The acknowledgement is recorded by the controller at its next step."""
     get_trial_or_404(session, trial_id)
     if body.type in ACK_KINDS:
-        _control(tank.acknowledge, trial_id, body.type)
+        tank.acknowledge(trial_id, body.type)
         if body.text:
             session.add(TrialEvent(trial_id=trial_id, t_s=tank.note_time_s(trial_id), type="note",
                                    text=f"{body.type}: {body.text}", source="api"))
@@ -108,12 +99,12 @@ async def download_track(trial_id: int, request: Request, session: SessionDep):
     """The trial's track file (robofish HDF5). 409 while the trial runs, 404 if there is none."""
     trial = get_trial_or_404(session, trial_id)
     if trial.status == "running":
-        raise HTTPException(409, f"trial {trial_id} is running; its track can be downloaded when it has ended")
+        raise Conflict(f"trial {trial_id} is running; its track can be downloaded when it has ended")
     if trial.track_file is None:
-        raise HTTPException(404, f"trial {trial_id} has no track (status {trial.status})")
+        raise NotFound(f"trial {trial_id} has no track (status {trial.status})")
     path = request.app.state.settings.data_dir / trial.track_file
     if not path.is_file():
-        raise HTTPException(404, f"the track file of trial {trial_id} is missing from the data folder")
+        raise NotFound(f"the track file of trial {trial_id} is missing from the data folder")
     return FileResponse(path, media_type="application/x-hdf5", filename=path.name)
 
 
@@ -132,11 +123,11 @@ async def trial_trace(trial_id: int, request: Request, tank: TankDep):
         with Session(request.app.state.engine) as s:
             trial = get_trial_or_404(s, trial_id)
             if trial.track_file is None:
-                raise HTTPException(404, f"trial {trial_id} has no track yet (status {trial.status})")
+                raise NotFound(f"trial {trial_id} has no track yet (status {trial.status})")
             path = request.app.state.settings.data_dir / trial.track_file
         try:
             return {"trial_id": trial_id, "running": False, **trace_from_track(path)}
         except (TrackError, OSError) as err:
-            raise HTTPException(409, f"the track of trial {trial_id} cannot be read: {err}") from None
+            raise Conflict(f"the track of trial {trial_id} cannot be read: {err}") from None
 
     return await run_in_threadpool(from_track)

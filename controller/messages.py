@@ -1,0 +1,231 @@
+"""The messages of a running trial: from its worker process to the service, and on to the browser.
+
+A trial runs in its own process (server/worker.py). What it reports crosses the pipe as one of the
+types below (pickled), and the service's hub (server/live.py) sends each one's ``to_json()`` to every
+browser on ``/ws/live``. The JSON shapes are documented once, in docs/api.md ("Live messages").
+
+Worker -> service:
+
+- :class:`Started` — the trial is built and runs; :class:`Error` — it could not be built (why, one line);
+- :class:`Telemetry` — one control step (at most ``telemetry_hz`` per second of wall time);
+- :class:`TracePoint` — one sample of the trial's trace (every ``TRACE_INTERVAL_S`` of trial time);
+- :class:`Event` — one row of the trial's event log (phase, stage, prompt, ack, note ...);
+- :class:`Prompt` — a prompt fell due: the experimenter has something to do in the tank;
+- :class:`StepDurations` — compute times of the last control steps (for /api/health/steps);
+- :class:`Finish` — the trial ended: why (:class:`EndReason`), its summary, the error if it failed.
+
+Service -> worker: :class:`Stop`, :class:`Abort`, :class:`Acknowledge`.
+
+Stages and phases travel by name (``controller.record.STAGE_NAMES`` / ``PHASE_NAMES``), never by code.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from controller.experimenter import PROMPTS
+from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, StepRecord
+from controller.record import Event as LogEvent
+
+TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
+
+__all__ = [
+    "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "Event", "Finish",
+    "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
+]
+
+
+def finite(x: float | None, ndigits: int = 4) -> float | None:
+    """A JSON-safe number: NaN and infinities become None."""
+    if x is None or not math.isfinite(x):
+        return None
+    return round(float(x), ndigits)
+
+
+def json_safe(v):
+    """Summaries as JSON: numpy scalars and arrays to Python, NaN and infinities to None."""
+    if isinstance(v, dict):
+        return {str(k): json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_safe(x) for x in v]
+    if hasattr(v, "tolist"):  # numpy scalar or array
+        return json_safe(v.tolist())
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    return v
+
+
+def _pose(p) -> dict | None:
+    if p is None:
+        return None
+    return {"x_cm": round(p.x_cm, 3), "y_cm": round(p.y_cm, 3), "heading_rad": round(p.heading_rad, 4)}
+
+
+def _xy(p) -> list | None:
+    return None if p is None else [round(p.x_cm, 2), round(p.y_cm, 2)]
+
+
+# -- worker -> service ------------------------------------------------------------------------------------
+@dataclass(slots=True)
+class Started:
+    """The worker has built the trial and its control loop runs."""
+
+
+@dataclass(slots=True)
+class Error:
+    """The trial could not be built (a camera that does not open ...): ``text`` says why."""
+
+    text: str
+
+    @property
+    def line(self) -> str:
+        """The message's last line (a traceback's last line is the exception)."""
+        lines = self.text.strip().splitlines()
+        return lines[-1] if lines else "unknown error"
+
+
+@dataclass(slots=True)
+class Telemetry:
+    """One control step as the panel shows it. Positions in cm, headings in rad (docs/method.md §1)."""
+
+    trial_id: int
+    step: int
+    t_s: float  # since the fish was placed in the box
+    trial_time_s: float | None  # since the trial clock started (None before)
+    stage: str  # a name of STAGE_NAMES
+    phase: str  # a name of PHASE_NAMES
+    mode: str
+    fish: list[dict | None]  # {x_cm, y_cm, heading_rad} per fish, None where not seen
+    robot: dict | None
+    target_cm: list[float] | None
+    carefulness: float | None
+    avoidance_score: float | None
+    follow_score: float | None
+    quality: float | None
+
+    @classmethod
+    def from_record(cls, rec: StepRecord, trial_id: int, mode: str) -> Telemetry:
+        target = rec.target_cm
+        return cls(
+            trial_id, rec.step, round(rec.t_s, 4), finite(rec.trial_time_s), STAGE_NAMES[rec.stage],
+            PHASE_NAMES[rec.phase], mode, [_pose(p) for p in rec.fish], _pose(rec.robot),
+            None if target is None else [round(target[0], 3), round(target[1], 3)],
+            finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score), finite(rec.quality),
+        )
+
+    def to_json(self) -> dict:
+        return {
+            "type": "telemetry", "trial_id": self.trial_id, "step": self.step, "t_s": self.t_s,
+            "trial_time_s": self.trial_time_s, "stage": self.stage, "phase": self.phase, "mode": self.mode,
+            "fish": self.fish, "robot": self.robot, "target_cm": self.target_cm, "carefulness": self.carefulness,
+            "avoidance_score": self.avoidance_score, "follow_score": self.follow_score, "quality": self.quality,
+        }
+
+
+@dataclass(slots=True)
+class TracePoint:
+    """One sample of the trial's trace (the live page's charts and the trial page's plots)."""
+
+    t_s: float | None
+    trial_time_s: float | None
+    stage: str
+    phase: str
+    carefulness: float | None
+    avoidance_score: float | None
+    follow_score: float | None
+    fish_xy: list[float] | None  # [x_cm, y_cm] of the first fish, None where not seen
+    robot_xy: list[float] | None
+
+    @classmethod
+    def from_record(cls, rec: StepRecord) -> TracePoint:
+        return cls(finite(rec.t_s), finite(rec.trial_time_s), STAGE_NAMES[rec.stage], PHASE_NAMES[rec.phase],
+                   finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score),
+                   _xy(rec.fish[0] if rec.fish else None), _xy(rec.robot))
+
+
+# The trace's series, in TracePoint's order: a trace is {field: [value per sample]} (GET /api/live, .../trace).
+TRACE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(TracePoint))
+
+
+@dataclass(slots=True)
+class Event:
+    """One row of the trial's event log. ``type``: its kind (phase, stage, prompt, ack, note, camera ...);
+    ``text``: what happened, for people; ``prompt``: the prompt's kind for prompt and ack events."""
+
+    t_s: float
+    type: str
+    text: str
+    prompt: str | None = None
+
+    @classmethod
+    def from_log(cls, ev: LogEvent) -> Event:
+        return cls(round(float(ev.t_s), 4), ev.type, ev.text, ev.prompt)
+
+    def to_json(self, trial_id: int) -> dict:
+        return {"type": "event", "trial_id": trial_id,
+                "event": {"t_s": self.t_s, "type": self.type, "text": self.text, "prompt": self.prompt}}
+
+
+@dataclass(slots=True)
+class Prompt:
+    """A prompt fell due at ``due_at_s`` (track time, s): ``kind`` names the acknowledgement that answers it."""
+
+    kind: str
+    due_at_s: float
+
+    @property
+    def text(self) -> str:
+        return PROMPTS[self.kind]
+
+    def public(self) -> dict:
+        return {"kind": self.kind, "text": self.text, "due_at_s": self.due_at_s}
+
+    def to_json(self, trial_id: int) -> dict:
+        return {"type": "prompt", "trial_id": trial_id, **self.public()}
+
+
+@dataclass(slots=True)
+class StepDurations:
+    """Compute time of control steps (s), in order, since the last such message."""
+
+    durations_s: list[float]
+
+
+@dataclass(slots=True)
+class Finish:
+    """The trial has ended. ``detail``: the reason in words; ``summary``: JSON-safe (docs/method.md §8),
+    None if aborted or failed; ``error``: the traceback when ``reason`` is FAILED."""
+
+    reason: EndReason
+    detail: str | None = None
+    summary: dict | None = None
+    error: str | None = None
+
+
+WorkerMessage = Started | Error | Telemetry | TracePoint | Event | Prompt | StepDurations | Finish
+
+
+# -- service -> worker ------------------------------------------------------------------------------------
+@dataclass(slots=True)
+class Stop:
+    """End the trial at its next step; its data are kept and analysed."""
+
+    reason: str
+
+
+@dataclass(slots=True)
+class Abort:
+    """End the trial at its next step; the track is kept, the trial does not count."""
+
+    reason: str
+
+
+@dataclass(slots=True)
+class Acknowledge:
+    """The experimenter has done what the prompt ``kind`` asked."""
+
+    kind: str
+
+
+Command = Stop | Abort | Acknowledge
