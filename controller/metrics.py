@@ -3,7 +3,8 @@
 Two ways to use them, with identical results (``==``, not ``isclose``):
 
 * step by step inside the 25 Hz loop: :class:`ScoreState` for the scores (plain floats and ``math``);
-  the behaviour machine (controller/behaviour/machine.py) updates the carefulness;
+  the carefulness policy (``AdaptiveCarefulness.update`` in controller/behaviour/carefulness.py, an
+  inlined copy of :func:`carefulness_integrator` / :func:`carefulness_printed`) updates the carefulness;
 * over whole arrays offline (a track file): :func:`score_arrays` and :func:`carefulness_arrays`.
 
 The formulas are the scalar functions below. :meth:`ScoreState.update` and :func:`score_arrays` carry
