@@ -1,6 +1,6 @@
 """Head and tail on the real robot trial: its fish orientations come from a naive rule (the direction of
 motion, frame by frame) and jump by more than 120 degrees over a thousand times in 11 minutes. The
-tracker's rule (continuity + hysteresis, controller.tracking.tracker.resolve_heading), fed the same body
+tracker's rule (continuity + hysteresis, controller.tracking.targets.resolve_heading), fed the same body
 axis mod pi, keeps the heading steady and still points along the motion when the fish swims.
 
 The RoboFish lab's trial is used when it is next to the checkout; otherwise a stand-in in its layout with
@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from controller.config import TrackingConfig
-from controller.tracking.tracker import resolve_heading
+from controller.tracking.targets import resolve_heading
 from tests.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
 
 
