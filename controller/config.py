@@ -173,7 +173,7 @@ class RobotConfig(_Section):
 class GuppyConfig(_Section):
     """docs/method.md §11: the simulated guppy. Each parameter's source or calibration is in docs/guppy-model.md."""
 
-    # burst-and-coast swimming (Calovi et al. 2018; speeds calibrated on data/live-pairs)
+    # burst-and-coast swimming (Calovi et al. 2018; speeds calibrated on the real live pairs, docs/method.md §11)
     body_length_cm: float = Field(3.0, gt=0)
     body_width_ratio: float = Field(0.17, gt=0, lt=1, description="body width / length (passing the door)")
     body_length_sd_cm: float = Field(0.3, ge=0)
@@ -215,7 +215,7 @@ class GuppyConfig(_Section):
     speed_matching_gain: float = Field(0.735, ge=0, description="kick speed x (1 + gain * cos(psi) * (d - d0) / l_a)")
     wake_distance_cm: float = Field(15.872, gt=0, description="a resting fish wakes when an active mate is farther")
     rest_contagion: float = Field(0.077, ge=0, le=1, description="added to the pause chance per resting mate nearby")
-    # bodies do not overlap (fish-fish and fish-replica; data/live-pairs: centres < 1 cm apart in 0.5 % of frames)
+    # bodies do not overlap (fish-fish and fish-replica; real live pairs: centres < 1 cm apart in 0.5 % of frames)
     contact_distance_cm: float = Field(
         0.8, ge=0, description="hard core: body axes (capsules) of a 3 cm body at least this far apart"
     )
