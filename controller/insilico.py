@@ -17,9 +17,8 @@ from pathlib import Path
 
 from controller.analysis.stats import compare_treatments
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
-from controller.loop import TrialRun, run_unpaced, simulated_trial
-
-CONTROL_MODES = ("fixed", "random", "inverse")
+from controller.loop import run_unpaced, simulated_trial
+from controller.modes import CONTROL_MODES
 
 
 @dataclass(frozen=True)
@@ -40,45 +39,15 @@ def plan_trials(control: str, n_trials: int, seed: int, out_dir: str | Path | No
     return specs
 
 
-def _keep_in_memory(run: TrialRun) -> None:
-    """Replace the run's track file by a MemoryTrack with the same parameters (before the first step)."""
-    from controller.memory_track import MemoryTrack
-
-    file_writer = run.writer
-    params = dict(file_writer._params)
-    file_writer.close()
-    run.cleanup()
-    run.writer = MemoryTrack(fish_names=file_writer.fish_names, robot_name=file_writer.robot_name,
-                             dt_s=file_writer.dt_s, attrs=params)
-
-
-def memory_summary(run: TrialRun) -> dict | None:
-    """Step an in-memory run to its end and summarise it (None for an aborted trial, as TrialRun.finish)."""
-    from controller.analysis.summary import summarise
-
-    step = run.step
-    while not run.done:
-        step()
-    run.writer.close()
-    run.world.close()
-    if run.status == "aborted":
-        return None
-    return summarise(run.writer.track(), run.cfg)
-
-
 def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False) -> dict:
     """One simulated trial of ``spec`` (its fish is the population's seed ``spec.seed``); its summary
     with ``trial_index`` and ``seed``. A track file only when ``spec.track_path`` is set.
 
     ``series``: return ``{"summary": ..., "series": ...}`` instead, with the trial's figure arrays
     (controller.analysis.series.trial_series: carefulness counts, episodes, ...) for the results object."""
-    run = simulated_trial(cfg, spec.mode, spec.seed, spec.track_path)
+    run = simulated_trial(cfg, spec.mode, spec.seed, spec.track_path, in_memory=spec.track_path is None)
     try:
-        if spec.track_path is None:
-            _keep_in_memory(run)
-            summary = memory_summary(run)
-        else:
-            summary = run_unpaced(run)
+        summary = run_unpaced(run)
         arrays = None
         if series and summary is not None:
             from controller.analysis.series import trial_series

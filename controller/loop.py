@@ -63,7 +63,10 @@ class TrialRun:
         experimenter: Experimenter | None = None,
         behaviour_rng: np.random.Generator | None = None,
         extra_attrs: dict | None = None,
+        in_memory: bool = False,
     ) -> None:
+        """``in_memory``: no track file; the rows stay in memory (controller.memory_track.MemoryTrack)
+        and :meth:`finish` summarises them, with the same numbers as the file would give."""
         from controller.tracks import TrackWriter  # local: keeps import of the loop light
 
         self.cfg = cfg
@@ -73,7 +76,9 @@ class TrialRun:
         self.dt_s = cfg.dt_s
         self.experimenter = experimenter or SimulatedExperimenter(cfg.protocol.experimenter_reaction_s)
         self._tmpdir = None
-        if track_path is None:
+        if in_memory:
+            track_path = track_path or "<memory>"
+        elif track_path is None:
             self._tmpdir = tempfile.TemporaryDirectory(prefix="tankside-")
             track_path = Path(self._tmpdir.name) / "trial.hdf5"
         self.track_path = Path(track_path)
@@ -100,8 +105,10 @@ class TrialRun:
             "use_start_box": plan.use_start_box,
             **(extra_attrs or {}),
         }
+        if in_memory:
+            from controller.memory_track import MemoryTrack as TrackWriter  # same interface, no file
         self.writer = TrackWriter(
-            self.track_path,
+            path=self.track_path,
             fish_names=fish_names,
             robot_name=robot_name,
             dt_s=self.dt_s,
@@ -297,6 +304,8 @@ class TrialRun:
         self.world.close()
         if self.status == EndReason.ABORTED:
             return None
+        if hasattr(self.writer, "track"):  # in memory: the Track the file would have given
+            return summarise(self.writer.track(), self.cfg)
         summary = summarise(read_track(self.track_path), self.cfg)
         write_summary(self.track_path, summary)
         return summary
@@ -335,8 +344,10 @@ def simulated_trial(
     camera: bool = False,
     resolution: int = 1024,
     experimenter: Experimenter | None = None,
+    in_memory: bool = False,
 ) -> TrialRun:
-    """A trial in the simulated tank. ``mode=None`` with ``robot=False``: fish only, no start box."""
+    """A trial in the simulated tank. ``mode=None`` with ``robot=False``: fish only, no start box.
+    ``in_memory``: no track file, the summary from memory (TrialRun)."""
     from controller.sim.world import SimulatedWorld
 
     seeds = np.random.SeedSequence(seed).spawn(3)
@@ -358,4 +369,5 @@ def simulated_trial(
         experimenter=experimenter,
         behaviour_rng=np.random.default_rng(seeds[1]),
         extra_attrs=extra,
+        in_memory=in_memory,
     )
