@@ -1,4 +1,4 @@
-"""The service under load (issue 4, "Speed"): a real `tankside serve` process, simulated trials in real
+"""The service under load: a real `tankside serve` process, simulated trials in real
 time (25 Hz). Printed, not asserted:
 
 1. control step time (compute time of one step, from the service's PacedRunner) with no clients, and

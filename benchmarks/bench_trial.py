@@ -1,6 +1,6 @@
 """Benchmark: a whole simulated 10-minute trial at pose level (no camera), one core.
 
-Target (issue 2): 15 000 steps in under 1 s, i.e. at least 600 x real time. Printed with a breakdown
+Target: 15 000 steps in under 1 s, i.e. at least 600 x real time. Printed with a breakdown
 against baselines measured in the same run: the simulated world alone (guppy + robot, no behaviour, no
 recording) and a bare Python loop of the same length.
 

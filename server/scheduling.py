@@ -1,4 +1,4 @@
-"""Which fish is due and which mode the next trial gets (docs/method.md §2; issue 4 "Mode alternation").
+"""Which fish is due and which mode the next trial gets (docs/method.md §2).
 
 - A fish is *held* by a trial that is queued, running or finished; a trial that was aborted before it
   started frees its fish again. A held fish is never queued again, in any experiment.

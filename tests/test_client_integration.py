@@ -1,4 +1,4 @@
-"""The issue's whole scenario through the headless client against a real service process: register fish,
+"""A whole experiment through the headless client against a real service process: register fish,
 set up an experiment, queue a batch, run several short simulated trials at high speed, enter body sizes;
 check alternation, body sizes, summaries, tracks and the live stream; and the `tankside client` commands."""
 

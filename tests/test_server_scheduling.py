@@ -1,4 +1,4 @@
-"""The mode alternation rule (issue 4), as the pure function the service uses."""
+"""The mode alternation rule (docs/method.md §2), as the pure function the service uses."""
 
 from __future__ import annotations
 

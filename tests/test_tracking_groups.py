@@ -1,4 +1,4 @@
-"""Several fish through the camera: identities kept through fish-fish contacts (issue 3).
+"""Several fish through the camera: identities kept through fish-fish contacts.
 
 Three simulated guppies shut in the closed start box (a 19 cm triangle) for 60 s touch each other all the
 time (the hard core of the guppy model lets bodies touch, not overlap); the rendered frames are tracked and

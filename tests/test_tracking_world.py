@@ -1,5 +1,5 @@
 """End to end: the simulated tank rendered by the camera and tracked (TrackedWorld), with forced
-contacts between the fish and the replica; the accuracy bounds of issue 3."""
+contacts between the fish and the replica; the accuracy bounds of docs/tracking.md."""
 
 from __future__ import annotations
 
