@@ -15,6 +15,7 @@ from controller import cli as controller_cli
 from controller.config import ConfigError
 from controller.errors import UsageError
 from server import commands as service_commands
+from server import report_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     controller_cli.register(sub)
     service_commands.register(sub)
+    report_cli.register(sub)  # `tankside report`: files (controller) or a stored experiment (service)
     return parser
 
 

@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 from controller.analysis.results import MAX_APPROACH_INDEX, NO_TRIAL, approaches_for_following  # noqa: E402
 from controller.analysis.series import follow_duration_grid  # noqa: E402
 
-COLOURS = {"competent": "#e6820e", "fixed": "#1f6fb4", "random": "#1f6fb4", "inverse": "#1f6fb4"}
+COLOURS = ("#e6820e", "#1f6fb4")  # the first mode (competent) orange, the control blue, as in the paper
 FIGURES = ("avoidance", "follow", "approaches", "episodes", "speeds", "carefulness")
 TITLES = {
     "avoidance": "Avoidance score over trial time",
@@ -52,6 +52,10 @@ def _svg(fig) -> bytes:
                 metadata={"Date": None} if fmt == "svg" else None)
     plt.close(fig)
     return buf.getvalue()
+
+
+def _colour(mode: str, modes: Sequence[str]) -> str:
+    return COLOURS[list(modes).index(mode) % 2] if mode in modes else "#555"
 
 
 def _message(fig, ax, text: str) -> None:
@@ -97,8 +101,8 @@ def fig_avoidance(records, modes, results) -> bytes:
         bin_s = rs[0]["series"]["avoidance_bin_s"]
         mean, lo, hi = _mean_band(rows)
         t_min = (np.arange(len(mean)) + 0.5) * bin_s / 60.0
-        ax.plot(t_min, mean, color=COLOURS.get(m), label=_label(m, len(rows)))
-        ax.fill_between(t_min, lo, hi, color=COLOURS.get(m), alpha=0.25, linewidth=0)
+        ax.plot(t_min, mean, color=_colour(m, modes), label=_label(m, len(rows)))
+        ax.fill_between(t_min, lo, hi, color=_colour(m, modes), alpha=0.25, linewidth=0)
         drawn = True
     ax.set_xlabel("trial time (min)")
     ax.set_ylabel("avoidance score (0-1)")
@@ -136,11 +140,11 @@ def fig_follow(records, modes, results) -> bytes:
         per = [r["summary"].get("follow_by_approach_s") or [] for r in rs]
         counts = np.array([sum(1 for p in per if len(p) >= i) for i in k])
         means = np.array([np.mean([p[i - 1] for p in per if len(p) >= i]) if c else np.nan for i, c in zip(k, counts)])
-        bars.bar(k + (j - (len(modes) - 1) / 2) * width, counts, width=width, color=COLOURS.get(m))
+        bars.bar(k + (j - (len(modes) - 1) / 2) * width, counts, width=width, color=_colour(m, modes))
         if rs:
-            ax.plot(k, means, "o-", color=COLOURS.get(m), label=_label(m, len(rs)), markersize=4)
+            ax.plot(k, means, "o-", color=_colour(m, modes), label=_label(m, len(rs)), markersize=4)
         totals = [r["summary"].get("follow_total_s") for r in rs if r["summary"].get("follow_total_s") is not None]
-        _half_violin(vio, totals, 0.0, COLOURS.get(m), left=(j == 0))
+        _half_violin(vio, totals, 0.0, _colour(m, modes), left=(j == 0))
     bars.set_ylabel("approaches\n(trials)")
     bars.tick_params(labelbottom=False)
     ax.set_xlabel("approach index")
@@ -166,7 +170,7 @@ def fig_approaches(records, modes, results) -> bytes:
     grid = np.asarray(follow_duration_grid(max(longest, 10.0)))
     drawn = False
     for j, (m, rs) in enumerate(_groups(records, modes).items()):
-        c = COLOURS.get(m)
+        c = _colour(m, modes)
         need = approaches_for_following([r.get("series") for r in rs], grid)
         xs = [x for row in need for x, v in zip(grid, row) if v is not None]
         ys = [v for row in need for v in row if v is not None]
@@ -209,9 +213,9 @@ def fig_episodes(records, modes, results) -> bytes:
         drawn = True
         starts = np.array([a for a, _ in eps]) / 60.0
         dur = np.array([b - a for a, b in eps])
-        h.hist(starts, bins=np.arange(0, max(10.0, starts.max()) + 1.0, 1.0), color=COLOURS.get(m), alpha=0.5,
+        h.hist(starts, bins=np.arange(0, max(10.0, starts.max()) + 1.0, 1.0), color=_colour(m, modes), alpha=0.5,
                label=f"{m} ({len(eps)} episodes, N={len(rs)} trials)")
-        s.scatter(starts, dur, s=12, color=COLOURS.get(m), alpha=0.7)
+        s.scatter(starts, dur, s=12, color=_colour(m, modes), alpha=0.7)
     p = results.get("pooled", {})
     h.set_xlabel("start time in the trial (min)")
     h.set_ylabel("follow episodes")
@@ -244,10 +248,10 @@ def fig_speeds(records, modes, results) -> bytes:
                 vals = [p[i - 1] for p in per if len(p) >= i and p[i - 1] is not None]
                 means.append(np.mean(vals) if vals else np.nan)
             if np.isfinite(means).any():
-                ax.plot(k, means, "o-", markersize=3, color=COLOURS.get(m), label=_label(m, len(rs)))
+                ax.plot(k, means, "o-", markersize=3, color=_colour(m, modes), label=_label(m, len(rs)))
                 drawn = True
             trial_means = [r["summary"].get(summary_key) for r in rs if r["summary"].get(summary_key) is not None]
-            _half_violin(vio, trial_means, 0.0, COLOURS.get(m), left=(j == 0))
+            _half_violin(vio, trial_means, 0.0, _colour(m, modes), left=(j == 0))
         ax.set_ylabel(f"{who} speed in approach (cm/s)")
         ax.set_xlabel("approach index")
         vio.set_xticks([])
@@ -275,7 +279,7 @@ def fig_carefulness(records, modes, results, reference: Sequence[float] | None =
     for m, d in groups:
         if d.get("frequencies"):
             n = results.get("N", {}).get(m, 0)
-            ax.bar(centres - 0.04 + width * (i + 0.5), d["frequencies"], width=width, color=COLOURS.get(m),
+            ax.bar(centres - 0.04 + width * (i + 0.5), d["frequencies"], width=width, color=_colour(m, modes),
                    label=f"{_label(m, n)}, mean {d['mean']:.2f}")
             drawn = True
         i += 1
