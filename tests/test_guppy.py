@@ -181,6 +181,29 @@ def test_personal_zone_grows_while_intruded_and_shrinks_otherwise():
     assert f.zone_factor == pytest.approx(g.zone_factor_min)
 
 
+def test_coasting_and_sliding_along_a_tank_wall_by_hand():
+    g = CFG.guppy
+    w = SimulatedWorld(CFG, np.random.default_rng(1), n_fish=1, with_robot=False, fish_in_box=False)
+    f = w.fish[0]
+    f._kick_left = 100.0  # no kick during the check
+    f._turn_left = 0
+    lim = w.tank.half_width_cm - g.wall_clearance_cm  # 50 - 1.767 = 48.233 cm
+    # in open water: the speed coasts down by exp(-dt / coast_decay_s) and the fish moves v dt along its heading
+    f.x_cm, f.y_cm, f.heading_rad, f.speed_cm_s = 0.0, 0.0, 0.0, 20.0
+    f.step(False, 0.0, 0.0, 0.0, 0.0, 0.0)
+    v = 20.0 * math.exp(-DT / g.coast_decay_s)  # 20 * exp(-0.05) = 19.025 cm/s
+    assert f.speed_cm_s == pytest.approx(v) and f.x_cm == pytest.approx(v * DT) and f.y_cm == 0.0
+    # heading 0.1 rad (slightly up) into the +x wall: stopped at the clearance, heading along the wall (up),
+    # turned wall_deflection_rad away from it: pi/2 + 0.3
+    f.x_cm, f.y_cm, f.heading_rad, f.speed_cm_s = lim - 0.1, 0.0, 0.1, 20.0
+    f.step(False, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert f.x_cm == lim and f.heading_rad == pytest.approx(0.5 * math.pi + g.wall_deflection_rad)
+    # heading -0.1 rad (slightly down) into the same wall: down along it, again turned away: -pi/2 - 0.3
+    f.x_cm, f.y_cm, f.heading_rad, f.speed_cm_s = lim - 0.1, 0.0, -0.1, 20.0
+    f.step(False, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert f.x_cm == lim and f.heading_rad == pytest.approx(-0.5 * math.pi - g.wall_deflection_rad)
+
+
 def test_interest_fades_over_the_trial():
     w = SimulatedWorld(CFG, np.random.default_rng(3), n_fish=1, with_robot=False, fish_in_box=False)
     f = w.fish[0]
