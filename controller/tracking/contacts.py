@@ -133,7 +133,8 @@ class ContactResolver:
         Returns the number of swaps."""
         swaps = 0
         recent = [j for j, t in enumerate(targets)
-                  if j in out and out[j].split_from < 0 and t.mass > 0 and frame - t.contact_frame <= self.recent_frames]
+                  if j in out and out[j].split_from < 0 and t.mass > 0
+                  and frame - t.contact_frame <= self.recent_frames]
         for a in range(len(recent)):
             for b in range(a + 1, len(recent)):
                 i, j = recent[a], recent[b]

@@ -8,14 +8,16 @@ One :meth:`Tracker.update` per frame:
    (half size = half a body length + ``roi_margin_cm`` + the predicted step); when a target is missed or
    lost, or a blob touches its ROI's edge, the frame is searched in full (on the subsampled difference,
    refined at full resolution).
-3. **Assign** (controller.tracking.assignment) blobs to targets by the Hungarian method (scipy.optimize.linear_sum_assignment) on the
-   distance between blob centroid and prediction, gated at ``gate_cm`` (lost targets: a gate growing with
-   the time lost). For the robot the prediction is replaced by the caller's prior (its commanded / dead
-   reckoned pose) when given: that decides which blob is the replica. A blob as large as k bodies
-   (``round(area / median fish area)``) has k seats, so touching fish share their merged blob.
-4. **Contacts** (controller.tracking.contacts): a target left without a blob whose prediction lies on a blob assigned to another target
-   (one merged blob) gets that blob split among them (k-lines seeded with the predicted body axes), or,
-   when the bodies overlap, each is placed from its free end; identities are checked by mass afterwards.
+3. **Assign** (controller.tracking.assignment) blobs to targets by the Hungarian method
+   (scipy.optimize.linear_sum_assignment) on the distance between blob centroid and prediction, gated at
+   ``gate_cm`` (lost targets: a gate growing with the time lost). For the robot the prediction is replaced
+   by the caller's prior (its commanded / dead reckoned pose) when given: that decides which blob is the
+   replica. A blob as large as k bodies (``round(area / median fish area)``) has k seats, so touching fish
+   share their merged blob.
+4. **Contacts** (controller.tracking.contacts): a target left without a blob whose prediction lies on a
+   blob assigned to another target (one merged blob) gets that blob split among them (k-lines seeded with
+   the predicted body axes), or, when the bodies overlap, each is placed from its free end; identities
+   are checked by mass afterwards.
 5. **Misses** are predicted for up to ``max_missed_frames`` frames (flagged by a low quality), then the
    target is lost (pose None) until re-detected.
 6. **Head and tail**: the body axis is known mod pi. Its sense is kept continuous with the last heading;
