@@ -10,11 +10,17 @@ from __future__ import annotations
 import threading
 from typing import Protocol
 
-# The prompts of the timeline, by the acknowledgement that answers them.
+# The prompts of the timeline, by the acknowledgement that answers them: what to do ...
 PROMPTS = {
     "door_opened": "Open the door of the start box",
     "lid_removed": "Remove the lid of the start box",
     "box_removed": "Remove the start box",
+}
+# ... and what the experimenter confirms when it is done (the panel's button).
+PROMPTS_DONE = {
+    "door_opened": "Door opened",
+    "lid_removed": "Lid removed",
+    "box_removed": "Box removed",
 }
 
 

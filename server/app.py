@@ -26,7 +26,7 @@ from server import db
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
-from server.routes import experiments, fish, health, live, results, trials
+from server.routes import experiments, fish, health, live, meta, results, trials
 from server.settings import ServiceConfig
 from server.tank import TankService
 
@@ -91,7 +91,7 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
     app.add_middleware(live.ExposeWriteBuffer)
     app.add_middleware(ResponseCache)
-    for r in (health, fish, experiments, trials, live):
+    for r in (health, meta, fish, experiments, trials, live):
         app.include_router(r.router)
     results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream
     _mount_web(app, settings.resolved_web_dir)

@@ -8,23 +8,40 @@ The schema itself is created by the migrations in migrations/versions/ (0001_ini
 from __future__ import annotations
 
 from datetime import date, datetime, timezone
+from enum import StrEnum
 from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, PlainSerializer, field_validator, model_validator
 from sqlalchemy import JSON, Column, Index, text
 from sqlmodel import Field, SQLModel
 
-CONTROL_MODES = ("fixed", "random", "inverse")
-MODES = ("competent", *CONTROL_MODES)
+from controller.experimenter import PROMPTS
+from controller.modes import CONTROL_MODES, MODES
+
+
+class TrialStatus(StrEnum):
+    """A trial's place in the queue and how it ended (docs/api.md "Statuses")."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    COMPLETED = "completed"  # the trial duration was reached
+    STOPPED = "stopped"  # ended early (the experimenter, or the fish never left the box); data analysed
+    ABORTED = "aborted"  # does not count (before it started: the fish is free again)
+    INTERRUPTED = "interrupted"  # the service died or was shut down during the trial
+
+
 EXPERIMENT_KINDS = ("experiment", "pretrial")  # a pre-trial runs the competent mode only
-TRIAL_STATUSES = ("queued", "running", "completed", "stopped", "aborted", "interrupted")
-FINISHED_STATUSES = ("completed", "stopped", "aborted", "interrupted")
-ACK_KINDS = ("door_opened", "lid_removed", "box_removed")
+TRIAL_STATUSES = tuple(s.value for s in TrialStatus)
+FINISHED_STATUSES = tuple(s.value for s in TrialStatus if s not in (TrialStatus.QUEUED, TrialStatus.RUNNING))
+ACK_KINDS = tuple(PROMPTS)  # an acknowledgement answers the prompt of the same kind
 EVENT_TYPES = (*ACK_KINDS, "note")
 
-ControlMode = Literal["fixed", "random", "inverse"]
+# The same lists as validation types (a Literal of a tuple is a Literal of its items).
+ControlMode = Literal[CONTROL_MODES]
+TrialStatusName = Literal[TRIAL_STATUSES]
+EventType = Literal[EVENT_TYPES]
 ExperimentKind = Literal["experiment", "pretrial"]
-Mode = Literal["competent", "fixed", "random", "inverse"]
+Mode = Literal[MODES]
 Sex = Literal["female", "male", "unknown"]
 
 # SQL conditions shared by the tables' partial unique indexes and by scheduling (text, so that the
@@ -257,7 +274,7 @@ class TrialPublic(SQLModel):
 
 # ------------------------------------------------------------------------------------ trial events
 class TrialEventCreate(_Input):
-    type: Literal["door_opened", "lid_removed", "box_removed", "note"]
+    type: EventType
     text: str | None = Field(default=None, max_length=2000)
 
     @field_validator("text")

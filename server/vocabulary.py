@@ -8,7 +8,29 @@ Modes (controller/modes.py), trial statuses (server/models.py), prompts and thei
 from __future__ import annotations
 
 from controller.config import TanksideConfig
+from controller.experimenter import PROMPTS, PROMPTS_DONE
 from controller.geometry import Tank, milling_centre
+from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S
+from controller.modes import CONTROL_MODES, MODES
+from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason
+from server.models import FINISHED_STATUSES, TRIAL_STATUSES
+
+
+def vocabulary(cfg: TanksideConfig) -> dict:
+    """GET /api/meta: the names the API uses, in their order, and the tank the service drives."""
+    return {
+        "modes": list(MODES),
+        "control_modes": list(CONTROL_MODES),  # in the order of experiments 1, 2, 3 (docs/method.md §9)
+        "statuses": list(TRIAL_STATUSES),
+        "finished_statuses": list(FINISHED_STATUSES),
+        "end_reasons": [r.value for r in EndReason],
+        "prompts": [{"kind": k, "text": PROMPTS[k], "done": PROMPTS_DONE[k]} for k in PROMPTS],
+        "stages": list(STAGE_NAMES),
+        "phases": list(PHASE_NAMES),
+        "trace_fields": list(TRACE_FIELDS),
+        "trace_interval_s": TRACE_INTERVAL_S,
+        "geometry": tank_geometry(cfg),
+    }
 
 
 def tank_geometry(cfg: TanksideConfig) -> dict:

@@ -78,6 +78,19 @@ def test_hello_then_the_trial_as_it_happens(client, server):
     assert len(trace["t_s"]) >= 10 and trace["stage"][-1] == "ended"
     ts = trace["t_s"][:-1]  # (the last point is the trial's end, whenever it falls)
     assert min(b - a for a, b in zip(ts, ts[1:])) >= 0.2 - 1e-6
+    # GET /api/meta names everything the stream sent, in the one vocabulary the panel uses
+    meta = client.get("/api/meta")
+    assert list(trace) == meta["trace_fields"] and meta["trace_interval_s"] == 0.2
+    assert {m["stage"] for m in tel} <= set(meta["stages"]) and {m["phase"] for m in tel} <= set(meta["phases"])
+    assert t["mode"] in meta["modes"] and meta["modes"][0] == "competent" and "fixed" in meta["control_modes"]
+    assert set(meta["modes"]) == {"competent", *meta["control_modes"]}
+    assert done_status(by_type) in meta["finished_statuses"] and set(meta["finished_statuses"]) < set(meta["statuses"])
+    assert {"kind": door["kind"], "text": door["text"], "done": "Door opened"} in meta["prompts"]
+    assert meta["geometry"] == geo
+
+
+def done_status(by_type: dict) -> str:
+    return by_type["trial"][-1]["trial"]["status"]
 
 
 def stalled_connection(url: str):

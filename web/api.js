@@ -87,6 +87,16 @@ export async function api(method, path, body) {
 }
 
 export const get = (path) => api("GET", path);
+
+/**
+ * The service's vocabulary, GET /api/meta: modes, control_modes, statuses, finished_statuses, prompts
+ * [{kind, text, done}], stages, phases, trace_fields, geometry. Loaded once before the first page (app.js).
+ */
+export let meta = null;
+export async function loadMeta() {
+  meta = await get("/api/meta");
+  return meta;
+}
 export const post = (path, body = {}) => api("POST", path, body);
 export const patch = (path, body) => api("PATCH", path, body);
 export const del = (path) => api("DELETE", path);

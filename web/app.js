@@ -1,14 +1,15 @@
 // The panel's entry: hash routing, the one live connection, the connection badge and the global
 // notices (the body size request after a trial ends).
 import { h, setChildren } from "./dom.js";
-import { getToken, setToken } from "./api.js";
-import { askBodySize, ENDED } from "./bodysize.js";
+import { getToken, loadMeta, setToken } from "./api.js";
+import { askBodySize, measurable } from "./bodysize.js";
 import { LiveConnection } from "./live.js";
 import * as livePage from "./pages/live.js";
 import * as queuePage from "./pages/queue.js";
 import * as fishPage from "./pages/fish.js";
 import * as experimentsPage from "./pages/experiments.js";
 import * as trialPage from "./pages/trial.js";
+import * as resultsPage from "./pages/results.js";
 
 const live = new LiveConnection();
 window.tankside = { live, stats: live.stats };
@@ -19,6 +20,7 @@ const ROUTES = [
   [/^#\/fish$/, fishPage, "fish"],
   [/^#\/experiments$/, experimentsPage, "experiments"],
   [/^#\/trials\/(\d+)$/, trialPage, "queue"],
+  [/^#\/experiments\/(\d+)\/results$/, resultsPage, "experiments"],
 ];
 
 let unmount = null;
@@ -67,7 +69,7 @@ function showConnection({ status, retryAt }) {
 live.on("status", (s) => { if (s.status) showConnection(s); });
 
 live.on("trial", (trial) => {
-  if (trial && ENDED.has(trial.status) && trial.status !== "aborted") askBodySize(trial);
+  if (trial && measurable(trial)) askBodySize(trial);
 });
 
 // --- access token ----------------------------------------------------------------------------------------
@@ -80,7 +82,13 @@ tokenForm.addEventListener("submit", (ev) => {
   tokenForm.appendChild(h("span", { class: "ok", text: " Saved." }));
 });
 
-window.addEventListener("hashchange", route);
 if (!location.hash) history.replaceState(null, "", "#/live");
-route();
-live.start();
+try {
+  await loadMeta(); // the names every page uses (GET /api/meta)
+  window.addEventListener("hashchange", route);
+  route();
+  live.start();
+} catch (err) {
+  setChildren(document.getElementById("main"), h("section", {}, h("h1", { text: "The service does not answer" }),
+    h("p", { text: `${err.message} Start it (tankside serve) and reload this page.` })));
+}

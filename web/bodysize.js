@@ -1,9 +1,12 @@
 // After a trial ends the panel asks for the fish's body size (standard length, mm) and stores it
 // with POST /api/fish/{id}/body-sizes. The request sits in the notices bar, visible on every page.
 import { h, setChildren } from "./dom.js";
-import { post, errorSlot } from "./api.js";
+import { post, errorSlot, meta } from "./api.js";
 
-export const ENDED = new Set(["completed", "stopped", "aborted", "interrupted"]);
+/** A trial whose fish is measured: it has ended (GET /api/meta finished_statuses) and was not aborted. */
+export function measurable(trial) {
+  return meta.finished_statuses.includes(trial.status) && trial.status !== "aborted";
+}
 const asked = new Set();
 
 export function askBodySize(trial) {

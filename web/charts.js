@@ -88,12 +88,12 @@ export class ScoreChart {
 
 function fmt(u, v) { return v == null ? "–" : v.toFixed(3); }
 
-/** Lead intervals from parallel arrays of times and phase names/codes. */
+/** Lead intervals from parallel arrays of times and phase names. */
 export function leadIntervals(t, phase) {
   const out = [];
   let start = null;
   for (let i = 0; i < t.length; i++) {
-    const lead = phase[i] === "lead" || phase[i] === 2;
+    const lead = phase[i] === "lead";
     if (lead && start === null) start = t[i];
     if (!lead && start !== null) { out.push([start, t[i]]); start = null; }
   }

@@ -1,10 +1,9 @@
 // The live connection: WebSocket /ws/live with reconnect and back-off, catch-up from GET /api/live,
 // and the running trial's state (latest telemetry, whole-trial series, trails, prompts).
-import { get } from "./api.js";
+import { get, meta } from "./api.js";
 
-const PHASES = ["milling", "approach", "lead", "stopped"];
-const PHASE_CODE = Object.fromEntries(PHASES.map((p, i) => [p, i]));
-export const LEAD = PHASE_CODE.lead;
+// The series keep each phase as its index in the service's list of phases (GET /api/meta).
+const phaseCode = (name) => Math.max(0, meta.phases.indexOf(name));
 
 /**
  * The per-trial series, one sample per telemetry message (every step is kept).
@@ -59,7 +58,7 @@ export class Series {
     this.c[i] = c ?? NaN;
     this.e[i] = e ?? NaN;
     this.o[i] = o ?? NaN;
-    this.p[i] = typeof phase === "number" ? phase : (PHASE_CODE[phase] ?? 0);
+    this.p[i] = phaseCode(phase);
     this.version++;
   }
   /** Replace everything with a trace object of GET /api/live ({t_s, phase, carefulness, ...}). */
@@ -86,6 +85,7 @@ export class Series {
       t.push(this.t[n - 1]); c.push(nan(this.c[n - 1])); e.push(nan(this.e[n - 1])); o.push(nan(this.o[n - 1]));
     }
     const lead = [];
+    const LEAD = phaseCode("lead");
     let start = null;
     for (let i = 0; i < n; i++) {
       const inLead = this.p[i] === LEAD;
@@ -259,7 +259,7 @@ export class LiveConnection {
     this.trial = live.running && live.trial && live.trial.status === "running" ? live.trial : null;
     this.stage = live.stage || null;
     this.last = live.last || null;
-    this.prompts = Array.isArray(live.pending_prompts) ? live.pending_prompts.slice() : [];
+    this.prompts = live.pending_prompts.slice();
     // The REST trace is downsampled; keep our own full-rate samples when they cover it.
     const trace = live.trace;
     const newTrial = !this.trial || this.trial.id !== prevTrialId;
@@ -295,14 +295,13 @@ export class LiveConnection {
         break;
       case "event":
         if (this.trial && msg.trial_id === this.trial.id) {
-          if (!Array.isArray(this.trial.events)) this.trial.events = [];
           this.trial.events.push(msg.event);
-          if (msg.event && msg.event.type === "ack") this.prompts = this.prompts.filter((p) => p.kind !== msg.event.text);
+          if (msg.event.type === "ack") this.prompts = this.prompts.filter((p) => p.kind !== msg.event.prompt);
         }
         this.emit("event", msg);
         break;
       case "prompt":
-        if (!this.prompts.some((p) => p.kind === msg.kind)) this.prompts.push({ kind: msg.kind, text: msg.text });
+        if (!this.prompts.some((p) => p.kind === msg.kind)) this.prompts.push({ kind: msg.kind, text: msg.text, due_at_s: msg.due_at_s });
         this.emit("prompt", msg);
         this.emit("state", this);
         break;

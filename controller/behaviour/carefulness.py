@@ -21,6 +21,7 @@ import numpy as np
 
 from controller.config import CarefulnessConfig
 from controller.metrics import carefulness_update_function
+from controller.modes import MODES
 
 N_BINS = 10
 
@@ -186,7 +187,6 @@ class RandomCarefulness:
         return self.value
 
 
-MODES = ("competent", "fixed", "random", "inverse")
 
 
 def make_policy(mode: str, cfg: CarefulnessConfig, dt_s: float, rng: np.random.Generator,

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
@@ -11,14 +9,11 @@ from sqlmodel import col, select
 
 from server.deps import AuthDep, SessionDep, TankDep
 from server.errors import Conflict, NotFound
-from server.models import ACK_KINDS, Trial, TrialEvent, TrialEventCreate, TrialPublic
+from server.models import ACK_KINDS, Trial, TrialEvent, TrialEventCreate, TrialPublic, TrialStatusName
 from server.track_reading import trace_from_track
 from server.views import trial_public, trials_public
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[AuthDep])
-
-Status = Literal["queued", "running", "completed", "stopped", "aborted", "interrupted"]
-
 
 def get_trial_or_404(session, trial_id: int) -> Trial:
     trial = session.get(Trial, trial_id)
@@ -36,7 +31,7 @@ def _public(request: Request, session, trial_id: int) -> TrialPublic:
 async def list_trials(
     request: Request,
     session: SessionDep,
-    status: Status | None = Query(None),
+    status: TrialStatusName | None = Query(None),
     experiment_id: int | None = Query(None, ge=1),
 ):
     """All trials in queue order (the order they were queued), optionally filtered."""

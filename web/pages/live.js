@@ -1,11 +1,9 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
 import { h, setChildren, clock, num } from "../dom.js";
-import { get, post, errorSlot } from "../api.js";
+import { get, post, errorSlot, meta } from "../api.js";
 import { TankView } from "../tank.js";
 import { ScoreChart } from "../charts.js";
 
-const ACK_LABELS = { door_opened: "Door opened", lid_removed: "Lid removed", box_removed: "Box removed" };
-const PROMPT_TEXT = { door_opened: "Open the door of the start box", lid_removed: "Remove the lid of the start box", box_removed: "Remove the start box" };
 const CHART_INTERVAL_MS = 500;
 const TEXT_INTERVAL_MS = 100;
 
@@ -121,18 +119,17 @@ export function mount(root, { live }) {
     const simulated = live.live && live.live.tank === "sim"; // the simulated experimenter answers by itself
     for (const p of live.prompts) {
       if (simulated) {
-        promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text || PROMPT_TEXT[p.kind] || p.kind }), " ",
+        promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text }), " ",
           h("span", { class: "muted", text: "(simulated tank: the simulated experimenter does this)" })));
         continue;
       }
-      const label = ACK_LABELS[p.kind] || `Done: ${p.kind}`;
-      const btn = h("button", { type: "button", class: "primary", text: label });
+      const btn = h("button", { type: "button", class: "primary", text: meta.prompts.find((q) => q.kind === p.kind).done });
       const err = errorSlot(btn);
       btn.addEventListener("click", () => err.run(async () => {
         await post(`/api/trials/${trial.id}/events`, { type: p.kind });
         live.dropPrompt(p.kind);
       }));
-      promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text || PROMPT_TEXT[p.kind] || p.kind }), " ", btn, err.el));
+      promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text }), " ", btn, err.el));
     }
   }
 

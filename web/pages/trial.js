@@ -3,7 +3,7 @@ import { h, setChildren, when, num } from "../dom.js";
 import { get, errorSlot } from "../api.js";
 import { TankView } from "../tank.js";
 import { ScoreChart, leadIntervals } from "../charts.js";
-import { askBodySize } from "../bodysize.js";
+import { askBodySize, measurable } from "../bodysize.js";
 
 const SUMMARY_LABELS = {
   mode: "Mode",
@@ -57,7 +57,7 @@ export function mount(root, { params, live }) {
         " · status ", h("span", { class: `status status-${trial.status}`, text: trial.status }), " · experiment ", h("span", { text: String(trial.experiment_id) })),
       h("p", { class: "muted", text: `Queued ${when(trial.created_at)} · started ${when(trial.started_at)} · ended ${when(trial.ended_at)}` }),
       trial.track_available ? h("p", {}, h("a", { href: `/api/trials/${id}/track`, download: `trial-${id}.hdf5`, class: "button", text: "Download the track file" })) : h("p", { class: "muted", text: "No track file (yet)." }),
-      ["completed", "stopped", "interrupted"].includes(trial.status) ? h("p", {}, h("button", { type: "button", text: "Enter body size", onclick: () => askBodySize(trial) })) : null));
+      measurable(trial) ? h("p", {}, h("button", { type: "button", text: "Enter body size", onclick: () => askBodySize(trial) })) : null));
     renderSummary(trial.summary, trial.status);
     renderEvents(trial.events || []);
     if (trial.track_available || trial.status === "running") loadTrace();
