@@ -1,8 +1,13 @@
 """The FastAPI app: ``create_app(settings)`` and its lifespan.
 
 At start the lifespan applies the database migrations, marks trials left running by a crash as
-interrupted (their tracks read and analysed) and starts the tank controller service. At shutdown a
-running trial is ended and stored as interrupted.
+interrupted (their tracks read and analysed), creates the tank service (server/tank.py; each trial runs
+in a worker process, server/trial_process.py and server/worker.py) and, unless disabled, the 3-D viewer.
+At shutdown a running trial is stopped and stored as interrupted.
+
+The panel (web/) is served at / and its browser libraries at /vendor/<package>/: from the checkout's
+web/ and web/node_modules/, or, in an installed wheel, from the copy the build put in server/static/
+(server/settings.py, ``resolved_web_dir``).
 
 Run it with ``tankside serve`` or with any ASGI server:
 ``uvicorn server.app:create_app --factory`` (settings from TANKSIDE_* variables, server/settings.py).
@@ -43,9 +48,9 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        # The trial's thread shares the GIL with the event loop (requests, WebSocket clients). A thread
-        # that wants the GIL waits up to the switch interval (default 5 ms); 1 ms bounds the delay a
-        # busy loop can add to a control step.
+        # The thread that reads the worker's messages shares the GIL with the event loop (requests,
+        # WebSocket clients). A thread that wants the GIL waits up to the switch interval (default
+        # 5 ms); 1 ms bounds the delay a busy loop adds to a message on its way to the live stream.
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         settings.tracks_dir.mkdir(parents=True, exist_ok=True)
@@ -57,9 +62,7 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
             log.warning("trials %s were running when the service last stopped: marked interrupted", interrupted)
         app.state.engine = engine
         app.state.tank = tank
-        # Plug-ins of the live stream go here, e.g. the 3-D viewer (server/viewer.py):
-        #   viewer = start_viewer(host, port); hub.subscribers.append(viewer.update); tank.viewer_url = viewer.url
-        # -- the 3-D viewer (server/viewer.py, helper "web"): optional, the panel works without it --
+        # The 3-D viewer (server/viewer.py) subscribes to the live stream; optional, the panel works without it.
         viewer = None
         if settings.viewer:
             try:
@@ -70,12 +73,11 @@ def create_app(settings: ServiceConfig | None = None) -> FastAPI:
                 tank.viewer_url = viewer.url
             except Exception as err:  # noqa: BLE001 - no 3-D view is no reason to stop the service
                 log.warning("the 3-D viewer did not start (%s); the panel works without it", err)
-        # -- end of the 3-D viewer --
         try:
             yield
         finally:
             await asyncio.to_thread(tank.shutdown)
-            if viewer is not None:  # the 3-D viewer (helper "web")
+            if viewer is not None:
                 await asyncio.to_thread(viewer.close)
             engine.dispose()
 
