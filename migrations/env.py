@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from alembic import context
 
+from server import access  # noqa: F401  (its tables api_token, audit_entry join the metadata)
 from server.models import SQLModel  # noqa: F401  (the tables' metadata, for autogenerate)
 
 config = context.config

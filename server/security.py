@@ -1,0 +1,239 @@
+"""The service's gate (pure ASGI middleware, outermost): checks every request before the app reads it.
+
+In this order, each refusal a JSON ``{"detail": ...}`` that says what to fix:
+
+1. **Host** (all requests, 421): an IP address, ``localhost`` or a name listed in ``allowed_hosts``. A web
+   page that rebinds its own DNS name to 127.0.0.1 sends its own name and is refused.
+2. **Origin** (changing requests and the WebSocket, 403): absent (scripts, curl), the service's own origin
+   (the panel) or one listed in ``allowed_origins``. Another web page cannot drive the tank.
+3. **Token** (401): with a token configured (the service's, or any person's, server/access.py), changing
+   requests need ``Authorization: Bearer <token>``; with ``reads_need_token`` (on by default beyond
+   loopback) so do reads of /api/ (not /api/health), track files and the live stream. Checked before
+   the body is read. The WebSocket may carry the token as a sub-protocol ``bearer.<token>`` (browsers
+   cannot set headers on a WebSocket).
+4. **Body** (415, 413): a changing request to /api/ with a body must send ``Content-Type:
+   application/json`` (an HTML form or ``text/plain`` cannot); at most ``max_body_bytes``, refused from
+   ``Content-Length`` before reading, or as soon as a chunked body goes over.
+
+The person's name (a token's name, :data:`server.access.ANONYMOUS` without any token) is put in the
+request's state as ``actor`` for the audit log (server/audit.py). An exception no handler answered
+becomes a JSON 500 here, so the connection stays usable (Starlette's own handler closes it).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import ipaddress
+import json
+import logging
+from urllib.parse import urlsplit
+
+from server.access import ANONYMOUS, TokenCheck
+
+log = logging.getLogger("tankside.security")
+
+READ_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+MAX_BODY_BYTES = 64 * 1024
+ALWAYS_OPEN = ("/api/health",)  # answers monitors and start-up checks without a token
+WS_TOKEN_PREFIX = "bearer."
+WS_SUBPROTOCOL = "tankside"
+
+
+class BodyTooLarge(Exception):
+    pass
+
+
+def _header(scope, name: bytes) -> str | None:
+    for k, v in scope.get("headers", ()):
+        if k == name:
+            return v.decode("latin-1")
+    return None
+
+
+def split_host(host: str) -> tuple[str, str | None]:
+    """'name:port' / '[::1]:port' / 'name' -> (name in lower case, port or None)."""
+    host = host.strip().lower()
+    if host.startswith("["):
+        end = host.find("]")
+        if end < 0:
+            return host, None
+        name, rest = host[1:end], host[end + 1:]
+        return name, rest[1:] if rest.startswith(":") else None
+    if host.count(":") == 1:
+        name, port = host.split(":")
+        return name, port
+    return host, None
+
+
+def is_ip(name: str) -> bool:
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+def host_allowed(host: str | None, allowed: tuple[str, ...]) -> bool:
+    """An IP address (no DNS name to rebind), localhost, or an allowed name."""
+    if host is None:
+        return True
+    name, _ = split_host(host)
+    return is_ip(name) or name == "localhost" or name in allowed
+
+
+def origin_allowed(origin: str | None, host: str | None, scheme: str, allowed: tuple[str, ...]) -> bool:
+    """No Origin (not a browser), the service's own origin, or an allowed one."""
+    if origin is None:
+        return True
+    origin = origin.strip().lower()
+    if origin in allowed:
+        return True
+    if origin == "null" or host is None:
+        return False
+    parts = urlsplit(origin)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        return False
+    default = {"http": "80", "https": "443", "ws": "80", "wss": "443"}
+    o_port = str(parts.port) if parts.port else default[parts.scheme]
+    h_name, h_port = split_host(host)
+    if h_port is None:
+        h_port = default.get(scheme, "80")
+    return parts.hostname == h_name and o_port == h_port
+
+
+def is_json_type(content_type: str) -> bool:
+    main = content_type.split(";", 1)[0].strip().lower()
+    return main == "application/json" or (main.startswith("application/") and main.endswith("+json"))
+
+
+def needs_token_for_read(path: str) -> bool:
+    if path in ALWAYS_OPEN:
+        return False
+    return path.startswith("/api/") or path.startswith("/ws/")
+
+
+def ws_token(scope) -> str | None:
+    """The token a browser's WebSocket offers as the sub-protocol 'bearer.<token>'."""
+    for proto in scope.get("subprotocols", ()) or ():
+        if proto.startswith(WS_TOKEN_PREFIX):
+            return proto[len(WS_TOKEN_PREFIX):]
+    return None
+
+
+class RequestGuard:
+    def __init__(self, app, *, tokens: TokenCheck, reads_need_token: bool = False,
+                 allowed_hosts: tuple[str, ...] = (), allowed_origins: tuple[str, ...] = (),
+                 max_body_bytes: int = MAX_BODY_BYTES) -> None:
+        self.app = app
+        self.tokens = tokens
+        self.reads_need_token = reads_need_token
+        self.allowed_hosts = tuple(h.lower() for h in allowed_hosts)
+        self.allowed_origins = tuple(o.lower().rstrip("/") for o in allowed_origins)
+        self.max_body_bytes = max_body_bytes
+
+    async def __call__(self, scope, receive, send) -> None:
+        kind = scope["type"]
+        if kind not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        path = scope.get("path", "")
+        method = scope.get("method", "GET") if kind == "http" else "GET"
+        changing = kind == "http" and method not in READ_METHODS
+        host = _header(scope, b"host")
+        if not host_allowed(host, self.allowed_hosts):
+            await self._refuse(scope, send, 421, f"this service does not answer to the host name "
+                               f"{split_host(host)[0]!r}; use its IP address or localhost, or add the name "
+                               "to allowed_hosts (--allowed-host, TANKSIDE_ALLOWED_HOSTS)")
+            return
+        if changing or kind == "websocket":
+            origin = _header(scope, b"origin")
+            scheme = scope.get("scheme", "http")
+            if not origin_allowed(origin, host, scheme, self.allowed_origins):
+                await self._refuse(scope, send, 403, f"requests from the web page at {origin} may not change "
+                                   "data or open the live stream; use the panel served by this service, or "
+                                   "add the origin to allowed_origins (--allowed-origin)")
+                return
+        # -- the token, before anything reads the body --
+        if self.tokens.stale():
+            await asyncio.to_thread(self.tokens.refresh)
+        authorization = _header(scope, b"authorization")
+        if authorization is None and kind == "websocket":
+            t = ws_token(scope)
+            authorization = f"Bearer {t}" if t else None
+        actor = self.tokens.identify(authorization) if authorization else None
+        if self.tokens.enabled:
+            needed = changing or (self.reads_need_token and needs_token_for_read(path))
+            if needed and actor is None:
+                what = "changes data" if changing else "reads data"
+                await self._refuse(scope, send, 401, f"this request {what} and needs the header "
+                                   "'Authorization: Bearer <token>' with the service's token or a person's "
+                                   "token (tankside token create NAME)", auth=True)
+                return
+        scope.setdefault("state", {})["actor"] = actor or ANONYMOUS
+        if kind == "websocket":
+            await self.app(scope, receive, send)
+            return
+        # -- the body: JSON only, bounded --
+        if changing and path.startswith("/api/"):
+            ctype = _header(scope, b"content-type")
+            length = _header(scope, b"content-length")
+            chunked = "chunked" in (_header(scope, b"transfer-encoding") or "").lower()
+            has_body = chunked or (length is not None and length.strip() not in ("", "0"))
+            if (has_body or ctype is not None) and not is_json_type(ctype or ""):
+                await self._refuse(scope, send, 415, "send the request body as JSON with the header "
+                                   f"'Content-Type: application/json' (got {ctype or 'no content type'})")
+                return
+            if length is not None:
+                try:
+                    n = int(length)
+                except ValueError:
+                    await self._refuse(scope, send, 400, "Content-Length is not a number")
+                    return
+                if n > self.max_body_bytes:
+                    await self._refuse(scope, send, 413, f"the request body has {n} bytes; at most "
+                                       f"{self.max_body_bytes} are accepted")
+                    return
+        await self._call(scope, receive, send, changing)
+
+    async def _call(self, scope, receive, send, changing: bool) -> None:
+        started = False
+        limit = self.max_body_bytes
+        received = 0
+
+        async def bounded_receive():
+            nonlocal received
+            msg = await receive()
+            if msg["type"] == "http.request" and changing:
+                received += len(msg.get("body", b""))
+                if received > limit:
+                    raise BodyTooLarge()
+            return msg
+
+        async def tracking_send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, bounded_receive, tracking_send)
+        except BodyTooLarge:
+            if not started:
+                await self._refuse(scope, send, 413, f"the request body has more than {limit} bytes")
+        except Exception as err:  # noqa: BLE001 - answer in JSON and keep the connection
+            log.exception("%s %s failed", scope.get("method"), scope.get("path"))
+            if not started:
+                await self._refuse(scope, send, 500, f"internal error ({type(err).__name__}); nothing was "
+                                   "changed; see the service's log")
+
+    async def _refuse(self, scope, send, status: int, detail: str, auth: bool = False) -> None:
+        if scope["type"] == "websocket":
+            # before accepting: the client sees an HTTP 403 and the close code
+            await send({"type": "websocket.close", "code": 4000 + status, "reason": detail[:120]})
+            return
+        body = json.dumps({"detail": detail}).encode()
+        headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+        if auth:
+            headers.append((b"www-authenticate", b"Bearer"))
+        await send({"type": "http.response.start", "status": status, "headers": headers})
+        await send({"type": "http.response.body", "body": body})
