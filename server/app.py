@@ -26,13 +26,12 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from controller import __version__
-from controller.config import load_config
 from server import db
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
 from server.routes import experiments, fish, health, live, meta, results, trials
-from server.settings import ServiceConfig
+from server.settings import Settings
 from server.tank import TankService
 
 log = logging.getLogger("tankside.service")
@@ -40,10 +39,10 @@ log = logging.getLogger("tankside.service")
 GIL_SWITCH_INTERVAL_S = 0.001
 
 
-def create_app(settings: ServiceConfig | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None) -> FastAPI:
     """The service. ``settings`` default: from the TANKSIDE_* environment variables."""
-    settings = (settings or ServiceConfig.from_env()).check()
-    cfg = load_config(settings.config_path)
+    settings = (settings or Settings.from_env()).check()
+    cfg = settings.controller_config()
     hub = TelemetryHub()
 
     @asynccontextmanager

@@ -63,20 +63,20 @@ def _service_options(p: argparse.ArgumentParser) -> None:
 
 
 def _settings(args: argparse.Namespace, **extra):
-    from server.settings import ServiceConfig, SettingsError
+    from server.settings import Settings, SettingsError
 
     try:
         values = {**_env_defaults(), "db_url": args.db, "data_dir": args.data, **extra}
-        return ServiceConfig.build(**{k: v for k, v in values.items() if v is not None}).check()
+        return Settings.build(**{k: v for k, v in values.items() if v is not None}).check()
     except SettingsError as err:
         raise UsageError(str(err)) from None
 
 
 def _env_defaults() -> dict:
-    from server.settings import ServiceConfig, SettingsError
+    from server.settings import Settings, SettingsError
 
     try:
-        return ServiceConfig.from_env().model_dump(exclude_defaults=True)
+        return Settings.from_env().model_dump(exclude_defaults=True)
     except SettingsError as err:
         raise UsageError(f"environment: {err}") from None
 
@@ -84,7 +84,6 @@ def _env_defaults() -> dict:
 def run_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from controller.config import load_config
     from server.app import create_app
 
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
@@ -92,7 +91,7 @@ def run_serve(args: argparse.Namespace) -> int:
                          viewer=False if args.no_viewer else None, viewer_port=args.viewer_port,
                          camera=args.camera, tank_corners=args.tank_corners, robot_udp=args.robot_udp,
                          background=args.background)
-    load_config(settings.config_path)  # a bad configuration is a one-line error before anything starts
+    settings.controller_config()  # a bad configuration is a one-line error before anything starts
     app = create_app(settings)
     sock = listening_socket(settings.host, settings.port)
     port = sock.getsockname()[1]  # (--port 0: any free port)

@@ -12,7 +12,7 @@ from sqlmodel import Session
 
 from server.errors import Conflict
 from server.live import TelemetryHub
-from server.settings import ServiceConfig
+from server.settings import Settings
 from server.tank import TankService
 
 READ_METHODS = ("GET", "HEAD", "OPTIONS")
@@ -38,14 +38,14 @@ async def get_hub(request: Request) -> TelemetryHub:
     return request.app.state.hub
 
 
-async def get_settings(request: Request) -> ServiceConfig:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
 SessionDep = Annotated[Session, Depends(get_session)]
 TankDep = Annotated[TankService, Depends(get_tank)]
 HubDep = Annotated[TelemetryHub, Depends(get_hub)]
-SettingsDep = Annotated[ServiceConfig, Depends(get_settings)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
 async def require_token(request: Request) -> None:

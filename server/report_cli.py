@@ -18,11 +18,11 @@ def run_experiment(args: argparse.Namespace) -> int:
     from server import db
     from server.experiment_results import ResultsCache, modes_of
     from server.models import Experiment
-    from server.settings import DB_FILE_NAME, ServiceConfig, SettingsError
+    from server.settings import DB_FILE_NAME, Settings, SettingsError
 
     try:
-        env = ServiceConfig.from_env().model_dump(exclude_defaults=True)
-        settings = ServiceConfig.build(**{**env, "db_url": args.db, "data_dir": args.data})
+        env = Settings.from_env().model_dump(exclude_defaults=True)
+        settings = Settings.build(**{**env, "db_url": args.db, "data_dir": args.data})
     except SettingsError as err:
         raise UsageError(str(err)) from None
     try:

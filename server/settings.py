@@ -1,20 +1,24 @@
-"""The service's own settings (host, port, database, data folder, tank, pace, token).
+"""The service's settings (host, port, database, data folder, tank, pace, token): one :class:`Settings`.
 
-They are separate from the controller's configuration (controller/config.py, the documented defaults), which
-the service loads from ``config_path`` for every trial. Settings come from ``tankside serve`` options or,
-when the app is started by another ASGI runner (``uvicorn server.app:create_app --factory``), from the
-environment variables ``TANKSIDE_HOST``, ``TANKSIDE_PORT``, ``TANKSIDE_DB``, ``TANKSIDE_DATA``,
-``TANKSIDE_TANK``, ``TANKSIDE_SIM_SPEED``, ``TANKSIDE_TOKEN``, ``TANKSIDE_CONFIG``, ``TANKSIDE_WEB`` and
-``TANKSIDE_TELEMETRY_HZ``; for the real tank ``TANKSIDE_CAMERA``, ``TANKSIDE_TANK_CORNERS``,
-``TANKSIDE_ROBOT_UDP`` and ``TANKSIDE_BACKGROUND``.
+As in the FastAPI project template, ``Settings()`` reads the environment (pydantic-settings): each
+field from ``TANKSIDE_<FIELD>`` (``TANKSIDE_HOST``, ``TANKSIDE_PORT``, ``TANKSIDE_TANK``,
+``TANKSIDE_SIM_SPEED``, ``TANKSIDE_TOKEN``, ``TANKSIDE_TELEMETRY_HZ``, ``TANKSIDE_VIEWER``,
+``TANKSIDE_VIEWER_PORT``, ``TANKSIDE_CAMERA``, ``TANKSIDE_TANK_CORNERS``, ``TANKSIDE_ROBOT_UDP``,
+``TANKSIDE_BACKGROUND``), and the database, data folder, configuration and panel folder from
+``TANKSIDE_DB``, ``TANKSIDE_DATA``, ``TANKSIDE_CONFIG`` and ``TANKSIDE_WEB``; an empty variable counts as
+unset. ``tankside serve`` options override the environment. ``uvicorn server.app:create_app --factory``
+(any ASGI runner) uses the environment alone.
+
+They are separate from the controller's configuration (controller/config.py, the documented defaults),
+which the service loads from ``config_path`` (:meth:`Settings.controller_config`) for every trial.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AliasChoices, Field, ValidationError
+from pydantic_settings import BaseSettings, SettingsConfigDict
 
 # Tanks the service can drive. "sim": the simulated tank, prompts acknowledged by the simulated
 # experimenter. "sim-manual": the simulated tank, but prompts wait for POST /api/trials/{id}/events,
@@ -32,20 +36,29 @@ class SettingsError(ValueError):
     """Settings the service cannot start with; the message says what to change."""
 
 
-class ServiceConfig(BaseModel):
+def _env(field: str, variable: str) -> AliasChoices:
+    """A field set by its name (options, code) or by the environment variable ``variable``."""
+    return AliasChoices(field, variable)
+
+
+class Settings(BaseSettings):
     """How the service runs. Paths may be relative (to the working directory at start)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = SettingsConfigDict(env_prefix="TANKSIDE_", env_ignore_empty=True, extra="forbid",
+                                      frozen=True, populate_by_name=True)
 
     host: str = Field("127.0.0.1", min_length=1)
     port: int = Field(8000, ge=0, le=65535)
-    db_url: str | None = Field(None, description="any SQLAlchemy URL; default: SQLite file in data_dir")
-    data_dir: Path = Path(DEFAULT_DATA_DIR)
+    db_url: str | None = Field(None, validation_alias=_env("db_url", "TANKSIDE_DB"),
+                               description="any SQLAlchemy URL; default: SQLite file in data_dir")
+    data_dir: Path = Field(Path(DEFAULT_DATA_DIR), validation_alias=_env("data_dir", "TANKSIDE_DATA"))
     tank: str = "sim"
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated trials run this many times real time")
     token: str | None = Field(None, description="bearer token required by every changing request")
-    config_path: Path | None = Field(None, description="controller configuration TOML (documented defaults if None)")
-    web_dir: Path | None = Field(None, description="the browser panel's folder; default: web/ of the checkout")
+    config_path: Path | None = Field(None, validation_alias=_env("config_path", "TANKSIDE_CONFIG"),
+                                     description="controller configuration TOML (documented defaults if None)")
+    web_dir: Path | None = Field(None, validation_alias=_env("web_dir", "TANKSIDE_WEB"),
+                                 description="the browser panel's folder; default: web/ of the checkout")
     telemetry_hz: float = Field(25.0, gt=0, le=10000, description="telemetry messages per second of wall time, at most")
     # -- the 3-D viewer (server/viewer.py) --
     viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) on its own port")
@@ -78,7 +91,7 @@ class ServiceConfig(BaseModel):
             return packaged
         return Path(__file__).resolve().parents[1] / "web"
 
-    def check(self) -> "ServiceConfig":
+    def check(self) -> Settings:
         """Refuse settings that are unsafe or unusable (raises SettingsError with one line)."""
         if self.tank not in TANKS:
             raise SettingsError(f"tank {self.tank!r} is not available; choose one of {', '.join(TANKS)}")
@@ -133,7 +146,7 @@ class ServiceConfig(BaseModel):
 
     # -- sources ---------------------------------------------------------------------------------------
     @classmethod
-    def build(cls, **values) -> "ServiceConfig":
+    def build(cls, **values) -> Settings:
         """From keyword values (None = default); raises SettingsError naming the bad value."""
         clean = {k: v for k, v in values.items() if v is not None}
         try:
@@ -144,25 +157,13 @@ class ServiceConfig(BaseModel):
             raise SettingsError(f"bad setting {key}: {e['msg']}") from None
 
     @classmethod
-    def from_env(cls, environ: dict | None = None) -> "ServiceConfig":
-        env = os.environ if environ is None else environ
-        names = {
-            "host": "TANKSIDE_HOST",
-            "port": "TANKSIDE_PORT",
-            "db_url": "TANKSIDE_DB",
-            "data_dir": "TANKSIDE_DATA",
-            "tank": "TANKSIDE_TANK",
-            "sim_speed": "TANKSIDE_SIM_SPEED",
-            "token": "TANKSIDE_TOKEN",
-            "config_path": "TANKSIDE_CONFIG",
-            "web_dir": "TANKSIDE_WEB",
-            "telemetry_hz": "TANKSIDE_TELEMETRY_HZ",
-            "viewer": "TANKSIDE_VIEWER",
-            "viewer_port": "TANKSIDE_VIEWER_PORT",
-            "camera": "TANKSIDE_CAMERA",
-            "tank_corners": "TANKSIDE_TANK_CORNERS",
-            "robot_udp": "TANKSIDE_ROBOT_UDP",
-            "background": "TANKSIDE_BACKGROUND",
-        }
-        return cls.build(**{k: env.get(v) or None for k, v in names.items()})
+    def from_env(cls) -> Settings:
+        """From the environment alone (TANKSIDE_* variables); raises SettingsError naming the bad value."""
+        return cls.build()
 
+    def controller_config(self):
+        """The controller configuration every trial starts from: ``config_path``, or the documented
+        defaults (raises controller.config.ConfigError with one line)."""
+        from controller.config import load_config
+
+        return load_config(self.config_path)

@@ -49,7 +49,7 @@ from server.errors import Conflict, NotFound
 from server.experiment_results import with_trial_values
 from server.live import TelemetryHub
 from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
-from server.settings import TRACKS_DIR_NAME, ServiceConfig
+from server.settings import TRACKS_DIR_NAME, Settings
 from server.track_reading import analyse_track
 from server.trial_process import TrialNotBuilt, TrialProcess, start_fork_server_in_background
 from server.views import trial_public
@@ -89,7 +89,7 @@ class TankService:
     """Runs trials on the tank, one at a time. Thread-safe: start/stop/acknowledge come from request
     threads, the worker's messages from the reader thread; the hub is touched only on the event loop."""
 
-    def __init__(self, settings: ServiceConfig, engine, hub: TelemetryHub, cfg: TanksideConfig, loop) -> None:
+    def __init__(self, settings: Settings, engine, hub: TelemetryHub, cfg: TanksideConfig, loop) -> None:
         self.settings = settings
         self.engine = engine
         self.hub = hub

@@ -9,7 +9,7 @@ import sys
 import httpx
 import pytest
 
-from server.settings import ServiceConfig, SettingsError
+from server.settings import Settings, SettingsError
 from tests.server_process import TOKEN, ServerProcess, fast_config
 
 
@@ -28,10 +28,10 @@ def test_another_address_without_a_token_refuses_to_start(tmp_path):
     assert not (tmp_path / "tankside.sqlite").exists()  # nothing was started
     for host in ("192.168.0.10", "::"):
         with pytest.raises(SettingsError, match="needs a token"):
-            ServiceConfig(host=host).check()
-    assert ServiceConfig(host="127.0.0.1").check().token is None
+            Settings(host=host).check()
+    assert Settings(host="127.0.0.1").check().token is None
     with pytest.raises(SettingsError, match="at least 8"):
-        ServiceConfig(host="0.0.0.0", token="short").check()
+        Settings(host="0.0.0.0", token="short").check()
 
 
 def test_reads_are_open(guarded):

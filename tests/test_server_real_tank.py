@@ -173,20 +173,26 @@ def test_bad_real_tank_settings_refuse_to_start_in_one_line(tmp_path, args, says
      "--background"),
 ])
 def test_bad_real_tank_settings_name_what_to_fix(tmp_path, values, says):
-    from server.settings import ServiceConfig, SettingsError
+    from server.settings import Settings, SettingsError
 
     with pytest.raises(SettingsError) as e:
-        ServiceConfig.build(tank="real", data_dir=tmp_path, **values).check()
+        Settings.build(tank="real", data_dir=tmp_path, **values).check()
     assert says in str(e.value) and "\n" not in str(e.value)
 
 
-def test_real_tank_settings_from_the_environment(tmp_path):
-    from server.settings import ServiceConfig, SettingsError
+def test_real_tank_settings_from_the_environment(tmp_path, monkeypatch):
+    from server.settings import Settings, SettingsError
 
     env = {"TANKSIDE_TANK": "real", "TANKSIDE_CAMERA": "http://127.0.0.1:1/stream.mjpg",
-           "TANKSIDE_TANK_CORNERS": "10,10;500,12;498,500;8,498", "TANKSIDE_ROBOT_UDP": "127.0.0.1:9000"}
-    s = ServiceConfig.from_env(env).check()
+           "TANKSIDE_TANK_CORNERS": "10,10;500,12;498,500;8,498", "TANKSIDE_ROBOT_UDP": "127.0.0.1:9000",
+           "TANKSIDE_DATA": str(tmp_path / "data"), "TANKSIDE_DB": f"sqlite:///{tmp_path / 'x.sqlite'}"}
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    s = Settings.from_env().check()
     assert (s.camera, s.tank_corners, s.robot_udp, s.background) == (
         env["TANKSIDE_CAMERA"], env["TANKSIDE_TANK_CORNERS"], "127.0.0.1:9000", None)
+    assert s.data_dir == tmp_path / "data" and s.database_url == env["TANKSIDE_DB"]  # the two named variables
+    assert Settings.build(camera="1").camera == "1"  # a value given in code (an option) beats the environment
+    monkeypatch.setenv("TANKSIDE_ROBOT_UDP", "")  # empty: unset
     with pytest.raises(SettingsError, match="--robot-udp"):
-        ServiceConfig.from_env({**env, "TANKSIDE_ROBOT_UDP": ""}).check()
+        Settings.from_env().check()
