@@ -97,6 +97,9 @@ def test_pretrial_reference_results_figures_csv_archive(server, tmp_path):
     res = _get(srv, f"/api/experiments/{e1['id']}/results").json()
     assert res["N"] == {"competent": 2, "fixed": 2} and len(res["trials"]) == 4
     assert res["experiment"]["reference_experiment_id"] == pre["id"]
+    for r in res["trials"]:  # the worker ran the fixed trials with the pre-trial's mean, not the default 0.528
+        if r["mode"] == "fixed":
+            assert r["carefulness_mean"] == pytest.approx(mean, abs=1e-6)
     row = res["trials"][0]
     assert {"trial_id", "fish_tag", "body_size_mm", "mode", "status", "follow_mean_s", "approach_count"} <= set(row)
     c = res["comparison"]["follow_mean_s"]
@@ -163,3 +166,11 @@ def test_bad_input(server):
     assert res["message"] == "no finished trial yet" and res["N"] == {"competent": 0, "random": 0}
     for name in FIGURES:
         assert "no finished trial yet" in _texts(_svg_ok(_get(srv, f"/api/experiments/{e['id']}/figures/{name}.svg").content))
+
+
+def test_a_pretrial_always_queues_the_competent_mode():
+    from server.scheduling import choose_mode
+
+    assert choose_mode({"competent": 3}, "competent", "competent", None) == "competent"
+    assert choose_mode({}, None, "competent", None) == "competent"
+    assert choose_mode({"competent": 1}, "competent", "competent", "fixed") == "fixed"
