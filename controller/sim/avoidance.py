@@ -50,31 +50,17 @@ class Avoidance:
         return self._zone_r * self.zone_factor
 
     def _sense_the_robot(self, rx: float, ry: float, rvx: float, rvy: float) -> None:
-        """Every step, out of the box: the personal zone adapts, and (after the refractory time, within the
-        threat range, the robot coming closer) the escape hazard may start an escape."""
+        """Every step, out of the box: the personal zone adapts (x zone_grow while the robot is inside and
+        coming closer, else x zone_shrink), and (after the refractory time, within the threat range, the
+        robot coming closer) the escape hazard may start an escape."""
         dx = self.x_cm - rx
         dy = self.y_cm - ry
         dist = math.sqrt(dx * dx + dy * dy) + 1e-9
         u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
-        in_zone = self._adapt_personal_zone(dist, u)
-        if self._refr_left > 0.0:
-            self._refr_left -= self.dt_s
-        elif dist < self._threat_range:
-            if u > 0.0:
-                directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
-                hz = escape_hazard_per_s(self._esc_rate, self._zone_rate, 1.0 - dist / self._threat_range,
-                                         u, self._tol, self._speed_scale, directness, self._dpow,
-                                         self.zone_factor / self._z0, in_zone, self._w_sens, self.wariness)
-                if hz > 0.0 and self._d.uniform() < hz * self.dt_s:
-                    self._escape(dx, dy)
-
-    def _adapt_personal_zone(self, dist: float, u: float) -> bool:
-        """The zone factor grows while the robot is inside the zone and coming closer, else shrinks; returns
-        whether the robot was inside the zone."""
+        # the personal zone grows while the robot is inside it and coming closer, else it shrinks
         z = self.zone_factor
         in_zone = dist < self._zone_r * z
         if in_zone and u > self._intrusion:
-            # intruded upon: the robot is inside the zone and coming closer
             z *= self._grow
             if z > self._zmax:
                 z = self._zmax
@@ -83,7 +69,17 @@ class Avoidance:
             if z < self._zmin:
                 z = self._zmin
         self.zone_factor = z
-        return in_zone
+        # the escape hazard
+        if self._refr_left > 0.0:
+            self._refr_left -= self.dt_s
+        elif dist < self._threat_range:
+            if u > 0.0:
+                directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
+                hz = escape_hazard_per_s(self._esc_rate, self._zone_rate, 1.0 - dist / self._threat_range,
+                                         u, self._tol, self._speed_scale, directness, self._dpow,
+                                         z / self._z0, in_zone, self._w_sens, self.wariness)
+                if hz > 0.0 and self._d.uniform() < hz * self.dt_s:
+                    self._escape(dx, dy)
 
     def _escape(self, dx: float, dy: float) -> None:
         """A fast start away from the robot (dx, dy = fish - robot)."""

@@ -51,7 +51,7 @@ def separate_bodies(fish: list, robot_xyh: tuple[float, float, float] | None, ro
     half lengths plus radii) are evaluated. A push is at most ``max_push_cm`` (a deep overlap, e.g. axes
     crossing, is undone over a few steps instead of a jump). Returns the number of contacts resolved."""
     box_on = len(fish) > 0 and fish[0].start_box_present
-    contacts = _part_fish(fish, box_on, max_push_cm)
+    contacts = _part_fish(fish, box_on, max_push_cm) if len(fish) > 1 else 0
     if robot_xyh is not None:
         contacts += _push_fish_off_replica(fish, box_on, robot_xyh, robot_core, max_push_cm)
     return contacts
