@@ -179,7 +179,7 @@ class RobotEmulator:
             obs = self.world.observe()
             ents, box = entities_from_observation(obs, self.world, self.cfg.robot.body_length_cm)
             img = self.renderer.render(ents, box)
-            f = Frame(float(obs.t_s), img, self.frame_index)
+            f = Frame(float(obs.t_s), img, self.frame_index, time.monotonic())  # captured: rendered now
             self.frame_index += 1
         return f
 

@@ -17,6 +17,8 @@ import numpy as np
 
 from controller.config import TanksideConfig
 from controller.experimenter import Experimenter, ManualExperimenter
+from controller.hardware.basler import BaslerCamera, is_basler, parse_basler
+from controller.hardware.biotracker import BioTrackerSource, is_biotracker, parse_biotracker_address
 from controller.hardware.camera import ReconnectingCamera
 from controller.hardware.robot_udp import AddressError, UdpRobotLink
 from controller.hardware.settings import DEFAULT, HardwareSettings
@@ -44,11 +46,54 @@ class RealTrialRun(TrialRun):
         return super().finish()
 
 
-def open_camera(camera: str, settings: HardwareSettings = DEFAULT, fps: float | None = None):
-    """A FrameSource for ``camera``: a device index ("0"), a video file, or a stream URL (rtsp://, http://).
-    A live camera is reopened in the background when it fails (``settings.camera_retry_s``)."""
+def camera_kind(camera: str) -> str:
+    """What a camera text names, checked without opening it: "basler" (``basler:SERIAL`` or a bare Basler
+    serial), "biotracker" (``biotracker:HOST:PORT``), "device" (an index), "url", "file"; HardwareError
+    (one line) for anything else."""
     text = str(camera).strip()
+    if is_biotracker(text):
+        try:
+            parse_biotracker_address(text)
+        except SourceError as err:
+            raise HardwareError(f"--camera: {err}") from None
+        return "biotracker"
+    if is_basler(text):
+        try:
+            parse_basler(text)
+        except SourceError as err:
+            raise HardwareError(f"--camera: {err}") from None
+        return "basler"
+    if text.isdigit():
+        return "device"
+    if "://" in text:
+        return "url"
+    if Path(text).is_file():
+        return "file"
+    raise HardwareError(f"--camera {text!r}: not a device index (0, 1 ...), an existing video file, a stream URL, "
+                        "basler:SERIAL or biotracker:HOST:PORT")
+
+
+def open_camera(camera: str, settings: HardwareSettings = DEFAULT, fps: float | None = None, *,
+                n_fish: int = 1, tank_cm: tuple[float, float] = (100.0, 100.0)):
+    """A FrameSource for ``camera``: a device index ("0"), a video file, a stream URL (rtsp://, http://), a
+    Basler camera (``basler:SERIAL``, controller.hardware.basler) -- or BioTracker's pose stream
+    (``biotracker:HOST:PORT``, controller.hardware.biotracker; ``n_fish`` and the tank's size ``tank_cm``
+    map its poses). A live camera is reopened in the background when it fails (``settings.camera_retry_s``)."""
+    text = str(camera).strip()
+    kind = camera_kind(text)
     try:
+        if kind == "biotracker":
+            return BioTrackerSource(text, n_fish=n_fish, width_cm=tank_cm[0], height_cm=tank_cm[1], settings=settings)
+        if kind == "basler":
+            spec = parse_basler(text, settings)
+
+            def basler() -> BaslerCamera:
+                return BaslerCamera(spec, timeout_s=settings.frame_timeout_s, settings=settings)
+
+            first = basler()
+            if settings.camera_retry_s > 0:
+                return ReconnectingCamera(basler, settings.camera_retry_s, first=first)
+            return first
         if text.isdigit() or "://" in text:
             device = int(text) if text.isdigit() else text
 
@@ -89,7 +134,7 @@ def real_trial(
     track_path: str | Path | None,
     *,
     camera: str,
-    tank_corners: str,
+    tank_corners: str | None,
     robot_udp: str | None,
     experimenter: Experimenter | None = None,
     n_fish: int = 1,
@@ -98,15 +143,18 @@ def real_trial(
     settings: HardwareSettings = DEFAULT,
 ) -> RealTrialRun:
     """A trial on the real tank. ``camera``: device index, video file or stream URL; ``tank_corners``:
-    ``"x,y;x,y;x,y;x,y"`` px clockwise from the top-left; ``robot_udp``: ``"host:port"`` of the robot
+    ``"x,y;x,y;x,y;x,y"`` px clockwise from the top-left (not needed with BioTracker); ``robot_udp``: ``"host:port"`` of the robot
     (None: fish only, ``mode`` must be None); ``background``: an image of the empty tank (else the median of
     start-up frames). Raises HardwareError (a ValueError) with a one-line message on a bad set-up."""
     if mode is not None and robot_udp is None:
         raise HardwareError(f"mode {mode!r} needs the robot: give --robot-udp host:port")
-    try:
-        cal = Calibration.from_text(tank_corners, cfg.tank.width_cm, cfg.tank.height_cm)
-    except CalibrationError as err:
-        raise HardwareError(str(err)) from None
+    poses_only = camera_kind(camera) == "biotracker"  # BioTracker gives cm: no calibration needed
+    cal = None
+    if tank_corners or not poses_only:
+        try:
+            cal = Calibration.from_text(tank_corners, cfg.tank.width_cm, cfg.tank.height_cm)
+        except CalibrationError as err:
+            raise HardwareError(str(err)) from None
     bg = load_background(background) if background is not None else None
     link = None
     if robot_udp is not None:
@@ -115,7 +163,7 @@ def real_trial(
         except AddressError as err:
             raise HardwareError(str(err)) from None
     try:
-        source = open_camera(camera, settings, fps)
+        source = open_camera(camera, settings, fps, n_fish=n_fish, tank_cm=(cfg.tank.width_cm, cfg.tank.height_cm))
     except HardwareError:
         if link is not None:
             link.close()
@@ -123,7 +171,7 @@ def real_trial(
     try:
         world = RealTankWorld(cfg, source, cal, link, n_fish=n_fish, background=bg, settings=settings)
         return trial_on_world(cfg, mode, seed, track_path, world, experimenter=experimenter, extra_attrs={
-            "camera": str(camera), "tank_corners_px": cal.as_text(), "robot_udp": robot_udp or "",
+            "camera": str(camera), "tank_corners_px": cal.as_text() if cal is not None else "", "robot_udp": robot_udp or "",
             "background": str(background) if background else "median of start-up frames",
         })
     except BaseException:

@@ -14,6 +14,15 @@ controller.hardware.robot_udp) together with the replica's tracked pose when the
 the next frame. The door, the lid and the box are the experimenter's hands: the timeline prompts them and
 ``set_door_open`` / ``remove_lid`` / ``remove_box`` only note that they were done.
 
+An outside tracker instead of the camera: a source with ``gives_poses`` (controller.hardware.biotracker:
+BioTracker's pose stream) yields poses, not images; the world then has no background and no tracker of
+its own (``tracker`` is None) and turns each PoseFrame into the Observation as it comes (a replica the
+tracker does not report is taken from the robot's fresh odometry).
+
+End-to-end latency: from the frame's capture (``Frame.captured_s``, else when the frame reached
+``observe``) to the moment the step's command datagram was handed to the link; the last
+``latency_window`` values are kept, :meth:`latency` gives their median and 99th percentile in s.
+
 The replica's prior for the tracker (which blob is the robot): the robot's own odometry when it reports
 one that is fresh, otherwise the last tracked position moved towards the commanded target at the speed cap
 (blended with the constant-velocity prediction), as in controller.tracking.world.TrackedWorld.
@@ -21,7 +30,9 @@ one that is fresh, otherwise the last tracked position moved towards the command
 
 from __future__ import annotations
 
+import collections
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -87,6 +98,7 @@ class RealTankWorld:
     """
 
     provides_truth = False  # a real tank knows only what the camera sees: no /tankside/truth in its tracks
+    latency_window = 1500  # latencies kept for the median and p99 (a minute at 25 Hz)
 
     def __init__(
         self,
@@ -116,24 +128,9 @@ class RealTankWorld:
         self._timeout = settings.frame_timeout_s
         self._odo_age = settings.odometry_max_age_s
         tc = cfg.tracking
-        if background is None:
-            background = sample_background(source, tc.background_samples, settings.background_interval_s,
-                                           self._timeout)
-        h, w = background.shape[:2]
-        for x, y in calibration.corners_px:
-            if not (-0.5 <= x <= w + 0.5 and -0.5 <= y <= h + 0.5):
-                raise HardwareError(f"tank corner ({x:g}, {y:g}) lies outside the {w}x{h} px camera frame")
-        self.background = BackgroundModel(background, rate=tc.background_rate, stripes=tc.background_stripes)
-        lengths = list(fish_lengths_cm) if fish_lengths_cm is not None else [cfg.guppy.body_length_cm] * self.n_fish
-        if len(lengths) != self.n_fish:
-            raise HardwareError(f"fish_lengths_cm has {len(lengths)} entries for {self.n_fish} fish")
-        self.tracker = Tracker(tc, calibration, self.background, fish_lengths_cm=lengths,
-                               robot_length_cm=cfg.robot.body_length_cm if self.has_robot else None,
-                               dt_s=self.dt_s)
-        self._labels = labels_cm
-        self._tells_pose = hasattr(link, "camera_pose")
-        self._polls = callable(getattr(link, "poll", None))
-        self._odometry = getattr(link, "fresh_odometry", None)
+        self.latency_s: float | None = None
+        self._latencies: collections.deque = collections.deque(maxlen=self.latency_window)
+        self._captured_s: float | None = None
         self.step_index = 0
         self.frames = 0
         self.frames_lost = 0
@@ -150,6 +147,29 @@ class RealTankWorld:
         self.last_result = None
         self._lost_fish_obs = [None] * self.n_fish
         self._lost_quality = [0.0] * self.n_fish
+        self._tells_pose = hasattr(link, "camera_pose")
+        self._polls = callable(getattr(link, "poll", None))
+        self._odometry = getattr(link, "fresh_odometry", None)
+        self.gives_poses = bool(getattr(source, "gives_poses", False))
+        if self.gives_poses:  # an outside tracker (BioTracker): no background, no tracker of ours
+            self.background = None
+            self.tracker = None
+            return
+        if background is None:
+            background = sample_background(source, tc.background_samples, settings.background_interval_s,
+                                           self._timeout)
+        h, w = background.shape[:2]
+        for x, y in calibration.corners_px:
+            if not (-0.5 <= x <= w + 0.5 and -0.5 <= y <= h + 0.5):
+                raise HardwareError(f"tank corner ({x:g}, {y:g}) lies outside the {w}x{h} px camera frame")
+        self.background = BackgroundModel(background, rate=tc.background_rate, stripes=tc.background_stripes)
+        lengths = list(fish_lengths_cm) if fish_lengths_cm is not None else [cfg.guppy.body_length_cm] * self.n_fish
+        if len(lengths) != self.n_fish:
+            raise HardwareError(f"fish_lengths_cm has {len(lengths)} entries for {self.n_fish} fish")
+        self.tracker = Tracker(tc, calibration, self.background, fish_lengths_cm=lengths,
+                               robot_length_cm=cfg.robot.body_length_cm if self.has_robot else None,
+                               dt_s=self.dt_s)
+        self._labels = labels_cm
 
     # -- events ---------------------------------------------------------------------------------------
     @property
@@ -183,6 +203,10 @@ class RealTankWorld:
         frame = src.read(self._timeout)  # "ok", or a camera being reopened ("reconnecting: ...")
         if frame is None:
             return self._lost(f"camera {src.status}" if src.status != "ok" else "no frame within the timeout")
+        captured = getattr(frame, "captured_s", None)
+        self._captured_s = captured if captured is not None else time.monotonic()
+        if self.gives_poses:
+            return self._observe_poses(frame)
         image = frame.image
         labels = None
         if self.frames == 0 and self._labels is not None:
@@ -204,6 +228,25 @@ class RealTankWorld:
             self.link.camera_pose = res.robot
         return Observation(self.t_s, list(res.fish), res.robot, quality=res.quality, truth_fish=None,
                            truth_robot=None, fish_quality=list(res.fish_quality))
+
+    def _observe_poses(self, pf) -> Observation:
+        """A PoseFrame of an outside tracker as this step's observation."""
+        self.frames += 1
+        self._lost_now = False
+        if not self._camera_ok:
+            self._camera_ok = True
+            self._event("camera", f"poses are back after {self.frames_lost} lost")
+        robot = pf.robot
+        if robot is None and self.has_robot and self._odometry is not None:
+            robot = self._odometry(self._odo_age)
+        if not self.has_robot:
+            robot = None
+        if self._tells_pose:
+            self.link.camera_pose = robot
+        fish = list(pf.fish[:self.n_fish]) + [None] * max(0, self.n_fish - len(pf.fish))
+        fq = list(pf.fish_quality[:self.n_fish]) + [0.0] * max(0, self.n_fish - len(pf.fish_quality))
+        return Observation(self.t_s, fish, robot, quality=float(pf.quality), truth_fish=None, truth_robot=None,
+                           fish_quality=fq)
 
     def _robot_prior(self) -> tuple[float, float] | None:
         if not self.has_robot:
@@ -234,6 +277,18 @@ class RealTankWorld:
         self._target = target_cm
         self._cap = speed_cap_cm_s
         self.link.send(target_cm, speed_cap_cm_s)
+        if self._captured_s is not None:  # frame captured -> command handed to the link
+            self.latency_s = time.monotonic() - self._captured_s
+            self._latencies.append(self.latency_s)
+            self._captured_s = None
+
+    def latency(self) -> dict:
+        """Median and 99th percentile (s) of the last ``latency_window`` end-to-end latencies."""
+        if not self._latencies:
+            return {"latency_n": 0, "latency_median_s": None, "latency_p99_s": None}
+        a = np.fromiter(self._latencies, float)
+        return {"latency_n": int(a.size), "latency_median_s": float(np.median(a)),
+                "latency_p99_s": float(np.percentile(a, 99))}
 
     def advance(self) -> None:
         self.step_index += 1  # the real world moves on by itself; observe() waits for its next frame
@@ -256,8 +311,12 @@ class RealTankWorld:
             "bad_frames": self.bad_frames,
             "first_lost_t_s": self.first_lost_t_s,
             "camera_status": self.source.status,
-            "full_frame_searches": self.tracker.full_frames,
+            "full_frame_searches": self.tracker.full_frames if self.tracker is not None else 0,
+            **self.latency(),
         }
+        source_stats = getattr(self.source, "stats", None)
+        if callable(source_stats):
+            out.update(source_stats())
         if hasattr(self.source, "reconnects"):
             out["camera_reconnects"] = self.source.reconnects
         link_stats = getattr(self.link, "stats", None)

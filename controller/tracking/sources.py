@@ -30,6 +30,9 @@ class Frame:
     t_s: float
     image: np.ndarray
     index: int
+    captured_s: float | None = None
+    """``time.monotonic()`` when the frame was captured, where the source knows it (live cameras, the robot
+    emulator): the start of the end-to-end latency (frame captured to robot command sent)."""
 
 
 class FrameSource(Protocol):
@@ -199,7 +202,7 @@ class LiveCameraSource(FrameIteration):
         t, img = item
         if self._t0 is None:
             self._t0 = t
-        f = Frame(t - self._t0, img, self.index)
+        f = Frame(t - self._t0, img, self.index, t)
         self.index += 1
         return f
 
