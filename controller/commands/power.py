@@ -19,7 +19,7 @@ DEFAULT_POOL = 100
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("power", help="power of an in-silico study over the number of fish (how many fish for 80 %)")
+    p = sub.add_parser("power", help="power of an in-silico study over the number of fish (how many fish for 80 %%)")
     p.add_argument("--control", default="fixed", metavar="MODE",
                    help="the control mode: fixed (experiment 1), random (2) or inverse (3); default fixed")
     p.add_argument("--n", default=DEFAULT_NS, metavar="N,N,..",
