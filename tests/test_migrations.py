@@ -135,3 +135,33 @@ def test_0002_keeps_existing_experiments_as_experiments_and_adds_the_trial_value
     con = sqlite3.connect(tmp_path / "old.sqlite")
     assert con.execute("SELECT id, control_mode FROM experiment ORDER BY id").fetchall() == [(1, "fixed"), (2, "fixed")]
     con.close()
+
+
+def test_0004_prompt_events_keep_their_kind_as_text_and_downgrade_restores_the_words(tmp_path):
+    url = _url(tmp_path / "old.sqlite")
+    db.upgrade(url, "0003")
+    con = sqlite3.connect(tmp_path / "old.sqlite")
+    con.execute("INSERT INTO fish (id, tag, created_at) VALUES (1, 'f', '2026-01-01')")
+    con.execute("INSERT INTO experiment (id, name, kind, control_mode, trial_duration_s, first_mode, created_at) "
+                "VALUES (1, 'e', 'experiment', 'fixed', 600, 'competent', '2026-01-01')")
+    con.execute("INSERT INTO trial (id, experiment_id, fish_id, mode, status, seed, created_at) "
+                "VALUES (1, 1, 1, 'fixed', 'completed', 7, '2026-01-01')")
+    rows = [("prompt", "door_opened: Open the door of the start box"), ("ack", "door_opened"),
+            ("note", "lid_removed: the lid stuck"), ("prompt", "something else: kept")]
+    for i, (type_, text) in enumerate(rows, start=1):
+        con.execute("INSERT INTO trial_event (id, trial_id, t_s, type, text, source, created_at) "
+                    "VALUES (?, 1, ?, ?, ?, 'controller', '2026-01-01')", (i, float(i), type_, text))
+    con.commit()
+    con.close()
+
+    def texts():
+        con = sqlite3.connect(tmp_path / "old.sqlite")
+        try:
+            return [r[0] for r in con.execute("SELECT text FROM trial_event ORDER BY id")]
+        finally:
+            con.close()
+
+    db.upgrade(url, "0004")
+    assert texts() == ["door_opened", "door_opened", "lid_removed: the lid stuck", "something else: kept"]
+    db.downgrade(url, "0003")
+    assert texts() == [text for _, text in rows]
