@@ -29,6 +29,7 @@ import numpy as np  # noqa: E402
 
 from controller.analysis.results import MAX_APPROACH_INDEX, NO_TRIAL, approaches_for_following  # noqa: E402
 from controller.analysis.series import follow_duration_grid  # noqa: E402
+from controller.analysis.stats import format_p  # noqa: E402
 
 COLOURS = ("#e6820e", "#1f6fb4")  # the first mode (competent) orange, the control blue, as in the paper
 FIGURES = ("avoidance", "follow", "approaches", "episodes", "speeds", "carefulness")
@@ -66,8 +67,7 @@ def _p_text(results: dict, key: str) -> str:
     c = results.get("comparison", {}).get(key)
     if not c or "P" not in c:
         return "Mann-Whitney U: too few trials"
-    p = c["P"]
-    return f"Mann-Whitney U={c['U']:g}, " + ("P<.001" if p < 0.001 else f"P={p:.2g}")
+    return f"Mann-Whitney U={c['U']:g}, {format_p(c['P'])}"
 
 
 def _groups(records: Sequence[dict], modes: Sequence[str]) -> dict[str, list[dict]]:
@@ -169,6 +169,7 @@ def fig_approaches(records, modes, results) -> bytes:
     longest = max([r["series"]["duration_s"] for r in records if r.get("series")], default=600.0)
     grid = np.asarray(follow_duration_grid(max(longest, 10.0)))
     drawn = False
+    reached = 0.0
     for j, (m, rs) in enumerate(_groups(records, modes).items()):
         c = _colour(m, modes)
         need = approaches_for_following([r.get("series") for r in rs], grid)
@@ -181,11 +182,13 @@ def fig_approaches(records, modes, results) -> bytes:
         if not ys:
             continue
         drawn = True
+        reached = max(reached, max(xs))
         jitter = (j - 0.5) * 2.0
         ax.scatter(np.asarray(xs) + jitter, ys, s=6, alpha=0.35, color=c)
         if len(set(xs)) >= 2:
             slope, icpt = np.polyfit(xs, ys, 1)
-            ax.plot(grid, icpt + slope * grid, color=c, label=f"{_label(m, len(rs))}: {slope * 60:.2g} approaches per min of following")
+            span = np.array([min(xs), max(xs)])
+            ax.plot(span, icpt + slope * span, color=c, label=f"{_label(m, len(rs))}: {slope * 60:.2g} approaches per min of following")
         else:
             ax.scatter([], [], color=c, label=_label(m, len(rs)))
     top.set_ylabel("trials\nreaching X")
@@ -198,6 +201,7 @@ def fig_approaches(records, modes, results) -> bytes:
     fig.suptitle(TITLES["approaches"], fontsize=11)
     if drawn:
         ax.legend(frameon=False, fontsize=8)
+        ax.set_xlim(0, reached + grid[0] * 2)
     else:
         _message(fig, ax, NO_TRIAL if not records else "no trial with following yet")
     return _svg(fig)

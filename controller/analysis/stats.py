@@ -66,6 +66,11 @@ def _fmt(v: float) -> str:
     return f"{v:.3g}"
 
 
+def format_p(p: float) -> str:
+    """The paper's style: 'P=.016', 'P=.0028', 'P<.001'."""
+    return _p(p)
+
+
 def _p(p: float) -> str:
     if p < 0.001:
         return "P<.001"
