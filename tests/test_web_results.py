@@ -88,5 +88,16 @@ def test_results_page(tmp_path):
 
             pg.get_by_role("link", name=f"Trial #{done[0]['id']}").click()
             expect(pg.get_by_role("heading", name=f"Trial #{done[0]['id']}")).to_be_visible()
+
+            # a pre-trial experiment from the panel: no control mode; it becomes a reference to choose
+            pg.get_by_role("navigation").get_by_role("link", name="Experiments").click()
+            pg.get_by_label("Kind").select_option("pretrial")
+            expect(pg.get_by_label("Control mode")).to_be_hidden()
+            pg.get_by_label("Name").fill("Pre P")
+            pg.get_by_role("button", name="Create experiment").click()
+            expect(pg.get_by_role("article", name="Experiment Pre P")).to_contain_text("Pre-trials (competent only)")
+            expect(pg.get_by_label("Reference pre-trials").locator("option", has_text="Pre P")).to_have_count(1)
+            pg.get_by_role("link", name="Results of Pre P").click()
+            expect(pg.get_by_text("no finished trial yet").first).to_be_visible()
             b.close()
         assert not errors, errors

@@ -1,4 +1,5 @@
-// Experiments page: create one (control mode, trial duration); counts per mode and status.
+// Experiments page: create one (kind, control mode, reference pre-trials, trial duration); counts per
+// mode and status; a link to each experiment's results.
 import { h, setChildren, field } from "../dom.js";
 import { get, post, errorSlot, meta } from "../api.js";
 
@@ -7,9 +8,13 @@ export function mount(root) {
   const control = field("Control mode", { kind: "select", name: "control_mode", options: meta.control_modes.map((m, i) => [m, `${m} (experiment ${i + 1})`]) });
   const duration = field("Trial duration (s)", { type: "number", name: "trial_duration_s", value: 600, min: 1, step: 1 });
   const first = field("First mode", { kind: "select", name: "first_mode", options: [["competent", "competent"], ["control", "the control mode"]] });
+  const kind = field("Kind", { kind: "select", name: "kind", options: [["experiment", "experiment: competent against the control mode"], ["pretrial", "pre-trials: competent only, they measure the reference"]] });
+  const reference = field("Reference pre-trials", { kind: "select", name: "reference_experiment_id", options: [["", "the configured reference"]], hint: "fixed value and reference distribution of the control mode" });
+  const forExperiment = [control.wrap, first.wrap, reference.wrap];
+  kind.input.addEventListener("change", () => { for (const w of forExperiment) w.hidden = kind.input.value === "pretrial"; });
   const create = h("button", { type: "submit", class: "primary", text: "Create experiment" });
   const err = errorSlot(create);
-  const form = h("form", { novalidate: true, class: "grid-form", "aria-label": "Create an experiment" }, name.wrap, control.wrap, duration.wrap, first.wrap, h("div", { class: "field" }, create), err.el);
+  const form = h("form", { novalidate: true, class: "grid-form", "aria-label": "Create an experiment" }, name.wrap, kind.wrap, control.wrap, reference.wrap, duration.wrap, first.wrap, h("div", { class: "field" }, create), err.el);
   const list = h("div");
   const listErr = errorSlot(null);
   setChildren(root, h("h1", { text: "Experiments" }), h("section", { class: "card" }, h("h2", { text: "Create an experiment" }), form), h("section", { class: "card" }, h("h2", { text: "Experiments" }), listErr.el, list));
@@ -19,6 +24,8 @@ export function mount(root) {
     if (!name.input.value.trim()) { err.show("Name: enter a name for the experiment."); name.input.focus(); return; }
     const body = { name: name.input.value.trim(), control_mode: control.input.value, trial_duration_s: Number(duration.input.value) };
     body.first_mode = first.input.value === "control" ? control.input.value : "competent";
+    if (kind.input.value === "pretrial") { body.kind = "pretrial"; delete body.control_mode; delete body.first_mode; }
+    else if (reference.input.value) body.reference_experiment_id = Number(reference.input.value);
     await err.run(() => post("/api/experiments", body), create);
     if (!err.failed) { name.input.value = ""; load(); }
   });
@@ -27,6 +34,10 @@ export function mount(root) {
     let exps;
     try { exps = await get("/api/experiments"); } catch (e) { listErr.show(e); return; }
     listErr.clear();
+    const chosen = reference.input.value;
+    setChildren(reference.input, h("option", { value: "", text: "the configured reference" }),
+      ...exps.filter((e) => e.kind === "pretrial").map((e) => h("option", { value: String(e.id), text: e.name })));
+    reference.input.value = chosen;
     if (!exps.length) { setChildren(list, h("p", { class: "muted", text: "No experiment yet." })); return; }
     setChildren(list, ...exps.map(experimentCard));
   }
