@@ -44,6 +44,8 @@ TITLES = {
 
 
 _FORMAT = threading.local()  # the format render() asked for: "svg" or "png"
+# pyplot and rc_context are process-global: one figure at a time (a service renders from several threads)
+_RENDER_LOCK = threading.Lock()
 
 
 def _svg(fig) -> bytes:
@@ -310,8 +312,8 @@ def render(name: str, records: Sequence[dict], modes: Sequence[str], results: di
         raise KeyError(f"no figure {name!r}; the figures are {', '.join(FIGURES)}")
     if fmt not in ("svg", "png"):
         raise ValueError(f"figure format must be svg or png, not {fmt!r}")
-    _FORMAT.value = fmt
-    with plt.rc_context({"svg.fonttype": "none", "font.size": 9}):
+    with _RENDER_LOCK, plt.rc_context({"svg.fonttype": "none", "font.size": 9}):
+        _FORMAT.value = fmt
         if name == "carefulness":
             return fig_carefulness(records, modes, results, reference)
         return RENDER[name](records, modes, results)
