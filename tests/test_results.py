@@ -168,3 +168,30 @@ def test_approaches_needed_for_following_of_x_seconds():
     assert approaches_before_follow(episodes, starts, 30.0) == 4  # 10 s + 20 s -> at 120 s
     assert approaches_before_follow(episodes, starts, 60.0) == 4  # exactly the total, at 150 s
     assert approaches_before_follow(episodes, starts, 61.0) is None
+
+
+def test_the_series_of_a_simulated_trial_agree_with_its_summary(tmp_path):
+    from controller.analysis.series import trial_series
+    from controller.analysis.summary import summarise
+    from controller.config import load_config
+    from controller.loop import run_unpaced, simulated_trial
+    from controller.tracks import read_track
+
+    cfg = load_config(None, {"protocol": {"trial_duration_s": 120.0}})
+    path = tmp_path / "t.hdf5"
+    run_unpaced(simulated_trial(cfg, "competent", 3, path))
+    track = read_track(path)
+    s = summarise(track, cfg)
+    se = trial_series(track, cfg, s)
+    json.dumps(se, allow_nan=False)
+    assert se["duration_s"] == s["duration_s"] == 120.0
+    assert len(se["approach_starts_s"]) == s["approach_count"] == len(se["approach_robot_speed_cm_s"])
+    t0 = s["left_start_box_s"]  # trial time starts when the fish left the box
+    assert se["follow_episodes_s"] == [[round(a - t0, 6), round(b - t0, 6)] for a, b in s["follow_episodes"]]
+    assert se["carefulness_n"] == round(120.0 / track.dt_s) == sum(se["carefulness_counts"])
+    assert se["carefulness_sum"] / se["carefulness_n"] == pytest.approx(s["carefulness_mean"])
+    assert len(se["avoidance"]) == math.ceil(120.0 / se["avoidance_bin_s"])
+    assert np.nanmean([v for v in se["avoidance"] if v is not None]) == pytest.approx(s["avoidance_mean"], abs=1e-3)
+    # the approaches before 10 s of following, from the series, equal the summary's (X = 10 s)
+    assert approaches_before_follow(se["follow_episodes_s"], se["approach_starts_s"],
+                                    s["follow_before_approaches_s"]) == s["approaches_before_follow"]
