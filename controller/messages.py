@@ -114,6 +114,11 @@ class Telemetry:
             finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score), finite(rec.quality),
         )
 
+    def __reduce__(self):  # pickled as the class and a tuple: the pipe's cost per message stays that of a tuple
+        return (Telemetry, (self.trial_id, self.step, self.t_s, self.trial_time_s, self.stage, self.phase, self.mode,
+                            self.fish, self.robot, self.target_cm, self.carefulness, self.avoidance_score,
+                            self.follow_score, self.quality))
+
     def to_json(self) -> dict:
         return {
             "type": "telemetry", "trial_id": self.trial_id, "step": self.step, "t_s": self.t_s,
@@ -142,6 +147,10 @@ class TracePoint:
         return cls(finite(rec.t_s), finite(rec.trial_time_s), STAGE_NAMES[rec.stage], PHASE_NAMES[rec.phase],
                    finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score),
                    _xy(rec.fish[0] if rec.fish else None), _xy(rec.robot))
+
+    def __reduce__(self):
+        return (TracePoint, (self.t_s, self.trial_time_s, self.stage, self.phase, self.carefulness,
+                             self.avoidance_score, self.follow_score, self.fish_xy, self.robot_xy))
 
 
 # The trace's series, in TracePoint's order: a trace is {field: [value per sample]} (GET /api/live, .../trace).
