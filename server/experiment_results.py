@@ -10,7 +10,7 @@ folder, handed to the pure controller.analysis.results / figures, with a cache p
   a trial that ends changes it, and so does a body size entered later or a track file lost. The arrays of each
   track are cached by (path, size, modification time), so after a trial ends only its own track is read.
   When the tank service publishes the end of a trial, the cache drops that experiment and recomputes it
-  in a background thread (:meth:`ResultsCache.trial_message`), so the next page load is warm.
+  in a background thread (:meth:`ResultsCache.trial_changed`), so the next page load is warm.
 """
 
 from __future__ import annotations
@@ -166,7 +166,7 @@ class ResultsCache:
         self._figures: dict[tuple, bytes] = {}
         self._lock = threading.Lock()
         self.computed = 0
-        self.engine = None  # set when the service starts (for the recompute after a trial ends)
+        self.get_engine = lambda: None  # the service's engine, for the recompute after a trial ends
 
     def get(self, session: Session, exp: Experiment, include: tuple[str, ...]) -> tuple[tuple, list[dict], dict]:
         """(fingerprint, records, results) of the experiment, computed if the cache has no valid entry."""
@@ -204,24 +204,21 @@ class ResultsCache:
             for k in [k for k in self._figures if k[0] == experiment_id]:
                 del self._figures[k]
 
-    def trial_message(self, msg: dict) -> None:
-        """A telemetry subscriber: when a trial has ended, drop its experiment and recompute it in the
-        background (the default include), so the results page stays warm."""
-        if msg.get("type") != "trial":
-            return
-        trial = msg.get("trial") or {}
+    def trial_changed(self, trial: dict) -> None:
+        """A trial subscriber of the live hub (``trial``: its JSON): when a trial has ended, drop its
+        experiment and recompute it in the background (the default include), so the page stays warm."""
         if trial.get("status") not in FINISHED_STATUSES or trial.get("experiment_id") is None:
             return
         exp_id = int(trial["experiment_id"])
         self.drop(exp_id)
-        if self.engine is not None:
+        if self.get_engine() is not None:
             threading.Thread(target=self._recompute, args=(exp_id,), daemon=True, name="tankside-results").start()
 
     def _recompute(self, experiment_id: int) -> None:
         from controller.analysis.results import DEFAULT_INCLUDE
 
         try:
-            with Session(self.engine) as s:
+            with Session(self.get_engine()) as s:
                 exp = s.get(Experiment, experiment_id)
                 if exp is not None:
                     self.get(s, exp, DEFAULT_INCLUDE)

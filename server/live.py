@@ -6,7 +6,9 @@ slows the control loop or the other clients. Messages are encoded to JSON once, 
 The messages are the typed ones of controller/messages.py; their JSON: docs/api.md ("Live messages").
 
 Besides WebSocket clients, ``subscribers`` (callables taking each telemetry dict) are called on the
-event loop for every telemetry message (its JSON form), e.g. the 3-D viewer's ``update``.
+event loop for every telemetry message (its JSON form), e.g. the 3-D viewer's ``update``; and
+``trial_subscribers`` (callables taking the trial's JSON) for every change of a trial (started, ended ...),
+e.g. the results cache (server/experiment_results.py).
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ class TelemetryHub:
         self.queue_size = queue_size
         self.clients: set[LiveClient] = set()
         self.subscribers: list[Callable[[dict], None]] = []
+        self.trial_subscribers: list[Callable[[dict], None]] = []
         self.last: dict | None = None
         self.trace: dict[str, list] = {k: [] for k in TRACE_FIELDS}
         self.published = 0
@@ -91,6 +94,11 @@ class TelemetryHub:
     def publish_trial(self, trial: dict) -> None:
         """A trial changed (started, ended ...): ``trial`` is its TrialPublic as JSON."""
         self.publish({"type": "trial", "trial": trial})
+        for fn in self.trial_subscribers:
+            try:
+                fn(trial)
+            except Exception:  # a broken subscriber must not break the stream
+                log.exception("trial subscriber %r failed", fn)
 
     # -- the running trial's trace (<= 5 Hz of trial time) -----------------------------------------
     def reset_trace(self) -> None:

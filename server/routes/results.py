@@ -34,16 +34,14 @@ FORMATS = {"svg": "image/svg+xml", "png": "image/png"}
 def install(app: FastAPI, cfg: TanksideConfig) -> None:
     """Add the routes and the results cache; the cache follows the end of every trial on the live stream."""
     cache = ResultsCache(cfg, app.state.settings.data_dir)
+    cache.get_engine = lambda: getattr(app.state, "engine", None)  # set by the lifespan
     app.state.results = cache
-    app.state.hub.subscribers.append(cache.trial_message)
+    app.state.hub.trial_subscribers.append(cache.trial_changed)
     app.include_router(router)
 
 
 def _cache(request: Request) -> ResultsCache:
-    cache: ResultsCache = request.app.state.results
-    if cache.engine is None:
-        cache.engine = request.app.state.engine
-    return cache
+    return request.app.state.results
 
 
 def _experiment(session, experiment_id: int) -> Experiment:
