@@ -245,6 +245,9 @@ class GuppyConfig(_Section):
     follow_distance_cm: float = Field(6.0, gt=0)
     follow_gain_per_s: float = Field(1.0, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(18.0, gt=0)
+    follow_speed_match: float = Field(
+        0.0, ge=0, le=1, description="in a bout, a kick faster than the catch-up speed is pulled this far down to it"
+    )
     # avoidance (gym-guppy adaptive zone, docs/method.md §11) and individual tolerance
     boldness_mean: float = Field(0.5, gt=0, lt=1)
     boldness_concentration: float = Field(4.0, gt=0)

@@ -308,3 +308,33 @@ def test_bodies_at_most_touch(in_box):
     # undone over a few steps at contact_push_speed_cm_s rather than by a jump)
     assert deep < 0.05 * pairs
     assert worst < 1.5 * CFG.guppy.contact_distance_cm
+
+
+def _following_fish(match: float):
+    cfg = TanksideConfig.model_validate({"guppy": {"follow_speed_match": match}})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(5), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(5), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    f.following = True
+    return cfg, f
+
+
+def test_speed_matching_with_the_replica_by_hand():
+    """docs/guppy-model.md: in a bout, a kick faster than the catch-up speed follow_gain (d - d0) + |v_robot|
+    is pulled down to it by follow_speed_match; a slower kick is raised to it (replica ahead, beyond d0)."""
+    cfg, f = _following_fish(0.75)
+    g = cfg.guppy
+    d0 = max(g.follow_distance_cm, f.zone_radius_cm)
+    # caught up (d = d0) behind a replica at rest: catch-up speed 0, a 12 cm/s kick -> 12 - 0.75 * 12 = 3
+    _, v0 = f._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    assert v0 == pytest.approx(3.0)
+    # 2 cm beyond d0, the replica ahead moving at 4 cm/s: catch-up 1 * 2 + 4 = 6 cm/s
+    _, v0 = f._attraction_to_replica(0.0, 12.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
+    assert v0 == pytest.approx(12.0 - 0.75 * (12.0 - 6.0))
+    _, v0 = f._attraction_to_replica(0.0, 3.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
+    assert v0 == pytest.approx(6.0)
+    # without matching (0) the fast kick stays; outside a bout nothing is matched
+    _, f0 = _following_fish(0.0)
+    assert f0._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
+    f.following = False
+    assert f._attraction_to_replica(0.0, 12.0, 40.0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0

@@ -28,6 +28,7 @@ class ReplicaFollowing:
         self._follow_d = g.follow_distance_cm
         self._follow_gain = g.follow_gain_per_s
         self._follow_vmax = g.follow_speed_max_cm_s
+        self._follow_match = g.follow_speed_match
         self._follow_start = g.follow_start_rate_per_s
         self._follow_stop = g.follow_stop_rate_per_s
         self._idle_gain = g.idle_attraction
@@ -99,11 +100,15 @@ class ReplicaFollowing:
         turn += gain * attraction_turn_rad(self._grep, d0, self._replica_range, dd, psi)
         if rv2 > 1.0:
             turn += gain * alignment_turn_rad(self._garep, self._replica_range, dd, r_heading - h)
-        if self.following and dd > d0 and math.cos(psi) > 0.0:
+        if self.following:
+            # catch-up speed: follow_gain * (d - d0) + the replica's speed, within [0, follow_speed_max]
             catch = self._follow_gain * (dd - d0) + math.sqrt(rv2)
             if catch > self._follow_vmax:
                 catch = self._follow_vmax
-            if catch > v0:
+            if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
                 v0 = catch
                 self.resting = False
+            elif catch < v0:
+                # speed matching: a fish that has caught up does not swim faster than the replica needs
+                v0 -= self._follow_match * (v0 - (catch if catch > 0.0 else 0.0))
         return turn, v0
