@@ -51,6 +51,8 @@ def test_mann_whitney_u_p_and_cles_equal_scipy(a, b):
     u, p, cl = _scipy_u(a, b)
     assert c["U"] == u and c["P"] == pytest.approx(p, rel=1e-12) and c["CLES"] == pytest.approx(cl)
     assert c["U2"] == len(a) * len(b) - u
+    assert c["CLES_larger"] == pytest.approx(max(cl, 1 - cl))
+    assert c["U2"] == float(sps.mannwhitneyu(b, a, alternative="two-sided").statistic)  # the paper's U (control first)
     assert (c["N1"], c["N2"]) == (len(a), len(b))
     assert c["median_range_1"] == (float(np.median(a)), float(min(a)), float(max(a)))
     assert c["text"].startswith(f"competent: {np.median(a):.3g} [{min(a):.3g} {max(a):.3g}], fixed: ")

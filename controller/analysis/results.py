@@ -82,6 +82,9 @@ def comparison(s1: Sequence[dict], s2: Sequence[dict], names: tuple[str, str], k
             continue
         r = mann_whitney(a, b)
         r["text"] = format_mann_whitney(r, names)
+        # the paper quotes the effect size of the larger direction (e.g. CLES=.76 where the competent
+        # values are the smaller): max(CLES, 1 - CLES), next to the directed CLES
+        r["CLES_larger"] = max(r["CLES"], 1.0 - r["CLES"])
         out[key] = r
     return out
 
