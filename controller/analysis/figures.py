@@ -212,6 +212,8 @@ def fig_approaches(records, modes, results) -> bytes:
 def fig_episodes(records, modes, results) -> bytes:
     fig, (h, s) = plt.subplots(1, 2, figsize=(9, 3.8))
     drawn = False
+    longest_min = max([r["series"]["duration_s"] for r in records if r.get("series")], default=600.0) / 60.0
+    bins = np.arange(0.0, np.ceil(max(longest_min, 1.0)) + 1.0, 1.0 if longest_min > 3 else 0.25)
     for m, rs in _groups(records, modes).items():
         eps = [e for r in rs if r.get("series") for e in r["series"]["follow_episodes_s"]]
         if not eps:
@@ -219,7 +221,7 @@ def fig_episodes(records, modes, results) -> bytes:
         drawn = True
         starts = np.array([a for a, _ in eps]) / 60.0
         dur = np.array([b - a for a, b in eps])
-        h.hist(starts, bins=np.arange(0, max(10.0, starts.max()) + 1.0, 1.0), color=_colour(m, modes), alpha=0.5,
+        h.hist(starts, bins=bins, color=_colour(m, modes), alpha=0.5,
                label=f"{m} ({len(eps)} episodes, N={len(rs)} trials)")
         s.scatter(starts, dur, s=12, color=_colour(m, modes), alpha=0.7)
     p = results.get("pooled", {})
