@@ -26,11 +26,13 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from controller import __version__
-from server import db
+from server import audit, db
+from server.access import TokenCheck
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
 from server.routes import experiments, fish, health, live, meta, results, trials
+from server.security import RequestGuard
 from server.settings import Settings
 from server.tank import TankService
 
@@ -54,20 +56,24 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         settings.tracks_dir.mkdir(parents=True, exist_ok=True)
         await asyncio.to_thread(db.upgrade, settings.database_url)
-        engine = db.make_engine(settings.database_url)
+        engine = db.make_engine(settings.database_url, settings.db_timeout_s)
         tank = TankService(settings, engine, hub, cfg, asyncio.get_running_loop())
         interrupted = await asyncio.to_thread(tank.recover)
         if interrupted:
             log.warning("trials %s were running when the service last stopped: marked interrupted", interrupted)
         app.state.engine = engine
         app.state.tank = tank
+        app.state.writer = tank.writer  # events, trial ends and the audit log: retried until stored
+        tokens.engine = engine  # named tokens (server/access.py) are read from the database
         # The 3-D viewer (server/viewer.py) subscribes to the live stream; optional, the panel works without it.
         viewer = None
         if settings.viewer:
             try:
                 from server.viewer import start_viewer
 
-                viewer = await asyncio.to_thread(start_viewer, settings.host, settings.viewer_port, cfg)
+                # the viewer has no token check of its own: when reads need the token it stays on loopback
+                viewer_host = "127.0.0.1" if settings.token_for_reads and not settings.loopback else settings.host
+                viewer = await asyncio.to_thread(start_viewer, viewer_host, settings.viewer_port, cfg)
                 hub.subscribers.append(viewer.update)
                 tank.viewer_url = viewer.url
             except Exception as err:  # noqa: BLE001 - no 3-D view is no reason to stop the service
@@ -89,13 +95,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.hub = hub
+    tokens = TokenCheck(settings.service_token())
+    app.state.tokens = tokens
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
     app.add_middleware(live.ExposeWriteBuffer)
     app.add_middleware(ResponseCache)
-    for r in (health, meta, fish, experiments, trials, live):
+    for r in (health, meta, fish, experiments, trials, live, audit):
         app.include_router(r.router)
     results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream
     _mount_web(app, settings.resolved_web_dir)
+    app.add_middleware(audit.AuditTrail)  # who changed what (server/audit.py)
+    # outermost: Host, Origin, token before the body, JSON-only bounded bodies (server/security.py)
+    app.add_middleware(RequestGuard, tokens=tokens, reads_need_token=settings.token_for_reads,
+                       allowed_hosts=settings.split_list(settings.allowed_hosts),
+                       allowed_origins=settings.split_list(settings.allowed_origins),
+                       max_body_bytes=settings.max_body_bytes)
     return app
 
 
@@ -105,6 +119,8 @@ def _mount_web(app: FastAPI, web: Path) -> None:
 
     @app.get("/vendor/{package}/{path:path}", include_in_schema=False)
     def vendor(package: str, path: str):
+        if "\x00" in package or "\x00" in path:
+            raise HTTPException(404, "a path with a NUL character names no file")
         root = modules / package
         for base in (root / "dist", root):
             f = (base / path).resolve()

@@ -17,7 +17,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, help="port (default 8000)")
     p.add_argument("--tank", help="sim (default), sim-manual (prompts wait for the API, as on a real tank) or real")
     p.add_argument("--sim-speed", type=float, metavar="X", help="simulated trials run X times real time")
-    p.add_argument("--token", help="bearer token every changing request must carry (or TANKSIDE_TOKEN)")
+    p.add_argument("--token", help="bearer token every changing request must carry (visible in `ps`: prefer "
+                   "TANKSIDE_TOKEN or --token-file)")
+    p.add_argument("--token-file", metavar="FILE", help="read the token from FILE's first line (or TANKSIDE_TOKEN_FILE)")
+    p.add_argument("--reads-need-token", action=argparse.BooleanOptionalAction, default=None,
+                   help="reads, track files and the live stream need the token too (default: yes beyond loopback)")
+    p.add_argument("--allowed-host", action="append", metavar="NAME",
+                   help="a host name to answer to besides IP addresses and localhost (repeatable)")
+    p.add_argument("--allowed-origin", action="append", metavar="ORIGIN",
+                   help="a web origin besides the service's own that may change data (repeatable)")
     p.add_argument("--telemetry-hz", type=float, metavar="HZ",
                    help="live telemetry messages per second of wall time, at most (default 25)")
     add_config_option(p)
@@ -66,8 +74,9 @@ def _settings(args: argparse.Namespace, **extra):
     from server.settings import Settings, SettingsError
 
     try:
-        values = {**_env_defaults(), "db_url": args.db, "data_dir": args.data, **extra}
-        return Settings.build(**{k: v for k, v in values.items() if v is not None}).check()
+        given = {"db_url": args.db, "data_dir": args.data, **extra}  # options given override the environment
+        values = {**_env_defaults(), **{k: v for k, v in given.items() if v is not None}}
+        return Settings.build(**values).check()
     except SettingsError as err:
         raise UsageError(str(err)) from None
 
@@ -87,7 +96,10 @@ def run_serve(args: argparse.Namespace) -> int:
     from server.app import create_app
 
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
-                         token=args.token, config_path=args.config, telemetry_hz=args.telemetry_hz,
+                         token=args.token, token_file=args.token_file, reads_need_token=args.reads_need_token,
+                         allowed_hosts=",".join(args.allowed_host) if args.allowed_host else None,
+                         allowed_origins=",".join(args.allowed_origin) if args.allowed_origin else None,
+                         config_path=args.config, telemetry_hz=args.telemetry_hz,
                          viewer=False if args.no_viewer else None, viewer_port=args.viewer_port,
                          camera=args.camera, tank_corners=args.tank_corners, robot_udp=args.robot_udp,
                          background=args.background)

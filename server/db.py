@@ -22,13 +22,13 @@ def is_sqlite(url: str) -> bool:
     return make_url(url).get_backend_name() == "sqlite"
 
 
-def make_engine(url: str) -> Engine:
-    """An engine for ``url``. SQLite: WAL journal, foreign keys on, waits up to 10 s for a lock."""
+def make_engine(url: str, timeout_s: float = 10.0) -> Engine:
+    """An engine for ``url``. SQLite: WAL journal, foreign keys on, waits up to ``timeout_s`` for a lock."""
     if is_sqlite(url):
         db_path = make_url(url).database
         if db_path and db_path != ":memory:":
             Path(db_path).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 10.0})
+        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": timeout_s})
         event.listen(engine, "connect", _sqlite_on_connect)
         return engine
     return create_engine(url, pool_pre_ping=True)

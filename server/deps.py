@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import hmac
 from collections.abc import AsyncIterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session
 
@@ -48,19 +48,14 @@ HubDep = Annotated[TelemetryHub, Depends(get_hub)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-async def require_token(request: Request) -> None:
-    """With a token configured, every changing request needs ``Authorization: Bearer <token>``."""
-    token = request.app.state.settings.token
-    if token is None or request.method in READ_METHODS:
-        return
-    given = request.headers.get("authorization", "")
-    if not hmac.compare_digest(given.encode(), f"Bearer {token}".encode()):
-        raise HTTPException(
-            status_code=401,
-            detail="this request changes data and needs the header 'Authorization: Bearer <token>' "
-            "with the service's token",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
+_bearer = HTTPBearer(auto_error=False, description="a token: the service's (--token, TANKSIDE_TOKEN, "
+                     "--token-file) or a person's (tankside token create NAME)")
+
+
+async def require_token(_credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+    """Declares the bearer scheme in the API document. The token itself is checked by the gate
+    (server/security.py) before the request's body is read: changing requests need it once a token is
+    configured, reads too beyond loopback."""
 
 
 AuthDep = Depends(require_token)

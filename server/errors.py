@@ -1,9 +1,11 @@
 """The service's errors and how each becomes an HTTP answer, in one place.
 
-Code anywhere in the service raises :class:`NotFound` (404) or :class:`Conflict` (409) with a message
-that says what to do; :func:`install_error_handlers` turns them, request validation errors (422, one
-``field: reason`` per problem) and database integrity errors (409) into JSON ``{"detail": ...}``.
-Routes do not translate errors themselves.
+Code anywhere in the service raises :class:`NotFound` (404), :class:`Conflict` (409) or
+:class:`Unavailable` (503, retry later) with a message that says what to do; :func:`install_error_handlers`
+turns them, request validation errors (422, one ``field: reason`` per problem), database integrity errors
+(409) and a database that is locked, full or read-only (503 with ``Retry-After``) into JSON
+``{"detail": ...}``. Routes do not translate errors themselves. Anything else is answered by the gate
+(server/security.py) as a JSON 500 that keeps the connection.
 """
 
 from __future__ import annotations
@@ -11,7 +13,9 @@ from __future__ import annotations
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
+
+RETRY_AFTER_S = 5
 
 
 class Conflict(Exception):
@@ -20,6 +24,24 @@ class Conflict(Exception):
 
 class NotFound(Exception):
     """An id that does not exist (HTTP 404)."""
+
+
+class Unavailable(Exception):
+    """The request cannot be done now but can be retried (HTTP 503 with Retry-After)."""
+
+
+def database_problem(err: OperationalError) -> str:
+    """What a refused database write means, in words (locked, full, read-only)."""
+    text = str(getattr(err, "orig", err)).splitlines()[0].lower()
+    if "locked" in text or "busy" in text:
+        why = "the database is locked by another program"
+    elif "full" in text or "no space" in text:
+        why = "the data disk is full"
+    elif "readonly" in text or "read-only" in text:
+        why = "the database file is read-only"
+    else:
+        why = f"the database did not answer ({text})"
+    return why
 
 
 def _field(loc) -> str:
@@ -39,6 +61,15 @@ async def _conflict(_request: Request, exc: Conflict) -> JSONResponse:
     return JSONResponse({"detail": str(exc)}, status_code=409)
 
 
+async def _unavailable(_request: Request, exc: Unavailable) -> JSONResponse:
+    return JSONResponse({"detail": str(exc)}, status_code=503, headers={"Retry-After": str(RETRY_AFTER_S)})
+
+
+async def _database_error(_request: Request, exc: OperationalError) -> JSONResponse:
+    detail = f"{database_problem(exc)}; nothing was changed by this request: retry it in a few seconds"
+    return JSONResponse({"detail": detail}, status_code=503, headers={"Retry-After": str(RETRY_AFTER_S)})
+
+
 async def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
     errors = [{"field": _field(e.get("loc", ())), "reason": _reason(e.get("msg", "invalid"))} for e in exc.errors()]
     detail = "; ".join(f"{e['field']}: {e['reason']}" for e in errors)
@@ -54,3 +85,5 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(Conflict, _conflict)
     app.add_exception_handler(RequestValidationError, _validation_error)
     app.add_exception_handler(IntegrityError, _integrity_error)
+    app.add_exception_handler(Unavailable, _unavailable)
+    app.add_exception_handler(OperationalError, _database_error)

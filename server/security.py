@@ -39,10 +39,6 @@ WS_TOKEN_PREFIX = "bearer."
 WS_SUBPROTOCOL = "tankside"
 
 
-class BodyTooLarge(Exception):
-    pass
-
-
 def _header(scope, name: bytes) -> str | None:
     for k, v in scope.get("headers", ()):
         if k == name:
@@ -197,30 +193,40 @@ class RequestGuard:
 
     async def _call(self, scope, receive, send, changing: bool) -> None:
         started = False
+        too_large = False
         limit = self.max_body_bytes
         received = 0
 
         async def bounded_receive():
-            nonlocal received
+            # a body that grows past the limit (chunked): answer 413 at once; the app sees the client leave
+            nonlocal received, too_large, started
+            if too_large:
+                return {"type": "http.disconnect"}
             msg = await receive()
             if msg["type"] == "http.request" and changing:
                 received += len(msg.get("body", b""))
                 if received > limit:
-                    raise BodyTooLarge()
+                    too_large = True
+                    if not started:
+                        started = True
+                        await self._refuse(scope, send, 413, f"the request body has more than {limit} bytes; "
+                                           f"at most {limit} are accepted")
+                    return {"type": "http.disconnect"}
             return msg
 
         async def tracking_send(message):
             nonlocal started
+            if too_large:
+                return  # the 413 has been sent
             if message["type"] == "http.response.start":
                 started = True
             await send(message)
 
         try:
             await self.app(scope, bounded_receive, tracking_send)
-        except BodyTooLarge:
-            if not started:
-                await self._refuse(scope, send, 413, f"the request body has more than {limit} bytes")
         except Exception as err:  # noqa: BLE001 - answer in JSON and keep the connection
+            if too_large:
+                return
             log.exception("%s %s failed", scope.get("method"), scope.get("path"))
             if not started:
                 await self._refuse(scope, send, 500, f"internal error ({type(err).__name__}); nothing was "

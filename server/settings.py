@@ -55,6 +55,17 @@ class Settings(BaseSettings):
     tank: str = "sim"
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated trials run this many times real time")
     token: str | None = Field(None, description="bearer token required by every changing request")
+    # -- access (server/security.py, server/access.py) --
+    token_file: Path | None = Field(None, description="file holding the token (kept out of `ps`), instead of token")
+    reads_need_token: bool | None = Field(None, description="reads, tracks and the live stream need the token "
+                                          "too; default: yes beyond loopback")
+    allowed_hosts: str = Field("", max_length=2000, description="host names besides IP addresses and localhost "
+                               "the service answers to, comma-separated")
+    allowed_origins: str = Field("", max_length=2000, description="web origins besides the service's own that may "
+                                 "change data, comma-separated (e.g. https://lab.example)")
+    max_body_bytes: int = Field(64 * 1024, ge=1024, le=64 * 1024 * 1024, description="largest request body accepted")
+    db_timeout_s: float = Field(10.0, gt=0, le=600, description="a request waits this long for a locked database "
+                                "before it is answered 503")
     config_path: Path | None = Field(None, validation_alias=_env("config_path", "TANKSIDE_CONFIG"),
                                      description="controller configuration TOML (documented defaults if None)")
     web_dir: Path | None = Field(None, validation_alias=_env("web_dir", "TANKSIDE_WEB"),
@@ -91,16 +102,44 @@ class Settings(BaseSettings):
             return packaged
         return Path(__file__).resolve().parents[1] / "web"
 
+    @property
+    def loopback(self) -> bool:
+        return self.host in LOOPBACK_HOSTS
+
+    @property
+    def token_for_reads(self) -> bool:
+        """Reads, track files and the live stream need the token (default: beyond loopback)."""
+        return (not self.loopback) if self.reads_need_token is None else self.reads_need_token
+
+    def service_token(self) -> str | None:
+        """``token``, else the first line of ``token_file`` (raises SettingsError naming the file)."""
+        if self.token is not None or self.token_file is None:
+            return self.token
+        try:
+            lines = Path(self.token_file).read_text().splitlines()
+        except (OSError, UnicodeDecodeError) as err:
+            raise SettingsError(f"cannot read the token file {self.token_file}: "
+                                f"{getattr(err, 'strerror', None) or err}") from None
+        token = lines[0].strip() if lines else ""
+        if not token:
+            raise SettingsError(f"the token file {self.token_file} is empty")
+        return token
+
+    @staticmethod
+    def split_list(text: str) -> tuple[str, ...]:
+        return tuple(p.strip() for p in text.split(",") if p.strip())
+
     def check(self) -> Settings:
         """Refuse settings that are unsafe or unusable (raises SettingsError with one line)."""
         if self.tank not in TANKS:
             raise SettingsError(f"tank {self.tank!r} is not available; choose one of {', '.join(TANKS)}")
-        if self.host not in LOOPBACK_HOSTS and not self.token:
+        token = self.service_token()
+        if not self.loopback and not token:
             raise SettingsError(
                 f"refusing to listen on {self.host}: another address than 127.0.0.1 needs a token "
-                "(--token T or TANKSIDE_TOKEN); changing requests then need 'Authorization: Bearer T'"
+                "(TANKSIDE_TOKEN, --token-file FILE or --token T); requests then need 'Authorization: Bearer T'"
             )
-        if self.token is not None and len(self.token) < 8:
+        if token is not None and len(token) < 8:
             raise SettingsError("the token must have at least 8 characters")
         if self.config_path is not None and not Path(self.config_path).is_file():
             raise SettingsError(f"configuration file not found: {self.config_path}")

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from concurrent.futures import ThreadPoolExecutor
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,7 +45,8 @@ from controller.messages import (
 )
 from controller.record import Event as LogEvent
 from server.db import data_version
-from server.errors import Conflict, NotFound
+from server.durable import DurableWriter
+from server.errors import Conflict, NotFound, Unavailable
 from server.experiment_results import with_trial_values
 from server.live import TelemetryHub
 from server.models import Experiment, Fish, Trial, TrialEvent, utcnow
@@ -59,6 +60,8 @@ from server.worker import RealTank, TrialJob
 log = logging.getLogger("tankside.tank")
 
 WAIT_FOR_END_S = 30.0  # a stop/abort request waits this long for the trial to be stored
+WAIT_WHILE_REFUSED_S = 3.0  # ... but only this long once the database refuses to store its end
+WAIT_FOR_ABORT_S = 10.0  # a worker that has not ended this long after an abort is killed
 TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may still be closing its track
 
 
@@ -79,10 +82,20 @@ class ActiveTrial:
     pending_prompts: list[Prompt] = field(default_factory=list)
     t_s: float = 0.0
     step_durations_s: list[float] = field(default_factory=list)
-    finished: threading.Event = field(default_factory=threading.Event)
+    # the worker's Finish once it has ended; the end is then stored by the durable writer (retried)
+    ended: Finish | None = None
+    worker_done: threading.Event = field(default_factory=threading.Event)
+    abort_requested: bool = False  # an abort that came after the worker had ended: stored as aborted
+    store_refused: str | None = None  # why the database refused the end so far (None: not refused)
+    finished: threading.Event = field(default_factory=threading.Event)  # the end is stored
 
     def command(self, cmd) -> None:
         self.process.command(cmd)
+
+    @property
+    def end_pending(self) -> bool:
+        """The worker has ended but its end is not stored yet (the database refused it so far)."""
+        return self.ended is not None and not self.finished.is_set()
 
 
 class TankService:
@@ -106,7 +119,8 @@ class TankService:
         self._live_trial: tuple | None = None  # ((trial id, data version), trial dict)
         self.last_steps: list[float] = []  # compute time of each control step of the last trial (s)
         self._lock = threading.Lock()
-        self._db = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tankside-db")
+        # events, trial ends (and the audit log, server/audit.py): in order, retried until stored
+        self.writer = DurableWriter("tankside-db")
         # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
         self._min_publish_s = 0.9 / settings.telemetry_hz
         start_fork_server_in_background()
@@ -250,10 +264,35 @@ class TankService:
                     raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
                                    f"{'aborted' if abort else 'stopped'}")
             if abort:
+                active.abort_requested = True  # also if the worker has ended already: stored as aborted
                 active.command(Abort("aborted by the experimenter"))
             else:
                 active.command(Stop("stopped by the experimenter"))
-        active.finished.wait(WAIT_FOR_END_S)
+        if abort and not active.worker_done.wait(WAIT_FOR_ABORT_S):
+            log.warning("the worker of trial %d did not end after the abort; killing it", trial_id)
+            active.process.kill()  # its reader then stores the end from the track (abort always works)
+        self._wait_for_end(active)
+
+    def _wait_for_end(self, a: ActiveTrial) -> None:
+        """Wait until the trial's end is stored; 503 (retryable) if the database keeps refusing it."""
+        deadline = time.monotonic() + WAIT_FOR_END_S
+        refused_at = None
+        while not a.finished.wait(0.1):
+            now = time.monotonic()
+            if a.store_refused is not None:
+                refused_at = refused_at or now
+                if now - refused_at >= WAIT_WHILE_REFUSED_S:
+                    break
+            if now >= deadline:
+                break
+        if a.finished.is_set():
+            return
+        if a.ended is not None:
+            raise Unavailable(
+                f"trial {a.trial_id} has ended, but {a.store_refused or 'the database has not answered yet'}: "
+                "its end is kept and stored as soon as the database answers (GET the trial to see it; "
+                "an abort still works meanwhile)")
+        raise Unavailable(f"trial {a.trial_id} has not ended within {WAIT_FOR_END_S:.0f} s; retry the request")
 
     def acknowledge(self, trial_id: int, kind: str) -> None:
         active = self.active
@@ -296,7 +335,7 @@ class TankService:
                 case Event():
                     if msg.type == "ack":
                         a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt]
-                    self._db.submit(self._store_event, trial_id, msg)
+                    self.writer.submit(self._store_event, trial_id, msg, what=f"an event of trial {trial_id}")
                     to_loop(hub.publish_event, trial_id, msg)
                 case Prompt():
                     a.pending_prompts = [*a.pending_prompts, msg]
@@ -305,49 +344,75 @@ class TankService:
                     a.step_durations_s.extend(msg.durations_s)
                 case Finish():
                     finish = msg
-        self._db.submit(self._finish, a, finish)
+        end = self._end_of(a, finish)
+        a.ended = finish
+        a.worker_done.set()
 
-    # -- the database writer thread --------------------------------------------------------------------
-    def _store_event(self, trial_id: int, ev: Event) -> None:
-        try:
-            with Session(self.engine) as s:
-                s.add(TrialEvent(trial_id=trial_id, t_s=ev.t_s, type=ev.type, text=ev.text[:2000]))
-                s.commit()
-        except Exception:
-            log.exception("could not store an event of trial %d", trial_id)
+        def refused(err) -> None:
+            from sqlalchemy.exc import OperationalError
 
-    def _finish(self, a: ActiveTrial, finish: Finish) -> None:
+            from server.errors import database_problem
+
+            a.store_refused = database_problem(err) if isinstance(err, OperationalError) else str(err)
+
+        self.writer.submit(self._finish, a, end, what=f"the end of trial {trial_id}", on_retry=refused)
+
+    def _end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
+        """(status, reason, summary, the track's events) of an ended worker, before anything is stored."""
         summary, status, reason = finish.summary, str(finish.reason), finish.detail
+        if finish.reason == EndReason.FAILED:
+            last = (finish.error or "unknown error").strip().splitlines()[-1]
+            status, reason = "interrupted", f"the controller failed: {last}"
+        elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
+            status, reason = "interrupted", "interrupted: the service was shut down during the trial"
+        events: list[LogEvent] = []
+        if status == "interrupted" and summary is None:
+            analysed, events, problem = analyse_track(a.track_path, a.cfg)
+            summary = summary if summary is not None else analysed
+            if problem:
+                reason = f"{reason}; {problem}"
+        else:
+            events = self._track_events(a.track_path)
+        return status, reason, summary, events
+
+    @staticmethod
+    def _track_events(path: Path) -> list[LogEvent]:
+        """The events the track file recorded (to fill in any the database missed)."""
+        from controller.tracks import TrackError, read_track
+
         try:
-            if finish.reason == EndReason.FAILED:
-                last = (finish.error or "unknown error").strip().splitlines()[-1]
-                status, reason = "interrupted", f"the controller failed: {last}"
-            elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
-                status, reason = "interrupted", "interrupted: the service was shut down during the trial"
-            if status == "interrupted" and summary is None:
-                summary, _, problem = analyse_track(a.track_path, a.cfg)
-                if problem:
-                    reason = f"{reason}; {problem}"
-            with Session(self.engine) as s:
-                trial = s.get(Trial, a.trial_id)
+            return list(read_track(path).events)
+        except (TrackError, OSError):
+            return []
+
+    # -- the database writer thread (server/durable.py: retried while the database refuses) ---------------
+    def _store_event(self, trial_id: int, ev: Event) -> None:
+        with Session(self.engine) as s:
+            s.add(TrialEvent(trial_id=trial_id, t_s=ev.t_s, type=ev.type, text=ev.text[:2000]))
+            s.commit()
+
+    def _finish(self, a: ActiveTrial, end: tuple[str, str, dict | None, list[LogEvent]]) -> None:
+        """Store the trial's end with the events the database lacks; raises while the database refuses
+        (the writer retries). An abort that arrived meanwhile makes it aborted."""
+        status, reason, summary, events = end
+        if a.abort_requested and status in ("completed", "stopped"):
+            status, reason = "aborted", "aborted by the experimenter"
+        with Session(self.engine) as s:
+            trial = s.get(Trial, a.trial_id)
+            if trial.status == "running":  # (not if stored already by an earlier attempt)
                 trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = (reason or status)[:500]
                 trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
                 s.add(trial)
-                s.commit()
-                s.refresh(trial)
-                with self._lock:
-                    if self.active is a:
-                        self.active = None
-                self._publish_trial(s, trial)
-        except Exception:
-            log.exception("could not store the end of trial %d", a.trial_id)
+                self._merge_events(s, trial.id, events)
+            s.commit()
+            s.refresh(trial)
             with self._lock:
                 if self.active is a:
                     self.active = None
-        finally:
             a.finished.set()
+            self._publish_trial(s, trial)
 
     # -- the live state ----------------------------------------------------------------------------------
     def live_state(self) -> dict:
@@ -370,7 +435,8 @@ class TankService:
         return {
             "tank": self.settings.tank,
             "sim_speed": self.speed,
-            "running": active is not None,
+            "running": active is not None and active.ended is None,
+            "end_pending": active is not None and active.end_pending,  # ended; its end not stored yet
             "trial": trial,
             "stage": last["stage"] if last else None,
             "last": last,
@@ -396,7 +462,9 @@ class TankService:
         if active is not None:
             active.command(Stop("the service was shut down"))
             active.finished.wait(WAIT_FOR_END_S)
-        self._db.shutdown(wait=True)
+        if not self.writer.shutdown(WAIT_FOR_END_S):
+            log.warning("the database did not answer at shutdown: %d writes not stored (a running trial's "
+                        "end is recovered from its track at the next start)", self.writer.pending)
 
 
 __all__ = ["ActiveTrial", "TankService", "trial_config"]

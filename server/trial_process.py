@@ -91,6 +91,17 @@ class TrialProcess:
             except (BrokenPipeError, OSError):
                 pass
 
+    def kill(self) -> None:
+        """SIGKILL the worker (an abort it did not answer); ``messages`` then ends with a FAILED Finish."""
+        try:
+            self._proc.kill()
+        except (OSError, ValueError, AttributeError):
+            pass
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid
+
     def messages(self) -> Iterator[WorkerMessage]:
         """The worker's messages until its Finish (one reader thread). A worker that dies without one
         yields a Finish with reason FAILED naming its exit code."""

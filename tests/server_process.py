@@ -53,7 +53,7 @@ def fast_config(folder: Path, **protocol) -> Path:
 class ServerProcess:
     def __init__(self, data_dir: Path, *, config: Path | None = None, speed: float = DEFAULT_SPEED,
                  tank: str = "sim", token: str | None = None, host: str = "127.0.0.1",
-                 port: int | None = None, extra_args: tuple[str, ...] = ()) -> None:
+                 port: int | None = None, extra_args: tuple[str, ...] = (), env: dict | None = None) -> None:
         self.data_dir = Path(data_dir)
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.config = config
@@ -63,17 +63,23 @@ class ServerProcess:
         self.host = host
         self.port = port or free_port()
         self.extra_args = extra_args
+        self.env = dict(env or {})  # TANKSIDE_* variables for the service (the test's own are not passed)
         self.proc: subprocess.Popen | None = None
         self.log_path = self.data_dir / "server.log"
         self.starts = 0
 
     @property
+    def address(self) -> str:
+        """Where to reach it: its host, or 127.0.0.1 when it listens on every address."""
+        return "127.0.0.1" if self.host in ("0.0.0.0", "::") else self.host
+
+    @property
     def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
+        return f"http://{self.address}:{self.port}"
 
     @property
     def ws_url(self) -> str:
-        return f"ws://127.0.0.1:{self.port}/ws/live"
+        return f"ws://{self.address}:{self.port}/ws/live"
 
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", "server.cli", "serve", "--host", self.host, "--port", str(self.port),
@@ -86,7 +92,7 @@ class ServerProcess:
         return cmd + list(self.extra_args)
 
     def start(self) -> "ServerProcess":
-        env = {k: v for k, v in os.environ.items() if not k.startswith("TANKSIDE_")}
+        env = {k: v for k, v in os.environ.items() if not k.startswith("TANKSIDE_")} | self.env
         self.starts += 1
         log = self.log_path.open("ab")
         self.proc = subprocess.Popen(self.command(), stdout=log, stderr=subprocess.STDOUT, env=env,

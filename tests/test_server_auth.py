@@ -1,5 +1,6 @@
 """Access: loopback by default; another address only with a token, and then every changing request
-needs 'Authorization: Bearer <token>' (reads stay open)."""
+needs 'Authorization: Bearer <token>', and by default reads too (the health check and the API document
+stay open)."""
 
 from __future__ import annotations
 
@@ -34,19 +35,30 @@ def test_another_address_without_a_token_refuses_to_start(tmp_path):
         Settings(host="0.0.0.0", token="short").check()
 
 
-def test_reads_are_open(guarded):
+def test_reads_need_the_token_beyond_loopback(guarded):
     assert httpx.get(guarded.url + "/api/health").json()["auth"] is True
-    assert httpx.get(guarded.url + "/api/fish").status_code == 200
-    assert httpx.get(guarded.url + "/api/live").status_code == 200
+    assert httpx.get(guarded.url + "/api/fish").status_code == 401
+    assert httpx.get(guarded.url + "/api/live").status_code == 401
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    assert httpx.get(guarded.url + "/api/fish", headers=auth).status_code == 200
+    assert httpx.get(guarded.url + "/api/live", headers=auth).status_code == 200
     paths = httpx.get(guarded.url + "/openapi.json").json()["paths"]
     assert {"/api/fish", "/api/experiments/{experiment_id}/trials/batch", "/api/trials/{trial_id}/events",
             "/api/trials/{trial_id}/track", "/api/live", "/api/health"} <= set(paths)
 
 
+def test_reads_can_be_opened_beyond_loopback(tmp_path):
+    with ServerProcess(tmp_path / "data", config=fast_config(tmp_path), host="0.0.0.0", token=TOKEN,
+                       extra_args=("--no-reads-need-token",)) as srv:
+        assert httpx.get(srv.url + "/api/fish").status_code == 200
+        assert httpx.post(srv.url + "/api/fish", json={"tag": "x"}).status_code == 401
+
+
 @pytest.mark.parametrize("header", [None, "Bearer wrong-token-xyz", TOKEN, f"Basic {TOKEN}"])
 def test_changes_need_the_token(guarded, header):
     headers = {"Authorization": header} if header else {}
-    before = httpx.get(guarded.url + "/api/fish").json()
+    read = {"Authorization": f"Bearer {TOKEN}"}
+    before = httpx.get(guarded.url + "/api/fish", headers=read).json()
     for method, path, body in (("POST", "/api/fish", {"tag": "intruder"}),
                                ("POST", "/api/experiments", {"name": "x", "control_mode": "fixed"}),
                                ("PATCH", "/api/fish/1", {"notes": "x"}),
@@ -55,7 +67,7 @@ def test_changes_need_the_token(guarded, header):
         r = httpx.request(method, guarded.url + path, json=body, headers=headers)
         assert r.status_code == 401, (method, path)
         assert "Authorization: Bearer" in r.json()["detail"]
-    assert httpx.get(guarded.url + "/api/fish").json() == before  # refused requests changed nothing
+    assert httpx.get(guarded.url + "/api/fish", headers=read).json() == before  # refused requests changed nothing
 
 
 def test_with_the_token_everything_works(guarded):

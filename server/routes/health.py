@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Request
 from sqlalchemy import text
 
 from controller import __version__
@@ -12,7 +12,7 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/api/health")
-async def health(session: SessionDep, settings: SettingsDep, tank: TankDep):
+async def health(request: Request, session: SessionDep, settings: SettingsDep, tank: TankDep):
     try:
         revision = session.exec(text("SELECT version_num FROM alembic_version")).scalar()
     except Exception as err:  # noqa: BLE001
@@ -25,7 +25,8 @@ async def health(session: SessionDep, settings: SettingsDep, tank: TankDep):
         "tank": settings.tank,
         "sim_speed": settings.sim_speed,
         "running_trial_id": active.trial_id if active is not None else None,
-        "auth": settings.token is not None,
+        "auth": request.app.state.tokens.enabled,  # changes need a token (server/security.py)
+        "reads_need_token": settings.token_for_reads,
     }
 
 

@@ -55,7 +55,8 @@ async def live_state(tank: TankDep):
 async def live_stream(ws: WebSocket):
     """Each client gets its own bounded queue (drop-oldest): a stalled client only loses its own
     messages. The connection is read only to notice the client leaving."""
-    await ws.accept()
+    # a browser sends its token as the sub-protocol "bearer.<token>" next to "tankside" (server/security.py)
+    await ws.accept(subprotocol="tankside" if "tankside" in ws.scope.get("subprotocols", ()) else None)
     app = ws.app
     hub, tank = app.state.hub, app.state.tank
     client = hub.connect()  # before the snapshot, so that nothing between the two is missed
