@@ -1,6 +1,6 @@
 // The live connection: WebSocket /ws/live with reconnect and back-off, catch-up from GET /api/live,
 // and the running trial's state (latest telemetry, whole-trial series, trails, prompts).
-import { get, meta } from "./api.js";
+import { get, getToken, meta } from "./api.js";
 
 // The series keep each phase as its index in the service's list of phases (GET /api/meta).
 const phaseCode = (name) => Math.max(0, meta.phases.indexOf(name));
@@ -203,7 +203,10 @@ export class LiveConnection {
     this._setConnection(this.attempt ? "reconnecting" : "connecting");
     let ws;
     try {
-      ws = new WebSocket(`${scheme}://${location.host}/ws/live`);
+      // a browser cannot set headers on a WebSocket: the token goes as the sub-protocol "bearer.<token>"
+      const token = getToken();
+      const url = `${scheme}://${location.host}/ws/live`;
+      ws = token ? new WebSocket(url, ["tankside", `bearer.${token}`]) : new WebSocket(url);
     } catch {
       this._scheduleRetry();
       return;
