@@ -1,17 +1,19 @@
-"""Benchmark: in-silico trials per second, the sweep of `tankside insilico` today against the way it ran before
+"""Benchmark: in-silico trials per second, `tankside insilico` today against the way it ran before
 (issue 11: 1000 ten-minute trials in under 60 s on 2 cores).
 
-Both run the same alternating competent / fixed trials of the protocol's full timeline (acclimatisation,
-emergence from the start box, a 600 s trial) on the same number of processes, in the same run:
+All run alternating competent / fixed trials of the protocol's full timeline (acclimatisation, emergence
+from the start box, a 600 s trial) on the same number of processes, in the same run:
 
-- baseline, the former `insilico`: a ProcessPoolExecutor, one task per trial, every trial writes its track
-  file (to a temporary folder) and its summary is read back from the file;
-- sweep: controller.sweeps on a Dask LocalCluster, chunks of trials, summaries from memory (no file).
+- baseline, the former `insilico`: a ProcessPoolExecutor, one task per trial, every trial stepped by
+  TrialRun in Python, writing its track file (to a temporary folder), its summary read back from the file;
+- python sweep: controller.sweeps on a Dask LocalCluster, TrialRun in Python, summaries from memory;
+- compiled sweep (today's default): the same sweep with the trials in the numba kernel
+  (controller.sim.compiled_trial), on ``--fast-trials`` trials (default 1000).
 
-The summaries of both are checked to be equal, then trials/s, the ratio and the time 1000 trials would
-take are printed, with a breakdown of one trial on one core (stepping the timeline, the summary).
+The summaries of the three are checked to be equal on the common trials; trials/s, the ratios and the
+time 1000 trials take are printed (the baseline's extrapolated from its --trials).
 
-    .venv/bin/python benchmarks/bench_insilico.py [--trials 40] [--workers 2]
+    .venv/bin/python benchmarks/bench_insilico.py [--trials 20] [--fast-trials 1000] [--workers 2]
 """
 
 from __future__ import annotations
@@ -47,11 +49,12 @@ def baseline(cfg, specs, workers: int) -> tuple[float, list[dict]]:
     return time.perf_counter() - t0, out
 
 
-def sweep(cfg, specs, workers: int) -> tuple[float, float, list[dict]]:
+def sweep(cfg, specs, workers: int, engine: str) -> tuple[float, float, list[dict]]:
+    """(total s, of which cluster start-up s, summaries)."""
     t0 = time.perf_counter()
     with sweep_client(workers=workers) as client:
         t1 = time.perf_counter()
-        out = run_trials(cfg, specs, client=client)
+        out = run_trials(cfg, specs, client=client, engine=engine)
     return time.perf_counter() - t0, t1 - t0, out
 
 
@@ -71,28 +74,37 @@ def one_trial_breakdown(cfg, seed: int) -> tuple[int, float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--trials", type=int, default=40)
+    ap.add_argument("--trials", type=int, default=20, help="trials of the baseline and the python sweep")
+    ap.add_argument("--fast-trials", type=int, default=1000, help="trials of the compiled sweep")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     args = ap.parse_args()
     cfg = load_config()
+    t0 = time.perf_counter()
+    run_trials(cfg, plan_trials("fixed", 2, 0, None), engine="compiled")  # compile or load numba's cache
+    warm = time.perf_counter() - t0
     specs = plan_trials("fixed", args.trials, 1000, None)
-    print(f"{args.trials} trials (competent / fixed alternating, {cfg.protocol.trial_duration_s:.0f} s trial "
-          f"after acclimatisation and emergence), {args.workers} processes, {os.cpu_count()} cores")
+    fast_specs = plan_trials("fixed", max(args.fast_trials, args.trials), 1000, None)
+    print(f"competent / fixed alternating, {cfg.protocol.trial_duration_s:.0f} s trials after acclimatisation "
+          f"and emergence, {args.workers} processes, {os.cpu_count()} cores (numba compile or cache load "
+          f"{warm:.1f} s, before timing)")
     tb, base = baseline(cfg, specs, args.workers)
-    ts, startup, fast = sweep(cfg, specs, args.workers)
-    strip = lambda rows: [{k: v for k, v in r.items()} for r in rows]  # noqa: E731
-    same = strip(base) == strip(fast)
-    print(f"baseline (former insilico)  : {tb:7.2f} s   {args.trials / tb:6.2f} trials/s   "
-          f"1000 trials ~ {1000 * tb / args.trials:6.0f} s")
-    print(f"sweep (Dask, from memory)   : {ts:7.2f} s   {args.trials / ts:6.2f} trials/s   "
-          f"1000 trials ~ {1000 * (ts - startup) / args.trials + startup:6.0f} s   (cluster start {startup:.1f} s)")
-    print(f"speed-up sweep / baseline   : {tb / ts:7.2f} x   summaries equal: {same}")
+    tp, start_p, py = sweep(cfg, specs, args.workers, "python")
+    tc, start_c, fast = sweep(cfg, fast_specs, args.workers, "compiled")
+    n, nf = args.trials, len(fast_specs)
+    same = base == py == fast[:n]
+    rows = [("baseline (former insilico)", n, tb, 0.0), ("python sweep, from memory", n, tp, start_p),
+            ("compiled sweep (default)", nf, tc, start_c)]
+    for name, k, t, start in rows:
+        per_1000 = 1000 * (t - start) / k + start
+        print(f"{name:<28}: {k:5d} trials {t:8.2f} s  {k / t:8.2f} trials/s   1000 trials: {per_1000:7.1f} s"
+              + (f"  (cluster start {start:.1f} s)" if start else ""))
+    print(f"speed-up compiled / baseline: {(nf / tc) / (n / tb):7.1f} x   compiled / python sweep: "
+          f"{(nf / tc) / (n / tp):6.1f} x   summaries equal on the first {n}: {same}")
     steps, t_steps, t_sum = one_trial_breakdown(cfg, 7)
-    print(f"one trial on one core       : {steps} steps {t_steps:.3f} s ({t_steps / steps * 1e6:.1f} us/step), "
+    print(f"one trial in Python, one core: {steps} steps {t_steps:.3f} s ({t_steps / steps * 1e6:.1f} us/step), "
           f"summary from memory {t_sum * 1e3:.1f} ms")
-    need = 60.0 * args.workers / 1000
-    print(f"target 1000 trials < 60 s   : needs <= {need:.3f} s per trial per core; today "
-          f"{t_steps + t_sum:.3f} s ({(t_steps + t_sum) / need:.1f} x too slow)")
+    print(f"target: 1000 trials in under 60 s on {args.workers} processes; compiled: "
+          f"{1000 * (tc - start_c) / nf + start_c:.1f} s")
 
 
 if __name__ == "__main__":

@@ -39,24 +39,49 @@ def plan_trials(control: str, n_trials: int, seed: int, out_dir: str | Path | No
     return specs
 
 
-def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False) -> dict:
+ENGINES = ("auto", "compiled", "python")
+
+
+def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False, engine: str = "auto") -> dict:
     """One simulated trial of ``spec`` (its fish is the population's seed ``spec.seed``); its summary
     with ``trial_index`` and ``seed``. A track file only when ``spec.track_path`` is set.
 
-    ``series``: return ``{"summary": ..., "series": ...}`` instead, with the trial's figure arrays
-    (controller.analysis.series.trial_series: carefulness counts, episodes, ...) for the results object."""
-    run = simulated_trial(cfg, spec.mode, spec.seed, spec.track_path, in_memory=spec.track_path is None)
-    try:
-        summary = run_unpaced(run)
-        arrays = None
+    ``engine``: "compiled" runs the trial in the numba kernel (controller.sim.compiled_trial: the same
+    summary, about 20 times faster), "python" steps TrialRun, "auto" compiles when no track file is
+    wanted and numba is there.
+    ``series``: return ``{"summary", "series", "body_size_mm"}`` instead, with the trial's figure arrays
+    (controller.analysis.series.trial_series) for the results object."""
+    from controller.sim import compiled_trial
+
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    use_compiled = engine != "python" and compiled_trial.can_compile(spec.track_path, spec.mode)
+    if engine == "compiled" and not use_compiled:
+        raise ValueError("the compiled engine needs numba and no track file")
+    if use_compiled:
+        run = simulated_trial(cfg, spec.mode, spec.seed, None, in_memory=True)
+        rec = compiled_trial.run_compiled(run)
+        run.world.close()
+        track = compiled_trial.compiled_track(run, rec)
+        from controller.analysis.summary import summarise
+
+        summary = summarise(track, cfg)
+    else:
+        run = simulated_trial(cfg, spec.mode, spec.seed, spec.track_path, in_memory=spec.track_path is None)
+        try:
+            summary = run_unpaced(run)
+        finally:
+            run.cleanup()
+        track = None
         if series and summary is not None:
-            from controller.analysis.series import trial_series
             from controller.tracks import read_track
 
             track = run.writer.track() if spec.track_path is None else read_track(spec.track_path)
-            arrays = trial_series(track, cfg, summary)
-    finally:
-        run.cleanup()
+    arrays = None
+    if series and summary is not None:
+        from controller.analysis.series import trial_series
+
+        arrays = trial_series(track, cfg, summary)
     summary = summary or {}
     summary["trial_index"] = spec.index
     summary["seed"] = spec.seed
@@ -68,25 +93,27 @@ def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False) -> 
 
 
 def run_trial_chunk(shared: dict, specs: list[TrialSpec]) -> list[dict]:
-    """A chunk of trials on one worker: ``shared`` = {"config": config_to_dict(cfg), "series": bool}."""
+    """A chunk of trials on one worker: ``shared`` = {"config": config_to_dict(cfg), "series": bool,
+    "engine": str}."""
     cfg = config_from_dict(shared["config"])
     with_series = bool(shared.get("series", False))
-    return [run_trial(cfg, s, series=with_series) for s in specs]
+    engine = shared.get("engine", "auto")
+    return [run_trial(cfg, s, series=with_series, engine=engine) for s in specs]
 
 
 def run_trials(cfg: TanksideConfig, specs: list[TrialSpec], *, client=None, chunk: int | None = None,
-               progress: bool = False, series: bool = False, on_chunk=None) -> list[dict]:
+               progress: bool = False, series: bool = False, on_chunk=None, engine: str = "auto") -> list[dict]:
     """The summaries of ``specs`` in order (``series``: summary and series records, see run_trial),
     run on ``client`` (a Dask client; None: here)."""
     from controller.sweeps import run_sweep
 
-    shared = {"config": config_to_dict(cfg), "series": series}
+    shared = {"config": config_to_dict(cfg), "series": series, "engine": engine}
     return run_sweep(client, run_trial_chunk, shared, specs, chunk=chunk, progress=progress, on_chunk=on_chunk)
 
 
 def run_experiment(cfg: TanksideConfig, control: str, n_trials: int, *, seed: int = 0,
                    workers: int | None = None, out_dir: str | Path | None = None, scheduler: str | None = None,
-                   chunk: int | None = None, progress: bool = False, client=None) -> dict:
+                   chunk: int | None = None, progress: bool = False, client=None, engine: str = "auto") -> dict:
     """Run the trials and compare the treatments. Returns {"control", "trials": [...], "comparison": {...}}.
 
     Runs on ``client`` if given, else on a Dask cluster opened here (controller.sweeps.sweep_client:
@@ -97,11 +124,11 @@ def run_experiment(cfg: TanksideConfig, control: str, n_trials: int, *, seed: in
         Path(out_dir).mkdir(parents=True, exist_ok=True)
     specs = plan_trials(control, n_trials, seed, out_dir)
     if client is not None:
-        summaries = run_trials(cfg, specs, client=client, chunk=chunk, progress=progress)
+        summaries = run_trials(cfg, specs, client=client, chunk=chunk, progress=progress, engine=engine)
     else:
         with sweep_client(workers=workers if workers is None else min(workers, len(specs)),
                           scheduler=scheduler) as c:
-            summaries = run_trials(cfg, specs, client=c, chunk=chunk, progress=progress)
+            summaries = run_trials(cfg, specs, client=c, chunk=chunk, progress=progress, engine=engine)
     competent = [s for s in summaries if s.get("mode") == "competent"]
     controls = [s for s in summaries if s.get("mode") == control]
     comparison = compare_treatments(competent, controls) if competent and controls else {}

@@ -11,6 +11,7 @@ without ``--out-dir``). Truth poses are not kept (the summary does not use them)
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -20,6 +21,11 @@ from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
 from controller.tracks import Entity, Track, _jsonable, _software_version
 
 _NAN = float("nan")
+
+
+@functools.cache
+def _version() -> str:
+    return _software_version()  # importlib.metadata: a few ms, once per process
 
 
 def _pose_columns(poses: list) -> tuple[np.ndarray, np.ndarray]:
@@ -49,7 +55,7 @@ class MemoryTrack:
         self._recs: list[StepRecord] = []
         self._events: list[Event] = []
         self._params = {k: _jsonable(v) for k, v in attrs.items() if k != "world_size_cm"}
-        self._params.setdefault("software_version", _software_version())
+        self._params.setdefault("software_version", _version())
         self.summary: dict | None = None
         self._closed = False
 

@@ -65,7 +65,7 @@ def with_reference(cfg: TanksideConfig, distribution: list[float] | None, mean: 
 
 def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int = PAPER_PRETRIALS, seed: int = 0,
               client=None, chunk: int | None = None, progress: bool = False,
-              out_dir: str | Path | None = None) -> dict:
+              out_dir: str | Path | None = None, engine: str = "auto") -> dict:
     """Pre-trials, then the experiment, on ``client`` (a Dask client; None: in this process).
 
     Returns {"experiment", "control", "fish", "pretrials", "seed", "reference": {"source", "mean",
@@ -76,7 +76,8 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
     pre_specs, exp_specs = plan_study(experiment, fish, pretrials, seed, out_dir)
     pre_results = None
     if pre_specs:
-        pre = run_trials(cfg, pre_specs, client=client, chunk=chunk, progress=progress, series=True)
+        pre = run_trials(cfg, pre_specs, client=client, chunk=chunk, progress=progress, series=True,
+                         engine=engine)
         pre_results = experiment_results(trial_records(pre), ["competent"], kind="pretrial")
     dist = pre_results.get("reference_distribution") if pre_results else None
     mean = pre_results.get("reference_mean") if pre_results else None
@@ -84,7 +85,8 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
     c = exp_cfg.carefulness
     reference = {"source": "pretrials" if dist is not None else "configuration",
                  "mean": float(c.fixed_value), "distribution": [float(w) for w in c.reference_distribution]}
-    trials = run_trials(exp_cfg, exp_specs, client=client, chunk=chunk, progress=progress, series=True)
+    trials = run_trials(exp_cfg, exp_specs, client=client, chunk=chunk, progress=progress, series=True,
+                         engine=engine)
     results = experiment_results(trial_records(trials), ["competent", control])
     return {"experiment": experiment, "control": control, "fish": fish, "pretrials": pretrials, "seed": seed,
             "reference": reference, "pretrial_results": pre_results, "results": results}

@@ -46,6 +46,9 @@ def add_sweep_options(p: argparse.ArgumentParser) -> None:
                    help="run on the Dask cluster of this scheduler, e.g. tcp://HOST:8786 (see docs/insilico.md)")
     p.add_argument("--chunk", type=int, metavar="K", help="trials per Dask task (default: automatic)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--engine", default="auto", metavar="E",
+                   help="auto (default): trials without a track file run compiled (numba), the others in "
+                        "Python; compiled; python (docs/insilico.md)")
 
 
 def check_sweep_options(args: argparse.Namespace) -> None:
@@ -53,6 +56,10 @@ def check_sweep_options(args: argparse.Namespace) -> None:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
     if args.chunk is not None and args.chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
+    if args.engine not in ("auto", "compiled", "python"):
+        raise UsageError(f"--engine must be auto, compiled or python, got {args.engine!r}")
+    if args.engine == "compiled" and getattr(args, "out_dir", None):
+        raise UsageError("--engine compiled writes no track files; leave out --out-dir or use --engine auto")
     if args.scheduler is not None and args.workers is not None:
         raise UsageError("--workers sizes the local cluster; with --scheduler the cluster's own workers run")
 

@@ -97,9 +97,10 @@ def test_a_killed_workers_chunk_is_rerun(cluster, tmp_path):
             victim.wait(timeout=10)
             killed.append(first)
 
-    remote = run_trials(cfg, specs, client=cluster["client"], chunk=1, on_chunk=kill_once)
+    # the Python engine: trials slow enough (~0.1 s) that the victim is in the middle of one when killed
+    remote = run_trials(cfg, specs, client=cluster["client"], chunk=1, on_chunk=kill_once, engine="python")
     assert killed and victim.poll() is not None
-    local = run_trials(cfg, specs, client=None)
+    local = run_trials(cfg, specs, client=None, engine="python")
     assert [s["seed"] for s in remote] == list(range(100, 110))
     assert remote == local
 

@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         with sweep_client(args.workers, args.scheduler) as client:
             result = run_experiment(cfg, args.control, args.trials, seed=args.seed, out_dir=args.out_dir,
-                                    chunk=args.chunk, progress=progress, client=client, workers=1)
+                                    chunk=args.chunk, progress=progress, client=client, workers=1,
+                                    engine=args.engine)
     except SweepError as err:
         raise UsageError(str(err)) from None
     if args.json:

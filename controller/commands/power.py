@@ -83,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
     specs = pool_specs(args.control, args.pool, args.seed)
     try:
         with sweep_client(args.workers, args.scheduler) as client:
-            trials = run_trials(cfg, specs, client=client, chunk=args.chunk, progress=progress)
+            trials = run_trials(cfg, specs, client=client, chunk=args.chunk, progress=progress,
+                                engine=args.engine)
     except SweepError as err:
         raise UsageError(str(err)) from None
     competent = [s for s in trials if s.get("mode") == "competent"]

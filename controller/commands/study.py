@@ -64,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         with sweep_client(args.workers, args.scheduler) as client:
             study = run_study(cfg, args.experiment, fish, pretrials=args.pretrials, seed=args.seed, client=client,
-                              chunk=args.chunk, progress=progress, out_dir=args.out_dir)
+                              chunk=args.chunk, progress=progress, out_dir=args.out_dir,
+                              engine=args.engine)
     except SweepError as err:
         raise UsageError(str(err)) from None
     text = format_study(study)

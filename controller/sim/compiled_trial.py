@@ -1,0 +1,207 @@
+"""One whole simulated trial compiled with numba: the fast path of in-silico studies (docs/insilico.md).
+
+The same trial as ``simulated_trial(cfg, mode, seed, None)`` stepped by ``TrialRun`` -- one fish, the robot,
+the start box and the simulated experimenter (docs/method.md §2 timeline), the behaviour of the mode
+(docs/method.md §3-§7), the simulated guppy (docs/method.md §11) -- with the same floating-point operations
+in the same order and the same random numbers: the world, the fish and the behaviour are built by the
+Python classes (traits, start poses, the first draws), their state and parameters are copied into one
+compiled function that runs the timeline to its end, drawing its random numbers from the same numpy
+Generators in the same blocks (numba's Generator methods give numpy's numbers). The per-step record
+(poses, stage, phase, scores, carefulness) comes back as arrays and is summarised by the same
+``summarise`` as a track file; ``tests/test_compiled_trial.py`` checks that the summaries are equal.
+
+What it does not cover (use the per-trial path): several fish, a camera, a real tank, track files.
+
+Every change to the simulated guppy, the robot, the behaviour or the timeline must be made here too; the
+test fails when the two differ.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+MODE_CODES = {"competent": 0, "fixed": 1, "random": 2, "inverse": 3}
+# the parameter and state names copied into the kernel live in controller/sim/compiled_kernel.py, so that
+# numba's on-disk cache (keyed on that file) is renewed whenever they change
+
+_KERNEL = None
+
+
+def kernel():
+    """The compiled trial (numba, compiled at the first call and cached on disk)."""
+    global _KERNEL
+    if _KERNEL is None:
+        from controller.sim import compiled_kernel
+
+        _KERNEL = compiled_kernel
+    return _KERNEL.run_trial
+
+
+def available() -> bool:
+    """Whether numba can be imported (the fast path needs it)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+# parameters that a configuration may not have yet (their neutral value)
+OPTIONAL = {"_follow_match": 0.0}
+
+
+def _state(obj, names) -> np.ndarray:
+    out = np.empty(len(names), dtype=np.float64)
+    for i, n in enumerate(names):
+        v = getattr(obj, n, OPTIONAL[n]) if n in OPTIONAL else getattr(obj, n)
+        out[i] = -1.0 if v is None else float(v)
+    return out
+
+
+def _pid(pid) -> np.ndarray:
+    return np.array([pid.kp, pid.ki, pid.kd, pid.i_limit, pid.integral, pid.prev_error,
+                     1.0 if pid._fresh else 0.0], dtype=np.float64)
+
+
+def _draw_buffers(draws) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    block = int(draws._block)
+    normals = np.asarray(draws._normals, dtype=np.float64) if draws._normals else np.zeros(block)
+    uniforms = np.asarray(draws._uniforms, dtype=np.float64) if draws._uniforms else np.zeros(block)
+    idx = np.array([draws._ni if draws._normals else block, draws._ui if draws._uniforms else block],
+                   dtype=np.int64)
+    if normals.size != block or uniforms.size != block:
+        raise ValueError("draw blocks of another size than the Draws block")
+    return normals, uniforms, idx
+
+
+def compiled_inputs(run) -> tuple:
+    """The kernel's arguments from a freshly built TrialRun of ``simulated_trial`` (one fish, a robot, the
+    start box, the simulated experimenter, not yet stepped): parameters and state copied from its objects."""
+    from controller.behaviour.carefulness import AdaptiveCarefulness, FixedCarefulness, RandomCarefulness
+    from controller.experimenter import SimulatedExperimenter
+    from controller.sim.compiled_kernel import BEHAVIOUR_PARAMS, GUPPY_PARAMS, GUPPY_STATE, ROBOT_PARAMS, ROBOT_STATE
+
+    world = run.world
+    if run.step_index != 0 or world.n_fish != 1 or world.robot is None or not run.plan.use_start_box:
+        raise ValueError("the compiled trial runs one fish with the robot and the start box, from the start")
+    if not isinstance(run.experimenter, SimulatedExperimenter):
+        raise ValueError("the compiled trial needs the simulated experimenter")
+    fish = world.fish[0]
+    robot = world.robot
+    beh = run.behaviour
+    cfg = run.cfg
+    gp = _state(fish, GUPPY_PARAMS)
+    gs = _state(fish, GUPPY_STATE)
+    rp = _state(robot, ROBOT_PARAMS)
+    rs = _state(robot, ROBOT_STATE)
+    pol = beh.policy
+    c = cfg.carefulness
+    m = cfg.metrics
+    p = cfg.protocol
+    tank = run.tank
+    r_core, r_half = world._robot_core
+    values = {
+        "lx": beh._lx, "ly": beh._ly, "mill_cx": beh._mill_cx, "mill_cy": beh._mill_cy, "mill_r": beh._mill_r,
+        "mill_ahead": beh._mill_ahead, "mill_cap": beh._mill_cap, "target_d": beh._target_d,
+        "max_turn": beh._max_turn, "v_max": beh._v_max, "speed_base": beh._speed_base,
+        "speed_norm": beh._speed_norm, "comfort": beh._comfort, "too_close": beh._too_close,
+        "lead_after": beh._lead_after, "wait_within": beh._wait_within, "lose_after": beh._lose_after,
+        "lead_cap": beh._lead_cap, "burst_cm": beh.lead.burst_cm, "burst_done_cm": beh.lead.done_cm,
+        "care_initial": float(c.initial), "care_eta": float(c.eta), "care_base": float(c.baseline),
+        "care_printed": 1.0 if c.form == "printed" else 0.0, "care_sign": -1.0 if beh.mode == "inverse" else 1.0,
+        "fixed_value": float(c.fixed_value), "trial_duration_s": float(p.trial_duration_s),
+        "sc_lo": float(m.clip_low_cm_s), "sc_hi": float(m.clip_high_cm_s), "sc_zone": float(m.interaction_zone_cm),
+        "sc_beta_e": float(m.avoidance_beta), "sc_scale_e": float(m.avoidance_scale),
+        "sc_beta_o": float(m.follow_beta), "sc_scale_o": float(m.follow_scale), "sc_decay_o": float(m.follow_decay),
+        "sc_e0": float(m.avoidance_initial), "sc_o0": float(m.follow_initial),
+        "acclimatisation_s": run._acclimatisation_s, "lid_after_s": run._lid_after_s,
+        "box_after_s": run._box_after_s, "max_emergence_s": run._max_emergence_s,
+        "reaction_s": float(run.experimenter.reaction_s), "body_length_cm": run._body_length_cm,
+        "tank_bcx": tank.box_corner[0], "tank_bcy": tank.box_corner[1], "tank_sx": tank.sx, "tank_sy": tank.sy,
+        "tank_leg": tank.box_leg_cm, "robot_core_r": r_core, "robot_core_half": r_half,
+        "max_push_cm": world._max_push_cm,
+    }
+    bp = np.array([float(values[n]) for n in BEHAVIOUR_PARAMS], dtype=np.float64)
+    expected = {"competent": AdaptiveCarefulness, "inverse": AdaptiveCarefulness, "fixed": FixedCarefulness,
+                "random": RandomCarefulness}[beh.mode]
+    if not isinstance(pol, expected):
+        raise ValueError(f"unexpected carefulness policy {type(pol).__name__} for {beh.mode}")
+    reference = np.asarray(c.reference_distribution, dtype=np.float64)
+    brng = pol._rng if isinstance(pol, RandomCarefulness) else np.random.default_rng(0)
+    corners = np.asarray(beh.lead.corners, dtype=np.float64)
+    normals, uniforms, idx = _draw_buffers(fish._d)
+    dt = cfg.dt_s
+    n_max = int(math.ceil((p.acclimatisation_s + p.experimenter_reaction_s + p.max_emergence_s
+                           + p.trial_duration_s) / dt)) + 10
+    return (MODE_CODES[beh.mode], gp, gs, rp, rs, _pid(robot.heading_pid), _pid(robot.speed_pid), bp, corners,
+            reference, fish._d._rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
+
+
+def run_compiled(run) -> dict:
+    """Run a freshly built TrialRun (see compiled_inputs) to its end in the compiled kernel; returns
+    {"steps", "end": "completed"|"stopped", "fish": (T, 3), "robot": (T, 3), "stage", "phase" (int8),
+    "carefulness", "avoidance_score", "follow_score"}."""
+    from controller.sim.compiled_kernel import END_COMPLETED, END_STOPPED
+
+    args = compiled_inputs(run)
+    n_max = args[15]
+    fish = np.empty((n_max, 3))
+    robot = np.empty((n_max, 3))
+    codes = np.empty((n_max, 2), dtype=np.int8)
+    values = np.empty((n_max, 3))
+    steps, end, _ = kernel()(*args, fish, robot, codes, values)
+    return {"steps": int(steps), "end": {END_COMPLETED: "completed", END_STOPPED: "stopped"}.get(end, "running"),
+            "fish": fish[:steps], "robot": robot[:steps], "stage": codes[:steps, 0].copy(),
+            "phase": codes[:steps, 1].copy(), "carefulness": values[:steps, 0].copy(),
+            "avoidance_score": values[:steps, 1].copy(), "follow_score": values[:steps, 2].copy()}
+
+
+def _poses(xyh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and (cos, sin) orientations as a track file stores them (float32), read back as float64."""
+    pos = xyh[:, :2].astype(np.float32).astype(np.float64)
+    ori = np.stack([np.cos(xyh[:, 2]), np.sin(xyh[:, 2])], axis=1).astype(np.float32).astype(np.float64)
+    return pos, ori
+
+
+def compiled_track(run, rec: dict):
+    """The Track (controller.tracks) of a compiled run: what reading its track file would give for what the
+    summary uses (poses, stage, phase, scores, carefulness, the end event, the parameters)."""
+    import json
+
+    from controller.record import PHASE_NAMES, STAGE_NAMES, Event
+    from controller.tracks import Entity, Track
+
+    dt = run.dt_s
+    fpos, fori = _poses(rec["fish"])
+    rpos, rori = _poses(rec["robot"])
+    n = rec["steps"]
+    t_end = round((n - 1) * dt, 9)
+    events = [Event(t_end, "stage", f"ended ({rec['end']}): compiled trial")] if rec["end"] != "running" else []
+    params = {"mode": run.plan.mode, "seed": run.plan.seed, "use_start_box": True, "world": "simulated",
+              "camera": False, "engine": "compiled"}
+    return Track(
+        path=run.track_path, frequency_hz=float(np.float32(1.0 / dt)),
+        entities={"fish_1": Entity("fish_1", "fish", fpos, fori), "robot_1": Entity("robot_1", "robot", rpos, rori)},
+        tankside={"stage": rec["stage"], "phase": rec["phase"], "carefulness": rec["carefulness"],
+                  "avoidance_score": rec["avoidance_score"], "follow_score": rec["follow_score"]},
+        value_names={"phase": list(PHASE_NAMES), "stage": list(STAGE_NAMES)},
+        events=events, params=json.loads(json.dumps(params)),
+    )
+
+
+def compiled_trial_track(cfg, mode: str, seed: int):
+    """The Track of ``simulated_trial(cfg, mode, seed, None)`` run by the compiled kernel."""
+    from controller.loop import simulated_trial
+
+    run = simulated_trial(cfg, mode, seed, None, in_memory=True)
+    rec = run_compiled(run)
+    run.world.close()
+    return compiled_track(run, rec), rec
+
+
+def can_compile(spec_track_path, mode: str | None) -> bool:
+    """The compiled path applies: no track file wanted, a robot mode, numba importable."""
+    return spec_track_path is None and mode in MODE_CODES and available()

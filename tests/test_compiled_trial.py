@@ -1,0 +1,58 @@
+"""The compiled trial (controller/sim/compiled_trial.py, numba) against TrialRun stepped in Python: the same
+seed gives the same trial, so the summaries and the figure arrays are equal, key for key, in every mode
+and through every branch of the timeline (the lid and the box removed, a fish that never leaves the box)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.config import load_config
+from controller.insilico import TrialSpec, run_trial
+from controller.sim import compiled_trial
+
+pytestmark = pytest.mark.skipif(not compiled_trial.available(), reason="numba is not installed")
+
+
+def _both(cfg, mode, seed):
+    spec = TrialSpec(0, mode, seed, None)
+    return (run_trial(cfg, spec, series=True, engine="compiled"),
+            run_trial(cfg, spec, series=True, engine="python"))
+
+
+@pytest.mark.parametrize("mode, seeds", [("competent", (1, 2, 3)), ("fixed", (4, 5)), ("random", (6, 7, 8)),
+                                         ("inverse", (9, 10))])
+def test_compiled_equals_python(mode, seeds):
+    cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0}})
+    for seed in seeds:
+        fast, slow = _both(cfg, mode, seed)
+        assert fast == slow, (mode, seed, [k for k in slow["summary"] if slow["summary"][k] != fast["summary"].get(k)])
+        assert fast["summary"]["status"] == "completed" and fast["summary"]["approach_count"] >= 1
+
+
+def test_lid_and_box_removed_and_the_printed_form():
+    # prompts early: the lid and then the box come off while the fish is still inside (docs/method.md §2)
+    cfg = load_config(overrides={"protocol": {"trial_duration_s": 60.0, "acclimatisation_s": 2.0,
+                                              "lid_prompt_after_s": 1.0, "box_prompt_after_s": 1.0},
+                                 "carefulness": {"form": "printed"}})
+    for mode, seed in (("competent", 21), ("random", 22), ("inverse", 23)):
+        fast, slow = _both(cfg, mode, seed)
+        assert fast == slow
+
+
+def test_fish_that_never_leaves_is_stopped_the_same():
+    cfg = load_config(overrides={"protocol": {"acclimatisation_s": 2.0, "max_emergence_s": 0.5}})
+    fast, slow = _both(cfg, "fixed", 31)
+    assert fast == slow
+    assert fast["summary"]["status"] == "stopped" and fast["summary"]["left_start_box_s"] is None
+
+
+def test_kernel_hypot_is_pythons():
+    import math
+
+    from controller.sim.compiled_kernel import _hypot
+
+    rng = np.random.default_rng(5)
+    for a, b in zip(rng.normal(0, 30, 2000), rng.normal(0, 30, 2000)):
+        assert _hypot(a, b) == math.hypot(a, b)
+    assert _hypot(3.0, 4.0) == 5.0 and _hypot(0.0, 0.0) == 0.0
