@@ -69,16 +69,20 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
     """Pre-trials, then the experiment, on ``client`` (a Dask client; None: in this process).
 
     Returns {"experiment", "control", "fish", "pretrials", "seed", "reference": {"source", "mean",
-    "distribution"}, "pretrial_results": results object | None, "results": results object}."""
+    "distribution"}, "pretrial_results": results object | None, "results": results object, "records":
+    {"pretrials": [...], "experiment": [...]}} (``records``: the trial records with their figure arrays,
+    for the report; not part of the printed study)."""
     if experiment not in EXPERIMENT_CONTROLS:
         raise ValueError(f"experiment must be one of 1, 2, 3, got {experiment}")
     control = EXPERIMENT_CONTROLS[experiment]
     pre_specs, exp_specs = plan_study(experiment, fish, pretrials, seed, out_dir)
     pre_results = None
+    pre_records: list[dict] = []
     if pre_specs:
         pre = run_trials(cfg, pre_specs, client=client, chunk=chunk, progress=progress, series=True,
                          engine=engine)
-        pre_results = experiment_results(trial_records(pre), ["competent"], kind="pretrial")
+        pre_records = trial_records(pre)
+        pre_results = experiment_results(pre_records, ["competent"], kind="pretrial")
     dist = pre_results.get("reference_distribution") if pre_results else None
     mean = pre_results.get("reference_mean") if pre_results else None
     exp_cfg = with_reference(cfg, dist, mean)
@@ -87,6 +91,8 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
                  "mean": float(c.fixed_value), "distribution": [float(w) for w in c.reference_distribution]}
     trials = run_trials(exp_cfg, exp_specs, client=client, chunk=chunk, progress=progress, series=True,
                          engine=engine)
-    results = experiment_results(trial_records(trials), ["competent", control])
+    records = trial_records(trials)
+    results = experiment_results(records, ["competent", control])
     return {"experiment": experiment, "control": control, "fish": fish, "pretrials": pretrials, "seed": seed,
-            "reference": reference, "pretrial_results": pre_results, "results": results}
+            "reference": reference, "pretrial_results": pre_results, "results": results,
+            "records": {"pretrials": pre_records, "experiment": records}}

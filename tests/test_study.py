@@ -17,7 +17,7 @@ def cfg(tmp_path):
 
 @pytest.mark.parametrize("mode, seed", [("competent", 3), ("random", 4), ("fixed", 11)])
 def test_summary_from_memory_equals_the_track_files(cfg, tmp_path, mode, seed):
-    mem = run_trial(cfg, TrialSpec(0, mode, seed, None), series=True)
+    mem = run_trial(cfg, TrialSpec(0, mode, seed, None), series=True, engine="python")
     disk = run_trial(cfg, TrialSpec(0, mode, seed, str(tmp_path / "t.hdf5")), series=True)
     assert mem == disk
     assert mem["summary"]["approach_count"] >= 1 and sum(mem["series"]["carefulness_counts"]) > 0
@@ -50,3 +50,20 @@ def test_no_pretrials_keeps_the_configured_reference(cfg):
     assert study["reference"]["source"] == "configuration" and study["pretrial_results"] is None
     assert study["reference"]["mean"] == cfg.carefulness.fixed_value
     assert study["results"]["N"] == {"competent": 1, "inverse": 1}
+
+
+def test_study_command_writes_the_experiment_report(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    page = tmp_path / "study.html"
+    out = subprocess.run([sys.executable, "-m", "server.cli", "study", "--experiment", "2", "--fish", "4",
+                          "--pretrials", "2", "--duration", "30", "--workers", "1", "--json", "--report", str(page),
+                          "--config", str(fast_config(tmp_path))], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    study = json.loads(out.stdout)
+    assert "records" not in study and study["control"] == "random"
+    html = page.read_text()
+    assert html.startswith("<!doctype html") or "<html" in html[:200]
+    assert "random" in html and (tmp_path / "trials.csv").exists() and (tmp_path / "follow.svg").exists()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from controller.cli import add_config_option
 from controller.commands import print_json
@@ -35,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="the study's fish are the population's seeds SEED, SEED+1, ...")
     p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: the protocol's)")
     p.add_argument("--out-dir", metavar="DIR", help="keep every trial's track file in DIR")
-    p.add_argument("--report", metavar="FILE", help="also write the results as a report to FILE")
+    p.add_argument("--report", metavar="FILE", help="also write the experiment report (as `tankside report`: "
+                   "FILE.html with the paper's figures, the figures as SVG and trials.csv beside it)")
     p.add_argument("--json", action="store_true", help="print the study as one JSON object")
     add_sweep_options(p)
     add_config_option(p)
@@ -53,6 +55,8 @@ def check(args: argparse.Namespace) -> int:
     if args.duration is not None and not 0 < args.duration <= 24 * 3600:
         raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
     check_sweep_options(args)
+    if args.report:
+        check_report_path(args.report)
     return fish
 
 
@@ -68,9 +72,11 @@ def run(args: argparse.Namespace) -> int:
                               engine=args.engine)
     except SweepError as err:
         raise UsageError(str(err)) from None
+    records = study.pop("records")
     text = format_study(study)
     if args.report:
-        write_report(study, text, args.report)
+        page = write_study_report(study, records["experiment"], args.report)
+        text += f"\nreport: {page}"
     if args.json:
         print_json(study)
     else:
@@ -119,19 +125,25 @@ def format_study(study: dict) -> str:
     return "\n".join(lines)
 
 
-def write_report(study: dict, text: str, path: str) -> None:
-    """The report: an HTML file when it ends in .html (the experiment report's layout where available),
-    else the printed text."""
-    from pathlib import Path
-
+def check_report_path(path: str) -> Path:
     p = Path(path)
-    if p.parent and not p.parent.exists():
+    if p.suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"--report needs an .html file name, got {path!r}")
+    if not p.parent.is_dir():
         raise UsageError(f"--report: the folder {p.parent} does not exist")
-    if p.suffix.lower() in (".html", ".htm"):
-        import html
+    return p
 
-        body = html.escape(text)
-        p.write_text(f"<!doctype html><html><head><meta charset='utf-8'><title>Tankside in-silico study</title>"
-                     f"</head><body><pre>{body}</pre></body></html>\n", encoding="utf-8")
-    else:
-        p.write_text(text + "\n", encoding="utf-8")
+
+def write_study_report(study: dict, records: list[dict], path: str) -> Path:
+    """The experiment's report by `tankside report`'s code (controller.commands.report.write_report):
+    FILE, the figures as SVG and trials.csv in FILE's folder."""
+    from controller.commands.report import write_report
+
+    p = check_report_path(path)
+    title = (f"In-silico study, experiment {study['experiment']}: competent against {study['control']} "
+             f"({study['fish']} fish, seed {study['seed']})")
+    page = write_report(p.parent, title, records, ["competent", study["control"]], study["results"],
+                        study["reference"]["distribution"])
+    if page != p:
+        page.replace(p)
+    return p
