@@ -81,9 +81,17 @@ class FishBase(SQLModel):
     notes: str | None = Field(default=None, max_length=2000)
 
 
+def _not_in_the_future(d: date | None) -> date | None:
+    if d is not None and d > date.today():
+        raise ValueError(f"{d.isoformat()} is in the future; enter the day the fish arrived")
+    return d
+
+
 class FishCreate(FishBase, _Input):
     tag: str = Field(min_length=1, max_length=64)
     sex: Sex | None = None
+
+    _arrived_not_in_the_future = field_validator("arrived_on")(_not_in_the_future)
 
 
 class FishUpdate(_Input):
@@ -92,6 +100,8 @@ class FishUpdate(_Input):
     sex: Sex | None = None
     arrived_on: date | None = None
     notes: str | None = Field(default=None, max_length=2000)
+
+    _arrived_not_in_the_future = field_validator("arrived_on")(_not_in_the_future)
 
 
 class Fish(FishBase, table=True):

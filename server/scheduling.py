@@ -115,7 +115,11 @@ def pick_fish(session: Session, fish_ids: list[int] | None, count: int | None) -
     due = due_fish(session, limit=count)
     if len(due) < (count or 1):
         if not due:
-            raise Conflict("no fish is due: register fish first (POST /api/fish)")
+            registered = session.exec(select(func.count()).select_from(Fish)).one()
+            if not registered:
+                raise Conflict("no fish is registered yet: register the fish first (Fish page)")
+            raise Conflict(f"every registered fish ({registered}) has a trial already: register new fish "
+                           "to queue more")
         raise Conflict(f"only {len(due)} fish are due, asked for {count}")
     return due
 

@@ -284,4 +284,7 @@ def start_viewer(host: str = "127.0.0.1", port: int = 8081, cfg: TanksideConfig 
     import viser  # local: the service starts without loading viser when the viewer is disabled
 
     server = viser.ViserServer(host=host, port=port, label="Tankside: the tank in 3-D", verbose=False)
+    # embedded in the live page: a small control panel that folds away, no logo or share button over the tank
+    server.gui.configure_theme(control_layout="collapsible", control_width="small", show_logo=False,
+                               show_share_button=False)
     return Viewer(server, cfg, rate_hz=rate_hz, trail_s=trail_s, host=host)

@@ -30,6 +30,10 @@ def vocabulary(cfg: TanksideConfig) -> dict:
         "trace_fields": list(TRACE_FIELDS),
         "trace_interval_s": TRACE_INTERVAL_S,
         "geometry": tank_geometry(cfg),
+        # when the timed prompts fall due (s of track time; docs/method.md §2), for the panel's countdown
+        "timeline": {"acclimatisation_s": cfg.protocol.acclimatisation_s,
+                     "lid_prompt_after_s": cfg.protocol.lid_prompt_after_s,
+                     "box_prompt_after_s": cfg.protocol.box_prompt_after_s},
     }
 
 

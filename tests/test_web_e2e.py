@@ -180,6 +180,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     # let it run a little, then stop it
     time.sleep(1.0)
     pg.get_by_role("button", name="Stop").click()
+    pg.get_by_role("alertdialog", name="Confirm stop").get_by_role("button", name="Yes, stop the trial").click()
     # after the end the panel asks for the body size
     size = pg.get_by_label("Standard length (mm)")
     expect(size).to_be_visible()

@@ -25,7 +25,7 @@ const FIELD_NAMES = {
   tag: "Tag", holding_tank: "Holding tank", sex: "Sex", arrived_on: "Arrived on", notes: "Notes",
   standard_length_mm: "Standard length (mm)", name: "Name", control_mode: "Control mode",
   trial_duration_s: "Trial duration (s)", first_mode: "First mode", fish_id: "Fish", count: "Number of trials",
-  fish_ids: "Fish", type: "Event type", text: "Text",
+  fish_ids: "Fish", type: "Event type", text: "Text", session: "Session", archived: "Archived",
 };
 
 /** Turn FastAPI's {"detail": ...} into one readable sentence. */
@@ -117,10 +117,13 @@ export function errorSlot(control) {
     show(err) {
       el.textContent = err instanceof Error ? err.message : String(err);
       el.hidden = false;
+      // "cannot reach the service": cleared by itself when the live connection is back (app.js)
+      if (err instanceof ApiError && err.status === 0) el.dataset.network = "1"; else delete el.dataset.network;
     },
     clear() {
       el.textContent = "";
       el.hidden = true;
+      delete el.dataset.network;
     },
     failed: false,
     async run(fn, busyControl = control) {

@@ -2,7 +2,8 @@
 // notices (the body size request after a trial ends).
 import { h, setChildren } from "./dom.js";
 import { getToken, loadMeta, setToken } from "./api.js";
-import { askBodySize, measurable } from "./bodysize.js";
+import { askBodySize, measurable, askForUnmeasured } from "./bodysize.js";
+import { installPromptBanner } from "./prompts.js";
 import { LiveConnection } from "./live.js";
 import * as livePage from "./pages/live.js";
 import * as queuePage from "./pages/queue.js";
@@ -39,6 +40,7 @@ function route() {
     main.appendChild(h("section", {}, h("h1", { text: "Page not found" }), h("p", {}, "There is no page at this address. ", h("a", { href: "#/live", text: "Go to the live page" }), ".")));
     return;
   }
+  document.body.dataset.page = match.nav === "live" && /^#\/live/.test(hash) ? "live" : match.nav;
   for (const a of document.querySelectorAll("nav a")) {
     if (a.dataset.page === match.nav) a.setAttribute("aria-current", "page"); else a.removeAttribute("aria-current");
   }
@@ -65,6 +67,10 @@ function showConnection({ status, retryAt }) {
     setChildren(connEl, status === "reconnecting" ? "Reconnecting…" : "Connecting…");
   }
   document.body.classList.toggle("offline", status !== "connected");
+  if (status === "connected") {
+    // errors that said "cannot reach the service" are no longer true
+    for (const el of document.querySelectorAll(".error[data-network]")) { el.textContent = ""; el.hidden = true; delete el.dataset.network; }
+  }
 }
 live.on("status", (s) => { if (s.status) showConnection(s); });
 
@@ -86,8 +92,10 @@ if (!location.hash) history.replaceState(null, "", "#/live");
 try {
   await loadMeta(); // the names every page uses (GET /api/meta)
   window.addEventListener("hashchange", route);
+  installPromptBanner(live);
   route();
   live.start();
+  askForUnmeasured(); // e.g. a trial interrupted by a crash of the service: its fish still needs measuring
 } catch (err) {
   setChildren(document.getElementById("main"), h("section", {}, h("h1", { text: "The service does not answer" }),
     h("p", { text: `${err.message} Start it (tankside serve) and reload this page.` })));

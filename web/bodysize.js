@@ -1,7 +1,23 @@
 // After a trial ends the panel asks for the fish's body size (standard length, mm) and stores it
 // with POST /api/fish/{id}/body-sizes. The request sits in the notices bar, visible on every page.
-import { h, setChildren } from "./dom.js";
-import { post, errorSlot, meta } from "./api.js";
+import { h, setChildren, when } from "./dom.js";
+import { get, post, errorSlot, meta } from "./api.js";
+
+/** The one message for a length that is not one (here and on the fish page). */
+export const LENGTH_MESSAGE = "Standard length: enter the length in millimetres between 5 and 80, e.g. 21.5 (a decimal comma works too).";
+
+/** "21,5" or "21.5" -> 21.5; null for anything that is not a length of 5 to 80 mm. */
+export function parseLength(text) {
+  const s = String(text ?? "").trim().replace(/\s+/g, "").replace(",", ".");
+  if (!/^\d+(\.\d*)?$|^\.\d+$/.test(s)) return null;
+  const mm = Number(s);
+  return Number.isFinite(mm) && mm >= 5 && mm <= 80 ? mm : null;
+}
+
+/** A text field for a length in mm (a decimal comma is accepted; type=number would refuse it silently). */
+export function lengthInput(id) {
+  return h("input", { id, type: "text", inputmode: "decimal", autocomplete: "off", size: 6, placeholder: "e.g. 21.5" });
+}
 
 /** A trial whose fish is measured: it has ended (GET /api/meta finished_statuses) and was not aborted. */
 export function measurable(trial) {
@@ -9,11 +25,11 @@ export function measurable(trial) {
 }
 const asked = new Set();
 
-export function askBodySize(trial) {
+export function askBodySize(trial, { focus = true } = {}) {
   if (!trial || trial.fish_id === null || trial.fish_id === undefined) return;
   if (asked.has(trial.id)) { document.getElementById(`bs-${trial.id}`)?.focus(); return; }
   asked.add(trial.id);
-  const input = h("input", { id: `bs-${trial.id}`, type: "number", min: 5, max: 80, step: "any", inputmode: "decimal" });
+  const input = lengthInput(`bs-${trial.id}`);
   const save = h("button", { type: "submit", class: "primary", text: "Save body size" });
   const later = h("button", { type: "button", text: "Later" });
   const err = errorSlot(input);
@@ -27,15 +43,29 @@ export function askBodySize(trial) {
   later.addEventListener("click", () => { asked.delete(trial.id); box.remove(); });
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    const mm = Number(input.value);
-    if (!input.value || !Number.isFinite(mm) || mm < 5 || mm > 80) { err.show("Standard length: enter the length in millimetres between 5 and 80, e.g. 21.5."); input.focus(); return; }
+    const mm = parseLength(input.value);
+    if (mm === null) { err.show(LENGTH_MESSAGE); input.focus(); return; }
     const res = await err.run(() => post(`/api/fish/${trial.fish_id}/body-sizes`, { standard_length_mm: mm }), save);
     if (!err.failed) {
-      setChildren(box, h("p", { class: "ok" }, `Saved: fish `, h("strong", { text: String(trial.fish_tag ?? trial.fish_id) }), ` is ${res?.standard_length_mm ?? mm} mm long. `,
+      setChildren(box, h("p", { class: "ok" }, `Saved: fish `, h("strong", { text: String(trial.fish_tag ?? trial.fish_id) }), ` is ${res?.standard_length_mm ?? mm} mm long (measured ${when(res?.measured_at)}). `,
         h("button", { type: "button", class: "small", onclick: () => box.remove(), text: "Dismiss" })));
     }
   });
   document.getElementById("notices").appendChild(box);
-  input.focus();
+  if (focus) input.focus();
 }
 
+/**
+ * At start: the most recently ended trial, if its fish has not been measured since the trial started
+ * (a trial that ended while no page was open, or one interrupted by a crash of the service), asks again.
+ */
+export async function askForUnmeasured() {
+  try {
+    const trials = await get("/api/trials");
+    const ended = trials.filter((t) => t.ended_at && measurable(t)).sort((a, b) => (a.ended_at < b.ended_at ? 1 : -1));
+    const last = ended[0];
+    if (!last) return;
+    const sizes = await get(`/api/fish/${last.fish_id}/body-sizes`);
+    if (!sizes.some((s) => s.measured_at >= (last.started_at || last.created_at))) askBodySize(last, { focus: false });
+  } catch { /* the service does not answer: the connection badge says so */ }
+}

@@ -20,6 +20,8 @@ export class ScoreChart {
     this.height = height;
     this.xLabel = xLabel;
     this.lead = [];
+    this.marks = []; // [[t, label], ...]: vertical lines (the trial's start)
+    this.cursorT = null; // a vertical line at this time (the replay's moment)
     this.plot = null;
     this.pending = null;
     this.failed = false;
@@ -45,6 +47,28 @@ export class ScoreChart {
       }
       ctx.restore();
     };
+    const marks = (u) => {
+      const { ctx } = u;
+      const { left, top, width, height } = u.bbox;
+      ctx.save();
+      const dpr = window.devicePixelRatio || 1;
+      ctx.font = `${11 * dpr}px system-ui, sans-serif`;
+      for (const [t, label] of chart.marks) {
+        const x = u.valToPos(t, "x", true);
+        if (!(x >= left && x <= left + width)) continue;
+        ctx.strokeStyle = "#14324a"; ctx.lineWidth = 1.5 * dpr; ctx.setLineDash([3 * dpr, 3 * dpr]);
+        ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
+        ctx.setLineDash([]); ctx.fillStyle = "#14324a"; ctx.fillText(label, x + 4 * dpr, top + 12 * dpr);
+      }
+      if (chart.cursorT !== null) {
+        const x = u.valToPos(chart.cursorT, "x", true);
+        if (x >= left && x <= left + width) {
+          ctx.strokeStyle = "#d35400"; ctx.lineWidth = 2 * dpr;
+          ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
+        }
+      }
+      ctx.restore();
+    };
     const opts = {
       width: this._width(),
       height: this.height,
@@ -58,17 +82,23 @@ export class ScoreChart {
         { label: "follow score", stroke: SERIES_COLORS.follow, width: 1.5, value: fmt },
         { label: `follow threshold ${this.threshold}`, stroke: SERIES_COLORS.threshold, width: 1, dash: [6, 4], value: fmt },
       ],
-      hooks: { drawClear: [shade] },
+      hooks: { drawClear: [shade], draw: [marks] },
     };
     this.plot = new uPlot(opts, [[], [], [], [], []], this.container);
     const legendNote = document.createElement("p");
     legendNote.className = "chart-note";
-    legendNote.textContent = "Green shading: the robot was in lead.";
+    legendNote.textContent = "Green shading: the robot was in lead. Dashed line: the trial clock's start (the fish left the start box).";
     this.container.appendChild(legendNote);
     if (this.pending) { const p = this.pending; this.pending = null; this.update(p); }
   }
 
   _width() { return Math.max(280, Math.floor(this.container.getBoundingClientRect().width || 600)); }
+
+  /** Move the replay's line to time t (s) without new data. */
+  setCursor(t) {
+    this.cursorT = t;
+    if (this.plot) this.plot.redraw(false, false);
+  }
 
   resize() { if (this.plot) this.plot.setSize({ width: this._width(), height: this.height }); }
 

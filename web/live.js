@@ -276,6 +276,7 @@ export class LiveConnection {
       }
     }
     if (newTrial) this._clearTrails();
+    this.emit("prompts", this.prompts);
     this.emit("state", this);
   }
 
@@ -299,13 +300,18 @@ export class LiveConnection {
       case "event":
         if (this.trial && msg.trial_id === this.trial.id) {
           this.trial.events.push(msg.event);
-          if (msg.event.type === "ack") this.prompts = this.prompts.filter((p) => p.kind !== msg.event.prompt);
+          // an acknowledgement, by anyone (this page, another tab, the simulated experimenter): the
+          // prompt is answered, every page drops it at once
+          if (msg.event.type === "ack") this.dropPrompt(msg.event.prompt);
+        } else if (this.lastTrial && msg.trial_id === this.lastTrial.id && this.lastTrial !== this.trial) {
+          (this.lastTrial.events ||= []).push(msg.event);
         }
         this.emit("event", msg);
         break;
       case "prompt":
         if (!this.prompts.some((p) => p.kind === msg.kind)) this.prompts.push({ kind: msg.kind, text: msg.text, due_at_s: msg.due_at_s });
         this.emit("prompt", msg);
+        this.emit("prompts", this.prompts);
         this.emit("state", this);
         break;
       case "trial": {
@@ -322,7 +328,9 @@ export class LiveConnection {
           this.prompts = [];
           this.stage = "ended";
         }
+        if (tr && (tr.status !== "queued")) this.lastTrial = tr; // running, or just ended (with its summary)
         this.emit("trial", tr);
+        this.emit("prompts", this.prompts);
         this.emit("state", this);
         break;
       }
@@ -350,7 +358,15 @@ export class LiveConnection {
 
   /** The prompt was acknowledged through the API: drop it here at once. */
   dropPrompt(kind) {
+    const before = this.prompts.length;
     this.prompts = this.prompts.filter((p) => p.kind !== kind);
-    this.emit("state", this);
+    if (this.prompts.length !== before) this.emit("prompts", this.prompts);
+  }
+
+  /** The track time (s since the fish was placed) at which the trial clock started, or null. */
+  get trialStartS() {
+    const m = this.last;
+    if (m && m.trial_time_s !== null && m.trial_time_s !== undefined) return m.t_s - m.trial_time_s;
+    return null;
   }
 }

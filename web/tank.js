@@ -184,10 +184,56 @@ export class TankView {
     return best;
   }
 
-  /** Trial page: whole paths, arrays of [x, y] (null / NaN for lost samples). */
-  drawPaths(fishXY, robotXY) {
+  /** Replay: the poses at one moment with trails (arrays of [x, y] up to now) and the recent target. */
+  drawFrame({ fish, robot, fishTrail, robotTrail, phase }) {
+    this.fit();
+    this._background({ showCorners: phase === "lead" });
+    const line = (pts, color) => {
+      if (!pts || pts.length < 2) return;
+      const ctx = this.ctx;
+      ctx.strokeStyle = color; ctx.lineWidth = 1.5; ctx.globalAlpha = 0.55;
+      ctx.beginPath();
+      let pen = false;
+      for (const p of pts) {
+        if (!p) { pen = false; continue; }
+        if (!pen) { ctx.moveTo(this.px(p[0]), this.py(p[1])); pen = true; } else ctx.lineTo(this.px(p[0]), this.py(p[1]));
+      }
+      ctx.stroke();
+      ctx.globalAlpha = 1;
+    };
+    line(fishTrail, COLORS.fish);
+    line(robotTrail, COLORS.robot);
+    if (fish) this._animal(fish, COLORS.fish, 3, false);
+    if (robot) this._animal(robot, COLORS.robot, 3.5, true);
+  }
+
+  /**
+   * Trial page: whole paths, arrays of [x, y] (null / NaN for lost samples). With `times` (s, one per
+   * point) and `window` [t0, t1], only that part is drawn; each segment is coloured by its time (light
+   * early, dark late) so that 10 minutes of path do not become one blot.
+   */
+  drawPaths(fishXY, robotXY, { times = null, window = null } = {}) {
     this.fit();
     this._background({ showCorners: true });
+    if (times && times.length) {
+      const t0 = window ? window[0] : times[0], t1 = window ? window[1] : times[times.length - 1];
+      const span = Math.max(1e-9, t1 - t0);
+      const byTime = (pts, hue) => {
+        if (!pts) return;
+        const ctx = this.ctx;
+        ctx.lineWidth = 1.6;
+        for (let i = 1; i < pts.length; i++) {
+          const a = pts[i - 1], b = pts[i], t = times[i];
+          if (t < t0 || t > t1 || !a || !b || !Number.isFinite(a[0]) || !Number.isFinite(b[0])) continue;
+          const f = (t - t0) / span; // 0 early .. 1 late
+          ctx.strokeStyle = `hsl(${hue}, 85%, ${78 - 50 * f}%)`;
+          ctx.beginPath(); ctx.moveTo(this.px(a[0]), this.py(a[1])); ctx.lineTo(this.px(b[0]), this.py(b[1])); ctx.stroke();
+        }
+      };
+      byTime(robotXY, 207);
+      byTime(fishXY, 28);
+      return;
+    }
     const path = (pts, color, width) => {
       if (!pts || !pts.length) return;
       const ctx = this.ctx;
@@ -208,3 +254,50 @@ export class TankView {
 }
 
 export const TANK_COLORS = COLORS;
+
+/**
+ * A legend symbol drawn by the same code as the tank (so it matches): "fish", "robot", "target",
+ * "corner", "door", "box". A small canvas with role img and the given label.
+ */
+export function legendIcon(kind, label) {
+  const c = document.createElement("canvas");
+  c.className = "legend-icon";
+  c.setAttribute("role", "img");
+  c.setAttribute("aria-label", label);
+  const W = 26, H = 18, dpr = window.devicePixelRatio || 1;
+  c.width = W * dpr; c.height = H * dpr;
+  c.style.width = `${W}px`; c.style.height = `${H}px`;
+  const v = Object.create(TankView.prototype);
+  v.canvas = c; v.ctx = c.getContext("2d"); v.ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  v.geometry = { width_cm: W, height_cm: H }; v.pad = 0; v.scale = 1; v.cssW = W; v.cssH = H;
+  const ctx = v.ctx;
+  if (kind === "fish") v._animal({ x_cm: -2, y_cm: 0, heading_rad: 0 }, COLORS.fish, 10, false);
+  else if (kind === "robot") v._animal({ x_cm: -2, y_cm: 0, heading_rad: 0 }, COLORS.robot, 10, true);
+  else if (kind === "target") v._target([0, 0]);
+  else if (kind === "corner") {
+    ctx.strokeStyle = COLORS.cornerActive; ctx.lineWidth = 2.5;
+    const x = W / 2, y = H / 2, r = 6;
+    ctx.beginPath(); ctx.moveTo(x - r, y - r); ctx.lineTo(x + r, y + r); ctx.moveTo(x - r, y + r); ctx.lineTo(x + r, y - r); ctx.stroke();
+  } else if (kind === "door") {
+    ctx.fillStyle = COLORS.door; ctx.beginPath(); ctx.arc(W / 2, H / 2, 3, 0, 2 * Math.PI); ctx.fill();
+  } else if (kind === "box") {
+    ctx.beginPath(); ctx.moveTo(5, H - 2); ctx.lineTo(W - 5, H - 2); ctx.lineTo(5, 2); ctx.closePath();
+    ctx.fillStyle = COLORS.box; ctx.fill(); ctx.strokeStyle = COLORS.boxEdge; ctx.lineWidth = 1.5; ctx.stroke();
+  }
+  return c;
+}
+
+/** A legend line: [[kind, label], ...] -> a <p class="legend"> with the symbols and words. */
+export function legend(items) {
+  const p = document.createElement("p");
+  p.className = "legend";
+  for (const [kind, label] of items) {
+    const item = document.createElement("span");
+    item.className = "legend-item";
+    item.append(legendIcon(kind, ""), document.createTextNode(label));
+    item.firstChild.setAttribute("aria-hidden", "true");
+    item.firstChild.removeAttribute("role");
+    p.appendChild(item);
+  }
+  return p;
+}

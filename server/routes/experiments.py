@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Request, Response
 from sqlalchemy.exc import IntegrityError
-from sqlmodel import col, select
+from sqlmodel import col, func, select
 
 from server.deps import AuthDep, SessionDep, commit_or_409
 from server.errors import Conflict, NotFound
@@ -73,6 +73,22 @@ def update_experiment(experiment_id: int, body: ExperimentUpdate, session: Sessi
     session.commit()
     session.refresh(exp)
     return experiment_public(session, exp)
+
+
+@router.delete("/{experiment_id}", status_code=204)
+def delete_experiment(experiment_id: int, session: SessionDep):
+    """Delete an experiment that has no trial (one set up by mistake); refused (409) once it has one."""
+    exp = get_experiment_or_404(session, experiment_id)
+    n = session.exec(select(func.count()).select_from(Trial).where(Trial.experiment_id == exp.id)).one()
+    if n:
+        raise Conflict(f"experiment {exp.id} ({exp.name}) has {n} trial{'s' if n != 1 else ''}; an experiment "
+                       "with trials is kept (rename it instead)")
+    used = session.exec(select(Experiment).where(Experiment.reference_experiment_id == exp.id)).first()
+    if used is not None:
+        raise Conflict(f"experiment {exp.id} ({exp.name}) is the reference of experiment {used.id} ({used.name})")
+    session.delete(exp)
+    session.commit()
+    return Response(status_code=204)
 
 
 def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None):

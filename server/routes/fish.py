@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Query, Response
-from sqlmodel import col, select
+from sqlmodel import col, func, select
 
 from server.deps import AuthDep, SessionDep, commit_or_409
 from server.errors import Conflict, NotFound
@@ -22,10 +22,12 @@ def get_fish_or_404(session, fish_id: int) -> Fish:
 
 
 def _tag_taken(session, tag: str, other_than: int | None = None) -> None:
-    q = select(Fish).where(Fish.tag == tag)
+    # tags are unique regardless of case: "g-001" is the fish "G-001"
+    q = select(Fish).where(func.lower(Fish.tag) == tag.lower(), Fish.id != (other_than or 0))
     found = session.exec(q).first()
-    if found is not None and found.id != other_than:
-        raise Conflict(f"a fish with tag {tag!r} is already registered (fish {found.id})")
+    if found is not None:
+        same = "" if found.tag == tag else f" as {found.tag!r}; tags are compared regardless of case"
+        raise Conflict(f"a fish with tag {tag!r} is already registered (fish {found.id}){same}")
 
 
 @router.post("", response_model=FishPublic, status_code=201)

@@ -7,6 +7,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from sqlmodel import col, select
 
+from controller.messages import Event
 from server.deps import AuthDep, SessionDep, TankDep
 from server.errors import Conflict, NotFound
 from server.models import ACK_KINDS, Trial, TrialEvent, TrialEventCreate, TrialPublic, TrialStatusName
@@ -75,17 +76,28 @@ def add_event(trial_id: int, body: TrialEventCreate, request: Request, session: 
     """An acknowledgement (door_opened, lid_removed, box_removed) of a pending prompt of the running
     trial, or a note (any trial). The acknowledgement is recorded by the controller at its next step."""
     get_trial_or_404(session, trial_id)
+    note = None
     if body.type in ACK_KINDS:
         tank.acknowledge(trial_id, body.type)
         if body.text:
-            session.add(TrialEvent(trial_id=trial_id, t_s=tank.note_time_s(trial_id), type="note",
-                                   text=f"{body.type}: {body.text}", source="api"))
-            session.commit()
+            note = f"{body.type}: {body.text}"
     else:
-        session.add(TrialEvent(trial_id=trial_id, t_s=tank.note_time_s(trial_id), type="note",
-                               text=body.text or "", source="api"))
+        note = body.text or ""
+    if note is not None:
+        t_s = tank.note_time_s(trial_id)
+        session.add(TrialEvent(trial_id=trial_id, t_s=t_s, type="note", text=note, source="api"))
         session.commit()
+        _publish_note(request, trial_id, t_s, note)
     return _public(request, session, trial_id)
+
+
+def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str) -> None:
+    """Every open page sees a note the moment it is stored (an ``event`` message, as the controller's)."""
+    hub, loop = request.app.state.hub, request.app.state.tank.loop
+    try:
+        loop.call_soon_threadsafe(hub.publish_event, trial_id, Event(t_s, "note", text))
+    except RuntimeError:  # the loop has closed (the service is shutting down)
+        pass
 
 
 @router.get("/{trial_id}/track", response_class=FileResponse,

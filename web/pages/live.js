@@ -1,8 +1,9 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
 import { h, setChildren, clock, num } from "../dom.js";
 import { get, post, errorSlot, meta } from "../api.js";
-import { TankView } from "../tank.js";
+import { TankView, legend as tankLegend } from "../tank.js";
 import { ScoreChart } from "../charts.js";
+import { renderPromptList, countdownText, muteButton } from "../prompts.js";
 
 const CHART_INTERVAL_MS = 500;
 const TEXT_INTERVAL_MS = 100;
@@ -15,12 +16,15 @@ export function mount(root, { live }) {
   const durations = new Map(); // experiment id -> trial duration (s)
 
   // --- layout ---------------------------------------------------------------------------------------------
-  const title = h("h1", { text: "Live" });
+  // The controls come first in the page's order (the first Tab lands on Start), drawn beside the tank.
+  const title = h("h1", { class: "page-title", text: "Live" });
   const idle = h("section", { class: "idle card", "aria-label": "No trial running" });
+  const lastBox = h("section", { class: "card last-trial", "aria-label": "The last trial", hidden: true });
   const phaseBadge = h("span", { class: "badge phase", "aria-label": "Robot phase" });
   const modeBadge = h("span", { class: "badge mode", "aria-label": "Mode" });
   const stageEl = h("span", { class: "stage" });
   const clockEl = h("span", { class: "clock", role: "timer", "aria-label": "Trial clock" });
+  const sinceEl = h("span", { class: "since muted" });
   const trialLine = h("p", { class: "trial-line" });
   const values = h("dl", { class: "values" });
   const cVal = h("dd"), eVal = h("dd"), oVal = h("dd");
@@ -31,17 +35,17 @@ export function mount(root, { live }) {
   const abortBtn = h("button", { type: "button", class: "danger", text: "Abort" });
   const controlsErr = errorSlot(startBtn);
   const nextLine = h("p", { class: "next-line" });
-  const confirmBox = h("div", { class: "confirm", role: "alertdialog", "aria-label": "Confirm abort", hidden: true });
+  const confirmBox = h("div", { class: "confirm", role: "alertdialog", "aria-label": "Confirm", hidden: true });
   const promptsList = h("ul", { class: "prompts", "aria-label": "Prompts" });
-  const promptsErr = errorSlot(null);
+  const countdownEl = h("p", { class: "countdown" });
   const promptsBox = h("section", { class: "card prompts-box", "aria-label": "Prompts for the experimenter" },
-    h("h2", { text: "Prompts" }), promptsList, promptsErr.el);
+    h("div", { class: "banner-head" }, h("h2", { text: "Prompts" }), muteButton()), promptsList, countdownEl);
 
   const canvas = h("canvas", { class: "tank", role: "img", "aria-label": "The tank seen from above: walls, start box, fish, replica and target" });
-  const legend = h("p", { class: "legend" },
-    h("span", { class: "key fish" }), "fish  ", h("span", { class: "key robot" }), "replica  ",
-    h("span", { class: "key target" }), "robot target  ", h("span", { class: "key corner" }), "corner targets (lead)");
+  const legend = tankLegend([["fish", "fish"], ["robot", "replica"], ["target", "robot target"], ["corner", "corner target (lead)"], ["box", "start box"], ["door", "door"]]);
   const chartBox = h("div", { class: "chart" });
+  const chartTitle = h("h2", { text: "Scores over the trial" });
+  const eventsTitle = h("h2", { text: "Events" });
   const eventsList = h("ol", { class: "events", "aria-label": "Events of the running trial" });
   const viewerBox = h("details", { class: "viewer" }, h("summary", { text: "3D view" }));
   const noteInput = h("input", { id: "live-note", type: "text", maxlength: 2000, autocomplete: "off" });
@@ -51,24 +55,25 @@ export function mount(root, { live }) {
     h("div", { class: "field" }, h("label", { for: "live-note", text: "Note" }), noteInput), noteBtn, noteErr.el);
   noteForm.addEventListener("submit", async (ev) => {
     ev.preventDefault();
-    if (!live.trial) { noteErr.show("No trial is running: notes are added to the running trial."); return; }
+    const target = live.trial || live.lastTrial;
+    if (!target) { noteErr.show("No trial yet: notes are added to the running (or the last) trial."); return; }
     if (!noteInput.value.trim()) { noteErr.show("Note: write something first."); noteInput.focus(); return; }
-    await noteErr.run(() => post(`/api/trials/${live.trial.id}/events`, { type: "note", text: noteInput.value.trim() }), noteBtn);
-    if (!noteErr.failed) noteInput.value = "";
+    await noteErr.run(() => post(`/api/trials/${target.id}/events`, { type: "note", text: noteInput.value.trim() }), noteBtn);
+    if (!noteErr.failed) noteInput.value = ""; // the note comes back as an event message, to every page
   });
 
   const status = h("section", { class: "card trial-status", "aria-label": "Running trial" },
-    trialLine, h("p", { class: "badges" }, phaseBadge, " ", modeBadge, " ", stageEl), h("p", {}, clockEl), values,
+    trialLine, h("p", { class: "badges" }, phaseBadge, " ", modeBadge, " ", stageEl),
+    h("p", { class: "clock-line" }, clockEl, " ", sinceEl), values,
     h("div", { class: "controls" }, startBtn, stopBtn, abortBtn), nextLine, controlsErr.el, confirmBox);
 
   setChildren(root,
     title,
-    idle,
     h("div", { class: "live-grid" },
-      h("div", { class: "tank-col" }, canvas, legend, viewerBox),
-      h("div", { class: "side-col" }, status, promptsBox,
-        h("section", { class: "card" }, h("h2", { text: "Events" }), eventsList, noteForm))),
-    h("section", { class: "card" }, h("h2", { text: "Scores over the trial" }), chartBox));
+      h("div", { class: "side-col" }, status, promptsBox, lastBox, idle,
+        h("section", { class: "card" }, eventsTitle, eventsList, noteForm)),
+      h("div", { class: "tank-col" }, canvas, legend, viewerBox)),
+    h("section", { class: "card" }, chartTitle, chartBox));
 
   const tank = new TankView(canvas);
   const chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4 });
@@ -89,54 +94,74 @@ export function mount(root, { live }) {
     await post(`/api/trials/${nextQueued.id}/start`);
     await live.refresh();
   }));
-  stopBtn.addEventListener("click", () => controlsErr.run(async () => {
-    if (!live.trial) throw new Error("No trial is running.");
-    await post(`/api/trials/${live.trial.id}/stop`);
-  }, stopBtn));
-  abortBtn.addEventListener("click", () => {
+  /** Ask first (Stop and Abort end the trial for good): the dialog's own buttons; Escape keeps it running. */
+  function confirmEnd(kind) {
     if (!live.trial) { controlsErr.show("No trial is running."); return; }
-    const yes = h("button", { type: "button", class: "danger", text: "Yes, abort the trial" });
+    const id = live.trial.id;
+    const abort = kind === "abort";
+    const yes = h("button", { type: "button", class: abort ? "danger" : "primary", text: abort ? "Yes, abort the trial" : "Yes, stop the trial" });
     const no = h("button", { type: "button", text: "Keep running" });
     const err = errorSlot(yes);
-    setChildren(confirmBox, h("p", { text: `Abort trial #${live.trial.id}? The robot stops at once; the track is kept but the trial does not count.` }), yes, " ", no, err.el);
+    confirmBox.setAttribute("aria-label", abort ? "Confirm abort" : "Confirm stop");
+    setChildren(confirmBox, h("p", { text: abort
+      ? `Abort trial #${id}? The robot stops at once; the track is kept but the trial does not count.`
+      : `Stop trial #${id} now? It ends for good; the data so far are kept and analysed (status stopped).` }), yes, " ", no, err.el);
     confirmBox.hidden = false;
-    no.addEventListener("click", () => { confirmBox.hidden = true; abortBtn.focus(); });
+    const back = abort ? abortBtn : stopBtn;
+    no.addEventListener("click", () => { confirmBox.hidden = true; back.focus(); });
     confirmBox.onkeydown = (ev) => { if (ev.key === "Escape") no.click(); };
     yes.addEventListener("click", () => err.run(async () => {
-      await post(`/api/trials/${live.trial.id}/abort`);
+      await post(`/api/trials/${id}/${abort ? "abort" : "stop"}`);
       confirmBox.hidden = true;
     }, yes));
-    no.focus();
-  });
+    no.focus(); // the safe choice has the focus: Enter does not end the trial
+  }
+  stopBtn.addEventListener("click", () => confirmEnd("stop"));
+  abortBtn.addEventListener("click", () => confirmEnd("abort"));
 
   function renderPrompts() {
-    const trial = live.trial;
-    promptsList.replaceChildren();
-    if (!trial || !live.prompts.length) {
-      promptsList.appendChild(h("li", { class: "muted", text: "No prompt waiting." }));
-      return;
-    }
-    const simulated = live.live && live.live.tank === "sim"; // the simulated experimenter answers by itself
-    for (const p of live.prompts) {
-      if (simulated) {
-        promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text }), " ",
-          h("span", { class: "muted", text: "(simulated tank: the simulated experimenter does this)" })));
-        continue;
-      }
-      const btn = h("button", { type: "button", class: "primary", text: meta.prompts.find((q) => q.kind === p.kind).done });
-      const err = errorSlot(btn);
-      btn.addEventListener("click", () => err.run(async () => {
-        await post(`/api/trials/${trial.id}/events`, { type: p.kind });
-        live.dropPrompt(p.kind);
-      }));
-      promptsList.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text }), " ", btn, err.el));
-    }
+    renderPromptList(promptsList, live);
+    countdownEl.textContent = countdownText(live);
+  }
+
+  /** "326.2 s" since the fish was placed, and the trial clock's time once it runs. */
+  function timeText(t_s, startS) {
+    if (t_s === null || t_s === undefined) return "after the trial";
+    const trialT = startS !== null && startS !== undefined && t_s >= startS - 1e-6 ? ` · trial ${clock(t_s - startS)}` : "";
+    return `${num(t_s, 1)} s${trialT}`;
   }
 
   function renderEvents() {
-    const evs = (live.trial && live.trial.events) || [];
+    const shown = live.trial || live.lastTrial;
+    const evs = (shown && shown.events) || [];
+    eventsTitle.textContent = !shown ? "Events" : live.trial ? `Events of trial #${shown.id}` : `Events of trial #${shown.id} (ended)`;
+    eventsList.setAttribute("aria-label", live.trial ? "Events of the running trial" : "Events of the last trial");
+    const startS = live.trial ? live.trialStartS : trialStartFromEvents(evs);
     const recent = evs.slice(-12).reverse();
-    eventsList.replaceChildren(...(recent.length ? recent.map((e) => h("li", {}, h("span", { class: "t", text: `${num(e.t_s, 1)} s` }), " ", h("span", { class: "type", text: e.type }), " ", h("span", { text: e.text }))) : [h("li", { class: "muted", text: "No events yet." })]));
+    eventsList.replaceChildren(...(recent.length ? recent.map((e) => h("li", {}, h("span", { class: "t", text: timeText(e.t_s, startS) }), " ", h("span", { class: "type", text: e.type }), " ", h("span", { text: e.text }))) : [h("li", { class: "muted", text: "No events yet." })]));
+  }
+
+  /** The finished trial's key figures and a link, until the next trial starts. */
+  function renderLast() {
+    const t = !live.trial ? live.lastTrial : null;
+    lastBox.hidden = !t || !meta.finished_statuses.includes(t.status);
+    if (lastBox.hidden) return;
+    const s = t.summary || {};
+    const figures = t.summary ? h("dl", { class: "values" },
+      h("dt", { text: "Total following" }), h("dd", { text: `${num(s.follow_total_s, 1)} s` }),
+      h("dt", { text: "Follow episodes" }), h("dd", { text: String(s.follow_count ?? "–") }),
+      h("dt", { text: "Approach phases" }), h("dd", { text: String(s.approach_count ?? "–") }),
+      h("dt", { text: "Mean avoidance score" }), h("dd", { text: num(s.avoidance_mean, 3) }),
+      h("dt", { text: "Time to leave the start box" }), h("dd", { text: s.left_start_box_s === null || s.left_start_box_s === undefined ? "–" : `${num(s.left_start_box_s, 1)} s` }))
+      : h("p", { class: "muted", text: t.status === "aborted" ? "Aborted trials are not analysed." : "No summary (the track could not be analysed)." });
+    const why = t.status === "interrupted"
+      ? h("p", {}, "The trial was interrupted: ", h("span", { text: t.end_reason || "the service stopped while it was running" }), ". Its track up to then is kept and analysed.")
+      : t.end_reason ? h("p", { class: "muted", text: t.end_reason }) : null;
+    setChildren(lastBox,
+      h("h2", {}, `Trial #${t.id} ended: `, h("span", { class: `status status-${t.status}`, text: t.status })),
+      h("p", {}, "Fish ", h("strong", { class: "tag", text: String(t.fish_tag ?? t.fish_id) }), ", mode ", h("strong", { text: t.mode }), "."),
+      why, figures,
+      h("p", {}, h("a", { href: `#/trials/${t.id}`, text: `Open the page of trial #${t.id} (${t.fish_tag ?? t.fish_id})` })));
   }
 
   function renderViewer() {
@@ -181,14 +206,17 @@ export function mount(root, { live }) {
         kids.push(h("p", {}, "Next in the queue: ", h("strong", { text: `trial #${nextQueued.id}` }), ", fish ",
           h("strong", { text: String(nextQueued.fish_tag ?? nextQueued.fish_id ?? "–") }), ", mode ", h("strong", { text: nextQueued.mode }), ". Put the fish in the start box and press Start."));
       } else {
-        kids.push(h("p", {}, "The queue is empty. ", h("a", { href: "#/queue", text: "Queue a trial" }), " (register fish on the ", h("a", { href: "#/fish", text: "Fish page" }), " first)."));
+        kids.push(h("p", {}, "The queue is empty. ", h("a", { href: "#/queue", text: "Queue a trial" }), " (fish are registered on the ", h("a", { href: "#/fish", text: "Fish page" }), ")."));
       }
       setChildren(idle, ...kids);
       setChildren(trialLine, "Idle");
+      const lt = live.lastTrial;
+      chartTitle.textContent = lt && meta.finished_statuses.includes(lt.status) ? `Scores of trial #${lt.id} (ended, ${lt.status})` : "Scores over the trial";
       setChildren(nextLine, nextQueued ? `Start runs trial #${nextQueued.id} (fish ${nextQueued.fish_tag ?? nextQueued.fish_id}, ${nextQueued.mode}).` : "");
     } else {
-      setChildren(trialLine, h("strong", { text: `Trial #${trial.id}` }), " · fish ", h("strong", { text: String(trial.fish_tag ?? trial.fish_id ?? "–") }), " · ", h("a", { href: `#/trials/${trial.id}`, text: "details" }));
+      setChildren(trialLine, h("strong", { text: `Trial #${trial.id}` }), " · fish ", h("strong", { text: String(trial.fish_tag ?? trial.fish_id ?? "–") }), " · ", h("a", { href: `#/trials/${trial.id}`, text: "its page" }));
       setChildren(nextLine);
+      chartTitle.textContent = `Scores of trial #${trial.id} (running)`;
       if (!durations.has(trial.experiment_id)) {
         durations.set(trial.experiment_id, null);
         get(`/api/experiments/${trial.experiment_id}`).then((ex) => { durations.set(trial.experiment_id, ex.trial_duration_s); }).catch(() => {});
@@ -198,6 +226,7 @@ export function mount(root, { live }) {
     if (live.geometry && live.geometry.follow_threshold !== undefined) chart.threshold = live.geometry.follow_threshold;
     renderPrompts();
     renderEvents();
+    renderLast();
     renderViewer();
     renderText(true);
     chartDirty = true;
@@ -217,9 +246,14 @@ export function mount(root, { live }) {
     modeBadge.textContent = (trial && (m?.mode || trial.mode)) || "–";
     stageEl.textContent = trial ? `stage: ${live.stage || m?.stage || "–"}` : "";
     const dur = trial ? durations.get(trial.experiment_id) : null;
-    if (!trial) clockEl.textContent = "Trial clock –";
-    else if (m && m.trial_time_s !== null && m.trial_time_s !== undefined) clockEl.textContent = `Trial clock ${clock(m.trial_time_s)}${dur ? ` / ${clock(dur)}` : ""}`;
-    else clockEl.textContent = `Trial clock not started (fish placed ${clock(m?.t_s)} ago)`;
+    if (!trial) { clockEl.textContent = "Trial clock –"; sinceEl.textContent = ""; }
+    else if (m && m.trial_time_s !== null && m.trial_time_s !== undefined) {
+      clockEl.textContent = `Trial time ${clock(m.trial_time_s)}${dur ? ` / ${clock(dur)}` : ""}`;
+      sinceEl.textContent = `· since the fish was placed ${num(m.t_s, 1)} s`;
+    } else {
+      clockEl.textContent = "Trial clock not started";
+      sinceEl.textContent = `· since the fish was placed ${num(m?.t_s, 1)} s`;
+    }
     cVal.textContent = trial ? num(m?.carefulness, 3) : "–";
     eVal.textContent = trial ? num(m?.avoidance_score, 3) : "–";
     oVal.textContent = trial ? num(m?.follow_score, 3) : "–";
@@ -233,6 +267,8 @@ export function mount(root, { live }) {
     if (chartDirty && now - lastChart >= CHART_INTERVAL_MS) {
       lastChart = now;
       chartDirty = false;
+      const start = live.trial ? live.trialStartS : null;
+      if (live.trial) chart.marks = start === null ? [] : [[start, "trial start"]];
       chart.update(live.series.view(Math.max(300, Math.min(2000, chartBox.clientWidth || 1000))));
     }
     if (!dirty) return;
@@ -251,8 +287,10 @@ export function mount(root, { live }) {
     live.on("telemetry", () => { dirty = true; chartDirty = true; }),
     live.on("state", () => { loadNext(); renderStatic(); }),
     live.on("event", () => renderEvents()),
+    live.on("prompts", () => renderPrompts()),
     live.on("trial", () => loadNext()),
   ];
+  const countdownTimer = setInterval(() => { if (live.trial) countdownEl.textContent = countdownText(live); }, 1000);
   const onResize = () => { dirty = true; };
   window.addEventListener("resize", onResize);
   loadNext();
@@ -260,10 +298,17 @@ export function mount(root, { live }) {
 
   return () => {
     cancelAnimationFrame(raf);
+    clearInterval(countdownTimer);
     offs.forEach((off) => off());
     window.removeEventListener("resize", onResize);
     chart.destroy();
   };
+}
+
+/** The track time at which the trial clock started, from the "stage" event "trial: ..." (or null). */
+export function trialStartFromEvents(evs) {
+  const e = (evs || []).find((x) => x.type === "stage" && /^trial\b/.test(x.text || ""));
+  return e ? e.t_s : null;
 }
 
 /** The viewer's address as seen from this browser (the service may report 0.0.0.0 or 127.0.0.1). */

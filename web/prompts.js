@@ -1,0 +1,151 @@
+// The timeline's prompts for the experimenter (open the door, remove the lid, remove the box), on every
+// page: the list with its buttons, a banner above every page but the live one (which shows the same list
+// beside the tank), a sound when a prompt falls due (can be muted) and a countdown to the next timed
+// prompt. A prompt disappears from every open page the moment it is answered, by anyone: the service
+// sends the acknowledgement as an event to every page (live.js drops the prompt).
+import { h, setChildren, clock } from "./dom.js";
+import { post, errorSlot, meta } from "./api.js";
+
+const MUTE_KEY = "tankside.mute";
+
+export function muted() {
+  try { return localStorage.getItem(MUTE_KEY) === "1"; } catch { return false; }
+}
+function setMuted(v) {
+  try { if (v) localStorage.setItem(MUTE_KEY, "1"); else localStorage.removeItem(MUTE_KEY); } catch { /* private mode */ }
+}
+
+let audio = null;
+/** A short two-tone chime (Web Audio; no file). Counted in window.tankside.chimes. */
+export function chime() {
+  const stats = window.tankside;
+  if (stats) stats.chimes = (stats.chimes || 0) + 1;
+  if (muted()) return;
+  try {
+    audio ||= new AudioContext();
+    const t0 = audio.currentTime;
+    for (const [i, f] of [[0, 880], [1, 660]]) {
+      const osc = audio.createOscillator();
+      const gain = audio.createGain();
+      osc.frequency.value = f;
+      gain.gain.setValueAtTime(0.0001, t0 + i * 0.18);
+      gain.gain.exponentialRampToValueAtTime(0.2, t0 + i * 0.18 + 0.02);
+      gain.gain.exponentialRampToValueAtTime(0.0001, t0 + i * 0.18 + 0.16);
+      osc.connect(gain).connect(audio.destination);
+      osc.start(t0 + i * 0.18);
+      osc.stop(t0 + i * 0.18 + 0.17);
+    }
+  } catch { /* no audio device: the banner still shows */ }
+}
+
+/**
+ * The next timed prompt of the running trial: {kind, text, inS (wall-clock seconds)} or null.
+ * Track times from the trial's events (method.md §2): the door after the acclimatisation, the lid
+ * lid_prompt_after_s after the door opened (if the fish is still in the box), the box box_prompt_after_s
+ * after the lid prompt.
+ */
+export function nextTimedPrompt(live) {
+  const trial = live.trial, m = live.last, tl = meta.timeline;
+  if (!trial || !m || !tl) return null;
+  const stage = live.stage || m.stage;
+  const evs = trial.events || [];
+  const at = (type, kind) => { const e = evs.find((x) => x.type === type && (x.prompt === kind || x.text === kind)); return e ? e.t_s : null; };
+  const pending = new Set(live.prompts.map((p) => p.kind));
+  let kind = null, dueS = null;
+  if (stage === "acclimatisation" && at("prompt", "door_opened") === null && !pending.has("door_opened")) {
+    kind = "door_opened"; dueS = tl.acclimatisation_s;
+  } else if (stage === "emergence") {
+    const door = at("ack", "door_opened");
+    const lid = at("prompt", "lid_removed");
+    if (door !== null && lid === null && !pending.has("lid_removed")) { kind = "lid_removed"; dueS = door + tl.lid_prompt_after_s; }
+    else if (lid !== null && at("prompt", "box_removed") === null && !pending.has("box_removed")) { kind = "box_removed"; dueS = lid + tl.box_prompt_after_s; }
+  }
+  if (kind === null) return null;
+  const speed = (live.live && live.live.sim_speed) || 1;
+  const text = meta.prompts.find((p) => p.kind === kind)?.text || kind;
+  return { kind, text, inS: Math.max(0, (dueS - m.t_s) / speed) };
+}
+
+/**
+ * Fill `list` (a <ul>) with the pending prompts of `live` and their buttons; `onError` is not needed:
+ * each button has its error line beside it. Returns the number shown.
+ */
+export function renderPromptList(list, live) {
+  const trial = live.trial;
+  list.replaceChildren();
+  if (!trial || !live.prompts.length) {
+    list.appendChild(h("li", { class: "muted", text: "No prompt waiting." }));
+    return 0;
+  }
+  const simulated = live.live && live.live.tank === "sim"; // the simulated experimenter answers by itself
+  for (const p of live.prompts) {
+    if (simulated) {
+      list.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text }), " ",
+        h("span", { class: "muted", text: "(simulated tank: the simulated experimenter does this)" })));
+      continue;
+    }
+    const btn = h("button", { type: "button", class: "primary", text: meta.prompts.find((q) => q.kind === p.kind).done });
+    const err = errorSlot(btn);
+    btn.addEventListener("click", () => err.run(async () => {
+      try {
+        await post(`/api/trials/${trial.id}/events`, { type: p.kind });
+      } catch (e) {
+        // answered meanwhile by someone else: it is gone, nothing to do
+        if (e.status === 409 && !live.prompts.some((q) => q.kind === p.kind)) return;
+        throw e;
+      }
+      live.dropPrompt(p.kind);
+    }));
+    list.appendChild(h("li", { class: "prompt" }, h("span", { class: "prompt-text", text: p.text }), " ", btn, err.el));
+  }
+  return live.prompts.length;
+}
+
+/** The countdown line ("Next prompt: Remove the lid … in 2:10"), or "" when none is timed. */
+export function countdownText(live) {
+  const next = nextTimedPrompt(live);
+  if (!next) return "";
+  const cond = next.kind === "door_opened" ? "" : " (if the fish is still in the box)";
+  return `Next prompt: “${next.text}” in ${clock(next.inS)}${cond}`;
+}
+
+/** The mute toggle (aria-pressed), kept in the browser. */
+export function muteButton() {
+  const b = h("button", { type: "button", class: "small mute" });
+  const show = () => {
+    const m = muted();
+    b.textContent = m ? "Sound off" : "Sound on";
+    b.setAttribute("aria-pressed", String(!m));
+    b.title = m ? "Prompts are silent: click to hear a chime when a prompt falls due" : "A chime sounds when a prompt falls due: click to mute";
+  };
+  b.addEventListener("click", () => { setMuted(!muted()); show(); for (const o of document.querySelectorAll("button.mute")) if (o !== b) o.dispatchEvent(new Event("tankside:mute")); });
+  b.addEventListener("tankside:mute", show);
+  show();
+  return b;
+}
+
+/** The banner above every page (hidden on the live page, which has the same list beside the tank). */
+export function installPromptBanner(live) {
+  const el = document.getElementById("prompt-banner");
+  const list = h("ul", { class: "prompts", "aria-label": "Prompts waiting" });
+  const count = h("p", { class: "countdown" });
+  const title = h("strong");
+  setChildren(el, h("div", { class: "banner-head" }, title, " ", h("a", { href: "#/live", text: "Open the live page" }), " ", muteButton()), list, count);
+  let shown = new Set();
+  function render() {
+    const n = renderPromptList(list, live);
+    title.textContent = n ? `${n === 1 ? "A prompt is" : `${n} prompts are`} waiting for you (trial #${live.trial.id}):` : "";
+    list.hidden = !n;
+    count.textContent = live.trial ? countdownText(live) : "";
+    el.hidden = !n && !count.textContent;
+    el.classList.toggle("due", n > 0);
+    // a chime for each prompt that newly falls due (on the live page too)
+    const now = new Set(live.prompts.map((p) => `${live.trial?.id}:${p.kind}`));
+    for (const k of now) if (!shown.has(k)) { chime(); break; }
+    shown = now;
+  }
+  live.on("prompts", render);
+  live.on("state", render);
+  setInterval(() => { if (live.trial) count.textContent = countdownText(live); el.hidden = !live.prompts.length && !count.textContent; }, 1000);
+  render();
+}
