@@ -10,12 +10,16 @@ an episode the trial cut short. docs/method.md §8 keeps episodes touching the t
 true length is unknown (censored): so the mask is padded with False before the closing (no gap between
 the border and an episode is ever "bridged"), and a stretch touching either end survives the opening
 whatever its length.
+
+On a 1-D mask with a flat element of L steps, that closing fills exactly the False gaps shorter than L
+between two True stretches, and that opening removes exactly the True stretches shorter than L (except
+those touching an end); both are computed that way, from the mask's runs, in O(T) instead of O(T L)
+(``tests/test_episodes_runs.py`` checks them against ``scipy.ndimage`` on random masks).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -34,10 +38,12 @@ def bridge_gaps(mask: np.ndarray, bridge_steps: int) -> np.ndarray:
     m = np.asarray(mask, dtype=bool).ravel()
     if bridge_steps <= 1 or m.size == 0:
         return m.copy()
-    pad = bridge_steps + 1
-    padded = np.concatenate((np.zeros(pad, bool), m, np.zeros(pad, bool)))
-    closed = ndimage.binary_closing(padded, structure=np.ones(bridge_steps, dtype=bool))
-    return closed[pad:-pad]
+    out = m.copy()
+    stretches = runs(m)
+    for (_, end), (start, _) in zip(stretches[:-1], stretches[1:]):
+        if start - end < bridge_steps:  # the gap between two stretches
+            out[end:start] = True
+    return out
 
 
 def drop_short(mask: np.ndarray, min_steps: int) -> np.ndarray:
@@ -46,12 +52,11 @@ def drop_short(mask: np.ndarray, min_steps: int) -> np.ndarray:
     m = np.asarray(mask, dtype=bool).ravel()
     if min_steps <= 1 or m.size == 0:
         return m.copy()
-    opened = ndimage.binary_opening(m, structure=np.ones(min_steps, dtype=bool))
-    # restore the stretches the border cut short (ndimage's border_value=0 erodes them)
+    out = m.copy()
     for start, end in runs(m):
-        if start == 0 or end == m.size:
-            opened[start:end] = True
-    return opened
+        if end - start < min_steps and start != 0 and end != m.size:
+            out[start:end] = False
+    return out
 
 
 def follow_mask(lead_mask, follow_score, threshold: float, bridge_steps: int, min_steps: int) -> np.ndarray:
