@@ -93,6 +93,7 @@ def _env_defaults() -> dict:
 def run_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
+    from server import db
     from server.app import create_app
 
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
@@ -104,6 +105,10 @@ def run_serve(args: argparse.Namespace) -> int:
                          camera=args.camera, tank_corners=args.tank_corners, robot_udp=args.robot_udp,
                          background=args.background)
     settings.controller_config()  # a bad configuration is a one-line error before anything starts
+    try:  # an unreachable database: one line and exit 2, before anything starts
+        db.check_reachable(settings.database_url)
+    except ConnectionError as err:
+        raise UsageError(str(err)) from None
     app = create_app(settings)
     sock = listening_socket(settings.host, settings.port)
     port = sock.getsockname()[1]  # (--port 0: any free port)

@@ -61,6 +61,9 @@ def downgrade(url: str, revision: str) -> None:
     _migrate(url, "downgrade", revision)
 
 
+MIGRATION_LOCK_ID = 0x7A4B51DE  # PostgreSQL advisory lock held while migrating (any constant of ours)
+
+
 def _migrate(url: str, action: str, revision: str) -> None:
     """Run Alembic's ``upgrade`` or ``downgrade`` on an engine of ours (WAL, foreign keys) in one transaction."""
     from alembic import command
@@ -68,9 +71,34 @@ def _migrate(url: str, action: str, revision: str) -> None:
     engine = make_engine(url)
     try:
         with engine.begin() as conn:
+            if conn.dialect.name == "postgresql":  # services starting together migrate one after the other
+                conn.exec_driver_sql(f"SELECT pg_advisory_xact_lock({MIGRATION_LOCK_ID})")
             cfg = alembic_config(url)
             cfg.attributes["connection"] = conn
             getattr(command, action)(cfg, revision)
+    finally:
+        engine.dispose()
+
+
+def check_reachable(url: str, timeout_s: float = 5.0) -> None:
+    """Connect once to a server database (PostgreSQL ...) and give up after ``timeout_s``; raises
+    ConnectionError with one line naming the URL without its password. SQLite files are not checked."""
+    if is_sqlite(url):
+        return
+    from sqlalchemy import create_engine as sa_engine
+
+    safe = make_url(url).render_as_string(hide_password=True)
+    args = {"connect_timeout": max(1, int(timeout_s))} if make_url(url).get_backend_name() == "postgresql" else {}
+    try:
+        engine = sa_engine(url, connect_args=args)
+    except Exception as err:  # noqa: BLE001 - no driver for the URL, a malformed URL
+        raise ConnectionError(f"cannot use the database {safe}: {str(err).splitlines()[0]}") from None
+    try:
+        with engine.connect():
+            pass
+    except Exception as err:  # noqa: BLE001 - refused, unknown host, authentication, no such database
+        why = str(getattr(err, "orig", None) or err).strip().splitlines()
+        raise ConnectionError(f"cannot reach the database {safe}: {why[0] if why else type(err).__name__}") from None
     finally:
         engine.dispose()
 

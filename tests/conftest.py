@@ -35,3 +35,17 @@ def client(server):
     """A headless client of the module's service."""
     with server.client() as c:
         yield c
+
+
+@pytest.fixture(scope="session")
+def postgres():
+    """A throw-away PostgreSQL server for the whole session (tests/postgres_cluster.py); the tests that use
+    it are skipped, with the reason, only where the server or psycopg cannot be installed."""
+    from tests import postgres_cluster
+
+    why = postgres_cluster.unavailable()
+    if why is not None:
+        pytest.skip(f"PostgreSQL: {why}")
+    cluster = postgres_cluster.PostgresCluster.start()
+    yield cluster
+    cluster.stop()
