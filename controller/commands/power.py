@@ -15,7 +15,7 @@ from controller.power import MEASURES, plot_power, power_curve
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
 DEFAULT_NS = "10,20,30,46,60"
-DEFAULT_POOL = 100
+DEFAULT_POOL = 200
 
 
 def register(sub: argparse._SubParsersAction) -> None:
