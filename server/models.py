@@ -12,7 +12,7 @@ from enum import StrEnum
 from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, PlainSerializer, field_validator, model_validator
-from sqlalchemy import JSON, Column, Index, text
+from sqlalchemy import JSON, Column, Index, false, text
 from sqlmodel import Field, SQLModel
 
 from controller.experimenter import PROMPTS
@@ -46,7 +46,7 @@ Sex = Literal["female", "male", "unknown"]
 
 # SQL conditions shared by the tables' partial unique indexes and by scheduling (text, so that the
 # migration can use exactly the same).
-TRIAL_HOLDS_FISH_SQL = "NOT (status = 'aborted' AND started_at IS NULL)"
+TRIAL_HOLDS_FISH_SQL = "status != 'aborted'"  # an aborted trial does not count: its fish is free again
 TRIAL_RUNNING_SQL = "status = 'running'"
 
 
@@ -180,9 +180,15 @@ class ExperimentCreate(ExperimentBase, _Input):
         return self
 
 
+# The session fields a trial records when an experiment does not name its own (PATCH session_fields).
+DEFAULT_SESSION_FIELDS = ("experimenter", "water temperature (°C)")
+
+
 class ExperimentUpdate(_Input):
     name: str | None = Field(default=None, min_length=1, max_length=120)
     description: str | None = Field(default=None, max_length=2000)
+    archived: bool | None = None
+    session_fields: list[Annotated[str, Field(min_length=1, max_length=60)]] | None = Field(default=None, max_length=20)
 
 
 class Experiment(ExperimentBase, table=True):
@@ -191,11 +197,15 @@ class Experiment(ExperimentBase, table=True):
     kind: str = Field(default="experiment", max_length=16, sa_column_kwargs={"server_default": "experiment"})
     reference_experiment_id: int | None = Field(default=None, foreign_key="experiment.id")
     created_at: datetime = Field(default_factory=utcnow)
+    archived: bool = Field(default=False, sa_column_kwargs={"server_default": false()})  # set aside
+    session_fields: list[str] | None = Field(default=None, sa_column=Column(JSON))  # None: the defaults
 
 
 class ExperimentPublic(ExperimentBase):
     id: int
     created_at: UTCDateTime
+    archived: bool = False
+    session_fields: list[str]  # the session fields its trials record
     modes: list[str]  # [competent, control_mode]
     counts: dict[str, dict[str, int]]  # mode -> status -> number of trials
     next_mode: str  # the mode the next queued trial gets
@@ -229,6 +239,9 @@ class Trial(SQLModel, table=True):
     # the carefulness values the trial ran with (docs/method.md §4): the fixed value and the 10 bin weights
     fixed_value: float | None = None
     reference_distribution: list[float] | None = Field(default=None, sa_column=Column(JSON))
+    queue_rank: int | None = None  # the order of the queued trials (None: by id, the order queued)
+    session: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))  # experimenter, water ...
+    run_parameters: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))  # stored at start
 
 
 class TrialQueue(_Input):
@@ -246,6 +259,16 @@ class TrialBatch(_Input):
         if self.fish_ids is not None and len(set(self.fish_ids)) != len(self.fish_ids):
             raise ValueError("fish_ids lists a fish twice")
         return self
+
+
+class TrialMove(_Input):
+    position: int = Field(ge=1, description="the new place in the queue, 1 = next")
+
+
+class TrialUpdate(_Input):
+    """The trial's session fields, after the fact too (values: text; null or empty removes one)."""
+
+    session: dict[Annotated[str, Field(min_length=1, max_length=60)], Annotated[str, Field(max_length=200)] | None] = Field(max_length=20)
 
 
 class PromptPublic(SQLModel):
@@ -280,6 +303,9 @@ class TrialPublic(SQLModel):
     summary: dict[str, Any] | None
     fixed_value: float | None = None  # the carefulness values the trial runs with (None: the mode uses none)
     reference_distribution: list[float] | None = None
+    experiment_name: str = ""
+    session: dict[str, Any] = {}  # the session fields recorded (experimenter, water temperature ...)
+    run_parameters: dict[str, Any] | None = None  # tank, sim speed, software version, configuration
 
 
 # ------------------------------------------------------------------------------------ trial events

@@ -1,7 +1,7 @@
 """Which fish is due and which mode the next trial gets (docs/method.md §2).
 
-- A fish is *held* by a trial that is queued, running or finished; a trial that was aborted before it
-  started frees its fish again. A held fish is never queued again, in any experiment.
+- A fish is *held* by a trial that is queued, running or finished; an aborted trial (before or after it
+  started) frees its fish again: it does not count. A held fish is never queued again, in any experiment.
 - Due fish: registered and not held, oldest arrival first (fish without an arrival date last, then in
   order of registration).
 - The next trial of an experiment gets the mode (competent or the control mode) with fewer trials that
@@ -21,8 +21,9 @@ from server.models import Experiment, Fish, Trial
 
 
 def holds_fish():
-    """SQL condition on Trial: the trial holds its fish (the same as the unique index's condition)."""
-    return not_(and_(Trial.status == "aborted", col(Trial.started_at).is_(None)))
+    """SQL condition on Trial: the trial holds its fish (the same as the unique index's condition): every
+    trial but an aborted one (an aborted trial does not count, so its fish can be queued again)."""
+    return Trial.status != "aborted"
 
 
 def counts_for_alternation():

@@ -8,6 +8,7 @@ from sqlmodel import Session, col, func, select
 
 from controller.experimenter import PROMPTS
 from server.models import (
+    DEFAULT_SESSION_FIELDS,
     BodySize,
     Experiment,
     ExperimentPublic,
@@ -60,8 +61,16 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
     for mode, status, n in rows:
         counts.setdefault(mode, {})[status] = n
     return ExperimentPublic.model_validate(
-        exp, update={"modes": modes, "counts": counts, "next_mode": next_mode(session, exp)}
+        exp, update={"modes": modes, "counts": counts, "next_mode": next_mode(session, exp),
+                     "session_fields": session_fields(exp)}
     )
+
+
+def session_fields(exp: Experiment | None) -> list[str]:
+    """The session fields the experiment's trials record (its own list, or the defaults)."""
+    if exp is not None and exp.session_fields:
+        return list(exp.session_fields)
+    return list(DEFAULT_SESSION_FIELDS)
 
 
 def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
@@ -75,8 +84,13 @@ def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
     return out
 
 
+def queue_order():
+    """ORDER BY of the queued trials: their rank (set when one is moved), else the order queued."""
+    return (func.coalesce(col(Trial.queue_rank), col(Trial.id)), col(Trial.id))
+
+
 def _queue_positions(session: Session) -> dict[int, int]:
-    ids = session.exec(select(Trial.id).where(Trial.status == "queued").order_by(col(Trial.id))).all()
+    ids = session.exec(select(Trial.id).where(Trial.status == "queued").order_by(*queue_order())).all()
     return {tid: i + 1 for i, tid in enumerate(ids)}
 
 
@@ -86,6 +100,8 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
     ids = [t.id for t in trials]
     positions = _queue_positions(session)
     tags = dict(session.exec(select(Fish.id, Fish.tag).where(col(Fish.id).in_({t.fish_id for t in trials}))).all())
+    names = dict(session.exec(select(Experiment.id, Experiment.name)
+                              .where(col(Experiment.id).in_({t.experiment_id for t in trials}))).all())
     events: dict[int, list[TrialEvent]] = {i: [] for i in ids}
     for e in session.exec(
         select(TrialEvent).where(col(TrialEvent.trial_id).in_(ids)).order_by(col(TrialEvent.id))
@@ -114,6 +130,9 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 summary=t.summary,
                 fixed_value=t.fixed_value,
                 reference_distribution=t.reference_distribution,
+                experiment_name=names.get(t.experiment_id, ""),
+                session=t.session or {},
+                run_parameters=t.run_parameters,
             )
         )
     return out

@@ -109,10 +109,13 @@ def test_alternation_counts_finished_but_not_aborted_trials(client):
     assert t3["mode"] == "random"
     # tie (1 : 1): the opposite of the most recent counted trial (t3, random) -> competent
     assert client.queue_trial(e["id"], fish_id=fs[3]["id"])["mode"] == "competent"
-    # the fish of a trial that ran (even if aborted) is never queued again
+    # an aborted trial does not count, also one that had started: its fish can be queued again ...
+    assert client.queue_trial(e["id"], fish_id=fs[1]["id"])["mode"] == "random"  # competent 2 : random 1
+    # ... but a fish whose trial ran (or is queued) never is
+    assert status_of(client.queue_trial, e["id"], fish_id=fs[0]["id"])[0] == 409
     assert status_of(client.queue_trial, e["id"], fish_id=fs[1]["id"])[0] == 409
     counts = client.experiment(e["id"])["counts"]
-    assert counts == {"competent": {"completed": 1, "queued": 1}, "random": {"aborted": 1, "queued": 1}}
+    assert counts == {"competent": {"completed": 1, "queued": 1}, "random": {"aborted": 1, "queued": 2}}
 
 
 def test_list_in_queue_order_with_filters(client, server):

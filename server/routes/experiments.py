@@ -92,6 +92,8 @@ def delete_experiment(experiment_id: int, session: SessionDep):
 
 
 def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None):
+    if exp.archived:
+        raise Conflict(f"experiment {exp.id} ({exp.name}) is archived; take it out of the archive to queue trials")
     fish = pick_fish(session, fish_ids, count)  # NotFound / Conflict: the session is rolled back (deps)
     trials = queue_trials(session, exp, fish)
     results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used

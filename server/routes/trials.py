@@ -10,9 +10,19 @@ from sqlmodel import col, select
 from controller.messages import Event
 from server.deps import AuthDep, SessionDep, TankDep
 from server.errors import Conflict, NotFound
-from server.models import ACK_KINDS, Trial, TrialEvent, TrialEventCreate, TrialPublic, TrialStatusName
+from server.models import (
+    ACK_KINDS,
+    Experiment,
+    Trial,
+    TrialEvent,
+    TrialEventCreate,
+    TrialMove,
+    TrialPublic,
+    TrialStatusName,
+    TrialUpdate,
+)
 from server.track_reading import trace_from_track
-from server.views import trial_public, trials_public
+from server.views import queue_order, trial_public, trials_public
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[AuthDep])
 
@@ -41,7 +51,8 @@ async def list_trials(
         q = q.where(Trial.status == status)
     if experiment_id is not None:
         q = q.where(Trial.experiment_id == experiment_id)
-    rows = list(session.exec(q.order_by(col(Trial.id))))
+    # the queued ones in the order they will run (moved ones by their rank), the others as queued
+    rows = list(session.exec(q.order_by(*queue_order()) if status == "queued" else q.order_by(col(Trial.id))))
     return trials_public(session, rows, request.app.state.settings.data_dir)
 
 
@@ -54,7 +65,63 @@ async def get_trial(trial_id: int, request: Request, session: SessionDep):
 def start_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
     """Start a queued trial (409 while another runs or if this one is not queued)."""
     tank.start(trial_id)
+    _record_run_parameters(request, session, trial_id, tank)
     return _public(request, session, trial_id)
+
+
+def _record_run_parameters(request: Request, session, trial_id: int, tank) -> None:
+    """What the trial runs with, shown on its page: tank, simulation speed, software version and the
+    controller configuration (the service's, with the experiment's duration and the trial's values)."""
+    from controller import __version__
+    from server.experiment_results import with_trial_values
+    from server.tank import trial_config
+
+    session.expire_all()
+    trial = get_trial_or_404(session, trial_id)
+    exp = session.get(Experiment, trial.experiment_id)
+    cfg = with_trial_values(trial_config(tank.cfg, exp), trial)
+    trial.run_parameters = {"tank": trial.tank if hasattr(trial, "tank") else request.app.state.settings.tank,
+                            "tank_kind": request.app.state.settings.tank, "sim_speed": getattr(tank, "speed", None),
+                            "software_version": __version__, "config": cfg.model_dump(mode="json")}
+    session.add(trial)
+    session.commit()
+
+
+@router.patch("/{trial_id}", response_model=TrialPublic)
+def update_trial(trial_id: int, body: TrialUpdate, request: Request, session: SessionDep):
+    """Record session fields (experimenter, water temperature ...), before, during or after the trial:
+    the given keys are set; a null or empty value removes one."""
+    trial = get_trial_or_404(session, trial_id)
+    values = dict(trial.session or {})
+    for key, value in body.session.items():
+        key = key.strip()
+        if value is None or not str(value).strip():
+            values.pop(key, None)
+        else:
+            values[key] = str(value).strip()
+    trial.session = values
+    session.add(trial)
+    session.commit()
+    return _public(request, session, trial_id)
+
+
+@router.post("/{trial_id}/move", response_model=list[TrialPublic])
+def move_trial(trial_id: int, body: TrialMove, request: Request, session: SessionDep):
+    """Move a queued trial to ``position`` in the queue (1: it runs next); answers the queue in its new
+    order. The queued trials keep their set of ranks, so trials queued later still come last."""
+    trial = get_trial_or_404(session, trial_id)
+    if trial.status != "queued":
+        raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be moved in the queue")
+    queued = list(session.exec(select(Trial).where(Trial.status == "queued").order_by(*queue_order())))
+    keys = sorted(t.queue_rank if t.queue_rank is not None else t.id for t in queued)
+    order = [t for t in queued if t.id != trial_id]
+    order.insert(min(body.position, len(queued)) - 1, trial)
+    for key, t in zip(keys, order):
+        t.queue_rank = key
+        session.add(t)
+    session.commit()
+    rows = list(session.exec(select(Trial).where(Trial.status == "queued").order_by(*queue_order())))
+    return trials_public(session, rows, request.app.state.settings.data_dir)
 
 
 @router.post("/{trial_id}/stop", response_model=TrialPublic)
