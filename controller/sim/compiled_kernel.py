@@ -3,6 +3,10 @@
 Each function mirrors the Python code it names (module: function), with the same floating-point operations
 in the same order and the same random draws, so that a seed gives the same trial. Imported only when the
 fast path runs (numba compiles at the first call; the result is cached on disk).
+
+One file on purpose, although it is long: numba's on-disk cache of a function is renewed only when the
+file that defines it changes, not when a function or a constant it uses from another file does, so the
+kernel, everything it calls and the parameter names it indexes with must live in this one file.
 """
 
 from __future__ import annotations
