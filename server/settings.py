@@ -162,10 +162,13 @@ class Settings(BaseSettings):
                 "stream URL), the tank corners 'x,y;x,y;x,y;x,y' in px clockwise from the top-left, and "
                 "the robot's host:port (docs/hardware.md)"
             )
-        cam = self.camera.strip()
-        if not (cam.isdigit() or "://" in cam or Path(cam).is_file()):
-            raise SettingsError(f"--camera {cam!r}: not a device index (0, 1 ...), an existing video file or a "
-                                "stream URL (rtsp://..., http://...)")
+        from controller.hardware.trial import camera_kind
+        from controller.hardware.world import HardwareError
+
+        try:  # a device index, a video file, a stream URL, basler:SERIAL or biotracker:HOST:PORT
+            camera_kind(self.camera)
+        except HardwareError as err:
+            raise SettingsError(str(err)) from None
         try:
             Calibration.from_text(self.tank_corners)
         except CalibrationError as err:
