@@ -185,9 +185,11 @@ export class TankView {
   }
 
   /** Replay: the poses at one moment with trails (arrays of [x, y] up to now) and the recent target. */
-  drawFrame({ fish, robot, fishTrail, robotTrail, phase }) {
-    this.fit();
-    this._background({ showCorners: phase === "lead" });
+  drawFrame({ fish, robot, fishTrail, robotTrail, phase, keep = false }) {
+    if (!keep) { // keep: draw over what is there (the paths)
+      this.fit();
+      this._background({ showCorners: phase === "lead" });
+    }
     const line = (pts, color) => {
       if (!pts || pts.length < 2) return;
       const ctx = this.ctx;
