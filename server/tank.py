@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from sqlalchemy import update
 from sqlmodel import Session, select
 
 from controller.config import TanksideConfig
@@ -196,6 +197,7 @@ class TankService:
                 fish = s.get(Fish, trial.fish_id)
                 cfg = with_trial_values(trial_config(self.cfg, exp), trial)  # a pre-trial's reference, if any
                 rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
+                self._claim(s, trial, rel)
                 path = self.data_dir / rel
                 path.parent.mkdir(parents=True, exist_ok=True)
                 if path.exists():  # left by a start that failed before it was stored
@@ -210,17 +212,10 @@ class TankService:
                 )
                 try:
                     active.process = TrialProcess.start(job)
-                except TrialNotBuilt as err:  # a camera that does not open ...: 409, the trial stays queued
-                    raise Conflict(str(err)) from None
-                try:
-                    trial.status = "running"
-                    trial.started_at = utcnow()
-                    trial.track_file = rel
-                    s.add(trial)
-                    s.commit()
-                    s.refresh(trial)
-                except Exception:
-                    active.command(Abort("the trial could not be stored as running"))
+                except BaseException as err:  # a camera that does not open ...: 409, the trial stays queued
+                    self._unclaim(s, trial.id)
+                    if isinstance(err, TrialNotBuilt):
+                        raise Conflict(str(err)) from None
                     raise
                 self.active = active
                 self.last_trial_id = trial.id
@@ -229,6 +224,27 @@ class TankService:
                 threading.Thread(target=self._read_worker, args=(active,), daemon=True,
                                  name=f"tankside-reader-{trial.id}").start()
                 self._publish_trial(s, trial)
+
+    @staticmethod
+    def _claim(s: Session, trial: Trial, rel: str) -> None:
+        """Store the trial as running before its worker starts, by one conditional UPDATE (queued ->
+        running): of two requests, or two services on one database, starting it at the same moment
+        exactly one changes the row; the other gets 409 and starts nothing."""
+        claimed = s.execute(update(Trial).where(Trial.id == trial.id, Trial.status == "queued")
+                            .values(status="running", started_at=utcnow(), track_file=rel)).rowcount
+        if claimed != 1:
+            s.rollback()
+            raise Conflict(f"trial {trial.id} is running already: another request or service started it")
+        s.commit()  # uq_trial_one_running: IntegrityError (409) if another trial runs meanwhile
+        s.refresh(trial)
+
+    @staticmethod
+    def _unclaim(s: Session, trial_id: int) -> None:
+        """The worker did not start: the trial goes back to the queue."""
+        s.rollback()
+        s.execute(update(Trial).where(Trial.id == trial_id, Trial.status == "running")
+                  .values(status="queued", started_at=None, track_file=None))
+        s.commit()
 
     def _real_tank(self) -> RealTank | None:
         """The real tank's set-up for the worker, None on a simulated tank."""
