@@ -80,6 +80,7 @@ def test_power_command_json(tmp_path):
     (["power", "--replicates", "-5"], "--replicates must be"),
     (["power", "--control", "clever"], "--control must be one of"),
     (["power", "--pool", "1"], "--pool must be"),
+    (["power", "--plot", "/nonexistent-folder/p.png"], "--plot: the folder"),
     (["study", "--experiment", "4"], "--experiment must be"),
     (["study", "--fish", "0"], "--fish must be"),
     (["study", "--pretrials", "-2"], "--pretrials must be"),

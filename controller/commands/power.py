@@ -66,6 +66,11 @@ def check(args: argparse.Namespace) -> list[int]:
         raise UsageError(f"--alpha must be between 0 and 1, got {args.alpha:g}")
     if args.duration is not None and not 0 < args.duration <= 24 * 3600:
         raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
+    if args.plot:
+        from pathlib import Path
+
+        if not Path(args.plot).parent.is_dir():
+            raise UsageError(f"--plot: the folder {Path(args.plot).parent} does not exist")
     check_sweep_options(args)
     return ns
 
