@@ -116,6 +116,7 @@ class FishPublic(FishBase):
     trial_id: int | None = None  # the trial that holds this fish (queued, running or done), if any
     trial_status: str | None = None
     standard_length_mm: float | None = None  # the latest body size
+    standard_length_measured_at: UTCDateTime | None = None  # when it was measured
 
 
 # -------------------------------------------------------------------------------------- body sizes

@@ -33,20 +33,21 @@ def fishes_public(session: Session, fishes: list[Fish]) -> list[FishPublic]:
         return []
     ids = [f.id for f in fishes]
     held = {t.fish_id: t for t in session.exec(select(Trial).where(col(Trial.fish_id).in_(ids), holds_fish()))}
-    sizes: dict[int, float] = {}
-    for fid, mm in session.exec(
-        select(BodySize.fish_id, BodySize.standard_length_mm)
+    sizes: dict[int, tuple] = {}
+    for fid, mm, at in session.exec(
+        select(BodySize.fish_id, BodySize.standard_length_mm, BodySize.measured_at)
         .where(col(BodySize.fish_id).in_(ids))
         .order_by(col(BodySize.measured_at), col(BodySize.id))
     ):
-        sizes[fid] = mm  # ascending: the last one wins
+        sizes[fid] = (mm, at)  # ascending: the last one wins
     out = []
     for f in fishes:
         t = held.get(f.id)
         out.append(FishPublic.model_validate(f, update={
             "trial_id": t.id if t else None,
             "trial_status": t.status if t else None,
-            "standard_length_mm": sizes.get(f.id),
+            "standard_length_mm": sizes.get(f.id, (None, None))[0],
+            "standard_length_measured_at": sizes.get(f.id, (None, None))[1],
         }))
     return out
 

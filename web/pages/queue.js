@@ -1,18 +1,37 @@
-// Queue page: per experiment, the trials queued, running and finished (mode, fish); queue one or a batch;
-// start the next.
-import { h, setChildren, field, when } from "../dom.js";
-import { get, post, errorSlot } from "../api.js";
+// Queue page: per experiment, its progress (trials per mode, fish left), the trials running, queued (move
+// up or down, remove) and finished (key figures, sortable; re-queue the fish of an aborted trial); queue
+// one trial, a batch of the next fish due or a batch of chosen fish; start the next.
+import { h, setChildren, field, when, num } from "../dom.js";
+import { get, post, errorSlot, meta } from "../api.js";
+
+/** The finished-trials table's columns: [key, header, value(trial), numeric]. */
+const FINISHED_COLUMNS = [
+  ["id", "Trial", (t) => t.id, true],
+  ["fish", "Fish", (t) => t.fish_tag ?? "", false],
+  ["mode", "Mode", (t) => t.mode, false],
+  ["status", "Status", (t) => t.status, false],
+  ["follow_total_s", "Total following (s)", (t) => t.summary?.follow_total_s ?? null, true],
+  ["approach_count", "Approaches", (t) => t.summary?.approach_count ?? null, true],
+  ["avoidance_mean", "Mean avoidance", (t) => t.summary?.avoidance_mean ?? null, true],
+  ["ended", "Ended", (t) => t.ended_at ?? "", false],
+];
+
+export function trialLink(t) {
+  return h("a", { href: `#/trials/${t.id}`, class: "tag", "aria-label": `Trial #${t.id}, fish ${t.fish_tag ?? t.fish_id}, ${t.mode}` },
+    `#${t.id} ${t.fish_tag ?? ""}`.trim());
+}
 
 export function mount(root, { live }) {
   const body = h("div");
   const pageErr = errorSlot(null);
   setChildren(root, h("h1", { text: "Queue" }), pageErr.el, body);
   let alive = true;
+  const sorts = new Map(); // experiment id -> {key, dir}
 
   async function load() {
-    let experiments, trials, due;
+    let experiments, trials, due, fish;
     try {
-      [experiments, trials, due] = await Promise.all([get("/api/experiments"), get("/api/trials"), get("/api/fish?due=true")]);
+      [experiments, trials, due, fish] = await Promise.all([get("/api/experiments"), get("/api/trials"), get("/api/fish?due=true"), get("/api/fish")]);
     } catch (err) {
       pageErr.show(err);
       return;
@@ -24,11 +43,33 @@ export function mount(root, { live }) {
       return;
     }
     const running = trials.find((t) => t.status === "running");
-    setChildren(body, ...experiments.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), due, running)));
+    const open = experiments.filter((ex) => !ex.archived);
+    const archived = experiments.filter((ex) => ex.archived);
+    const ctx = { due, fish, running };
+    setChildren(body,
+      ...open.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx)),
+      archived.length ? h("details", { class: "card archived" }, h("summary", { text: `Archived experiments (${archived.length})` }),
+        ...archived.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx))) : null);
   }
 
-  function experimentSection(ex, trials, due, running) {
-    const queued = trials.filter((t) => t.status === "queued");
+  function progress(ex, trials, ctx) {
+    const counted = trials.filter((t) => t.status !== "aborted");
+    const done = (m) => counted.filter((t) => t.mode === m && meta.finished_statuses.includes(t.status)).length;
+    const total = (m) => counted.filter((t) => t.mode === m).length;
+    const items = ex.modes.map((m) => {
+      const n = done(m), all = total(m);
+      return h("span", {}, h("strong", { text: m }), `: ${n} finished of ${all} `,
+        h("span", { class: "bar", role: "img", "aria-label": `${n} of ${all}` }, h("span", { style: `width: ${all ? Math.round((100 * n) / all) : 0}%` })));
+    });
+    const aborted = trials.filter((t) => t.status === "aborted").length;
+    return h("p", { class: "progress", "aria-label": `Progress of ${ex.name}` }, ...items,
+      h("span", { text: `fish left (never tested, not queued): ${ctx.due.length} of ${ctx.fish.length}` }),
+      aborted ? h("span", { class: "muted", text: `aborted (not counted): ${aborted}` }) : null);
+  }
+
+  function experimentSection(ex, trials, ctx) {
+    const { due, running } = ctx;
+    const queued = trials.filter((t) => t.status === "queued").sort((a, b) => (a.queue_position ?? 0) - (b.queue_position ?? 0));
     const active = trials.filter((t) => t.status === "running");
     const finished = trials.filter((t) => t.status !== "queued" && t.status !== "running");
 
@@ -44,16 +85,34 @@ export function mount(root, { live }) {
       if (!queueErr.failed) load();
     });
 
-    // queue a batch
+    // queue a batch: the next N fish due, or the fish ticked
     const count = field("Number of trials", { type: "number", name: "count", value: 2, min: 1, max: 100, step: 1 });
+    const picks = due.map((f) => {
+      const box = h("input", { type: "checkbox", id: `pick-${ex.id}-${f.id}`, value: String(f.id) });
+      return { f, box, el: h("label", { for: box.id }, box, " ", h("span", { class: "tag", text: f.tag })) };
+    });
     const batchBtn = h("button", { type: "submit", text: "Queue a batch" });
     const batchErr = errorSlot(batchBtn);
-    const batchForm = h("form", { novalidate: true, class: "inline", "aria-label": `Queue a batch in ${ex.name}` }, count.wrap, batchBtn, batchErr.el);
+    const pickNote = h("span", { class: "hint" });
+    const updatePickNote = () => {
+      const n = picks.filter((p) => p.box.checked).length;
+      pickNote.textContent = n ? `${n} fish ticked: the batch queues them (in this order), not the number above.` : "None ticked: the batch takes the next fish due.";
+    };
+    picks.forEach((p) => p.box.addEventListener("change", updatePickNote));
+    updatePickNote();
+    const batchForm = h("form", { novalidate: true, class: "inline", "aria-label": `Queue a batch in ${ex.name}` }, count.wrap,
+      due.length ? h("fieldset", {}, h("legend", { text: "Or choose the fish" }), h("div", { class: "fish-picks" }, ...picks.map((p) => p.el)), pickNote) : null,
+      batchBtn, batchErr.el);
     batchForm.addEventListener("submit", async (ev) => {
       ev.preventDefault();
-      const n = Number(count.input.value);
-      if (!Number.isInteger(n) || n < 1) { batchErr.show("Number of trials: enter a whole number of at least 1."); return; }
-      await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, { count: n }), batchBtn);
+      const ids = picks.filter((p) => p.box.checked).map((p) => p.f.id);
+      if (ids.length) {
+        await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, { fish_ids: ids }), batchBtn);
+      } else {
+        const n = Number(count.input.value);
+        if (!Number.isInteger(n) || n < 1) { batchErr.show("Number of trials: enter a whole number of at least 1."); return; }
+        await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, { count: n }), batchBtn);
+      }
       if (!batchErr.failed) load();
     });
 
@@ -64,31 +123,90 @@ export function mount(root, { live }) {
       await startErr.run(() => post(`/api/trials/${queued[0].id}/start`), startBtn);
       if (!startErr.failed) location.hash = "#/live";
     });
-    const startNote = running ? `Trial #${running.id} is running; start the next one when it has ended.` : (queued.length ? `Next: trial #${queued[0].id}.` : "Nothing queued.");
+    const startNote = running ? `Trial #${running.id} is running; start the next one when it has ended.` : (queued.length ? `Next: trial #${queued[0].id} (${queued[0].fish_tag}, ${queued[0].mode}).` : "Nothing queued.");
 
-    return h("section", { class: "card", "aria-label": `Experiment ${ex.name}` },
-      h("h2", {}, h("span", { text: ex.name }), " ", h("span", { class: "muted", text: `(competent vs ${ex.control_mode})` })),
-      h("div", { class: "forms" }, queueForm, batchForm),
-      h("div", { class: "controls" }, startBtn, h("span", { class: "muted", text: " " + startNote }), startErr.el),
-      trialTable("Running", active), trialTable("Queued", queued), trialTable("Finished", finished));
+    return h("section", { class: `card${ex.archived ? " archived" : ""}`, "aria-label": `Experiment ${ex.name}` },
+      h("h2", {}, h("span", { text: ex.name }), " ", h("span", { class: "muted", text: ex.kind === "pretrial" ? "(pre-trials, competent only)" : `(competent vs ${ex.control_mode})` }),
+        " ", h("a", { href: `#/experiments/${ex.id}/results`, class: "small", text: "results" })),
+      progress(ex, trials, ctx),
+      ex.archived ? h("p", { class: "muted", text: "Archived: take it out of the archive on the Experiments page to queue trials." })
+        : h("div", { class: "forms" }, queueForm, batchForm),
+      ex.archived ? null : h("div", { class: "controls" }, startBtn, h("span", { class: "muted", text: " " + startNote }), startErr.el),
+      simpleTable("Running", active), queuedTable(queued), finishedTable(ex, finished, due));
   }
 
-  function trialTable(caption, trials) {
+  function simpleTable(caption, trials) {
     if (!trials.length) return h("p", { class: "muted", text: `${caption}: none.` });
     return h("table", {},
       h("caption", { text: `${caption} (${trials.length})` }),
-      h("thead", {}, h("tr", {}, ...["Trial", "Fish", "Mode", "Status", "Queued", "Started", "Ended"].map((c) => h("th", { scope: "col", text: c })))),
+      h("thead", {}, h("tr", {}, ...["Trial", "Fish", "Mode", "Status", "Started"].map((c) => h("th", { scope: "col", text: c })))),
       h("tbody", {}, ...trials.map((t) => h("tr", {},
-        h("td", {}, h("a", { href: `#/trials/${t.id}`, text: `#${t.id}` })),
-        h("td", { text: String(t.fish_tag ?? t.fish_id ?? "–") }),
-        h("td", { text: t.mode }),
-        h("td", {}, h("span", { class: `status status-${t.status}`, text: t.status })),
-        h("td", { text: when(t.created_at) }),
-        h("td", { text: when(t.started_at) }),
-        h("td", { text: when(t.ended_at) })))));
+        h("td", {}, trialLink(t)), h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }),
+        h("td", {}, h("span", { class: `status status-${t.status}`, text: t.status })), h("td", { text: when(t.started_at) })))));
   }
 
-  const off = live.on("trial", () => load());
+  function queuedTable(trials) {
+    if (!trials.length) return h("p", { class: "muted", text: "Queued: none." });
+    return h("table", {},
+      h("caption", { text: `Queued (${trials.length})` }),
+      h("thead", {}, h("tr", {}, ...["Place", "Trial", "Fish", "Mode", "Queued", "Change"].map((c) => h("th", { scope: "col", text: c })))),
+      h("tbody", {}, ...trials.map((t, k) => {
+        const up = h("button", { type: "button", class: "small", text: "Up", disabled: k === 0, "aria-label": `Move trial #${t.id} (${t.fish_tag}) up` });
+        const down = h("button", { type: "button", class: "small", text: "Down", disabled: k === trials.length - 1, "aria-label": `Move trial #${t.id} (${t.fish_tag}) down` });
+        const remove = h("button", { type: "button", class: "small danger", text: "Remove", "aria-label": `Remove trial #${t.id} (${t.fish_tag}) from the queue` });
+        const err = errorSlot(up);
+        const move = (pos) => err.run(async () => { await post(`/api/trials/${t.id}/move`, { position: pos }); load(); });
+        up.addEventListener("click", () => move(t.queue_position - 1));
+        down.addEventListener("click", () => move(t.queue_position + 1));
+        remove.addEventListener("click", async () => {
+          if (!window.confirm(`Remove trial #${t.id} (fish ${t.fish_tag}, ${t.mode}) from the queue? The fish becomes due again.`)) return;
+          await err.run(() => post(`/api/trials/${t.id}/abort`), remove);
+          if (!err.failed) load();
+        });
+        return h("tr", {}, h("td", { text: String(t.queue_position ?? k + 1) }), h("td", {}, trialLink(t)),
+          h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }),
+          h("td", { text: when(t.created_at) }), h("td", { class: "actions" }, up, " ", down, " ", remove, err.el));
+      })));
+  }
+
+  function finishedTable(ex, trials, due) {
+    if (!trials.length) return h("p", { class: "muted", text: "Finished: none." });
+    const sort = sorts.get(ex.id) || { key: "id", dir: 1 };
+    const col = FINISHED_COLUMNS.find((c) => c[0] === sort.key) || FINISHED_COLUMNS[0];
+    const rows = trials.slice().sort((a, b) => {
+      const x = col[2](a), y = col[2](b);
+      if (x === null && y === null) return 0;
+      if (x === null) return 1; // missing values last, both ways
+      if (y === null) return -1;
+      return (x < y ? -1 : x > y ? 1 : 0) * sort.dir;
+    });
+    const dueIds = new Set(due.map((f) => f.id));
+    const table = h("table", { class: "finished" },
+      h("caption", { text: `Finished (${trials.length})` }),
+      h("thead", {}, h("tr", {}, ...FINISHED_COLUMNS.map(([key, label, , numeric]) => {
+        const active = key === sort.key;
+        const btn = h("button", { type: "button", class: "sort", text: `${label}${active ? (sort.dir > 0 ? " ▲" : " ▼") : ""}` });
+        btn.addEventListener("click", () => { sorts.set(ex.id, { key, dir: active ? -sort.dir : 1 }); table.replaceWith(finishedTable(ex, trials, due)); });
+        return h("th", { scope: "col", class: numeric ? "num" : null, "aria-sort": active ? (sort.dir > 0 ? "ascending" : "descending") : "none" }, btn);
+      }), h("th", { scope: "col", text: "" }))),
+      h("tbody", {}, ...rows.map((t) => {
+        const s = t.summary;
+        let requeue = null;
+        if (t.status === "aborted" && dueIds.has(t.fish_id) && !ex.archived) {
+          const b = h("button", { type: "button", class: "small", text: "Re-queue the fish", "aria-label": `Re-queue fish ${t.fish_tag} (trial #${t.id} was aborted)` });
+          const err = errorSlot(b);
+          b.addEventListener("click", async () => { await err.run(() => post(`/api/experiments/${ex.id}/trials`, { fish_id: t.fish_id }), b); if (!err.failed) load(); });
+          requeue = h("span", {}, b, err.el);
+        }
+        return h("tr", {}, h("td", {}, trialLink(t)), h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }),
+          h("td", {}, h("span", { class: `status status-${t.status}`, text: t.status })),
+          h("td", { class: "num", text: s ? num(s.follow_total_s, 1) : "–" }), h("td", { class: "num", text: s ? String(s.approach_count ?? "–") : "–" }),
+          h("td", { class: "num", text: s ? num(s.avoidance_mean, 3) : "–" }), h("td", { text: when(t.ended_at) }), h("td", {}, requeue));
+      })));
+    return table;
+  }
+
+  const offs = [live.on("trial", () => load())];
   load();
-  return () => { alive = false; off(); };
+  return () => { alive = false; offs.forEach((off) => off()); };
 }
