@@ -32,7 +32,11 @@ class Unavailable(Exception):
 
 def database_problem(err: OperationalError) -> str:
     """What a refused database write means, in words (locked, full, read-only)."""
-    text = str(getattr(err, "orig", err)).splitlines()[0].lower()
+    return describe_database_error(str(getattr(err, "orig", err)))
+
+
+def describe_database_error(message: str) -> str:
+    text = (message.splitlines() or [""])[0].lower()
     if "locked" in text or "busy" in text:
         why = "the database is locked by another program"
     elif "full" in text or "no space" in text:

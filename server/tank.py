@@ -295,6 +295,8 @@ class TankService:
         refused_at = None
         while not a.finished.wait(0.1):
             now = time.monotonic()
+            if a.store_refused is None and self.writer.failing:  # writes queued before the end are refused
+                a.store_refused = self._refusal(self.writer.last_error)
             if a.store_refused is not None:
                 refused_at = refused_at or now
                 if now - refused_at >= WAIT_WHILE_REFUSED_S:
@@ -309,6 +311,12 @@ class TankService:
                 "its end is kept and stored as soon as the database answers (GET the trial to see it; "
                 "an abort still works meanwhile)")
         raise Unavailable(f"trial {a.trial_id} has not ended within {WAIT_FOR_END_S:.0f} s; retry the request")
+
+    @staticmethod
+    def _refusal(error: str | None) -> str:
+        from server.errors import describe_database_error
+
+        return describe_database_error(error or "")
 
     def acknowledge(self, trial_id: int, kind: str) -> None:
         active = self.active
