@@ -22,7 +22,6 @@ import math
 
 import numpy as np
 
-
 MODE_CODES = {"competent": 0, "fixed": 1, "random": 2, "inverse": 3}
 # the parameter and state names copied into the kernel live in controller/sim/compiled_kernel.py, so that
 # numba's on-disk cache (keyed on that file) is renewed whenever they change
@@ -49,14 +48,11 @@ def available() -> bool:
     return True
 
 
-# parameters that a configuration may not have yet (their neutral value)
-OPTIONAL = {"_follow_match": 0.0}
-
-
 def _state(obj, names) -> np.ndarray:
+    """The named attributes as floats (booleans 0/1; None, i.e. free_since_s of a fish still in the box, -1)."""
     out = np.empty(len(names), dtype=np.float64)
     for i, n in enumerate(names):
-        v = getattr(obj, n, OPTIONAL[n]) if n in OPTIONAL else getattr(obj, n)
+        v = getattr(obj, n)
         out[i] = -1.0 if v is None else float(v)
     return out
 
@@ -190,16 +186,6 @@ def compiled_track(run, rec: dict):
         value_names={"phase": list(PHASE_NAMES), "stage": list(STAGE_NAMES)},
         events=events, params=json.loads(json.dumps(params)),
     )
-
-
-def compiled_trial_track(cfg, mode: str, seed: int):
-    """The Track of ``simulated_trial(cfg, mode, seed, None)`` run by the compiled kernel."""
-    from controller.loop import simulated_trial
-
-    run = simulated_trial(cfg, mode, seed, None, in_memory=True)
-    rec = run_compiled(run)
-    run.world.close()
-    return compiled_track(run, rec), rec
 
 
 def can_compile(spec_track_path, mode: str | None) -> bool:
