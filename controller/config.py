@@ -163,6 +163,8 @@ class RobotConfig(_Section):
     speed_kd: float = Field(0.0, ge=0)
     speed_i_limit: float = Field(2.0, ge=0, description="cm, anti wind-up")
     arrive_cm: float = Field(0.5, gt=0)
+    hold_when_lost_s: float = Field(1.0, gt=0, description="tracking of the replica (or, in the trial, of the "
+                                    "fish) lost this long: the robot holds still until it is back")
 
     @property
     def wheel_top_speed_cm_s(self) -> float:

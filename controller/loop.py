@@ -29,6 +29,7 @@ from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES
 from controller.record import EndReason, Event, Phase, Stage, StepRecord
+from controller.safety import LostTracking, lost_tracking
 from controller.world import Observation, Pose, World
 
 @dataclass(frozen=True)
@@ -134,6 +135,9 @@ class TrialRun:
         self._max_emergence_s = cfg.protocol.max_emergence_s
         self._duration_s = cfg.protocol.trial_duration_s
         self._last_decision = None
+        self._lost = LostTracking()  # controller/safety.py: hold the robot when tracking is lost too long
+        self._hold_when_lost_s = cfg.robot.hold_when_lost_s
+        self.emergency_hold = False  # set by emergency_stop(): the robot gets no target from then on
 
         if plan.use_start_box and plan.mode is not None:
             self.stage = Stage.ACCLIMATISATION
@@ -152,6 +156,12 @@ class TrialRun:
     def abort(self, reason: str = "aborted by the experimenter") -> None:
         """End the trial at the next step; the track is kept but the trial does not count."""
         self._abort_reason = reason
+
+    def emergency_stop(self, reason: str = "emergency stop") -> None:
+        """Hold the robot from the next command on (no target, speed 0) and end the trial as stopped.
+        The world's ``hold_now`` (a real tank's link) is asked by the caller, at once, from its thread."""
+        self.emergency_hold = True
+        self._stop_reason = reason
 
     def acknowledge(self, kind: str) -> None:
         ack = getattr(self.experimenter, "acknowledge", None)
@@ -264,6 +274,7 @@ class TrialRun:
             phase, target, cap = d.phase, d.target_cm, d.speed_cap_cm_s
             carefulness, avoidance, follow = d.carefulness, d.avoidance_score, d.follow_score
             if world.has_robot:
+                target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
 
         rec = StepRecord(
@@ -289,6 +300,23 @@ class TrialRun:
         else:
             world.advance()
         return rec
+
+    def _safe_command(self, obs: Observation, stage: Stage, t: float, target, cap):
+        """The behaviour's command, or "hold still" after an emergency stop or while tracking has been
+        lost for ``robot.hold_when_lost_s`` (controller/safety.py; an event when holding starts and ends)."""
+        if self.emergency_hold:
+            return None, 0.0
+        seen = obs.robot is not None and (stage != Stage.TRIAL or bool(obs.fish) and obs.fish[0] is not None)
+        prev = self._lost
+        self._lost = now = lost_tracking(prev, seen, t, self._hold_when_lost_s)
+        if now.holding and not prev.holding:
+            what = "the replica" if obs.robot is None else "the fish"
+            self._event(t, "safety", f"tracking of {what} lost for {t - now.since_s:.1f} s: the robot holds still")
+        elif prev.holding and not now.holding:
+            self._event(t, "safety", f"tracking is back after {t - prev.since_s:.1f} s: the robot moves again")
+        if now.holding:
+            return None, 0.0
+        return target, cap
 
     # -- the end ---------------------------------------------------------------------------------------
     def finish(self) -> dict | None:

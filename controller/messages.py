@@ -14,7 +14,10 @@ Worker -> service:
 - :class:`StepDurations` — compute times of the last control steps (for /api/health/steps);
 - :class:`Finish` — the trial ended: why (:class:`EndReason`), its summary, the error if it failed.
 
-Service -> worker: :class:`Stop`, :class:`Abort`, :class:`Acknowledge`.
+- :class:`TankHealth` — robot link, end-to-end latency and tracking quality (twice a second);
+- :class:`CameraFrame` — the camera's picture, scaled JPEG (a few per second).
+
+Service -> worker: :class:`Stop`, :class:`Abort`, :class:`Acknowledge`, :class:`EmergencyStop`.
 
 Stages and phases travel by name (``controller.record.STAGE_NAMES`` / ``PHASE_NAMES``), never by code.
 """
@@ -33,6 +36,7 @@ TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 __all__ = [
     "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "Event", "Finish",
     "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
+    "CameraFrame", "EmergencyStop", "TankHealth",
 ]
 
 
@@ -212,7 +216,37 @@ class Finish:
     error: str | None = None
 
 
-WorkerMessage = Started | Error | Telemetry | TracePoint | Event | Prompt | StepDurations | Finish
+@dataclass(slots=True)
+class TankHealth:
+    """The tank's state besides the step (every half second of wall time): the robot link (``None``
+    without one: connected, age of the last odometry report, round trip), the end-to-end latency (frame
+    captured -> command sent, median and p99), and tracking quality (frames, frames lost, targets being
+    predicted, identity confidence) with ``poor`` when the panel should warn. Times in s."""
+
+    link: dict | None
+    latency: dict | None
+    tracking: dict | None
+
+    def to_json(self, tank: str) -> dict:
+        return {"type": "health", "tank": tank, "link": self.link, "latency": self.latency,
+                "tracking": self.tracking}
+
+
+@dataclass(slots=True)
+class CameraFrame:
+    """The camera's picture, scaled and JPEG-encoded (a few per second, never in the control step).
+    ``width_px``/``height_px``: the camera's full size (the calibration's pixels); ``scale``: JPEG px
+    per camera px."""
+
+    jpeg: bytes
+    width_px: int
+    height_px: int
+    scale: float
+    t_s: float
+
+
+WorkerMessage = (Started | Error | Telemetry | TracePoint | Event | Prompt | StepDurations | TankHealth
+                 | CameraFrame | Finish)
 
 
 # -- service -> worker ------------------------------------------------------------------------------------
@@ -237,4 +271,11 @@ class Acknowledge:
     kind: str
 
 
-Command = Stop | Abort | Acknowledge
+@dataclass(slots=True)
+class EmergencyStop:
+    """Hold the robot at once ("stop and hold": no target, speed 0) and end the trial as stopped."""
+
+    reason: str
+
+
+Command = Stop | Abort | Acknowledge | EmergencyStop

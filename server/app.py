@@ -7,7 +7,7 @@ At shutdown a running trial is stopped and stored as interrupted.
 
 The panel (web/) is served at / and its browser libraries at /vendor/<package>/: from the checkout's
 web/ and web/node_modules/, or, in an installed wheel, from the copy the build put in server/static/
-(server/settings.py, ``resolved_web_dir``).
+(server/settings.py, ``Settings.resolved_web_dir``).
 
 Run it with ``tankside serve`` or with any ASGI server:
 ``uvicorn server.app:create_app --factory`` (settings from TANKSIDE_* variables, server/settings.py).
@@ -28,13 +28,14 @@ from fastapi.staticfiles import StaticFiles
 from controller import __version__
 from server import audit, db
 from server.access import TokenCheck
+from server.api_document import ERROR_RESPONSES
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
-from server.routes import experiments, fish, health, live, meta, results, trials
+from server.routes import experiments, fish, health, live, meta, results, tanks as tank_routes, trials
 from server.security import RequestGuard
 from server.settings import Settings
-from server.tank import TankService
+from server.tanks import TankRegistry
 
 log = logging.getLogger("tankside.service")
 
@@ -57,8 +58,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings.tracks_dir.mkdir(parents=True, exist_ok=True)
         await asyncio.to_thread(db.upgrade, settings.database_url)
         engine = db.make_engine(settings.database_url, settings.db_timeout_s)
-        tank = TankService(settings, engine, hub, cfg, asyncio.get_running_loop())
-        interrupted = await asyncio.to_thread(tank.recover)
+        # one tank service per tank record (server/tanks.py); "default" is the tank of `serve --tank ...`
+        tanks = TankRegistry(settings, engine, hub, asyncio.get_running_loop())
+        interrupted = await asyncio.to_thread(tanks.load)
+        tank = tanks.default
+        app.state.tanks = tanks
         if interrupted:
             log.warning("trials %s were running when the service last stopped: marked interrupted", interrupted)
         app.state.engine = engine
@@ -81,7 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
-            await asyncio.to_thread(tank.shutdown)
+            await asyncio.to_thread(tanks.shutdown)
             if viewer is not None:
                 await asyncio.to_thread(viewer.close)
             engine.dispose()
@@ -92,6 +96,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description="Closed-loop leadership experiments with a robot fish: fish, experiments, the trial "
         "queue, the tank controller and its live stream. See docs/api.md.",
         lifespan=lifespan,
+        responses=ERROR_RESPONSES,  # every operation documents the errors it can answer (server/api_document.py)
     )
     app.state.settings = settings
     app.state.hub = hub
@@ -102,6 +107,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(ResponseCache)
     for r in (health, meta, fish, experiments, trials, live, audit):
         app.include_router(r.router)
+    tank_routes.install(app)  # /api/tanks: records, emergency stop, camera, calibration (server/tanks.py)
     results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream
     _mount_web(app, settings.resolved_web_dir)
     app.add_middleware(audit.AuditTrail)  # who changed what (server/audit.py)

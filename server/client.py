@@ -128,8 +128,20 @@ class TanksideClient:
     def trial(self, trial_id: int) -> dict:
         return self.get(f"/api/trials/{trial_id}")
 
-    def start(self, trial_id: int) -> dict:
-        return self.post(f"/api/trials/{trial_id}/start")
+    def start(self, trial_id: int, tank: str | None = None) -> dict:
+        """Start a queued trial, on ``tank`` (default: the service's default tank)."""
+        return self.post(f"/api/trials/{trial_id}/start", {"tank": tank} if tank else None)
+
+    # -- tanks --------------------------------------------------------------------------------------------
+    def tanks(self) -> list[dict]:
+        return self.get("/api/tanks")
+
+    def create_tank(self, name: str, **fields) -> dict:
+        return self.post("/api/tanks", {"name": name, **fields})
+
+    def estop(self, tank: str = "default") -> dict:
+        """Emergency stop: the robot holds at once, the running trial ends as stopped."""
+        return self.post(f"/api/tanks/{tank}/estop")
 
     def stop(self, trial_id: int) -> dict:
         return self.post(f"/api/trials/{trial_id}/stop")

@@ -31,7 +31,21 @@ async def get_session(request: Request) -> AsyncIterator[Session]:
 
 
 async def get_tank(request: Request) -> TankService:
-    return request.app.state.tank
+    """The tank a request is about (server/tanks.py): ``?tank=NAME``; else, for /api/trials/{trial_id}/...,
+    the tank running (or that ran) that trial; else the default tank."""
+    tanks = getattr(request.app.state, "tanks", None)
+    if tanks is None:
+        return request.app.state.tank
+    name = request.query_params.get("tank")
+    if name:
+        return tanks.get(name)
+    trial_id = request.path_params.get("trial_id")
+    if trial_id is not None:
+        try:
+            return tanks.for_trial(int(trial_id))
+        except ValueError:
+            pass
+    return tanks.default
 
 
 async def get_hub(request: Request) -> TelemetryHub:

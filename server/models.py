@@ -16,6 +16,8 @@ from sqlalchemy import JSON, Column, Index, false, text
 from sqlmodel import Field, SQLModel
 
 from controller.experimenter import PROMPTS
+from server import input_rules
+from server.api_document import one_of_required
 from controller.modes import CONTROL_MODES, MODES
 
 
@@ -67,9 +69,15 @@ UTCDateTime = Annotated[datetime, PlainSerializer(_utc_iso, return_type=str)]
 
 
 class _Input(SQLModel):
-    """Request bodies refuse unknown keys, so a typo is a 422 naming the key."""
+    """Request bodies refuse unknown keys, so a typo is a 422 naming the key; numbers must be numbers,
+    text may not hold control characters or bidirectional overrides, a tag is plain (server/input_rules.py)."""
 
-    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True)
+    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True, json_schema_extra=input_rules.schema_rules)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _input_rules(cls, v, info):
+        return input_rules.check_value(info.field_name, cls.model_fields[info.field_name].annotation, v)
 
 
 # -------------------------------------------------------------------------------------------- fish
@@ -95,7 +103,7 @@ class FishCreate(FishBase, _Input):
 
 
 class FishUpdate(_Input):
-    tag: str | None = Field(default=None, min_length=1, max_length=64)
+    tag: str = Field(default=None, min_length=1, max_length=64)  # may be left out, not null
     holding_tank: str | None = Field(default=None, max_length=64)
     sex: Sex | None = None
     arrived_on: date | None = None
@@ -149,14 +157,31 @@ class ExperimentBase(SQLModel):
     name: str = Field(min_length=1, max_length=120)
     kind: str = Field(default="experiment", max_length=16)  # EXPERIMENT_KINDS
     control_mode: str | None = Field(default=None, max_length=16)  # None for a pre-trial
-    trial_duration_s: float = Field(default=600.0, gt=0, le=24 * 3600)
+    trial_duration_s: float = Field(default=600.0, ge=1.0, le=24 * 3600)
     first_mode: str = Field(default="competent", max_length=16)
     description: str | None = Field(default=None, max_length=2000)
     # the pre-trial experiment whose carefulness mean and distribution the control trials use
     reference_experiment_id: int | None = None
 
 
+def _experiment_rules(schema: dict, cls=None) -> None:
+    """The cross-field rules of ExperimentCreate in its schema: a pre-trial has no control mode, first mode
+    (other than competent) or reference; an experiment has a control mode and starts with competent or it."""
+    input_rules.schema_rules(schema)
+    pretrial = {"required": ["kind"], "properties": {
+        "kind": {"const": "pretrial"}, "control_mode": {"type": "null"}, "first_mode": {"const": "competent"},
+        "reference_experiment_id": {"type": "null"}}}
+    first = [{"properties": {"first_mode": {"const": "competent"}}}] + [
+        {"required": ["first_mode"], "properties": {"control_mode": {"const": m}, "first_mode": {"const": m}}}
+        for m in CONTROL_MODES]
+    experiment = {"required": ["control_mode"], "properties": {
+        "kind": {"const": "experiment"}, "control_mode": {"enum": list(CONTROL_MODES)}}, "anyOf": first}
+    schema["oneOf"] = [pretrial, experiment]
+
+
 class ExperimentCreate(ExperimentBase, _Input):
+    model_config = ConfigDict(json_schema_extra=_experiment_rules)
+
     name: str = Field(min_length=1, max_length=120)
     kind: ExperimentKind = "experiment"
     control_mode: ControlMode | None = None
@@ -186,7 +211,7 @@ DEFAULT_SESSION_FIELDS = ("experimenter", "water temperature (°C)")
 
 
 class ExperimentUpdate(_Input):
-    name: str | None = Field(default=None, min_length=1, max_length=120)
+    name: str = Field(default=None, min_length=1, max_length=120)  # may be left out, not null
     description: str | None = Field(default=None, max_length=2000)
     archived: bool | None = None
     session_fields: list[Annotated[str, Field(min_length=1, max_length=60)]] | None = Field(default=None, max_length=20)
@@ -220,8 +245,8 @@ class Trial(SQLModel, table=True):
         # A fish is held by at most one trial (one that was never started and then aborted frees it).
         Index("uq_trial_fish_held", "fish_id", unique=True,
               sqlite_where=text(TRIAL_HOLDS_FISH_SQL), postgresql_where=text(TRIAL_HOLDS_FISH_SQL)),
-        # One trial at a time: at most one row is running.
-        Index("uq_trial_one_running", "status", unique=True,
+        # One trial at a time per tank: at most one running row per tank (server/tank_records.py).
+        Index("uq_trial_one_running", "tank", unique=True,
               sqlite_where=text(TRIAL_RUNNING_SQL), postgresql_where=text(TRIAL_RUNNING_SQL)),
     )
 
@@ -231,6 +256,8 @@ class Trial(SQLModel, table=True):
     mode: str = Field(max_length=16)
     status: str = Field(default="queued", max_length=16, index=True)
     seed: int
+    # the tank that runs (or ran) it: set when it starts (POST /api/trials/{id}/start {"tank": NAME})
+    tank: str = Field(default="default", max_length=64, sa_column_kwargs={"server_default": "default"})
     created_at: datetime = Field(default_factory=utcnow)
     started_at: datetime | None = None
     ended_at: datetime | None = None
@@ -249,9 +276,20 @@ class TrialQueue(_Input):
     fish_id: int | None = Field(default=None, ge=1)
 
 
+def _batch_rules(schema: dict, cls=None) -> None:
+    input_rules.schema_rules(schema)
+    schema.update(one_of_required("count", "fish_ids"))
+    schema["properties"]["fish_ids"]["uniqueItems"] = True
+    schema["properties"]["fish_ids"]["items"]["minimum"] = 1
+
+
 class TrialBatch(_Input):
-    count: int | None = Field(default=None, ge=1, le=200)
-    fish_ids: list[int] | None = Field(default=None, min_length=1, max_length=200)
+    """Either ``count`` (the next fish due) or ``fish_ids``, not both."""
+
+    model_config = ConfigDict(json_schema_extra=_batch_rules)
+
+    count: int = Field(default=None, ge=1, le=200)  # may be left out, not null
+    fish_ids: list[int] = Field(default=None, min_length=1, max_length=200)
 
     @model_validator(mode="after")
     def _one_of(self) -> "TrialBatch":
@@ -294,6 +332,7 @@ class TrialPublic(SQLModel):
     status: str
     queue_position: int | None
     seed: int
+    tank: str = "default"  # the tank that runs or ran it
     created_at: UTCDateTime
     started_at: UTCDateTime | None
     ended_at: UTCDateTime | None
@@ -310,7 +349,19 @@ class TrialPublic(SQLModel):
 
 
 # ------------------------------------------------------------------------------------ trial events
+def _event_rules(schema: dict, cls=None) -> None:
+    """A note needs a text (not blank); an acknowledgement may carry one."""
+    input_rules.schema_rules(schema)
+    schema["anyOf"] = [
+        {"properties": {"type": {"enum": list(ACK_KINDS)}}},
+        {"required": ["text"], "properties": {"type": {"const": "note"},
+                                              "text": {"type": "string", "pattern": input_rules.NONBLANK_PATTERN}}},
+    ]
+
+
 class TrialEventCreate(_Input):
+    model_config = ConfigDict(json_schema_extra=_event_rules)
+
     type: EventType
     text: str | None = Field(default=None, max_length=2000)
 

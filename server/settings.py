@@ -71,6 +71,8 @@ class Settings(BaseSettings):
     web_dir: Path | None = Field(None, validation_alias=_env("web_dir", "TANKSIDE_WEB"),
                                  description="the browser panel's folder; default: web/ of the checkout")
     telemetry_hz: float = Field(25.0, gt=0, le=10000, description="telemetry messages per second of wall time, at most")
+    camera_fps: float = Field(4.0, ge=0, le=25, description="camera view: scaled JPEGs per second from each "
+                              "trial's worker (0: none)")
     # -- the 3-D viewer (server/viewer.py) --
     viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) on its own port")
     viewer_port: int = Field(8081, ge=0, le=65535, description="the 3-D viewer's port (0: any free port)")

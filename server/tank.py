@@ -29,18 +29,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sqlalchemy import update
-from sqlmodel import Session, select
+from sqlmodel import Session, col, select
 
 from controller.config import TanksideConfig
 from controller.messages import (
     Abort,
     Acknowledge,
+    CameraFrame,
+    EmergencyStop,
     EndReason,
     Event,
     Finish,
     Prompt,
     StepDurations,
     Stop,
+    TankHealth,
     Telemetry,
     TracePoint,
 )
@@ -56,6 +59,7 @@ from server.track_reading import analyse_track
 from server.trial_process import TrialNotBuilt, TrialProcess, start_fork_server_in_background
 from server.views import trial_public
 from server.vocabulary import tank_geometry
+from server.tank_setup import TankSetup, setup_sim_camera
 from server.worker import RealTank, TrialJob
 
 log = logging.getLogger("tankside.tank")
@@ -103,15 +107,17 @@ class TankService:
     """Runs trials on the tank, one at a time. Thread-safe: start/stop/acknowledge come from request
     threads, the worker's messages from the reader thread; the hub is touched only on the event loop."""
 
-    def __init__(self, settings: Settings, engine, hub: TelemetryHub, cfg: TanksideConfig, loop) -> None:
+    def __init__(self, settings: Settings, engine, hub: TelemetryHub, cfg: TanksideConfig, loop,
+                 setup: TankSetup | None = None) -> None:
         self.settings = settings
         self.engine = engine
         self.hub = hub
         self.cfg = cfg
         self.loop = loop
         self.data_dir = Path(settings.data_dir)
-        self.manual = settings.tank != "sim"
-        self.speed = 1.0 if settings.tank == "real" else settings.sim_speed  # the real tank: real time
+        self.configure(setup or TankSetup.from_settings(settings), cfg)
+        self.health: dict | None = None  # the last TankHealth (robot link, latency, tracking quality)
+        self.camera: CameraFrame | None = None  # the camera's latest picture (scaled JPEG)
         self.geometry = tank_geometry(cfg)
         self.viewer_url: str | None = None
         self.active: ActiveTrial | None = None
@@ -126,6 +132,16 @@ class TankService:
         self._min_publish_s = 0.9 / settings.telemetry_hz
         start_fork_server_in_background()
 
+    def configure(self, setup: TankSetup, cfg: TanksideConfig) -> None:
+        """The tank's set-up and configuration (at start, or edited between trials: server/tanks.py)."""
+        self.setup = setup
+        self.name = setup.name
+        self.kind = setup.kind
+        self.cfg = cfg
+        self.manual = setup.kind != "sim"
+        self.speed = 1.0 if setup.kind == "real" else setup.sim_speed  # the real tank: real time
+        self.geometry = tank_geometry(cfg)
+
     # -- helpers -------------------------------------------------------------------------------------
     def _to_loop(self, fn, *args) -> None:
         try:
@@ -139,11 +155,13 @@ class TankService:
         return pub
 
     # -- start-up -------------------------------------------------------------------------------------
-    def recover(self) -> list[int]:
-        """Mark trials left running (the service died) as interrupted; keep and analyse their tracks."""
+    def recover(self, tanks: list[str] | None = None) -> list[int]:
+        """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted;
+        keep and analyse their tracks."""
         done = []
+        names = tanks or [self.name]
         with Session(self.engine) as s:
-            for trial in s.exec(select(Trial).where(Trial.status == "running")).all():
+            for trial in s.exec(select(Trial).where(Trial.status == "running", col(Trial.tank).in_(names))).all():
                 exp = s.get(Experiment, trial.experiment_id)
                 reason = "interrupted: the service stopped while the trial was running"
                 if trial.track_file:
@@ -182,7 +200,8 @@ class TankService:
                 raise Conflict("the service is shutting down")
             if self.active is not None:
                 raise Conflict(
-                    f"trial {self.active.trial_id} is running; stop or abort it before starting another"
+                    f"trial {self.active.trial_id} is running on tank {self.name}; stop or abort it before "
+                    "starting another there (or start this one on another tank)"
                 )
             with Session(self.engine) as s:
                 trial = s.get(Trial, trial_id)
@@ -190,14 +209,15 @@ class TankService:
                     raise NotFound(f"trial {trial_id} not found")
                 if trial.status != "queued":
                     raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be started")
-                other = s.exec(select(Trial).where(Trial.status == "running")).first()
+                other = s.exec(select(Trial).where(Trial.status == "running", Trial.tank == self.name)).first()
                 if other is not None:
-                    raise Conflict(f"trial {other.id} is running; stop or abort it before starting another")
+                    raise Conflict(f"trial {other.id} is running on tank {self.name}; stop or abort it before "
+                                   "starting another there")
                 exp = s.get(Experiment, trial.experiment_id)
                 fish = s.get(Fish, trial.fish_id)
                 cfg = with_trial_values(trial_config(self.cfg, exp), trial)  # a pre-trial's reference, if any
                 rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
-                self._claim(s, trial, rel)
+                self._claim(s, trial, rel, self.name)
                 path = self.data_dir / rel
                 path.parent.mkdir(parents=True, exist_ok=True)
                 if path.exists():  # left by a start that failed before it was stored
@@ -207,8 +227,9 @@ class TankService:
                     trial_id=trial.id, cfg=cfg, mode=trial.mode, seed=trial.seed, track_path=str(path),
                     manual=self.manual, speed=self.speed, min_publish_s=self._min_publish_s,
                     attrs={"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
-                           "tank": self.settings.tank},
-                    real=self._real_tank(),
+                           "tank": self.kind, "tank_name": self.name},
+                    real=self._real_tank(), sim_camera=setup_sim_camera(self.setup),
+                    camera_fps=self.settings.camera_fps,
                 )
                 try:
                     active.process = TrialProcess.start(job)
@@ -218,6 +239,7 @@ class TankService:
                         raise Conflict(str(err)) from None
                     raise
                 self.active = active
+                self.health = self.camera = None  # the new trial's come with its first messages
                 self.last_trial_id = trial.id
                 self.last_steps = active.step_durations_s
                 self._to_loop(self.hub.reset_trace)
@@ -226,16 +248,16 @@ class TankService:
                 self._publish_trial(s, trial)
 
     @staticmethod
-    def _claim(s: Session, trial: Trial, rel: str) -> None:
+    def _claim(s: Session, trial: Trial, rel: str, tank: str) -> None:
         """Store the trial as running before its worker starts, by one conditional UPDATE (queued ->
         running): of two requests, or two services on one database, starting it at the same moment
         exactly one changes the row; the other gets 409 and starts nothing."""
         claimed = s.execute(update(Trial).where(Trial.id == trial.id, Trial.status == "queued")
-                            .values(status="running", started_at=utcnow(), track_file=rel)).rowcount
+                            .values(status="running", started_at=utcnow(), track_file=rel, tank=tank)).rowcount
         if claimed != 1:
             s.rollback()
             raise Conflict(f"trial {trial.id} is running already: another request or service started it")
-        s.commit()  # uq_trial_one_running: IntegrityError (409) if another trial runs meanwhile
+        s.commit()  # uq_trial_one_running: IntegrityError (409) if another trial runs on the tank meanwhile
         s.refresh(trial)
 
     @staticmethod
@@ -248,11 +270,38 @@ class TankService:
 
     def _real_tank(self) -> RealTank | None:
         """The real tank's set-up for the worker, None on a simulated tank."""
-        st = self.settings
-        if st.tank != "real":
+        st = self.setup
+        if st.kind != "real":
             return None
-        return RealTank(camera=st.camera, tank_corners=st.tank_corners, robot_udp=st.robot_udp,
+        return RealTank(camera=st.camera, tank_corners=st.corners, robot_udp=st.robot_udp,
                         background=None if st.background is None else str(Path(st.background).resolve()))
+
+    def emergency_stop(self) -> dict:
+        """Hold the robot at once and end the running trial as stopped (waits until its end is stored).
+
+        On a real tank the service also sends "stop and hold" to the robot's address itself, so the
+        robot holds whether or not a trial runs and however busy the worker is."""
+        reason = "emergency stop: the robot holds still"
+        sent = self._send_hold() if self.kind == "real" else False
+        active = self.active
+        if active is None or active.ended is not None:
+            return {"tank": self.name, "trial_id": None, "robot_hold_sent": sent}
+        active.command(EmergencyStop(reason))
+        self._wait_for_end(active)
+        return {"tank": self.name, "trial_id": active.trial_id, "robot_hold_sent": True}
+
+    def _send_hold(self) -> bool:
+        from controller.hardware.robot_udp import UdpRobotLink
+
+        if not self.setup.robot_udp:
+            return False
+        try:
+            link = UdpRobotLink(self.setup.robot_udp, self.cfg)
+        except (OSError, ValueError) as err:
+            log.warning("emergency stop of tank %s: the robot's address did not resolve (%s)", self.name, err)
+            return False
+        link.close()  # closing sends one "hold still" (target null, speed 0)
+        return link.sent > 0
 
     def stop(self, trial_id: int, *, abort: bool = False) -> None:
         """End the running trial early (stop: data kept and analysed; abort: does not count).
@@ -366,6 +415,12 @@ class TankService:
                     to_loop(hub.publish_prompt, trial_id, msg)
                 case StepDurations():
                     a.step_durations_s.extend(msg.durations_s)
+                case TankHealth():
+                    health = msg.to_json(self.name)
+                    self.health = health
+                    to_loop(hub.publish, health)
+                case CameraFrame():
+                    self.camera = msg
                 case Finish():
                     finish = msg
         end = self._end_of(a, finish)
@@ -456,8 +511,14 @@ class TankService:
                 self._live_trial = ((trial_id, version), trial)
         last = self.hub.last
         pending = [] if active is None else [p.public() for p in list(active.pending_prompts)]
+        cam = self.camera
         return {
-            "tank": self.settings.tank,
+            "tank": self.kind,
+            "tank_name": self.name,
+            "health": self.health,
+            "camera": None if cam is None else {"width_px": cam.width_px, "height_px": cam.height_px,
+                                                "scale": cam.scale, "t_s": cam.t_s},
+            "calibration": self.setup.calibration_json(self.cfg),
             "sim_speed": self.speed,
             "running": active is not None and active.ended is None,
             "end_pending": active is not None and active.end_pending,  # ended; its end not stored yet

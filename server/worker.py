@@ -22,6 +22,8 @@ from controller.messages import (
     TRACE_INTERVAL_S,
     Abort,
     Acknowledge,
+    CameraFrame,
+    EmergencyStop,
     EndReason,
     Error,
     Event,
@@ -30,13 +32,16 @@ from controller.messages import (
     Started,
     StepDurations,
     Stop,
+    TankHealth,
     Telemetry,
     TracePoint,
     json_safe,
 )
 from controller.record import Stage
 
-STEPS_EVERY_S = 0.5  # step durations are sent in batches, this often (wall time)
+STEPS_EVERY_S = 0.5  # step durations (and the tank's health) are sent in batches, this often (wall time)
+CAMERA_WIDTH_PX = 640  # the camera view's JPEG is at most this wide
+CAMERA_JPEG_QUALITY = 70
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,8 @@ class TrialJob:
     min_publish_s: float  # at least this much wall time between two Telemetry messages
     attrs: dict = field(default_factory=dict)  # stored with the track (trial id, experiment, fish tag ...)
     real: RealTank | None = None  # None: the simulated tank
+    sim_camera: bool = False  # a simulated tank tracked through its rendered camera (simulate --camera)
+    camera_fps: float = 4.0  # the camera view's JPEGs per second of wall time (0: none)
 
 
 def build_trial(job: TrialJob):
@@ -80,7 +87,51 @@ def build_trial(job: TrialJob):
                           experimenter=experimenter or ManualExperimenter(), background=real.background)
     from controller.loop import simulated_trial
 
-    return simulated_trial(job.cfg, job.mode, job.seed, job.track_path, experimenter=experimenter)
+    return simulated_trial(job.cfg, job.mode, job.seed, job.track_path, experimenter=experimenter,
+                           camera=job.sim_camera, resolution=job.cfg.camera.resolution_px)
+
+
+def tank_health(world) -> TankHealth:
+    """The robot link, the latency and the tracking quality of a trial's world (read from another
+    thread than the step's: plain attribute reads, no locks)."""
+    link = world.link_state() if hasattr(world, "link_state") else None
+    latency = world.latency() if hasattr(world, "latency") else None
+    if hasattr(world, "tracking_state"):
+        tracking = world.tracking_state()
+    elif hasattr(world, "report"):  # the simulated camera (controller.tracking.world.TrackedWorld)
+        rep, res = world.report, world.last_result
+        fq = list(getattr(res, "fish_quality", []) or []) if res is not None else []
+        tracking = {"frames": rep.frames, "frames_lost": rep.frames_lost, "predicted": rep.frames_predicted,
+                    "identity_confidence": round(min(fq), 3) if fq else None,
+                    "quality": None if res is None else round(float(res.quality), 3), "lost_now": False}
+    else:
+        tracking = None
+    if tracking is not None:
+        tracking["poor"] = poor_tracking(tracking)
+    return TankHealth(link, latency, tracking)
+
+
+def poor_tracking(t: dict) -> bool:
+    """The live page warns: frames are being lost, or a pose is only predicted or barely certain."""
+    q, ident = t.get("quality"), t.get("identity_confidence")
+    return bool(t.get("lost_now")) or (q is not None and q < 0.5) or (ident is not None and ident < 0.5)
+
+
+def camera_frame(world, t_s: float) -> CameraFrame | None:
+    """The world's latest camera picture, scaled to at most CAMERA_WIDTH_PX and JPEG-encoded (None
+    without a camera). cv2 releases the GIL while it scales and encodes, so the step is not held up."""
+    image = getattr(world, "last_frame", None)
+    if image is None:
+        return None
+    import cv2
+
+    h, w = image.shape[:2]
+    scale = min(1.0, CAMERA_WIDTH_PX / float(w))
+    small = cv2.resize(image, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
+    ok, buf = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, CAMERA_JPEG_QUALITY])
+    if not ok:
+        return None
+    return CameraFrame(buf.tobytes(), int(w), int(h), small.shape[1] / float(w), round(float(t_s), 3))
 
 
 def run_trial_worker(conn, job: TrialJob) -> None:
@@ -122,6 +173,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
             send(StepDurations(d[state["sent_steps"]:n]))
             state["sent_steps"] = n
         state["next_steps"] = now + STEPS_EVERY_S
+        state["health_due"] = True  # sent by the main thread (tank_health reads the world's counters)
 
     def on_record(rec) -> None:
         t = rec.t_s
@@ -150,8 +202,26 @@ def run_trial_worker(conn, job: TrialJob) -> None:
                          name=f"tankside-trial-{trial_id}")
     send(Started())
     runner.start()
+    world = run.world
+    camera_period = 1.0 / job.camera_fps if job.camera_fps > 0 else None
+    next_camera = time.perf_counter()
     while runner.is_alive():
         try:
+            now = time.perf_counter()
+            if camera_period is not None and now >= next_camera:  # the camera view, off the step's thread
+                next_camera = now + camera_period
+                try:
+                    frame = camera_frame(world, run.t_s)
+                except Exception:  # noqa: BLE001 - a picture that cannot be encoded is skipped
+                    frame = None
+                if frame is not None:
+                    send(frame)
+            if state.get("health_due"):
+                state["health_due"] = False
+                try:
+                    send(tank_health(world))
+                except Exception:  # noqa: BLE001 - counters read while the step changes them
+                    pass
             if not conn.poll(0.05):
                 continue
             cmd = conn.recv()
@@ -163,6 +233,12 @@ def run_trial_worker(conn, job: TrialJob) -> None:
                 runner.request_stop(reason)
             case Abort(reason):
                 runner.abort(reason)
+            case EmergencyStop(reason):
+                hold = getattr(world, "hold_now", None)
+                if callable(hold):  # a real tank's link: "stop and hold" now, not at the next step
+                    hold()
+                run.emergency_stop(reason)
+                runner.request_stop(reason)  # wakes the runner; the trial ends as stopped
             case Acknowledge(kind):
                 try:
                     runner.acknowledge(kind)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import collections
 import math
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -140,6 +141,8 @@ class RealTankWorld:
         self._camera_ok = True
         self._target: tuple[float, float] | None = None
         self._cap = 0.0
+        self._send_lock = threading.Lock()  # command() (the control step) and hold_now() (the e-stop)
+        self.held = False  # after hold_now(): every command is "hold still"
         self.door_open = False
         self.lid_present = True
         self.box_present = True
@@ -272,15 +275,49 @@ class RealTankWorld:
     def command(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:
         if self.link is None:
             return
-        if self._lost_now:  # no frame this step: whatever the loop says, the robot holds still
-            target_cm = None
+        if self._lost_now or self.held:  # no frame this step (or an e-stop): the robot holds still
+            target_cm, speed_cap_cm_s = None, (0.0 if self.held else speed_cap_cm_s)
         self._target = target_cm
         self._cap = speed_cap_cm_s
-        self.link.send(target_cm, speed_cap_cm_s)
+        with self._send_lock:
+            self.link.send(target_cm, speed_cap_cm_s)
         if self._captured_s is not None:  # frame captured -> command handed to the link
             self.latency_s = time.monotonic() - self._captured_s
             self._latencies.append(self.latency_s)
             self._captured_s = None
+
+    def hold_now(self) -> None:
+        """Emergency stop, from any thread: send "stop and hold" (no target, speed 0) at once, and hold
+        in every later step."""
+        self.held = True
+        if self.link is not None:
+            with self._send_lock:
+                self.link.send(None, 0.0)
+
+    def link_state(self, connected_within_s: float = 1.0) -> dict | None:
+        """The robot link as the live page shows it: address, connected (an odometry report within
+        ``connected_within_s``), age of the last report, round trip (s); None without a link."""
+        link = self.link
+        if link is None:
+            return None
+        odo = getattr(link, "odometry", None)
+        clock = getattr(link, "_clock", time.monotonic)
+        age = None if odo is None else clock() - odo.received_s
+        return {"address": getattr(link, "address_text", None), "connected": age is not None and age <= connected_within_s,
+                "last_report_age_s": None if age is None else round(age, 3), "rtt_s": getattr(link, "last_rtt_s", None),
+                "datagrams_sent": getattr(link, "sent", None), "held": self.held}
+
+    def tracking_state(self) -> dict:
+        """Tracking quality for the live page: frames, frames lost, targets now predicted (not seen)
+        and the identity confidence (the lowest per-fish quality of the last frame, 0..1)."""
+        res = self.last_result
+        predicted = None
+        if self.tracker is not None:
+            predicted = sum(1 for t in self.tracker.targets if getattr(t, "active", True) and getattr(t, "missed", 0) > 0)
+        fq = list(getattr(res, "fish_quality", []) or []) if res is not None else []
+        return {"frames": self.frames, "frames_lost": self.frames_lost, "predicted": predicted,
+                "identity_confidence": round(min(fq), 3) if fq else None,
+                "quality": None if res is None else round(float(res.quality), 3), "lost_now": self._lost_now}
 
     def latency(self) -> dict:
         """Median and 99th percentile (s) of the last ``latency_window`` end-to-end latencies."""

@@ -1,4 +1,5 @@
-"""GET /api/live (the current state) and WS /ws/live (hello, then telemetry, events, prompts, trials)."""
+"""GET /api/live (the current state) and WS /ws/live (hello, then telemetry, events, prompts, trials, health),
+of one tank: ``?tank=NAME`` (default: the default tank)."""
 
 from __future__ import annotations
 
@@ -56,9 +57,15 @@ async def live_stream(ws: WebSocket):
     """Each client gets its own bounded queue (drop-oldest): a stalled client only loses its own
     messages. The connection is read only to notice the client leaving."""
     # a browser sends its token as the sub-protocol "bearer.<token>" next to "tankside" (server/security.py)
-    await ws.accept(subprotocol="tankside" if "tankside" in ws.scope.get("subprotocols", ()) else None)
     app = ws.app
-    hub, tank = app.state.hub, app.state.tank
+    tanks = getattr(app.state, "tanks", None)
+    name = ws.query_params.get("tank")
+    if tanks is not None and name and name not in tanks.services:
+        await ws.close(code=4404, reason=f"tank {name!r} not found")
+        return
+    await ws.accept(subprotocol="tankside" if "tankside" in ws.scope.get("subprotocols", ()) else None)
+    tank = app.state.tank if tanks is None else tanks.get(name or None)  # ?tank=NAME, default: the default tank
+    hub = tank.hub
     client = hub.connect()  # before the snapshot, so that nothing between the two is missed
     try:
         state = await run_in_threadpool(tank.live_state)

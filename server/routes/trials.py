@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Query, Request
+from pydantic import BaseModel, ConfigDict, Field
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 from sqlmodel import col, select
 
 from controller.messages import Event
+from server.ids import MAX_ID, TrialId
 from server.deps import AuthDep, SessionDep, TankDep
 from server.errors import Conflict, NotFound
 from server.models import (
@@ -43,7 +45,7 @@ async def list_trials(
     request: Request,
     session: SessionDep,
     status: TrialStatusName | None = Query(None),
-    experiment_id: int | None = Query(None, ge=1),
+    experiment_id: int | None = Query(None, ge=1, le=MAX_ID),
 ):
     """All trials in queue order (the order they were queued), optionally filtered."""
     q = select(Trial)
@@ -57,13 +59,24 @@ async def list_trials(
 
 
 @router.get("/{trial_id}", response_model=TrialPublic)
-async def get_trial(trial_id: int, request: Request, session: SessionDep):
+async def get_trial(trial_id: TrialId, request: Request, session: SessionDep):
     return _public(request, session, trial_id)
 
 
+class TrialStart(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    tank: str | None = Field(None, description="the tank to run it on (GET /api/tanks); default: the default tank")
+
+
 @router.post("/{trial_id}/start", response_model=TrialPublic)
-def start_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
-    """Start a queued trial (409 while another runs or if this one is not queued)."""
+def start_trial(trial_id: TrialId, request: Request, session: SessionDep, tank: TankDep,
+                body: TrialStart | None = None):
+    """Start a queued trial on a tank (``{"tank": NAME}``; default: the default tank). 409 while that
+    tank runs another trial or if this one is not queued."""
+    if body is not None and body.tank:
+        tank = request.app.state.tanks.get(body.tank)
+    elif tank.active is None or tank.active.trial_id != trial_id:
+        tank = request.app.state.tanks.default
     tank.start(trial_id)
     _record_run_parameters(request, session, trial_id, tank)
     return _public(request, session, trial_id)
@@ -81,14 +94,14 @@ def _record_run_parameters(request: Request, session, trial_id: int, tank) -> No
     exp = session.get(Experiment, trial.experiment_id)
     cfg = with_trial_values(trial_config(tank.cfg, exp), trial)
     trial.run_parameters = {"tank": trial.tank if hasattr(trial, "tank") else request.app.state.settings.tank,
-                            "tank_kind": request.app.state.settings.tank, "sim_speed": getattr(tank, "speed", None),
+                            "tank_kind": getattr(tank, "kind", request.app.state.settings.tank), "sim_speed": getattr(tank, "speed", None),
                             "software_version": __version__, "config": cfg.model_dump(mode="json")}
     session.add(trial)
     session.commit()
 
 
 @router.patch("/{trial_id}", response_model=TrialPublic)
-def update_trial(trial_id: int, body: TrialUpdate, request: Request, session: SessionDep):
+def update_trial(trial_id: TrialId, body: TrialUpdate, request: Request, session: SessionDep):
     """Record session fields (experimenter, water temperature ...), before, during or after the trial:
     the given keys are set; a null or empty value removes one."""
     trial = get_trial_or_404(session, trial_id)
@@ -106,7 +119,7 @@ def update_trial(trial_id: int, body: TrialUpdate, request: Request, session: Se
 
 
 @router.post("/{trial_id}/move", response_model=list[TrialPublic])
-def move_trial(trial_id: int, body: TrialMove, request: Request, session: SessionDep):
+def move_trial(trial_id: TrialId, body: TrialMove, request: Request, session: SessionDep):
     """Move a queued trial to ``position`` in the queue (1: it runs next); answers the queue in its new
     order. The queued trials keep their set of ranks, so trials queued later still come last."""
     trial = get_trial_or_404(session, trial_id)
@@ -125,21 +138,21 @@ def move_trial(trial_id: int, body: TrialMove, request: Request, session: Sessio
 
 
 @router.post("/{trial_id}/stop", response_model=TrialPublic)
-def stop_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
+def stop_trial(trial_id: TrialId, request: Request, session: SessionDep, tank: TankDep):
     """End the running trial early; its data are kept and analysed (status stopped)."""
     tank.stop(trial_id)
     return _public(request, session, trial_id)
 
 
 @router.post("/{trial_id}/abort", response_model=TrialPublic)
-def abort_trial(trial_id: int, request: Request, session: SessionDep, tank: TankDep):
+def abort_trial(trial_id: TrialId, request: Request, session: SessionDep, tank: TankDep):
     """Abort a running trial (track kept, trial does not count) or take a queued one off the queue."""
     tank.stop(trial_id, abort=True)
     return _public(request, session, trial_id)
 
 
 @router.post("/{trial_id}/events", response_model=TrialPublic, status_code=201)
-def add_event(trial_id: int, body: TrialEventCreate, request: Request, session: SessionDep, tank: TankDep):
+def add_event(trial_id: TrialId, body: TrialEventCreate, request: Request, session: SessionDep, tank: TankDep):
     """An acknowledgement (door_opened, lid_removed, box_removed) of a pending prompt of the running
     trial, or a note (any trial). The acknowledgement is recorded by the controller at its next step."""
     get_trial_or_404(session, trial_id)
@@ -169,7 +182,7 @@ def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str)
 
 @router.get("/{trial_id}/track", response_class=FileResponse,
             responses={200: {"content": {"application/x-hdf5": {}}, "description": "the track file"}})
-async def download_track(trial_id: int, request: Request, session: SessionDep):
+async def download_track(trial_id: TrialId, request: Request, session: SessionDep):
     """The trial's track file (robofish HDF5). 409 while the trial runs, 404 if there is none."""
     trial = get_trial_or_404(session, trial_id)
     if trial.status == "running":
@@ -183,7 +196,7 @@ async def download_track(trial_id: int, request: Request, session: SessionDep):
 
 
 @router.get("/{trial_id}/trace")
-async def trial_trace(trial_id: int, request: Request, tank: TankDep):
+async def trial_trace(trial_id: TrialId, request: Request, tank: TankDep):
     """The recorded traces (t_s, phase, carefulness, scores, fish_xy, robot_xy) at <= 5 Hz."""
     live = tank.trace(trial_id)
     if live is not None:

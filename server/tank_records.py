@@ -1,0 +1,158 @@
+"""Tanks as records: the table, its request bodies and answers, and the checks of a tank's set-up.
+
+A service drives several tanks (server/tanks.py, one :class:`server.tank.TankService` each). Each tank
+is a row: its ``name`` (the key, in URLs), its ``kind`` (``sim``, ``sim-manual`` or ``real``), for a
+simulated tank whether it is tracked through its rendered camera (``tracking = "camera"``, as
+``tankside simulate --camera``) or from the simulation's truth, for a real tank its camera, corners,
+robot address and background image, and configuration overrides (nested like the TOML configuration,
+applied over the service's ``--config`` for every trial on that tank). The tank ``default`` is created
+and kept in step with ``tankside serve --tank ...`` at every start.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import field_validator, model_validator
+from sqlalchemy import JSON, Column
+from sqlmodel import Field, SQLModel
+
+from server.models import UTCDateTime, _Input, utcnow
+
+DEFAULT_TANK = "default"  # the tank `tankside serve --tank ...` makes; trials start here unless told
+TANK_KINDS = ("sim", "sim-manual", "real")
+TRACKING_KINDS = ("truth", "camera")
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
+
+TankKind = Literal["sim", "sim-manual", "real"]
+TrackingKind = Literal["truth", "camera"]
+
+
+class TankSetupError(ValueError):
+    """A tank set-up that cannot run trials; the message names the field and what to fix."""
+
+
+def check_corners_text(text: str) -> str:
+    """``"x,y;x,y;x,y;x,y"``: four points, convex, clockwise from the top-left; the same text back,
+    or TankSetupError with the reason (not four, not convex, not clockwise ...)."""
+    from controller.tracking.calibration import Calibration, CalibrationError
+
+    try:
+        Calibration.from_text(text)
+    except CalibrationError as err:
+        raise TankSetupError(f"corners: {str(err).removeprefix('--tank-corners: ')}") from None
+    return text
+
+
+def check_camera_text(text: str) -> str:
+    from controller.hardware.trial import camera_kind
+    from controller.hardware.world import HardwareError
+
+    try:
+        camera_kind(text)
+    except HardwareError as err:
+        raise TankSetupError(f"camera: {str(err).removeprefix('--camera: ')}") from None
+    return text
+
+
+def check_robot_text(text: str) -> str:
+    from controller.hardware.robot_udp import AddressError, parse_address
+
+    try:
+        parse_address(text, option="robot_udp")
+    except AddressError as err:
+        raise TankSetupError(str(err)) from None
+    return text
+
+
+def check_overrides(overrides: dict | None) -> None:
+    """Overrides must make a valid configuration (the same check as a TOML file's)."""
+    if not overrides:
+        return
+    from controller.config import ConfigError, config_from_dict
+
+    try:
+        config_from_dict(overrides)
+    except ConfigError as err:
+        raise TankSetupError(f"config: {err}") from None
+
+
+class TankFields(SQLModel):
+    kind: TankKind = "sim"
+    tracking: TrackingKind = "truth"
+    camera: str | None = Field(default=None, max_length=500)
+    corners: str | None = Field(default=None, max_length=200)
+    robot_udp: str | None = Field(default=None, max_length=300)
+    background: str | None = Field(default=None, max_length=500)
+    sim_speed: float | None = Field(default=None, gt=0, le=10000)
+    description: str | None = Field(default=None, max_length=500)
+
+
+class TankCreate(TankFields, _Input):
+    name: str = Field(min_length=1, max_length=64, regex=NAME_PATTERN)
+    config: dict[str, Any] | None = None
+
+    @field_validator("camera", "corners", "robot_udp", "background")
+    @classmethod
+    def _blank_is_none(cls, v: str | None) -> str | None:
+        return v or None
+
+    @model_validator(mode="after")
+    def _usable(self) -> "TankCreate":
+        check_setup(self.kind, self.camera, self.corners, self.robot_udp, self.config)
+        return self
+
+
+class TankUpdate(_Input):
+    kind: TankKind | None = None
+    tracking: TrackingKind | None = None
+    camera: str | None = Field(default=None, max_length=500)
+    corners: str | None = Field(default=None, max_length=200)
+    robot_udp: str | None = Field(default=None, max_length=300)
+    background: str | None = Field(default=None, max_length=500)
+    sim_speed: float | None = Field(default=None, gt=0, le=10000)
+    description: str | None = Field(default=None, max_length=500)
+    config: dict[str, Any] | None = None
+
+
+def check_setup(kind: str, camera: str | None, corners: str | None, robot_udp: str | None,
+                config: dict | None) -> None:
+    """What a tank of ``kind`` needs, checked without opening the camera (raises TankSetupError)."""
+    if camera:
+        check_camera_text(camera)
+    if corners:
+        check_corners_text(corners)
+    if robot_udp:
+        check_robot_text(robot_udp)
+    check_overrides(config)
+    if kind == "real":
+        biotracker = bool(camera) and camera.strip().startswith("biotracker:")
+        missing = [n for n, v in (("camera", camera), ("robot_udp", robot_udp),
+                                  ("corners", corners or ("-" if biotracker else None))) if not v]
+        if missing:
+            raise TankSetupError("a real tank needs " + ", ".join(missing) + " (camera: device index, video, "
+                                 "URL or basler:SERIAL; corners 'x,y;x,y;x,y;x,y' clockwise from the top-left; "
+                                 "robot_udp host:port)")
+
+
+class Tank(TankFields, table=True):
+    name: str = Field(primary_key=True, max_length=64)
+    kind: str = Field(default="sim", max_length=16)
+    tracking: str = Field(default="truth", max_length=16)
+    config: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))
+    created_at: datetime = Field(default_factory=utcnow)
+    updated_at: datetime = Field(default_factory=utcnow)
+
+
+class TankPublic(TankFields):
+    name: str
+    config: dict[str, Any] | None
+    created_at: UTCDateTime
+    updated_at: UTCDateTime
+    default: bool  # the tank of `tankside serve --tank ...`
+    live: dict[str, Any]  # state, trial, trial clock, prompts waiting (TankService.overview)
+
+
+__all__ = ["DEFAULT_TANK", "TANK_KINDS", "Tank", "TankCreate", "TankPublic", "TankSetupError", "TankUpdate",
+           "check_corners_text", "check_setup"]

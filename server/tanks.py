@@ -1,0 +1,218 @@
+"""Several tanks on one service: the registry of tank services, one per tank record.
+
+Each tank (a row of ``tank``, server/tank_records.py) has its own :class:`server.tank.TankService`: its
+own trial worker, live hub (``/ws/live?tank=NAME``), running trial and prompts; one trial at a time per
+tank, several tanks at once. What is shared holds across tanks by the database itself: the queue (a
+trial runs on the tank it is started on), a fish held by at most one trial (``uq_trial_fish_held``),
+at most one running trial per tank (``uq_trial_one_running`` on ``trial.tank``) and the mode alternation
+per experiment (server/scheduling.py counts the experiment's trials, whatever tank runs them).
+
+The tank ``default`` is made (or updated) at every start from ``tankside serve --tank ... --camera ...``,
+so the single-tank commands work as before; requests that name no tank use it.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+
+from sqlmodel import Session, select
+
+from server.errors import Conflict, NotFound
+from server.live import TelemetryHub
+from server.models import Trial, utcnow
+from server.tank import TankService
+from server.tank_records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
+from server.tank_setup import TankSetup
+
+log = logging.getLogger("tankside.tanks")
+
+
+class TankRegistry:
+    """The tank services by name. Request threads call it; each service is thread-safe itself."""
+
+    def __init__(self, settings, engine, default_hub: TelemetryHub, loop) -> None:
+        self.settings = settings
+        self.engine = engine
+        self.default_hub = default_hub
+        self.loop = loop
+        self.data_dir = Path(settings.data_dir)
+        self.services: dict[str, TankService] = {}
+        self._lock = threading.Lock()
+
+    # -- start-up -------------------------------------------------------------------------------------
+    def load(self) -> list[int]:
+        """Make the default tank from the settings, a service for every tank record, and recover the
+        trials a crash left running (on any tank). Returns the ids of the recovered trials."""
+        st = self.settings
+        with Session(self.engine) as s:
+            row = s.get(Tank, DEFAULT_TANK)
+            if row is None:
+                row = Tank(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`")
+            row.kind = st.tank
+            for key, value in (("camera", st.camera), ("corners", st.tank_corners), ("robot_udp", st.robot_udp),
+                               ("background", None if st.background is None else str(Path(st.background).resolve()))):
+                if value is not None:
+                    setattr(row, key, value)
+            row.updated_at = utcnow()
+            s.add(row)
+            s.commit()
+            rows = list(s.exec(select(Tank).order_by(Tank.name)))
+        for r in rows:
+            self._add(r)
+        names = list(self.services)
+        with Session(self.engine) as s:  # trials left running on tanks that are no longer records
+            orphans = {t.tank for t in s.exec(select(Trial).where(Trial.status == "running")) if t.tank not in names}
+        done = self.default.recover([DEFAULT_TANK, *sorted(orphans)])
+        for name, svc in self.services.items():
+            if name != DEFAULT_TANK:
+                done += svc.recover()
+        return done
+
+    def _setup(self, row: Tank) -> tuple[TankSetup, object]:
+        setup = TankSetup.from_record(row, self.settings.sim_speed, self.data_dir)
+        if row.name == DEFAULT_TANK and self.settings.sim_speed:
+            setup = TankSetup(**{**setup.__dict__, "sim_speed": self.settings.sim_speed})
+        return setup, setup.config(self.settings.config_path)
+
+    def _add(self, row: Tank) -> TankService:
+        setup, cfg = self._setup(row)
+        hub = self.default_hub if row.name == DEFAULT_TANK else TelemetryHub()
+        if hub is not self.default_hub:  # every tank's trial ends reach the results cache
+            hub.trial_subscribers = self.default_hub.trial_subscribers
+        svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup)
+        self.services[row.name] = svc
+        return svc
+
+    # -- look-ups -------------------------------------------------------------------------------------
+    @property
+    def default(self) -> TankService:
+        return self.services[DEFAULT_TANK]
+
+    def get(self, name: str | None) -> TankService:
+        if name is None:
+            return self.default
+        svc = self.services.get(name)
+        if svc is None:
+            raise NotFound(f"tank {name!r} not found (tanks: {', '.join(sorted(self.services))})")
+        return svc
+
+    def for_trial(self, trial_id: int) -> TankService:
+        """The service running ``trial_id`` (or that ran it last), else the tank stored with the trial."""
+        for svc in list(self.services.values()):
+            a = svc.active
+            if a is not None and a.trial_id == trial_id:
+                return svc
+        with Session(self.engine) as s:
+            trial = s.get(Trial, trial_id)
+        if trial is not None and trial.tank in self.services:
+            return self.services[trial.tank]
+        return self.default
+
+    # -- records --------------------------------------------------------------------------------------
+    def public(self, name: str) -> TankPublic:
+        with Session(self.engine) as s:
+            row = s.get(Tank, name)
+            if row is None:
+                raise NotFound(f"tank {name!r} not found")
+            return self._public(row)
+
+    def all_public(self) -> list[TankPublic]:
+        with Session(self.engine) as s:
+            return [self._public(r) for r in s.exec(select(Tank).order_by(Tank.name)) if r.name in self.services]
+
+    def _public(self, row: Tank) -> TankPublic:
+        return TankPublic.model_validate(row, update={"default": row.name == DEFAULT_TANK,
+                                                      "live": overview(self.services[row.name])})
+
+    def create(self, body: TankCreate) -> TankPublic:
+        with self._lock:
+            with Session(self.engine) as s:
+                if s.get(Tank, body.name) is not None or body.name in self.services:
+                    raise Conflict(f"tank {body.name!r} exists already; choose another name or PATCH it")
+                row = Tank(**body.model_dump())
+                try:
+                    self._setup(row)
+                except ValueError as err:  # bad configuration overrides
+                    raise TankSetupError(str(err)) from None
+                s.add(row)
+                s.commit()
+                s.refresh(row)
+                self._add(row)
+                return self._public(row)
+
+    def update(self, name: str, body: TankUpdate) -> TankPublic:
+        changes = body.model_dump(exclude_unset=True)
+        with self._lock:
+            svc = self.get(name)
+            with Session(self.engine) as s:
+                row = s.get(Tank, name)
+                if row is None:
+                    raise NotFound(f"tank {name!r} not found")
+                if svc.active is not None:
+                    raise Conflict(f"tank {name} is running trial {svc.active.trial_id}; change it between trials")
+                merged = {**row.model_dump(), **changes}
+                for k in ("camera", "corners", "robot_udp", "background"):
+                    merged[k] = merged.get(k) or None
+                check_setup(merged["kind"], merged["camera"], merged["corners"], merged["robot_udp"], merged["config"])
+                for k, v in changes.items():
+                    setattr(row, k, merged[k] if k in merged else v)
+                row.updated_at = utcnow()
+                setup, cfg = self._setup(row)
+                s.add(row)
+                s.commit()
+                s.refresh(row)
+                svc.configure(setup, cfg)
+                return self._public(row)
+
+    def delete(self, name: str) -> None:
+        with self._lock:
+            svc = self.get(name)
+            if name == DEFAULT_TANK:
+                raise Conflict("the default tank is the one of `tankside serve --tank ...`; it cannot be deleted")
+            if svc.active is not None:
+                raise Conflict(f"tank {name} is running trial {svc.active.trial_id}; stop it before deleting the tank")
+            with Session(self.engine) as s:
+                row = s.get(Tank, name)
+                if row is not None:
+                    s.delete(row)
+                    s.commit()
+            del self.services[name]
+        svc.shutdown()
+
+    # -- shutdown -------------------------------------------------------------------------------------
+    def shutdown(self) -> None:
+        threads = [threading.Thread(target=svc.shutdown, daemon=True) for svc in self.services.values()]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+
+
+def overview(svc: TankService) -> dict:
+    """One tank at a glance (the live page's overview): state, trial, trial clock, prompts waiting."""
+    a = svc.active
+    last = svc.hub.last
+    state = "idle"
+    if a is not None:
+        state = "ending" if a.ended is not None else "running"
+    health = svc.health or {}
+    tracking = health.get("tracking") or {}
+    return {
+        "state": state,
+        "kind": svc.kind,
+        "trial_id": a.trial_id if a is not None else None,
+        "last_trial_id": svc.last_trial_id,
+        "mode": a.mode if a is not None else None,
+        "stage": last["stage"] if (last and a is not None) else None,
+        "trial_time_s": last["trial_time_s"] if (last and a is not None) else None,
+        "t_s": last["t_s"] if (last and a is not None) else None,
+        "prompts_waiting": [] if a is None else [p.kind for p in list(a.pending_prompts)],
+        "camera": svc.camera is not None and a is not None,
+        "link": health.get("link") if a is not None else None,
+        "tracking_poor": bool(tracking.get("poor")) if a is not None else False,
+    }
+
+
+__all__ = ["TankRegistry", "overview"]
