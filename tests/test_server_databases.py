@@ -1,7 +1,7 @@
 """The service on both databases it supports: the embedded SQLite file and a real PostgreSQL server (a
 throw-away cluster, tests/postgres_cluster.py). Scheduling and alternation, a fish or a trial never taken
-twice under concurrent requests, crash recovery; two services on one PostgreSQL racing to start the same
-trial; an unreachable database at start is one line and exit 2."""
+twice under concurrent requests, crash recovery; the migrations both ways on PostgreSQL; an unreachable
+database at start is one line and exit 2. Two services on one PostgreSQL: tests/test_server_two_rooms.py."""
 
 from __future__ import annotations
 
@@ -112,35 +112,32 @@ def test_scheduling_alternation_never_twice_and_crash_recovery(tmp_path, db_url)
         srv.stop()
 
 
-def test_two_services_on_one_postgresql_never_start_a_trial_twice(tmp_path, postgres):
+def test_migrations_run_both_ways_on_postgresql(postgres):
+    """Upgrade gives the models' schema (columns, types, indexes), downgrade to base removes it, upgrade again."""
+    from alembic.autogenerate import compare_metadata
+    from alembic.runtime.migration import MigrationContext
+    from sqlalchemy import inspect
+
+    from server import db
+    from server.models import SQLModel
+
     url = postgres.new_database()
-    a = service(tmp_path / "room-a", url)
-    b = service(tmp_path / "room-b", url)
-    starting = threading.Thread(target=b.start)  # both rooms start at once (each migrates the database)
-    starting.start()
+    db.upgrade(url)
+    engine = db.make_engine(url)
     try:
-        a.start()
+        with engine.connect() as conn:
+            assert compare_metadata(MigrationContext.configure(conn, opts={"compare_type": True}),
+                                    SQLModel.metadata) == []
+        indexes = {i["name"]: i for i in inspect(engine).get_indexes("trial")}
+        assert indexes["uq_trial_fish_held"]["unique"] and indexes["uq_trial_one_running"]["unique"]
+        db.downgrade(url, "base")
+        assert db.current_revision(url) is None
+        inspect(engine).clear_cache()
+        assert not {"fish", "trial", "experiment"} & set(inspect(engine).get_table_names())
+        db.upgrade(url)
+        assert db.current_revision(url) is not None
     finally:
-        starting.join(120)
-    try:
-        with a.client() as ca, b.client() as cb:
-            fs = [ca.register_fish(unique("race")) for _ in range(3)]
-            e = ca.create_experiment(unique("race"), "fixed", trial_duration_s=600)
-            trials = ca.queue_batch(e["id"], fish_ids=[f["id"] for f in fs])
-            for t in trials:
-                res = at_once([lambda: ca.start(t["id"]), lambda: cb.start(t["id"])])
-                assert sorted(s for s, _ in res) == [200, 409], res
-                winner = ca if res[0][0] == 200 else cb
-                loser_dir = (b if winner is ca else a).data_dir
-                assert "running" in str([d for s, d in res if s == 409][0]), res
-                assert winner.trial(t["id"])["status"] == "running"
-                left = list(loser_dir.glob(f"tracks/trial-{t['id']:05d}-*"))
-                assert not left, f"the losing service started a worker: {left}"
-                assert winner.abort(t["id"])["status"] == "aborted"
-            assert [x["status"] for x in ca.trials(experiment_id=e["id"])] == ["aborted"] * 3
-    finally:
-        a.stop()
-        b.stop()
+        engine.dispose()
 
 
 def test_an_unreachable_database_at_start_is_one_line_and_exit_2(tmp_path):
