@@ -44,8 +44,8 @@ def upgrade() -> None:
         sa.Column("sim_speed", sa.Float(), nullable=True),
         sa.Column("description", _str(500), nullable=True),
         sa.Column("config", sa.JSON(), nullable=True),
-        sa.Column("created_at", sa.DateTime(), nullable=False),
-        sa.Column("updated_at", sa.DateTime(), nullable=False),
+        sa.Column("created_at", sa.DateTime(timezone=True), nullable=False),
+        sa.Column("updated_at", sa.DateTime(timezone=True), nullable=False),
         sa.PrimaryKeyConstraint("name"),
     )
     with op.batch_alter_table("trial") as batch:
