@@ -62,8 +62,17 @@ export class Replay {
 
   _build(events) {
     const step = this.ts.length > 1 ? Math.max(0.01, (this.t1 - this.t0) / (this.ts.length - 1)) : 0.2;
-    this.slider = h("input", { id: "replay-time", type: "range", min: this.t0, max: this.t1, step: step.toFixed(3), value: this.t0 });
+    // step "any": the slider holds exact times (a step would snap them off the samples); the keys step
+    // by one sample (arrows) or 10 s (Page Up / Page Down) here
+    this.slider = h("input", { id: "replay-time", type: "range", min: this.t0, max: this.t1, step: "any", value: this.t0 });
     this.slider.addEventListener("input", () => { this.setTime(Number(this.slider.value)); });
+    this.slider.addEventListener("keydown", (ev) => {
+      const by = { ArrowRight: step, ArrowUp: step, ArrowLeft: -step, ArrowDown: -step, PageUp: 10, PageDown: -10 }[ev.key];
+      if (by === undefined) return;
+      ev.preventDefault();
+      const i = sampleAt(this.ts, this.t + 1e-9);
+      this.setTime(Math.abs(by) === step ? this.ts[Math.min(this.ts.length - 1, Math.max(0, i + Math.sign(by)))] : this.t + by);
+    });
     this.playBtn = h("button", { type: "button", class: "primary", text: "Play" });
     this.playBtn.addEventListener("click", () => (this.playing ? this.pause() : this.play()));
     const speed = h("select", { id: "replay-speed" }, ...SPEEDS.map((s) => h("option", { value: String(s), text: `${s}×` })));
@@ -72,7 +81,7 @@ export class Replay {
     const jumpable = events.filter((e) => e.t_s !== null && e.t_s !== undefined && e.type !== "carefulness");
     const jump = h("select", { id: "replay-jump" }, h("option", { value: "", text: "choose an event…" }),
       ...jumpable.map((e, k) => h("option", { value: String(k), text: `${num(e.t_s, 1)} s ${e.type}: ${e.text}`.slice(0, 90) })));
-    jump.addEventListener("change", () => { if (jump.value !== "") this.setTime(jumpable[Number(jump.value)].t_s); });
+    jump.addEventListener("change", () => { if (jump.value !== "") this.jumpTo(jumpable[Number(jump.value)].t_s); });
     const draw = h("select", { id: "replay-draw" },
       h("option", { value: "moment", text: "the moment, with 10-second trails" }),
       h("option", { value: "sofar", text: "the paths up to this moment, coloured by time" }),
@@ -87,7 +96,7 @@ export class Replay {
         h("span", { class: "field inline-field" }, lab("replay-speed", "Speed"), speed)),
       h("div", { class: "field" }, lab("replay-jump", "Jump to an event"), jump),
       h("div", { class: "field" }, lab("replay-draw", "Draw"), draw),
-      h("p", { class: "muted small", text: "Keys on the slider: arrows step 0.2 s, Page Up/Down jump further, Home/End go to the ends." }));
+      h("p", { class: "muted small", text: "Keys on the slider: arrows step one sample (0.2 s), Page Up / Page Down 10 s, Home / End go to the ends." }));
   }
 
   /** Draw the recorded moment at or before `t` (s since the fish was placed). */
@@ -114,6 +123,13 @@ export class Replay {
     const tt = this.trialStart !== null && this.ts[i] >= this.trialStart - 1e-6 ? ` · trial time ${clock(this.ts[i] - this.trialStart)}` : " · trial clock not started";
     const sc = (k) => num(this.trace[k]?.[i], 3);
     this.readout.textContent = `${num(this.ts[i], 1)} s since the fish was placed${tt} · ${phase || "–"} · carefulness ${sc("carefulness")}, avoidance ${sc("avoidance_score")}, follow ${sc("follow_score")}`;
+  }
+
+  /** Go to an event: the first recorded sample at or after its time (so that what it says is seen). */
+  jumpTo(t) {
+    let i = sampleAt(this.ts, t);
+    if (this.ts[i] < t - 1e-9 && i + 1 < this.ts.length) i += 1;
+    this.setTime(this.ts[i]);
   }
 
   play() {

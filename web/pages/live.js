@@ -1,4 +1,5 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
+import { mountCameraView, mountOverview } from "../tanks.js";
 import { h, setChildren, clock, num } from "../dom.js";
 import { get, post, errorSlot, meta } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
@@ -76,6 +77,9 @@ export function mount(root, { live }) {
     h("section", { class: "card" }, chartTitle, chartBox));
 
   const tank = new TankView(canvas);
+  // all tanks at a glance, and the camera with the tracking drawn over it (web/tanks.js)
+  const unmountTanks = [mountOverview(root.querySelector(".side-col"), live),
+    mountCameraView(root.querySelector(".tank-col"), live)];
   const chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4 });
 
   // --- controls -----------------------------------------------------------------------------------------
@@ -84,6 +88,11 @@ export function mount(root, { live }) {
     try {
       const queued = await get("/api/trials?status=queued");
       nextQueued = Array.isArray(queued) && queued.length ? queued[0] : null;
+      if (!live.trial && !live.lastTrial) {
+        // the service restarted (after a crash, say): the last trial is the one that ended last
+        const ended = (await get("/api/trials")).filter((t) => t.ended_at).sort((a, b) => (a.ended_at < b.ended_at ? 1 : -1));
+        if (ended.length && !live.trial && !live.lastTrial) live.lastTrial = ended[0];
+      }
     } catch { nextQueued = null; }
     renderStatic();
   }
@@ -91,7 +100,7 @@ export function mount(root, { live }) {
   startBtn.addEventListener("click", () => controlsErr.run(async () => {
     if (!nextQueued) await loadNext();
     if (!nextQueued) throw new Error("No trial is queued: queue one on the Queue page first.");
-    await post(`/api/trials/${nextQueued.id}/start`);
+    await post(`/api/trials/${nextQueued.id}/start`, { tank: live.tank }); // on the tank this page shows
     await live.refresh();
   }));
   /** Ask first (Stop and Abort end the trial for good): the dialog's own buttons; Escape keeps it running. */
@@ -297,6 +306,7 @@ export function mount(root, { live }) {
   renderStatic();
 
   return () => {
+    unmountTanks.forEach((off) => off());
     cancelAnimationFrame(raf);
     clearInterval(countdownTimer);
     offs.forEach((off) => off());

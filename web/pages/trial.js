@@ -113,7 +113,7 @@ export function mount(root, { params, live }) {
       if (!noteErr.failed && res) { trial = res; renderEvents(res.events); document.getElementById(`note-${id}`)?.focus(); }
     });
     const jumpBtn = (e) => (replay && e.t_s !== null && e.t_s !== undefined
-      ? h("button", { type: "button", class: "small", text: "Replay here", "aria-label": `Replay from ${num(e.t_s, 1)} s`, onclick: () => { replay.setTime(e.t_s); replayBox.scrollIntoView({ block: "nearest" }); } }) : null);
+      ? h("button", { type: "button", class: "small", text: "Replay here", "aria-label": `Replay from ${num(e.t_s, 1)} s`, onclick: () => { replay.jumpTo(e.t_s); replayBox.scrollIntoView({ block: "nearest" }); } }) : null);
     setChildren(events, h("h2", { text: `Events (${evs.length})` }),
       evs.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...["since placed (s)", "trial time", "type", "text", ""].map((c) => h("th", { scope: "col", text: c })))),
         h("tbody", {}, ...evs.map((e) => h("tr", {}, h("td", { text: e.t_s === null || e.t_s === undefined ? "after" : num(e.t_s, 2) }),
