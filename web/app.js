@@ -11,6 +11,8 @@ import * as fishPage from "./pages/fish.js";
 import * as experimentsPage from "./pages/experiments.js";
 import * as trialPage from "./pages/trial.js";
 import * as resultsPage from "./pages/results.js";
+import * as tanksPage from "./pages/tanks.js";
+import { installTankTools } from "./tanks.js";
 
 const live = new LiveConnection();
 window.tankside = { live, stats: live.stats };
@@ -22,6 +24,8 @@ const ROUTES = [
   [/^#\/experiments$/, experimentsPage, "experiments"],
   [/^#\/trials\/(\d+)$/, trialPage, "queue"],
   [/^#\/experiments\/(\d+)\/results$/, resultsPage, "experiments"],
+  [/^#\/tanks$/, tanksPage, "tanks"],
+  [/^#\/tanks\/([^/]+)$/, tanksPage, "tanks"],
 ];
 
 let unmount = null;
@@ -93,6 +97,7 @@ try {
   await loadMeta(); // the names every page uses (GET /api/meta)
   window.addEventListener("hashchange", route);
   installPromptBanner(live);
+  installTankTools(live); // the tank switcher and the emergency stop, on every page (web/tanks.js)
   route();
   live.start();
   askForUnmeasured(); // e.g. a trial interrupted by a crash of the service: its fish still needs measuring

@@ -137,9 +137,18 @@ export class Trail {
 }
 
 /**
- * One live connection for the whole panel. Listeners: on("status"|"state"|"telemetry"|"event"|"prompt"|"trial", fn).
+ * One live connection for the whole panel, to one tank at a time (``setTank``). Listeners:
+ * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank", fn).
  * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry}
  */
+const TANK_KEY = "tankside.tank";
+
+function initialTank() {
+  const m = location.search.match(/[?&]tank=([^&]+)/);
+  if (m) return decodeURIComponent(m[1]);
+  try { return localStorage.getItem(TANK_KEY) || "default"; } catch { return "default"; }
+}
+
 export class LiveConnection {
   constructor({ trailSeconds = 5, rateHz = 25 } = {}) {
     this.listeners = new Map();
@@ -162,6 +171,28 @@ export class LiveConnection {
     this.robotTrail = new Trail(this.trailSize, this.trailSeconds);
     this.stats = { messages: 0, telemetry: 0, reconnects: 0, lastStep: null, lastArrival: 0, maxHandleMs: 0 };
     this.stopped = false;
+    this.tank = initialTank(); // the tank this panel follows (the tank switcher, web/tanks.js)
+    this.health = null; // the tank's robot link, latency and tracking quality (health messages)
+  }
+
+  /** Follow another tank: its stream (/ws/live?tank=NAME) and state replace this one's. */
+  setTank(name) {
+    if (!name || name === this.tank) return;
+    this.tank = name;
+    try { localStorage.setItem(TANK_KEY, name); } catch { /* private mode */ }
+    this.trial = this.lastTrial = this.last = this.stage = this.health = null;
+    this.prompts = [];
+    this.series.reset();
+    this._clearTrails();
+    this.emit("tank", name);
+    this.emit("prompts", this.prompts);
+    this.emit("state", this);
+    this.reconnectNow();
+  }
+
+  /** ``?tank=NAME`` for the live routes. */
+  get tankQuery() {
+    return `tank=${encodeURIComponent(this.tank)}`;
   }
 
   on(type, fn) {
@@ -188,7 +219,7 @@ export class LiveConnection {
   reconnectNow() {
     clearTimeout(this.retryTimer);
     this.attempt = 0;
-    if (this.ws && this.ws.readyState <= 1) this.ws.close();
+    if (this.ws && this.ws.readyState <= 1) { const old = this.ws; this.ws = null; old.close(); }
     this._open();
   }
 
@@ -205,7 +236,7 @@ export class LiveConnection {
     try {
       // a browser cannot set headers on a WebSocket: the token goes as the sub-protocol "bearer.<token>"
       const token = getToken();
-      const url = `${scheme}://${location.host}/ws/live`;
+      const url = `${scheme}://${location.host}/ws/live?${this.tankQuery}`;
       ws = token ? new WebSocket(url, ["tankside", `bearer.${token}`]) : new WebSocket(url);
     } catch {
       this._scheduleRetry();
@@ -222,7 +253,7 @@ export class LiveConnection {
       // happened while we were away even if the hello is dropped or the server is older.
       this.refresh();
     };
-    ws.onmessage = (ev) => this._onMessage(ev.data);
+    ws.onmessage = (ev) => { if (this.ws === ws) this._onMessage(ev.data); }; // not an old tank's
     ws.onclose = () => {
       if (this.ws !== ws) return;
       this.ws = null;
@@ -244,7 +275,9 @@ export class LiveConnection {
   /** GET /api/live and replace the state with it. */
   async refresh() {
     try {
-      const live = await get("/api/live");
+      const tank = this.tank;
+      const live = await get(`/api/live?${this.tankQuery}`);
+      if (tank !== this.tank) return; // switched meanwhile
       this._applyLive(live);
     } catch (err) {
       this.emit("status", { status: this.connection, error: err.message });
@@ -256,6 +289,7 @@ export class LiveConnection {
     this.live = live;
     if (live.geometry) this.geometry = live.geometry;
     this.viewerUrl = live.viewer_url || null;
+    this.health = live.health || null;
     const prevTrialId = this.trial ? this.trial.id : null;
     // /api/live names the last trial even when it has ended; only a running one is "the trial" here.
     this.lastTrial = live.trial || null;
@@ -296,6 +330,10 @@ export class LiveConnection {
         break;
       case "telemetry":
         this._onTelemetry(msg);
+        break;
+      case "health":
+        this.health = msg;
+        this.emit("health", msg);
         break;
       case "event":
         if (this.trial && msg.trial_id === this.trial.id) {
