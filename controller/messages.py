@@ -25,7 +25,7 @@ Stages and phases travel by name (``controller.record.STAGE_NAMES`` / ``PHASE_NA
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 from controller.experimenter import PROMPTS
 from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, StepRecord
@@ -200,9 +200,11 @@ class Prompt:
 
 @dataclass(slots=True)
 class StepDurations:
-    """Compute time of control steps (s), in order, since the last such message."""
+    """Compute time of control steps (s), in order, since the last such message; ``late_s``: how much
+    later than its schedule each of them started (s)."""
 
     durations_s: list[float]
+    late_s: list[float] = field(default_factory=list)
 
 
 @dataclass(slots=True)

@@ -44,6 +44,7 @@ class PacedRunner(threading.Thread):
         self.on_event = on_event
         self.on_finish = on_finish
         self.step_durations_s: list[float] = []
+        self.step_late_s: list[float] = []  # how much later than its schedule each step started (s)
         self.error: str | None = None
         self._wake = threading.Event()
 
@@ -70,6 +71,7 @@ class PacedRunner(threading.Thread):
         try:
             while not run.done:
                 start = time.perf_counter()
+                self.step_late_s.append(max(0.0, start - (t0 + k * period)))
                 rec = run.step()
                 self.step_durations_s.append(time.perf_counter() - start)
                 if self.on_event is not None:

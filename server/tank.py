@@ -87,6 +87,7 @@ class ActiveTrial:
     pending_prompts: list[Prompt] = field(default_factory=list)
     t_s: float = 0.0
     step_durations_s: list[float] = field(default_factory=list)
+    step_late_s: list[float] = field(default_factory=list)  # how late each step started (s)
     # the worker's Finish once it has ended; the end is then stored by the durable writer (retried)
     ended: Finish | None = None
     worker_done: threading.Event = field(default_factory=threading.Event)
@@ -125,6 +126,7 @@ class TankService:
         self.stopping = False
         self._live_trial: tuple | None = None  # ((trial id, data version), trial dict)
         self.last_steps: list[float] = []  # compute time of each control step of the last trial (s)
+        self.last_late: list[float] = []  # how late each of its steps started (s)
         self._lock = threading.Lock()
         # events, trial ends (and the audit log, server/audit.py): in order, retried until stored
         self.writer = DurableWriter("tankside-db")
@@ -242,6 +244,7 @@ class TankService:
                 self.health = self.camera = None  # the new trial's come with its first messages
                 self.last_trial_id = trial.id
                 self.last_steps = active.step_durations_s
+                self.last_late = active.step_late_s
                 self._to_loop(self.hub.reset_trace)
                 threading.Thread(target=self._read_worker, args=(active,), daemon=True,
                                  name=f"tankside-reader-{trial.id}").start()
@@ -415,6 +418,7 @@ class TankService:
                     to_loop(hub.publish_prompt, trial_id, msg)
                 case StepDurations():
                     a.step_durations_s.extend(msg.durations_s)
+                    a.step_late_s.extend(msg.late_s)
                 case TankHealth():
                     health = msg.to_json(self.name)
                     self.health = health

@@ -170,7 +170,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
         d = runner.step_durations_s
         n = len(d)
         if n > state["sent_steps"]:
-            send(StepDurations(d[state["sent_steps"]:n]))
+            send(StepDurations(d[state["sent_steps"]:n], runner.step_late_s[state["sent_steps"]:n]))
             state["sent_steps"] = n
         state["next_steps"] = now + STEPS_EVERY_S
         state["health_due"] = True  # sent by the main thread (tank_health reads the world's counters)

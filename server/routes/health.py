@@ -34,6 +34,7 @@ async def health(request: Request, session: SessionDep, settings: SettingsDep, t
 async def control_step_times(tank: TankDep):
     """Compute time of the control steps of the running (or last) trial: is the loop keeping up?"""
     durations = sorted(tank.last_steps)
+    late = sorted(getattr(tank, "last_late", []))
     n = len(durations)
     if n == 0:
         return {"trial_id": tank.last_trial_id, "n": 0}
@@ -49,4 +50,7 @@ async def control_step_times(tank: TankDep):
         "p99_ms": pct(0.99),
         "max_ms": round(1000.0 * durations[-1], 4),
         "period_ms": round(1000.0 * tank.cfg.dt_s / tank.speed, 4),
+        # how much later than its schedule a step started (?tank=NAME: that tank's last trial)
+        "late_p99_ms": round(1000.0 * late[min(len(late) - 1, int(0.99 * len(late)))], 4) if late else None,
+        "late_max_ms": round(1000.0 * late[-1], 4) if late else None,
     }
