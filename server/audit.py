@@ -17,7 +17,7 @@ from fastapi import APIRouter, Query
 from sqlmodel import Session, col, select
 
 from server.access import ANONYMOUS, AuditEntry, AuditEntryPublic
-from server.deps import SessionDep
+from server.deps import AuthDep, SessionDep
 from server.ids import TrialId
 from server.errors import NotFound
 from server.models import Trial, utcnow
@@ -130,7 +130,7 @@ class AuditTrail:
             writer.submit(store_entries, state.engine, entries, what=f"the audit entry of {method} {scope['path']}")
 
 
-router = APIRouter(tags=["audit"])
+router = APIRouter(tags=["audit"], dependencies=[AuthDep])
 
 
 @router.get("/api/audit", response_model=list[AuditEntryPublic])

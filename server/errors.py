@@ -74,6 +74,12 @@ async def _database_error(_request: Request, exc: OperationalError) -> JSONRespo
     return JSONResponse({"detail": detail}, status_code=503, headers={"Retry-After": str(RETRY_AFTER_S)})
 
 
+async def _overflow(_request: Request, _exc: OverflowError) -> JSONResponse:
+    # a number the database cannot hold (an id beyond 2^63) that reached it before validation
+    detail = "a number in the request is out of range (ids are below 2^53)"
+    return JSONResponse({"detail": detail, "errors": [{"field": "path", "reason": detail}]}, status_code=422)
+
+
 async def _validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
     errors = [{"field": _field(e.get("loc", ())), "reason": _reason(e.get("msg", "invalid"))} for e in exc.errors()]
     detail = "; ".join(f"{e['field']}: {e['reason']}" for e in errors)
@@ -91,3 +97,4 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(IntegrityError, _integrity_error)
     app.add_exception_handler(Unavailable, _unavailable)
     app.add_exception_handler(OperationalError, _database_error)
+    app.add_exception_handler(OverflowError, _overflow)

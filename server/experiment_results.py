@@ -233,7 +233,8 @@ def finished_count(session: Session, experiment_id: int) -> int:
 
 # ---------------------------------------------------------------------------------- pre-trials
 class ReferenceMissing(Exception):
-    """The reference experiment cannot give a reference yet (HTTP 409) or is not a pre-trial (HTTP 422)."""
+    """The reference experiment cannot give a reference yet or is not a pre-trial (HTTP 409: the request is
+    well-formed, the stored experiment does not fit it), or does not exist (404)."""
 
     def __init__(self, message: str, status: int) -> None:
         super().__init__(message)
@@ -249,7 +250,7 @@ def reference_values(session: Session, cache: ResultsCache, reference_experiment
     if ref is None:
         raise ReferenceMissing(f"reference_experiment_id: experiment {reference_experiment_id} not found", 404)
     if ref.kind != "pretrial":
-        raise ReferenceMissing(f"reference_experiment_id: experiment {ref.id} ({ref.name!r}) is not a pretrial", 422)
+        raise ReferenceMissing(f"reference_experiment_id: experiment {ref.id} ({ref.name!r}) is not a pretrial", 409)
     res = cache.get(session, ref, DEFAULT_INCLUDE)[2]
     if not res.get("reference_distribution"):
         raise ReferenceMissing(f"reference_experiment_id: pretrial experiment {ref.id} ({ref.name!r}) has no finished "

@@ -1,6 +1,8 @@
-"""The ids in paths, queries and bodies: whole numbers from 1 to 2^63 - 1 (what the database stores).
+"""The ids in paths, queries and bodies: whole numbers from 1 to 2^53 - 1.
 
-A larger number is a 422 naming the field instead of an overflow deep in the database driver.
+The database stores up to 2^63 - 1, but a browser's numbers are exact only up to 2^53 - 1 (and so are the
+JSON validators that read the API document). A larger number is a 422 naming the field instead of an
+overflow deep in the database driver.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from typing import Annotated
 from fastapi import Path
 from pydantic import Field, StrictInt
 
-MAX_ID = 2**63 - 1
+MAX_ID = 2**53 - 1
 
 Id = Annotated[StrictInt, Field(ge=1, le=MAX_ID)]  # in a request body
 TrialId = Annotated[int, Path(ge=1, le=MAX_ID, description="a trial's id")]

@@ -6,12 +6,13 @@ In this order, each refusal a JSON ``{"detail": ...}`` that says what to fix:
    page that rebinds its own DNS name to 127.0.0.1 sends its own name and is refused.
 2. **Origin** (changing requests and the WebSocket, 403): absent (scripts, curl), the service's own origin
    (the panel) or one listed in ``allowed_origins``. Another web page cannot drive the tank.
-3. **Token** (401): with a token configured (the service's, or any person's, server/access.py), changing
+3. **Method** (405 with ``Allow``): a method no route of that /api/ path serves.
+4. **Token** (401): with a token configured (the service's, or any person's, server/access.py), changing
    requests need ``Authorization: Bearer <token>``; with ``reads_need_token`` (on by default beyond
    loopback) so do reads of /api/ (not /api/health), track files and the live stream. Checked before
    the body is read. The WebSocket may carry the token as a sub-protocol ``bearer.<token>`` (browsers
    cannot set headers on a WebSocket).
-4. **Body** (415, 413): a changing request to /api/ with a body must send ``Content-Type:
+5. **Body** (415, 413): a changing request to /api/ with a body must send ``Content-Type:
    application/json`` (an HTML form or ``text/plain`` cannot); at most ``max_body_bytes``, refused from
    ``Content-Length`` before reading, or as soon as a chunked body goes over.
 
@@ -26,6 +27,7 @@ import asyncio
 import ipaddress
 import json
 import logging
+import re
 from urllib.parse import urlsplit
 
 from server.access import ANONYMOUS, TokenCheck
@@ -116,6 +118,28 @@ def ws_token(scope) -> str | None:
     return None
 
 
+def route_methods(app) -> list[tuple[re.Pattern, set[str]]]:
+    """(path pattern, methods) of every operation in the app's API document (HEAD with GET)."""
+    out = []
+    for template, ops in app.openapi().get("paths", {}).items():
+        methods = {m.upper() for m in ops if m.lower() in ("get", "post", "put", "patch", "delete")}
+        if "GET" in methods:
+            methods.add("HEAD")
+        rx = re.compile("^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)) + "$")
+        out.append((rx, methods))
+    return out
+
+
+def allowed_methods(routes: list[tuple[re.Pattern, set[str]]], path: str) -> set[str]:
+    """The methods served at ``path``; empty if no operation matches. (Without this the panel's
+    catch-all mount would answer another method on an /api/ path with its own 405.)"""
+    out: set[str] = set()
+    for rx, methods in routes:
+        if rx.match(path):
+            out |= methods
+    return out
+
+
 class RequestGuard:
     def __init__(self, app, *, tokens: TokenCheck, reads_need_token: bool = False,
                  allowed_hosts: tuple[str, ...] = (), allowed_origins: tuple[str, ...] = (),
@@ -126,6 +150,7 @@ class RequestGuard:
         self.allowed_hosts = tuple(h.lower() for h in allowed_hosts)
         self.allowed_origins = tuple(o.lower().rstrip("/") for o in allowed_origins)
         self.max_body_bytes = max_body_bytes
+        self._routes = None  # from the API document, at the first request
 
     async def __call__(self, scope, receive, send) -> None:
         kind = scope["type"]
@@ -141,6 +166,14 @@ class RequestGuard:
                                f"{split_host(host)[0]!r}; use its IP address or localhost, or add the name "
                                "to allowed_hosts (--allowed-host, TANKSIDE_ALLOWED_HOSTS)")
             return
+        if kind == "http" and path.startswith("/api/"):
+            if self._routes is None:
+                self._routes = route_methods(scope["app"])
+            allowed = allowed_methods(self._routes, path)
+            if allowed and method not in allowed:
+                await self._refuse(scope, send, 405, f"{method} is not a method of {path}; use "
+                                   f"{', '.join(sorted(allowed))}", allow=", ".join(sorted(allowed)))
+                return
         if changing or kind == "websocket":
             origin = _header(scope, b"origin")
             scheme = scope.get("scheme", "http")
@@ -232,7 +265,7 @@ class RequestGuard:
                 await self._refuse(scope, send, 500, f"internal error ({type(err).__name__}); nothing was "
                                    "changed; see the service's log")
 
-    async def _refuse(self, scope, send, status: int, detail: str, auth: bool = False) -> None:
+    async def _refuse(self, scope, send, status: int, detail: str, auth: bool = False, allow: str | None = None) -> None:
         if scope["type"] == "websocket":
             # before accepting: the client sees an HTTP 403 and the close code
             await send({"type": "websocket.close", "code": 4000 + status, "reason": detail[:120]})
@@ -241,5 +274,7 @@ class RequestGuard:
         headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
         if auth:
             headers.append((b"www-authenticate", b"Bearer"))
+        if allow is not None:
+            headers.append((b"allow", allow.encode()))
         await send({"type": "http.response.start", "status": status, "headers": headers})
         await send({"type": "http.response.body", "body": body})

@@ -159,7 +159,7 @@ def test_bad_input(server):
     assert r.status_code == 422 and "competent mode only" in r.text
     r = httpx.post(srv.url + "/api/experiments", json={"name": "y", "control_mode": "fixed",
                                                        "reference_experiment_id": e["id"]}, timeout=10)
-    assert r.status_code == 422 and "not a pretrial" in r.text
+    assert r.status_code == 409 and "not a pretrial" in r.text
     r = httpx.post(srv.url + "/api/experiments", json={"name": "z"}, timeout=10)
     assert r.status_code == 422 and "control_mode" in r.text
     res = _get(srv, f"/api/experiments/{e['id']}/results").json()

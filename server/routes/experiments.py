@@ -6,6 +6,7 @@ from fastapi import APIRouter, HTTPException, Request, Response
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import col, func, select
 
+from server.ids import ExperimentId
 from server.deps import AuthDep, SessionDep, commit_or_409
 from server.errors import Conflict, NotFound
 from server.models import (
@@ -56,12 +57,12 @@ async def list_experiments(session: SessionDep):
 
 
 @router.get("/{experiment_id}", response_model=ExperimentPublic)
-async def get_experiment(experiment_id: int, session: SessionDep):
+async def get_experiment(experiment_id: ExperimentId, session: SessionDep):
     return experiment_public(session, get_experiment_or_404(session, experiment_id))
 
 
 @router.patch("/{experiment_id}", response_model=ExperimentPublic)
-def update_experiment(experiment_id: int, body: ExperimentUpdate, session: SessionDep):
+def update_experiment(experiment_id: ExperimentId, body: ExperimentUpdate, session: SessionDep):
     exp = get_experiment_or_404(session, experiment_id)
     data = body.model_dump(exclude_unset=True)
     if "name" in data:
@@ -76,7 +77,7 @@ def update_experiment(experiment_id: int, body: ExperimentUpdate, session: Sessi
 
 
 @router.delete("/{experiment_id}", status_code=204)
-def delete_experiment(experiment_id: int, session: SessionDep):
+def delete_experiment(experiment_id: ExperimentId, session: SessionDep):
     """Delete an experiment that has no trial (one set up by mistake); refused (409) once it has one."""
     exp = get_experiment_or_404(session, experiment_id)
     n = session.exec(select(func.count()).select_from(Trial).where(Trial.experiment_id == exp.id)).one()
@@ -108,7 +109,7 @@ def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | Non
 
 
 @router.post("/{experiment_id}/trials", response_model=TrialPublic, status_code=201)
-def queue_trial(experiment_id: int, request: Request, session: SessionDep, body: TrialQueue | None = None):
+def queue_trial(experiment_id: ExperimentId, request: Request, session: SessionDep, body: TrialQueue | None = None):
     """Queue one trial: for ``fish_id``, or without it for the next fish due."""
     exp = get_experiment_or_404(session, experiment_id)
     fish_id = body.fish_id if body else None
@@ -116,14 +117,14 @@ def queue_trial(experiment_id: int, request: Request, session: SessionDep, body:
 
 
 @router.post("/{experiment_id}/trials/batch", response_model=list[TrialPublic], status_code=201)
-def queue_batch(experiment_id: int, body: TrialBatch, request: Request, session: SessionDep):
+def queue_batch(experiment_id: ExperimentId, body: TrialBatch, request: Request, session: SessionDep):
     """Queue several trials in one transaction: ``count`` fish due, or the listed ``fish_ids``."""
     exp = get_experiment_or_404(session, experiment_id)
     return _queue(request, session, exp, body.fish_ids, body.count)
 
 
 @router.get("/{experiment_id}/trials", response_model=list[TrialPublic])
-async def list_experiment_trials(experiment_id: int, request: Request, session: SessionDep):
+async def list_experiment_trials(experiment_id: ExperimentId, request: Request, session: SessionDep):
     exp = get_experiment_or_404(session, experiment_id)
     rows = list(session.exec(select(Trial).where(Trial.experiment_id == exp.id).order_by(col(Trial.id))))
     return trials_public(session, rows, request.app.state.settings.data_dir)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, Query, Response
 from sqlmodel import col, func, select
 
+from server.ids import FishId
 from server.deps import AuthDep, SessionDep, commit_or_409
 from server.errors import Conflict, NotFound
 from server.models import BodySize, BodySizeCreate, BodySizePublic, Fish, FishCreate, FishPublic, FishUpdate, Trial
@@ -56,12 +57,12 @@ async def list_fish(
 
 
 @router.get("/{fish_id}", response_model=FishPublic)
-async def get_fish(fish_id: int, session: SessionDep):
+async def get_fish(fish_id: FishId, session: SessionDep):
     return fish_public(session, get_fish_or_404(session, fish_id))
 
 
 @router.patch("/{fish_id}", response_model=FishPublic)
-def update_fish(fish_id: int, body: FishUpdate, session: SessionDep):
+def update_fish(fish_id: FishId, body: FishUpdate, session: SessionDep):
     fish = get_fish_or_404(session, fish_id)
     data = body.model_dump(exclude_unset=True)
     if "tag" in data:
@@ -76,7 +77,7 @@ def update_fish(fish_id: int, body: FishUpdate, session: SessionDep):
 
 
 @router.delete("/{fish_id}", status_code=204)
-def delete_fish(fish_id: int, session: SessionDep):
+def delete_fish(fish_id: FishId, session: SessionDep):
     fish = get_fish_or_404(session, fish_id)
     trial = session.exec(select(Trial).where(Trial.fish_id == fish.id).order_by(col(Trial.id))).first()
     if trial is not None:
@@ -90,7 +91,7 @@ def delete_fish(fish_id: int, session: SessionDep):
 
 
 @router.post("/{fish_id}/body-sizes", response_model=BodySizePublic, status_code=201)
-def add_body_size(fish_id: int, body: BodySizeCreate, session: SessionDep):
+def add_body_size(fish_id: FishId, body: BodySizeCreate, session: SessionDep):
     fish = get_fish_or_404(session, fish_id)
     size = BodySize(fish_id=fish.id, standard_length_mm=body.standard_length_mm, notes=body.notes)
     session.add(size)
@@ -100,7 +101,7 @@ def add_body_size(fish_id: int, body: BodySizeCreate, session: SessionDep):
 
 
 @router.get("/{fish_id}/body-sizes", response_model=list[BodySizePublic])
-async def list_body_sizes(fish_id: int, session: SessionDep):
+async def list_body_sizes(fish_id: FishId, session: SessionDep):
     fish = get_fish_or_404(session, fish_id)
     return list(session.exec(
         select(BodySize).where(BodySize.fish_id == fish.id).order_by(col(BodySize.measured_at), col(BodySize.id))

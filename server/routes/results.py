@@ -17,6 +17,7 @@ from controller.analysis.export import report_html, trials_csv
 from controller.analysis.figures import FIGURES, render, used_records
 from controller.analysis.results import DEFAULT_INCLUDE, check_include
 from controller.config import TanksideConfig
+from server.ids import ExperimentId
 from server.deps import AuthDep, SessionDep
 from server.experiment_results import (
     ReferenceMissing,
@@ -60,8 +61,10 @@ def _include(text: str | None) -> tuple[str, ...]:
         raise HTTPException(422, str(err)) from None
 
 
+_STATUS = "(completed|stopped|interrupted)"
 IncludeQuery = Query(None, description="statuses to analyse, comma-separated: completed, stopped, interrupted "
-                                       "(default completed,stopped; aborted trials never)")
+                                       "(default completed,stopped; aborted trials never)",
+                     pattern=f"^{_STATUS}(,{_STATUS})*$")
 
 
 def _results(request: Request, session, experiment_id: int, include: str | None):
@@ -85,7 +88,7 @@ def results_document(exp: Experiment, inc: tuple[str, ...], res: dict) -> dict:
 
 
 @router.get("/{experiment_id}/results")
-def get_results(experiment_id: int, request: Request, session: SessionDep, include: str | None = IncludeQuery):
+def get_results(experiment_id: ExperimentId, request: Request, session: SessionDep, include: str | None = IncludeQuery):
     """The experiment's results: N per mode, one row per trial, the paper's comparisons, t per approach
     index, the body-size t-test, the pooled figures; the trials left out and why."""
     exp, inc, _fp, _records, res = _results(request, session, experiment_id, include)
@@ -110,8 +113,9 @@ def figure_bytes(request: Request, session, exp: Experiment, inc, fp, records, r
                         lambda: render(name, used_records(records, res), modes_of(exp), res, reference, fmt))
 
 
-@router.get("/{experiment_id}/figures/{filename}")
-def get_figure(experiment_id: int, filename: str, request: Request, session: SessionDep,
+@router.get("/{experiment_id}/figures/{filename}", responses={200: {
+    "content": {"image/svg+xml": {}, "image/png": {}}, "description": "the figure (NAME.svg or NAME.png)"}})
+def get_figure(experiment_id: ExperimentId, filename: str, request: Request, session: SessionDep,
                include: str | None = IncludeQuery):
     """One of the paper's figures for this experiment: ``NAME.svg`` or ``NAME.png``, NAME one of
     avoidance, follow, approaches, episodes, speeds, carefulness."""
@@ -123,8 +127,9 @@ def get_figure(experiment_id: int, filename: str, request: Request, session: Ses
     return Response(data, media_type=FORMATS[fmt], headers={"Cache-Control": "no-cache"})
 
 
-@router.get("/{experiment_id}/trials.csv")
-def get_csv(experiment_id: int, request: Request, session: SessionDep, include: str | None = IncludeQuery):
+@router.get("/{experiment_id}/trials.csv", responses={200: {"content": {"text/csv": {}},
+                                                           "description": "one row per trial"}})
+def get_csv(experiment_id: ExperimentId, request: Request, session: SessionDep, include: str | None = IncludeQuery):
     """One row per analysed trial (the results' trial table), units in the header."""
     exp, _inc, _fp, _records, res = _results(request, session, experiment_id, include)
     return Response(trials_csv(res), media_type="text/csv; charset=utf-8",
@@ -148,8 +153,9 @@ def write_archive(path: str, request: Request, session, exp, inc, fp, records, r
                     z.write(p, f"tracks/{p.name}", compress_type=zipfile.ZIP_STORED)
 
 
-@router.get("/{experiment_id}/archive")
-def get_archive(experiment_id: int, request: Request, session: SessionDep, include: str | None = IncludeQuery):
+@router.get("/{experiment_id}/archive", responses={200: {"content": {"application/zip": {}},
+                                                         "description": "results, figures, trials.csv"}})
+def get_archive(experiment_id: ExperimentId, request: Request, session: SessionDep, include: str | None = IncludeQuery):
     """A zip of the analysed trials' track files, trials.csv, results.json, report.html and the figures."""
     exp, inc, fp, records, res = _results(request, session, experiment_id, include)
     fd, path = tempfile.mkstemp(prefix="tankside-archive-", suffix=".zip")
@@ -165,7 +171,7 @@ def get_archive(experiment_id: int, request: Request, session: SessionDep, inclu
 
 # ---------------------------------------------------------------------------------- pre-trials
 def check_reference(request: Request, session, reference_experiment_id: int) -> tuple[float, list[float]]:
-    """The reference pre-trial's (mean, distribution); 404 unknown, 422 not a pre-trial, 409 no finished trial."""
+    """The reference pre-trial's (mean, distribution); 404 unknown, 409 not a pre-trial or no finished trial."""
     try:
         return reference_values(session, _cache(request), reference_experiment_id)
     except ReferenceMissing as err:
