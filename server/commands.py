@@ -95,6 +95,7 @@ def run_serve(args: argparse.Namespace) -> int:
 
     from server import db
     from server.app import create_app
+    from server.settings import SettingsError
 
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
                          token=args.token, token_file=args.token_file, reads_need_token=args.reads_need_token,
@@ -105,6 +106,10 @@ def run_serve(args: argparse.Namespace) -> int:
                          camera=args.camera, tank_corners=args.tank_corners, robot_udp=args.robot_udp,
                          background=args.background)
     settings.controller_config()  # a bad configuration is a one-line error before anything starts
+    try:
+        settings.check_data_folder()  # a read-only data folder: one line naming it
+    except SettingsError as err:
+        raise UsageError(str(err)) from None
     try:  # an unreachable database: one line and exit 2, before anything starts
         db.check_reachable(settings.database_url)
     except ConnectionError as err:

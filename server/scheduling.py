@@ -81,6 +81,10 @@ def new_seed() -> int:
     return secrets.randbelow(2**31 - 1)
 
 
+class FishTaken(Conflict):
+    """A fish is held by a trial already (409; for "the next fish due", a race: pick again)."""
+
+
 def queue_trials(session: Session, experiment: Experiment, fish: list[Fish]) -> list[Trial]:
     """Queue one trial per fish, each with the mode the alternation gives; the caller commits.
 
@@ -89,7 +93,7 @@ def queue_trials(session: Session, experiment: Experiment, fish: list[Fish]) -> 
     for f in fish:
         held = holding_trial(session, f.id)
         if held is not None:
-            raise Conflict(
+            raise FishTaken(
                 f"fish {f.id} ({f.tag}) already has trial {held.id} ({held.status}) in experiment "
                 f"{held.experiment_id}; each fish is tested once"
             )

@@ -127,6 +127,24 @@ class Settings(BaseSettings):
             raise SettingsError(f"the token file {self.token_file} is empty")
         return token
 
+    def check_data_folder(self) -> None:
+        """The data folder (and the SQLite file in it) can be written: else one line naming it."""
+        import os
+        import tempfile
+
+        folder = Path(self.data_dir)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=".tankside-write-check-"):
+                pass
+        except OSError as err:
+            raise SettingsError(f"the data folder {folder} cannot be written ({err.strerror or err}); choose "
+                                "another with --data or TANKSIDE_DATA, or make it writable") from None
+        db_file = folder / DB_FILE_NAME
+        if not self.db_url and db_file.exists() and not os.access(db_file, os.W_OK):
+            raise SettingsError(f"the database {db_file} is read-only; make it writable or choose another "
+                                "data folder with --data")
+
     @staticmethod
     def split_list(text: str) -> tuple[str, ...]:
         return tuple(p.strip() for p in text.split(",") if p.strip())

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import random
+import time
+
 from fastapi import APIRouter, HTTPException, Request, Response
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlmodel import col, func, select
 
 from server.ids import ExperimentId
@@ -20,8 +23,10 @@ from server.models import (
     TrialQueue,
 )
 from server.routes import results
-from server.scheduling import pick_fish, queue_trials
+from server.scheduling import FishTaken, pick_fish, queue_trials
 from server.views import experiment_public, trials_public
+
+QUEUE_ATTEMPTS = 10
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"], dependencies=[AuthDep])
 
@@ -95,14 +100,22 @@ def delete_experiment(experiment_id: ExperimentId, session: SessionDep):
 def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None):
     if exp.archived:
         raise Conflict(f"experiment {exp.id} ({exp.name}) is archived; take it out of the archive to queue trials")
-    fish = pick_fish(session, fish_ids, count)  # NotFound / Conflict: the session is rolled back (deps)
-    trials = queue_trials(session, exp, fish)
-    results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used
-    try:
-        session.commit()
-    except IntegrityError:  # another request queued the same fish at the same moment
-        session.rollback()
-        raise Conflict("a fish was queued by another request at the same time; try again") from None
+    # "The next fish due": another request may queue the same fish at the same moment (the unique index
+    # refuses the second); then pick again, so that both get a fish while fish are due.
+    for attempt in range(QUEUE_ATTEMPTS):
+        try:
+            fish = pick_fish(session, fish_ids, count)  # NotFound / Conflict: the session is rolled back (deps)
+            trials = queue_trials(session, exp, fish)
+            results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used
+            session.commit()
+            break
+        except (IntegrityError, OperationalError, FishTaken) as err:
+            session.rollback()
+            if fish_ids is not None and not isinstance(err, OperationalError):
+                raise Conflict("a fish was queued by another request at the same time; try again") from None
+            if attempt == QUEUE_ATTEMPTS - 1 or (isinstance(err, OperationalError) and attempt >= 2):
+                raise  # (a database locked by another program: 503 after a few tries)
+            time.sleep(random.uniform(0.005, 0.03) * (attempt + 1))
     for t in trials:
         session.refresh(t)
     return trials_public(session, trials, request.app.state.settings.data_dir)
