@@ -57,6 +57,9 @@ def test_the_emergency_stop_holds_the_emulators_robot_within_half_a_second(emula
         link = wait_for(lambda: (c.get("/api/live", tank="rig")["health"] or {}).get("link"), 10, "the link's state")
         assert link["address"] == em.address_text and link["datagrams_sent"] > 0
         assert "connected" in link and "last_report_age_s" in link
+        pic = wait_for(lambda: (x := httpx.get(srv.url + "/api/tanks/rig/camera.jpg", timeout=5)).status_code == 200
+                       and x, 10, "the real camera's picture")
+        assert pic.content[:2] == b"\xff\xd8" and pic.headers["x-camera-width"] == str(RES)
         t0 = time.monotonic()
         answer = {}
         th = threading.Thread(target=lambda: answer.update(c.estop("rig")))

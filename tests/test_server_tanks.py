@@ -13,7 +13,7 @@ import pytest
 from websockets.sync.client import connect
 
 from server.client import ClientError
-from tests.server_process import ServerProcess, fast_config, unique, wait_for
+from tests.server_process import ServerProcess, fast_config, free_port, unique, wait_for
 
 GOOD_CORNERS = "10,10;500,12;498,500;8,498"
 
@@ -150,3 +150,15 @@ def test_a_simulated_tank_tracked_by_its_camera_shows_its_picture_and_calibratio
         assert status == 409 and "between trials" in detail
     finally:
         c.abort(t["id"])
+
+
+def test_a_camera_that_does_not_open_refuses_the_start_with_the_reason_and_the_trial_stays_queued(c):
+    dead = f"http://127.0.0.1:{free_port()}/stream.mjpg"  # nothing listens there
+    ensure_tank(c, "deadcam", kind="real", camera=dead, corners=GOOD_CORNERS, robot_udp="127.0.0.1:9")
+    (t,) = queued(c, 1)
+    status, detail = err(c.start, t["id"], tank="deadcam")
+    assert status == 409 and "camera" in detail and "\n" not in detail, detail
+    assert c.trial(t["id"])["status"] == "queued" and c.get("/api/tanks/deadcam")["live"]["state"] == "idle"
+    status, detail = err(c.get, "/api/tanks/deadcam/snapshot.jpg")
+    assert status == 409 and dead in detail
+    c.abort(t["id"])

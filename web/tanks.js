@@ -31,7 +31,7 @@ export function installTankTools(live) {
   const select = h("select", { id: "tank-switcher", "aria-label": "Tank", title: "The tank this panel shows" });
   const estop = h("button", { type: "button", id: "estop", class: "estop", text: "Emergency stop",
     title: "Stop and hold the robot of the tank shown at once; its trial ends as stopped" });
-  const said = h("span", { class: "estop-said", role: "status", "aria-live": "assertive" });
+  const said = h("span", { class: "estop-said", "aria-live": "assertive" });
   select.addEventListener("change", () => live.setTank(select.value));
   estop.addEventListener("click", async () => {
     const tank = live.tank;

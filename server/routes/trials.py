@@ -173,7 +173,9 @@ def add_event(trial_id: TrialId, body: TrialEventCreate, request: Request, sessi
 
 def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str) -> None:
     """Every open page sees a note the moment it is stored (an ``event`` message, as the controller's)."""
-    hub, loop = request.app.state.hub, request.app.state.tank.loop
+    tanks = getattr(request.app.state, "tanks", None)  # the hub of the trial's tank (server/tanks.py)
+    tank = tanks.for_trial(trial_id) if tanks is not None else request.app.state.tank
+    hub, loop = tank.hub, tank.loop
     try:
         loop.call_soon_threadsafe(hub.publish_event, trial_id, Event(t_s, "note", text))
     except RuntimeError:  # the loop has closed (the service is shutting down)

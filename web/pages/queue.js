@@ -120,7 +120,7 @@ export function mount(root, { live }) {
     const startBtn = h("button", { type: "button", class: "primary", text: "Start next trial", disabled: !queued.length || !!running });
     const startErr = errorSlot(startBtn);
     startBtn.addEventListener("click", async () => {
-      await startErr.run(() => post(`/api/trials/${queued[0].id}/start`), startBtn);
+      await startErr.run(() => post(`/api/trials/${queued[0].id}/start`, { tank: live.tank }), startBtn);
       if (!startErr.failed) location.hash = "#/live";
     });
     const startNote = running ? `Trial #${running.id} is running; start the next one when it has ended.` : (queued.length ? `Next: trial #${queued[0].id} (${queued[0].fish_tag}, ${queued[0].mode}).` : "Nothing queued.");
