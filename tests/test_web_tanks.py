@@ -122,3 +122,25 @@ def test_the_emergency_stop_works_from_any_page(server, pages):
     expect(pg.get_by_text(f"Emergency stop: trial {tid} on tank default stopped")).to_be_visible()
     t = server.api("GET", f"/api/trials/{tid}")
     assert t["status"] == "stopped" and "emergency stop" in t["end_reason"]
+
+
+def test_a_tank_is_added_and_edited_in_the_panel(server, pages):
+    pg = pages.new()
+    pg.goto(server.url + "/#/tanks")
+    pg.get_by_label("Name").fill("room-c")
+    pg.get_by_role("button", name="Add tank").click()
+    expect(pg.get_by_role("heading", name="Tank room-c")).to_be_visible()
+    pg.get_by_label("Kind").select_option("real")
+    pg.get_by_role("button", name="Save set-up").click()
+    expect(pg.get_by_role("alert").filter(has_text="a real tank needs camera")).to_be_visible()
+    assert server.api("GET", "/api/tanks/room-c")["kind"] == "sim"  # nothing stored
+    pg.get_by_label("Kind").select_option("sim-manual")
+    pg.get_by_label("Description").fill("room C, by the window")
+    pg.get_by_role("button", name="Save set-up").click()
+    expect(pg.get_by_text("Set-up of tank room-c saved.")).to_be_visible()
+    t = server.api("GET", "/api/tanks/room-c")
+    assert t["kind"] == "sim-manual" and t["description"] == "room C, by the window"
+    pg.goto(server.url + "/#/tanks")
+    pg.get_by_label("Name").fill("room-c")
+    pg.get_by_role("button", name="Add tank").click()
+    expect(pg.get_by_role("alert").filter(has_text="exists already")).to_be_visible()

@@ -2,7 +2,7 @@
 // set-up and its calibration: a snapshot of the camera, the four corners clicked on it (with a zoom), the
 // grid of the homography drawn back on the picture, the background image, saved to the tank.
 import { h, setChildren } from "../dom.js";
-import { errorSlot, get, getToken, patch, post } from "../api.js";
+import { del, errorSlot, get, getToken, patch, post } from "../api.js";
 import { drawGrid, applyH } from "../tanks.js";
 
 const ZOOM = 4; // the loupe's magnification
@@ -92,6 +92,33 @@ function mountTank(root, name, live) {
   const loupe = h("canvas", { class: "loupe", width: LOUPE_PX, height: LOUPE_PX, "aria-label": "Zoom around the pointer", role: "img" });
   const cornersText = h("p", { class: "corners-text", "aria-live": "polite" });
   const bgImg = h("img", { class: "background-img", alt: "The tank's background image", hidden: true });
+  // the tank's set-up, edited between trials (PATCH /api/tanks/NAME)
+  const eKind = h("select", { id: "edit-kind" }, ...["sim", "sim-manual", "real"].map((k) => h("option", { value: k, text: k })));
+  const eTracking = h("select", { id: "edit-tracking" }, h("option", { value: "truth", text: "simulation's truth" }),
+    h("option", { value: "camera", text: "its rendered camera" }));
+  const eCamera = h("input", { id: "edit-camera", autocomplete: "off" });
+  const eRobot = h("input", { id: "edit-robot", autocomplete: "off" });
+  const eDesc = h("input", { id: "edit-description", autocomplete: "off", maxlength: 500 });
+  const eSave = h("button", { type: "submit", text: "Save set-up" });
+  const eDelete = h("button", { type: "button", class: "danger", text: "Delete tank" });
+  const eErr = errorSlot(eSave);
+  const eSaid = h("p", { class: "ok", role: "status" });
+  const editForm = h("form", { class: "card", "aria-label": "Set-up", novalidate: true }, h("h2", { text: "Set-up" }),
+    field("Kind", eKind, "edit-kind"), field("Simulated tank tracked from", eTracking, "edit-tracking"),
+    field("Camera", eCamera, "edit-camera"), field("Robot address", eRobot, "edit-robot"),
+    field("Description", eDesc, "edit-description"), h("div", { class: "controls" }, eSave, eDelete), eErr.el, eSaid);
+  editForm.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const body = { kind: eKind.value, tracking: eTracking.value, camera: eCamera.value.trim() || null,
+      robot_udp: eRobot.value.trim() || null, description: eDesc.value.trim() || null };
+    const saved = await eErr.run(() => patch(`/api/tanks/${encodeURIComponent(name)}`, body), eSave);
+    if (saved) { eSaid.textContent = `Set-up of tank ${name} saved.`; load(); }
+  });
+  eDelete.addEventListener("click", async () => {
+    if (!window.confirm(`Delete tank ${name}? Its trials stay.`)) return;
+    const done = await eErr.run(() => del(`/api/tanks/${encodeURIComponent(name)}`), eDelete);
+    if (done !== undefined || !eErr.failed) location.hash = "#/tanks";
+  });
   setChildren(root, title, info,
     h("section", { class: "card calibration-card", "aria-label": "Calibration" },
       h("h2", { text: "Calibration" }),
@@ -99,7 +126,7 @@ function mountTank(root, name, live) {
       h("div", { class: "controls" }, snapBtn, resetBtn, saveBtn, bgBtn),
       err.el, said, cornersText,
       h("div", { class: "calibration-view" }, canvas, loupe)),
-    h("section", { class: "card", "aria-label": "Background" }, h("h2", { text: "Background" }), bgImg));
+    h("section", { class: "card", "aria-label": "Background" }, h("h2", { text: "Background" }), bgImg), editForm);
 
   let picture = null; // {img, w, h}
   let corners = [];
@@ -110,6 +137,9 @@ function mountTank(root, name, live) {
     tank = await get(`/api/tanks/${encodeURIComponent(name)}`);
     info.textContent = `${tank.kind}${tank.kind === "real" ? ` · camera ${tank.camera || "none"} · robot ${tank.robot_udp || "none"}` : ` · tracked from ${tank.tracking === "camera" ? "its rendered camera" : "the simulation's truth"}`} · ${tank.live.state}`;
     if (tank.corners && !corners.length) corners = tank.corners.split(";").map((p) => p.split(",").map(Number));
+    eKind.value = tank.kind; eTracking.value = tank.tracking; eCamera.value = tank.camera || "";
+    eRobot.value = tank.robot_udp || ""; eDesc.value = tank.description || "";
+    eDelete.disabled = tank.default;
     if (tank.background) showBackground();
     render();
   }
