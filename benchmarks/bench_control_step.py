@@ -97,7 +97,7 @@ def main() -> None:
         return out
 
     renderer.render, tracker.update = timed_render, timed_update
-    # The track file is flushed every flush_interval_s of wall time (controller/tracks.py): in real time
+    # The track file is flushed every flush_interval_s of wall time (controller/tracks/writing.py): in real time
     # every 25 steps. Unpaced, this loop runs ~10x faster than real time and would flush 10x less often
     # per step, so the flush is done here by step count, inside the timed step, at the real-time cadence.
     writer = run.writer

@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
-from controller.tracks import Entity, Track, _jsonable, _software_version
+from controller.tracks.format import Entity, Track, jsonable, software_version
 
 _NAN = float("nan")
 
 
 @functools.cache
 def _version() -> str:
-    return _software_version()  # importlib.metadata: a few ms, once per process
+    return software_version()  # importlib.metadata: a few ms, once per process
 
 
 def _pose_columns(poses: list) -> tuple[np.ndarray, np.ndarray]:
@@ -54,7 +54,7 @@ class MemoryTrack:
         self.dt_s = float(dt_s)
         self._recs: list[StepRecord] = []
         self._events: list[Event] = []
-        self._params = {k: _jsonable(v) for k, v in attrs.items() if k != "world_size_cm"}
+        self._params = {k: jsonable(v) for k, v in attrs.items() if k != "world_size_cm"}
         self._params.setdefault("software_version", _version())
         self.summary: dict | None = None
         self._closed = False
@@ -71,7 +71,7 @@ class MemoryTrack:
 
     def set_attr(self, key: str, value) -> None:
         if key != "world_size_cm":
-            self._params[key] = _jsonable(value)
+            self._params[key] = jsonable(value)
 
     def flush(self) -> None:
         pass

@@ -1,0 +1,14 @@
+"""Robofish track files (docs/method.md §10, docs/track-format.md): write one as the trial runs, read any.
+
+    format.py    the layout, its constants, Track and Entity (what a read track holds), TrackError
+    writing.py   TrackWriter: a trial's file as it runs, flushed at least every second
+    reading.py   read_track: any robofish 1.0 file, ours (with /tankside) or another tool's
+
+Import the names below from ``controller.tracks``; the modules are its parts.
+"""
+
+from controller.tracks.format import FORMAT_URL, FORMAT_VERSION, Entity, Track, TrackError
+from controller.tracks.reading import read_track
+from controller.tracks.writing import TrackWriter
+
+__all__ = ["FORMAT_URL", "FORMAT_VERSION", "Entity", "Track", "TrackError", "TrackWriter", "read_track"]
