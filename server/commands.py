@@ -217,7 +217,11 @@ def _client_commands(csub: argparse._SubParsersAction) -> None:
     add("trials", "list trials in queue order", lambda c, a: c.trials(status=a.status, experiment_id=a.experiment),
         (["--status"], {}), (["--experiment"], {"type": int}))
     add("trial", "show a trial", lambda c, a: c.trial(a.trial_id), (["trial_id"], {"type": int}))
-    add("start", "start a queued trial", lambda c, a: c.start(a.trial_id), (["trial_id"], {"type": int}))
+    add("start", "start a queued trial (on --tank NAME, default: the default tank)",
+        lambda c, a: c.start(a.trial_id, a.tank), (["trial_id"], {"type": int}), (["--tank"], {}))
+    add("tanks", "list the tanks and their state", lambda c, a: c.tanks())
+    add("estop", "emergency stop: the tank's robot holds at once, its trial ends as stopped",
+        lambda c, a: c.estop(a.tank), (["tank"], {"nargs": "?", "default": "default"}))
     add("stop", "end the running trial early (data kept)", lambda c, a: c.stop(a.trial_id),
         (["trial_id"], {"type": int}))
     add("abort", "abort a trial", lambda c, a: c.abort(a.trial_id), (["trial_id"], {"type": int}))

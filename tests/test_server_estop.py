@@ -78,3 +78,8 @@ def test_the_emergency_stop_holds_the_emulators_robot_within_half_a_second(emula
         assert robot_speed_cm_s(em, 0.2) < 0.5
         r = httpx.get(srv.url + "/api/tanks/rig/camera.jpg", timeout=5)
         assert r.status_code == 404  # no trial is running any more
+        # with no trial running the service itself sends the robot "stop and hold"
+        before = len(em.commands)
+        again = c.estop("rig")
+        assert again["trial_id"] is None and again["robot_hold_sent"]
+        wait_for(lambda: len(em.commands) > before and em.commands[-1][2] is None, 5, "the service's own hold datagram")
