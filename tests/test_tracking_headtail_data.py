@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from controller.config import TrackingConfig
+from controller.tracking.config import TrackingConfig
 from controller.tracking.targets import resolve_heading
 from tests.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
 

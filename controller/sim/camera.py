@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from controller.config import CameraConfig, TankConfig
+from controller.config import TankConfig
+from controller.sim.config import CameraConfig
 from controller.geometry import Tank
 
 _SHIFT = 4  # fixed-point bits for sub-pixel drawing

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.config import GuppyConfig
+from controller.sim.config import GuppyConfig
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from controller.config import TrackingConfig
+from controller.tracking.config import TrackingConfig
 from controller.tracking.assignment import BIG
 from controller.tracking.calibration import Calibration
 from controller.tracking.detection import Blob, anchor_ends, split_blob

@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from controller.config import TrackingConfig
+from controller.tracking.config import TrackingConfig
 from controller.tracking.assignment import best_assignment, blob_capacities, gated_costs, seat_costs, seat_new_targets
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
