@@ -45,6 +45,14 @@ def pages(browser, request):
     p.close()
 
 
+@pytest.fixture(autouse=True)
+def no_trial_left_running(server):
+    """Each test starts with no trial running, whatever the one before left (a failed test too)."""
+    for t in server.api("GET", "/api/trials?status=running"):
+        server.status("POST", f"/api/trials/{t['id']}/abort")
+    yield
+
+
 _experiment: dict = {}
 
 
@@ -74,6 +82,15 @@ def pending(server) -> list[str]:
     return [p["kind"] for p in server.api("GET", "/api/live")["pending_prompts"]]
 
 
+def until_the_trial_clock_runs(server, trial_id: int) -> None:
+    """Answer every prompt (door, lid, box) until the fish has left the box and the trial clock runs."""
+    def running() -> bool:
+        for kind in pending(server):
+            server.status("POST", f"/api/trials/{trial_id}/events", {"type": kind})
+        return (server.api("GET", "/api/live")["last"] or {}).get("trial_time_s") is not None
+    wait_for(running, 40, "the trial clock to start")
+
+
 # ------------------------------------------------------------------------------ layout and keyboard
 def test_live_page_at_tablet_width_keeps_the_controls_and_prompts_beside_the_tank(server, pages):
     pg = pages.new(900, 650)
@@ -86,7 +103,7 @@ def test_live_page_at_tablet_width_keeps_the_controls_and_prompts_beside_the_tan
     door = pg.get_by_role("button", name="Door opened")
     expect(door).to_be_visible(timeout=20_000)
     canvas = pg.locator("canvas.tank")
-    stop = pg.get_by_role("button", name="Stop")
+    stop = pg.get_by_role("button", name="Stop", exact=True)
     for el in (pg.get_by_role("button", name="Start", exact=True), stop, pg.get_by_role("button", name="Abort"), door,
                pg.get_by_role("timer", name="Trial clock")):
         assert in_viewport(el, 900, 650), f"{el} is outside the 900 x 650 viewport: {box(el)}"
@@ -197,8 +214,7 @@ def test_stop_asks_first_and_the_ended_trial_stays_on_the_live_page(server, page
     pg = pages.new()
     pg.goto(server.url + "/#/live")
     trial = running_trial(server)
-    wait_for(lambda: "door_opened" in pending(server), 20, "the door prompt")
-    server.api("POST", f"/api/trials/{trial['id']}/events", {"type": "door_opened"})
+    until_the_trial_clock_runs(server, trial["id"])
     # one time axis, labelled: the trial clock and the time since the fish was placed side by side;
     # events name both once the trial clock runs
     clock = pg.get_by_role("timer", name="Trial clock")
@@ -208,7 +224,7 @@ def test_stop_asks_first_and_the_ended_trial_stays_on_the_live_page(server, page
     expect(events).to_contain_text(re.compile(r"\d+\.\d s · trial 0:00 stage trial"))
 
     # Stop (and Enter on it) asks first; the safe answer has the focus
-    stop = pg.get_by_role("button", name="Stop")
+    stop = pg.get_by_role("button", name="Stop", exact=True)
     stop.focus()
     pg.keyboard.press("Enter")
     dialog = pg.get_by_role("alertdialog", name="Confirm stop")
@@ -362,9 +378,7 @@ def test_queue_move_remove_requeue_and_a_batch_of_chosen_fish(server, pages):
 def test_trial_page_names_paths_by_time_session_fields_and_notes_after_the_fact(server, pages):
     pg = pages.new()
     trial = running_trial(server, unique("T"))
-    wait_for(lambda: "door_opened" in pending(server), 20, "the door prompt")
-    server.api("POST", f"/api/trials/{trial['id']}/events", {"type": "door_opened"})
-    wait_for(lambda: (server.api("GET", "/api/live")["last"] or {}).get("trial_time_s") is not None, 20, "the trial clock")
+    until_the_trial_clock_runs(server, trial["id"])
     time.sleep(1.5)  # 30 s of trial: a path to colour
     server.api("POST", f"/api/trials/{trial['id']}/stop")
     pg.goto(f"{server.url}/#/trials/{trial['id']}")
@@ -425,12 +439,12 @@ def test_an_interrupted_trial_after_the_service_was_killed(server, pages):
     wait_for(lambda: live_trial_id(pg) == trial["id"], what="the running trial on the page")
     time.sleep(1.5)  # some track on disk (flushed every second)
     server.kill()
-    expect(pg.get_by_role("status")).to_contain_text("Live connection lost")
+    expect(pg.locator("#connection")).to_contain_text("Live connection lost")
     pg.get_by_label("Note", exact=True).fill("while it was down")
     pg.get_by_role("button", name="Add note").click()
     expect(pg.get_by_text(re.compile("Cannot reach the Tankside service"))).to_be_visible()
     server.start()
-    expect(pg.get_by_role("status")).to_have_text("Live: connected", timeout=20_000)
+    expect(pg.locator("#connection")).to_have_text("Live: connected", timeout=20_000)
     # the error that is no longer true is gone once the badge is green
     expect(pg.get_by_text(re.compile("Cannot reach the Tankside service"))).to_have_count(0)
     pg.reload()

@@ -110,15 +110,18 @@ def wait_for(pred, timeout_s: float = 15.0, what: str = "condition"):
 # ---------------------------------------------------------------------------------------------- tests
 def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     pg = page
-    tag = "G-e2e <b>1</b>"  # markup in data must show as text, never as markup
+    tag = "G-e2e 1"
+    markup = "calm <b>1</b>"  # markup in data (here the notes) must show as text, never as markup
     pg.goto(server.url + "/#/fish")
 
     # register a fish with the keyboard: type the tag, Enter submits
     pg.get_by_label("Tag", exact=True).fill(tag)
     pg.get_by_label("Holding tank").fill("H2")
+    pg.get_by_label("Notes").fill(markup)
     pg.get_by_label("Tag", exact=True).press("Enter")
     row = pg.get_by_role("row").filter(has_text=tag)
     expect(row).to_be_visible()
+    expect(row).to_contain_text(markup)
     assert pg.locator("b", has_text="1").count() == 0, "a fish tag was rendered as markup"
 
     # the same tag again: the API's refusal shows next to the Register button, in words
@@ -140,7 +143,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     pg.get_by_role("navigation").get_by_role("link", name="Queue").click()
     pg.get_by_role("button", name="Queue a trial").click()
     expect(pg.get_by_role("table").filter(has_text="Queued (1)")).to_be_visible()
-    expect(pg.get_by_role("cell", name=tag)).to_be_visible()
+    expect(pg.get_by_role("table").filter(has_text="Queued (1)").get_by_role("cell", name=tag, exact=True)).to_be_visible()
     pg.get_by_role("button", name="Start next trial").click()
     expect(pg).to_have_url(re.compile(r"#/live$"))
     trial_id = wait_for(lambda: live_state(pg)["trial"], what="the running trial on the live page")
@@ -179,7 +182,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
 
     # let it run a little, then stop it
     time.sleep(1.0)
-    pg.get_by_role("button", name="Stop").click()
+    pg.get_by_role("button", name="Stop", exact=True).click()
     pg.get_by_role("alertdialog", name="Confirm stop").get_by_role("button", name="Yes, stop the trial").click()
     # after the end the panel asks for the body size
     size = pg.get_by_label("Standard length (mm)")

@@ -63,6 +63,7 @@ export function mount(root, { live }) {
     if (!noteErr.failed) noteInput.value = ""; // the note comes back as an event message, to every page
   });
 
+  const tanksSlot = h("div", { class: "tanks-slot" });
   const status = h("section", { class: "card trial-status", "aria-label": "Running trial" },
     trialLine, h("p", { class: "badges" }, phaseBadge, " ", modeBadge, " ", stageEl),
     h("p", { class: "clock-line" }, clockEl, " ", sinceEl), values,
@@ -72,13 +73,14 @@ export function mount(root, { live }) {
     title,
     h("div", { class: "live-grid" },
       h("div", { class: "side-col" }, status, promptsBox, lastBox, idle,
-        h("section", { class: "card" }, eventsTitle, eventsList, noteForm)),
+        h("section", { class: "card" }, eventsTitle, eventsList, noteForm), tanksSlot),
       h("div", { class: "tank-col" }, canvas, legend, viewerBox)),
     h("section", { class: "card" }, chartTitle, chartBox));
 
   const tank = new TankView(canvas);
   // all tanks at a glance, and the camera with the tracking drawn over it (web/tanks.js)
-  const unmountTanks = [mountOverview(root.querySelector(".side-col"), live),
+  // (after the controls, the prompts and the events: those stay beside the tank at 900 x 650)
+  const unmountTanks = [mountOverview(tanksSlot, live),
     mountCameraView(root.querySelector(".tank-col"), live)];
   const chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4 });
 
