@@ -200,6 +200,11 @@ class TankService:
         with self._lock:
             if self.stopping:
                 raise Conflict("the service is shutting down")
+            if self.active is not None and self.active.end_pending:
+                raise Conflict(
+                    f"trial {self.active.trial_id} has ended on tank {self.name}, but its end is not stored yet "
+                    f"({self.active.store_refused or 'the database has not answered'}); it is stored as soon as "
+                    "the database answers, then the tank takes the next trial")
             if self.active is not None:
                 raise Conflict(
                     f"trial {self.active.trial_id} is running on tank {self.name}; stop or abort it before "

@@ -56,6 +56,7 @@ class Lock:
 def test_a_locked_database_delays_but_loses_no_end_and_no_event(tmp_path):
     with _server(tmp_path) as srv, srv.client() as c:
         a = _one_trial(c)
+        b = _one_trial(c)
         c.start(a["id"])
         lock = Lock(srv.data_dir / "tankside.sqlite")
         try:
@@ -64,6 +65,8 @@ def test_a_locked_database_delays_but_loses_no_end_and_no_event(tmp_path):
             live = wait_for(lambda: (lambda s: s if s["end_pending"] else None)(c.live()), 30, "the end pending")
             assert live["trial"]["id"] == a["id"] and not live["running"]
             assert httpx.get(srv.url + "/api/health").json()["running_trial_id"] == a["id"]
+            r = httpx.post(f"{srv.url}/api/trials/{b['id']}/start")
+            assert r.status_code == 409 and "not stored yet" in r.json()["detail"], r.text
             r = httpx.post(srv.url + "/api/fish", json={"tag": "during-the-lock"})
             assert r.status_code == 503 and "locked" in r.json()["detail"] and "retry" in r.json()["detail"]
             assert r.headers["retry-after"]
@@ -82,7 +85,6 @@ def test_a_locked_database_delays_but_loses_no_end_and_no_event(tmp_path):
         assert c.health()["running_trial_id"] is None
         assert not [f for f in c.list_fish() if f["tag"] == "during-the-lock"]  # the refused write stored nothing
         # and the tank takes the next trial
-        b = _one_trial(c)
         c.start(b["id"])
         assert c.wait(b["id"], timeout_s=60)["status"] == "completed"
 

@@ -111,7 +111,9 @@ def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | Non
             break
         except (IntegrityError, OperationalError, FishTaken) as err:
             session.rollback()
-            if fish_ids is not None and not isinstance(err, OperationalError):
+            if fish_ids is not None and isinstance(err, FishTaken):
+                raise  # a named fish that has a trial: the message names it
+            if fish_ids is not None and isinstance(err, IntegrityError):
                 raise Conflict("a fish was queued by another request at the same time; try again") from None
             if attempt == QUEUE_ATTEMPTS - 1 or (isinstance(err, OperationalError) and attempt >= 2):
                 raise  # (a database locked by another program: 503 after a few tries)
