@@ -17,6 +17,7 @@ import logging
 import threading
 from pathlib import Path
 
+from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
 from server.errors import Conflict, NotFound
@@ -47,17 +48,24 @@ class TankRegistry:
         trials a crash left running (on any tank). Returns the ids of the recovered trials."""
         st = self.settings
         with Session(self.engine) as s:
-            row = s.get(Tank, DEFAULT_TANK)
-            if row is None:
-                row = Tank(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`")
-            row.kind = st.tank
-            for key, value in (("camera", st.camera), ("corners", st.tank_corners), ("robot_udp", st.robot_udp),
-                               ("background", None if st.background is None else str(Path(st.background).resolve()))):
-                if value is not None:
-                    setattr(row, key, value)
-            row.updated_at = utcnow()
-            s.add(row)
-            s.commit()
+            for attempt in (1, 2):  # two services starting together on one database: one inserts, one updates
+                row = s.get(Tank, DEFAULT_TANK)
+                if row is None:
+                    row = Tank(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`")
+                row.kind = st.tank
+                for key, value in (("camera", st.camera), ("corners", st.tank_corners), ("robot_udp", st.robot_udp),
+                                   ("background", None if st.background is None else str(Path(st.background).resolve()))):
+                    if value is not None:
+                        setattr(row, key, value)
+                row.updated_at = utcnow()
+                s.add(row)
+                try:
+                    s.commit()
+                    break
+                except IntegrityError:  # the other service inserted it first
+                    s.rollback()
+                    if attempt == 2:
+                        raise
             rows = list(s.exec(select(Tank).order_by(Tank.name)))
         for r in rows:
             self._add(r)

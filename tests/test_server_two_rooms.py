@@ -13,12 +13,23 @@ def test_two_services_on_one_postgresql_never_start_a_trial_twice(tmp_path, post
     url = postgres.new_database()
     a = service(tmp_path / "room-a", url)
     b = service(tmp_path / "room-b", url)
-    starting = threading.Thread(target=b.start)  # both rooms start at once (each migrates the database)
+    failed: list[BaseException] = []
+
+    def start_b() -> None:
+        try:
+            b.start()
+        except BaseException as err:  # noqa: BLE001 - reported below, with the service's log
+            failed.append(err)
+
+    starting = threading.Thread(target=start_b)  # both rooms start at once (each migrates the database)
     starting.start()
     try:
         a.start()
     finally:
         starting.join(120)
+    if failed:
+        a.stop()
+        raise AssertionError(f"room b did not start: {failed[0]}")
     try:
         with a.client() as ca, b.client() as cb:
             fs = [ca.register_fish(unique("race")) for _ in range(3)]
