@@ -28,6 +28,9 @@ class ConfigError(ValueError):
     """A configuration file or value that cannot be used; the message names the key."""
 
 
+MAX_TRIAL_DURATION_S = 24 * 3600  # the longest trial a configuration (or an experiment) may ask for
+
+
 # ---------------------------------------------------------------------------------------------- docs/method.md §1, 2
 class TankConfig(Section):
     """docs/method.md §1-2: the experimental area and the start box. World frame: cm, origin at the centre, y up."""
@@ -44,7 +47,7 @@ class ProtocolConfig(Section):
 
     control_rate_hz: float = Field(25.0, gt=0, le=1000)
     acclimatisation_s: float = Field(60.0, ge=0)
-    trial_duration_s: float = Field(600.0, gt=0, le=24 * 3600)
+    trial_duration_s: float = Field(600.0, gt=0, le=MAX_TRIAL_DURATION_S)
     lid_prompt_after_s: float = Field(180.0, ge=0, description="after the door opened")
     box_prompt_after_s: float = Field(180.0, ge=0, description="after the lid prompt")
     max_emergence_s: float = Field(

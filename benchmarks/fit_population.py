@@ -1,0 +1,326 @@
+"""Fit the simulated guppy's response to the replica to the paper's experiment 1; predict experiment 2.
+
+The population (docs/guppy-model.md, "Fitting the response to the replica") is fitted to
+  - the per-trial medians of experiment 1 (competent vs fixed, docs/method.md §9): carefulness, approach
+    duration and count, avoidance score, mean follow episode, the robot's speed in approach;
+  - the pooled figures: following 27 % of the trial time, 104 of 197 episodes (74 % of the following time)
+    beginning in the first 3 minutes; pooled here over the simulated experiment-1 trials;
+  - the pre-trials' reference distribution of the competent robot's carefulness (docs/method.md §4),
+    compared with the competent trials' carefulness over all their steps;
+and experiment 2 (competent vs random) is then predicted without refitting.
+
+Only the ``[guppy]`` parameters of the response to the replica are searched (interest, following,
+keeping away, avoidance, wariness); the swimming kinematics stay as fitted to the live pairs.
+
+  python benchmarks/fit_population.py                      # 46 + 40 fresh trials, the side-by-side table
+  python benchmarks/fit_population.py --search 30 --trials 20   # coarse random search around the defaults
+  python benchmarks/fit_population.py --set guppy.interest_mean=0.8 --trials 20 --experiments E1
+
+Trial seeds: the table uses fresh seeds (default --seed 500000); the search uses --search-seed (default
+0), disjoint from them. Every trial is one fish of the seeded population (controller.insilico.plan_trials).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from controller.analysis import paper_reference as paper  # noqa: E402
+from controller.config import config_from_dict, config_to_dict, load_config  # noqa: E402
+from controller.insilico import plan_trials  # noqa: E402
+from controller.record import Stage  # noqa: E402
+
+MEASURES = (
+    ("carefulness_mean", "mean carefulness"),
+    ("approach_duration_mean_s", "approach duration (s)"),
+    ("approach_count", "approaches per trial"),
+    ("avoidance_mean", "avoidance score"),
+    ("follow_mean_s", "mean follow episode (s)"),
+    ("robot_speed_approach_mean", "robot speed in approach (cm/s)"),
+)
+
+# the search space: (key, low, high, log scale)
+SPACE = (
+    ("interest_mean", 0.4, 0.9, False),
+    ("habituation_median_s", 60.0, 600.0, True),
+    ("interest_floor", 0.02, 0.4, True),
+    ("follow_start_rate_per_s", 0.05, 0.8, True),
+    ("follow_stop_rate_per_s", 0.005, 0.1, True),
+    ("idle_attraction", 0.1, 1.0, True),
+    ("keep_away_cm", 2.0, 20.0, True),
+    ("keep_away_gain", 0.3, 2.0, True),
+    ("keep_away_speed_cm_s", 2.0, 10.0, True),
+    ("tolerance_shy_cm_s", 2.0, 10.0, True),
+    ("tolerance_bold_cm_s", 8.0, 35.0, True),
+    ("zone_radius_cm", 8.0, 25.0, True),
+    ("escape_rate_per_s", 0.3, 6.0, True),
+    ("zone_escape_rate_per_s", 0.1, 1.0, True),
+    ("flee_duration_s", 1.0, 4.0, True),
+    ("wariness_gain", 0.05, 0.6, True),
+    ("wariness_decay_s", 60.0, 1800.0, True),
+    ("wariness_sensitisation", 0.2, 4.0, True),
+    ("replica_attraction_gamma", 0.4, 2.0, True),
+    ("follow_speed_max_cm_s", 12.0, 25.0, True),
+    ("boldness_concentration", 1.5, 8.0, True),
+    ("follow_speed_match", 0.0, 1.0, False),
+    ("follow_distance_cm", 6.0, 10.0, False),
+)
+
+
+def _trial(args: tuple[dict, str, int]) -> dict:
+    """One simulated trial: its summary plus the carefulness histogram over the trial proper."""
+    from controller.loop import run_unpaced, simulated_trial
+    from controller.tracks import read_track
+
+    cfg_dict, mode, seed = args
+    cfg = config_from_dict(cfg_dict)
+    run = simulated_trial(cfg, mode, seed, None)
+    try:
+        s = run_unpaced(run) or {}
+        tr = read_track(run.track_path)
+        stage = np.asarray(tr.tankside["stage"])
+        a = np.asarray(tr.tankside["carefulness"], dtype=float)[stage == Stage.TRIAL]
+        a = a[np.isfinite(a)]
+        k = np.clip(np.ceil(a * 10).astype(int) - 1, 0, 9)
+        s["careful_hist"] = np.bincount(k, minlength=10).tolist()
+    finally:
+        run.cleanup()
+    s["seed"] = seed
+    return s
+
+
+def simulate(cfg, control: str, n_trials: int, seed: int, pool) -> list[dict]:
+    specs = plan_trials(control, n_trials, seed, None)
+    d = config_to_dict(cfg)
+    return list(pool.map(_trial, [(d, s.mode, s.seed) for s in specs], chunksize=1))
+
+
+def medians(trials: list[dict], mode: str) -> dict[str, float | None]:
+    out = {}
+    for key, _ in MEASURES:
+        v = [t.get(key) for t in trials if t.get("mode") == mode and t.get(key) is not None]
+        out[key] = float(np.median(v)) if v else None
+    return out
+
+
+def pooled(trials: list[dict]) -> dict[str, float]:
+    duration = sum(t.get("duration_s") or 0.0 for t in trials)
+    follow = sum(t.get("follow_total_s") or 0.0 for t in trials)
+    n_ep = n_early = 0
+    t_early = 0.0
+    for t in trials:
+        t0 = t.get("left_start_box_s") or 0.0
+        for a, b in t.get("follow_episodes", []):
+            n_ep += 1
+            if a - t0 < paper.FIRST_MINUTES_S:
+                n_early += 1
+                t_early += b - a
+    return {
+        "follow_fraction": follow / duration if duration else 0.0,
+        "episodes_first_3_min": n_early / n_ep if n_ep else 0.0,
+        "duration_first_3_min": t_early / follow if follow else 0.0,
+        "episodes": n_ep,
+    }
+
+
+def careful_distribution(trials: list[dict]) -> np.ndarray:
+    h = np.zeros(10)
+    for t in trials:
+        if t.get("mode") == "competent":
+            h += np.asarray(t["careful_hist"], dtype=float)
+    return h / h.sum() if h.sum() else h
+
+
+def histogram_distance(p: np.ndarray, q: np.ndarray) -> float:
+    """Wasserstein distance between two distributions over the bin centres 0.05 .. 0.95."""
+    q = np.asarray(q, float) / np.sum(q)
+    return float(np.sum(np.abs(np.cumsum(p) - np.cumsum(q))) * 0.1)
+
+
+def _err(key: str, sim: float | None, ref: float, tol: tuple[float, float]) -> float:
+    """Error in units of the tolerance (1 = on the bound)."""
+    if sim is None:
+        return 3.0
+    if key in paper.SCORES:
+        return abs(sim - ref) / tol[1]
+    return abs(sim - ref) / (tol[0] * abs(ref))
+
+
+def objective(trials: list[dict]) -> tuple[float, dict]:
+    """Sum of squared errors (in tolerance units) over E1's medians, the pooled figures and the reference
+    carefulness distribution, plus a penalty for a competent-vs-fixed difference in the wrong direction."""
+    ref = paper.EXPERIMENTS["E1"]
+    parts = {}
+    sim = {m: medians(trials, m) for m in ("competent", "fixed")}
+    for mode in ("competent", "fixed"):
+        for key, _ in MEASURES:
+            if key == "carefulness_mean" and mode == "fixed":
+                continue  # constant 0.528: no information
+            e = _err(key, sim[mode][key], ref[mode][key], paper.FITTED_TOLERANCE)
+            if key == "follow_mean_s" and mode == "fixed":
+                # per-trial means are 0 or >= 8 s (episodes last at least 8 s): 0..8 s is as close as it gets
+                v = sim[mode][key]
+                e = 0.0 if v is not None and v <= 8.0 else _err(key, v, 8.0, paper.FITTED_TOLERANCE)
+            parts[f"{mode}.{key}"] = e
+    for key, _ in MEASURES:
+        c, f = sim["competent"][key], sim["fixed"][key]
+        rc, rf = ref["competent"][key], ref["fixed"][key]
+        if c is not None and f is not None and (c - f) * (rc - rf) <= 0:
+            parts[f"direction.{key}"] = 2.0
+    pool = pooled(trials)
+    parts["pooled.follow_fraction"] = abs(pool["follow_fraction"] - paper.FOLLOW_FRACTION) / 0.07
+    parts["pooled.episodes_first_3_min"] = abs(pool["episodes_first_3_min"] - paper.EPISODES_FIRST_3_MIN) / 0.1
+    parts["reference_carefulness"] = histogram_distance(
+        careful_distribution(trials), paper.CAREFULNESS_REFERENCE) / 0.07
+    return float(sum(e * e for e in parts.values())), parts
+
+
+def _fmt(v: float | None, key: str) -> str:
+    if v is None:
+        return "-"
+    if key in paper.SCORES:
+        return f"{v:.2f}"
+    return f"{v:.1f}" if abs(v) < 100 else f"{v:.0f}"
+
+
+def table(results: dict[str, list[dict]]) -> str:
+    """The side-by-side table: paper vs simulated medians, E1 fitted, E2 held out."""
+    lines = []
+    head = "| per-trial median |"
+    sep = "| --- |"
+    for ex in results:
+        ctrl = paper.CONTROL[ex]
+        kind = "fitted" if ex == "E1" else "held out"
+        head += f" paper {ex} competent / {ctrl} | Tankside {ex} ({kind}) |"
+        sep += " --- | --- |"
+    lines += [head, sep]
+    flags_all = []
+    for key, label in MEASURES:
+        row = f"| {label} |"
+        for ex, trials in results.items():
+            ctrl = paper.CONTROL[ex]
+            ref = paper.EXPERIMENTS[ex]
+            tol = paper.FITTED_TOLERANCE if ex == "E1" else paper.HELD_OUT_TOLERANCE
+            sim = {m: medians(trials, m)[key] for m in ("competent", ctrl)}
+            marks = []
+            for m in ("competent", ctrl):
+                ok = paper.within(key, sim[m], ref[m][key], tol)
+                if key == "carefulness_mean" and m == "fixed":
+                    ok = True  # constant by design
+                marks.append("" if ok else "*")
+                flags_all.append(ok)
+            direction = (sim["competent"] is not None and sim[ctrl] is not None
+                         and (sim["competent"] - sim[ctrl]) * (ref["competent"][key] - ref[ctrl][key]) > 0)
+            flags_all.append(direction)
+            row += (f" {_fmt(ref['competent'][key], key)} / {_fmt(ref[ctrl][key], key)} |"
+                    f" {_fmt(sim['competent'], key)}{marks[0]} / {_fmt(sim[ctrl], key)}{marks[1]}"
+                    f"{'' if direction else ' (direction!)'} |")
+        lines.append(row)
+    every = [t for trials in results.values() for t in trials]
+    pool = pooled(every)
+    lines.append("")
+    lines.append(f"pooled over {len(every)} simulated trials ({', '.join(results)}): following "
+                 f"{100 * pool['follow_fraction']:.0f} % of the trial time (paper 27 %); "
+                 f"{pool['episodes_first_3_min'] * pool['episodes']:.0f} of {pool['episodes']} episodes "
+                 f"({100 * pool['episodes_first_3_min']:.0f} %) began in the first 3 min (paper 104 of 197, 53 %), "
+                 f"{100 * pool['duration_first_3_min']:.0f} % of the following time (paper 74 %)")
+    if "E1" in results:
+        d = careful_distribution(results["E1"])
+        ref = np.asarray(paper.CAREFULNESS_REFERENCE) / np.sum(paper.CAREFULNESS_REFERENCE)
+        lines.append("competent carefulness over the E1 trials, bins of 0.1, simulated vs pre-trial reference: "
+                     + " ".join(f"{a:.2f}/{b:.2f}" for a, b in zip(d, ref))
+                     + f"; Wasserstein {histogram_distance(d, ref):.3f}")
+    lines.append("* outside the target (fitted: 25 %, 0.07 for scores; held out: 40 %, 0.1 for scores); "
+                 "'direction!': competent-vs-control difference opposite to the paper's")
+    return "\n".join(lines)
+
+
+def _parse_set(items: list[str]) -> dict:
+    out: dict = {}
+    for it in items:
+        key, _, val = it.partition("=")
+        sect, _, name = key.partition(".")
+        out.setdefault(sect, {})[name] = json.loads(val)
+    return out
+
+
+def _draw(rng: np.random.Generator, base: dict, scale: float) -> dict:
+    """A random point: each parameter moved log-uniformly within +-scale of the log range around base."""
+    out = {}
+    for key, lo, hi, log in SPACE:
+        b = base[key]
+        if log:
+            span = math.log(hi / lo) * scale
+            v = b * math.exp(rng.uniform(-span, span))
+        else:
+            span = (hi - lo) * scale
+            v = b + rng.uniform(-span, span)
+        out[key] = float(min(max(v, lo), hi))
+    if out["tolerance_bold_cm_s"] < out["tolerance_shy_cm_s"]:
+        out["tolerance_bold_cm_s"] = out["tolerance_shy_cm_s"]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=JSON")
+    ap.add_argument("--experiments", default="E1,E2")
+    ap.add_argument("--trials", type=int, help="trials per experiment (default: the paper's 46 / 40)")
+    ap.add_argument("--seed", type=int, default=500_000)
+    ap.add_argument("--search", type=int, default=0, metavar="N", help="random search: N parameter sets on E1")
+    ap.add_argument("--search-seed", type=int, default=0)
+    ap.add_argument("--scale", type=float, default=0.3, help="search step, as a fraction of each log range")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--log", type=Path, help="append every evaluated set as a JSON line")
+    args = ap.parse_args(argv)
+    cfg = load_config(args.config, _parse_set(args.set) or None)
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        if args.search:
+            base = {k: getattr(cfg.guppy, k) for k, *_ in SPACE}
+            n = args.trials or 20
+            best_trials = simulate(cfg, "fixed", n, args.search_seed, pool)
+            best, parts = objective(best_trials)
+            print(f"start: objective {best:.2f}", flush=True)
+            rng = np.random.default_rng(args.search_seed + 7)
+            for i in range(args.search):
+                cand = _draw(rng, base, args.scale)
+                c = config_from_dict({**config_to_dict(cfg), "guppy": {**config_to_dict(cfg)["guppy"], **cand}})
+                trials = simulate(c, "fixed", n, args.search_seed, pool)
+                obj, parts = objective(trials)
+                if args.log:
+                    with args.log.open("a") as fh:
+                        fh.write(json.dumps({"objective": obj, "params": cand, "parts": parts}) + "\n")
+                mark = ""
+                if obj < best:
+                    best, base, cfg, mark = obj, cand, c, "  <- best"
+                print(f"{i:3d} objective {obj:8.2f}{mark}  ({time.perf_counter() - t0:.0f} s)", flush=True)
+            print("best parameters:", json.dumps(base))
+            return 0
+        results = {}
+        for ex in args.experiments.split(","):
+            n = args.trials or paper.TRIALS[ex]
+            results[ex] = simulate(cfg, paper.CONTROL[ex], n, args.seed + (0 if ex == "E1" else 10_000), pool)
+    print(f"{', '.join(f'{ex}: {len(v)} trials' for ex, v in results.items())}, fresh seeds from {args.seed}, "
+          f"{time.perf_counter() - t0:.0f} s")
+    print(table(results))
+    if "E1" in results:
+        obj, parts = objective(results["E1"])
+        worst = sorted(parts.items(), key=lambda kv: -kv[1])[:6]
+        print(f"objective on E1 {obj:.2f}; largest terms: " + ", ".join(f"{k} {v:.2f}" for k, v in worst))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
