@@ -11,32 +11,19 @@ without ``--out-dir``). Truth poses are not kept (the summary does not use them)
 
 from __future__ import annotations
 
-import functools
 import json
 from pathlib import Path
 
 import numpy as np
 
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
-from controller.tracks.format import Entity, Track, jsonable, software_version
-
-_NAN = float("nan")
-
-
-@functools.cache
-def _version() -> str:
-    return software_version()  # importlib.metadata: a few ms, once per process
+from controller.tracks.columns import check_track, pose_columns, scalar_columns, target_column, track_parameters
+from controller.tracks.format import Entity, Track, jsonable
 
 
-def _pose_columns(poses: list) -> tuple[np.ndarray, np.ndarray]:
-    """(T, 2) positions and (T, 2) (cos, sin) orientations as the file holds them (float32, NaN for None),
-    returned as float64 like the reader does."""
-    x = np.array([_NAN if p is None else p.x_cm for p in poses], dtype=np.float64)
-    y = np.array([_NAN if p is None else p.y_cm for p in poses], dtype=np.float64)
-    h = np.array([_NAN if p is None else p.heading_rad for p in poses], dtype=np.float64)
-    pos = np.stack([x, y], axis=1).astype(np.float32).astype(np.float64)
-    ori = np.stack([np.cos(h), np.sin(h)], axis=1).astype(np.float32).astype(np.float64)
-    return pos.reshape(-1, 2), ori.reshape(-1, 2)
+def _as_stored(a: np.ndarray) -> np.ndarray:
+    """The values as the file holds them (float32), returned as float64 like the reader does."""
+    return a.astype(np.float32).astype(np.float64)
 
 
 class MemoryTrack:
@@ -44,18 +31,14 @@ class MemoryTrack:
 
     def __init__(self, *, fish_names: list[str], robot_name: str | None, dt_s: float, attrs: dict,
                  truth: bool = False, path: str | Path = "<memory>") -> None:
-        if not fish_names:
-            raise ValueError("a track needs at least one fish")
-        if dt_s <= 0:
-            raise ValueError("dt_s must be positive")
+        check_track(fish_names, dt_s)
         self.path = Path(path)
         self.fish_names = list(fish_names)
         self.robot_name = robot_name
         self.dt_s = float(dt_s)
         self._recs: list[StepRecord] = []
         self._events: list[Event] = []
-        self._params = {k: jsonable(v) for k, v in attrs.items() if k != "world_size_cm"}
-        self._params.setdefault("software_version", _version())
+        self._params = track_parameters(attrs)
         self.summary: dict | None = None
         self._closed = False
 
@@ -93,24 +76,13 @@ class MemoryTrack:
         hz = float(np.float32(1.0 / self.dt_s))  # the file stores the frequency as float32
         entities: dict[str, Entity] = {}
         for i, name in enumerate(self.fish_names):
-            pos, ori = _pose_columns([r.fish[i] if i < len(r.fish) else None for r in recs])
-            entities[name] = Entity(name, "fish", pos, ori)
+            pos, ori = pose_columns([r.fish[i] if i < len(r.fish) else None for r in recs])
+            entities[name] = Entity(name, "fish", _as_stored(pos), _as_stored(ori))
         if self.robot_name is not None:
-            pos, ori = _pose_columns([r.robot for r in recs])
-            entities[self.robot_name] = Entity(self.robot_name, "robot", pos, ori)
-        tankside = {
-            "t_s": np.array([r.t_s for r in recs], dtype=np.float64),
-            "trial_time_s": np.array([_NAN if r.trial_time_s is None else r.trial_time_s for r in recs],
-                                     dtype=np.float64),
-            "stage": np.array([r.stage for r in recs], dtype=np.int8),
-            "phase": np.array([r.phase for r in recs], dtype=np.int8),
-            "carefulness": np.array([r.carefulness for r in recs], dtype=np.float64),
-            "avoidance_score": np.array([r.avoidance_score for r in recs], dtype=np.float64),
-            "follow_score": np.array([r.follow_score for r in recs], dtype=np.float64),
-            "quality": np.array([r.quality for r in recs], dtype=np.float64),
-            "robot_target": np.array([(_NAN, _NAN) if r.target_cm is None else r.target_cm for r in recs],
-                                     dtype=np.float32).reshape(-1, 2),
-        }
+            pos, ori = pose_columns([r.robot for r in recs])
+            entities[self.robot_name] = Entity(self.robot_name, "robot", _as_stored(pos), _as_stored(ori))
+        tankside = scalar_columns(recs)
+        tankside["robot_target"] = target_column(recs).astype(np.float32)
         return Track(
             path=self.path,
             frequency_hz=hz,

@@ -256,3 +256,33 @@ def test_foreign_file_without_sampling_assumes_25_hz(tmp_path):
     assert t.frequency_hz == 25.0 and t.fish[0].category == "fish"
     assert any("25 Hz assumed" in n for n in t.notes)
     np.testing.assert_allclose(t.fish[0].orientations, [[1.0, 0.0]] * 4)
+
+
+def test_memory_track_is_what_reading_the_written_file_gives(tmp_path):
+    from controller.memory_track import MemoryTrack
+
+    attrs = {"mode": "fixed", "seed": 3, "world_size_cm": (100.0, 100.0), "seeds": {"guppy": 1}}
+    path = tmp_path / "trial.hdf5"
+    w = TrackWriter(path, fish_names=["fish_1", "fish_2"], robot_name="robot_1", dt_s=0.04, attrs=attrs)
+    m = MemoryTrack(fish_names=["fish_1", "fish_2"], robot_name="robot_1", dt_s=0.04, attrs=attrs)
+    recs = [_rec(0), _rec(1, fish_lost=True, target=None), _rec(2, robot_lost=True), _rec(3, target=(0.1, 1 / 3))]
+    for rec in recs:
+        w.append(rec)
+        m.append(rec)
+    for ev in (Event(0.04, "phase", "approach -> lead"), Event(0.08, "note", "ünïcode")):
+        w.add_event(ev)
+        m.add_event(ev)
+    w.close()
+    m.close()
+    read, kept = read_track(path), m.track()
+    assert kept.frequency_hz == read.frequency_hz and kept.events == read.events and kept.params == read.params
+    assert list(kept.entities) == list(read.entities)
+    for name, e in read.entities.items():
+        assert kept.entities[name].category == e.category
+        for a, b in ((kept.entities[name].positions, e.positions), (kept.entities[name].orientations, e.orientations)):
+            assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
+    assert set(kept.tankside) == set(read.tankside)
+    for key, b in read.tankside.items():
+        a = kept.tankside[key]
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), key
+    assert kept.value_names == read.value_names

@@ -23,6 +23,7 @@ how parameters become JSON values; writing.py writes a file as a trial runs, rea
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -98,8 +99,10 @@ class Track:
         return self.tankside is not None
 
 
+@functools.cache
 def software_version() -> str:
-    """The installed tankside version, stored with every track ("unknown" in a bare checkout)."""
+    """The installed tankside version, stored with every track ("unknown" in a bare checkout); looked
+    up once per process (importlib.metadata takes a few ms)."""
     try:
         from importlib.metadata import version
 

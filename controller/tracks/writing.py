@@ -16,11 +16,9 @@ import h5py
 import numpy as np
 
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
-from controller.tracks.format import (EVENT_DTYPE, FORMAT_URL, FORMAT_VERSION, SCALAR_DTYPES, jsonable,
-                                      software_version)
+from controller.tracks.columns import check_track, pose_columns, scalar_columns, target_column, track_parameters
+from controller.tracks.format import EVENT_DTYPE, FORMAT_URL, FORMAT_VERSION, SCALAR_DTYPES, jsonable
 
-_NAN = float("nan")
-_NAN2 = (_NAN, _NAN)
 _MAX_BUFFER_ROWS = 4096
 _CHUNK_ROWS = 1024
 _monotonic = time.monotonic
@@ -41,37 +39,9 @@ def _put(d: h5py.Dataset, n0: int, n1: int, values: np.ndarray) -> None:
 
 def _put_poses(pair: tuple, n0: int, n1: int, poses: list) -> None:
     """Write rows n0:n1 of an entity's (positions, orientations) datasets from a list of poses."""
-    pos, ori = _poses(poses)
+    pos, ori = pose_columns(poses)
     _put(pair[0], n0, n1, pos)
     _put(pair[1], n0, n1, ori)
-
-
-def _poses(poses: list) -> tuple[np.ndarray, np.ndarray]:
-    """(n, 2) positions and (n, 2) (cos, sin) orientations of Pose-or-None, NaN for None."""
-    nan = _NAN
-    x = np.array([nan if p is None else p.x_cm for p in poses], dtype=np.float64)
-    y = np.array([nan if p is None else p.y_cm for p in poses], dtype=np.float64)
-    h = np.array([nan if p is None else p.heading_rad for p in poses], dtype=np.float64)
-    return np.stack([x, y], axis=1), np.stack([np.cos(h), np.sin(h)], axis=1)
-
-
-def _xy(points: list) -> np.ndarray:
-    return np.array([_NAN2 if q is None else q for q in points], dtype=np.float64).reshape(-1, 2)
-
-
-def _columns(recs: list[StepRecord]) -> dict[str, np.ndarray]:
-    nan = _NAN
-    return {
-        "t_s": np.array([r.t_s for r in recs], dtype=np.float64),
-        "trial_time_s": np.array([nan if r.trial_time_s is None else r.trial_time_s for r in recs],
-                                 dtype=np.float64),
-        "stage": np.array([r.stage for r in recs], dtype=np.int8),  # IntEnum values
-        "phase": np.array([r.phase for r in recs], dtype=np.int8),
-        "carefulness": np.array([r.carefulness for r in recs], dtype=np.float64),
-        "avoidance_score": np.array([r.avoidance_score for r in recs], dtype=np.float64),
-        "follow_score": np.array([r.follow_score for r in recs], dtype=np.float64),
-        "quality": np.array([r.quality for r in recs], dtype=np.float64),
-    }
 
 
 def _h5_attr(v):
@@ -106,10 +76,7 @@ class TrackWriter:
         truth: bool = False,
         flush_interval_s: float = 1.0,
     ) -> None:
-        if not fish_names:
-            raise ValueError("a track needs at least one fish")
-        if dt_s <= 0:
-            raise ValueError("dt_s must be positive")
+        check_track(fish_names, dt_s)
         self.path = Path(path)
         self.fish_names = list(fish_names)
         self.robot_name = robot_name
@@ -123,8 +90,7 @@ class TrackWriter:
         self._nf = len(self.fish_names)
         self._has_robot = robot_name is not None
         self._last_flush = _monotonic()
-        self._params = {k: jsonable(v) for k, v in attrs.items() if k != "world_size_cm"}
-        self._params.setdefault("software_version", software_version())
+        self._params = track_parameters(attrs)
         world = attrs.get("world_size_cm", (100.0, 100.0))
 
         self._f = h5py.File(self.path, "w")
@@ -211,10 +177,10 @@ class TrackWriter:
             self._recs = []
             n0 = self.n_written
             n1 = n0 + len(recs)
-            cols = _columns(recs)
+            cols = scalar_columns(recs)
             for key, d in self._scalar_ds.items():
                 _put(d, n0, n1, cols[key])
-            _put(self._target_ds, n0, n1, _xy([r.target_cm for r in recs]))
+            _put(self._target_ds, n0, n1, target_column(recs))
             for i, pair in enumerate(self._fish_ds):
                 _put_poses(pair, n0, n1, [r.fish[i] if i < len(r.fish) else None for r in recs])
             if self._robot_ds is not None:
