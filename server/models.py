@@ -15,6 +15,7 @@ from pydantic import ConfigDict, PlainSerializer, field_validator, model_validat
 from sqlalchemy import JSON, Column, Index, false, text
 from sqlmodel import Field, SQLModel
 
+from controller.config import MAX_TRIAL_DURATION_S
 from controller.experimenter import PROMPTS
 from server import input_rules
 from server.api_document import one_of_required
@@ -157,7 +158,7 @@ class ExperimentBase(SQLModel):
     name: str = Field(min_length=1, max_length=120)
     kind: str = Field(default="experiment", max_length=16)  # EXPERIMENT_KINDS
     control_mode: str | None = Field(default=None, max_length=16)  # None for a pre-trial
-    trial_duration_s: float = Field(default=600.0, ge=1.0, le=24 * 3600)
+    trial_duration_s: float = Field(default=600.0, ge=1.0, le=MAX_TRIAL_DURATION_S)
     first_mode: str = Field(default="competent", max_length=16)
     description: str | None = Field(default=None, max_length=2000)
     # the pre-trial experiment whose carefulness mean and distribution the control trials use

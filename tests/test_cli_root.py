@@ -42,3 +42,24 @@ def test_a_bad_configuration_is_one_line_with_status_2(tmp_path):
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and r.stdout == ""
     assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("tankside config: ")
+
+
+@pytest.mark.parametrize("command", ["simulate", "insilico", "study", "power"])
+@pytest.mark.parametrize("duration", ["0", "-5", "86401", "1e9"])
+def test_every_trial_command_refuses_a_duration_out_of_range(command, duration, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main([command, "--duration", duration]) == 2
+    err = capsys.readouterr().err
+    assert err == f"tankside {command}: --duration must be more than 0 and at most 86400 s, got {float(duration):g}\n"
+    assert list(tmp_path.iterdir()) == []  # refused before anything ran
+
+
+@pytest.mark.parametrize("command", ["simulate", "insilico", "study", "power"])
+def test_every_trial_command_takes_the_longest_duration(command):
+    from controller.cli import check_duration, load_trial_config
+
+    parser = sub_commands(build_parser())[command]
+    args = parser.parse_args(["--duration", "86400"])
+    check_duration(args)
+    assert load_trial_config(args).protocol.trial_duration_s == 86400.0
+    assert load_trial_config(parser.parse_args([])).protocol.trial_duration_s == 600.0

@@ -6,9 +6,8 @@ import argparse
 import sys
 
 from controller.analysis.stats import format_mann_whitney
-from controller.cli import add_config_option
+from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
-from controller.config import load_config
 from controller.errors import UsageError
 from controller.insilico import CONTROL_MODES, run_experiment
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
@@ -22,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the control mode (experiment 1: fixed, 2: random, 3: inverse; default fixed)")
     p.add_argument("--trials", type=int, default=20, metavar="N", help="number of trials, alternating (default 20)")
     p.add_argument("--seed", type=int, default=0, help="trial i simulates the fish of seed SEED + i")
-    p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: the protocol's)")
+    add_duration_option(p)
     p.add_argument("--out-dir", metavar="DIR", help="keep every trial's track file in DIR")
     p.add_argument("--json", action="store_true", help="print trials and comparison as one JSON object")
     add_sweep_options(p)
@@ -35,11 +34,9 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--control must be one of {', '.join(CONTROL_MODES)}, got {args.control!r}")
     if not 2 <= args.trials <= 100_000:
         raise UsageError(f"--trials must be between 2 and 100000, got {args.trials}")
-    if args.duration is not None and not 0 < args.duration <= 24 * 3600:
-        raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
+    check_duration(args)
     check_sweep_options(args)
-    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration else None
-    cfg = load_config(args.config, overrides)
+    cfg = load_trial_config(args)
     progress = not args.no_progress and sys.stderr.isatty()
     try:
         with sweep_client(args.workers, args.scheduler) as client:

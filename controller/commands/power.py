@@ -6,9 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.cli import add_config_option
+from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
-from controller.config import load_config
 from controller.errors import UsageError
 from controller.insilico import CONTROL_MODES, TrialSpec, run_trials
 from controller.power import MEASURES, plot_power, power_curve
@@ -29,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"simulated trials per treatment to draw the studies from (default {DEFAULT_POOL})")
     p.add_argument("--alpha", type=float, default=0.05, help="significance level (default 0.05)")
     p.add_argument("--seed", type=int, default=0, help="pool fish are the population's seeds SEED, SEED+1, ...")
-    p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: the protocol's)")
+    add_duration_option(p)
     p.add_argument("--plot", metavar="FILE", help="write the power curves with their intervals to FILE (PNG)")
     p.add_argument("--json", action="store_true",
                    help='print {"control", "n", "power": {measure: [..]}, "n_for_80": {measure: n|null}, ..}')
@@ -64,8 +63,7 @@ def check(args: argparse.Namespace) -> list[int]:
         raise UsageError(f"--pool must be between 2 and 100000 trials per treatment, got {args.pool}")
     if not 0 < args.alpha < 1:
         raise UsageError(f"--alpha must be between 0 and 1, got {args.alpha:g}")
-    if args.duration is not None and not 0 < args.duration <= 24 * 3600:
-        raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
+    check_duration(args)
     if args.plot:
         from pathlib import Path
 
@@ -82,8 +80,7 @@ def pool_specs(control: str, pool: int, seed: int) -> list[TrialSpec]:
 
 def run(args: argparse.Namespace) -> int:
     ns = check(args)
-    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration else None
-    cfg = load_config(args.config, overrides)
+    cfg = load_trial_config(args)
     progress = not args.no_progress and sys.stderr.isatty()
     specs = pool_specs(args.control, args.pool, args.seed)
     try:

@@ -5,13 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from controller.cli import UsageError, add_config_option
+from controller.cli import UsageError, add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
-from controller.config import load_config
 from controller.loop import run_unpaced, simulated_trial
 from controller.modes import MODES
 
-MAX_DURATION_S = 24 * 3600.0
 MAX_FISH = 50
 
 
@@ -26,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--mode", choices=MODES, default="competent", help="carefulness policy (default competent)")
     p.add_argument("--seed", type=int, default=0, help="seed of the fish population, the robot and the policy")
-    p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: protocol.trial_duration_s)")
+    add_duration_option(p)
     p.add_argument("--out", metavar="FILE", help="track file to write (default: tankside-MODE-seedN.hdf5)")
     p.add_argument("--json", action="store_true", help="print the per-trial summary as one JSON object")
     p.add_argument("--fish", type=int, default=1, metavar="N", help="number of live fish (default 1)")
@@ -38,8 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _check(args: argparse.Namespace) -> None:
-    if args.duration is not None and not (0 < args.duration <= MAX_DURATION_S):
-        raise UsageError(f"--duration must be more than 0 and at most {MAX_DURATION_S:.0f} s, got {args.duration:g}")
+    check_duration(args)
     if not (1 <= args.fish <= MAX_FISH):
         raise UsageError(f"--fish must be between 1 and {MAX_FISH}, got {args.fish}")
     if args.camera and not (64 <= args.resolution <= 2040):
@@ -50,8 +47,7 @@ def _check(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration is not None else None
-    cfg = load_config(args.config, overrides)
+    cfg = load_trial_config(args)
     robot = args.robot == "sim"
     mode = args.mode if robot else None
     out = Path(args.out) if args.out else Path(f"tankside-{mode or 'fish'}-seed{args.seed}.hdf5")

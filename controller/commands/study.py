@@ -7,9 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from controller.cli import add_config_option
+from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
-from controller.config import load_config
 from controller.errors import UsageError
 from controller.study import EXPERIMENT_CONTROLS, PAPER_FISH, PAPER_PRETRIALS, run_study
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
@@ -34,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"competent pre-trial fish for the reference distribution (default {PAPER_PRETRIALS}; "
                         "0: the configured reference)")
     p.add_argument("--seed", type=int, default=0, help="the study's fish are the population's seeds SEED, SEED+1, ...")
-    p.add_argument("--duration", type=float, metavar="S", help="trial duration in s (default: the protocol's)")
+    add_duration_option(p)
     p.add_argument("--out-dir", metavar="DIR", help="keep every trial's track file in DIR")
     p.add_argument("--report", metavar="FILE", help="also write the experiment report (as `tankside report`: "
                    "FILE.html with the paper's figures, the figures as SVG and trials.csv beside it)")
@@ -52,8 +51,7 @@ def check(args: argparse.Namespace) -> int:
         raise UsageError(f"--fish must be between 2 and 100000 (one fish per treatment at least), got {fish}")
     if not 0 <= args.pretrials <= 100_000:
         raise UsageError(f"--pretrials must be between 0 and 100000, got {args.pretrials}")
-    if args.duration is not None and not 0 < args.duration <= 24 * 3600:
-        raise UsageError(f"--duration must be more than 0 and at most 86400 s, got {args.duration:g}")
+    check_duration(args)
     check_sweep_options(args)
     if args.report:
         check_report_path(args.report)
@@ -62,8 +60,7 @@ def check(args: argparse.Namespace) -> int:
 
 def run(args: argparse.Namespace) -> int:
     fish = check(args)
-    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration else None
-    cfg = load_config(args.config, overrides)
+    cfg = load_trial_config(args)
     progress = not args.no_progress and sys.stderr.isatty()
     try:
         with sweep_client(args.workers, args.scheduler) as client:
