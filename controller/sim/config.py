@@ -67,7 +67,7 @@ class GuppyConfig(Section):
         0.5, ge=0, le=1, description="kick speed x (1 - brake (1 - d / range) cos psi) for a near body ahead"
     )
     # the replica: attraction, following, interest (paper: most following in the first 3 minutes)
-    interest_mean: float = Field(0.6, gt=0, lt=1)
+    interest_mean: float = Field(0.75, gt=0, lt=1)
     interest_concentration: float = Field(3.0, gt=0)
     habituation_median_s: float = Field(180.0, gt=0)
     habituation_log_sd: float = Field(0.5, ge=0)
@@ -75,17 +75,17 @@ class GuppyConfig(Section):
     replica_range_cm: float = Field(45.0, gt=0)
     replica_attraction_gamma: float = Field(0.8, ge=0)
     replica_alignment_gamma: float = Field(0.4, ge=0)
-    follow_start_rate_per_s: float = Field(0.2, ge=0, description="a following bout starts at this rate x interest")
+    follow_start_rate_per_s: float = Field(0.4, ge=0, description="a following bout starts at this rate x interest")
     follow_stop_rate_per_s: float = Field(0.03, ge=0, description="and ends at this rate x (1 - interest)")
     idle_attraction: float = Field(0.3, ge=0, description="pull towards the replica outside bouts, x interest")
-    keep_away_cm: float = Field(20.0, ge=0, description="outside bouts: keeps follow distance + this x (1 - interest)")
+    keep_away_cm: float = Field(8.0, ge=0, description="outside bouts: keeps follow distance + this x (1 - interest)")
     keep_away_gain: float = Field(2.0, ge=0, description="repulsion inside that distance, x (1 - interest)")
-    keep_away_speed_cm_s: float = Field(10.0, ge=0, description="kick speed when keeping away, x (1 - interest)")
+    keep_away_speed_cm_s: float = Field(4.0, ge=0, description="kick speed when keeping away, x (1 - interest)")
     follow_distance_cm: float = Field(6.0, gt=0)
     follow_gain_per_s: float = Field(1.0, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(18.0, gt=0)
     follow_speed_match: float = Field(
-        0.0, ge=0, le=1, description="in a bout, a kick faster than the catch-up speed is pulled this far down to it"
+        1.0, ge=0, le=1, description="in a bout, a kick faster than the catch-up speed is pulled this far down to it"
     )
     # avoidance (gym-guppy adaptive zone, docs/method.md §11) and individual tolerance
     boldness_mean: float = Field(0.5, gt=0, lt=1)
