@@ -64,7 +64,8 @@ def _include(text: str | None) -> tuple[str, ...]:
 _STATUS = "(completed|stopped|interrupted)"
 IncludeQuery = Query(None, description="statuses to analyse, comma-separated: completed, stopped, interrupted "
                                        "(default completed,stopped; aborted trials never)",
-                     pattern=f"^{_STATUS}(,{_STATUS})*$")
+                     # in the API document; checked by _include, whose message says why (aborted trials ...)
+                     json_schema_extra={"pattern": f"^{_STATUS}(,{_STATUS})*$"})
 
 
 def _results(request: Request, session, experiment_id: int, include: str | None):
