@@ -1,6 +1,6 @@
-"""Shared by the panel's browser tests (tests/test_web_day.py, tests/test_web_replay.py): the service with
-the 3-D viewer, Debian's headless Chromium through Playwright, and a page that records JavaScript errors
-and leaves a screenshot in test-artifacts/ when its test fails.
+"""Shared by the panel's browser tests (tests/test_web_day.py, _replay.py, _tanks.py, _results.py): the
+service with the 3-D viewer, Debian's headless Chromium through Playwright, and a page that records
+JavaScript errors and leaves a screenshot in test-artifacts/ when its test fails.
 
 Importing this module skips the test module when Chromium, the panel's npm packages or Playwright are
 missing.

@@ -6,26 +6,13 @@ ends; no console error."""
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import pytest
 
+from tests.panel_browser import chromium, expect  # skips this module without Chromium or Playwright
 from tests.server_process import ServerProcess, fast_config
 
-CHROMIUM = "/usr/bin/chromium"
-ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run", "--disable-quic"]
-
 pytestmark = [pytest.mark.browser]
-
-if not Path(CHROMIUM).exists():
-    pytest.skip(f"Debian's Chromium is not installed at {CHROMIUM} (scripts/setup --browser installs it)",
-                allow_module_level=True)
-if not (ROOT / "web" / "node_modules" / "uplot").is_dir():
-    pytest.skip("the panel's npm packages are missing: run scripts/setup (npm ci in web/)", allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python) is not installed: pip install -e '.[dev]'")
-expect = sync_api.expect
 
 
 def _run_trial(c, exp_id: int) -> dict:
@@ -44,8 +31,7 @@ def test_results_page(tmp_path):
         done = [_run_trial(c, exp["id"]) for _ in range(3)]
 
         errors: list[str] = []
-        with sync_api.sync_playwright() as p:
-            b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        with chromium() as b:
             pg = b.new_context(viewport={"width": 1366, "height": 900}).new_page()
             pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             pg.on("pageerror", lambda e: errors.append(str(e)))
@@ -99,5 +85,4 @@ def test_results_page(tmp_path):
             expect(pg.get_by_label("Reference pre-trials").locator("option", has_text="Pre P")).to_have_count(1)
             pg.get_by_role("link", name="Results of Pre P").click()
             expect(pg.get_by_text("no finished trial yet").first).to_be_visible()
-            b.close()
         assert not errors, errors
