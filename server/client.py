@@ -201,7 +201,9 @@ class TanksideClient:
 
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         n = 0
-        with connect(self.ws_url, open_timeout=10, max_size=None) as ws:
+        auth = self.http.headers.get("authorization")  # beyond loopback the live stream needs the token too
+        with connect(self.ws_url, open_timeout=10, max_size=None,
+                     additional_headers={"Authorization": auth} if auth else None) as ws:
             while max_messages is None or n < max_messages:
                 left = None if deadline is None else deadline - time.monotonic()
                 if left is not None and left <= 0:

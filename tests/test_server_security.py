@@ -144,6 +144,8 @@ def test_beyond_loopback_reads_and_the_live_stream_need_the_token_from_the_envir
                 pass
         with connect(srv.ws_url, additional_headers=auth, open_timeout=5) as ws:
             assert json.loads(ws.recv(timeout=5))["type"] == "hello"
+        with srv.client(token=TOKEN) as c:  # the Python client sends it on the stream too
+            assert next(c.stream(max_messages=1, timeout_s=10))["type"] == "hello"
         # a browser cannot set headers on a WebSocket: the token as a sub-protocol
         with connect(srv.ws_url, subprotocols=["tankside", f"bearer.{TOKEN}"], open_timeout=5) as ws:
             assert ws.subprotocol == "tankside"
