@@ -127,13 +127,16 @@ export function muteButton() {
 /** The banner above every page (hidden on the live page, which has the same list beside the tank). */
 export function installPromptBanner(live) {
   const el = document.getElementById("prompt-banner");
-  const list = h("ul", { class: "prompts", "aria-label": "Prompts waiting" });
+  const list = h("ul", { class: "prompts", "aria-label": "Prompts waiting", "aria-live": "assertive" });
   const count = h("p", { class: "countdown" });
   const title = h("strong");
   setChildren(el, h("div", { class: "banner-head" }, title, " ", h("a", { href: "#/live", text: "Open the live page" }), " ", muteButton()), list, count);
   let shown = new Set();
+  let drawn = null; // the prompts the list shows: rebuilt only when they change (screen readers hear each once)
   function render() {
-    const n = renderPromptList(list, live);
+    const key = `${live.trial?.id}:${live.prompts.map((p) => p.kind).join(",")}:${live.live?.tank}`;
+    const n = key === drawn ? live.prompts.length * (live.trial ? 1 : 0) : renderPromptList(list, live);
+    drawn = key;
     title.textContent = n ? `${n === 1 ? "A prompt is" : `${n} prompts are`} waiting for you (trial #${live.trial.id}):` : "";
     list.hidden = !n;
     count.textContent = live.trial ? countdownText(live) : "";

@@ -37,7 +37,7 @@ export function mount(root, { live }) {
   const controlsErr = errorSlot(startBtn);
   const nextLine = h("p", { class: "next-line" });
   const confirmBox = h("div", { class: "confirm", role: "alertdialog", "aria-label": "Confirm", hidden: true });
-  const promptsList = h("ul", { class: "prompts", "aria-label": "Prompts" });
+  const promptsList = h("ul", { class: "prompts", "aria-label": "Prompts", "aria-live": "assertive" });
   const countdownEl = h("p", { class: "countdown" });
   const promptsBox = h("section", { class: "card prompts-box", "aria-label": "Prompts for the experimenter" },
     h("div", { class: "banner-head" }, h("h2", { text: "Prompts" }), muteButton()), promptsList, countdownEl);
@@ -130,8 +130,11 @@ export function mount(root, { live }) {
   stopBtn.addEventListener("click", () => confirmEnd("stop"));
   abortBtn.addEventListener("click", () => confirmEnd("abort"));
 
+  let promptsDrawn = null; // rebuilt only when the prompts change (a button's error line stays, readers hear each once)
   function renderPrompts() {
-    renderPromptList(promptsList, live);
+    const key = `${live.trial?.id}:${live.prompts.map((p) => p.kind).join(",")}:${live.live?.tank}`;
+    if (key !== promptsDrawn) renderPromptList(promptsList, live);
+    promptsDrawn = key;
     countdownEl.textContent = countdownText(live);
   }
 
