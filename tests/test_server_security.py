@@ -164,3 +164,43 @@ def test_the_token_from_a_file(tmp_path):
                         "--data", str(tmp_path / "d2"), "--token-file", str(tmp_path / "nope")],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "nope" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_an_unhandled_error_is_a_json_500_and_the_connection_stays_usable():
+    """The gate around a real uvicorn server: an exception no handler answered becomes a JSON 500, and
+    the next request on the same keep-alive connection is served (Starlette's own handler closed it)."""
+    import threading
+
+    import uvicorn
+    from starlette.applications import Starlette
+    from starlette.responses import JSONResponse
+    from starlette.routing import Route
+
+    from server.access import TokenCheck
+    from server.security import RequestGuard
+    from tests.server_process import free_port
+
+    def boom(_request):
+        raise RuntimeError("a bug")
+
+    def fine(_request):
+        return JSONResponse({"ok": True})
+
+    app = Starlette(routes=[Route("/boom", boom), Route("/fine", fine)])
+    app.add_middleware(RequestGuard, tokens=TokenCheck(None))
+    port = free_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="critical"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    try:
+        wait = time.monotonic() + 10
+        while not server.started and time.monotonic() < wait:
+            time.sleep(0.05)
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}") as http:
+            r = http.get("/boom")
+            assert r.status_code == 500 and "RuntimeError" in r.json()["detail"]
+            assert http.get("/fine").json() == {"ok": True}
+            assert http.get("/boom").status_code == 500 and http.get("/fine").status_code == 200
+    finally:
+        server.should_exit = True
+        thread.join(10)
