@@ -1,6 +1,6 @@
 """Cross-validation of the simulated guppy's kinematics over the live pairs (docs/guppy-model.md).
 
-The real recordings (../shared/data/live-pairs) are split in two halves of files. For each way round,
+The real live-pair recordings (--data DIR) are split in two halves of files. For each way round,
 the swimming parameters are fitted on one half (coordinate descent from the defaults, scoring
 sum(W_i / target_i) of speed, wall distance and heading change per step against that half) and the
 Wasserstein distances of the fitted model are reported on the other half, beside the floor: the distance
@@ -28,10 +28,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from calibrate_guppy import DATA, FEATURES, distances, pooled, real_tracks, simulate_pair  # noqa: E402
+from calibrate_guppy import FEATURES, distances, pooled, real_tracks, simulate_pair  # noqa: E402
 from controller.config import config_from_dict, config_to_dict, load_config  # noqa: E402
 
 TARGETS = (1.2, 1.0, 0.5)
+# the real recordings, when the checkout sits beside them (otherwise pass --data DIR)
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "live-pairs"
 # the swimming parameters fitted (multiplicative steps); the response to the replica is not involved here
 PARAMS = (
     "kick_speed_median_cm_s",
@@ -94,7 +96,7 @@ def fit(pool, cfg, real_f, n_pairs: int, batches: int, rounds: int, duration: fl
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--data", type=Path, default=DATA, help="folder of the real live-pair recordings (.hdf5)")
     ap.add_argument("--split", choices=("alternate", "blocks"), default="alternate",
                     help="alternate files (0,2,4,6 / 1,3,5,7) or the first and last four")
     ap.add_argument("--rounds", type=int, default=2, help="coordinate-descent rounds (steps x1.25, x1.1)")
@@ -105,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     if not args.data.is_dir():
-        print(f"no real data at {args.data}", file=sys.stderr)
+        print(f"no real recordings at {args.data}: pass --data DIR (a folder of live-pair .hdf5 files)", file=sys.stderr)
         return 2
     cfg = load_config(args.config)
     real = real_tracks(args.data)
