@@ -112,24 +112,29 @@ class TanksideClient:
     def experiment(self, experiment_id: int) -> dict:
         return self.get(f"/api/experiments/{experiment_id}")
 
-    def queue_trial(self, experiment_id: int, fish_id: int | None = None) -> dict:
-        return self.post(f"/api/experiments/{experiment_id}/trials",
-                         {"fish_id": fish_id} if fish_id is not None else {})
+    def queue_trial(self, experiment_id: int, fish_id: int | None = None, *, tank: str | None = None) -> dict:
+        """Queue one trial (to ``tank``'s queue; None: any tank)."""
+        body = {"fish_id": fish_id} if fish_id is not None else {}
+        return self.post(f"/api/experiments/{experiment_id}/trials", {**body, **({"tank": tank} if tank else {})})
 
     def queue_batch(self, experiment_id: int, *, count: int | None = None,
-                    fish_ids: list[int] | None = None) -> list[dict]:
+                    fish_ids: list[int] | None = None, tank: str | None = None) -> list[dict]:
         body = {"count": count} if fish_ids is None else {"fish_ids": fish_ids}
+        if tank:
+            body["tank"] = tank
         return self.post(f"/api/experiments/{experiment_id}/trials/batch", body)
 
     # -- trials ----------------------------------------------------------------------------------------------
-    def trials(self, *, status: str | None = None, experiment_id: int | None = None) -> list[dict]:
-        return self.get("/api/trials", status=status, experiment_id=experiment_id)
+    def trials(self, *, status: str | None = None, experiment_id: int | None = None,
+               tank: str | None = None) -> list[dict]:
+        """Trials in queue order; ``tank``: that tank's (queued to it or to any tank, or run on it)."""
+        return self.get("/api/trials", status=status, experiment_id=experiment_id, tank=tank)
 
     def trial(self, trial_id: int) -> dict:
         return self.get(f"/api/trials/{trial_id}")
 
     def start(self, trial_id: int, tank: str | None = None) -> dict:
-        """Start a queued trial, on ``tank`` (default: the service's default tank)."""
+        """Start a queued trial, on ``tank`` (default: the tank it is queued to, else the default tank)."""
         return self.post(f"/api/trials/{trial_id}/start", {"tank": tank} if tank else None)
 
     # -- tanks --------------------------------------------------------------------------------------------

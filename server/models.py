@@ -259,6 +259,8 @@ class Trial(SQLModel, table=True):
     seed: int
     # the tank that runs (or ran) it: set when it starts (POST /api/trials/{id}/start {"tank": NAME})
     tank: str = Field(default="default", max_length=64, sa_column_kwargs={"server_default": "default"})
+    # the tank it is queued to (its queue, GET /api/trials?tank=NAME); None: any tank (default: the default one)
+    queued_tank: str | None = Field(default=None, max_length=64)
     created_at: datetime = Field(default_factory=utcnow)
     started_at: datetime | None = None
     ended_at: datetime | None = None
@@ -273,8 +275,12 @@ class Trial(SQLModel, table=True):
     run_parameters: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))  # stored at start
 
 
+TANK_FIELD_DESCRIPTION = "the tank to queue it to (GET /api/tanks); left out: any tank (it starts on the default tank)"
+
+
 class TrialQueue(_Input):
     fish_id: int | None = Field(default=None, ge=1)
+    tank: str | None = Field(default=None, min_length=1, max_length=64, description=TANK_FIELD_DESCRIPTION)
 
 
 def _batch_rules(schema: dict, cls=None) -> None:
@@ -291,6 +297,7 @@ class TrialBatch(_Input):
 
     count: int = Field(default=None, ge=1, le=200)  # may be left out, not null
     fish_ids: list[int] = Field(default=None, min_length=1, max_length=200)
+    tank: str | None = Field(default=None, min_length=1, max_length=64, description=TANK_FIELD_DESCRIPTION)
 
     @model_validator(mode="after")
     def _one_of(self) -> "TrialBatch":
@@ -334,6 +341,7 @@ class TrialPublic(SQLModel):
     queue_position: int | None
     seed: int
     tank: str = "default"  # the tank that runs or ran it
+    queued_tank: str | None = None  # the tank it is queued to (None: any tank; starts on the default tank)
     created_at: UTCDateTime
     started_at: UTCDateTime | None
     ended_at: UTCDateTime | None

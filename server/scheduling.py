@@ -85,8 +85,9 @@ class FishTaken(Conflict):
     """A fish is held by a trial already (409; for "the next fish due", a race: pick again)."""
 
 
-def queue_trials(session: Session, experiment: Experiment, fish: list[Fish]) -> list[Trial]:
-    """Queue one trial per fish, each with the mode the alternation gives; the caller commits.
+def queue_trials(session: Session, experiment: Experiment, fish: list[Fish], tank: str | None = None) -> list[Trial]:
+    """Queue one trial per fish, each with the mode the alternation gives (per experiment, whatever tank
+    runs it), to ``tank``'s queue (None: any tank); the caller commits.
 
     Raises Conflict if a fish is already held by a trial (nothing is added then).
     """
@@ -100,7 +101,7 @@ def queue_trials(session: Session, experiment: Experiment, fish: list[Fish]) -> 
     trials = []
     for f in fish:
         t = Trial(experiment_id=experiment.id, fish_id=f.id, mode=next_mode(session, experiment),
-                  status="queued", seed=new_seed())
+                  status="queued", seed=new_seed(), queued_tank=tank)
         session.add(t)
         session.flush()  # the next mode sees this trial
         trials.append(t)

@@ -122,6 +122,7 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 queue_position=positions.get(t.id),
                 seed=t.seed,
                 tank=t.tank,
+                queued_tank=t.queued_tank,
                 created_at=t.created_at,
                 started_at=t.started_at,
                 ended_at=t.ended_at,

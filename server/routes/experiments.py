@@ -97,15 +97,29 @@ def delete_experiment(experiment_id: ExperimentId, session: SessionDep):
     return Response(status_code=204)
 
 
-def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None):
+def _queue_tank(session, name: str | None) -> str | None:
+    """The tank a trial is queued to: a tank record (of this service or of another on the same database)."""
+    from server.tank_records import Tank
+
+    if name is None:
+        return None
+    if session.get(Tank, name) is None:
+        names = session.exec(select(Tank.name).order_by(Tank.name)).all()
+        raise NotFound(f"tank {name!r} not found (tanks: {', '.join(names)}); queue to one of them or leave tank out")
+    return name
+
+
+def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | None, count: int | None,
+           tank: str | None = None):
     if exp.archived:
         raise Conflict(f"experiment {exp.id} ({exp.name}) is archived; take it out of the archive to queue trials")
+    tank = _queue_tank(session, tank)
     # "The next fish due": another request may queue the same fish at the same moment (the unique index
     # refuses the second); then pick again, so that both get a fish while fish are due.
     for attempt in range(QUEUE_ATTEMPTS):
         try:
             fish = pick_fish(session, fish_ids, count)  # NotFound / Conflict: the session is rolled back (deps)
-            trials = queue_trials(session, exp, fish)
+            trials = queue_trials(session, exp, fish, tank)
             results.record_values(request, session, exp, trials)  # the fixed value and reference distribution used
             session.commit()
             break
@@ -128,14 +142,16 @@ def queue_trial(experiment_id: ExperimentId, request: Request, session: SessionD
     """Queue one trial: for ``fish_id``, or without it for the next fish due."""
     exp = get_experiment_or_404(session, experiment_id)
     fish_id = body.fish_id if body else None
-    return _queue(request, session, exp, [fish_id] if fish_id is not None else None, None if fish_id else 1)[0]
+    return _queue(request, session, exp, [fish_id] if fish_id is not None else None, None if fish_id else 1,
+                  body.tank if body else None)[0]
 
 
 @router.post("/{experiment_id}/trials/batch", response_model=list[TrialPublic], status_code=201)
 def queue_batch(experiment_id: ExperimentId, body: TrialBatch, request: Request, session: SessionDep):
-    """Queue several trials in one transaction: ``count`` fish due, or the listed ``fish_ids``."""
+    """Queue several trials in one transaction: ``count`` fish due, or the listed ``fish_ids``, to
+    ``tank``'s queue (left out: any tank)."""
     exp = get_experiment_or_404(session, experiment_id)
-    return _queue(request, session, exp, body.fish_ids, body.count)
+    return _queue(request, session, exp, body.fish_ids, body.count, body.tank)
 
 
 @router.get("/{experiment_id}/trials", response_model=list[TrialPublic])

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Query, Request
 from pydantic import BaseModel, ConfigDict, Field
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
+from sqlalchemy import and_, not_, or_
 from sqlmodel import col, select
 
 from controller.messages import Event
@@ -46,13 +47,18 @@ async def list_trials(
     session: SessionDep,
     status: TrialStatusName | None = Query(None),
     experiment_id: int | None = Query(None, ge=1, le=MAX_ID),
+    tank: str | None = Query(None, min_length=1, max_length=64,
+                             description="a tank's trials: queued to it or to any tank, or run on it"),
 ):
-    """All trials in queue order (the order they were queued), optionally filtered."""
+    """All trials in queue order (the order they were queued), optionally filtered. A tank's queue is
+    ``?status=queued&tank=NAME``: the trials queued to it and those queued to any tank."""
     q = select(Trial)
     if status is not None:
         q = q.where(Trial.status == status)
     if experiment_id is not None:
         q = q.where(Trial.experiment_id == experiment_id)
+    if tank is not None:
+        q = q.where(of_tank(tank))
     # the queued ones in the order they will run (moved ones by their rank), the others as queued
     rows = list(session.exec(q.order_by(*queue_order()) if status == "queued" else q.order_by(col(Trial.id))))
     return trials_public(session, rows, request.app.state.settings.data_dir)
@@ -63,20 +69,47 @@ async def get_trial(trial_id: TrialId, request: Request, session: SessionDep):
     return _public(request, session, trial_id)
 
 
+def of_tank(name: str):
+    """SQL condition on Trial: the trial is in ``name``'s list: queued to it or to any tank (queued ones),
+    run on it (the others)."""
+    queued = Trial.status == "queued"
+    return or_(and_(queued, or_(col(Trial.queued_tank).is_(None), Trial.queued_tank == name)),
+               and_(not_(queued), Trial.tank == name))
+
+
 class TrialStart(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    tank: str | None = Field(None, description="the tank to run it on (GET /api/tanks); default: the default tank")
+    tank: str | None = Field(None, description="the tank to run it on (GET /api/tanks); default: the tank it "
+                             "is queued to, else the default tank")
+
+
+def start_tank(request: Request, trial: Trial, named: str | None, tank):
+    """The tank a start runs the trial on: the one named, else the one it is queued to, else the default
+    tank. Naming another tank than the one it is queued to is a 409 with the reason."""
+    tanks = request.app.state.tanks
+    queued = trial.queued_tank if trial.status == "queued" else None
+    if named and queued and named != queued:
+        raise Conflict(f"trial {trial.id} is queued to tank {queued}, not {named}: start it on tank {queued} "
+                       "(or name no tank), or queue the fish to tank " + named)
+    if named:
+        return tanks.get(named)
+    if queued:
+        if queued not in tanks.services:
+            raise Conflict(f"trial {trial.id} is queued to tank {queued}, which this service does not run "
+                           f"(its tanks: {', '.join(sorted(tanks.services))}); start it from the service of that tank")
+        return tanks.get(queued)
+    if tank.active is not None and tank.active.trial_id == trial.id:
+        return tank  # (running already: its tank says so)
+    return tanks.default
 
 
 @router.post("/{trial_id}/start", response_model=TrialPublic)
 def start_trial(trial_id: TrialId, request: Request, session: SessionDep, tank: TankDep,
                 body: TrialStart | None = None):
-    """Start a queued trial on a tank (``{"tank": NAME}``; default: the default tank). 409 while that
-    tank runs another trial or if this one is not queued."""
-    if body is not None and body.tank:
-        tank = request.app.state.tanks.get(body.tank)
-    elif tank.active is None or tank.active.trial_id != trial_id:
-        tank = request.app.state.tanks.default
+    """Start a queued trial on a tank (``{"tank": NAME}``; default: the tank it is queued to, else the
+    default tank). 409 while that tank runs another trial, if this one is not queued, or if it is queued
+    to another tank than the one named."""
+    tank = start_tank(request, get_trial_or_404(session, trial_id), body.tank if body is not None else None, tank)
     tank.start(trial_id)
     _record_run_parameters(request, session, trial_id, tank)
     return _public(request, session, trial_id)
