@@ -88,7 +88,8 @@ export function mount(root, { live }) {
   let nextQueued = null;
   async function loadNext() {
     try {
-      const queued = await get("/api/trials?status=queued");
+      // this tank's queue: the trials queued to it, and those queued to any tank
+      const queued = await get(`/api/trials?status=queued&tank=${encodeURIComponent(live.tank)}`);
       nextQueued = Array.isArray(queued) && queued.length ? queued[0] : null;
       if (!live.trial && !live.lastTrial) {
         // the service restarted (after a crash, say): the last trial is the one that ended last
@@ -218,9 +219,11 @@ export function mount(root, { live }) {
       const kids = [h("h2", { text: "No trial is running" })];
       if (nextQueued) {
         kids.push(h("p", {}, "Next in the queue: ", h("strong", { text: `trial #${nextQueued.id}` }), ", fish ",
-          h("strong", { text: String(nextQueued.fish_tag ?? nextQueued.fish_id ?? "–") }), ", mode ", h("strong", { text: nextQueued.mode }), ". Put the fish in the start box and press Start."));
+          h("strong", { text: String(nextQueued.fish_tag ?? nextQueued.fish_id ?? "–") }), ", mode ", h("strong", { text: nextQueued.mode }),
+          nextQueued.queued_tank ? ` (queued to tank ${nextQueued.queued_tank})` : ` (queued to any tank: it runs on tank ${live.tank})`,
+          ". Put the fish in the start box and press Start."));
       } else {
-        kids.push(h("p", {}, "The queue is empty. ", h("a", { href: "#/queue", text: "Queue a trial" }), " (fish are registered on the ", h("a", { href: "#/fish", text: "Fish page" }), ")."));
+        kids.push(h("p", {}, `The queue of tank ${live.tank} is empty. `, h("a", { href: "#/queue", text: "Queue a trial" }), " (fish are registered on the ", h("a", { href: "#/fish", text: "Fish page" }), ")."));
       }
       setChildren(idle, ...kids);
       setChildren(trialLine, "Idle");

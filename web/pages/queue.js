@@ -1,6 +1,7 @@
 // Queue page: per experiment, its progress (trials per mode, fish left), the trials running, queued (move
 // up or down, remove) and finished (key figures, sortable; re-queue the fish of an aborted trial); queue
-// one trial, a batch of the next fish due or a batch of chosen fish; start the next.
+// one trial, a batch of the next fish due or a batch of chosen fish, to a tank's queue or to any tank;
+// start the next (on the tank it is queued to, else on the tank the panel shows).
 import { h, setChildren, field, when, num } from "../dom.js";
 import { get, post, errorSlot, meta } from "../api.js";
 
@@ -29,9 +30,9 @@ export function mount(root, { live }) {
   const sorts = new Map(); // experiment id -> {key, dir}
 
   async function load() {
-    let experiments, trials, due, fish;
+    let experiments, trials, due, fish, tanks;
     try {
-      [experiments, trials, due, fish] = await Promise.all([get("/api/experiments"), get("/api/trials"), get("/api/fish?due=true"), get("/api/fish")]);
+      [experiments, trials, due, fish, tanks] = await Promise.all([get("/api/experiments"), get("/api/trials"), get("/api/fish?due=true"), get("/api/fish"), get("/api/tanks")]);
     } catch (err) {
       pageErr.show(err);
       return;
@@ -42,10 +43,10 @@ export function mount(root, { live }) {
       setChildren(body, h("p", {}, "No experiment yet. ", h("a", { href: "#/experiments", text: "Create one on the Experiments page" }), "."));
       return;
     }
-    const running = trials.find((t) => t.status === "running");
+    const running = trials.filter((t) => t.status === "running");
     const open = experiments.filter((ex) => !ex.archived);
     const archived = experiments.filter((ex) => ex.archived);
-    const ctx = { due, fish, running };
+    const ctx = { due, fish, running, tanks: tanks.map((t) => t.name) };
     setChildren(body,
       ...open.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx)),
       archived.length ? h("details", { class: "card archived" }, h("summary", { text: `Archived experiments (${archived.length})` }),
@@ -68,25 +69,29 @@ export function mount(root, { live }) {
   }
 
   function experimentSection(ex, trials, ctx) {
-    const { due, running } = ctx;
+    const { due } = ctx;
     const queued = trials.filter((t) => t.status === "queued").sort((a, b) => (a.queue_position ?? 0) - (b.queue_position ?? 0));
     const active = trials.filter((t) => t.status === "running");
     const finished = trials.filter((t) => t.status !== "queued" && t.status !== "running");
 
     // queue one trial
     const fishSel = field("Fish", { kind: "select", name: "fish_id", options: [["", "next fish due"], ...due.map((f) => [String(f.id), f.tag])] });
+    const tankOptions = [["", "any tank"], ...ctx.tanks.map((n) => [n, n])];
+    const tankSel = field("Queue to tank", { kind: "select", name: "tank", options: tankOptions });
+    const withTank = (body, sel) => (sel.input.value ? { ...body, tank: sel.input.value } : body);
     const queueBtn = h("button", { type: "submit", class: "primary", text: "Queue a trial" });
     const queueErr = errorSlot(queueBtn);
-    const queueForm = h("form", { novalidate: true, class: "inline", "aria-label": `Queue a trial in ${ex.name}` }, fishSel.wrap, queueBtn, queueErr.el);
+    const queueForm = h("form", { novalidate: true, class: "inline", "aria-label": `Queue a trial in ${ex.name}` }, fishSel.wrap, tankSel.wrap, queueBtn, queueErr.el);
     queueForm.addEventListener("submit", async (ev) => {
       ev.preventDefault();
-      const body = fishSel.input.value ? { fish_id: Number(fishSel.input.value) } : {};
+      const body = withTank(fishSel.input.value ? { fish_id: Number(fishSel.input.value) } : {}, tankSel);
       await queueErr.run(() => post(`/api/experiments/${ex.id}/trials`, body), queueBtn);
       if (!queueErr.failed) load();
     });
 
     // queue a batch: the next N fish due, or the fish ticked
     const count = field("Number of trials", { type: "number", name: "count", value: 2, min: 1, max: 100, step: 1 });
+    const batchTank = field("Queue to tank", { kind: "select", name: "tank", options: tankOptions });
     const picks = due.map((f) => {
       const box = h("input", { type: "checkbox", id: `pick-${ex.id}-${f.id}`, value: String(f.id) });
       return { f, box, el: h("label", { for: box.id }, box, " ", h("span", { class: "tag", text: f.tag })) };
@@ -100,30 +105,34 @@ export function mount(root, { live }) {
     };
     picks.forEach((p) => p.box.addEventListener("change", updatePickNote));
     updatePickNote();
-    const batchForm = h("form", { novalidate: true, class: "inline", "aria-label": `Queue a batch in ${ex.name}` }, count.wrap,
+    const batchForm = h("form", { novalidate: true, class: "inline", "aria-label": `Queue a batch in ${ex.name}` }, count.wrap, batchTank.wrap,
       due.length ? h("fieldset", {}, h("legend", { text: "Or choose the fish" }), h("div", { class: "fish-picks" }, ...picks.map((p) => p.el)), pickNote) : null,
       batchBtn, batchErr.el);
     batchForm.addEventListener("submit", async (ev) => {
       ev.preventDefault();
       const ids = picks.filter((p) => p.box.checked).map((p) => p.f.id);
       if (ids.length) {
-        await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, { fish_ids: ids }), batchBtn);
+        await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, withTank({ fish_ids: ids }, batchTank)), batchBtn);
       } else {
         const n = Number(count.input.value);
         if (!Number.isInteger(n) || n < 1) { batchErr.show("Number of trials: enter a whole number of at least 1."); return; }
-        await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, { count: n }), batchBtn);
+        await batchErr.run(() => post(`/api/experiments/${ex.id}/trials/batch`, withTank({ count: n }, batchTank)), batchBtn);
       }
       if (!batchErr.failed) load();
     });
 
-    // start the next
+    // start the next: on the tank it is queued to, else on the tank the panel shows
+    const next = queued[0];
+    const startTank = next ? (next.queued_tank ?? live.tank) : live.tank;
+    const running = ctx.running.find((t) => t.tank === startTank);
     const startBtn = h("button", { type: "button", class: "primary", text: "Start next trial", disabled: !queued.length || !!running });
     const startErr = errorSlot(startBtn);
     startBtn.addEventListener("click", async () => {
-      await startErr.run(() => post(`/api/trials/${queued[0].id}/start`, { tank: live.tank }), startBtn);
-      if (!startErr.failed) location.hash = "#/live";
+      await startErr.run(() => post(`/api/trials/${next.id}/start`, { tank: startTank }), startBtn);
+      if (!startErr.failed) { live.setTank(startTank); location.hash = "#/live"; }
     });
-    const startNote = running ? `Trial #${running.id} is running; start the next one when it has ended.` : (queued.length ? `Next: trial #${queued[0].id} (${queued[0].fish_tag}, ${queued[0].mode}).` : "Nothing queued.");
+    const startNote = running ? `Trial #${running.id} is running on tank ${startTank}; start the next one there when it has ended.`
+      : (next ? `Next: trial #${next.id} (${next.fish_tag}, ${next.mode}) on tank ${startTank}${next.queued_tank ? "" : " (queued to any tank: the tank the panel shows)"}.` : "Nothing queued.");
 
     return h("section", { class: `card${ex.archived ? " archived" : ""}`, "aria-label": `Experiment ${ex.name}` },
       h("h2", {}, h("span", { text: ex.name }), " ", h("span", { class: "muted", text: ex.kind === "pretrial" ? "(pre-trials, competent only)" : `(competent vs ${ex.control_mode})` }),
@@ -139,9 +148,9 @@ export function mount(root, { live }) {
     if (!trials.length) return h("p", { class: "muted", text: `${caption}: none.` });
     return h("table", {},
       h("caption", { text: `${caption} (${trials.length})` }),
-      h("thead", {}, h("tr", {}, ...["Trial", "Fish", "Mode", "Status", "Started"].map((c) => h("th", { scope: "col", text: c })))),
+      h("thead", {}, h("tr", {}, ...["Trial", "Fish", "Mode", "Tank", "Status", "Started"].map((c) => h("th", { scope: "col", text: c })))),
       h("tbody", {}, ...trials.map((t) => h("tr", {},
-        h("td", {}, trialLink(t)), h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }),
+        h("td", {}, trialLink(t)), h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }), h("td", { text: t.tank }),
         h("td", {}, h("span", { class: `status status-${t.status}`, text: t.status })), h("td", { text: when(t.started_at) })))));
   }
 
@@ -149,7 +158,7 @@ export function mount(root, { live }) {
     if (!trials.length) return h("p", { class: "muted", text: "Queued: none." });
     return h("table", {},
       h("caption", { text: `Queued (${trials.length})` }),
-      h("thead", {}, h("tr", {}, ...["Place", "Trial", "Fish", "Mode", "Queued", "Change"].map((c) => h("th", { scope: "col", text: c })))),
+      h("thead", {}, h("tr", {}, ...["Place", "Trial", "Fish", "Mode", "Tank", "Queued", "Change"].map((c) => h("th", { scope: "col", text: c })))),
       h("tbody", {}, ...trials.map((t, k) => {
         const up = h("button", { type: "button", class: "small", text: "Up", disabled: k === 0, "aria-label": `Move trial #${t.id} (${t.fish_tag}) up` });
         const down = h("button", { type: "button", class: "small", text: "Down", disabled: k === trials.length - 1, "aria-label": `Move trial #${t.id} (${t.fish_tag}) down` });
@@ -165,6 +174,7 @@ export function mount(root, { live }) {
         });
         return h("tr", {}, h("td", { text: String(t.queue_position ?? k + 1) }), h("td", {}, trialLink(t)),
           h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }),
+          h("td", { class: t.queued_tank ? null : "muted", text: t.queued_tank ?? "any" }),
           h("td", { text: when(t.created_at) }), h("td", { class: "actions" }, up, " ", down, " ", remove, err.el));
       })));
   }
