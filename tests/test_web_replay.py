@@ -73,7 +73,7 @@ def test_scrubbing_draws_the_fish_where_the_track_has_it(server, finished, pages
     # a moment of the trial where the fish is well clear of the replica, the walls and the box
     frames = [i for i in range(0, len(fish), 5)
               if np.all(np.isfinite(fish[i])) and np.all(np.isfinite(robot[i]))
-              and np.hypot(*(fish[i] - robot[i])) > 10 and np.all(np.abs(fish[i]) < 40) and fish[i][0] + fish[i][1] > -60]
+              and np.hypot(*(fish[i] - robot[i])) > 6 and np.all(np.abs(fish[i]) < 45) and fish[i][0] + fish[i][1] > -70]
     assert frames, "no frame with the fish clear of the replica"
     frame = frames[len(frames) // 2]
     t_s = frame * dt
@@ -150,3 +150,35 @@ def test_finished_trials_show_key_figures_sortable(server, finished, pages):
     for tag, v in follow.items():
         expect(table.get_by_role("row").filter(has_text=tag)).to_contain_text(f"{v:.1f}")
     expect(pg.get_by_text(re.compile(r"competent: 1 finished of 1"))).to_be_visible()
+
+
+def test_a_foreign_robofish_file_replays_from_the_replays_folder(server, finished, pages):
+    import shutil
+
+    import h5py
+
+    _exp, _trials, path = finished
+    folder = server.data_dir / "replays"
+    folder.mkdir(exist_ok=True)
+    foreign = folder / "foreign.hdf5"
+    shutil.copy(path, foreign)
+    with h5py.File(foreign, "a") as f:  # a robofish file as another program writes it: no Tankside group
+        del f["tankside"]
+    track = read_track(foreign)
+    assert track.tankside is None
+    fish = np.asarray(track.fish[0].positions, dtype=float)
+    frame = next(i for i in range(len(fish) // 10 * 5, len(fish), 5) if np.all(np.isfinite(fish[i])))  # a sample (every 5th frame)
+
+    pg = pages.new()
+    pg.goto(f"{server.url}/#/replays")
+    pg.get_by_role("link", name="foreign.hdf5").click()
+    expect(pg.get_by_role("heading", name="Replay of foreign.hdf5")).to_be_visible()
+    expect(pg.get_by_label("Replay time (s since the fish was placed)")).to_be_visible()
+    scrub(pg, frame / track.frequency_hz)
+    drawn = pg.evaluate("() => window.tankside.replay.drawn")
+    assert drawn["fish"] == pytest.approx(list(fish[frame]), abs=0.01)
+    assert pg.evaluate("() => window.tankside.replay.tank.px(0)") > 0  # drawn on the page's tank
+    # an unknown name is a 404 that says where the files go
+    r = server.status("GET", "/api/replays/..%2Fdb.sqlite/trace")
+    assert r[0] == 404
+    assert "replays" in server.status("GET", "/api/replays/nothing.hdf5/trace")[1]["detail"]

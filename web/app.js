@@ -12,6 +12,7 @@ import * as experimentsPage from "./pages/experiments.js";
 import * as trialPage from "./pages/trial.js";
 import * as resultsPage from "./pages/results.js";
 import * as tanksPage from "./pages/tanks.js";
+import * as replaysPage from "./pages/replays.js";
 import { installTankTools } from "./tanks.js";
 
 const live = new LiveConnection();
@@ -25,6 +26,8 @@ const ROUTES = [
   [/^#\/trials\/(\d+)$/, trialPage, "queue"],
   [/^#\/experiments\/(\d+)\/results$/, resultsPage, "experiments"],
   [/^#\/tanks$/, tanksPage, "tanks"],
+  [/^#\/replays$/, replaysPage, "replays"],
+  [/^#\/replays\/([^/]+)$/, replaysPage, "replays"],
   [/^#\/tanks\/([^/]+)$/, tanksPage, "tanks"],
 ];
 

@@ -8,7 +8,8 @@ const TRAIL_S = 10;
 export const SPEEDS = [1, 2, 5, 10, 30, 60];
 
 /** Index of the last sample with t <= x (0 if x is before the first). */
-export function sampleAt(ts, x) {
+export function sampleAt(ts, x0) {
+  const x = x0 + 1e-9; // a time written in other arithmetic (frame / Hz against frame * dt) still finds its sample
   let lo = 0, hi = ts.length - 1;
   if (hi < 0) return -1;
   if (x <= ts[0]) return 0;

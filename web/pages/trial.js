@@ -181,7 +181,8 @@ export function mount(root, { params, live }) {
     if (replay) replay.destroy();
     tr.fish_xy = firstPath(tr.fish_xy);
     replay = new Replay(tank, chart, tr, trial.events || []);
-    setChildren(replayBox, h("h2", { text: "Replay" }), replay.el);
+    setChildren(replayBox, h("h2", { text: "Replay" }), replay.el,
+      h("p", { class: "muted small" }, "Track files from elsewhere (robofish HDF5) replay on the ", h("a", { href: "#/replays", text: "Replays page" }), "."));
     replay.setTime(tr.t_s[tr.t_s.length - 1] ?? 0);
     renderEvents(trial.events || []); // with "Replay here" buttons now
   }
