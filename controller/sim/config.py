@@ -76,7 +76,7 @@ class GuppyConfig(Section):
     replica_attraction_gamma: float = Field(0.8, ge=0)
     replica_alignment_gamma: float = Field(0.4, ge=0)
     follow_start_rate_per_s: float = Field(0.4, ge=0, description="a following bout starts at this rate x interest")
-    follow_stop_rate_per_s: float = Field(0.03, ge=0, description="and ends at this rate x (1 - interest)")
+    follow_stop_rate_per_s: float = Field(0.02, ge=0, description="and ends at this rate x (1 - interest)")
     idle_attraction: float = Field(0.3, ge=0, description="pull towards the replica outside bouts, x interest")
     keep_away_cm: float = Field(8.0, ge=0, description="outside bouts: keeps follow distance + this x (1 - interest)")
     keep_away_gain: float = Field(2.0, ge=0, description="repulsion inside that distance, x (1 - interest)")
