@@ -71,3 +71,27 @@ def test_the_queue_page_queues_to_a_tank_and_starts_the_trial_there(server, page
     wait_for(lambda: pg.evaluate("() => window.tankside.live.trial && window.tankside.live.trial.id") == t["id"],
              15, "the live page following the trial on qb")
     server.api("POST", f"/api/trials/{t['id']}/abort")
+
+
+def test_the_banner_shows_the_prompts_waiting_on_every_tank_with_its_name(server, pages):
+    f = server.api("POST", "/api/fish", {"tag": unique("P"), "arrived_on": "2000-01-01"})
+    exp = server.api("POST", "/api/experiments", {"name": unique("Prompts"), "control_mode": "fixed",
+                                                  "trial_duration_s": 60})
+    t = server.api("POST", f"/api/experiments/{exp['id']}/trials", {"fish_id": f["id"], "tank": "qb"})
+    try:
+        pg = pages.new()
+        pg.goto(server.url + "/#/fish")
+        expect(pg.get_by_label("Tank", exact=True)).to_have_value("default")  # the panel follows the default tank
+        server.api("POST", f"/api/trials/{t['id']}/start")  # on qb, the tank it is queued to
+        banner = pg.get_by_role("region", name="Prompts for the experimenter")
+        others = banner.get_by_role("list", name="Prompts waiting on other tanks")
+        expect(others).to_contain_text("Tank qb:", timeout=20_000)
+        expect(others).to_contain_text(f"(trial #{t['id']})")
+        expect(banner).to_contain_text("A prompt is waiting on tank qb")
+        others.get_by_role("button", name=f"(tank qb, trial #{t['id']})").click()
+        wait_for(lambda: any(p["kind"] == "door_opened" and p["acknowledged"]
+                             for p in server.api("GET", f"/api/trials/{t['id']}")["prompts"]),
+                 15, "the door acknowledged on tank qb from the banner")
+        expect(others).to_be_hidden(timeout=10_000)
+    finally:
+        server.api("POST", f"/api/trials/{t['id']}/abort")

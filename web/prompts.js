@@ -2,9 +2,13 @@
 // page: the list with its buttons, a banner above every page but the live one (which shows the same list
 // beside the tank), a sound when a prompt falls due (can be muted) and a countdown to the next timed
 // prompt. A prompt disappears from every open page the moment it is answered, by anyone: the service
-// sends the acknowledgement as an event to every page (live.js drops the prompt).
+// sends the acknowledgement as an event to every page (live.js drops the prompt). The banner also lists the
+// prompts waiting on every other tank (from GET /api/tanks, polled), with the tank's name.
 import { h, setChildren, clock } from "./dom.js";
 import { post, errorSlot, meta } from "./api.js";
+import { onTanks, refreshTanks } from "./tanks.js";
+
+const OTHER_TANKS_MS = 2000; // the banner reads the other tanks' prompts this often (not on the live page)
 
 const MUTE_KEY = "tankside.mute";
 
@@ -124,31 +128,87 @@ export function muteButton() {
   return b;
 }
 
-/** The banner above every page (hidden on the live page, which has the same list beside the tank). */
+/** The prompts waiting on the tanks the panel does not follow: [{tank, kind (tank's kind), trialId, prompt}]. */
+export function otherTanksPrompts(tanks, followed) {
+  const out = [];
+  for (const t of tanks) {
+    if (t.name === followed || !t.live || t.live.trial_id === null) continue;
+    for (const prompt of t.live.prompts_waiting || []) out.push({ tank: t.name, kind: t.kind, trialId: t.live.trial_id, prompt });
+  }
+  return out;
+}
+
+/** Fill `list` with the other tanks' prompts ("Tank b: Open the door (trial #12)") and their buttons. */
+function renderOtherTanks(list, waiting) {
+  list.replaceChildren();
+  for (const w of waiting) {
+    const p = meta.prompts.find((q) => q.kind === w.prompt) || { text: w.prompt, done: "Done" };
+    const head = [h("strong", { class: "prompt-tank", text: `Tank ${w.tank}: ` }), h("span", { class: "prompt-text", text: p.text }),
+      h("span", { class: "muted", text: ` (trial #${w.trialId}) ` })];
+    if (w.kind === "sim") {
+      list.appendChild(h("li", { class: "prompt", dataset: { tank: w.tank } }, ...head,
+        h("span", { class: "muted", text: "(simulated tank: the simulated experimenter does this)" })));
+      continue;
+    }
+    const btn = h("button", { type: "button", class: "primary", text: p.done, "aria-label": `${p.done} (tank ${w.tank}, trial #${w.trialId})` });
+    const err = errorSlot(btn);
+    btn.addEventListener("click", () => err.run(async () => {
+      try {
+        await post(`/api/trials/${w.trialId}/events`, { type: w.prompt });
+      } catch (e) {
+        if (e.status !== 409) throw e; // 409: answered meanwhile by someone else, or the trial has ended
+      }
+      await refreshTanks();
+    }));
+    list.appendChild(h("li", { class: "prompt", dataset: { tank: w.tank } }, ...head, btn, err.el));
+  }
+}
+
+/** The banner above every page (hidden on the live page, which has the same list beside the tank, and
+ * all tanks' waiting prompts in its overview): the followed tank's prompts, then every other tank's. */
 export function installPromptBanner(live) {
   const el = document.getElementById("prompt-banner");
   const list = h("ul", { class: "prompts", "aria-label": "Prompts waiting", "aria-live": "assertive" });
+  const others = h("ul", { class: "prompts other-tanks", "aria-label": "Prompts waiting on other tanks", "aria-live": "assertive" });
   const count = h("p", { class: "countdown" });
   const title = h("strong");
-  setChildren(el, h("div", { class: "banner-head" }, title, " ", h("a", { href: "#/live", text: "Open the live page" }), " ", muteButton()), list, count);
+  setChildren(el, h("div", { class: "banner-head" }, title, " ", h("a", { href: "#/live", text: "Open the live page" }), " ", muteButton()), list, others, count);
   let shown = new Set();
   let drawn = null; // the prompts the list shows: rebuilt only when they change (screen readers hear each once)
+  let elsewhere = []; // the other tanks' waiting prompts (GET /api/tanks)
+  let drawnElsewhere = null;
   function render() {
     const key = `${live.trial?.id}:${live.prompts.map((p) => p.kind).join(",")}:${live.live?.tank}`;
     const n = key === drawn ? live.prompts.length * (live.trial ? 1 : 0) : renderPromptList(list, live);
     drawn = key;
-    title.textContent = n ? `${n === 1 ? "A prompt is" : `${n} prompts are`} waiting for you (trial #${live.trial.id}):` : "";
+    const keyElsewhere = elsewhere.map((w) => `${w.tank}:${w.trialId}:${w.prompt}`).join(",");
+    if (keyElsewhere !== drawnElsewhere) renderOtherTanks(others, elsewhere);
+    drawnElsewhere = keyElsewhere;
+    const m = elsewhere.length;
+    const here = n ? `${n === 1 ? "A prompt is" : `${n} prompts are`} waiting for you (trial #${live.trial.id}${m ? `, tank ${live.tank}` : ""})` : "";
+    const tanksThere = new Set(elsewhere.map((w) => w.tank));
+    const there = m ? `${m === 1 ? "a prompt is" : `${m} prompts are`} waiting on ${tanksThere.size === 1 ? `tank ${elsewhere[0].tank}` : "other tanks"}` : "";
+    title.textContent = here && there ? `${here}; ${there}:` : here ? `${here}:` : there ? `${there[0].toUpperCase()}${there.slice(1)}:` : "";
     list.hidden = !n;
+    others.hidden = !m;
     count.textContent = live.trial ? countdownText(live) : "";
-    el.hidden = !n && !count.textContent;
-    el.classList.toggle("due", n > 0);
-    // a chime for each prompt that newly falls due (on the live page too)
-    const now = new Set(live.prompts.map((p) => `${live.trial?.id}:${p.kind}`));
+    el.hidden = !n && !m && !count.textContent;
+    el.classList.toggle("due", n + m > 0);
+    // a chime for each prompt that newly falls due (on the live page too), on any tank
+    const now = new Set([...live.prompts.map((p) => `${live.tank}:${live.trial?.id}:${p.kind}`),
+      ...elsewhere.map((w) => `${w.tank}:${w.trialId}:${w.prompt}`)]);
     for (const k of now) if (!shown.has(k)) { chime(); break; }
     shown = now;
   }
   live.on("prompts", render);
   live.on("state", render);
-  setInterval(() => { if (live.trial) count.textContent = countdownText(live); el.hidden = !live.prompts.length && !count.textContent; }, 1000);
+  live.on("tank", () => { elsewhere = []; render(); refreshTanks(); });
+  onTanks((tanks) => { elsewhere = otherTanksPrompts(tanks, live.tank); render(); });
+  // the live page polls GET /api/tanks itself (its overview); every other page does it here
+  setInterval(() => { if (document.body.dataset.page !== "live") refreshTanks(); }, OTHER_TANKS_MS);
+  setInterval(() => {
+    if (live.trial) count.textContent = countdownText(live);
+    el.hidden = !live.prompts.length && !elsewhere.length && !count.textContent;
+  }, 1000);
   render();
 }

@@ -10,7 +10,7 @@ let tanksCache = [];
 const tankListeners = new Set();
 
 /** GET /api/tanks, shared by the switcher and the overview (one request per second in all). */
-async function refreshTanks() {
+export async function refreshTanks() {
   try {
     tanksCache = await get("/api/tanks");
     for (const fn of tankListeners) { try { fn(tanksCache); } catch (err) { console.error(err); } }
