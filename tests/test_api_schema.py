@@ -37,13 +37,11 @@ def test_the_api_is_what_its_document_says(tmp_path):
         c.start(trials[0]["id"])
         c.wait(trials[0]["id"], timeout_s=60)
         c.add_body_size(fish[0]["id"], 21.5)
-        cmd = [str(Path(sys.executable).parent / "schemathesis"), "run", f"{srv.url}/openapi.json",
+        cmd = [str(Path(sys.executable).parent / "schemathesis"), "--config-file", str(ROOT / "tests" / "schemathesis.toml"),
+               "run", f"{srv.url}/openapi.json",
                "--header", f"Authorization: Bearer {TOKEN}", "--checks", "all",
                "--max-examples", str(MAX_EXAMPLES), "--seed", str(SEED), "--workers", "1",
-               "--request-timeout", "30", "--no-shrink",
-               # /api/tanks (several tanks) is new and its cross-field rules (a real tank's camera, corners,
-               # robot address) are not in its schema yet
-               "--exclude-path-regex", "^/api/tanks"]
+               "--request-timeout", "30", "--no-shrink"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path,
                            env={**os.environ, "NO_COLOR": "1", "SCHEMATHESIS_HOOKS": "tests.schemathesis_hooks",
                                 "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])})
