@@ -16,6 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", help="address to listen on (default 127.0.0.1; any other needs --token)")
     p.add_argument("--port", type=int, help="port (default 8000)")
     p.add_argument("--tank", help="sim (default), sim-manual (prompts wait for the API, as on a real tank) or real")
+    p.add_argument("--tanks", metavar="NAME,NAME", help="serve only these tank records (one room of several on one "
+                   "database; default: every record)")
     p.add_argument("--sim-speed", type=float, metavar="X", help="simulated trials run X times real time")
     p.add_argument("--token", help="bearer token every changing request must carry (visible in `ps`: prefer "
                    "TANKSIDE_TOKEN or --token-file)")
@@ -104,7 +106,7 @@ def run_serve(args: argparse.Namespace) -> int:
                          config_path=args.config, telemetry_hz=args.telemetry_hz,
                          viewer=False if args.no_viewer else None, viewer_port=args.viewer_port,
                          camera=args.camera, tank_corners=args.tank_corners, robot_udp=args.robot_udp,
-                         background=args.background)
+                         background=args.background, tanks=args.tanks)
     settings.controller_config()  # a bad configuration is a one-line error before anything starts
     try:
         settings.check_data_folder()  # a read-only data folder: one line naming it

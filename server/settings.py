@@ -53,6 +53,8 @@ class Settings(BaseSettings):
                                description="any SQLAlchemy URL; default: SQLite file in data_dir")
     data_dir: Path = Field(Path(DEFAULT_DATA_DIR), validation_alias=_env("data_dir", "TANKSIDE_DATA"))
     tank: str = "sim"
+    tanks: str = Field("", max_length=2000, description="the tank records this service serves, comma-separated "
+                       "(two services on one database: each its own); default: every record")
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated trials run this many times real time")
     token: str | None = Field(None, description="bearer token required by every changing request")
     # -- access (server/security.py, server/access.py) --

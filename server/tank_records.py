@@ -6,7 +6,7 @@ simulated tank whether it is tracked through its rendered camera (``tracking = "
 ``tankside simulate --camera``) or from the simulation's truth, for a real tank its camera, corners,
 robot address and background image, and configuration overrides (nested like the TOML configuration,
 applied over the service's ``--config`` for every trial on that tank). The tank ``default`` is created
-and kept in step with ``tankside serve --tank ...`` at every start.
+from ``tankside serve --tank ...`` when missing, later changed only by the options given (server/tanks.py).
 """
 
 from __future__ import annotations

@@ -7,8 +7,15 @@ trial runs on the tank it is started on), a fish held by at most one trial (``uq
 at most one running trial per tank (``uq_trial_one_running`` on ``trial.tank``) and the mode alternation
 per experiment (server/scheduling.py counts the experiment's trials, whatever tank runs them).
 
-The tank ``default`` is made (or updated) at every start from ``tankside serve --tank ... --camera ...``,
-so the single-tank commands work as before; requests that name no tank use it.
+The tank ``default`` is made from ``tankside serve --tank ... --camera ...`` when it is missing, so the
+single-tank commands work as before; once it exists only the options given (on the command line or in
+the environment) change it, and the log says what changed: a second service (another room) on the same
+database does not overwrite it. Requests that name no tank use it.
+
+``--tanks NAME,...`` (``TANKSIDE_TANKS``): the tank records this service serves (default: every record).
+Two services on one database each serve their own tanks; at start a service marks as interrupted only
+the trials left running on the tanks it serves (and on tanks that are no records any more), never
+another room's. Without ``default`` in the list, the first tank listed takes requests that name none.
 """
 
 from __future__ import annotations
@@ -44,39 +51,79 @@ class TankRegistry:
 
     # -- start-up -------------------------------------------------------------------------------------
     def load(self) -> list[int]:
-        """Make the default tank from the settings, a service for every tank record, and recover the
-        trials a crash left running (on any tank). Returns the ids of the recovered trials."""
-        st = self.settings
+        """Make the default tank from the settings if missing, a service for every tank record it serves
+        (``--tanks``, default all), and recover the trials a crash left running on those tanks (and on
+        tanks that are no records any more). Returns the ids of the recovered trials."""
+        wanted = list(dict.fromkeys(self.settings.split_list(self.settings.tanks))) or None
         with Session(self.engine) as s:
-            for attempt in (1, 2):  # two services starting together on one database: one inserts, one updates
-                row = s.get(Tank, DEFAULT_TANK)
-                if row is None:
-                    row = Tank(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`")
-                row.kind = st.tank
-                for key, value in (("camera", st.camera), ("corners", st.tank_corners), ("robot_udp", st.robot_udp),
-                                   ("background", None if st.background is None else str(Path(st.background).resolve()))):
-                    if value is not None:
-                        setattr(row, key, value)
-                row.updated_at = utcnow()
-                s.add(row)
-                try:
-                    s.commit()
-                    break
-                except IntegrityError:  # the other service inserted it first
-                    s.rollback()
-                    if attempt == 2:
-                        raise
-            rows = list(s.exec(select(Tank).order_by(Tank.name)))
-        for r in rows:
+            if wanted is None or DEFAULT_TANK in wanted:
+                self._default_record(s)
+            rows = {r.name: r for r in s.exec(select(Tank).order_by(Tank.name))}
+            if wanted is not None:
+                missing = [n for n in wanted if n not in rows]
+                if missing:
+                    log.warning("--tanks: no tank record named %s (records: %s); create it (POST /api/tanks)",
+                                ", ".join(missing), ", ".join(rows) or "none")
+                served = [rows[n] for n in wanted if n in rows]
+                if not served:
+                    log.warning("--tanks names no tank record: serving the tank %s", DEFAULT_TANK)
+                    self._default_record(s)
+                    served = [s.exec(select(Tank).where(Tank.name == DEFAULT_TANK)).one()]
+            else:
+                served = list(rows.values())
+            all_names = set(rows) | {r.name for r in served}
+        names = [r.name for r in served]
+        self.default_name = DEFAULT_TANK if DEFAULT_TANK in names else names[0]
+        for r in served:
             self._add(r)
-        names = list(self.services)
+        if wanted is not None:
+            log.info("serving the tanks %s (requests that name no tank: %s)", ", ".join(names), self.default_name)
         with Session(self.engine) as s:  # trials left running on tanks that are no longer records
-            orphans = {t.tank for t in s.exec(select(Trial).where(Trial.status == "running")) if t.tank not in names}
-        done = self.default.recover([DEFAULT_TANK, *sorted(orphans)])
+            orphans = {t.tank for t in s.exec(select(Trial).where(Trial.status == "running"))
+                       if t.tank not in all_names}
+        done = self.default.recover([self.default_name, *sorted(orphans)])
         for name, svc in self.services.items():
-            if name != DEFAULT_TANK:
+            if name != self.default_name:
                 done += svc.recover()
         return done
+
+    # the serve options that make the default tank, and its record's fields
+    DEFAULT_TANK_OPTIONS = (("tank", "kind"), ("camera", "camera"), ("tank_corners", "corners"),
+                            ("robot_udp", "robot_udp"), ("background", "background"))
+
+    def _default_record(self, s: Session) -> None:
+        """Create the tank ``default`` from the serve options if it is missing; else set only the options
+        that were given (command line or environment), saying in the log what changed."""
+        st = self.settings
+        values = {"kind": st.tank, "camera": st.camera, "corners": st.tank_corners, "robot_udp": st.robot_udp,
+                  "background": None if st.background is None else str(Path(st.background).resolve())}
+        given = {field: values[field] for option, field in self.DEFAULT_TANK_OPTIONS if option in st.model_fields_set}
+        for attempt in (1, 2):  # two services starting together on one database: one inserts, one updates
+            row = s.get(Tank, DEFAULT_TANK)
+            if row is None:
+                row = Tank(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`", **values)
+                changes = None
+            else:
+                changes = {k: (getattr(row, k), v) for k, v in given.items() if getattr(row, k) != v}
+                for k, (_, v) in changes.items():
+                    setattr(row, k, v)
+                if changes:
+                    row.updated_at = utcnow()
+            s.add(row)
+            try:
+                s.commit()
+                break
+            except IntegrityError:  # the other service inserted it first: apply the options given to it
+                s.rollback()
+                if attempt == 2:
+                    raise
+        if changes is None:
+            log.info("tank %s created from the serve options (%s)", DEFAULT_TANK, _describe(values))
+        elif changes:
+            log.warning("tank %s updated from the serve options given: %s", DEFAULT_TANK,
+                        "; ".join(f"{k} {old!r} -> {new!r}" for k, (old, new) in changes.items()))
+        else:
+            log.info("tank %s kept as stored (%s)", DEFAULT_TANK, _describe({k: getattr(row, k) for k in values}))
 
     def _setup(self, row: Tank) -> tuple[TankSetup, object]:
         setup = TankSetup.from_record(row, self.settings.sim_speed, self.data_dir)
@@ -86,7 +133,7 @@ class TankRegistry:
 
     def _add(self, row: Tank) -> TankService:
         setup, cfg = self._setup(row)
-        hub = self.default_hub if row.name == DEFAULT_TANK else TelemetryHub()
+        hub = self.default_hub if row.name == self.default_name else TelemetryHub()
         if hub is not self.default_hub:  # every tank's trial ends reach the results cache
             hub.trial_subscribers = self.default_hub.trial_subscribers
         svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup)
@@ -94,9 +141,11 @@ class TankRegistry:
         return svc
 
     # -- look-ups -------------------------------------------------------------------------------------
+    default_name: str = DEFAULT_TANK  # the tank of requests that name none (``--tanks`` without default: the first)
+
     @property
     def default(self) -> TankService:
-        return self.services[DEFAULT_TANK]
+        return self.services[self.default_name]
 
     def get(self, name: str | None) -> TankService:
         if name is None:
@@ -131,7 +180,7 @@ class TankRegistry:
             return [self._public(r) for r in s.exec(select(Tank).order_by(Tank.name)) if r.name in self.services]
 
     def _public(self, row: Tank) -> TankPublic:
-        return TankPublic.model_validate(row, update={"default": row.name == DEFAULT_TANK,
+        return TankPublic.model_validate(row, update={"default": row.name == self.default_name,
                                                       "live": overview(self.services[row.name])})
 
     def create(self, body: TankCreate) -> TankPublic:
@@ -177,7 +226,7 @@ class TankRegistry:
     def delete(self, name: str) -> None:
         with self._lock:
             svc = self.get(name)
-            if name == DEFAULT_TANK:
+            if name == self.default_name:
                 raise Conflict("the default tank is the one of `tankside serve --tank ...`; it cannot be deleted")
             if svc.active is not None:
                 raise Conflict(f"tank {name} is running trial {svc.active.trial_id}; stop it before deleting the tank")
@@ -196,6 +245,10 @@ class TankRegistry:
             t.start()
         for t in threads:
             t.join()
+
+
+def _describe(values: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in values.items() if v is not None)
 
 
 def overview(svc: TankService) -> dict:

@@ -50,6 +50,9 @@ export function installTankTools(live) {
   tools.append(h("label", { class: "tank-pick" }, "Tank ", select), estop, said);
   const render = (tanks) => {
     const names = tanks.map((t) => t.name);
+    // a service that does not serve the tank "default" (tankside serve --tanks ...): follow its own default
+    const own = tanks.find((t) => t.default);
+    if (own && live.tank === "default" && !names.includes("default")) { live.setTank(own.name); return; }
     if (!names.includes(live.tank)) names.unshift(live.tank);
     const have = [...select.options].map((o) => o.value).join("\n");
     if (have !== names.join("\n")) setChildren(select, ...names.map((n) => h("option", { value: n, text: n })));
