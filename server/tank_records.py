@@ -19,14 +19,15 @@ from sqlalchemy import JSON, Column
 from sqlmodel import Field, SQLModel
 
 from server.models import UTCDateTime, _Input, utcnow
+from server.settings import TANKS
 
 DEFAULT_TANK = "default"  # the tank `tankside serve --tank ...` makes; trials start here unless told
-TANK_KINDS = ("sim", "sim-manual", "real")
+TANK_KINDS = TANKS  # sim, sim-manual, real: the kinds `tankside serve --tank` offers (server/settings.py)
 TRACKING_KINDS = ("truth", "camera")
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
 
-TankKind = Literal["sim", "sim-manual", "real"]
-TrackingKind = Literal["truth", "camera"]
+TankKind = Literal[TANK_KINDS]
+TrackingKind = Literal[TRACKING_KINDS]
 
 
 class TankSetupError(ValueError):

@@ -2,7 +2,8 @@
 
 Modes (controller/modes.py), trial statuses (server/models.py), prompts and their texts
 (controller/experimenter.py), stages and phases (controller/record.py), the trace's fields and interval
-(controller/messages.py), and the tank's geometry from the service's configuration.
+(controller/messages.py), the kinds of tank and tracking (server/tank_records.py), and the tank's geometry
+from the service's configuration.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S
 from controller.modes import CONTROL_MODES, MODES
 from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason
 from server.models import FINISHED_STATUSES, TRIAL_STATUSES
+from server.tank_records import TANK_KINDS, TRACKING_KINDS
 
 
 def vocabulary(cfg: TanksideConfig) -> dict:
@@ -29,6 +31,8 @@ def vocabulary(cfg: TanksideConfig) -> dict:
         "phases": list(PHASE_NAMES),
         "trace_fields": list(TRACE_FIELDS),
         "trace_interval_s": TRACE_INTERVAL_S,
+        "tank_kinds": list(TANK_KINDS),
+        "tracking_kinds": list(TRACKING_KINDS),
         "geometry": tank_geometry(cfg),
         # when the timed prompts fall due (s of track time; docs/method.md §2), for the panel's countdown
         "timeline": {"acclimatisation_s": cfg.protocol.acclimatisation_s,

@@ -87,6 +87,7 @@ def test_hello_then_the_trial_as_it_happens(client, server):
     assert done_status(by_type) in meta["finished_statuses"] and set(meta["finished_statuses"]) < set(meta["statuses"])
     assert {"kind": door["kind"], "text": door["text"], "done": "Door opened"} in meta["prompts"]
     assert meta["geometry"] == geo
+    assert meta["tank_kinds"] == ["sim", "sim-manual", "real"] and meta["tracking_kinds"] == ["truth", "camera"]
 
 
 def done_status(by_type: dict) -> str:

@@ -2,7 +2,7 @@
 // set-up and its calibration: a snapshot of the camera, the four corners clicked on it (with a zoom), the
 // grid of the homography drawn back on the picture, the background image, saved to the tank.
 import { h, setChildren } from "../dom.js";
-import { del, errorSlot, get, getToken, patch, post } from "../api.js";
+import { del, errorSlot, get, getToken, meta, patch, post } from "../api.js";
 import { drawGrid, applyH } from "../tanks.js";
 
 const ZOOM = 4; // the loupe's magnification
@@ -18,7 +18,7 @@ export function mount(root, { live, params }) {
 function mountList(root, live) {
   const list = h("ul", { class: "tank-list" });
   const name = h("input", { id: "tank-name", required: true, maxlength: 64, autocomplete: "off" });
-  const kind = h("select", { id: "tank-kind" }, ...["sim", "sim-manual", "real"].map((k) => h("option", { value: k, text: k })));
+  const kind = h("select", { id: "tank-kind" }, ...meta.tank_kinds.map((k) => h("option", { value: k, text: k })));
   const tracking = h("select", { id: "tank-tracking" }, h("option", { value: "truth", text: "simulation's truth" }),
     h("option", { value: "camera", text: "its rendered camera" }));
   const camera = h("input", { id: "tank-camera", autocomplete: "off", placeholder: "0, rtsp://…, basler:SERIAL" });
@@ -93,7 +93,7 @@ function mountTank(root, name, live) {
   const cornersText = h("p", { class: "corners-text", "aria-live": "polite" });
   const bgImg = h("img", { class: "background-img", alt: "The tank's background image", hidden: true });
   // the tank's set-up, edited between trials (PATCH /api/tanks/NAME)
-  const eKind = h("select", { id: "edit-kind" }, ...["sim", "sim-manual", "real"].map((k) => h("option", { value: k, text: k })));
+  const eKind = h("select", { id: "edit-kind" }, ...meta.tank_kinds.map((k) => h("option", { value: k, text: k })));
   const eTracking = h("select", { id: "edit-tracking" }, h("option", { value: "truth", text: "simulation's truth" }),
     h("option", { value: "camera", text: "its rendered camera" }));
   const eCamera = h("input", { id: "edit-camera", autocomplete: "off" });
