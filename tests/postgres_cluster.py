@@ -78,15 +78,30 @@ class PostgresCluster:
         if r.returncode != 0:
             shutil.rmtree(folder, ignore_errors=True)
             raise RuntimeError(f"initdb failed: {r.stderr.strip()[-500:]}")
-        opts = (f"-p {c.port} -k {folder} -c listen_addresses=127.0.0.1 -c fsync=off "
-                "-c synchronous_commit=off -c full_page_writes=off -c max_connections=200")
-        r = c._run("pg_ctl", "-D", str(folder / "data"), "-o", opts, "-l", str(folder / "server.log"), "-w",
-                   "-t", "30", "start")
+        r = c._pg_ctl_start()
         if r.returncode != 0:
             log = (folder / "server.log").read_text(errors="replace")[-800:] if (folder / "server.log").exists() else ""
             shutil.rmtree(folder, ignore_errors=True)
             raise RuntimeError(f"pg_ctl start failed: {r.stderr.strip()[-300:]} {log}")
         return c
+
+    def _pg_ctl_start(self) -> subprocess.CompletedProcess:
+        opts = (f"-p {self.port} -k {self.folder} -c listen_addresses=127.0.0.1 -c fsync=off "
+                "-c synchronous_commit=off -c full_page_writes=off -c max_connections=200")
+        return self._run("pg_ctl", "-D", str(self.folder / "data"), "-o", opts, "-l", str(self.folder / "server.log"),
+                         "-w", "-t", "30", "start")
+
+    def pause(self) -> None:
+        """Stop the server (``pg_ctl stop -m fast``: connections are closed), keeping its data."""
+        r = self._run("pg_ctl", "-D", str(self.folder / "data"), "-m", "fast", "-w", "-t", "30", "stop")
+        if r.returncode != 0:
+            raise RuntimeError(f"pg_ctl stop failed: {r.stderr.strip()[-300:]}")
+
+    def resume(self) -> None:
+        """Start the paused server again, on the same port."""
+        r = self._pg_ctl_start()
+        if r.returncode != 0:
+            raise RuntimeError(f"pg_ctl start failed: {r.stderr.strip()[-300:]}")
 
     def url(self, database: str = "postgres") -> str:
         return f"postgresql+psycopg://{USER}@127.0.0.1:{self.port}/{database}"
