@@ -5,6 +5,9 @@ options that were given, which the log says (tests/postgres_cluster.py gives the
 
 from __future__ import annotations
 
+import pytest
+
+from server.client import ClientError
 from tests.server_process import ServerProcess, fast_config, unique, wait_for
 
 SPEED = 50.0
@@ -23,6 +26,12 @@ def room(folder, url, *extra: str, cls=ServerProcess, tank: str = "sim-manual") 
     folder.mkdir(parents=True, exist_ok=True)
     return cls(folder / "data", config=fast_config(folder), speed=SPEED, tank=tank,
                extra_args=("--db", url, *extra))
+
+
+def start_error(c, trial_id: int) -> tuple[int, str]:
+    with pytest.raises(ClientError) as e:
+        c.start(trial_id)
+    return e.value.status, e.value.detail
 
 
 def running(c, trial_id: int) -> dict:
@@ -53,6 +62,8 @@ def test_a_room_restarting_recovers_only_its_own_tanks_and_keeps_the_default_tan
             e = ca.create_experiment(unique("rooms"), "fixed", trial_duration_s=600)
             ta = ca.queue_trial(e["id"], fs[0]["id"], tank="a1")
             tb = cb.queue_trial(e["id"], fs[1]["id"], tank="b1")
+            status, detail = start_error(cb, ta["id"])  # queued to room a's tank: room b does not start it
+            assert status == 409 and "queued to tank a1, which this service does not run" in detail, detail
             assert ca.start(ta["id"])["tank"] == "a1"
             assert cb.start(tb["id"])["tank"] == "b1"  # the tank it is queued to, in room b
             running(ca, ta["id"])
