@@ -38,11 +38,14 @@ def finished(server, tmp_path_factory):
         server.api("POST", f"/api/trials/{t['id']}/start")
         trials.append(wait_for(lambda: (x := server.api("GET", f"/api/trials/{t['id']}"))["status"] == "completed" and x,
                                120, f"trial {t['id']} to complete"))
-    path = tmp_path_factory.mktemp("track") / "track.hdf5"
     import httpx
 
-    path.write_bytes(httpx.get(f"{server.url}/api/trials/{trials[0]['id']}/track", timeout=20).content)
-    return exp, trials, path
+    paths = []
+    for t in trials:
+        p = tmp_path_factory.mktemp("track") / f"trial-{t['id']}.hdf5"
+        p.write_bytes(httpx.get(f"{server.url}/api/trials/{t['id']}/track", timeout=20).content)
+        paths.append(p)
+    return exp, trials, paths[0], paths
 
 
 @pytest.fixture(scope="module")
@@ -65,21 +68,26 @@ def scrub(pg, t_s: float) -> None:
 
 
 def test_scrubbing_draws_the_fish_where_the_track_has_it(server, finished, pages):
-    _exp, trials, path = finished
-    track = read_track(path)
-    fish = np.asarray(track.fish[0].positions, dtype=float)
-    robot = np.asarray(track.robot.positions, dtype=float)
-    dt = 1.0 / track.frequency_hz
-    # a moment of the trial where the fish is well clear of the replica, the walls and the box
-    frames = [i for i in range(0, len(fish), 5)
-              if np.all(np.isfinite(fish[i])) and np.all(np.isfinite(robot[i]))
-              and np.hypot(*(fish[i] - robot[i])) > 6 and np.all(np.abs(fish[i]) < 45) and fish[i][0] + fish[i][1] > -70]
-    assert frames, "no frame with the fish clear of the replica"
+    _exp, trials, path, paths = finished
+    # a moment of a trial where the fish is clear of the replica, the walls and the box (a fish that
+    # follows the replica all along gives none: then the other trial)
+    for trial, p in zip(trials, paths):
+        track = read_track(p)
+        fish = np.asarray(track.fish[0].positions, dtype=float)
+        robot = np.asarray(track.robot.positions, dtype=float)
+        dt = 1.0 / track.frequency_hz
+        trial_time = np.asarray(track.tankside["trial_time_s"], dtype=float)  # NaN before the trial clock
+        frames = [i for i in range(0, len(fish), 5)
+                  if np.isfinite(trial_time[i]) and np.all(np.isfinite(fish[i])) and np.all(np.isfinite(robot[i]))
+                  and np.hypot(*(fish[i] - robot[i])) > 5 and np.all(np.abs(fish[i]) < 45) and fish[i][0] + fish[i][1] > -70]
+        if frames:
+            break
+    assert frames, "no frame with the fish clear of the replica in either trial"
     frame = frames[len(frames) // 2]
     t_s = frame * dt
 
     pg = pages.new()
-    pg.goto(f"{server.url}/#/trials/{trials[0]['id']}")
+    pg.goto(f"{server.url}/#/trials/{trial['id']}")
     expect(pg.get_by_label("Replay time (s since the fish was placed)")).to_be_visible()
     scrub(pg, t_s)
     drawn = pg.evaluate("() => window.tankside.replay.drawn")
@@ -97,13 +105,15 @@ def test_scrubbing_draws_the_fish_where_the_track_has_it(server, finished, pages
     if np.hypot(*(fish[earlier] - fish[frame])) > 5:
         scrub(pg, earlier * dt)
         assert pg.evaluate("() => window.tankside.replay.drawn")["fish"] == pytest.approx(list(fish[earlier]), abs=0.01)
-    # the chart's cursor follows, the readout names both times
-    assert pg.evaluate("() => window.tankside.replay.chart.cursorT") == pytest.approx(earlier * dt if np.hypot(*(fish[earlier] - fish[frame])) > 5 else t_s, abs=1e-6)
+    # back to the moment (the fish out of the box: the trial clock runs): the chart's cursor follows, the
+    # readout names both times
+    scrub(pg, t_s)
+    assert pg.evaluate("() => window.tankside.replay.chart.cursorT") == pytest.approx(t_s, abs=1e-6)
     expect(pg.locator(".replay-readout")).to_contain_text(re.compile(r"s since the fish was placed · trial time \d+:\d\d"))
 
 
 def test_play_pause_speed_and_jump_to_an_event(server, finished, pages):
-    _exp, trials, _path = finished
+    _exp, trials, _path, _paths = finished
     t = server.api("GET", f"/api/trials/{trials[0]['id']}")
     pg = pages.new()
     pg.goto(f"{server.url}/#/trials/{t['id']}")
@@ -131,7 +141,7 @@ def test_play_pause_speed_and_jump_to_an_event(server, finished, pages):
 
 
 def test_finished_trials_show_key_figures_sortable(server, finished, pages):
-    exp, trials, _path = finished
+    exp, trials, _path, _paths = finished
     pg = pages.new()
     pg.goto(f"{server.url}/#/queue")
     table = pg.get_by_role("region", name=f"Experiment {exp['name']}").get_by_role("table").filter(has_text="Finished (2)")
@@ -157,7 +167,7 @@ def test_a_foreign_robofish_file_replays_from_the_replays_folder(server, finishe
 
     import h5py
 
-    _exp, _trials, path = finished
+    _exp, _trials, path, _paths = finished
     folder = server.data_dir / "replays"
     folder.mkdir(exist_ok=True)
     foreign = folder / "foreign.hdf5"
