@@ -1,5 +1,5 @@
 """Benchmark: in-silico trials per second, `tankside insilico` today against the way it ran before
-(issue 11: 1000 ten-minute trials in under 60 s on 2 cores).
+(the target: 1000 ten-minute trials in under 60 s on 2 cores).
 
 All run alternating competent / fixed trials of the protocol's full timeline (acclimatisation, emergence
 from the start box, a 600 s trial) on the same number of processes, in the same run:

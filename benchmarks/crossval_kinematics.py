@@ -9,7 +9,7 @@ about as far as the floor; a held-out distance below the floor means the model l
 
   python benchmarks/crossval_kinematics.py [--split alternate|blocks] [--rounds 2] [--batches 2]
 
-Targets (issue 11): held-out speed <= 1.2 cm/s, wall distance <= 1.0 cm, heading change <= 0.5 deg/step.
+Targets: held-out speed <= 1.2 cm/s, wall distance <= 1.0 cm, heading change <= 0.5 deg/step.
 The simulated recordings use seeds disjoint between fitting (1000 b + k) and reporting (500000 + ...).
 """
 
