@@ -13,11 +13,12 @@ Only the ``[guppy]`` parameters of the response to the replica are searched (int
 keeping away, avoidance, wariness); the swimming kinematics stay as fitted to the live pairs.
 
   python benchmarks/fit_population.py                      # 46 + 40 fresh trials, the side-by-side table
-  python benchmarks/fit_population.py --search 30 --trials 20   # coarse random search around the defaults
   python benchmarks/fit_population.py --set guppy.interest_mean=0.8 --trials 20 --experiments E1
+  python benchmarks/fit_population.py --optimise 300 --log fit.jsonl  # the search, then validation seeds
 
 Trial seeds: the table uses fresh seeds (default --seed 500000); the search uses --search-seed (default
-0), disjoint from them. Every trial is one fish of the seeded population (controller.insilico.plan_trials).
+0, the same 46 fish for every candidate) and its validation --validation-seed (900000, 910000), disjoint
+from them. Every trial is one fish of the seeded population (controller.insilico.plan_trials).
 """
 
 from __future__ import annotations
@@ -58,51 +59,76 @@ SPACE = (
     ("follow_stop_rate_per_s", 0.005, 0.1, True),
     ("idle_attraction", 0.1, 1.0, True),
     ("keep_away_cm", 2.0, 20.0, True),
-    ("keep_away_gain", 0.3, 2.0, True),
+    ("keep_away_gain", 0.3, 4.0, True),
     ("keep_away_speed_cm_s", 2.0, 10.0, True),
-    ("tolerance_shy_cm_s", 2.0, 10.0, True),
+    ("tolerance_shy_cm_s", 1.0, 10.0, True),
     ("tolerance_bold_cm_s", 8.0, 35.0, True),
-    ("zone_radius_cm", 8.0, 25.0, True),
+    ("zone_radius_cm", 6.0, 35.0, True),
     ("escape_rate_per_s", 0.3, 6.0, True),
     ("zone_escape_rate_per_s", 0.1, 1.0, True),
-    ("flee_duration_s", 1.0, 4.0, True),
+    ("flee_duration_s", 0.5, 6.0, True),
     ("wariness_gain", 0.05, 0.6, True),
     ("wariness_decay_s", 60.0, 1800.0, True),
     ("wariness_sensitisation", 0.2, 4.0, True),
     ("replica_attraction_gamma", 0.4, 2.0, True),
     ("follow_speed_max_cm_s", 12.0, 25.0, True),
     ("boldness_concentration", 1.5, 8.0, True),
-    ("follow_speed_match", 0.0, 1.0, False),
+    ("follow_speed_match", 0.3, 1.0, False),
     ("follow_distance_cm", 6.0, 10.0, False),
+    ("interest_concentration", 1.0, 10.0, True),
+    ("zone_factor_initial", 0.35, 1.0, True),
+    ("threat_speed_scale_cm_s", 3.0, 20.0, True),
 )
 
 
-def _trial(args: tuple[dict, str, int]) -> dict:
-    """One simulated trial: its summary plus the carefulness histogram over the trial proper."""
+def _careful_hist(carefulness: np.ndarray, stage: np.ndarray) -> list[int]:
+    """Counts of the trial proper's carefulness values in the bins [0, .1], (.1, .2], ... (.9, 1]."""
+    a = np.asarray(carefulness, dtype=float)[np.asarray(stage) == Stage.TRIAL]
+    a = a[np.isfinite(a)]
+    k = np.clip(np.ceil(a * 10).astype(int) - 1, 0, 9)
+    return np.bincount(k, minlength=10).tolist()
+
+
+def _trial(args: tuple[dict, str, int, str]) -> dict:
+    """One simulated trial: its summary plus the carefulness histogram over the trial proper.
+
+    engine "compiled": the numba kernel (controller.sim.compiled_trial, the same summary as the Python
+    path, about 20 times faster); "python": TrialRun stepped in Python, read back from its track file."""
     from controller.loop import run_unpaced, simulated_trial
+
+    cfg_dict, mode, seed, engine = args
+    cfg = config_from_dict(cfg_dict)
+    if engine == "compiled":
+        from controller.analysis.summary import summarise
+        from controller.sim import compiled_trial
+
+        run = simulated_trial(cfg, mode, seed, None, in_memory=True)
+        rec = compiled_trial.run_compiled(run)
+        run.world.close()
+        s = summarise(compiled_trial.compiled_track(run, rec), cfg) or {}
+        s["careful_hist"] = _careful_hist(rec["carefulness"], rec["stage"])
+        s["seed"] = seed
+        return s
     from controller.tracks import read_track
 
-    cfg_dict, mode, seed = args
-    cfg = config_from_dict(cfg_dict)
     run = simulated_trial(cfg, mode, seed, None)
     try:
         s = run_unpaced(run) or {}
         tr = read_track(run.track_path)
-        stage = np.asarray(tr.tankside["stage"])
-        a = np.asarray(tr.tankside["carefulness"], dtype=float)[stage == Stage.TRIAL]
-        a = a[np.isfinite(a)]
-        k = np.clip(np.ceil(a * 10).astype(int) - 1, 0, 9)
-        s["careful_hist"] = np.bincount(k, minlength=10).tolist()
+        s["careful_hist"] = _careful_hist(tr.tankside["carefulness"], tr.tankside["stage"])
     finally:
         run.cleanup()
     s["seed"] = seed
     return s
 
 
+ENGINE = "compiled"
+
+
 def simulate(cfg, control: str, n_trials: int, seed: int, pool) -> list[dict]:
     specs = plan_trials(control, n_trials, seed, None)
     d = config_to_dict(cfg)
-    return list(pool.map(_trial, [(d, s.mode, s.seed) for s in specs], chunksize=1))
+    return list(pool.map(_trial, [(d, s.mode, s.seed, ENGINE) for s in specs], chunksize=2))
 
 
 def medians(trials: list[dict], mode: str) -> dict[str, float | None]:
@@ -254,21 +280,107 @@ def _parse_set(items: list[str]) -> dict:
     return out
 
 
-def _draw(rng: np.random.Generator, base: dict, scale: float) -> dict:
-    """A random point: each parameter moved log-uniformly within +-scale of the log range around base."""
-    out = {}
+def score(parts: dict) -> float:
+    """The search's objective: the squared errors in tolerance units, each capped at 3^2 (a term far off
+    cannot outweigh the others), plus 3 per term outside its target (1 tolerance unit) -- it counts the
+    targets missed first, then how far."""
+    return float(sum(min(e, 3.0) ** 2 + (3.0 if e > 1.0 else 0.0) for e in parts.values()))
+
+
+def _to_unit(params: dict) -> np.ndarray:
+    u = []
     for key, lo, hi, log in SPACE:
-        b = base[key]
-        if log:
-            span = math.log(hi / lo) * scale
-            v = b * math.exp(rng.uniform(-span, span))
-        else:
-            span = (hi - lo) * scale
-            v = b + rng.uniform(-span, span)
-        out[key] = float(min(max(v, lo), hi))
+        v = min(max(params[key], lo), hi)
+        u.append(math.log(v / lo) / math.log(hi / lo) if log else (v - lo) / (hi - lo))
+    return np.asarray(u)
+
+
+def _from_unit(u: np.ndarray) -> dict:
+    out = {}
+    for (key, lo, hi, log), x in zip(SPACE, np.clip(u, 0.0, 1.0)):
+        out[key] = float(lo * math.exp(x * math.log(hi / lo)) if log else lo + x * (hi - lo))
     if out["tolerance_bold_cm_s"] < out["tolerance_shy_cm_s"]:
         out["tolerance_bold_cm_s"] = out["tolerance_shy_cm_s"]
     return out
+
+
+def _with(cfg, params: dict):
+    d = config_to_dict(cfg)
+    return config_from_dict({**d, "guppy": {**d["guppy"], **params}})
+
+
+def optimise(cfg, args, pool) -> list[tuple[float, dict]]:
+    """Noise-aware search over SPACE on experiment 1 with common random numbers: every candidate is run on
+    the same block of fish seeds (--search-seed, --trials, default the paper's 46), so two candidates
+    differ by their parameters, not by the fish drawn. Generation 0 is the defaults plus a Latin hypercube
+    within +-scale of the unit box around them; each later generation samples a Gaussian fitted to the
+    best half-generation of all candidates so far (mean and covariance, a cross-entropy / CMA-like update, the
+    step never below 0.03 per unit). Returns (objective, parameters) of every candidate, best first."""
+    from scipy.stats import qmc
+
+    n = args.trials or paper.TRIALS["E1"]
+    base = {k: getattr(cfg.guppy, k) for k, *_ in SPACE}
+    u0 = _to_unit(base)
+    dim = len(SPACE)
+    lam = args.generation
+    rng = np.random.default_rng(args.search_seed + 7)
+    done: list[tuple[float, dict, np.ndarray]] = []
+    t0 = time.perf_counter()
+
+    def evaluate(u: np.ndarray) -> None:
+        params = base if u is None else _from_unit(u)
+        trials = simulate(_with(cfg, params), "fixed", n, args.search_seed, pool)
+        obj, parts = objective(trials)
+        sc = score(parts)
+        done.append((sc, params, _to_unit(params)))
+        met = sum(1 for e in parts.values() if e <= 1.0)
+        if args.log:
+            with args.log.open("a") as fh:
+                fh.write(json.dumps({"score": sc, "objective": obj, "met": met, "params": params,
+                                     "parts": parts}) + "\n")
+        best = min(d[0] for d in done)
+        print(f"{len(done):4d} score {sc:7.1f} (sq. sum {obj:7.1f}, {met}/{len(parts)} terms met)"
+              f"{'  <- best' if sc == best else ''}  ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    if args.resume and args.log and args.log.exists():  # the candidates of an earlier run on the same seeds
+        for line in args.log.read_text().splitlines():
+            r = json.loads(line)
+            done.append((r["score"], r["params"], _to_unit(r["params"])))
+        print(f"resumed {len(done)} candidates from {args.log}", flush=True)
+    else:
+        evaluate(None)
+        lhs = qmc.LatinHypercube(d=dim, seed=args.search_seed).random(lam * 2 - 1)
+        for x in lhs:
+            evaluate(u0 + (2.0 * x - 1.0) * args.scale)
+    while len(done) < args.optimise:
+        ranked = sorted(done, key=lambda d: d[0])
+        elite = np.array([d[2] for d in ranked[:max(6, lam // 2)]])
+        w = np.log(len(elite) + 1.0) - np.log(np.arange(1, len(elite) + 1))
+        w /= w.sum()
+        mean = w @ elite
+        cov = np.cov(elite.T, aweights=w) + np.eye(dim) * 0.03 ** 2
+        for _ in range(min(lam, args.optimise - len(done))):
+            evaluate(rng.multivariate_normal(mean, cov))
+    return [(sc, params) for sc, params, _ in sorted(done, key=lambda d: d[0])]
+
+
+def validate(cfg, candidates: list[dict], args, pool) -> list[tuple[float, dict, dict]]:
+    """Each candidate on fresh validation seeds (--validation-blocks blocks of 46 experiment-1 trials from
+    --validation-seed, 10000 apart): its mean score over the blocks and the first block's parts, best first."""
+    out = []
+    for params in candidates:
+        scores, met = [], []
+        for b in range(args.validation_blocks):
+            trials = simulate(_with(cfg, params), "fixed", paper.TRIALS["E1"],
+                              args.validation_seed + 10_000 * b, pool)
+            _, parts = objective(trials)
+            scores.append(score(parts))
+            met.append(sum(1 for e in parts.values() if e <= 1.0))
+            first = parts if b == 0 else first
+        out.append((float(np.mean(scores)), params, first))
+        print(f"validation score {out[-1][0]:7.1f} (blocks: {', '.join(f'{x:.1f}' for x in scores)}; "
+              f"terms met: {', '.join(map(str, met))})", flush=True)
+    return sorted(out, key=lambda r: r[0])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -278,35 +390,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--experiments", default="E1,E2")
     ap.add_argument("--trials", type=int, help="trials per experiment (default: the paper's 46 / 40)")
     ap.add_argument("--seed", type=int, default=500_000)
-    ap.add_argument("--search", type=int, default=0, metavar="N", help="random search: N parameter sets on E1")
     ap.add_argument("--search-seed", type=int, default=0)
-    ap.add_argument("--scale", type=float, default=0.3, help="search step, as a fraction of each log range")
+    ap.add_argument("--scale", type=float, default=0.3,
+                    help="--optimise: generation 0 within +- this fraction of each (log-)range around the defaults")
+    ap.add_argument("--optimise", type=int, default=0, metavar="N",
+                    help="N candidates: Latin hypercube then a CMA-like search on E1 with common random numbers")
+    ap.add_argument("--generation", type=int, default=24, help="candidates per generation of --optimise")
+    ap.add_argument("--validate", type=int, default=5, metavar="K",
+                    help="after --optimise: the best K and the defaults on --validation-seed")
+    ap.add_argument("--validation-seed", type=int, default=900_000)
+    ap.add_argument("--validation-blocks", type=int, default=2)
+    ap.add_argument("--resume", action="store_true", help="--optimise: go on from the candidates in --log")
+    ap.add_argument("--engine", choices=("compiled", "python"), default="compiled")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--log", type=Path, help="append every evaluated set as a JSON line")
     args = ap.parse_args(argv)
     cfg = load_config(args.config, _parse_set(args.set) or None)
+    global ENGINE
+    ENGINE = args.engine
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        if args.search:
+        if args.optimise:
+            ranked = optimise(cfg, args, pool)
             base = {k: getattr(cfg.guppy, k) for k, *_ in SPACE}
-            n = args.trials or 20
-            best_trials = simulate(cfg, "fixed", n, args.search_seed, pool)
-            best, parts = objective(best_trials)
-            print(f"start: objective {best:.2f}", flush=True)
-            rng = np.random.default_rng(args.search_seed + 7)
-            for i in range(args.search):
-                cand = _draw(rng, base, args.scale)
-                c = config_from_dict({**config_to_dict(cfg), "guppy": {**config_to_dict(cfg)["guppy"], **cand}})
-                trials = simulate(c, "fixed", n, args.search_seed, pool)
-                obj, parts = objective(trials)
-                if args.log:
-                    with args.log.open("a") as fh:
-                        fh.write(json.dumps({"objective": obj, "params": cand, "parts": parts}) + "\n")
-                mark = ""
-                if obj < best:
-                    best, base, cfg, mark = obj, cand, c, "  <- best"
-                print(f"{i:3d} objective {obj:8.2f}{mark}  ({time.perf_counter() - t0:.0f} s)", flush=True)
-            print("best parameters:", json.dumps(base))
+            top = [base] + [p for _, p in ranked if p != base][:args.validate]
+            checked = validate(cfg, top, args, pool)
+            for sc, params, parts in checked:
+                tag = " (the defaults)" if params == base else ""
+                print(f"validation {sc:.1f}{tag}: {json.dumps(params)}")
             return 0
         results = {}
         for ex in args.experiments.split(","):
@@ -318,7 +429,9 @@ def main(argv: list[str] | None = None) -> int:
     if "E1" in results:
         obj, parts = objective(results["E1"])
         worst = sorted(parts.items(), key=lambda kv: -kv[1])[:6]
-        print(f"objective on E1 {obj:.2f}; largest terms: " + ", ".join(f"{k} {v:.2f}" for k, v in worst))
+        met = sum(1 for e in parts.values() if e <= 1.0)
+        print(f"on E1: search score {score(parts):.1f} ({met} of {len(parts)} terms within their target), "
+              f"squared sum {obj:.2f}; largest terms: " + ", ".join(f"{k} {v:.2f}" for k, v in worst))
     return 0
 
 
