@@ -120,7 +120,7 @@ def _record_run_parameters(request: Request, session, trial_id: int, tank) -> No
     controller configuration (the service's, with the experiment's duration and the trial's values)."""
     from controller import __version__
     from server.experiment_results import with_trial_values
-    from server.tank import trial_config
+    from server.tank_start import trial_config
 
     session.expire_all()
     trial = get_trial_or_404(session, trial_id)

@@ -1,0 +1,212 @@
+"""A trial's end on a tank (part of TankService, server/tank.py): stop, abort and the emergency stop, the
+worker's end turned into a status, end reason and summary, stored by the durable writer (retried while the
+database refuses) with the events the database lacks from the track; and at start-up the trials a crash
+left running, marked interrupted and analysed from their tracks (server/track_reading.py).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+from sqlmodel import Session, col, select
+
+from controller.messages import Abort, EmergencyStop, EndReason, Finish, Stop
+from controller.record import Event as LogEvent
+from server.active_trial import ActiveTrial
+from server.errors import Conflict, NotFound, Unavailable
+from server.models import Experiment, Trial, TrialEvent, utcnow
+from server.tank_start import trial_config
+from server.track_reading import analyse_track
+
+log = logging.getLogger("tankside.tank")
+
+WAIT_FOR_END_S = 30.0  # a stop/abort request waits this long for the trial to be stored
+WAIT_WHILE_REFUSED_S = 3.0  # ... but only this long once the database refuses to store its end
+WAIT_FOR_ABORT_S = 10.0  # a worker that has not ended this long after an abort is killed
+TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may still be closing its track
+
+
+class TrialEnd:
+    """TankService's end of a trial and recovery (uses its lock, engine, data folder, writer and hub)."""
+
+    def recover(self, tanks: list[str] | None = None) -> list[int]:
+        """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted;
+        keep and analyse their tracks."""
+        done = []
+        names = tanks or [self.name]
+        with Session(self.engine) as s:
+            for trial in s.exec(select(Trial).where(Trial.status == "running", col(Trial.tank).in_(names))).all():
+                exp = s.get(Experiment, trial.experiment_id)
+                reason = "interrupted: the service stopped while the trial was running"
+                if trial.track_file:
+                    path = self.data_dir / trial.track_file
+                    summary, events, problem = analyse_track(path, trial_config(self.cfg, exp), TRACK_BUSY_RETRY_S)
+                    trial.summary = summary
+                    if problem:
+                        reason += f"; {problem}"
+                    self._merge_events(s, trial.id, events)
+                trial.status = "interrupted"
+                trial.ended_at = utcnow()
+                trial.end_reason = reason
+                s.add(trial)
+                s.add(TrialEvent(trial_id=trial.id, type="note", text=reason, source="service"))
+                done.append(trial.id)
+            s.commit()
+        for tid in done:
+            log.warning("trial %d was running when the service stopped; marked interrupted", tid)
+        return done
+
+    @staticmethod
+    def _merge_events(s: Session, trial_id: int, events: list[LogEvent]) -> None:
+        """Add the track's events that the database does not have yet (lost in the crash)."""
+        have = {(round(e.t_s or 0.0, 3), e.type, e.text)
+                for e in s.exec(select(TrialEvent).where(TrialEvent.trial_id == trial_id))}
+        for ev in events:
+            key = (round(float(ev.t_s), 3), ev.type, ev.text)
+            if key not in have:
+                s.add(TrialEvent(trial_id=trial_id, t_s=float(ev.t_s), type=ev.type, text=ev.text,
+                                 source="track"))
+
+    def stop(self, trial_id: int, *, abort: bool = False) -> None:
+        """End the running trial early (stop: data kept and analysed; abort: does not count).
+
+        Aborting a queued trial takes it off the queue (and frees its fish). Waits until stored.
+        """
+        with self._lock:
+            active = self.active
+            if active is None or active.trial_id != trial_id:
+                with Session(self.engine) as s:
+                    trial = s.get(Trial, trial_id)
+                    if trial is None:
+                        raise NotFound(f"trial {trial_id} not found")
+                    if abort and trial.status == "queued":
+                        trial.status = "aborted"
+                        trial.ended_at = utcnow()
+                        trial.end_reason = "aborted before it started"
+                        s.add(trial)
+                        s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
+                        s.commit()
+                        s.refresh(trial)
+                        self._publish_trial(s, trial)
+                        return
+                    what = "a queued or running" if abort else "a running"
+                    raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
+                                   f"{'aborted' if abort else 'stopped'}")
+            if abort:
+                active.abort_requested = True  # also if the worker has ended already: stored as aborted
+                active.command(Abort("aborted by the experimenter"))
+            else:
+                active.command(Stop("stopped by the experimenter"))
+        if abort and not active.worker_done.wait(WAIT_FOR_ABORT_S):
+            log.warning("the worker of trial %d did not end after the abort; killing it", trial_id)
+            active.process.kill()  # its reader then stores the end from the track (abort always works)
+        self._wait_for_end(active)
+
+    def emergency_stop(self) -> dict:
+        """Hold the robot at once and end the running trial as stopped (waits until its end is stored).
+
+        On a real tank the service also sends "stop and hold" to the robot's address itself, so the
+        robot holds whether or not a trial runs and however busy the worker is."""
+        reason = "emergency stop: the robot holds still"
+        sent = self._send_hold() if self.kind == "real" else False
+        active = self.active
+        if active is None or active.ended is not None:
+            return {"tank": self.name, "trial_id": None, "robot_hold_sent": sent}
+        active.command(EmergencyStop(reason))
+        self._wait_for_end(active)
+        return {"tank": self.name, "trial_id": active.trial_id, "robot_hold_sent": True}
+
+    def _send_hold(self) -> bool:
+        from controller.hardware.robot_udp import UdpRobotLink
+
+        if not self.setup.robot_udp:
+            return False
+        try:
+            link = UdpRobotLink(self.setup.robot_udp, self.cfg)
+        except (OSError, ValueError) as err:
+            log.warning("emergency stop of tank %s: the robot's address did not resolve (%s)", self.name, err)
+            return False
+        link.close()  # closing sends one "hold still" (target null, speed 0)
+        return link.sent > 0
+
+    def _wait_for_end(self, a: ActiveTrial) -> None:
+        """Wait until the trial's end is stored; 503 (retryable) if the database keeps refusing it."""
+        deadline = time.monotonic() + WAIT_FOR_END_S
+        refused_at = None
+        while not a.finished.wait(0.1):
+            now = time.monotonic()
+            if a.store_refused is None and self.writer.failing:  # writes queued before the end are refused
+                a.store_refused = self._refusal(self.writer.last_error)
+            if a.store_refused is not None:
+                refused_at = refused_at or now
+                if now - refused_at >= WAIT_WHILE_REFUSED_S:
+                    break
+            if now >= deadline:
+                break
+        if a.finished.is_set():
+            return
+        if a.ended is not None:
+            raise Unavailable(
+                f"trial {a.trial_id} has ended, but {a.store_refused or 'the database has not answered yet'}: "
+                "its end is kept and stored as soon as the database answers (GET the trial to see it; "
+                "an abort still works meanwhile)")
+        raise Unavailable(f"trial {a.trial_id} has not ended within {WAIT_FOR_END_S:.0f} s; retry the request")
+
+    @staticmethod
+    def _refusal(error: str | None) -> str:
+        from server.errors import describe_database_error
+
+        return describe_database_error(error or "")
+
+    def _end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
+        """(status, reason, summary, the track's events) of an ended worker, before anything is stored."""
+        summary, status, reason = finish.summary, str(finish.reason), finish.detail
+        if finish.reason == EndReason.FAILED:
+            last = (finish.error or "unknown error").strip().splitlines()[-1]
+            status, reason = "interrupted", f"the controller failed: {last}"
+        elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
+            status, reason = "interrupted", "interrupted: the service was shut down during the trial"
+        events: list[LogEvent] = []
+        if status == "interrupted" and summary is None:
+            analysed, events, problem = analyse_track(a.track_path, a.cfg)
+            summary = summary if summary is not None else analysed
+            if problem:
+                reason = f"{reason}; {problem}"
+        else:
+            events = self._track_events(a.track_path)
+        return status, reason, summary, events
+
+    @staticmethod
+    def _track_events(path: Path) -> list[LogEvent]:
+        """The events the track file recorded (to fill in any the database missed)."""
+        from controller.tracks import TrackError, read_track
+
+        try:
+            return list(read_track(path).events)
+        except (TrackError, OSError):
+            return []
+
+    def _finish(self, a: ActiveTrial, end: tuple[str, str, dict | None, list[LogEvent]]) -> None:
+        """Store the trial's end with the events the database lacks; raises while the database refuses
+        (the writer retries). An abort that arrived meanwhile makes it aborted."""
+        status, reason, summary, events = end
+        if a.abort_requested and status in ("completed", "stopped"):
+            status, reason = "aborted", "aborted by the experimenter"
+        with Session(self.engine) as s:
+            trial = s.get(Trial, a.trial_id)
+            if trial.status == "running":  # (not if stored already by an earlier attempt)
+                trial.status = status
+                trial.ended_at = utcnow()
+                trial.end_reason = (reason or status)[:500]
+                trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
+                s.add(trial)
+                self._merge_events(s, trial.id, events)
+            s.commit()
+            s.refresh(trial)
+            with self._lock:
+                if self.active is a:
+                    self.active = None
+            a.finished.set()
+            self._publish_trial(s, trial)

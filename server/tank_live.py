@@ -1,0 +1,90 @@
+"""A tank's live state and prompts (part of TankService, server/tank.py): what GET /api/live shows (the
+running or last trial, the hub's last telemetry and trace, pending prompts, health, camera, geometry), the
+acknowledgement of a pending prompt and the time of a note.
+"""
+
+from __future__ import annotations
+
+from sqlmodel import Session
+
+from controller.messages import Acknowledge
+from server.db import data_version
+from server.errors import Conflict, NotFound
+from server.models import Trial
+from server.views import trial_public
+
+
+class TankLive:
+    """TankService's live state and prompts (uses its active trial, hub, engine and set-up)."""
+
+    def acknowledge(self, trial_id: int, kind: str) -> None:
+        active = self.active
+        if active is None or active.trial_id != trial_id:
+            self._require_trial(trial_id)
+            raise Conflict(f"trial {trial_id} is not running; acknowledgements are for the running trial")
+        if not self.manual:
+            raise Conflict(
+                "on the simulated tank ('sim') the simulated experimenter acknowledges the prompts; "
+                "run the service with --tank sim-manual (or real) to acknowledge them through the API"
+            )
+        pending = [p.kind for p in list(active.pending_prompts)]
+        if kind not in pending:
+            raise Conflict(f"no {kind} prompt is pending (pending: {', '.join(pending) or 'none'})")
+        active.command(Acknowledge(kind))
+
+    def note_time_s(self, trial_id: int) -> float | None:
+        """The track time of a note added now (None if the trial is not running)."""
+        active = self.active
+        if active is not None and active.trial_id == trial_id:
+            return round(active.t_s, 4)
+        return None
+
+    def _require_trial(self, trial_id: int) -> None:
+        with Session(self.engine) as s:
+            if s.get(Trial, trial_id) is None:
+                raise NotFound(f"trial {trial_id} not found")
+
+    def live_state(self) -> dict:
+        active = self.active
+        trial_id = active.trial_id if active is not None else self.last_trial_id
+        trial = None
+        if trial_id is not None:
+            version = data_version.value
+            cached = self._live_trial
+            if cached is not None and cached[0] == (trial_id, version):
+                trial = cached[1]
+            else:
+                with Session(self.engine) as s:
+                    row = s.get(Trial, trial_id)
+                    if row is not None:
+                        trial = trial_public(s, row, self.data_dir).model_dump(mode="json")
+                self._live_trial = ((trial_id, version), trial)
+        last = self.hub.last
+        pending = [] if active is None else [p.public() for p in list(active.pending_prompts)]
+        cam = self.camera
+        return {
+            "tank": self.kind,
+            "tank_name": self.name,
+            "health": self.health,
+            "camera": None if cam is None else {"width_px": cam.width_px, "height_px": cam.height_px,
+                                                "scale": cam.scale, "t_s": cam.t_s},
+            "calibration": self.setup.calibration_json(self.cfg),
+            "sim_speed": self.speed,
+            "running": active is not None and active.ended is None,
+            "end_pending": active is not None and active.end_pending,  # ended; its end not stored yet
+            "trial": trial,
+            "stage": last["stage"] if last else None,
+            "last": last,
+            "trace": self.hub.trace_copy(),
+            "pending_prompts": pending,
+            "geometry": self.geometry,
+            "viewer_url": self.viewer_url,
+            "clients": [{"queued": c.queue.qsize(), "dropped": c.dropped} for c in list(self.hub.clients)],
+        }
+
+    def trace(self, trial_id: int) -> dict | None:
+        """The running trial's trace from memory (None if ``trial_id`` is not running)."""
+        active = self.active
+        if active is not None and active.trial_id == trial_id:
+            return self.hub.trace_copy()
+        return None

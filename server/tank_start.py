@@ -1,0 +1,119 @@
+"""Starting a trial on a tank (part of TankService, server/tank.py): check that the tank and the trial
+can, claim the trial in the database by one conditional UPDATE, build its TrialJob and start its worker
+process; a worker that does not start puts the trial back in the queue.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+from sqlalchemy import update
+from sqlmodel import Session, select
+
+from controller.config import TanksideConfig
+from server.active_trial import ActiveTrial
+from server.errors import Conflict, NotFound
+from server.experiment_results import with_trial_values
+from server.models import Experiment, Fish, Trial, utcnow
+from server.settings import TRACKS_DIR_NAME
+from server.tank_setup import setup_sim_camera
+from server.trial_process import TrialNotBuilt, TrialProcess
+from server.worker import RealTank, TrialJob
+
+
+def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:
+    """The controller configuration of one trial: the service's, with the experiment's duration."""
+    return base.with_trial_duration(exp.trial_duration_s)
+
+
+class TrialStart:
+    """TankService's start of a trial (uses its lock, engine, settings, set-up, hub and reader thread)."""
+
+    def start(self, trial_id: int) -> None:
+        with self._lock:
+            if self.stopping:
+                raise Conflict("the service is shutting down")
+            if self.active is not None and self.active.end_pending:
+                raise Conflict(
+                    f"trial {self.active.trial_id} has ended on tank {self.name}, but its end is not stored yet "
+                    f"({self.active.store_refused or 'the database has not answered'}); it is stored as soon as "
+                    "the database answers, then the tank takes the next trial")
+            if self.active is not None:
+                raise Conflict(
+                    f"trial {self.active.trial_id} is running on tank {self.name}; stop or abort it before "
+                    "starting another there (or start this one on another tank)"
+                )
+            with Session(self.engine) as s:
+                trial = s.get(Trial, trial_id)
+                if trial is None:
+                    raise NotFound(f"trial {trial_id} not found")
+                if trial.status != "queued":
+                    raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be started")
+                other = s.exec(select(Trial).where(Trial.status == "running", Trial.tank == self.name)).first()
+                if other is not None:
+                    raise Conflict(f"trial {other.id} is running on tank {self.name}; stop or abort it before "
+                                   "starting another there")
+                exp = s.get(Experiment, trial.experiment_id)
+                fish = s.get(Fish, trial.fish_id)
+                cfg = with_trial_values(trial_config(self.cfg, exp), trial)  # a pre-trial's reference, if any
+                rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
+                self._claim(s, trial, rel, self.name)
+                path = self.data_dir / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                if path.exists():  # left by a start that failed before it was stored
+                    path.unlink()
+                active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg)
+                job = TrialJob(
+                    trial_id=trial.id, cfg=cfg, mode=trial.mode, seed=trial.seed, track_path=str(path),
+                    manual=self.manual, speed=self.speed, min_publish_s=self._min_publish_s,
+                    attrs={"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
+                           "tank": self.kind, "tank_name": self.name},
+                    real=self._real_tank(), sim_camera=setup_sim_camera(self.setup),
+                    camera_fps=self.settings.camera_fps,
+                )
+                try:
+                    active.process = TrialProcess.start(job)
+                except BaseException as err:  # a camera that does not open ...: 409, the trial stays queued
+                    self._unclaim(s, trial.id)
+                    if isinstance(err, TrialNotBuilt):
+                        raise Conflict(str(err)) from None
+                    raise
+                self.active = active
+                self.health = self.camera = None  # the new trial's come with its first messages
+                self.last_trial_id = trial.id
+                self.last_steps = active.step_durations_s
+                self.last_late = active.step_late_s
+                self._to_loop(self.hub.reset_trace)
+                threading.Thread(target=self._read_worker, args=(active,), daemon=True,
+                                 name=f"tankside-reader-{trial.id}").start()
+                self._publish_trial(s, trial)
+
+    @staticmethod
+    def _claim(s: Session, trial: Trial, rel: str, tank: str) -> None:
+        """Store the trial as running before its worker starts, by one conditional UPDATE (queued ->
+        running): of two requests, or two services on one database, starting it at the same moment
+        exactly one changes the row; the other gets 409 and starts nothing."""
+        claimed = s.execute(update(Trial).where(Trial.id == trial.id, Trial.status == "queued")
+                            .values(status="running", started_at=utcnow(), track_file=rel, tank=tank)).rowcount
+        if claimed != 1:
+            s.rollback()
+            raise Conflict(f"trial {trial.id} is running already: another request or service started it")
+        s.commit()  # uq_trial_one_running: IntegrityError (409) if another trial runs on the tank meanwhile
+        s.refresh(trial)
+
+    @staticmethod
+    def _unclaim(s: Session, trial_id: int) -> None:
+        """The worker did not start: the trial goes back to the queue."""
+        s.rollback()
+        s.execute(update(Trial).where(Trial.id == trial_id, Trial.status == "running")
+                  .values(status="queued", started_at=None, track_file=None))
+        s.commit()
+
+    def _real_tank(self) -> RealTank | None:
+        """The real tank's set-up for the worker, None on a simulated tank."""
+        st = self.setup
+        if st.kind != "real":
+            return None
+        return RealTank(camera=st.camera, tank_corners=st.corners, robot_udp=st.robot_udp,
+                        background=None if st.background is None else str(Path(st.background).resolve()))
