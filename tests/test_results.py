@@ -197,3 +197,15 @@ def test_the_series_of_a_simulated_trial_agree_with_its_summary(tmp_path):
     # the approaches before 10 s of following, from the series, equal the summary's (X = 10 s)
     assert approaches_before_follow(se["follow_episodes_s"], se["approach_starts_s"],
                                     s["follow_before_approaches_s"]) == s["approaches_before_follow"]
+
+
+def test_every_figure_names_n_when_no_trial_followed():
+    """Short trials often have no following at all: the figures still say how many trials each mode has."""
+    from controller.analysis.figures import FIGURES, render
+
+    records = [_record(i, mode, 0.0, 3, series=_series(starts=(5.0, 50.0, 90.0), careful=(0.5, 0.6)))
+               for i, mode in enumerate(["competent", "fixed", "competent", "fixed"], start=1)]
+    res = experiment_results(records, ("competent", "fixed"))
+    for name in FIGURES:
+        svg = render(name, records, ("competent", "fixed"), res).decode()
+        assert "N=2" in svg or name == "episodes", name

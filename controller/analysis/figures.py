@@ -205,7 +205,8 @@ def fig_approaches(records, modes, results) -> bytes:
         ax.legend(frameon=False, fontsize=8)
         ax.set_xlim(0, reached + grid[0] * 2)
     else:
-        _message(fig, ax, NO_TRIAL if not records else "no trial with following yet")
+        groups = ", ".join(_label(m, len(rs)) for m, rs in _groups(records, modes).items())
+        _message(fig, ax, NO_TRIAL if not records else f"no trial with following yet: {groups}")
     return _svg(fig)
 
 
