@@ -49,3 +49,23 @@ def postgres():
     cluster = postgres_cluster.PostgresCluster.start()
     yield cluster
     cluster.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's headless Chromium for one test module of the panel (tests/panel_browser.py, imported here
+    only when a browser test asks, so that importing it skips just those modules where Chromium is missing)."""
+    from tests.panel_browser import chromium
+
+    with chromium() as b:
+        yield b
+
+
+@pytest.fixture
+def pages(browser, request):
+    """Pages that record JavaScript errors and leave a screenshot in test-artifacts/ when the test fails."""
+    from tests.panel_browser import Pages
+
+    p = Pages(browser, request)
+    yield p
+    p.close()

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from tests.panel_browser import Pages, PanelServer, box, chromium, expect, in_viewport, live_trial_id, wait_for
+from tests.panel_browser import PanelServer, box, expect, in_viewport, live_trial_id, wait_for
 from tests.server_process import fast_config, unique
 
 pytestmark = [pytest.mark.browser]
@@ -30,19 +30,6 @@ def server(tmp_path_factory):
     srv.start()
     yield srv
     srv.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with chromium() as b:
-        yield b
-
-
-@pytest.fixture
-def pages(browser, request):
-    p = Pages(browser, request)
-    yield p
-    p.close()
 
 
 @pytest.fixture(autouse=True)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from controller.tracks import read_track
-from tests.panel_browser import Pages, PanelServer, chromium, expect, wait_for
+from tests.panel_browser import PanelServer, expect, wait_for
 from tests.server_process import fast_config
 
 pytestmark = [pytest.mark.browser]
@@ -46,19 +46,6 @@ def finished(server, tmp_path_factory):
         p.write_bytes(httpx.get(f"{server.url}/api/trials/{t['id']}/track", timeout=20).content)
         paths.append(p)
     return exp, trials, paths[0], paths
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with chromium() as b:
-        yield b
-
-
-@pytest.fixture
-def pages(browser, request):
-    p = Pages(browser, request)
-    yield p
-    p.close()
 
 
 def scrub(pg, t_s: float) -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.panel_browser import Pages, PanelServer, chromium, expect, wait_for
+from tests.panel_browser import PanelServer, expect, wait_for
 from tests.server_process import fast_config, unique
 
 pytestmark = [pytest.mark.browser]
@@ -21,19 +21,6 @@ def server(tmp_path_factory):
     srv.api("POST", "/api/tanks", {"name": "qb", "kind": "sim-manual"})
     yield srv
     srv.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with chromium() as b:
-        yield b
-
-
-@pytest.fixture
-def pages(browser, request):
-    p = Pages(browser, request)
-    yield p
-    p.close()
 
 
 def test_the_queue_page_queues_to_a_tank_and_starts_the_trial_there(server, pages):

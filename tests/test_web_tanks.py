@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.panel_browser import Pages, PanelServer, chromium, expect, wait_for
+from tests.panel_browser import PanelServer, expect, wait_for
 from tests.server_process import fast_config, unique
 
 pytestmark = [pytest.mark.browser]
@@ -23,19 +23,6 @@ def server(tmp_path_factory):
                                    "config": {"camera": {"resolution_px": 320}}})
     yield srv
     srv.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with chromium() as b:
-        yield b
-
-
-@pytest.fixture
-def pages(browser, request):
-    p = Pages(browser, request)
-    yield p
-    p.close()
 
 
 def queue_one(server) -> int:
