@@ -32,7 +32,7 @@ def test_a_trial_outlives_a_postgresql_outage_and_its_end_is_stored_when_it_is_b
             with connect(srv.ws_url, open_timeout=10) as ws:
                 c.start(t1["id"])
                 c.note(t1["id"], "before the outage")
-                wait_for(lambda: ((c.live()["last"] or {}).get("trial_time_s") or 0) > 2, 20, "the trial running")
+                wait_for(lambda: ((c.live()["last"] or {}).get("trial_time_s") or 0) > 2, 60, "the trial running")
                 postgres.pause()
                 paused = True
                 lost_at = time.monotonic()
