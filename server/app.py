@@ -2,7 +2,8 @@
 
 At start the lifespan applies the database migrations, marks trials left running by a crash as
 interrupted (their tracks read and analysed), creates the tank service (server/tank.py; each trial runs
-in a worker process, server/trial_process.py and server/worker.py) and, unless disabled, the 3-D viewer.
+in a worker process, server/trial_process.py and server/worker.py) and, unless disabled, the 3-D viewer
+(viser on 127.0.0.1, served to browsers through /viewer/, server/viewer_proxy.py).
 At shutdown a running trial is stopped and stored as interrupted.
 
 The panel (web/) is served at / and its browser libraries at /vendor/<package>/: from the checkout's
@@ -26,7 +27,7 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from controller import __version__
-from server import audit, db
+from server import audit, db, viewer_proxy
 from server.access import TokenCheck
 from server.api_document import ERROR_RESPONSES
 from server.cache import ResponseCache
@@ -70,16 +71,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.writer = tank.writer  # events, trial ends and the audit log: retried until stored
         tokens.engine = engine  # named tokens (server/access.py) are read from the database
         # The 3-D viewer (server/viewer.py) subscribes to the live stream; optional, the panel works without it.
+        # viser has no token check of its own: it listens on 127.0.0.1 only, and browsers reach it through
+        # the service at /viewer/ (server/viewer_proxy.py), behind the gate like every other read.
         viewer = None
         if settings.viewer:
             try:
                 from server.viewer import start_viewer
 
-                # the viewer has no token check of its own: when reads need the token it stays on loopback
-                viewer_host = "127.0.0.1" if settings.token_for_reads and not settings.loopback else settings.host
-                viewer = await asyncio.to_thread(start_viewer, viewer_host, settings.viewer_port, cfg)
+                viewer = await asyncio.to_thread(start_viewer, "127.0.0.1", settings.viewer_port, cfg)
                 hub.subscribers.append(viewer.update)
-                tank.viewer_url = viewer.url
+                app.state.viewer_upstream = viewer_proxy.ViewerUpstream(viewer.server.get_port())
+                tank.viewer_url = viewer_proxy.VIEWER_PATH + "/"  # GET /api/live "viewer_url": a path of this service
             except Exception as err:  # noqa: BLE001 - no 3-D view is no reason to stop the service
                 log.warning("the 3-D viewer did not start (%s); the panel works without it", err)
         try:
@@ -87,6 +89,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             await asyncio.to_thread(tanks.shutdown)
             if viewer is not None:
+                upstream = getattr(app.state, "viewer_upstream", None)
+                if upstream is not None:
+                    await upstream.aclose()
                 await asyncio.to_thread(viewer.close)
             engine.dispose()
 
@@ -109,6 +114,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(r.router)
     tank_routes.install(app)  # /api/tanks: records, emergency stop, camera, calibration (server/tanks.py)
     results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream
+    viewer_proxy.install(app)  # the 3-D view at /viewer/ (its page and WebSocket, from viser on 127.0.0.1)
     _mount_web(app, settings.resolved_web_dir)
     app.add_middleware(audit.AuditTrail)  # who changed what (server/audit.py)
     # outermost: Host, Origin, token before the body, JSON-only bounded bodies (server/security.py)

@@ -9,9 +9,13 @@ In this order, each refusal a JSON ``{"detail": ...}`` that says what to fix:
 3. **Method** (405 with ``Allow``): a method no route of that /api/ path serves.
 4. **Token** (401): with a token configured (the service's, or any person's, server/access.py), changing
    requests need ``Authorization: Bearer <token>``; with ``reads_need_token`` (on by default beyond
-   loopback) so do reads of /api/ (not /api/health), track files and the live stream. Checked before
-   the body is read. The WebSocket may carry the token as a sub-protocol ``bearer.<token>`` (browsers
-   cannot set headers on a WebSocket).
+   loopback) so do reads of /api/ (not /api/health), track files, the live stream and the 3-D view
+   (/viewer/, server/viewer_proxy.py). Checked before the body is read. The WebSocket may carry the
+   token as a sub-protocol ``bearer.<token>`` (browsers cannot set headers on a WebSocket). Reads of
+   the 3-D view (its page and its WebSocket, GET only) may carry it as the cookie ``tankside_token``
+   (path /viewer, SameSite=Strict, set by the panel): the page is loaded by an iframe and viser's own
+   client opens the WebSocket, neither of which can send a header or a sub-protocol of ours. The
+   cookie counts for nothing else, so another site cannot use it to change data.
 5. **Body** (415, 413): a changing request to /api/ with a body must send ``Content-Type:
    application/json`` (an HTML form or ``text/plain`` cannot); at most ``max_body_bytes``, refused from
    ``Content-Length`` before reading, or as soon as a chunked body goes over.
@@ -28,7 +32,8 @@ import ipaddress
 import json
 import logging
 import re
-from urllib.parse import urlsplit
+from http.cookies import CookieError, SimpleCookie
+from urllib.parse import unquote, urlsplit
 
 from server.access import ANONYMOUS, TokenCheck
 
@@ -39,6 +44,8 @@ MAX_BODY_BYTES = 64 * 1024
 ALWAYS_OPEN = ("/api/health",)  # answers monitors and start-up checks without a token
 WS_TOKEN_PREFIX = "bearer."
 WS_SUBPROTOCOL = "tankside"
+VIEWER_PATH = "/viewer"  # the 3-D view through the service (server/viewer_proxy.py)
+VIEWER_TOKEN_COOKIE = "tankside_token"
 
 
 def _header(scope, name: bytes) -> str | None:
@@ -104,10 +111,28 @@ def is_json_type(content_type: str) -> bool:
     return main == "application/json" or (main.startswith("application/") and main.endswith("+json"))
 
 
+def is_viewer_path(path: str) -> bool:
+    return path == VIEWER_PATH or path.startswith(VIEWER_PATH + "/")
+
+
 def needs_token_for_read(path: str) -> bool:
     if path in ALWAYS_OPEN:
         return False
-    return path.startswith("/api/") or path.startswith("/ws/")
+    return path.startswith("/api/") or path.startswith("/ws/") or is_viewer_path(path)
+
+
+def viewer_cookie_token(scope) -> str | None:
+    """The token the panel put in the cookie ``tankside_token`` for the 3-D view (URL-encoded)."""
+    raw = _header(scope, b"cookie")
+    if not raw:
+        return None
+    jar = SimpleCookie()
+    try:
+        jar.load(raw)
+    except CookieError:
+        return None
+    morsel = jar.get(VIEWER_TOKEN_COOKIE)
+    return unquote(morsel.value) if morsel is not None and morsel.value else None
 
 
 def ws_token(scope) -> str | None:
@@ -189,14 +214,19 @@ class RequestGuard:
         if authorization is None and kind == "websocket":
             t = ws_token(scope)
             authorization = f"Bearer {t}" if t else None
+        if authorization is None and not changing and is_viewer_path(path):
+            t = viewer_cookie_token(scope)
+            authorization = f"Bearer {t}" if t else None
         actor = self.tokens.identify(authorization) if authorization else None
         if self.tokens.enabled:
             needed = changing or (self.reads_need_token and needs_token_for_read(path))
             if needed and actor is None:
                 what = "changes data" if changing else "reads data"
+                where = (" (in a browser: save the token under 'Access token' in the panel, then open the "
+                         "3D view from the live page)") if is_viewer_path(path) and not changing else ""
                 await self._refuse(scope, send, 401, f"this request {what} and needs the header "
                                    "'Authorization: Bearer <token>' with the service's token or a person's "
-                                   "token (tankside token create NAME)", auth=True)
+                                   f"token (tankside token create NAME){where}", auth=True)
                 return
         scope.setdefault("state", {})["actor"] = actor or ANONYMOUS
         if kind == "websocket":

@@ -88,3 +88,59 @@ def test_lost_robot_is_hidden_and_a_new_trial_clears_the_trails(viewer):
     viewer.update(telemetry(0, trial_id=2))
     assert wait_until(lambda: viewer._drawn_version == viewer._version)
     assert len(viewer._fish_trail_nodes[0].points) == 0  # one point of the new trial: no segment yet
+
+
+# ------------------------------------------------------------------- the panel's 3-D view, through the service
+VIEWER_LABEL = "Tankside: the tank in 3-D"  # viser shows it once its WebSocket delivered the GUI
+
+
+@pytest.fixture(scope="module")
+def panel_service(tmp_path_factory):
+    """The default set-up: on loopback, no token, the 3-D view on a free port."""
+    from tests.panel_browser import PanelServer
+    from tests.server_process import fast_config
+
+    d = tmp_path_factory.mktemp("viewer-panel")
+    with PanelServer(d / "data", config=fast_config(d), viewer=True) as srv:
+        yield srv
+
+
+def open_3d_view(pg, base_url: str):
+    from tests.panel_browser import expect
+
+    pg.goto(base_url + "/#/live")
+    pg.get_by_text("3D view", exact=True).click()
+    iframe = pg.get_by_title("3D view of the tank (viser)")
+    expect(iframe).to_be_visible()
+    return iframe
+
+
+@pytest.mark.browser
+def test_the_panel_loads_the_3d_view_through_the_service(panel_service, pages):
+    from tests.panel_browser import expect
+
+    srv = panel_service
+    pg = pages.new()
+    iframe = open_3d_view(pg, srv.url)
+    assert iframe.get_attribute("src") == srv.url + "/viewer/"  # the service's own host and port
+    # viser's client connected back through /viewer: its GUI (sent over the WebSocket) is shown
+    expect(pg.frame_locator(".viewer iframe").get_by_text(VIEWER_LABEL)).to_be_attached(timeout=30_000)
+
+
+@pytest.mark.browser
+def test_beyond_loopback_the_panel_sends_the_saved_token_to_the_3d_view(tmp_path, pages):
+    from tests.panel_browser import PanelServer, expect
+    from tests.server_process import TOKEN, fast_config
+
+    with PanelServer(tmp_path / "data", config=fast_config(tmp_path), host="127.0.0.2", token=TOKEN,
+                     viewer=True) as srv:
+        assert httpx.get(srv.url + "/viewer/").status_code == 401  # beyond loopback: reads need the token
+        pg = pages.new()
+        pg.add_init_script(f"localStorage.setItem('tankside.token', {TOKEN!r})")  # saved under "Access token"
+        open_3d_view(pg, srv.url)
+        frame = pg.frame_locator(".viewer iframe")
+        expect(frame.get_by_text(VIEWER_LABEL)).to_be_attached(timeout=30_000)
+        # the token went as the cookie, for the 3-D view's path only
+        cookies = pg.context.cookies(srv.url + "/viewer/")
+        assert [(c["name"], c["path"], c["sameSite"]) for c in cookies] == [("tankside_token", "/viewer", "Strict")]
+        assert pg.context.cookies(srv.url + "/api/live") == []

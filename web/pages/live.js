@@ -1,7 +1,7 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
 import { mountCameraView, mountOverview } from "../tanks.js";
 import { h, setChildren, clock, num } from "../dom.js";
-import { get, post, errorSlot, meta } from "../api.js";
+import { get, getToken, post, errorSlot, meta } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { ScoreChart } from "../charts.js";
 import { renderPromptList, countdownText, muteButton } from "../prompts.js";
@@ -190,8 +190,10 @@ export function mount(root, { live }) {
     const src = viewerSrc(url);
     if (note.dataset.url === src) return;
     note.dataset.url = src;
-    const load = () => { if (!note.querySelector("iframe")) note.appendChild(h("iframe", { src, title: "3D view of the tank (viser)" })); };
-    setChildren(note, h("p", {}, h("a", { href: src, target: "_blank", rel: "noopener", text: "Open the 3D view in its own tab" })));
+    const load = () => { if (!note.querySelector("iframe")) { shareTokenWithViewer(src); note.appendChild(h("iframe", { src, title: "3D view of the tank (viser)" })); } };
+    const link = h("a", { href: src, target: "_blank", rel: "noopener", text: "Open the 3D view in its own tab" });
+    link.addEventListener("click", () => shareTokenWithViewer(src));
+    setChildren(note, h("p", {}, link));
     if (viewerBox.open) load();
   }
   // The 3-D view costs CPU (WebGL): it is loaded only while "3D view" is open, and unloaded when closed.
@@ -199,7 +201,7 @@ export function mount(root, { live }) {
     const body = viewerBox.querySelector(".viewer-body");
     const src = body && body.dataset.url;
     if (viewerBox.open && src) {
-      if (!body.querySelector("iframe")) body.appendChild(h("iframe", { src, title: "3D view of the tank (viser)" }));
+      if (!body.querySelector("iframe")) { shareTokenWithViewer(src); body.appendChild(h("iframe", { src, title: "3D view of the tank (viser)" })); }
     } else if (body) {
       body.querySelector("iframe")?.remove();
     }
@@ -329,15 +331,25 @@ export function trialStartFromEvents(evs) {
   return e ? e.t_s : null;
 }
 
-/** The viewer's address as seen from this browser (the service may report 0.0.0.0 or 127.0.0.1). */
+/** The 3-D view's address: the service serves it at the path "viewer_url" ("/viewer/"), on whatever host
+ * and port this page came from (viser itself listens on the service's 127.0.0.1 only). */
 export function viewerSrc(url) {
   try {
-    const u = new URL(url, location.href);
-    if (u.hostname === "0.0.0.0" || u.hostname === "::" || ((u.hostname === "127.0.0.1" || u.hostname === "localhost") && location.hostname !== "127.0.0.1" && location.hostname !== "localhost")) {
-      u.hostname = location.hostname;
-    }
-    return u.toString();
+    return new URL(url, location.href).toString();
   } catch {
     return url;
   }
+}
+
+/** An iframe cannot send the token as a header, nor can viser's own client on its WebSocket: the saved
+ * token goes along as the cookie "tankside_token", which the browser sends only to the 3-D view's path
+ * (and not from other sites); the service accepts it there only, for reads (server/security.py). */
+export function shareTokenWithViewer(src) {
+  let path = "/viewer";
+  try { path = new URL(src, location.href).pathname.replace(/\/+$/, "") || "/"; } catch { /* keep /viewer */ }
+  const token = getToken();
+  const secure = location.protocol === "https:" ? "; Secure" : "";
+  document.cookie = token
+    ? `tankside_token=${encodeURIComponent(token)}; Path=${path}; SameSite=Strict${secure}`
+    : `tankside_token=; Path=${path}; Max-Age=0; SameSite=Strict${secure}`;
 }
