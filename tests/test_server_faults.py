@@ -198,7 +198,8 @@ def _mount_tmpfs(mnt: Path) -> str | None:
     if os.environ.get("TANKSIDE_TEST_NO_MOUNT"):  # to see the suite as on a machine that cannot mount
         return "TANKSIDE_TEST_NO_MOUNT is set"
     r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=24m", "tmpfs", str(mnt)], capture_output=True)
-    return None if r.returncode == 0 else (r.stderr.decode(errors="replace").strip() or f"exit {r.returncode}")
+    return None if r.returncode == 0 else ((r.stderr.decode(errors="replace").strip().splitlines() or [""])[0]
+                                           or f"mount exited with {r.returncode}")
 
 
 @pytest.fixture(params=["tmpfs", "preload"])
