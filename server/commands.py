@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot-udp", metavar="HOST:PORT", help="real tank: the robot's UDP address")
     p.add_argument("--background", metavar="IMAGE", help="real tank: image of the empty tank (default: median of start-up frames)")
     # the 3-D viewer (server/viewer.py)
-    p.add_argument("--viewer-port", type=int, metavar="PORT", help="port of the 3-D view (default 8081; 0: any free port)")
+    p.add_argument("--viewer-port", type=int, metavar="PORT", help="viser's port on 127.0.0.1; browsers use /viewer/ of the service (default 8081; 0: any free port)")
     p.add_argument("--no-viewer", action="store_true", help="do not serve the 3-D view (the panel works without it)")
     p.add_argument("--log-level", default="info", choices=("critical", "error", "warning", "info", "debug"))
     p.set_defaults(func=run_serve)

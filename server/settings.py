@@ -76,8 +76,9 @@ class Settings(BaseSettings):
     camera_fps: float = Field(4.0, ge=0, le=25, description="camera view: scaled JPEGs per second from each "
                               "trial's worker (0: none)")
     # -- the 3-D viewer (server/viewer.py) --
-    viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) on its own port")
-    viewer_port: int = Field(8081, ge=0, le=65535, description="the 3-D viewer's port (0: any free port)")
+    viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) at /viewer/")
+    viewer_port: int = Field(8081, ge=0, le=65535, description="viser's port on 127.0.0.1, served through /viewer/ "
+                           "(0: any free port)")
     # -- the real tank (tank "real"; controller.hardware, docs/hardware.md) --
     camera: str | None = Field(None, description="camera: device index (0, 1 ...), video file or stream URL")
     tank_corners: str | None = Field(None, description="tank corners in px, 'x,y;x,y;x,y;x,y' clockwise from top-left")
