@@ -10,9 +10,10 @@
  *
  * Intercepted: write, pwrite(64), writev, pwritev(64), fallocate(64), posix_fallocate(64): what SQLite,
  * HDF5 and Python call to put bytes in a file (checked with strace and objdump -T on their libraries).
- * Not intercepted, because a full disk does not refuse them either: ftruncate (growth makes a sparse
- * file), fsync/fdatasync (the data was refused at write). Not reachable by any preload: writes through
- * mmap and libc's internal writes behind fwrite (none of the service's data files use either).
+ * Not intercepted, because a full tmpfs does not refuse them either: ftruncate (growth makes a sparse
+ * file), fsync/fdatasync (the data was refused at write; a file system with delayed allocation may also
+ * refuse an fsync, not modelled here). Not reachable by any preload: writes through mmap (SQLite's -shm
+ * file) and libc's internal writes behind fwrite (none of the service's data files use stdio).
  *
  * Build: gcc -shared -fPIC -O2 -o full_disk.so full_disk.c -ldl
  */
