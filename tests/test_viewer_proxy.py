@@ -78,6 +78,8 @@ def test_without_the_token_the_3d_view_answers_401_and_refuses_its_websocket(gua
         assert r.status_code == 401, path
         assert r.headers["www-authenticate"] == "Bearer" and "Access token" in r.json()["detail"]
     assert httpx.head(srv.url + "/viewer/").status_code == 401
+    r = httpx.get(srv.url + "/viewer/", headers={"Host": "attacker.example", "Authorization": f"Bearer {TOKEN}"})
+    assert r.status_code == 421  # a rebound DNS name is not served, as everywhere
     assert httpx.get(srv.url + "/viewer/", headers={"Cookie": "tankside_token=wrong-token-1"}).status_code == 401
     assert httpx.get(srv.url + "/viewer/", headers={"Authorization": "Bearer wrong-token-1"}).status_code == 401
     with pytest.raises(InvalidStatus) as refused:
@@ -162,3 +164,13 @@ def test_with_reads_open_viser_still_listens_on_loopback_only(tmp_path):
         with connect(f"ws://127.0.0.2:{srv.port}/viewer", subprotocols=[VISER_PROTOCOL], open_timeout=5,
                      max_size=None) as ws:
             assert "/tank/floor" in scene_names(ws)
+
+
+def test_without_the_view_its_path_says_so(server):
+    # the shared test service runs with --no-viewer (on loopback, no token)
+    r = httpx.get(server.url + "/viewer/")
+    assert r.status_code == 404 and "--no-viewer" in r.json()["detail"]
+    assert httpx.get(server.url + "/api/live").json()["viewer_url"] is None
+    with pytest.raises(InvalidStatus):
+        with connect(f"ws://{server.address}:{server.port}/viewer", subprotocols=[VISER_PROTOCOL], open_timeout=5):
+            pass
