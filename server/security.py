@@ -32,8 +32,9 @@ import ipaddress
 import json
 import logging
 import re
-from http.cookies import CookieError, SimpleCookie
 from urllib.parse import unquote, urlsplit
+
+from starlette.requests import cookie_parser
 
 from server.access import ANONYMOUS, TokenCheck
 
@@ -122,17 +123,12 @@ def needs_token_for_read(path: str) -> bool:
 
 
 def viewer_cookie_token(scope) -> str | None:
-    """The token the panel put in the cookie ``tankside_token`` for the 3-D view (URL-encoded)."""
+    """The token the panel put in the cookie ``tankside_token`` for the 3-D view (URL-encoded). Parsed
+    as browsers send cookies (Starlette's parser): another application's odd cookie on the same host
+    does not hide it."""
     raw = _header(scope, b"cookie")
-    if not raw:
-        return None
-    jar = SimpleCookie()
-    try:
-        jar.load(raw)
-    except CookieError:
-        return None
-    morsel = jar.get(VIEWER_TOKEN_COOKIE)
-    return unquote(morsel.value) if morsel is not None and morsel.value else None
+    value = cookie_parser(raw).get(VIEWER_TOKEN_COOKIE) if raw else None
+    return unquote(value) if value else None
 
 
 def ws_token(scope) -> str | None:

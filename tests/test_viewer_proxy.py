@@ -112,6 +112,9 @@ def test_with_the_token_the_page_and_viser_messages_come_through(guarded):
     # the panel's way: the cookie on the page and on viser's WebSocket, from the panel's own origin
     r = httpx.get(srv.url + "/viewer/", headers={"Cookie": f"tankside_token={TOKEN}"})
     assert r.status_code == 200 and "<title>Viser</title>" in r.text
+    # next to another application's cookies on the same host, one of them malformed
+    r = httpx.get(srv.url + "/viewer/", headers={"Cookie": f'other="a b"; bad{{=1; tankside_token={TOKEN}; x=2'})
+    assert r.status_code == 200
     with connect(srv.viewer_ws, subprotocols=[VISER_PROTOCOL], origin=srv.url, open_timeout=5, max_size=None,
                  additional_headers={"Cookie": f"tankside_token={TOKEN}"}) as ws:
         assert ws.subprotocol == VISER_PROTOCOL  # viser's choice, passed back
