@@ -1,5 +1,6 @@
 """The 3-D viewer (server/viewer.py): the scene follows the telemetry, trails span a fixed time, the
-viewer's own web server answers."""
+viewer's own web server answers; in Chromium the panel loads it through the service's /viewer/ and viser's
+client connects back through it, on loopback and, with the saved token, beyond it."""
 
 from __future__ import annotations
 
