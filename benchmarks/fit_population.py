@@ -69,7 +69,7 @@ SPACE = (
     ("flee_duration_s", 0.5, 6.0, True),
     ("wariness_gain", 0.05, 0.6, True),
     ("wariness_decay_s", 60.0, 1800.0, True),
-    ("wariness_sensitisation", 0.2, 4.0, True),
+    ("wariness_sensitisation", -0.9, 4.0, False),
     ("replica_attraction_gamma", 0.4, 2.0, True),
     ("follow_speed_max_cm_s", 12.0, 25.0, True),
     ("boldness_concentration", 1.5, 8.0, True),
@@ -78,6 +78,17 @@ SPACE = (
     ("interest_concentration", 1.0, 10.0, True),
     ("zone_factor_initial", 0.35, 1.0, True),
     ("threat_speed_scale_cm_s", 3.0, 20.0, True),
+    ("zone_intrusion_speed_cm_s", 0.5, 15.0, True),
+    ("zone_factor_min", 0.15, 0.7, True),
+    ("threat_range_cm", 10.0, 45.0, True),
+    ("directness_power", 0.5, 4.0, True),
+    ("flee_speed_cm_s", 6.0, 20.0, True),
+    ("follow_gain_per_s", 0.3, 3.0, True),
+    ("replica_alignment_gamma", 0.1, 1.2, True),
+    ("replica_range_cm", 25.0, 60.0, True),
+    ("escape_refractory_s", 0.3, 5.0, True),
+    ("wariness_slowing", 0.0, 0.95, False),
+    ("follow_interest_power", 1.0, 3.0, False),
 )
 
 

@@ -56,3 +56,14 @@ def test_kernel_hypot_is_pythons():
     for a, b in zip(rng.normal(0, 30, 2000), rng.normal(0, 30, 2000)):
         assert _hypot(a, b) == math.hypot(a, b)
     assert _hypot(3.0, 4.0) == 5.0 and _hypot(0.0, 0.0) == 0.0
+
+
+def test_the_response_to_the_replica_away_from_its_defaults():
+    # the parameters a fit moves most (frightened fish swimming less, bouts steeper in interest, escapes that
+    # habituate) take their own branches in the kernel: the same trials with them far from the defaults
+    cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0},
+                                 "guppy": {"wariness_slowing": 0.6, "follow_interest_power": 2.5,
+                                           "wariness_sensitisation": -0.5, "zone_intrusion_speed_cm_s": 6.0}})
+    for mode, seed in (("competent", 41), ("fixed", 42), ("random", 43)):
+        fast, slow = _both(cfg, mode, seed)
+        assert fast == slow, (mode, seed)

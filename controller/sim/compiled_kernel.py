@@ -25,7 +25,7 @@ GUPPY_PARAMS = (
     "_rest_refractory", "core_radius_cm", "core_half_cm", "_rep_range", "_rep_gamma",
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
-    "_keep_speed",
+    "_keep_speed", "_w_slowing", "_follow_power",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
@@ -378,6 +378,18 @@ def _interest_now(gp, gs):
 
 
 @njit(cache=True)
+def _bout_start_rate(rate, interest, power):
+    """guppy_formulas.bout_start_rate_per_s."""
+    return rate * interest ** power
+
+
+@njit(cache=True)
+def _bout_end_rate(rate, interest, power):
+    """guppy_formulas.bout_end_rate_per_s."""
+    return rate * (1.0 - interest) / (interest if interest > 0.01 else 0.01) ** (power - 1.0)
+
+
+@njit(cache=True)
 def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, ubuf, idx):
     """replica_following: _respond_to_replica, _start_or_end_bout, _attraction_to_replica."""
     interest = _interest_now(gp, gs)
@@ -387,11 +399,14 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     dd = math.sqrt(ox * ox + oy * oy) + 1e-9
     elapsed = t - gs[GS_last_kick_t]
     rr = gp[G_replica_range]
+    k = gp[G_follow_power]
     if gs[GS_following] != 0.0:
-        if dd > rr or _uniform(rng, ubuf, idx) < gp[G_follow_stop] * (1.0 - interest) * elapsed:
+        if dd > rr or _uniform(rng, ubuf, idx) < _bout_end_rate(gp[G_follow_stop], interest, k) * elapsed:
             gs[GS_following] = 0.0
-    elif dd < rr and _uniform(rng, ubuf, idx) < gp[G_follow_start] * interest * elapsed:
+    elif dd < rr and _uniform(rng, ubuf, idx) < _bout_start_rate(gp[G_follow_start], interest, k) * elapsed:
         gs[GS_following] = 1.0
+    if gs[GS_following] == 0.0:
+        v0 *= 1.0 - gp[G_w_slowing] * gs[GS_wariness]
     if dd < gp[G_rep_range]:
         turn += _repulsion(gp[G_rep_gamma], gp[G_rep_range], dd, math.atan2(oy, ox) - h)
     if dd < rr:
@@ -418,7 +433,7 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
         if rv2 > 1.0:
             turn += gain * _alignment(gp[G_garep], rr, dd, r_heading - h)
         if following:
-            catch = gp[G_follow_gain] * (dd - d0) + math.sqrt(rv2)
+            catch = gp[G_follow_gain] * abs(dd - d0) + math.sqrt(rv2)
             if catch > gp[G_follow_vmax]:
                 catch = gp[G_follow_vmax]
             if dd > d0 and math.cos(psi) > 0.0 and catch > v0:

@@ -77,6 +77,7 @@ class GuppyConfig(Section):
     replica_alignment_gamma: float = Field(0.4, ge=0)
     follow_start_rate_per_s: float = Field(0.392, ge=0, description="a following bout starts at this rate x interest")
     follow_stop_rate_per_s: float = Field(0.0281, ge=0, description="and ends at this rate x (1 - interest)")
+    follow_interest_power: float = Field(1.0, ge=1, le=4, description="bout start ~ interest^k, end ~ (1 - interest) / interest^(k - 1)")
     idle_attraction: float = Field(0.175, ge=0, description="pull towards the replica outside bouts, x interest")
     keep_away_cm: float = Field(9.89, ge=0, description="outside bouts: keeps follow distance + this x (1 - interest)")
     keep_away_gain: float = Field(1.85, ge=0, description="repulsion inside that distance, x (1 - interest)")
@@ -115,7 +116,8 @@ class GuppyConfig(Section):
     flee_speed_cm_s: float = Field(15.0, ge=0, description="kick speed while fleeing")
     wariness_gain: float = Field(0.177, ge=0, le=1, description="added (times 1 - w) at each escape")
     wariness_decay_s: float = Field(109.0, gt=0)
-    wariness_sensitisation: float = Field(1.69, ge=0, description="escape hazard x (1 + this * w)")
+    wariness_sensitisation: float = Field(1.69, gt=-1, description="escape hazard x (1 + this * w); below 0 escapes habituate")
+    wariness_slowing: float = Field(0.0, ge=0, lt=1, description="outside a following bout, kick speed x (1 - this * w): a frightened fish swims less")
     # the start box and emergence
     emergence_rate_per_s: float = Field(0.02, ge=0, description="door-seeking hazard of a median fish, door open")
     emergence_boldness_effect: float = Field(1.5, ge=0)

@@ -11,6 +11,9 @@ Angles in rad, distances in cm, speeds in cm/s, rates per s. Gains come from cfg
 - escape hazard  rate * closeness^2 * max(0, u - tolerance) / speed_scale * directness^k * (z / z0)
                  * (1 + sens * wariness)  + zone_rate * directness (robot inside the personal zone)
                  u = robot speed towards the fish, directness = u / |v_robot|, closeness = 1 - d / range.
+- following bout start rate  follow_start * i^k;  end rate  follow_stop * (1 - i) / max(i, 0.01)^(k - 1)
+                 i = interest_now, k = follow_interest_power (k = 1: start ~ i, end ~ 1 - i; larger k: a fish
+                 of little interest follows rarely and briefly).
 """
 
 from __future__ import annotations
@@ -81,3 +84,13 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
     if in_zone:
         h += zone_rate_per_s * directness
     return h * (1.0 + sensitisation * wariness)
+
+
+def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float) -> float:
+    """docs/method.md §11: a following bout starts at follow_start * i^k (i = interest now, k = power)."""
+    return rate_per_s * interest ** power
+
+
+def bout_end_rate_per_s(rate_per_s: float, interest: float, power: float) -> float:
+    """docs/method.md §11: a following bout ends at follow_stop * (1 - i) / max(i, 0.01)^(k - 1)."""
+    return rate_per_s * (1.0 - interest) / (interest if interest > 0.01 else 0.01) ** (power - 1.0)

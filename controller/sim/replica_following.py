@@ -11,7 +11,13 @@ from __future__ import annotations
 
 import math
 
-from controller.sim.guppy_formulas import alignment_turn_rad, attraction_turn_rad, repulsion_turn_rad
+from controller.sim.guppy_formulas import (
+    alignment_turn_rad,
+    attraction_turn_rad,
+    bout_end_rate_per_s,
+    bout_start_rate_per_s,
+    repulsion_turn_rad,
+)
 from controller.sim.population import GuppyTraits
 
 
@@ -35,6 +41,8 @@ class ReplicaFollowing:
         self._keep_away = g.keep_away_cm
         self._keep_gain = g.keep_away_gain
         self._keep_speed = g.keep_away_speed_cm_s
+        self._w_slowing = g.wariness_slowing
+        self._follow_power = g.follow_interest_power
         # state
         self.following = False
         self.follow_bouts = 0
@@ -55,6 +63,8 @@ class ReplicaFollowing:
         ox, oy = rx - self.x_cm, ry - self.y_cm
         dd = math.sqrt(ox * ox + oy * oy) + 1e-9
         self._start_or_end_bout(dd, interest, t - self._last_kick_t)
+        if not self.following:
+            v0 *= 1.0 - self._w_slowing * self.wariness  # a frightened fish swims less
         if dd < self._rep_range:
             turn += repulsion_turn_rad(self._rep_gamma, self._rep_range, dd, math.atan2(oy, ox) - h)
         if dd < self._replica_range:
@@ -63,13 +73,16 @@ class ReplicaFollowing:
         return turn, v0
 
     def _start_or_end_bout(self, dd: float, interest: float, elapsed: float) -> None:
-        """A bout ends beyond the range or at rate follow_stop * (1 - interest); one starts within the range
-        at rate follow_start * interest (``elapsed``: s since the last kick)."""
+        """A bout ends beyond the range or at its end rate; one starts within the range at its start rate
+        (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s; ``elapsed``: s since the last kick)."""
         d = self._d
+        k = self._follow_power
         if self.following:
-            if dd > self._replica_range or d.uniform() < self._follow_stop * (1.0 - interest) * elapsed:
+            if (dd > self._replica_range
+                    or d.uniform() < bout_end_rate_per_s(self._follow_stop, interest, k) * elapsed):
                 self.following = False
-        elif dd < self._replica_range and d.uniform() < self._follow_start * interest * elapsed:
+        elif (dd < self._replica_range
+              and d.uniform() < bout_start_rate_per_s(self._follow_start, interest, k) * elapsed):
             self.following = True
             self.follow_bouts += 1
 
@@ -101,8 +114,9 @@ class ReplicaFollowing:
         if rv2 > 1.0:
             turn += gain * alignment_turn_rad(self._garep, self._replica_range, dd, r_heading - h)
         if self.following:
-            # catch-up speed: follow_gain * (d - d0) + the replica's speed, within [0, follow_speed_max]
-            catch = self._follow_gain * (dd - d0) + math.sqrt(rv2)
+            # catch-up speed: follow_gain * |d - d0| + the replica's speed, at most follow_speed_max: a fish
+            # too close to the replica drifts back to d0 as one too far catches up (it does not sit still)
+            catch = self._follow_gain * abs(dd - d0) + math.sqrt(rv2)
             if catch > self._follow_vmax:
                 catch = self._follow_vmax
             if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
