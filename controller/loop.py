@@ -252,6 +252,8 @@ class TrialRun:
             self._end(t, EndReason.ABORTED, self._abort_reason)
         elif self._stop_reason is not None:
             self._end(t, EndReason.STOPPED, self._stop_reason)
+        elif self.writer.failure is not None:  # the disk refused the track longer than the writer holds it
+            self._end(t, EndReason.FAILED, self.writer.failure)
         else:
             self._timeline(obs, t)
 
@@ -294,6 +296,8 @@ class TrialRun:
             trial_time_s=None if self._trial_start_t is None else t - self._trial_start_t,
         )
         self.writer.append(rec)
+        if (news := self.writer.take_news()) is not None:  # the data disk filled up or took the track again
+            self._event(t, "disk", news)
         self.step_index += 1
         if stage == Stage.ENDED:
             self.done = True
@@ -334,6 +338,12 @@ class TrialRun:
             return None
         if hasattr(self.writer, "track"):  # in memory: the Track the file would have given
             return summarise(self.writer.track(), self.cfg)
+        if self.writer.disk_problem is not None:  # the disk refused the end: the file's rows and those in memory
+            if self.status != EndReason.FAILED:
+                self.status, self.end_detail = EndReason.FAILED, self.writer.failure
+                self._event(self.t_s, "disk", self.writer.failure)
+            track = self.writer.unwritten_track
+            return None if track is None else summarise(track, self.cfg)
         summary = summarise(read_track(self.track_path), self.cfg)
         write_summary(self.track_path, summary)
         return summary

@@ -29,6 +29,8 @@ def _as_stored(a: np.ndarray) -> np.ndarray:
 class MemoryTrack:
     """Collects a trial's steps like TrackWriter; :meth:`track` returns what reading its file would give."""
 
+    disk_problem = failure = None  # no disk that could refuse the steps (TrackWriter's state)
+
     def __init__(self, *, fish_names: list[str], robot_name: str | None, dt_s: float, attrs: dict,
                  truth: bool = False, path: str | Path = "<memory>") -> None:
         check_track(fish_names, dt_s)
@@ -56,8 +58,14 @@ class MemoryTrack:
         if key != "world_size_cm":
             self._params[key] = jsonable(value)
 
-    def flush(self) -> None:
-        pass
+    def flush(self) -> bool:
+        return True
+
+    def take_news(self) -> None:
+        return None
+
+    def storage_state(self) -> None:
+        return None
 
     def close(self, summary: dict | None = None) -> None:
         if summary is not None:

@@ -17,6 +17,11 @@ from controller.loop import TrialRun
 from controller.record import Event, StepRecord
 
 
+def error_line(err: BaseException) -> str:
+    """An exception in one line with its whole message (HDF5's messages, for one, span lines)."""
+    return " ".join(f"{type(err).__name__}: {err}".split())
+
+
 class PacedRunner(threading.Thread):
     """Steps ``run`` at ``speed`` times real time (speed 1: one step per ``run.dt_s`` of wall time).
 
@@ -45,7 +50,8 @@ class PacedRunner(threading.Thread):
         self.on_finish = on_finish
         self.step_durations_s: list[float] = []
         self.step_late_s: list[float] = []  # how much later than its schedule each step started (s)
-        self.error: str | None = None
+        self.error: str | None = None  # the traceback, when the trial failed
+        self.error_line: str | None = None  # the same in one line: the exception and its whole message
         self._wake = threading.Event()
 
     # requests from other threads
@@ -89,8 +95,9 @@ class PacedRunner(threading.Thread):
                     t0 = time.perf_counter() - k * period
             summary = run.finish()
             status = run.status
-        except Exception:  # a failing trial must not take the service down; report it
+        except Exception as err:  # a failing trial must not take the service down; report it
             self.error = traceback.format_exc()
+            self.error_line = error_line(err)
             status = "failed"
             try:
                 run.writer.close()

@@ -119,6 +119,11 @@ def read_track(path: str | Path) -> Track:
         f.close()
 
 
+def read_open_file(f: h5py.File, path: str | Path) -> Track:
+    """The Track of a file open already (a writer's own, to add the steps it still holds in memory)."""
+    return _read(f, Path(path))
+
+
 def _read(f: h5py.File, p: Path) -> Track:
     notes: list[str] = []
     attrs = {k: _attr_value(v) for k, v in f.attrs.items()}

@@ -1,0 +1,134 @@
+"""The track writer on a full data disk (controller/tracks/writing.py, controller/tracks/disk.py).
+
+A child process writes a track with tests/faults/full_disk.c preloaded (its writes to the track's folder
+answer ENOSPC while the flag file exists): the steps the disk refuses wait in memory and are written,
+every one, once it takes them again; beyond the bound, or at the end with the disk still full, the
+writer says so in one line and the file stays readable with every step up to its last flush.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.tracks import read_track
+from tests.faults import build_full_disk, full_disk_env
+
+REPO = Path(__file__).resolve().parents[1]
+DT_S = 0.04
+
+# Runs in the child: the writer, the disk filled and freed by the flag file, the results as JSON.
+CHILD = textwrap.dedent("""
+    import json, os, shutil, sys
+    from pathlib import Path
+    from controller.record import Event, Phase, Stage, StepRecord
+    from controller.tracks import TrackWriter
+    from controller.world import Pose
+
+    disk, flag, out = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+
+    def rec(i):
+        return StepRecord(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2),
+                          (1.0, 2.0), 0.5, 0.1, 0.2, truth_fish=[Pose(1.0, 2.0, 0.0)], truth_robot=Pose(3.0, 4.0, 0.0),
+                          trial_time_s=i * 0.04)
+
+    def writer(name, limit_s):
+        return TrackWriter(disk / name, fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04,
+                           attrs={"mode": "fixed"}, truth=True, flush_interval_s=0.0, retry_interval_s=0.0,
+                           backlog_limit_s=limit_s)
+
+    res = {}
+    # 1. full for 50 steps, then free: nothing lost
+    w = writer("freed.hdf5", 300.0)
+    for i in range(25):
+        w.append(rec(i))
+    flag.touch()
+    for i in range(25, 75):
+        w.append(rec(i))
+    w.add_event(Event(2.0, "note", "while the disk is full"))
+    w.append(rec(75))
+    res["full"] = {"state": w.storage_state(), "news": w.take_news(), "n_written": w.n_written,
+                   "failure": w.failure}
+    shutil.copy(disk / "freed.hdf5", out / "during.hdf5")  # the file as the full disk holds it
+    flag.unlink()
+    w.append(rec(76))
+    res["freed"] = {"state": w.storage_state(), "news": w.take_news(), "n_written": w.n_written}
+    w.close()
+    # 2. full beyond the bound and at the end: the writer gives up in one line, the file stays readable
+    w = writer("ended.hdf5", 1.0)
+    for i in range(25):
+        w.append(rec(i))
+    flag.touch()
+    for i in range(25, 51):
+        w.append(rec(i))
+    res["over"] = {"failure": w.failure, "backlog_s": w.backlog_s}
+    w.add_event(Event(1.9, "note", "the last event"))
+    w.close({"summary": 1})
+    t = w.unwritten_track
+    res["ended"] = {"failure": w.failure, "problem": w.disk_problem, "n_steps": t.n_steps,
+                    "x": t.entities["fish_1"].positions[:, 0].tolist(), "t_s": t.tankside["t_s"].tolist(),
+                    "events": [e.text for e in t.events]}
+    print(json.dumps(res))
+""")
+
+
+@pytest.fixture(scope="module")
+def full_disk_library(tmp_path_factory) -> Path:
+    return build_full_disk(tmp_path_factory.mktemp("full-disk-lib"))
+
+
+def test_the_writer_keeps_refused_steps_in_memory_and_writes_them_once_the_disk_takes_them(tmp_path,
+                                                                                         full_disk_library):
+    disk, flag, out = tmp_path / "tracks", tmp_path / "disk-full", tmp_path / "out"
+    disk.mkdir()
+    out.mkdir()
+    env = {**os.environ, **full_disk_env(full_disk_library, disk, flag), "PYTHONPATH": str(REPO)}
+    r = subprocess.run([sys.executable, "-c", CHILD, str(disk), str(flag), str(out)], env=env,
+                       capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    full_msg = f"the data disk is full (No space left on device) at {disk}"
+
+    # while full: 51 steps wait (2.04 s of track), the file holds steps 0..24 (t = 0.96 s) and reads back
+    full = res["full"]
+    assert full["n_written"] == 25 and full["failure"] is None
+    assert full["state"]["problem"] == full_msg
+    assert full["state"]["backlog_s"] == pytest.approx(51 * DT_S)
+    assert full["state"]["written_up_to_s"] == pytest.approx(0.96)
+    assert full["state"]["text"] == "the data disk is full (No space left on device): 2.0 s of track waiting to be written"
+    assert full["news"].startswith(full_msg) and "up to t = 0.96 s" in full["news"]
+    during = read_track(out / "during.hdf5")
+    assert during.n_steps == 25 and during.notes == []
+
+    # freed: everything written, in order, no gap
+    freed = res["freed"]
+    assert freed["state"] is None and freed["n_written"] == 77
+    assert freed["news"] == "the data disk takes the track again: written up to t = 3.04 s"
+    t = read_track(disk / "freed.hdf5")
+    assert t.n_steps == 77 and t.notes == []
+    np.testing.assert_allclose(t.tankside["t_s"], np.arange(77) * DT_S)
+    np.testing.assert_allclose(t.entities["fish_1"].positions[:, 0], 0.5 * np.arange(77))
+    assert [e.text for e in t.events] == ["while the disk is full"]
+    assert t.attrs["num_frames"] == 77
+
+    # over the bound (1 s here) the writer gives up; at close the disk is still full
+    want = f"{full_msg}: the track file holds the trial up to t = 0.96 s"
+    assert res["over"]["failure"] == want and res["over"]["backlog_s"] > 1.0
+    ended = res["ended"]
+    assert ended["failure"] == want and ended["problem"] == full_msg
+    # every step is in memory (the file's 25 and the 26 refused), with the event the disk refused
+    assert ended["n_steps"] == 51
+    np.testing.assert_allclose(ended["x"], 0.5 * np.arange(51), rtol=1e-6)
+    np.testing.assert_allclose(ended["t_s"], np.arange(51) * DT_S)
+    assert ended["events"] == ["the last event"]
+    # and the file, closed as its last flush left it, reads back up to t = 0.96 s
+    t = read_track(disk / "ended.hdf5")
+    assert t.n_steps == 25 and t.tankside["t_s"][-1] == pytest.approx(0.96)
+    assert not list(disk.glob(".*space-probe"))  # the disk's probe leaves nothing behind
