@@ -6,7 +6,8 @@ browser on ``/ws/live``. The JSON shapes are documented once, in docs/api.md ("L
 
 Worker -> service:
 
-- :class:`Started` — the trial is built and runs; :class:`Error` — it could not be built (why, one line);
+- :class:`Started` — the trial is built and runs (``camera``: it gives camera pictures); :class:`Error` — it
+  could not be built (why, one line);
 - :class:`Telemetry` — one control step (at most ``telemetry_hz`` per second of wall time);
 - :class:`TracePoint` — one sample of the trial's trace (every ``TRACE_INTERVAL_S`` of trial time);
 - :class:`Event` — one row of the trial's event log (phase, stage, prompt, ack, note ...);
@@ -73,7 +74,11 @@ def _xy(p) -> list | None:
 # -- worker -> service ------------------------------------------------------------------------------------
 @dataclass(slots=True)
 class Started:
-    """The worker has built the trial and its control loop runs."""
+    """The worker has built the trial and its control loop runs. ``camera``: the trial gives camera
+    pictures (:class:`CameraFrame`): a real tank's camera or a simulated tank's rendered one, not a
+    simulated tank tracked from its truth nor an outside tracker's poses."""
+
+    camera: bool = False
 
 
 @dataclass(slots=True)

@@ -37,6 +37,11 @@ class ActiveTrial:
         self.process.command(cmd)
 
     @property
+    def camera(self) -> bool:
+        """The trial gives camera pictures (GET /api/tanks/NAME/camera.jpg) while it runs."""
+        return self.ended is None and self.process is not None and self.process.camera
+
+    @property
     def end_pending(self) -> bool:
         """The worker has ended but its end is not stored yet (the database refused it so far)."""
         return self.ended is not None and not self.finished.is_set()

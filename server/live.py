@@ -9,6 +9,11 @@ Besides WebSocket clients, ``subscribers`` (callables taking each telemetry dict
 event loop for every telemetry message (its JSON form), e.g. the 3-D viewer's ``update``; and
 ``trial_subscribers`` (callables taking the trial's JSON) for every change of a trial (started, ended ...),
 e.g. the results cache (server/experiment_results.py).
+
+Each tank has its own hub (``/ws/live?tank=NAME``: one tank's stream per page); what concerns the whole lab
+goes to every page whatever tank it follows: ``lab_clients``, one set shared by the hubs of all tanks
+(server/tanks.py), holds every client of every hub, and :meth:`TelemetryHub.publish_lab` offers a message
+to all of them (the ``prompts`` message: the prompts waiting on a tank).
 """
 
 from __future__ import annotations
@@ -53,6 +58,7 @@ class TelemetryHub:
     def __init__(self, queue_size: int = QUEUE_SIZE) -> None:
         self.queue_size = queue_size
         self.clients: set[LiveClient] = set()
+        self.lab_clients: set[LiveClient] = set()  # every client of every tank's hub (shared, server/tanks.py)
         self.subscribers: list[Callable[[dict], None]] = []
         self.trial_subscribers: list[Callable[[dict], None]] = []
         self.last: dict | None = None
@@ -63,10 +69,12 @@ class TelemetryHub:
     def connect(self) -> LiveClient:
         c = LiveClient(self.queue_size)
         self.clients.add(c)
+        self.lab_clients.add(c)
         return c
 
     def disconnect(self, client: LiveClient) -> None:
         self.clients.discard(client)
+        self.lab_clients.discard(client)
 
     # -- publishing --------------------------------------------------------------------------------
     def publish(self, msg: dict) -> None:
@@ -74,6 +82,12 @@ class TelemetryHub:
         for c in self.clients:
             c.offer(text)
         self.published += 1
+
+    def publish_lab(self, msg: dict) -> None:
+        """To every client of every tank's hub (``lab_clients``), e.g. a tank's waiting prompts."""
+        text = encode(msg)
+        for c in list(self.lab_clients):
+            c.offer(text)
 
     def publish_telemetry(self, tel: Telemetry) -> None:
         msg = tel.to_json()

@@ -123,14 +123,18 @@ class TankService(TrialStart, TrialEnd, TankLive):
                         a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt]
                     self.writer.submit(self._store_event, trial_id, msg, what=f"an event of trial {trial_id}")
                     to_loop(hub.publish_event, trial_id, msg)
+                    if msg.type == "ack":
+                        self.publish_prompts(a)  # every page, whatever tank it follows
                 case Prompt():
                     a.pending_prompts = [*a.pending_prompts, msg]
                     to_loop(hub.publish_prompt, trial_id, msg)
+                    self.publish_prompts(a)
                 case StepDurations():
                     a.step_durations_s.extend(msg.durations_s)
                     a.step_late_s.extend(msg.late_s)
                 case TankHealth():
-                    health = msg.to_json(self.name)
+                    # and whether the trial gives camera pictures (its Started), for the camera view
+                    health = {**msg.to_json(self.name), "camera": a.camera}
                     self.health = health
                     to_loop(hub.publish, health)
                 case CameraFrame():
@@ -139,6 +143,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     finish = msg
         end = self._end_of(a, finish)
         a.ended = finish
+        self.publish_prompts(a)  # an ended trial has no prompts waiting
         a.worker_done.set()
 
         def refused(err) -> None:

@@ -1,5 +1,6 @@
 """A tank's live state and prompts (part of TankService, server/tank.py): what GET /api/live shows (the
-running or last trial, the hub's last telemetry and trace, pending prompts, health, camera, geometry), the
+running or last trial, the hub's last telemetry and trace, pending prompts, health, whether the trial gives
+camera pictures, geometry), the tank's ``prompts`` message for every page (the lab-wide prompts), the
 acknowledgement of a pending prompt and the time of a note.
 """
 
@@ -31,6 +32,19 @@ class TankLive:
         if kind not in pending:
             raise Conflict(f"no {kind} prompt is pending (pending: {', '.join(pending) or 'none'})")
         active.command(Acknowledge(kind))
+
+    def prompts_message(self, active=None) -> dict:
+        """The lab-wide ``prompts`` message of this tank: the prompts waiting on it now (all of them, so
+        that each message replaces the one before); ``active``: the running trial (default: the tank's)."""
+        a = self.active if active is None else active
+        running = a is not None and a.ended is None
+        return {"type": "prompts", "tank": self.name, "tank_kind": self.kind,
+                "trial_id": a.trial_id if running else None,
+                "prompts": [p.public() for p in list(a.pending_prompts)] if running else []}
+
+    def publish_prompts(self, active=None) -> None:
+        """Send this tank's ``prompts`` message to every page of every tank (any thread)."""
+        self._to_loop(self.hub.publish_lab, self.prompts_message(active))
 
     def note_time_s(self, trial_id: int) -> float | None:
         """The track time of a note added now (None if the trial is not running)."""
@@ -66,8 +80,9 @@ class TankLive:
             "tank": self.kind,
             "tank_name": self.name,
             "health": self.health,
-            "camera": None if cam is None else {"width_px": cam.width_px, "height_px": cam.height_px,
-                                                "scale": cam.scale, "t_s": cam.t_s},
+            "camera": active is not None and active.camera,  # the running trial gives camera pictures
+            "camera_frame": None if cam is None or active is None else {
+                "width_px": cam.width_px, "height_px": cam.height_px, "scale": cam.scale, "t_s": cam.t_s},
             "calibration": self.setup.calibration_json(self.cfg),
             "sim_speed": self.speed,
             "running": active is not None and active.ended is None,

@@ -136,6 +136,7 @@ class TankRegistry:
         hub = self.default_hub if row.name == self.default_name else TelemetryHub()
         if hub is not self.default_hub:  # every tank's trial ends reach the results cache
             hub.trial_subscribers = self.default_hub.trial_subscribers
+            hub.lab_clients = self.default_hub.lab_clients  # and every page gets every tank's prompts
         svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup)
         self.services[row.name] = svc
         return svc
@@ -166,6 +167,10 @@ class TankRegistry:
         if trial is not None and trial.tank in self.services:
             return self.services[trial.tank]
         return self.default
+
+    def prompts_everywhere(self) -> list[dict]:
+        """The ``prompts`` message of every tank served (the hello's ``prompts``)."""
+        return [svc.prompts_message() for svc in list(self.services.values())]
 
     # -- records --------------------------------------------------------------------------------------
     def public(self, name: str) -> TankPublic:
@@ -270,7 +275,7 @@ def overview(svc: TankService) -> dict:
         "trial_time_s": last["trial_time_s"] if (last and a is not None) else None,
         "t_s": last["t_s"] if (last and a is not None) else None,
         "prompts_waiting": [] if a is None else [p.kind for p in list(a.pending_prompts)],
-        "camera": svc.camera is not None and a is not None,
+        "camera": a is not None and a.camera,  # the running trial gives camera pictures
         "link": health.get("link") if a is not None else None,
         "tracking_poor": bool(tracking.get("poor")) if a is not None else False,
     }

@@ -53,9 +53,10 @@ class TrialProcess:
     """One trial's worker process. ``start`` returns once the trial is built (or raises TrialNotBuilt);
     then ``messages()`` yields what the worker reports, ending with its Finish."""
 
-    def __init__(self, proc, conn) -> None:
+    def __init__(self, proc, conn, camera: bool = False) -> None:
         self._proc = proc
         self._conn = conn
+        self.camera = camera  # the trial gives camera pictures (its Started)
         self._send_lock = threading.Lock()
 
     @classmethod
@@ -81,7 +82,7 @@ class TrialProcess:
         if not isinstance(msg, Started):
             proc.kill()
             raise TrialNotBuilt(f"the trial worker sent {type(msg).__name__} before it had started")
-        return cls(proc, parent)
+        return cls(proc, parent, camera=msg.camera)
 
     def command(self, cmd: Command) -> None:
         """Send a command (any thread); a worker that has ended already is no error."""

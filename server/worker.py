@@ -117,6 +117,13 @@ def poor_tracking(t: dict) -> bool:
     return bool(t.get("lost_now")) or (q is not None and q < 0.5) or (ident is not None and ident < 0.5)
 
 
+def gives_pictures(world, camera_fps: float) -> bool:
+    """The trial sends camera pictures (CameraFrame): its world has a camera (a real tank's, or a simulated
+    tank's rendered one: ``last_frame``) and the camera view is on (``camera_fps`` > 0). A simulated tank
+    tracked from its truth has none; neither has a real tank whose poses come from an outside tracker."""
+    return camera_fps > 0 and hasattr(world, "last_frame") and not getattr(world, "gives_poses", False)
+
+
 def camera_frame(world, t_s: float) -> CameraFrame | None:
     """The world's latest camera picture, scaled to at most CAMERA_WIDTH_PX and JPEG-encoded (None
     without a camera). cv2 releases the GIL while it scales and encodes, so the step is not held up."""
@@ -200,7 +207,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
 
     runner = PacedRunner(run, speed=job.speed, on_record=on_record, on_event=on_event, on_finish=on_finish,
                          name=f"tankside-trial-{trial_id}")
-    send(Started())
+    send(Started(camera=gives_pictures(run.world, job.camera_fps)))
     runner.start()
     world = run.world
     camera_period = 1.0 / job.camera_fps if job.camera_fps > 0 else None

@@ -1,5 +1,6 @@
 """GET /api/live (the current state) and WS /ws/live (hello, then telemetry, events, prompts, trials, health),
-of one tank: ``?tank=NAME`` (default: the default tank)."""
+of one tank: ``?tank=NAME`` (default: the default tank); and on every tank's stream the prompts waiting on
+every tank (the hello's ``prompts``, then a ``prompts`` message at each change)."""
 
 from __future__ import annotations
 
@@ -69,7 +70,9 @@ async def live_stream(ws: WebSocket):
     client = hub.connect()  # before the snapshot, so that nothing between the two is missed
     try:
         state = await run_in_threadpool(tank.live_state)
-        await ws.send_text(encode({"type": "hello", "live": state}))
+        # the prompts waiting on every tank (then each change as a ``prompts`` message, server/live.py)
+        prompts = [tank.prompts_message()] if tanks is None else tanks.prompts_everywhere()
+        await ws.send_text(encode({"type": "hello", "live": state, "prompts": prompts}))
 
         unsent = _unsent_bytes(ws)
 
