@@ -214,8 +214,10 @@ class StepDurations:
 
 @dataclass(slots=True)
 class Finish:
-    """The trial has ended. ``detail``: the reason in words; ``summary``: JSON-safe (docs/method.md §8),
-    None if aborted or failed; ``error``: the traceback when ``reason`` is FAILED."""
+    """The trial has ended. ``detail``: the reason in words (when ``reason`` is FAILED: the error in one
+    line, or why the trial could not go on, e.g. a full data disk); ``summary``: JSON-safe (docs/method.md
+    §8), None if aborted (or failed without the steps to summarise); ``error``: the traceback if the
+    controller raised."""
 
     reason: EndReason
     detail: str | None = None
@@ -228,15 +230,18 @@ class TankHealth:
     """The tank's state besides the step (every half second of wall time): the robot link (``None``
     without one: connected, age of the last odometry report, round trip), the end-to-end latency (frame
     captured -> command sent, median and p99), and tracking quality (frames, frames lost, targets being
-    predicted, identity confidence) with ``poor`` when the panel should warn. Times in s."""
+    predicted, identity confidence) with ``poor`` when the panel should warn, and the track file's disk
+    (``None`` while it takes every flush; else its problem, the steps waiting in memory: TrackWriter's
+    ``storage_state``). Times in s."""
 
     link: dict | None
     latency: dict | None
     tracking: dict | None
+    track: dict | None = None
 
     def to_json(self, tank: str) -> dict:
         return {"type": "health", "tank": tank, "link": self.link, "latency": self.latency,
-                "tracking": self.tracking}
+                "tracking": self.tracking, "track": self.track}
 
 
 @dataclass(slots=True)

@@ -163,9 +163,11 @@ class TrialEnd:
     def _end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
         """(status, reason, summary, the track's events) of an ended worker, before anything is stored."""
         summary, status, reason = finish.summary, str(finish.reason), finish.detail
-        if finish.reason == EndReason.FAILED:
-            last = (finish.error or "unknown error").strip().splitlines()[-1]
-            status, reason = "interrupted", f"the controller failed: {last}"
+        if finish.reason == EndReason.FAILED and finish.error:  # it raised: detail is the error in one line
+            line = finish.detail or " ".join((finish.error.strip().splitlines() or ["unknown error"])[-1].split())
+            status, reason = "interrupted", f"the controller failed: {line}"
+        elif finish.reason == EndReason.FAILED:  # it could not go on (a full data disk ...): detail says why
+            status, reason = "interrupted", finish.detail or "the controller failed"
         elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
             status, reason = "interrupted", "interrupted: the service was shut down during the trial"
         events: list[LogEvent] = []

@@ -91,9 +91,10 @@ def build_trial(job: TrialJob):
                            camera=job.sim_camera, resolution=job.cfg.camera.resolution_px)
 
 
-def tank_health(world) -> TankHealth:
-    """The robot link, the latency and the tracking quality of a trial's world (read from another
-    thread than the step's: plain attribute reads, no locks)."""
+def tank_health(world, writer=None) -> TankHealth:
+    """The robot link, the latency and the tracking quality of a trial's world, and the state of its
+    track file's disk (``writer.storage_state()``) (read from another thread than the step's: plain
+    attribute reads, no locks)."""
     link = world.link_state() if hasattr(world, "link_state") else None
     latency = world.latency() if hasattr(world, "latency") else None
     if hasattr(world, "tracking_state"):
@@ -108,7 +109,8 @@ def tank_health(world) -> TankHealth:
         tracking = None
     if tracking is not None:
         tracking["poor"] = poor_tracking(tracking)
-    return TankHealth(link, latency, tracking)
+    track = writer.storage_state() if writer is not None else None
+    return TankHealth(link, latency, tracking, track)
 
 
 def poor_tracking(t: dict) -> bool:
@@ -202,8 +204,8 @@ def run_trial_worker(conn, job: TrialJob) -> None:
 
     def on_finish(summary, status) -> None:
         flush_steps(time.perf_counter())
-        send(Finish(EndReason(status), run.end_detail, None if summary is None else json_safe(summary),
-                    runner.error))
+        detail = run.end_detail if runner.error is None else runner.error_line
+        send(Finish(EndReason(status), detail, None if summary is None else json_safe(summary), runner.error))
 
     runner = PacedRunner(run, speed=job.speed, on_record=on_record, on_event=on_event, on_finish=on_finish,
                          name=f"tankside-trial-{trial_id}")
@@ -226,7 +228,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
             if state.get("health_due"):
                 state["health_due"] = False
                 try:
-                    send(tank_health(world))
+                    send(tank_health(world, run.writer))
                 except Exception:  # noqa: BLE001 - counters read while the step changes them
                     pass
             if not conn.poll(0.05):
