@@ -6,10 +6,52 @@ const TOKEN_KEY = "tankside.token";
 export function getToken() {
   try { return localStorage.getItem(TOKEN_KEY) || ""; } catch { return ""; }
 }
+/** Save (or, with "", forget) the token; the 3-D view's cookie follows at once (shareTokenAt). */
 export function setToken(token) {
   try {
     if (token) localStorage.setItem(TOKEN_KEY, token); else localStorage.removeItem(TOKEN_KEY);
   } catch { /* private mode: keep going without persisting */ }
+  const paths = new Set(sharedPaths());
+  if (!token) paths.add(VIEWER_PATH); // cleared: no copy of the old token stays anywhere
+  for (const path of paths) tokenCookie(path, token);
+  if (!token) rememberPaths([]);
+}
+
+// The 3-D view (an iframe, and viser's own client on its WebSocket) cannot send the token as a header:
+// it gets a copy as the cookie "tankside_token" for the view's path only. The paths it was set for are
+// kept with the token, so that clearing or changing the token clears or updates the copy, even after a
+// reload (a page at "/" cannot read a cookie of the path /viewer).
+const VIEWER_COOKIE = "tankside_token";
+const VIEWER_PATH = "/viewer";
+const COOKIE_PATHS_KEY = "tankside.token-cookie-paths";
+let pathsInMemory = []; // where localStorage is refused (private mode)
+
+function sharedPaths() {
+  try {
+    const v = JSON.parse(localStorage.getItem(COOKIE_PATHS_KEY) || "[]");
+    return Array.isArray(v) ? v.filter((p) => typeof p === "string") : [];
+  } catch { return pathsInMemory; }
+}
+function rememberPaths(paths) {
+  pathsInMemory = paths;
+  try {
+    if (paths.length) localStorage.setItem(COOKIE_PATHS_KEY, JSON.stringify(paths)); else localStorage.removeItem(COOKIE_PATHS_KEY);
+  } catch { /* private mode: kept in memory */ }
+}
+function tokenCookie(path, token) {
+  const secure = location.protocol === "https:" ? "; Secure" : "";
+  document.cookie = token
+    ? `${VIEWER_COOKIE}=${encodeURIComponent(token)}; Path=${path}; SameSite=Strict${secure}`
+    : `${VIEWER_COOKIE}=; Path=${path}; Max-Age=0; SameSite=Strict${secure}`;
+}
+
+/** Put the saved token in the cookie "tankside_token" for `path` (the 3-D view's; none saved: remove it);
+ * from then on setToken clears or updates it there too. */
+export function shareTokenAt(path) {
+  const token = getToken();
+  tokenCookie(path, token);
+  const paths = sharedPaths();
+  if (token && !paths.includes(path)) rememberPaths([...paths, path]);
 }
 
 export class ApiError extends Error {

@@ -138,8 +138,9 @@ export class Trail {
 
 /**
  * One live connection for the whole panel, to one tank at a time (``setTank``). Listeners:
- * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank", fn).
- * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry}
+ * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts", fn).
+ * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry, camera
+ * (the running trial gives camera pictures), labPrompts (the prompts waiting on every tank)}
  */
 const TANK_KEY = "tankside.tank";
 
@@ -173,6 +174,9 @@ export class LiveConnection {
     this.stopped = false;
     this.tank = initialTank(); // the tank this panel follows (the tank switcher, web/tanks.js)
     this.health = null; // the tank's robot link, latency and tracking quality (health messages)
+    this.camera = null; // the running trial gives camera pictures: true|false, null until the service says
+    // the prompts waiting on every tank, by tank name: the service's "prompts" messages (lab-wide)
+    this.labPrompts = new Map();
   }
 
   /** Follow another tank: its stream (/ws/live?tank=NAME) and state replace this one's. */
@@ -180,7 +184,7 @@ export class LiveConnection {
     if (!name || name === this.tank) return;
     this.tank = name;
     try { localStorage.setItem(TANK_KEY, name); } catch { /* private mode */ }
-    this.trial = this.lastTrial = this.last = this.stage = this.health = null;
+    this.trial = this.lastTrial = this.last = this.stage = this.health = this.camera = null;
     this.prompts = [];
     this.series.reset();
     this._clearTrails();
@@ -290,6 +294,7 @@ export class LiveConnection {
     if (live.geometry) this.geometry = live.geometry;
     this.viewerUrl = live.viewer_url || null;
     this.health = live.health || null;
+    this.camera = typeof live.camera === "boolean" ? live.camera : null;
     const prevTrialId = this.trial ? this.trial.id : null;
     // /api/live names the last trial even when it has ended; only a running one is "the trial" here.
     this.lastTrial = live.trial || null;
@@ -327,12 +332,21 @@ export class LiveConnection {
     switch (msg.type) {
       case "hello":
         this._applyLive(msg.live);
+        if (Array.isArray(msg.prompts)) {
+          this.labPrompts = new Map(msg.prompts.map((p) => [p.tank, p]));
+          this.emit("lab-prompts", this.labPrompts);
+        }
+        break;
+      case "prompts": // the prompts waiting on one tank (any tank, not only the one followed)
+        this.labPrompts.set(msg.tank, msg);
+        this.emit("lab-prompts", this.labPrompts);
         break;
       case "telemetry":
         this._onTelemetry(msg);
         break;
       case "health":
         this.health = msg;
+        if (typeof msg.camera === "boolean") this.camera = msg.camera;
         this.emit("health", msg);
         break;
       case "event":
@@ -359,11 +373,13 @@ export class LiveConnection {
             this.series.reset();
             this._clearTrails();
             this.prompts = [];
+            this.camera = null; // the new trial's health messages say
           }
           this.trial = tr;
         } else if (tr && this.trial && this.trial.id === tr.id) {
           this.trial = null;
           this.prompts = [];
+          this.camera = false;
           this.stage = "ended";
         }
         if (tr && (tr.status !== "queued")) this.lastTrial = tr; // running, or just ended (with its summary)
@@ -399,6 +415,15 @@ export class LiveConnection {
     const before = this.prompts.length;
     this.prompts = this.prompts.filter((p) => p.kind !== kind);
     if (this.prompts.length !== before) this.emit("prompts", this.prompts);
+  }
+
+  /** A prompt of another tank was acknowledged through the API: drop it here at once (its "prompts"
+   * message follows). */
+  dropLabPrompt(tank, kind) {
+    const m = this.labPrompts.get(tank);
+    if (!m || !m.prompts.some((p) => p.kind === kind)) return;
+    this.labPrompts.set(tank, { ...m, prompts: m.prompts.filter((p) => p.kind !== kind) });
+    this.emit("lab-prompts", this.labPrompts);
   }
 
   /** The track time (s since the fish was placed) at which the trial clock started, or null. */

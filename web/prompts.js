@@ -3,12 +3,10 @@
 // beside the tank), a sound when a prompt falls due (can be muted) and a countdown to the next timed
 // prompt. A prompt disappears from every open page the moment it is answered, by anyone: the service
 // sends the acknowledgement as an event to every page (live.js drops the prompt). The banner also lists the
-// prompts waiting on every other tank (from GET /api/tanks, polled), with the tank's name.
+// prompts waiting on every other tank, with the tank's name: the service pushes them to every page on its
+// live connection (the "prompts" messages, live.labPrompts), nothing is polled.
 import { h, setChildren, clock } from "./dom.js";
 import { post, errorSlot, meta } from "./api.js";
-import { onTanks, refreshTanks } from "./tanks.js";
-
-const OTHER_TANKS_MS = 2000; // the banner reads the other tanks' prompts this often (not on the live page)
 
 const MUTE_KEY = "tankside.mute";
 
@@ -128,18 +126,19 @@ export function muteButton() {
   return b;
 }
 
-/** The prompts waiting on the tanks the panel does not follow: [{tank, kind (tank's kind), trialId, prompt}]. */
-export function otherTanksPrompts(tanks, followed) {
+/** The prompts waiting on the tanks the panel does not follow, from the service's "prompts" messages
+ * (live.labPrompts.values()): [{tank, kind (tank's kind), trialId, prompt}]. */
+export function otherTanksPrompts(labPrompts, followed) {
   const out = [];
-  for (const t of tanks) {
-    if (t.name === followed || !t.live || t.live.trial_id === null) continue;
-    for (const prompt of t.live.prompts_waiting || []) out.push({ tank: t.name, kind: t.kind, trialId: t.live.trial_id, prompt });
+  for (const m of labPrompts) {
+    if (m.tank === followed || m.trial_id === null) continue;
+    for (const p of m.prompts || []) out.push({ tank: m.tank, kind: m.tank_kind, trialId: m.trial_id, prompt: p.kind });
   }
   return out;
 }
 
 /** Fill `list` with the other tanks' prompts ("Tank b: Open the door (trial #12)") and their buttons. */
-function renderOtherTanks(list, waiting) {
+function renderOtherTanks(list, waiting, live) {
   list.replaceChildren();
   for (const w of waiting) {
     const p = meta.prompts.find((q) => q.kind === w.prompt) || { text: w.prompt, done: "Done" };
@@ -158,7 +157,7 @@ function renderOtherTanks(list, waiting) {
       } catch (e) {
         if (e.status !== 409) throw e; // 409: answered meanwhile by someone else, or the trial has ended
       }
-      await refreshTanks();
+      live.dropLabPrompt(w.tank, w.prompt); // the tank's "prompts" message follows
     }));
     list.appendChild(h("li", { class: "prompt", dataset: { tank: w.tank } }, ...head, btn, err.el));
   }
@@ -175,14 +174,14 @@ export function installPromptBanner(live) {
   setChildren(el, h("div", { class: "banner-head" }, title, " ", h("a", { href: "#/live", text: "Open the live page" }), " ", muteButton()), list, others, count);
   let shown = new Set();
   let drawn = null; // the prompts the list shows: rebuilt only when they change (screen readers hear each once)
-  let elsewhere = []; // the other tanks' waiting prompts (GET /api/tanks)
+  let elsewhere = []; // the other tanks' waiting prompts (the service's "prompts" messages)
   let drawnElsewhere = null;
   function render() {
     const key = `${live.trial?.id}:${live.prompts.map((p) => p.kind).join(",")}:${live.live?.tank}`;
     const n = key === drawn ? live.prompts.length * (live.trial ? 1 : 0) : renderPromptList(list, live);
     drawn = key;
     const keyElsewhere = elsewhere.map((w) => `${w.tank}:${w.trialId}:${w.prompt}`).join(",");
-    if (keyElsewhere !== drawnElsewhere) renderOtherTanks(others, elsewhere);
+    if (keyElsewhere !== drawnElsewhere) renderOtherTanks(others, elsewhere, live);
     drawnElsewhere = keyElsewhere;
     const m = elsewhere.length;
     const here = n ? `${n === 1 ? "A prompt is" : `${n} prompts are`} waiting for you (trial #${live.trial.id}${m ? `, tank ${live.tank}` : ""})` : "";
@@ -202,10 +201,9 @@ export function installPromptBanner(live) {
   }
   live.on("prompts", render);
   live.on("state", render);
-  live.on("tank", () => { elsewhere = []; render(); refreshTanks(); });
-  onTanks((tanks) => { elsewhere = otherTanksPrompts(tanks, live.tank); render(); });
-  // the live page polls GET /api/tanks itself (its overview); every other page does it here
-  setInterval(() => { if (document.body.dataset.page !== "live") refreshTanks(); }, OTHER_TANKS_MS);
+  const fromService = () => { elsewhere = otherTanksPrompts(live.labPrompts.values(), live.tank); render(); };
+  live.on("tank", fromService);
+  live.on("lab-prompts", fromService);
   setInterval(() => {
     if (live.trial) count.textContent = countdownText(live);
     el.hidden = !live.prompts.length && !elsewhere.length && !count.textContent;

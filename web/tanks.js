@@ -152,23 +152,27 @@ export function mountCameraView(container, live) {
     h("h2", { text: "Camera and tracking" }), frame, note, warning, numbers);
   container.append(box);
   let busy = false, url = null, info = null, stopped = false;
-  // A trial whose worker keeps answering 404 has no camera (a simulated tank tracked from its truth):
-  // after a few answers in a row it is not asked again, so the page does not poll in vain.
-  let noPicture = null, misses = 0, missKey = null;
 
+  // The picture is asked for only while the tank's live state says the running trial gives one
+  // (live.camera: GET /api/live, the hello and the health messages); a trial tracked without a camera
+  // (from the simulation's truth, or by an outside tracker) is never asked.
   async function tick() {
     if (stopped || busy) return;
     if (!live.trial) { frame.hidden = true; note.textContent = `No trial is running on tank ${live.tank}: no camera picture.`; return; }
-    const key = `${live.tank}/${live.trial.id}`;
-    if (noPicture === key) return;
+    if (live.camera !== true) {
+      frame.hidden = true;
+      note.textContent = live.camera === false
+        ? `Tank ${live.tank}: no camera picture for this trial (it is tracked without a camera: from the simulation's truth or by an outside tracker).`
+        : `Tank ${live.tank}: waiting for the trial's first report…`;
+      return;
+    }
     busy = true;
     try {
       const res = await fetchImage(`/api/tanks/${encodeURIComponent(live.tank)}/camera.jpg?t=${Date.now()}`);
       if (!res.ok) {
         frame.hidden = true;
         const data = await res.json().catch(() => ({}));
-        note.textContent = data.detail || `No camera picture (HTTP ${res.status}).`;
-        if (res.status === 404) { misses = missKey === key ? misses + 1 : 1; missKey = key; if (misses >= 8) noPicture = key; }
+        note.textContent = data.detail || `No camera picture (HTTP ${res.status}).`; // e.g. before the first picture
         return;
       }
       info = { w: +res.headers.get("X-Camera-Width"), h: +res.headers.get("X-Camera-Height"), scale: +res.headers.get("X-Scale") };

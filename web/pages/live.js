@@ -1,7 +1,7 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
 import { mountCameraView, mountOverview } from "../tanks.js";
 import { h, setChildren, clock, num } from "../dom.js";
-import { get, getToken, post, errorSlot, meta } from "../api.js";
+import { get, post, errorSlot, meta, shareTokenAt } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { ScoreChart } from "../charts.js";
 import { renderPromptList, countdownText, muteButton } from "../prompts.js";
@@ -343,13 +343,10 @@ export function viewerSrc(url) {
 
 /** An iframe cannot send the token as a header, nor can viser's own client on its WebSocket: the saved
  * token goes along as the cookie "tankside_token", which the browser sends only to the 3-D view's path
- * (and not from other sites); the service accepts it there only, for reads (server/security.py). */
+ * (and not from other sites); the service accepts it there only, for reads (server/security.py). Clearing
+ * or changing the saved token clears or updates the cookie at once (web/api.js, setToken). */
 export function shareTokenWithViewer(src) {
   let path = "/viewer";
   try { path = new URL(src, location.href).pathname.replace(/\/+$/, "") || "/"; } catch { /* keep /viewer */ }
-  const token = getToken();
-  const secure = location.protocol === "https:" ? "; Secure" : "";
-  document.cookie = token
-    ? `tankside_token=${encodeURIComponent(token)}; Path=${path}; SameSite=Strict${secure}`
-    : `tankside_token=; Path=${path}; Max-Age=0; SameSite=Strict${secure}`;
+  shareTokenAt(path);
 }
