@@ -209,7 +209,7 @@ class TrackWriter:
         backlog = round(self.backlog_s, 2)
         return {"problem": problem, "backlog_s": backlog, "written_up_to_s": self.written_up_to_s,
                 "limit_s": self.backlog_limit_s, "failure": self.failure,
-                "text": f"{problem.split(' at ')[0]}: {backlog:.1f} s of track waiting to be written"}
+                "text": f"{problem.rsplit(f' at {self.path.parent}', 1)[0]}: {backlog:.1f} s of track waiting to be written"}
 
     def take_news(self) -> str | None:
         """Once per change of the disk's state: what changed, in words (an event of the trial's log)."""
