@@ -79,6 +79,43 @@ CHILD = textwrap.dedent("""
 """)
 
 
+# The disk fills in the instant between the writer's probe and its HDF5 flush: the probe is made to pass
+# once while the layer refuses the writes (the only way to land a write failure inside HDF5 on purpose).
+CHILD_RACE = textwrap.dedent("""
+    import json, sys
+    from pathlib import Path
+    from controller.record import Event, Phase, Stage, StepRecord
+    from controller.tracks import TrackWriter, writing
+    from controller.world import Pose
+
+    disk, flag = Path(sys.argv[1]), Path(sys.argv[2])
+
+    def rec(i):
+        return StepRecord(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2),
+                          (1.0, 2.0), 0.5, 0.1, 0.2, trial_time_s=i * 0.04)
+
+    w = TrackWriter(disk / "race.hdf5", fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04,
+                    attrs={"mode": "fixed"}, flush_interval_s=0.0, retry_interval_s=0.0)
+    for i in range(25):
+        w.append(rec(i))
+    probe = writing.disk_takes
+    writing.disk_takes = lambda path, nbytes: None  # the probe passed ...
+    flag.touch()  # ... and then the disk filled
+    w.add_event(Event(1.0, "note", "in the failed flush"))
+    w.append(rec(25))
+    res = {"failed_inside_hdf5": w.disk_problem, "n_written": w.n_written}
+    writing.disk_takes = probe
+    for i in range(26, 60):
+        w.append(rec(i))
+    res["still_full"] = w.disk_problem
+    flag.unlink()
+    w.append(rec(60))
+    res["freed"] = {"problem": w.disk_problem, "n_written": w.n_written}
+    w.close()
+    print(json.dumps(res))
+""")
+
+
 @pytest.fixture(scope="module")
 def full_disk_library(tmp_path_factory) -> Path:
     return build_full_disk(tmp_path_factory.mktemp("full-disk-lib"))
@@ -132,3 +169,22 @@ def test_the_writer_keeps_refused_steps_in_memory_and_writes_them_once_the_disk_
     t = read_track(disk / "ended.hdf5")
     assert t.n_steps == 25 and t.tankside["t_s"][-1] == pytest.approx(0.96)
     assert not list(disk.glob(".*space-probe"))  # the disk's probe leaves nothing behind
+
+
+def test_a_flush_that_fails_inside_hdf5_is_written_again_after_the_file_is_reopened(tmp_path, full_disk_library):
+    disk, flag = tmp_path / "tracks", tmp_path / "disk-full"
+    disk.mkdir()
+    env = {**os.environ, **full_disk_env(full_disk_library, disk, flag), "PYTHONPATH": str(REPO)}
+    r = subprocess.run([sys.executable, "-c", CHILD_RACE, str(disk), str(flag)], env=env,
+                       capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    full_msg = f"the data disk is full (No space left on device) at {disk}"
+    assert res["failed_inside_hdf5"] == full_msg and res["n_written"] == 25
+    assert res["still_full"] == full_msg
+    assert res["freed"] == {"problem": None, "n_written": 61}
+    t = read_track(disk / "race.hdf5")
+    assert t.n_steps == 61 and t.notes == [] and t.attrs["num_frames"] == 61
+    np.testing.assert_allclose(t.tankside["t_s"], np.arange(61) * DT_S)
+    np.testing.assert_allclose(t.entities["fish_1"].positions[:, 0], 0.5 * np.arange(61))
+    assert [e.text for e in t.events] == ["in the failed flush"]

@@ -268,10 +268,15 @@ class TrackWriter:
         return True
 
     def _reopen(self) -> None:
-        try:
-            self._f.close()  # writes what the failed flush left in HDF5's caches (the disk has room now)
-        except Exception:  # noqa: BLE001 - HDF5 reports the earlier failure again; the file is closed
-            pass
+        for _ in range(2):  # HDF5 reports the earlier failure again on the first try, closed or not
+            try:
+                self._f.close()  # writes what the failed flush left in HDF5's caches (the disk has room now)
+            except Exception:  # noqa: BLE001
+                pass
+            if not self._f.id.valid:
+                break
+        if self._f.id.valid:  # HDF5 could not close it (the disk refuses again): reopening it now would crash
+            raise OSError("the track file could not be closed to be reopened (HDF5 holds it still)")
         self._f = h5py.File(self.path, "a")
         self._bind()
         self._broken = False
