@@ -3,13 +3,15 @@
 A child process writes a track with tests/faults/full_disk.c preloaded (its writes to the track's folder
 answer ENOSPC while the flag file exists): the steps the disk refuses wait in memory and are written,
 every one, once it takes them again; beyond the bound, or at the end with the disk still full, the
-writer says so in one line and the file stays readable with every step up to its last flush.
+writer says so in one line and the file stays readable with every step up to its last flush. Where the
+test may mount one, the same on a small tmpfs really filled with zeros.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -188,3 +190,66 @@ def test_a_flush_that_fails_inside_hdf5_is_written_again_after_the_file_is_reope
     np.testing.assert_allclose(t.tankside["t_s"], np.arange(61) * DT_S)
     np.testing.assert_allclose(t.entities["fish_1"].positions[:, 0], 0.5 * np.arange(61))
     assert [e.text for e in t.events] == ["in the failed flush"]
+
+
+def _rec(i: int):
+    from controller.record import Phase, Stage, StepRecord
+    from controller.world import Pose
+
+    return StepRecord(i, i * DT_S, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2), (1.0, 2.0),
+                      0.5, 0.1, 0.2, truth_fish=[Pose(1.0, 2.0, 0.0)], truth_robot=Pose(3.0, 4.0, 0.0),
+                      trial_time_s=i * DT_S)
+
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(mnt)], capture_output=True)
+    if r.returncode != 0:
+        why = (r.stderr.decode(errors="replace").strip().splitlines() or [f"exit {r.returncode}"])[0]
+        pytest.skip(f"cannot mount a tmpfs here ({why}); the preloaded layer covers the full disk")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_the_writer_on_a_really_full_tmpfs(small_tmpfs, tmp_path):
+    from controller.tracks import TrackWriter
+
+    def fill() -> None:
+        with open(small_tmpfs / "filler", "wb") as f:
+            try:
+                while True:
+                    f.write(b"\0" * 65536)
+                    f.flush()
+            except OSError:
+                pass
+
+    w = TrackWriter(small_tmpfs / "t.hdf5", fish_names=["fish_1"], robot_name="robot_1", dt_s=DT_S, attrs={},
+                    truth=True, flush_interval_s=0.0, retry_interval_s=0.0)
+    n = 0
+    for n in range(100):
+        w.append(_rec(n))
+    fill()
+    for n in range(100, 3100):
+        w.append(_rec(n))
+    assert w.disk_problem == f"the data disk is full (No space left on device) at {small_tmpfs}"
+    assert w.n_written == 100 and w.backlog_s == pytest.approx(120.0)
+    shutil.copy(small_tmpfs / "t.hdf5", tmp_path / "during.hdf5")
+    assert read_track(tmp_path / "during.hdf5").n_steps == 100
+    (small_tmpfs / "filler").unlink()
+    w.append(_rec(3100))
+    assert w.disk_problem is None and w.n_written == 3101
+    fill()  # and full again until the end
+    for n in range(3101, 3600):
+        w.append(_rec(n))
+    w.close()
+    assert w.failure.endswith(": the track file holds the trial up to t = 124.00 s")
+    assert w.unwritten_track.n_steps == 3600
+    (small_tmpfs / "filler").unlink()
+    t = read_track(small_tmpfs / "t.hdf5")
+    assert t.n_steps == 3101 and t.notes == []
+    np.testing.assert_allclose(t.tankside["t_s"], np.arange(3101) * DT_S)
+    np.testing.assert_allclose(t.entities["fish_1"].positions[:, 0], 0.5 * np.arange(3101))
