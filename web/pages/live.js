@@ -28,6 +28,8 @@ export function mount(root, { live }) {
   const sinceEl = h("span", { class: "since muted" });
   const trialLine = h("p", { class: "trial-line" });
   const values = h("dl", { class: "values" });
+  // the track file's disk (health messages' "track": null while it takes every flush, docs/api.md)
+  const diskWarning = h("p", { class: "warn disk-warning", role: "alert", hidden: true });
   const cVal = h("dd"), eVal = h("dd"), oVal = h("dd");
   values.append(h("dt", { text: "Carefulness" }), cVal, h("dt", { text: "Avoidance score" }), eVal, h("dt", { text: "Follow score" }), oVal);
 
@@ -66,7 +68,7 @@ export function mount(root, { live }) {
   const tanksSlot = h("div", { class: "tanks-slot" });
   const status = h("section", { class: "card trial-status", "aria-label": "Running trial" },
     trialLine, h("p", { class: "badges" }, phaseBadge, " ", modeBadge, " ", stageEl),
-    h("p", { class: "clock-line" }, clockEl, " ", sinceEl), values,
+    h("p", { class: "clock-line" }, clockEl, " ", sinceEl), values, diskWarning,
     h("div", { class: "controls" }, startBtn, stopBtn, abortBtn), nextLine, controlsErr.el, confirmBox);
 
   setChildren(root,
@@ -247,9 +249,20 @@ export function mount(root, { live }) {
     renderEvents();
     renderLast();
     renderViewer();
+    renderDisk();
     renderText(true);
     chartDirty = true;
     dirty = true;
+  }
+
+  /** The data disk under the track is full: the trial goes on, its track waits in memory (the health's "track"). */
+  function renderDisk() {
+    const d = live.trial && live.health ? live.health.track : null;
+    diskWarning.hidden = !d;
+    diskWarning.textContent = d
+      ? `${d.text.charAt(0).toUpperCase()}${d.text.slice(1)}. The trial goes on; the track is written as soon as the disk has room` +
+        ` (the trial ends if ${Math.round(d.limit_s / 60)} min of track are waiting).`
+      : "";
   }
 
   let lastText = 0;
@@ -308,6 +321,7 @@ export function mount(root, { live }) {
     live.on("event", () => renderEvents()),
     live.on("prompts", () => renderPrompts()),
     live.on("trial", () => loadNext()),
+    live.on("health", () => renderDisk()),
   ];
   const countdownTimer = setInterval(() => { if (live.trial) countdownEl.textContent = countdownText(live); }, 1000);
   const onResize = () => { dirty = true; };
