@@ -28,6 +28,18 @@ WAIT_FOR_ABORT_S = 10.0  # a worker that has not ended this long after an abort 
 TRACK_BUSY_RETRY_S = 5.0  # at start-up, a worker of the crashed service may still be closing its track
 
 
+END_REASON_MAX = 500  # Trial.end_reason's column
+
+
+def fit_reason(text: str, limit: int = END_REASON_MAX) -> str:
+    """An end reason that fits its column: a longer one keeps its start and its end (where an error's
+    message says why, e.g. "... error message = 'No space left on device' ...") around " … "."""
+    if len(text) <= limit:
+        return text
+    head = (limit - 3) // 2
+    return f"{text[:head]} … {text[len(text) - (limit - 3 - head):]}"
+
+
 class TrialEnd:
     """TankService's end of a trial and recovery (uses its lock, engine, data folder, writer and hub)."""
 
@@ -201,7 +213,7 @@ class TrialEnd:
             if trial.status == "running":  # (not if stored already by an earlier attempt)
                 trial.status = status
                 trial.ended_at = utcnow()
-                trial.end_reason = (reason or status)[:500]
+                trial.end_reason = fit_reason(reason or status)
                 trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
                 s.add(trial)
                 self._merge_events(s, trial.id, events)

@@ -142,3 +142,21 @@ def test_a_disk_still_full_at_the_end_ends_the_trial_with_one_clear_line(tmp_pat
     track = read_track(next(disk.tracks.glob(f"trial-{a['id']:05d}-*.hdf5")))
     assert track.n_steps > 0 and track.tankside["t_s"][-1] == pytest.approx(upto_s, abs=1e-6)
     np.testing.assert_allclose(track.tankside["t_s"], np.arange(track.n_steps) * DT_S, atol=1e-9)
+
+
+def test_an_end_reason_is_one_line_and_keeps_its_start_and_its_end():
+    from controller.pacing import error_line
+    from server.tank_end import END_REASON_MAX, fit_reason
+
+    # HDF5's messages span lines (ctime's newline): the worker sends the whole message in one line
+    err = OSError(5, "Can't write data (file write failed: time = Tue Dec 15 07:31:43 2026\n, filename = "
+                     "'/data/tracks/trial-00001-fixed.hdf5', errno = 5, error message = 'Input/output error')")
+    line = error_line(err)
+    assert "\n" not in line and line.startswith("OSError: [Errno 5] Can't write data")
+    assert "2026 , filename = '/data/tracks/trial-00001-fixed.hdf5'" in line and line.endswith("'Input/output error')")
+    # a reason longer than its column keeps the exception and the words that say why
+    long = f"the controller failed: {line[:-1]}, " + "buf = 0x55cc695462c0, " * 30 + "error message = 'Input/output error')"
+    fitted = fit_reason(long)
+    assert len(fitted) == END_REASON_MAX and " … " in fitted
+    assert fitted.startswith("the controller failed: OSError: [Errno 5]") and fitted.endswith("'Input/output error')")
+    assert fit_reason("completed") == "completed"
