@@ -154,8 +154,9 @@ class RobotConfig(Section):
     target_margin_cm: float = Field(5.0, ge=0, description="targets are clamped this far inside the walls")
     body_length_cm: float = Field(3.5, gt=0, description="the replica on top of the robot")
     body_radius_cm: float = Field(4.4, ge=0, description="the robot's centre stays this far inside the walls")
-    accel_cm_s2: float = Field(40.0, gt=0, description="linear ramp of forward speed")
-    decel_cm_s2: float = Field(80.0, gt=0, description="linear ramp down of forward speed")
+    accel_cm_s2: float = Field(15.0, gt=0, description="linear ramp of forward speed (calibrated on the real "
+                               "robot trial: benchmarks/calibrate_robot.py)")
+    decel_cm_s2: float = Field(25.0, gt=0, description="linear ramp down of forward speed (calibrated likewise)")
     rotate_first_rad: float = Field(0.6, gt=0, description="above this heading error the robot turns on the spot")
     max_turn_rate_rad_s: float = Field(6.0, gt=0, description="limit of the heading controller's output")
     motor_time_constant_s: float = Field(0.06, ge=0, description="first-order lag of the wheel motors")

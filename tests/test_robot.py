@@ -14,7 +14,10 @@ from controller.robot.link import RobotLink
 from controller.robot.pid import PID
 from controller.robot.simulated import SimulatedRobot, body_velocity, wheel_speeds, wheel_top_speed_cm_s
 
-CFG = TanksideConfig()
+# The hand-worked ramp figures below (steps to the cap, metres lost to the ramp) are for ramps of 40 and
+# 80 cm/s^2, given explicitly here; the defaults (calibrated on the real robot, docs/robot.md) are softer,
+# and test_default_ramps_are_the_calibrated_ones checks the controller with them.
+CFG = TanksideConfig(robot={**TanksideConfig().robot.model_dump(), "accel_cm_s2": 40.0, "decel_cm_s2": 80.0})
 TANK = Tank.from_config(CFG.tank)
 DT = CFG.dt_s
 
@@ -191,3 +194,24 @@ def test_never_leaves_the_tank(x, y, h, targets):
             r.step()
             assert abs(r.x_cm) <= lim + 1e-9 and abs(r.y_cm) <= lim + 1e-9
             assert r.speed_cm_s <= CFG.robot.speed_cap_cm_s + 1e-9
+
+
+def test_default_ramps_are_the_calibrated_ones():
+    # the defaults: 15 cm/s^2 up, 25 cm/s^2 down (benchmarks/calibrate_robot.py); 0 -> 10 cm/s takes
+    # 10 / 15 = 0.67 s (17 steps) on the reference ramp, the stop from 10 cm/s 0.4 s (10 steps)
+    cfg = TanksideConfig()
+    assert (cfg.robot.accel_cm_s2, cfg.robot.decel_cm_s2) == (15.0, 25.0)
+    r = make(-40.0, 0.0, 0.0, cfg=cfg)
+    r.send((40.0, 0.0), 10.0)
+    refs = []
+    for _ in range(30):
+        r.step()
+        refs.append(r.speed_ref_cm_s)
+    assert refs[0] == pytest.approx(15.0 * DT) and refs[15] == pytest.approx(16 * 15.0 * DT)
+    assert refs[16] == pytest.approx(10.0) and refs[-1] == pytest.approx(10.0)
+    r.send(None, 10.0)
+    down = []
+    for _ in range(12):
+        r.step()
+        down.append(r.speed_ref_cm_s)
+    assert down[0] == pytest.approx(10.0 - 25.0 * DT) and down[9] == pytest.approx(0.0, abs=1e-9)

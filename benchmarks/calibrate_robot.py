@@ -1,0 +1,131 @@
+"""Calibrate the simulated robot's speed ramps against the real RoboFish trial.
+
+The simulated differential drive (controller/robot/simulated.py, docs/robot.md) ramps its forward speed up
+by at most ``accel_cm_s2`` and down by at most ``decel_cm_s2``. The lead phase drives in bursts of 15 cm
+(docs/method.md §6), so how fast the robot gets within a burst is set by these ramps, not by the speed
+caps: the real robot of ``robot-trials/`` (one trial, 20 Hz) never exceeded 16.4 cm/s (99.9th
+percentile of its speed over 0.25 s), although its lead cap is 21.8 cm/s and the RoboFish hardware allows
+35 cm/s.
+
+This script compares the upper part of the robot's speed distribution (the 75th to 99th percentiles,
+where the bursts are; the lower part is the robot waiting for its fish, which depends on the fish) between
+the real trial and simulated trials (fixed and competent, the compiled engine, one fish each) for a grid
+of ramps, and prints the distance of each:
+
+    python benchmarks/calibrate_robot.py [--data DIR] [--trials 6] [--set SECTION.KEY=JSON ...]
+
+Speeds in cm/s from positions smoothed over 0.25 s, in both the real and the simulated tracks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from controller.config import load_config  # noqa: E402
+
+DATA = ROOT / ".." / "shared" / "data" / "robot-trials"
+QUANTILES = np.linspace(0.75, 0.99, 25)
+GRID = ((40.0, 80.0), (30.0, 40.0), (25.0, 30.0), (20.0, 30.0), (20.0, 25.0), (15.0, 25.0), (15.0, 20.0),
+        (12.0, 20.0), (10.0, 15.0))
+
+
+def smoothed_speed_cm_s(positions_cm: np.ndarray, rate_hz: float, window_s: float = 0.25) -> np.ndarray:
+    """Speed (cm/s) of positions smoothed over ``window_s`` (a running mean of the positions, then of the
+    frame-to-frame speeds); frames with a missing position are dropped."""
+    n = max(1, int(round(window_s * rate_hz)))
+    p = np.asarray(positions_cm, dtype=float)
+    p = p[np.isfinite(p).all(axis=1)]
+    v = np.hypot(*np.diff(uniform_filter1d(p, n, axis=0), axis=0).T) * rate_hz
+    return uniform_filter1d(v, n)
+
+
+def real_speeds(folder: Path) -> np.ndarray:
+    from controller.tracks import read_track
+
+    files = sorted(folder.glob("*.hdf5"))
+    if not files:
+        raise SystemExit(f"calibrate_robot: no robot trial (*.hdf5) in {folder}; pass --data DIR")
+    out = []
+    for f in files:
+        tr = read_track(f)
+        if tr.robot is None:
+            continue
+        out.append(smoothed_speed_cm_s(tr.robot.positions, tr.frequency_hz))
+    return np.concatenate(out)
+
+
+def _trial(args: tuple[dict, str, int]) -> np.ndarray:
+    from controller.config import config_from_dict
+    from controller.loop import simulated_trial
+    from controller.record import Stage
+    from controller.sim import compiled_trial
+
+    cfg_dict, mode, seed = args
+    cfg = config_from_dict(cfg_dict)
+    run = simulated_trial(cfg, mode, seed, None, in_memory=True)
+    rec = compiled_trial.run_compiled(run)
+    run.world.close()
+    trial = rec["stage"] == Stage.TRIAL
+    return smoothed_speed_cm_s(rec["robot"][trial, :2], 1.0 / cfg.dt_s)
+
+
+def upper_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean absolute difference of the 75th..99th percentiles (cm/s): the Wasserstein distance of the
+    distributions' upper quarter."""
+    return float(np.mean(np.abs(np.quantile(a, QUANTILES) - np.quantile(b, QUANTILES))))
+
+
+def main(argv: list[str] | None = None) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from controller.config import config_to_dict
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DATA, help="folder of real robot trials (robofish format)")
+    ap.add_argument("--trials", type=int, default=6, help="simulated trials per mode and ramp pair")
+    ap.add_argument("--seed", type=int, default=700_000)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=JSON")
+    args = ap.parse_args(argv)
+    over: dict = {}
+    for item in args.set:
+        key, _, val = item.partition("=")
+        sect, _, name = key.partition(".")
+        over.setdefault(sect, {})[name] = json.loads(val)
+    real = real_speeds(args.data)
+    base = config_to_dict(load_config(None, over or None))
+    pct = (50, 75, 90, 95, 99)
+    print(f"real robot: speed percentiles {pct}: {np.percentile(real, pct).round(1).tolist()} cm/s")
+    print("| accel, decel (cm/s^2) | fixed p50/p75/p90/p95/p99 | competent p50/p75/p90/p95/p99 | distance of the upper quarter (cm/s) |")
+    print("| --- | --- | --- | --- |")
+    t0 = time.perf_counter()
+    best = None
+    with ProcessPoolExecutor() as pool:
+        for accel, decel in GRID:
+            d = {**base, "robot": {**base["robot"], "accel_cm_s2": accel, "decel_cm_s2": decel}}
+            cells, dist = [], []
+            for mode in ("fixed", "competent"):
+                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i) for i in range(args.trials)])))
+                cells.append("/".join(f"{x:.1f}" for x in np.percentile(v, pct)))
+                dist.append(upper_distance(v, real))
+            mean = float(np.mean(dist))
+            if best is None or mean < best[0]:
+                best = (mean, accel, decel)
+            print(f"| {accel:g}, {decel:g} | {cells[0]} | {cells[1]} | {dist[0]:.2f} / {dist[1]:.2f} (mean {mean:.2f}) |",
+                  flush=True)
+    print(f"closest: accel {best[1]:g}, decel {best[2]:g} cm/s^2 (mean distance {best[0]:.2f} cm/s); "
+          f"{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
