@@ -76,6 +76,8 @@ class GuppyConfig(Section):
     replica_attraction_gamma: float = Field(0.764, ge=0)
     replica_alignment_gamma: float = Field(0.4, ge=0)
     follow_start_rate_per_s: float = Field(0.392, ge=0, description="a following bout starts at this rate x interest")
+    follow_join_gain: float = Field(0.0, ge=0, description="bout start rate x (1 + this * (1 - d / follow_join_range_cm)) with the replica near: a fish joins a replica that has come close")
+    follow_join_range_cm: float = Field(12.0, gt=0, description="within this distance the replica invites joining it")
     follow_stop_rate_per_s: float = Field(0.0281, ge=0, description="and ends at this rate x (1 - interest)")
     follow_interest_power: float = Field(1.0, ge=1, le=4, description="bout start ~ interest^k, end ~ (1 - interest) / interest^(k - 1)")
     idle_attraction: float = Field(0.175, ge=0, description="pull towards the replica outside bouts, x interest")

@@ -11,7 +11,7 @@ Angles in rad, distances in cm, speeds in cm/s, rates per s. Gains come from cfg
 - escape hazard  rate * closeness^2 * max(0, u - tolerance) / speed_scale * directness^k * (z / z0)
                  * (1 + sens * wariness)  + zone_rate * directness (robot inside the personal zone)
                  u = robot speed towards the fish, directness = u / |v_robot|, closeness = 1 - d / range.
-- following bout start rate  follow_start * i^k;  end rate  follow_stop * (1 - i) / max(i, 0.01)^(k - 1)
+- following bout start rate  follow_start * i^k * (1 + join * max(0, 1 - d / join_range));  end rate  follow_stop * (1 - i) / max(i, 0.01)^(k - 1)
                  i = interest_now, k = follow_interest_power (k = 1: start ~ i, end ~ 1 - i; larger k: a fish
                  of little interest follows rarely and briefly).
 """
@@ -86,9 +86,12 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
     return h * (1.0 + sensitisation * wariness)
 
 
-def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float) -> float:
-    """docs/method.md §11: a following bout starts at follow_start * i^k (i = interest now, k = power)."""
-    return rate_per_s * interest ** power
+def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join_gain: float = 0.0,
+                          join_range_cm: float = 1.0, d_cm: float = 1.0) -> float:
+    """docs/method.md §11: a following bout starts at follow_start * i^k * (1 + join * max(0, 1 - d / range))
+    (i = interest now, k = power, d = distance to the replica): a replica that has come close invites joining it."""
+    near = 1.0 - d_cm / join_range_cm
+    return rate_per_s * interest ** power * (1.0 + join_gain * (near if near > 0.0 else 0.0))
 
 
 def bout_end_rate_per_s(rate_per_s: float, interest: float, power: float) -> float:

@@ -43,6 +43,7 @@ class ReplicaFollowing:
         self._keep_speed = g.keep_away_speed_cm_s
         self._w_slowing = g.wariness_slowing
         self._follow_power = g.follow_interest_power
+        self._join_gain, self._join_range = g.follow_join_gain, g.follow_join_range_cm
         # state
         self.following = False
         self.follow_bouts = 0
@@ -82,7 +83,8 @@ class ReplicaFollowing:
                     or d.uniform() < bout_end_rate_per_s(self._follow_stop, interest, k) * elapsed):
                 self.following = False
         elif (dd < self._replica_range
-              and d.uniform() < bout_start_rate_per_s(self._follow_start, interest, k) * elapsed):
+              and d.uniform() < bout_start_rate_per_s(self._follow_start, interest, k, self._join_gain,
+                                                       self._join_range, dd) * elapsed):
             self.following = True
             self.follow_bouts += 1
 
