@@ -21,7 +21,7 @@ from controller.tracks import read_track
 from tests.faults import build_full_disk, full_disk_env
 from tests.server_process import ServerProcess, fast_config, unique, wait_for
 
-SPEED = 10.0  # 10 x real time: a 60 s trial takes about 7 s of the test's time
+SPEED = 10.0  # 10 x real time: a 120 s trial takes about 13 s of the test's time
 DT_S = 0.04
 
 
@@ -87,7 +87,7 @@ def _no_gap(track, duration_s: float) -> None:
 
 def test_a_disk_full_for_seconds_mid_trial_loses_no_step(tmp_path, disk):
     with _server(tmp_path, disk) as srv, srv.client() as c:
-        a = _one_trial(c, duration_s=60.0)
+        a = _one_trial(c, duration_s=120.0)  # 5 s of the test's time full, ~7 s left to write the backlog
         c.start(a["id"])
         _in_trial(c, 5.0)
         disk.fill()
@@ -105,13 +105,13 @@ def test_a_disk_full_for_seconds_mid_trial_loses_no_step(tmp_path, disk):
         wait_for(lambda: _track_state(c) is None, 10, "the backlog written")
         done = c.wait(a["id"], timeout_s=60)
     assert done["status"] == "completed", done["end_reason"]
-    assert done["summary"] is not None and done["summary"]["duration_s"] == pytest.approx(60.0)
+    assert done["summary"] is not None and done["summary"]["duration_s"] == pytest.approx(120.0)
     disk_events = [e["text"] for e in done["events"] if e["type"] == "disk"]
     assert len(disk_events) == 2, disk_events
     assert disk_events[0].startswith("the data disk is full (No space left on device)")
     assert disk_events[1].startswith("the data disk takes the track again")
     track = read_track(next(disk.tracks.glob(f"trial-{a['id']:05d}-*.hdf5")))
-    _no_gap(track, 60.0)
+    _no_gap(track, 120.0)
     assert track.summary is not None
     assert not list(disk.tracks.glob(".*space-probe"))
 
