@@ -262,7 +262,7 @@ class TrackWriter:
             self.disk_problem = write_problem(err, self.path.parent)
             return False
         if self.disk_problem is not None:
-            self._news = f"the data disk takes the track again: written up to t = {self.written_up_to_s:.2f} s"
+            self._news = f"the data disk takes the track again: written up to t = {self.written_up_to_s or 0.0:.2f} s"
         self.disk_problem = None
         self._last_flush = self._last_try
         return True
