@@ -118,6 +118,30 @@ CHILD_RACE = textwrap.dedent("""
 """)
 
 
+# A whole simulated trial (controller.loop) whose disk fills after 10 s and stays full: beyond the writer's
+# bound (2 s here) the trial ends, failed, with the writer's reason; its summary covers every step.
+CHILD_TRIAL = textwrap.dedent("""
+    import json, sys
+    from pathlib import Path
+    from controller.config import TanksideConfig
+    from controller.loop import simulated_trial
+
+    disk, flag = Path(sys.argv[1]), Path(sys.argv[2])
+    cfg = TanksideConfig()
+    run = simulated_trial(cfg, "fixed", 7, disk / "trial.hdf5")
+    run.writer.flush_interval_s = run.writer.retry_interval_s = 0.0
+    run.writer.backlog_limit_s = 2.0
+    while not run.done:
+        if run.step_index == 250:  # t = 10 s
+            flag.touch()
+        run.step()
+    summary = run.finish()
+    print(json.dumps({"status": str(run.status), "detail": run.end_detail, "steps": run.step_index,
+                      "file_duration_s": summary["file_duration_s"],
+                      "events": [[e.type, e.text] for e in run.events if e.type in ("disk", "stage")]}))
+""")
+
+
 @pytest.fixture(scope="module")
 def full_disk_library(tmp_path_factory) -> Path:
     return build_full_disk(tmp_path_factory.mktemp("full-disk-lib"))
@@ -253,3 +277,23 @@ def test_the_writer_on_a_really_full_tmpfs(small_tmpfs, tmp_path):
     assert t.n_steps == 3101 and t.notes == []
     np.testing.assert_allclose(t.tankside["t_s"], np.arange(3101) * DT_S)
     np.testing.assert_allclose(t.entities["fish_1"].positions[:, 0], 0.5 * np.arange(3101))
+
+
+def test_a_trial_whose_disk_stays_full_ends_failed_with_the_writers_reason(tmp_path, full_disk_library):
+    disk, flag = tmp_path / "tracks", tmp_path / "disk-full"
+    disk.mkdir()
+    env = {**os.environ, **full_disk_env(full_disk_library, disk, flag), "PYTHONPATH": str(REPO)}
+    r = subprocess.run([sys.executable, "-c", CHILD_TRIAL, str(disk), str(flag)], env=env,
+                       capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    want = f"the data disk is full (No space left on device) at {disk}: the track file holds the trial up to t = 9.96 s"
+    assert res["status"] == "failed" and res["detail"] == want
+    # it ended at the first step beyond the bound: 2 s of track after the last written step
+    assert res["steps"] == 250 + round(2.0 / DT_S) + 2
+    assert res["file_duration_s"] == pytest.approx(res["steps"] * DT_S)  # the summary: file and memory
+    disk_events = [text for kind, text in res["events"] if kind == "disk"]
+    assert disk_events[0].startswith(f"the data disk is full (No space left on device) at {disk}: the track waits")
+    assert res["events"][-1] == ["stage", f"ended (failed): {want}"]
+    t = read_track(disk / "trial.hdf5")
+    assert t.n_steps == 250 and t.tankside["t_s"][-1] == pytest.approx(9.96)
