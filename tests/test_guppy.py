@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 from controller.config import TanksideConfig
 from controller.metrics import ScoreState
 from controller.sim.guppy_formulas import (
+    bout_end_rate_per_s,
+    bout_start_rate_per_s,
     alignment_turn_rad,
     attraction_turn_rad,
     escape_hazard_per_s,
@@ -338,3 +340,47 @@ def test_speed_matching_with_the_replica_by_hand():
     assert f0._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
     f.following = False
     assert f._attraction_to_replica(0.0, 12.0, 40.0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
+
+
+def test_too_close_to_the_replica_the_fish_drifts_back_by_hand():
+    """docs/guppy-model.md: the catch-up speed is follow_gain |d - d0| + |v_robot|, so a following fish 2 cm
+    inside its equilibrium distance of a resting replica kicks at 2 cm/s (it does not sit still)."""
+    cfg, f = _following_fish(0.75)
+    d0 = max(cfg.guppy.follow_distance_cm, f.zone_radius_cm)
+    # 12 cm/s kick pulled down towards 1 * 2 + 0 = 2 cm/s by 0.75: 12 - 0.75 * 10 = 4.5
+    _, v0 = f._attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    assert v0 == pytest.approx(4.5)
+    cfg1, f1 = _following_fish(1.0)
+    _, v1 = f1._attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    assert v1 == pytest.approx(2.0 * cfg1.guppy.follow_gain_per_s)
+
+
+def test_bout_rates_by_hand():
+    """docs/method.md §11: start = follow_start * i^k * (1 + join * max(0, 1 - d / range)),
+    end = follow_stop * (1 - i) / max(i, 0.01)^(k - 1)."""
+    # k = 1, no joining: the model before (start ~ i, end ~ 1 - i)
+    assert bout_start_rate_per_s(0.4, 0.5, 1.0) == pytest.approx(0.2)
+    assert bout_end_rate_per_s(0.02, 0.5, 1.0) == pytest.approx(0.01)
+    # k = 2: 0.4 * 0.25 = 0.1 and 0.02 * 0.5 / 0.5 = 0.02; at i = 0.1: 0.004 and 0.02 * 0.9 / 0.1 = 0.18
+    assert bout_start_rate_per_s(0.4, 0.5, 2.0) == pytest.approx(0.1)
+    assert bout_end_rate_per_s(0.02, 0.5, 2.0) == pytest.approx(0.02)
+    assert bout_start_rate_per_s(0.4, 0.1, 2.0) == pytest.approx(0.004)
+    assert bout_end_rate_per_s(0.02, 0.1, 2.0) == pytest.approx(0.18)
+    # interest 0 does not divide by zero: the floor 0.01
+    assert bout_end_rate_per_s(0.02, 0.0, 2.0) == pytest.approx(0.02 / 0.01)
+    # joining: the replica 3 cm away within a 12 cm range, gain 4: x (1 + 4 * 0.75) = x 4
+    assert bout_start_rate_per_s(0.4, 0.5, 1.0, 4.0, 12.0, 3.0) == pytest.approx(0.8)
+    assert bout_start_rate_per_s(0.4, 0.5, 1.0, 4.0, 12.0, 20.0) == pytest.approx(0.2)
+
+
+def test_a_frightened_fish_swims_less_outside_a_bout():
+    """docs/guppy-model.md: outside a following bout the kick speed is x (1 - wariness_slowing * w)."""
+    cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "wariness_slowing": 0.6})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(5), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(5), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    f.free_since_s = 0.0
+    f.wariness = 0.5
+    f.following = False
+    _, v0 = f._respond_to_replica(0.0, 10.0, 80.0, 80.0, 0.0, 0.0, 0.0, f.t_s)  # replica out of range
+    assert v0 == pytest.approx(10.0 * (1.0 - 0.6 * 0.5))
