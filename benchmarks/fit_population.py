@@ -89,6 +89,9 @@ SPACE = (
     ("escape_refractory_s", 0.3, 5.0, True),
     ("wariness_slowing", 0.0, 0.95, False),
     ("follow_interest_power", 1.0, 3.0, False),
+    ("follow_join_gain", 0.0, 30.0, False),
+    ("idle_pause_factor", 1.0, 8.0, True),
+    ("idle_pause_length_factor", 1.0, 6.0, True),
 )
 
 
@@ -376,13 +379,13 @@ def optimise(cfg, args, pool) -> list[tuple[float, dict]]:
 
 
 def validate(cfg, candidates: list[dict], args, pool) -> list[tuple[float, dict, dict]]:
-    """Each candidate on fresh validation seeds (--validation-blocks blocks of 46 experiment-1 trials from
-    --validation-seed, 10000 apart): its mean score over the blocks and the first block's parts, best first."""
+    """Each candidate on fresh validation seeds (--validation-blocks blocks of --trials experiment-1 trials,
+    default the paper's 46, from --validation-seed, 10000 apart): its mean score over the blocks and the first block's parts, best first."""
     out = []
     for params in candidates:
         scores, met = [], []
         for b in range(args.validation_blocks):
-            trials = simulate(_with(cfg, params), "fixed", paper.TRIALS["E1"],
+            trials = simulate(_with(cfg, params), "fixed", args.trials or paper.TRIALS["E1"],
                               args.validation_seed + 10_000 * b, pool)
             _, parts = objective(trials)
             scores.append(score(parts))

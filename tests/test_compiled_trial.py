@@ -64,7 +64,8 @@ def test_the_response_to_the_replica_away_from_its_defaults():
     cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0},
                                  "guppy": {"wariness_slowing": 0.6, "follow_interest_power": 2.5,
                                            "wariness_sensitisation": -0.5, "zone_intrusion_speed_cm_s": 6.0,
-                                           "follow_join_gain": 8.0}})
+                                           "follow_join_gain": 8.0, "idle_pause_factor": 3.0,
+                                           "idle_pause_length_factor": 2.0}})
     for mode, seed in (("competent", 41), ("fixed", 42), ("random", 43)):
         fast, slow = _both(cfg, mode, seed)
         assert fast == slow, (mode, seed)

@@ -330,11 +330,13 @@ def test_speed_matching_with_the_replica_by_hand():
     # caught up (d = d0) behind a replica at rest: catch-up speed 0, a 12 cm/s kick -> 12 - 0.75 * 12 = 3
     _, v0 = f._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)
     assert v0 == pytest.approx(3.0)
-    # 2 cm beyond d0, the replica ahead moving at 4 cm/s: catch-up 1 * 2 + 4 = 6 cm/s
+    # 2 cm beyond d0, the replica ahead moving at 4 cm/s: catch-up follow_gain * 2 + 4 (0.368 cm/s per cm:
+    # 4.736 cm/s)
+    catch = g.follow_gain_per_s * 2.0 + 4.0
     _, v0 = f._attraction_to_replica(0.0, 12.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
-    assert v0 == pytest.approx(12.0 - 0.75 * (12.0 - 6.0))
+    assert v0 == pytest.approx(12.0 - 0.75 * (12.0 - catch))
     _, v0 = f._attraction_to_replica(0.0, 3.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
-    assert v0 == pytest.approx(6.0)
+    assert v0 == pytest.approx(catch)
     # without matching (0) the fast kick stays; outside a bout nothing is matched
     _, f0 = _following_fish(0.0)
     assert f0._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
@@ -347,9 +349,9 @@ def test_too_close_to_the_replica_the_fish_drifts_back_by_hand():
     inside its equilibrium distance of a resting replica kicks at 2 cm/s (it does not sit still)."""
     cfg, f = _following_fish(0.75)
     d0 = max(cfg.guppy.follow_distance_cm, f.zone_radius_cm)
-    # 12 cm/s kick pulled down towards 1 * 2 + 0 = 2 cm/s by 0.75: 12 - 0.75 * 10 = 4.5
+    # 12 cm/s kick pulled down towards follow_gain * 2 + 0 (0.736 cm/s) by 0.75: 12 - 0.75 * (12 - 0.736)
     _, v0 = f._attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
-    assert v0 == pytest.approx(4.5)
+    assert v0 == pytest.approx(12.0 - 0.75 * (12.0 - 2.0 * cfg.guppy.follow_gain_per_s))
     cfg1, f1 = _following_fish(1.0)
     _, v1 = f1._attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
     assert v1 == pytest.approx(2.0 * cfg1.guppy.follow_gain_per_s)

@@ -25,7 +25,7 @@ GUPPY_PARAMS = (
     "_rest_refractory", "core_radius_cm", "core_half_cm", "_rep_range", "_rep_gamma",
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
-    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range",
+    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_idle_pause", "_idle_pause_len",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
@@ -473,9 +473,14 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
             gs[GS_resting] = 0.0
             gs[GS_active_until] = t + gp[G_rest_refractory]
     elif t >= gs[GS_active_until]:
-        if _uniform(rng, ubuf, idx) < gp[G_rest_p]:
+        p_rest = gp[G_rest_p]
+        mean_s = gp[G_rest_mean]
+        if gs[GS_free_since_s] >= 0.0 and gs[GS_following] == 0.0:  # idle: free, not following
+            p_rest *= gp[G_idle_pause]
+            mean_s *= gp[G_idle_pause_len]
+        if _uniform(rng, ubuf, idx) < p_rest:
             gs[GS_resting] = 1.0
-            gs[GS_rest_until] = t - gp[G_rest_mean] * math.log(_uniform(rng, ubuf, idx))
+            gs[GS_rest_until] = t - mean_s * math.log(_uniform(rng, ubuf, idx))
     # _wall_noise_and_speed
     wall, rmin = _wall_sum(gp, gs, gs[GS_x_cm], gs[GS_y_cm], gs[GS_heading_rad], box_present, door_open)
     q = rmin / gp[G_lw]

@@ -83,6 +83,7 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self._v_kick_sd = g.kick_speed_kick_log_sd
         self._rest_p = traits.rest_probability
         self._rest_mean = g.rest_mean_s
+        self._idle_pause, self._idle_pause_len = g.idle_pause_factor, g.idle_pause_length_factor
         self._v_rest = g.rest_kick_speed_cm_s
         self._v_rest_sd = g.rest_kick_log_sd
         self._turn_steps = max(1, int(round(g.turn_spread_s / dt)))
@@ -245,7 +246,7 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         d = self._d
         t = self.t_s
         self._kick_left = kick_duration_s(self._tau_min, self._tau_mean, d.uniform(), d.uniform())
-        self._pause_or_resume(t)
+        self._pause_or_resume(t, has_robot and self.free_since_s is not None and not self.following)
         turn, v0 = self._wall_noise_and_speed()
         if len(self.school) > 1:
             turn, v0 = self._school_terms(turn, v0, t)
@@ -266,10 +267,12 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self._turn_per_step = turn / n
         self.speed_cm_s = v0
 
-    def _pause_or_resume(self, t: float) -> None:
+    def _pause_or_resume(self, t: float, idle: bool = False) -> None:
         """Pauses: a resting fish resumes when its pause is over (then stays active for
         ``rest_refractory_s``); an active one pauses with its chance per kick, raised by each resting mate
-        within ``wake_distance_cm`` (contagion), for an exponential time."""
+        within ``wake_distance_cm`` (contagion), for an exponential time. ``idle`` (out of the box with the
+        replica in the tank, not following it): the chance x ``idle_pause_factor``, the mean pause x
+        ``idle_pause_length_factor``."""
         d = self._d
         if self.resting:
             if t >= self._rest_until:
@@ -284,9 +287,13 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
                         ox, oy = o.x_cm - x, o.y_cm - y
                         if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
                             p_rest += self._rest_contagion
+            mean_s = self._rest_mean
+            if idle:
+                p_rest *= self._idle_pause
+                mean_s *= self._idle_pause_len
             if d.uniform() < p_rest:
                 self.resting = True
-                self._rest_until = t - self._rest_mean * math.log(d.uniform())
+                self._rest_until = t - mean_s * math.log(d.uniform())
 
     def _wall_noise_and_speed(self) -> tuple[float, float]:
         """The heading change from wall avoidance and noise (less noise near a wall), and the kick speed
