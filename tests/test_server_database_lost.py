@@ -20,7 +20,10 @@ TRIAL_S = 16.0  # simulated seconds: ~4 s of wall time at SPEED
 
 def test_a_trial_outlives_a_postgresql_outage_and_its_end_is_stored_when_it_is_back(tmp_path, postgres):
     url = postgres.new_database()
-    cfg = fast_config(tmp_path, acclimatisation_s=1.0, trial_duration_s=TRIAL_S)
+    # the prompts come early, so that a shy fish leaves the start box within seconds (without them one that
+    # waits for the box to be lifted at 6 min takes 90 s of wall time at SPEED)
+    cfg = fast_config(tmp_path, acclimatisation_s=1.0, trial_duration_s=TRIAL_S, lid_prompt_after_s=3.0,
+                      box_prompt_after_s=3.0)
     srv = ServerProcess(tmp_path / "data", config=cfg, speed=SPEED, tank="sim", extra_args=("--db", url))
     srv.start()
     paused = False

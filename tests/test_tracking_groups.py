@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controller.config import TanksideConfig
 from controller.sim.world import SimulatedWorld
 from controller.tracking.world import TrackedWorld
+from tests.tracking_scenes import scene_config
 
-CFG = TanksideConfig()
+CFG = scene_config()
 
 
 def crowded_box_trial(seed: int, n_fish: int = 3, duration_s: float = 60.0) -> tuple[dict, int]:

@@ -11,6 +11,7 @@ import pytest
 from controller.config import load_config
 from controller.sim.world import SimulatedWorld
 from controller.tracking.world import TrackedWorld
+from tests.tracking_scenes import scene_config
 
 
 def chase(tw: TrackedWorld, steps: int, cap_cm_s: float = 14.0) -> tuple[int, list]:
@@ -32,7 +33,7 @@ def chase(tw: TrackedWorld, steps: int, cap_cm_s: float = 14.0) -> tuple[int, li
 
 def test_rendered_trial_with_contacts_meets_the_accuracy_bounds():
     # the robot may go right to the walls, where the fish likes to be, so that it can touch the fish
-    cfg = load_config(overrides={"robot": {"target_margin_cm": 0.0}})
+    cfg = scene_config({"robot": {"target_margin_cm": 0.0}})
     inner = SimulatedWorld(cfg, np.random.default_rng(11), n_fish=1, with_robot=True, fish_in_box=False)
     tw = TrackedWorld(inner, cfg, resolution=1024, seed=3)
     contacts, obs = chase(tw, 75 * 25)  # 75 s
@@ -51,7 +52,7 @@ def test_rendered_trial_with_contacts_meets_the_accuracy_bounds():
 
 
 def test_two_fish_and_the_robot_through_the_camera():
-    cfg = load_config(overrides={"robot": {"target_margin_cm": 0.0}})
+    cfg = scene_config({"robot": {"target_margin_cm": 0.0}})
     inner = SimulatedWorld(cfg, np.random.default_rng(5), n_fish=2, with_robot=True, fish_in_box=False)
     tw = TrackedWorld(inner, cfg, resolution=768, seed=1)
     chase(tw, 30 * 25)
