@@ -22,7 +22,6 @@ through the service on whatever host and port the browser used.
 
 from __future__ import annotations
 
-import asyncio
 import contextlib
 import logging
 
@@ -32,7 +31,7 @@ from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconn
 from fastapi.responses import RedirectResponse, Response
 from websockets.asyncio.client import connect
 
-from server.routes.live import WRITE_BUFFER_KEY, WRITE_BUFFER_LIMIT_BYTES, WRITE_WAIT_S
+from server.routes.live import WRITE_BUFFER_KEY, until_either, wait_until_read
 from server.security import VIEWER_PATH, WS_TOKEN_PREFIX
 
 log = logging.getLogger("tankside.viewer")
@@ -153,9 +152,7 @@ async def _relay(ws: WebSocket, viewer) -> None:
     async def viewer_to_browser() -> None:
         try:
             async for data in viewer:
-                if unsent is not None:
-                    while unsent() > WRITE_BUFFER_LIMIT_BYTES:
-                        await asyncio.sleep(WRITE_WAIT_S)
+                await wait_until_read(unsent)
                 if isinstance(data, bytes):
                     await ws.send_bytes(data)
                 else:
@@ -167,15 +164,7 @@ async def _relay(ws: WebSocket, viewer) -> None:
             reason = f"a message from the 3-D view is larger than {MAX_FROM_VIEWER_BYTES} bytes"
         closing["browser"] = (sendable(code), reason)
 
-    tasks = [asyncio.create_task(browser_to_viewer()), asyncio.create_task(viewer_to_browser())]
-    try:
-        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
-    finally:
-        for t in tasks:
-            t.cancel()
-        for t in tasks:
-            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError, Exception):
-                await t
+    await until_either(browser_to_viewer(), viewer_to_browser())
     if "browser" in closing:
         code, reason = closing["browser"]
         with contextlib.suppress(WebSocketDisconnect, RuntimeError, Exception):

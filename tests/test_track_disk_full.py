@@ -147,16 +147,22 @@ def full_disk_library(tmp_path_factory) -> Path:
     return build_full_disk(tmp_path_factory.mktemp("full-disk-lib"))
 
 
+def run_child(code: str, library: Path, disk: Path, flag: Path, *args: Path, timeout_s: float = 60.0) -> dict:
+    """Run ``code`` in a child Python with the full-disk layer on ``disk`` (switched by ``flag``); its last
+    stdout line, as JSON."""
+    env = {**os.environ, **full_disk_env(library, disk, flag), "PYTHONPATH": str(REPO)}
+    r = subprocess.run([sys.executable, "-c", code, str(disk), str(flag), *map(str, args)], env=env,
+                       capture_output=True, text=True, timeout=timeout_s, cwd=REPO)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def test_the_writer_keeps_refused_steps_in_memory_and_writes_them_once_the_disk_takes_them(tmp_path,
                                                                                          full_disk_library):
     disk, flag, out = tmp_path / "tracks", tmp_path / "disk-full", tmp_path / "out"
     disk.mkdir()
     out.mkdir()
-    env = {**os.environ, **full_disk_env(full_disk_library, disk, flag), "PYTHONPATH": str(REPO)}
-    r = subprocess.run([sys.executable, "-c", CHILD, str(disk), str(flag), str(out)], env=env,
-                       capture_output=True, text=True, timeout=60, cwd=REPO)
-    assert r.returncode == 0, r.stderr[-3000:]
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res = run_child(CHILD, full_disk_library, disk, flag, out)
     full_msg = f"the data disk is full (No space left on device) at {disk}"
 
     # while full: 51 steps wait (2.04 s of track), the file holds steps 0..24 (t = 0.96 s) and reads back
@@ -200,11 +206,7 @@ def test_the_writer_keeps_refused_steps_in_memory_and_writes_them_once_the_disk_
 def test_a_flush_that_fails_inside_hdf5_is_written_again_after_the_file_is_reopened(tmp_path, full_disk_library):
     disk, flag = tmp_path / "tracks", tmp_path / "disk-full"
     disk.mkdir()
-    env = {**os.environ, **full_disk_env(full_disk_library, disk, flag), "PYTHONPATH": str(REPO)}
-    r = subprocess.run([sys.executable, "-c", CHILD_RACE, str(disk), str(flag)], env=env,
-                       capture_output=True, text=True, timeout=60, cwd=REPO)
-    assert r.returncode == 0, r.stderr[-3000:]
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res = run_child(CHILD_RACE, full_disk_library, disk, flag)
     full_msg = f"the data disk is full (No space left on device) at {disk}"
     assert res["failed_inside_hdf5"] == full_msg and res["n_written"] == 25
     assert res["still_full"] == full_msg
@@ -282,11 +284,7 @@ def test_the_writer_on_a_really_full_tmpfs(small_tmpfs, tmp_path):
 def test_a_trial_whose_disk_stays_full_ends_failed_with_the_writers_reason(tmp_path, full_disk_library):
     disk, flag = tmp_path / "tracks", tmp_path / "disk-full"
     disk.mkdir()
-    env = {**os.environ, **full_disk_env(full_disk_library, disk, flag), "PYTHONPATH": str(REPO)}
-    r = subprocess.run([sys.executable, "-c", CHILD_TRIAL, str(disk), str(flag)], env=env,
-                       capture_output=True, text=True, timeout=120, cwd=REPO)
-    assert r.returncode == 0, r.stderr[-3000:]
-    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res = run_child(CHILD_TRIAL, full_disk_library, disk, flag, timeout_s=120.0)
     want = f"the data disk is full (No space left on device) at {disk}: the track file holds the trial up to t = 9.96 s"
     assert res["status"] == "failed" and res["detail"] == want
     # it ended at the first step beyond the bound: 2 s of track after the last written step

@@ -46,6 +46,28 @@ def _unsent_bytes(ws: WebSocket):
     return ws.scope.get(WRITE_BUFFER_KEY)
 
 
+async def wait_until_read(unsent) -> None:
+    """Hold the next message back while the client has more than WRITE_BUFFER_LIMIT_BYTES unread
+    (``unsent``: the connection's unsent bytes, None where the ASGI server does not show them)."""
+    if unsent is not None:
+        while unsent() > WRITE_BUFFER_LIMIT_BYTES:
+            await asyncio.sleep(WRITE_WAIT_S)
+
+
+async def until_either(*coroutines) -> None:
+    """Run the coroutines (one WebSocket's directions) until the first returns; cancel the others and wait
+    for them, whatever they raise on the way out (the socket they used may be closed by then)."""
+    tasks = [asyncio.create_task(c) for c in coroutines]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for t in tasks:
+            t.cancel()
+        for t in tasks:
+            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError, Exception):
+                await t
+
+
 @router.get("/api/live")
 async def live_state(tank: TankDep):
     """The current state (the hello message's ``live`` object). Encoded here in one go: the trace
@@ -80,9 +102,7 @@ async def live_stream(ws: WebSocket):
             q = client.queue
             while True:
                 text = await q.get()
-                if unsent is not None:
-                    while unsent() > WRITE_BUFFER_LIMIT_BYTES:
-                        await asyncio.sleep(WRITE_WAIT_S)
+                await wait_until_read(unsent)
                 await ws.send_text(text)
 
         async def receive() -> None:
@@ -91,15 +111,7 @@ async def live_stream(ws: WebSocket):
                 if msg["type"] == "websocket.disconnect":
                     return
 
-        tasks = [asyncio.create_task(send()), asyncio.create_task(receive())]
-        try:
-            await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
-        finally:
-            for t in tasks:
-                t.cancel()
-            for t in tasks:
-                with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError, Exception):
-                    await t
+        await until_either(send(), receive())
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
