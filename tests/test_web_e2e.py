@@ -133,7 +133,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
 
     # an experiment (trial duration 600 s: at speed 20 it would run 30 s; we stop it earlier)
     pg.get_by_role("navigation").get_by_role("link", name="Experiments").click()
-    pg.get_by_label("Name").fill("E2E competent vs fixed")
+    pg.get_by_label("Name", exact=True).fill("E2E competent vs fixed")
     pg.get_by_label("Control mode").select_option("fixed")
     pg.get_by_label("Trial duration (s)").fill("600")
     pg.get_by_role("button", name="Create experiment").click()

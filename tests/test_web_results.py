@@ -79,7 +79,7 @@ def test_results_page(tmp_path):
             pg.get_by_role("navigation").get_by_role("link", name="Experiments").click()
             pg.get_by_label("Kind").select_option("pretrial")
             expect(pg.get_by_label("Control mode")).to_be_hidden()
-            pg.get_by_label("Name").fill("Pre P")
+            pg.get_by_label("Name", exact=True).fill("Pre P")
             pg.get_by_role("button", name="Create experiment").click()
             expect(pg.get_by_role("article", name="Experiment Pre P")).to_contain_text("Pre-trials (competent only)")
             expect(pg.get_by_label("Reference pre-trials").locator("option", has_text="Pre P")).to_have_count(1)

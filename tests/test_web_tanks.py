@@ -114,7 +114,7 @@ def test_the_emergency_stop_works_from_any_page(server, pages):
 def test_a_tank_is_added_and_edited_in_the_panel(server, pages):
     pg = pages.new()
     pg.goto(server.url + "/#/tanks")
-    pg.get_by_label("Name").fill("room-c")
+    pg.get_by_label("Name", exact=True).fill("room-c")
     pg.get_by_role("button", name="Add tank").click()
     expect(pg.get_by_role("heading", name="Tank room-c")).to_be_visible()
     pg.get_by_label("Kind").select_option("real")
@@ -128,6 +128,6 @@ def test_a_tank_is_added_and_edited_in_the_panel(server, pages):
     t = server.api("GET", "/api/tanks/room-c")
     assert t["kind"] == "sim-manual" and t["description"] == "room C, by the window"
     pg.goto(server.url + "/#/tanks")
-    pg.get_by_label("Name").fill("room-c")
+    pg.get_by_label("Name", exact=True).fill("room-c")
     pg.get_by_role("button", name="Add tank").click()
     expect(pg.get_by_role("alert").filter(has_text="exists already")).to_be_visible()

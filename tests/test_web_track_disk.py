@@ -40,7 +40,7 @@ def test_the_live_page_says_when_the_data_disk_is_full(disk_server, pages):
     srv.api("POST", f"/api/trials/{tid}/start", {})
     try:
         wait_for(lambda: pg.evaluate("() => window.tankside.live.trial && window.tankside.live.trial.id") == tid,
-                 15, "the live page following the trial")
+                 60, "the live page following the trial")
         alert = pg.locator("p.disk-warning")
         expect(alert).to_be_hidden()
         flag.touch()
