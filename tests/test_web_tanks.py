@@ -131,3 +131,29 @@ def test_a_tank_is_added_and_edited_in_the_panel(server, pages):
     pg.get_by_label("Name", exact=True).fill("room-c")
     pg.get_by_role("button", name="Add tank").click()
     expect(pg.get_by_role("alert").filter(has_text="exists already")).to_be_visible()
+
+
+def test_set_up_changes_made_before_the_page_has_loaded_are_kept(server, pages):
+    # the tank page draws its form at once and fills it when GET /api/tanks/NAME answers: an experimenter who
+    # picks a kind before that answer must not see the choice reset to the stored one (and saved unnoticed)
+    server.api("POST", "/api/tanks", {"name": "room-d", "kind": "sim"})
+    pg = pages.new()
+    held = []
+
+    def hold_the_first_get(route):
+        if route.request.method == "GET" and not held:
+            held.append(route)  # answered below, after the experimenter's choice
+        else:
+            route.continue_()
+
+    pg.route("**/api/tanks/room-d", hold_the_first_get)
+    pg.goto(server.url + "/#/tanks/room-d")
+    expect(pg.get_by_role("heading", name="Tank room-d")).to_be_visible()
+    wait_for(lambda: held, 10, "the page asking for the tank")
+    pg.get_by_label("Kind").select_option("real")
+    held[0].continue_()
+    pg.wait_for_timeout(300)  # the answer has filled the rest of the form
+    assert pg.get_by_label("Kind").input_value() == "real"
+    pg.get_by_role("button", name="Save set-up").click()
+    expect(pg.get_by_role("alert").filter(has_text="a real tank needs camera")).to_be_visible()
+    assert server.api("GET", "/api/tanks/room-d")["kind"] == "sim"  # refused, nothing stored

@@ -107,12 +107,15 @@ function mountTank(root, name, live) {
     field("Kind", eKind, "edit-kind"), field("Simulated tank tracked from", eTracking, "edit-tracking"),
     field("Camera", eCamera, "edit-camera"), field("Robot address", eRobot, "edit-robot"),
     field("Description", eDesc, "edit-description"), h("div", { class: "controls" }, eSave, eDelete), eErr.el, eSaid);
+  let edited = false; // the set-up form holds changes that are not saved yet
+  editForm.addEventListener("input", () => { edited = true; });
+  editForm.addEventListener("change", () => { edited = true; });
   editForm.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     const body = { kind: eKind.value, tracking: eTracking.value, camera: eCamera.value.trim() || null,
       robot_udp: eRobot.value.trim() || null, description: eDesc.value.trim() || null };
     const saved = await eErr.run(() => patch(`/api/tanks/${encodeURIComponent(name)}`, body), eSave);
-    if (saved) { eSaid.textContent = `Set-up of tank ${name} saved.`; load(); }
+    if (saved) { edited = false; eSaid.textContent = `Set-up of tank ${name} saved.`; load(); }
   });
   eDelete.addEventListener("click", async () => {
     if (!window.confirm(`Delete tank ${name}? Its trials stay.`)) return;
@@ -137,8 +140,10 @@ function mountTank(root, name, live) {
     tank = await get(`/api/tanks/${encodeURIComponent(name)}`);
     info.textContent = `${tank.kind}${tank.kind === "real" ? ` · camera ${tank.camera || "none"} · robot ${tank.robot_udp || "none"}` : ` · tracked from ${tank.tracking === "camera" ? "its rendered camera" : "the simulation's truth"}`} · ${tank.live.state}`;
     if (tank.corners && !corners.length) corners = tank.corners.split(";").map((p) => p.split(",").map(Number));
-    eKind.value = tank.kind; eTracking.value = tank.tracking; eCamera.value = tank.camera || "";
-    eRobot.value = tank.robot_udp || ""; eDesc.value = tank.description || "";
+    if (!edited) { // what the experimenter has changed but not saved stays (the page may load after it)
+      eKind.value = tank.kind; eTracking.value = tank.tracking; eCamera.value = tank.camera || "";
+      eRobot.value = tank.robot_udp || ""; eDesc.value = tank.description || "";
+    }
     eDelete.disabled = tank.default;
     if (tank.background) showBackground();
     render();
