@@ -3,8 +3,8 @@
 HDF5 cannot flush a file again once a flush has failed (its metadata cache stays half-flushed:
 "slist already enabled?"), and a flush that fails halfway on a real disk may leave some of its blocks
 written and others not. So :class:`controller.tracks.TrackWriter` asks :func:`disk_takes` first: a
-probe writes as many bytes as the flush may need (zeros, to a hidden file next to the track, removed at
-once) and only if the disk took them all does the writer touch the file. While the disk refuses, the
+probe reserves as many bytes as the flush may need (in a hidden file next to the track, removed at once)
+and only if the disk took them all does the writer touch the file. While the disk refuses, the
 file on disk stays as its last flush left it: readable, with every step up to then.
 """
 
@@ -25,8 +25,10 @@ def probe_path(track: Path) -> Path:
 
 
 def disk_takes(track: Path, nbytes: int) -> OSError | None:
-    """Write ``nbytes`` (at least PROBE_MIN_BYTES) next to ``track`` and remove them: None if the disk
-    took every byte, else the OSError it answered."""
+    """Reserve ``nbytes`` (at least PROBE_MIN_BYTES) next to ``track`` and remove them: None if the disk
+    took every byte, else the OSError it answered. The bytes are allocated (posix_fallocate: no data
+    written, so a healthy disk costs a metadata update per flush); where the file system cannot allocate
+    they are written as zeros."""
     probe = probe_path(track)
     left = max(int(nbytes), PROBE_MIN_BYTES)
     try:
@@ -34,6 +36,12 @@ def disk_takes(track: Path, nbytes: int) -> OSError | None:
     except OSError as err:
         return err
     try:
+        try:
+            os.posix_fallocate(fd, 0, left)
+            return None
+        except OSError as err:
+            if err.errno not in (errno.EOPNOTSUPP, errno.EINVAL, errno.ENOSYS):
+                return err
         while left > 0:
             n = os.write(fd, _ZEROS if left >= len(_ZEROS) else _ZEROS[:left])
             if n <= 0:  # a disk that takes nothing but does not say why
