@@ -42,10 +42,12 @@ GRID = ((40.0, 80.0), (30.0, 40.0), (25.0, 30.0), (20.0, 30.0), (20.0, 25.0), (1
 def smoothed_speed_cm_s(positions_cm: np.ndarray, rate_hz: float, window_s: float = 0.25) -> np.ndarray:
     """Speed (cm/s) of positions smoothed over ``window_s`` (a running mean of the positions, then of the
     frame-to-frame speeds); frames with a missing position are dropped."""
+    from controller.analysis.summary import speed_cm_s
+
     n = max(1, int(round(window_s * rate_hz)))
     p = np.asarray(positions_cm, dtype=float)
     p = p[np.isfinite(p).all(axis=1)]
-    v = np.hypot(*np.diff(uniform_filter1d(p, n, axis=0), axis=0).T) * rate_hz
+    v = speed_cm_s(uniform_filter1d(p, n, axis=0), 1.0 / rate_hz)[1:]
     return uniform_filter1d(v, n)
 
 
@@ -66,15 +68,12 @@ def real_speeds(folder: Path) -> np.ndarray:
 
 def _trial(args: tuple[dict, str, int]) -> np.ndarray:
     from controller.config import config_from_dict
-    from controller.loop import simulated_trial
     from controller.record import Stage
     from controller.sim import compiled_trial
 
     cfg_dict, mode, seed = args
     cfg = config_from_dict(cfg_dict)
-    run = simulated_trial(cfg, mode, seed, None, in_memory=True)
-    rec = compiled_trial.run_compiled(run)
-    run.world.close()
+    _, rec = compiled_trial.run_seeded(cfg, mode, seed)
     trial = rec["stage"] == Stage.TRIAL
     return smoothed_speed_cm_s(rec["robot"][trial, :2], 1.0 / cfg.dt_s)
 

@@ -116,9 +116,7 @@ def _trial(args: tuple[dict, str, int, str]) -> dict:
         from controller.analysis.summary import summarise
         from controller.sim import compiled_trial
 
-        run = simulated_trial(cfg, mode, seed, None, in_memory=True)
-        rec = compiled_trial.run_compiled(run)
-        run.world.close()
+        run, rec = compiled_trial.run_seeded(cfg, mode, seed)
         s = summarise(compiled_trial.compiled_track(run, rec), cfg) or {}
         s["careful_hist"] = _careful_hist(rec["carefulness"], rec["stage"])
         s["seed"] = seed

@@ -59,9 +59,7 @@ def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False, eng
     if engine == "compiled" and not use_compiled:
         raise ValueError("the compiled engine needs numba and no track file")
     if use_compiled:
-        run = simulated_trial(cfg, spec.mode, spec.seed, None, in_memory=True)
-        rec = compiled_trial.run_compiled(run)
-        run.world.close()
+        run, rec = compiled_trial.run_seeded(cfg, spec.mode, spec.seed)
         track = compiled_trial.compiled_track(run, rec)
         from controller.analysis.summary import summarise
 

@@ -155,6 +155,19 @@ def run_compiled(run) -> dict:
             "avoidance_score": values[:steps, 1].copy(), "follow_score": values[:steps, 2].copy()}
 
 
+def run_seeded(cfg, mode: str, seed: int) -> tuple:
+    """The trial of ``simulated_trial(cfg, mode, seed, None, in_memory=True)`` run in the kernel: the
+    built TrialRun (its world closed) and the record of run_compiled."""
+    from controller.loop import simulated_trial
+
+    run = simulated_trial(cfg, mode, seed, None, in_memory=True)
+    try:
+        rec = run_compiled(run)
+    finally:
+        run.world.close()
+    return run, rec
+
+
 def _poses(xyh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Positions and (cos, sin) orientations as a track file stores them (float32), read back as float64."""
     pos = xyh[:, :2].astype(np.float32).astype(np.float64)
