@@ -33,14 +33,23 @@ def disk_server(tmp_path_factory):
 def test_the_live_page_says_when_the_data_disk_is_full(disk_server, pages):
     srv, flag = disk_server
     f = srv.api("POST", "/api/fish", {"tag": unique("f"), "arrived_on": "2000-01-01"})
-    e = srv.api("POST", "/api/experiments", {"name": unique("e"), "control_mode": "fixed", "trial_duration_s": 120})
+    e = srv.api("POST", "/api/experiments", {"name": unique("e"), "control_mode": "fixed", "trial_duration_s": 600})
     tid = srv.api("POST", f"/api/experiments/{e['id']}/trials", {"fish_id": f["id"]})["id"]
     pg = pages.new()
     pg.goto(srv.url + "/#/live")
     srv.api("POST", f"/api/trials/{tid}/start", {})
     try:
-        wait_for(lambda: pg.evaluate("() => window.tankside.live.trial && window.tankside.live.trial.id") == tid,
-                 60, "the live page following the trial")
+        # 600 s at 5 x real time: the trial outlasts a slow machine's page; the test aborts it at the end
+        wait_for(lambda: (srv.api("GET", "/api/live").get("trial") or {}).get("id") == tid, 30,
+                 "the service running the trial")
+        try:
+            wait_for(lambda: pg.evaluate("() => window.tankside.live.trial && window.tankside.live.trial.id") == tid,
+                     60, "the live page following the trial")
+        except AssertionError as err:  # say what the page and the service were doing
+            page = pg.evaluate("() => ({connection: window.tankside.live.connection, stats: window.tankside.live.stats,"
+                               " trial: window.tankside.live.trial})")
+            raise AssertionError(f"{err}\npage: {page}\nservice /api/live trial: "
+                                 f"{srv.api('GET', '/api/live').get('trial')}\nservice log:\n{srv.log_tail()}") from None
         alert = pg.locator("p.disk-warning")
         expect(alert).to_be_hidden()
         flag.touch()
