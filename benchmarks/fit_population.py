@@ -66,6 +66,7 @@ SPACE = (
     ("zone_radius_cm", 6.0, 35.0, True),
     ("escape_rate_per_s", 0.3, 6.0, True),
     ("zone_escape_rate_per_s", 0.1, 1.0, True),
+    ("zone_escape_speed_cm_s", 1.0, 30.0, True),
     ("flee_duration_s", 0.5, 6.0, True),
     ("wariness_gain", 0.05, 0.6, True),
     ("wariness_decay_s", 60.0, 1800.0, True),

@@ -72,6 +72,11 @@ def test_escape_hazard_hand_worked():
     assert escape_hazard_per_s(**args) == pytest.approx(0.46875)
     args["in_zone"] = True
     assert escape_hazard_per_s(**args) == pytest.approx(1.46875)
+    # the zone hazard graded by the intrusion speed: u = 20 of 40 cm/s -> 2 * 0.5 * 0.5 = 0.5 (+ 0.46875);
+    # at or above 20 cm/s (or with the grading off, 0) the full zone term again
+    assert escape_hazard_per_s(**args, zone_speed_cm_s=40.0) == pytest.approx(0.96875)
+    assert escape_hazard_per_s(**args, zone_speed_cm_s=20.0) == pytest.approx(1.46875)
+    assert escape_hazard_per_s(**args, zone_speed_cm_s=0.0) == pytest.approx(1.46875)
     args["wariness"] = 0.5
     assert escape_hazard_per_s(**args) == pytest.approx(2.9375)
     # slower than tolerated and outside the zone: no hazard; moving away (directness <= 0): none
@@ -386,3 +391,33 @@ def test_a_frightened_fish_swims_less_outside_a_bout():
     f.following = False
     _, v0 = f._respond_to_replica(0.0, 10.0, 80.0, 80.0, 0.0, 0.0, 0.0, f.t_s)  # replica out of range
     assert v0 == pytest.approx(10.0 * (1.0 - 0.6 * 0.5))
+
+
+def _zone_escapes(zone_speed_cm_s: float, robot_speed_cm_s: float, seed: int = 3, steps: int = 5000) -> int:
+    """Escapes of a fish held 4 cm from the robot (inside its personal zone) while the robot comes straight
+    at it at ``robot_speed_cm_s``, for 200 s: slower than every fish's tolerance, so only the zone term acts."""
+    cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "zone_escape_speed_cm_s": zone_speed_cm_s,
+                                "tolerance_shy_cm_s": 20.0, "tolerance_bold_cm_s": 20.0,
+                                "wariness_sensitisation": 0.0})  # the same hazard after every escape
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(seed), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    for _ in range(steps):
+        f.x_cm, f.y_cm, f.speed_cm_s, f._kick_left = 4.0, 0.0, 0.0, 100.0  # held in place, no kick
+        f.zone_factor = 1.0
+        f.step(True, 0.0, 0.0, robot_speed_cm_s, 0.0, 0.0)
+    return f.escapes
+
+
+def test_a_replica_creeping_into_the_zone_frightens_less_than_one_driving_in():
+    """docs/guppy-model.md: inside the personal zone the hazard is zone_rate * directness * min(1, u / zone_speed)."""
+    rate = TanksideConfig().guppy.zone_escape_rate_per_s
+    ungraded = _zone_escapes(0.0, 1.0)
+    graded = _zone_escapes(10.0, 1.0)  # 1 cm/s of 10: a tenth of the hazard
+    fast = _zone_escapes(10.0, 12.0)  # above the zone speed: the full hazard again
+    # 200 s at the full hazard, with the refractory time after each escape: tens of escapes
+    expected = 200.0 / (1.0 / rate + TanksideConfig().guppy.escape_refractory_s)
+    assert 0.7 * expected < ungraded < 1.3 * expected
+    assert 0.7 * expected < fast < 1.3 * expected
+    assert graded < 0.25 * ungraded
+    assert graded >= 1  # a tenth of the hazard, not none

@@ -29,6 +29,7 @@ class Avoidance:
         self._speed_scale = g.threat_speed_scale_cm_s
         self._dpow = g.directness_power
         self._esc_rate, self._zone_rate = g.escape_rate_per_s, g.zone_escape_rate_per_s
+        self._zone_speed = g.zone_escape_speed_cm_s
         self._v_esc = g.escape_speed_cm_s
         self._esc_sd = g.escape_heading_sd_rad
         self._esc_steps = max(1, int(round(g.escape_turn_s / dt)))
@@ -77,7 +78,7 @@ class Avoidance:
                 directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
                 hz = escape_hazard_per_s(self._esc_rate, self._zone_rate, 1.0 - dist / self._threat_range,
                                          u, self._tol, self._speed_scale, directness, self._dpow,
-                                         z / self._z0, in_zone, self._w_sens, self.wariness)
+                                         z / self._z0, in_zone, self._w_sens, self.wariness, self._zone_speed)
                 if hz > 0.0 and self._d.uniform() < hz * self.dt_s:
                     self._escape(dx, dy)
 

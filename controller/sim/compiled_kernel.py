@@ -27,7 +27,7 @@ GUPPY_PARAMS = (
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
     "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_idle_pause", "_idle_pause_len",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
-    "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
+    "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_zone_speed", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
     "_bcx", "_bcy", "_bsx", "_bsy", "_leg", "_door_half", "_door_x", "_door_y", "_door_open_half",
     "_box_clear_cm", "_exit_x", "_exit_y", "_emerge_rate", "_emerge_pull", "_emerge_range", "_lid_urge",
@@ -188,7 +188,7 @@ def _repulsion(gamma, rng_cm, d, psi):
 
 @njit(cache=True)
 def _escape_hazard(rate, zone_rate, closeness, u, tol, scale, directness, power, zone_ratio, in_zone, sens,
-                   wariness):
+                   wariness, zone_speed):
     if directness <= 0.0:
         return 0.0
     excess = u - tol
@@ -196,7 +196,10 @@ def _escape_hazard(rate, zone_rate, closeness, u, tol, scale, directness, power,
     if excess > 0.0:
         h = rate * closeness * closeness * excess / scale * directness ** power * zone_ratio
     if in_zone:
-        h += zone_rate * directness
+        pace = 1.0
+        if zone_speed > 0.0 and u < zone_speed:
+            pace = u / zone_speed
+        h += zone_rate * directness * pace
     return h * (1.0 + sens * wariness)
 
 
@@ -362,7 +365,7 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
             directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
             hz = _escape_hazard(gp[G_esc_rate], gp[G_zone_rate], 1.0 - dist / gp[G_threat_range], u, gp[G_tol],
                                 gp[G_speed_scale], directness, gp[G_dpow], gs[GS_zone_factor] / gp[G_z0], in_zone,
-                                gp[G_w_sens], gs[GS_wariness])
+                                gp[G_w_sens], gs[GS_wariness], gp[G_zone_speed])
             if hz > 0.0 and _uniform(rng, ubuf, idx) < hz * gp[G_dt_s]:
                 _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open)
 

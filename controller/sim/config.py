@@ -110,6 +110,9 @@ class GuppyConfig(Section):
     directness_power: float = Field(3.66, ge=0)
     escape_rate_per_s: float = Field(2.71, ge=0)
     zone_escape_rate_per_s: float = Field(0.962, ge=0)
+    zone_escape_speed_cm_s: float = Field(
+        0.0, ge=0, description="the zone hazard is the full zone rate for a robot coming closer at least this fast, "
+        "in proportion below (0: whatever its speed)")
     escape_speed_cm_s: float = Field(25.0, gt=0)
     escape_heading_sd_rad: float = Field(0.4, ge=0)
     escape_turn_s: float = Field(0.08, gt=0)

@@ -9,7 +9,8 @@ Angles in rad, distances in cm, speeds in cm/s, rates per s. Gains come from cfg
 - alignment      gamma_al * exp(-(d / l_al)^2) * sin(phi_j - phi)
 - repulsion      -gamma_r * (1 - d / range) * sin(psi) for d < range
 - escape hazard  rate * closeness^2 * max(0, u - tolerance) / speed_scale * directness^k * (z / z0)
-                 * (1 + sens * wariness)  + zone_rate * directness (robot inside the personal zone)
+                 * (1 + sens * wariness)  + zone_rate * directness * min(1, u / zone_speed) (robot inside
+                 the personal zone; the last factor is 1 when zone_speed is 0)
                  u = robot speed towards the fish, directness = u / |v_robot|, closeness = 1 - d / range.
 - following bout start rate  follow_start * i^k * (1 + join * max(0, 1 - d / join_range));  end rate  follow_stop * (1 - i) / max(i, 0.01)^(k - 1)
                  i = interest_now, k = follow_interest_power (k = 1: start ~ i, end ~ 1 - i; larger k: a fish
@@ -68,11 +69,14 @@ def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: floa
 
 def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
                         tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
-                        zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float) -> float:
+                        zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float,
+                        zone_speed_cm_s: float = 0.0) -> float:
     """The escape hazard (1/s) of docs/method.md §11's avoidance: faster, closer, more head-on -> more likely.
 
     rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
-    + zone_rate * directness when the robot is inside the personal zone. directness in [0, 1].
+    + zone_rate * directness * min(1, u / zone_speed) when the robot is inside the personal zone (the factor
+    is 1 when zone_speed is 0): a replica creeping into the zone frightens less than one driving in.
+    directness in [0, 1].
     """
     if directness <= 0.0:
         return 0.0
@@ -82,7 +86,10 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
         h = (rate_per_s * closeness * closeness * excess / speed_scale_cm_s * directness ** power
              * zone_ratio)
     if in_zone:
-        h += zone_rate_per_s * directness
+        pace = 1.0
+        if zone_speed_cm_s > 0.0 and approach_cm_s < zone_speed_cm_s:
+            pace = approach_cm_s / zone_speed_cm_s
+        h += zone_rate_per_s * directness * pace
     return h * (1.0 + sensitisation * wariness)
 
 
