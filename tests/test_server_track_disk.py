@@ -98,11 +98,13 @@ def test_a_disk_full_for_seconds_mid_trial_loses_no_step(tmp_path, disk):
                             r"to be written", seen["text"]), seen["text"]
         assert seen["written_up_to_s"] > 0 and seen["limit_s"] == 300.0 and seen["failure"] is None
         assert c.live()["running"]  # the trial goes on
+        assert c.health()["track_disk"]["problem"] == seen["problem"]  # what a lab's monitoring polls
         time.sleep(max(0.0, 5.0 - (time.monotonic() - t0)))
         grown = _track_state(c)
         assert grown["backlog_s"] > seen["backlog_s"] and grown["backlog_s"] > 20  # 5 s at 10 x real time
         disk.free()
         wait_for(lambda: _track_state(c) is None, 10, "the backlog written")
+        assert c.health()["track_disk"] is None
         done = c.wait(a["id"], timeout_s=60)
     assert done["status"] == "completed", done["end_reason"]
     assert done["summary"] is not None and done["summary"]["duration_s"] == pytest.approx(120.0)

@@ -1,4 +1,4 @@
-"""GET /api/health: the service is up and its database answers."""
+"""GET /api/health: the service is up, its database answers, and the running trial's track is being written."""
 
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ async def health(request: Request, session: SessionDep, settings: SettingsDep, t
         "tank": settings.tank,
         "sim_speed": settings.sim_speed,
         "running_trial_id": active.trial_id if active is not None else None,
+        # the running trial's track file on a full disk (what waits in memory), None while it takes every flush
+        "track_disk": (tank.health or {}).get("track") if active is not None else None,
         "auth": request.app.state.tokens.enabled,  # changes need a token (server/security.py)
         "reads_need_token": settings.token_for_reads,
     }
