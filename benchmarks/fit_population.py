@@ -93,6 +93,7 @@ SPACE = (
     ("follow_join_gain", 0.0, 30.0, False),
     ("idle_pause_factor", 1.0, 8.0, True),
     ("idle_pause_length_factor", 1.0, 6.0, True),
+    ("follow_pause_after_escape_s", 0.5, 60.0, True),
 )
 
 
@@ -294,10 +295,10 @@ def _parse_set(items: list[str]) -> dict:
 
 
 def score(parts: dict) -> float:
-    """The search's objective: the squared errors in tolerance units, each capped at 3^2 (a term far off
-    cannot outweigh the others), plus 3 per term outside its target (1 tolerance unit) -- it counts the
-    targets missed first, then how far."""
-    return float(sum(min(e, 3.0) ** 2 + (3.0 if e > 1.0 else 0.0) for e in parts.values()))
+    """The search's objective: the squared errors in tolerance units up to 3 (3^2), then half a unit per unit
+    beyond (a term far off cannot outweigh the others, but the search still sees it come nearer), plus 3 per
+    term outside its target (1 tolerance unit) -- it counts the targets missed first, then how far."""
+    return float(sum(min(e, 3.0) ** 2 + 0.5 * max(0.0, e - 3.0) + (3.0 if e > 1.0 else 0.0) for e in parts.values()))
 
 
 def _to_unit(params: dict) -> np.ndarray:
@@ -417,9 +418,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--engine", choices=("compiled", "python"), default="compiled")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--log", type=Path, help="append every evaluated set as a JSON line")
+    ap.add_argument("--only", metavar="KEY,KEY,...",
+                    help="--optimise: search only these parameters of the search space (the others stay as set)")
     args = ap.parse_args(argv)
     cfg = load_config(args.config, _parse_set(args.set) or None)
-    global ENGINE
+    global ENGINE, SPACE
+    if args.only:
+        keys = [k.strip() for k in args.only.split(",") if k.strip()]
+        unknown = sorted(set(keys) - {k for k, *_ in SPACE})
+        if unknown:
+            ap.error(f"--only: not in the search space: {', '.join(unknown)} (see SPACE in this script)")
+        SPACE = tuple(sp for sp in SPACE if sp[0] in keys)
     ENGINE = args.engine
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

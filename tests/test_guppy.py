@@ -421,3 +421,20 @@ def test_a_replica_creeping_into_the_zone_frightens_less_than_one_driving_in():
     assert 0.7 * expected < fast < 1.3 * expected
     assert graded < 0.25 * ungraded
     assert graded >= 1  # a tenth of the hazard, not none
+
+
+def test_no_following_bout_starts_soon_after_an_escape():
+    """docs/guppy-model.md: within follow_pause_after_escape_s of its last escape a fish does not begin to
+    follow, however close the replica and however high the start rate; after it, it does."""
+    cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "follow_pause_after_escape_s": 20.0})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(7), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(7), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    f.free_since_s = f.t_s
+    escaped_at = f.t_s - 5.0  # 5 s ago
+    f._flee_until = escaped_at + cfg.guppy.flee_duration_s
+    for _ in range(200):  # a start rate of 0.8 x interest x 7 per s over 10 s a try: certain without the pause
+        f._start_or_end_bout(2.0, 0.9, 10.0, f.t_s)
+    assert not f.following and f.follow_bouts == 0
+    f._start_or_end_bout(2.0, 0.9, 10.0, escaped_at + 20.0)  # the pause is over
+    assert f.following and f.follow_bouts == 1

@@ -25,7 +25,7 @@ GUPPY_PARAMS = (
     "_rest_refractory", "core_radius_cm", "core_half_cm", "_rep_range", "_rep_gamma",
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
-    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_idle_pause", "_idle_pause_len",
+    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_pause_len",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_zone_speed", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
@@ -407,8 +407,9 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     if gs[GS_following] != 0.0:
         if dd > rr or _uniform(rng, ubuf, idx) < _bout_end_rate(gp[G_follow_stop], interest, k) * elapsed:
             gs[GS_following] = 0.0
-    elif dd < rr and _uniform(rng, ubuf, idx) < _bout_start_rate(gp[G_follow_start], interest, k, gp[G_join_gain],
-                                                                  gp[G_join_range], dd) * elapsed:
+    elif (dd < rr and t - (gs[GS_flee_until] - gp[G_flee_s]) >= gp[G_follow_pause]
+          and _uniform(rng, ubuf, idx) < _bout_start_rate(gp[G_follow_start], interest, k, gp[G_join_gain],
+                                                          gp[G_join_range], dd) * elapsed):
         gs[GS_following] = 1.0
     if gs[GS_following] == 0.0:
         v0 *= 1.0 - gp[G_w_slowing] * gs[GS_wariness]

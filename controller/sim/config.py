@@ -118,6 +118,8 @@ class GuppyConfig(Section):
     escape_turn_s: float = Field(0.08, gt=0)
     escape_refractory_s: float = Field(0.622, ge=0)
     flee_duration_s: float = Field(1.31, ge=0, description="after an escape, keep kicking away from the robot this long")
+    follow_pause_after_escape_s: float = Field(
+        0.0, ge=0, description="after an escape, no following bout starts for this long (a fish in flight does not join)")
     flee_speed_cm_s: float = Field(17.4, ge=0, description="kick speed while fleeing")
     wariness_gain: float = Field(0.314, ge=0, le=1, description="added (times 1 - w) at each escape")
     wariness_decay_s: float = Field(154.0, gt=0)

@@ -44,6 +44,7 @@ class ReplicaFollowing:
         self._w_slowing = g.wariness_slowing
         self._follow_power = g.follow_interest_power
         self._join_gain, self._join_range = g.follow_join_gain, g.follow_join_range_cm
+        self._follow_pause = g.follow_pause_after_escape_s
         # state
         self.following = False
         self.follow_bouts = 0
@@ -63,7 +64,7 @@ class ReplicaFollowing:
         h = self.heading_rad
         ox, oy = rx - self.x_cm, ry - self.y_cm
         dd = math.sqrt(ox * ox + oy * oy) + 1e-9
-        self._start_or_end_bout(dd, interest, t - self._last_kick_t)
+        self._start_or_end_bout(dd, interest, t - self._last_kick_t, t)
         if not self.following:
             v0 *= 1.0 - self._w_slowing * self.wariness  # a frightened fish swims less
         if dd < self._rep_range:
@@ -73,9 +74,10 @@ class ReplicaFollowing:
                                                    rvx, rvy, r_heading)
         return turn, v0
 
-    def _start_or_end_bout(self, dd: float, interest: float, elapsed: float) -> None:
+    def _start_or_end_bout(self, dd: float, interest: float, elapsed: float, t: float) -> None:
         """A bout ends beyond the range or at its end rate; one starts within the range at its start rate
-        (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s; ``elapsed``: s since the last kick)."""
+        (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s; ``elapsed``: s since the last kick), but
+        not within ``follow_pause_after_escape_s`` of the last escape (it began at _flee_until - flee_s)."""
         d = self._d
         k = self._follow_power
         if self.following:
@@ -83,6 +85,7 @@ class ReplicaFollowing:
                     or d.uniform() < bout_end_rate_per_s(self._follow_stop, interest, k) * elapsed):
                 self.following = False
         elif (dd < self._replica_range
+              and t - (self._flee_until - self._flee_s) >= self._follow_pause
               and d.uniform() < bout_start_rate_per_s(self._follow_start, interest, k, self._join_gain,
                                                        self._join_range, dd) * elapsed):
             self.following = True
