@@ -313,8 +313,9 @@ def _from_unit(u: np.ndarray) -> dict:
     out = {}
     for (key, lo, hi, log), x in zip(SPACE, np.clip(u, 0.0, 1.0)):
         out[key] = float(lo * math.exp(x * math.log(hi / lo)) if log else lo + x * (hi - lo))
-    if out["tolerance_bold_cm_s"] < out["tolerance_shy_cm_s"]:
-        out["tolerance_bold_cm_s"] = out["tolerance_shy_cm_s"]
+    if "tolerance_bold_cm_s" in out and "tolerance_shy_cm_s" in out:  # both searched (--only may leave one out)
+        if out["tolerance_bold_cm_s"] < out["tolerance_shy_cm_s"]:
+            out["tolerance_bold_cm_s"] = out["tolerance_shy_cm_s"]
     return out
 
 
