@@ -2,15 +2,17 @@
 Chromium against a real service with two tanks: the camera view asks for pictures only when the tank's live
 state says the trial gives them; the banner shows the prompts of another tank from the live connection
 (GET /api/tanks refused meanwhile) and drops them when they are answered; and the 3-D view's cookie
-follows the saved token (changed: updated; cleared: gone)."""
+follows the saved token (changed: updated; cleared: gone); and a slow catch-up answer from before a trial
+started does not hide the trial the stream has pushed since."""
 
 from __future__ import annotations
 
+import re
 import time
 
 import pytest
 
-from tests.panel_browser import PanelServer, expect, wait_for
+from tests.panel_browser import PanelServer, expect, live_trial_id, wait_for
 from tests.server_process import fast_config, unique
 
 pytestmark = [pytest.mark.browser]
@@ -107,3 +109,33 @@ def test_the_3d_views_cookie_follows_the_saved_token(server, pages):
     pg.reload()
     save_token("")
     assert cookie() == []
+
+
+def test_a_slow_catch_up_answer_does_not_hide_a_trial_pushed_since(server, pages):
+    # The live connection catches up with GET /api/live when it opens. On a busy machine that answer can come
+    # after the trial has started and the stream has pushed it: the answer (no trial yet) must not replace
+    # the pushed trial (CI once saw the page receive the trial's telemetry for 60 s with no trial shown).
+    pg = pages.new()
+    held = []
+
+    def hold_the_first(route):
+        if not held:
+            held.append(route)
+        else:
+            route.continue_()
+
+    pg.route(re.compile(r"/api/live\?"), hold_the_first)
+    pg.goto(server.url + "/#/live")
+    wait_for(lambda: pg.evaluate("() => window.tankside.live.connection") == "connected", 10, "the live connection")
+    wait_for(lambda: held, 10, "the page catching up")
+    answer = held[0].fetch()  # the service's answer now, before the trial starts
+    assert answer.json()["running"] is False  # it says: no trial
+    tid = start_one(server, "default")
+    try:
+        wait_for(lambda: live_trial_id(pg) == tid, 15, "the pushed trial on the page")
+        held[0].fulfill(response=answer)  # the old answer arrives now
+        pg.wait_for_timeout(500)
+        assert live_trial_id(pg) == tid
+        expect(pg.get_by_text(f"trial {tid}", exact=False).first).to_be_visible()
+    finally:
+        server.api("POST", f"/api/trials/{tid}/abort")

@@ -171,6 +171,9 @@ export class LiveConnection {
     this.fishTrails = [];
     this.robotTrail = new Trail(this.trailSize, this.trailSeconds);
     this.stats = { messages: 0, telemetry: 0, reconnects: 0, lastStep: null, lastArrival: 0, maxHandleMs: 0 };
+    // counts the stream's messages that set the trial (hello, trial): a GET /api/live answer asked for
+    // before one of them is older than it and is dropped (see refresh)
+    this.pushedStates = 0;
     this.stopped = false;
     this.tank = initialTank(); // the tank this panel follows (the tank switcher, web/tanks.js)
     this.health = null; // the tank's robot link, latency and tracking quality (health messages)
@@ -276,12 +279,16 @@ export class LiveConnection {
     this.retryTimer = setTimeout(() => this._open(), delay);
   }
 
-  /** GET /api/live and replace the state with it. */
+  /** GET /api/live and replace the state with it, unless the stream has said newer meanwhile. */
   async refresh() {
     try {
       const tank = this.tank;
+      const pushed = this.pushedStates;
       const live = await get(`/api/live?${this.tankQuery}`);
       if (tank !== this.tank) return; // switched meanwhile
+      // a hello or trial message came while the answer was on its way: it is the newer state (a slow answer
+      // from before a trial started would otherwise hide the running trial until the next trial message)
+      if (pushed !== this.pushedStates) return;
       this._applyLive(live);
     } catch (err) {
       this.emit("status", { status: this.connection, error: err.message });
@@ -331,6 +338,7 @@ export class LiveConnection {
     this.stats.messages++;
     switch (msg.type) {
       case "hello":
+        this.pushedStates++;
         this._applyLive(msg.live);
         if (Array.isArray(msg.prompts)) {
           this.labPrompts = new Map(msg.prompts.map((p) => [p.tank, p]));
@@ -367,6 +375,7 @@ export class LiveConnection {
         this.emit("state", this);
         break;
       case "trial": {
+        this.pushedStates++;
         const tr = msg.trial;
         if (tr && tr.status === "running") {
           if (!this.trial || this.trial.id !== tr.id) {
