@@ -52,18 +52,11 @@ def smoothed_speed_cm_s(positions_cm: np.ndarray, rate_hz: float, window_s: floa
 
 
 def real_speeds(folder: Path) -> np.ndarray:
-    from controller.tracks import read_track
+    """The real robot's smoothed speed (cm/s) over every trial in ``folder``."""
+    from benchmarks.robot_trial_fish import real_tracks
 
-    files = sorted(folder.glob("*.hdf5"))
-    if not files:
-        raise SystemExit(f"calibrate_robot: no robot trial (*.hdf5) in {folder}; pass --data DIR")
-    out = []
-    for f in files:
-        tr = read_track(f)
-        if tr.robot is None:
-            continue
-        out.append(smoothed_speed_cm_s(tr.robot.positions, tr.frequency_hz))
-    return np.concatenate(out)
+    trials = real_tracks(folder, need_fish=False)
+    return np.concatenate([smoothed_speed_cm_s(robot, 1.0 / dt) for _, _, robot, dt in trials])
 
 
 def _trial(args: tuple[dict, str, int]) -> np.ndarray:

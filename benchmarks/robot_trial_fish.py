@@ -72,18 +72,20 @@ def describe(fish_xy: np.ndarray, robot_xy: np.ndarray, dt_s: float, cfg) -> dic
     }
 
 
-def real_tracks(folder: Path) -> list[tuple[str, np.ndarray, np.ndarray, float]]:
+def real_tracks(folder: Path, need_fish: bool = True) -> list[tuple[str, np.ndarray | None, np.ndarray, float]]:
+    """(file name, fish positions or None, robot positions, dt_s) of each robot trial in ``folder`` (files
+    without a robot, and with ``need_fish`` without a fish, are left out); exits with a message if none."""
     from controller.tracks import read_track
 
     files = sorted(folder.glob("*.hdf5"))
     if not files:
-        raise SystemExit(f"robot_trial_fish: no robot trial (*.hdf5) in {folder}; pass --data DIR")
+        raise SystemExit(f"no robot trial (*.hdf5) in {folder}; pass --data DIR")
     out = []
     for f in files:
         tr = read_track(f)
-        if tr.robot is None or not tr.fish:
+        if tr.robot is None or (need_fish and not tr.fish):
             continue
-        out.append((f.name, tr.fish[0].positions, tr.robot.positions, tr.dt_s))
+        out.append((f.name, tr.fish[0].positions if tr.fish else None, tr.robot.positions, tr.dt_s))
     return out
 
 
