@@ -37,6 +37,7 @@ from server.routes import experiments, fish, health, live, meta, replays, result
 from server.security import RequestGuard
 from server.settings import Settings
 from server.tanks import TankRegistry
+from server.websocket_flow import ExposeWriteBuffer
 
 log = logging.getLogger("tankside.service")
 
@@ -108,7 +109,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     tokens = TokenCheck(settings.service_token())
     app.state.tokens = tokens
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
-    app.add_middleware(live.ExposeWriteBuffer)
+    app.add_middleware(ExposeWriteBuffer)
     app.add_middleware(ResponseCache)
     for r in (health, meta, fish, experiments, trials, live, audit, replays):
         app.include_router(r.router)

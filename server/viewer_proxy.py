@@ -31,8 +31,8 @@ from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconn
 from fastapi.responses import RedirectResponse, Response
 from websockets.asyncio.client import connect
 
-from server.routes.live import WRITE_BUFFER_KEY, until_either, wait_until_read
 from server.security import VIEWER_PATH, WS_TOKEN_PREFIX
+from server.websocket_flow import unsent_bytes, until_either, wait_until_read
 
 log = logging.getLogger("tankside.viewer")
 
@@ -131,7 +131,7 @@ def install(app: FastAPI) -> None:
 
 async def _relay(ws: WebSocket, viewer) -> None:
     """Frames both ways until one side closes; then the other side is closed with its code."""
-    unsent = ws.scope.get(WRITE_BUFFER_KEY)  # the browser's unsent bytes, where uvicorn shows them
+    unsent = unsent_bytes(ws)  # the browser's unsent bytes, where uvicorn shows them
     closing: dict = {}
 
     async def browser_to_viewer() -> None:
