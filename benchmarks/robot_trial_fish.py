@@ -34,26 +34,27 @@ from controller.config import load_config  # noqa: E402
 from controller.metrics import score_arrays  # noqa: E402
 
 DATA = ROOT / ".." / "shared" / "data" / "robot-trials"
-FOLLOW_THRESHOLD = 0.4  # docs/method.md §8 ([analysis] follow_threshold)
-LOST_CM, LOST_AFTER_S = 28.0, 1.0  # docs/method.md §6 ([lead] wait_within_cm, lose_after_s)
-ZONE_CM = 56.0  # docs/method.md §3 interaction zone
 
 
-def lead_losses(distance_cm: np.ndarray, dt_s: float, far_cm: float = LOST_CM,
-                after_s: float = LOST_AFTER_S) -> list[tuple[int, int]]:
-    """The stretches (start, end) of more than ``after_s`` with the fish farther than ``far_cm``."""
+def lead_losses(distance_cm: np.ndarray, dt_s: float, far_cm: float = 28.0,
+                after_s: float = 1.0) -> list[tuple[int, int]]:
+    """The stretches (start, end) of more than ``after_s`` with the fish farther than ``far_cm`` (the lead
+    phase's rule, docs/method.md §6: [lead] wait_within_cm, lose_after_s)."""
     return [(s, e) for s, e in runs(distance_cm > far_cm) if (e - s) * dt_s > after_s]
 
 
 def describe(fish_xy: np.ndarray, robot_xy: np.ndarray, dt_s: float, cfg) -> dict:
-    """The figures of the module docstring for one track (frames where both are tracked)."""
+    """The figures of the module docstring for one track (frames where both are tracked), with the
+    thresholds of ``cfg``: [analysis] follow_threshold, [lead] wait_within_cm and lose_after_s, [metrics]
+    interaction_zone_cm."""
+    far_cm, zone_cm = cfg.lead.wait_within_cm, cfg.metrics.interaction_zone_cm
     ok = np.isfinite(fish_xy).all(1) & np.isfinite(robot_xy).all(1)
     fish_xy, robot_xy = fish_xy[ok], robot_xy[ok]
     d = np.hypot(*(fish_xy - robot_xy).T)
     speed = np.r_[np.nan, np.hypot(*np.diff(fish_xy, axis=0).T) / dt_s]
     sc = score_arrays(fish_xy, robot_xy, cfg.metrics, dt_s)
-    follow = sc["follow"] > FOLLOW_THRESHOLD
-    lost = lead_losses(d, dt_s)
+    follow = sc["follow"] > cfg.analysis.follow_threshold
+    lost = lead_losses(d, dt_s, far_cm, cfg.lead.lose_after_s)
     minutes = len(d) * dt_s / 60.0
     idle = ~follow
     return {
@@ -61,11 +62,11 @@ def describe(fish_xy: np.ndarray, robot_xy: np.ndarray, dt_s: float, cfg) -> dic
         "following_share": float(follow.mean()),
         "following_distance_p50": float(np.median(d[follow])) if follow.any() else np.nan,
         "following_distance_p75": float(np.percentile(d[follow], 75)) if follow.any() else np.nan,
-        "following_beyond_28": float((d[follow] > LOST_CM).mean()) if follow.any() else np.nan,
+        "following_beyond_28": float((d[follow] > far_cm).mean()) if follow.any() else np.nan,
         "following_speed_p50": float(np.nanmedian(speed[follow])) if follow.any() else np.nan,
         "idle_speed_p50": float(np.nanmedian(speed[idle])) if idle.any() else np.nan,
         "idle_distance_p50": float(np.median(d[idle])) if idle.any() else np.nan,
-        "idle_beyond_zone": float((d[idle] > ZONE_CM).mean()) if idle.any() else np.nan,
+        "idle_beyond_zone": float((d[idle] > zone_cm).mean()) if idle.any() else np.nan,
         "losses_per_10_min": len(lost) / minutes * 10.0,
         "losses_while_following": sum(1 for s, _ in lost if follow[s]) / max(len(lost), 1),
         "avoidance_mean": float(np.nanmean(sc["avoidance"])),
