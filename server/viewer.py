@@ -286,12 +286,7 @@ def start_viewer(host: str = "127.0.0.1", port: int = 8081, cfg: TanksideConfig 
 
     server = viser.ViserServer(host=host, port=port, label="Tankside: the tank in 3-D", verbose=False)
     # embedded in the live page: a small control panel docked to the right edge (it folds away), no logo or
-    # share button over the tank. viser >= 1.1 places the panel with main_panel; older ones by control_layout.
-    theme = dict(control_width="small", show_logo=False, show_share_button=False)
-    main_panel = getattr(server.gui, "main_panel", None)
-    if main_panel is None:
-        server.gui.configure_theme(control_layout="collapsible", **theme)
-    else:
-        server.gui.configure_theme(**theme)
-        main_panel.dock_right()
+    # share button over the tank
+    server.gui.configure_theme(control_width="small", show_logo=False, show_share_button=False)
+    server.gui.main_panel.dock_right()
     return Viewer(server, cfg, rate_hz=rate_hz, trail_s=trail_s, host=host)
