@@ -1,4 +1,4 @@
-"""Calibrate the simulated robot's speed ramps against the real RoboFish trial.
+"""Calibrate the simulated robot's speed ramps and turning against the real RoboFish trial.
 
 The simulated differential drive (controller/robot/simulated.py, docs/robot.md) ramps its forward speed up
 by at most ``accel_cm_s2`` and down by at most ``decel_cm_s2``. The lead phase drives in bursts of 15 cm
@@ -13,6 +13,12 @@ the real trial and simulated trials (fixed and competent, the compiled engine, o
 of ramps, and prints the distance of each:
 
     python benchmarks/calibrate_robot.py [--data DIR] [--trials 6] [--set SECTION.KEY=JSON ...]
+
+With ``--turning`` it does the same for the heading controller (``heading_kp`` and
+``max_turn_rate_rad_s``, a grid): the upper quarter (75th to 99th percentiles) of the robot's turn rate
+|heading change| over 0.2 s, in deg/s. Below the 75th percentile the real rates are mostly the tracker's
+noise on the heading. The real robot's stored orientation has the image's y axis (its angle is the
+negative of its direction of motion's; docs/robot.md), which does not change a turn rate's size.
 
 Speeds in cm/s from positions smoothed over 0.25 s, in both the real and the simulated tracks.
 """
@@ -35,6 +41,9 @@ from controller.config import load_config  # noqa: E402
 
 DATA = ROOT / ".." / "shared" / "data" / "robot-trials"
 QUANTILES = np.linspace(0.75, 0.99, 25)
+TURN_WINDOW_S = 0.2
+TURN_GRID = ((6.0, 6.0), (3.0, 3.0), (2.0, 3.0), (1.5, 6.0), (1.5, 3.0), (1.25, 6.0), (1.25, 3.0), (1.0, 6.0), (1.0, 3.0),
+             (0.75, 6.0))
 GRID = ((40.0, 80.0), (30.0, 40.0), (25.0, 30.0), (20.0, 30.0), (20.0, 25.0), (15.0, 25.0), (15.0, 20.0),
         (12.0, 20.0), (10.0, 15.0))
 
@@ -51,6 +60,31 @@ def smoothed_speed_cm_s(positions_cm: np.ndarray, rate_hz: float, window_s: floa
     return uniform_filter1d(v, n)
 
 
+def turn_rate_deg_s(heading_rad: np.ndarray, rate_hz: float, window_s: float = TURN_WINDOW_S) -> np.ndarray:
+    """|heading change| over ``window_s`` divided by it (deg/s), the change wrapped to [-180, 180] deg;
+    windows with a missing heading are dropped."""
+    k = max(1, int(round(window_s * rate_hz)))
+    h = np.asarray(heading_rad, dtype=float)
+    dh = np.abs(np.angle(np.exp(1j * (h[k:] - h[:-k]))))
+    dh = dh[np.isfinite(dh)]
+    return np.degrees(dh) * rate_hz / k
+
+
+def real_turn_rates(folder: Path) -> np.ndarray:
+    """The real robot's turn rate (deg/s) over every trial in ``folder``."""
+    from controller.tracks import read_track
+
+    out = []
+    for f in sorted(folder.glob("*.hdf5")):
+        tr = read_track(f)
+        if tr.robot is not None:
+            o = tr.robot.orientations
+            out.append(turn_rate_deg_s(np.arctan2(o[:, 1], o[:, 0]), 1.0 / tr.dt_s))
+    if not out:
+        raise SystemExit(f"no robot trial (*.hdf5) in {folder}; pass --data DIR")
+    return np.concatenate(out)
+
+
 def real_speeds(folder: Path) -> np.ndarray:
     """The real robot's smoothed speed (cm/s) over every trial in ``folder``."""
     from benchmarks.robot_trial_fish import real_tracks
@@ -64,16 +98,18 @@ def _trial(args: tuple[dict, str, int]) -> np.ndarray:
     from controller.record import Stage
     from controller.sim import compiled_trial
 
-    cfg_dict, mode, seed = args
+    cfg_dict, mode, seed, what = args
     cfg = config_from_dict(cfg_dict)
     _, rec = compiled_trial.run_seeded(cfg, mode, seed)
     trial = rec["stage"] == Stage.TRIAL
+    if what == "turn":
+        return turn_rate_deg_s(rec["robot"][trial, 2], 1.0 / cfg.dt_s)
     return smoothed_speed_cm_s(rec["robot"][trial, :2], 1.0 / cfg.dt_s)
 
 
 def upper_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Mean absolute difference of the 75th..99th percentiles (cm/s): the Wasserstein distance of the
-    distributions' upper quarter."""
+    """Mean absolute difference of the 75th..99th percentiles (in the values' unit): the Wasserstein
+    distance of the distributions' upper quarter."""
     return float(np.mean(np.abs(np.quantile(a, QUANTILES) - np.quantile(b, QUANTILES))))
 
 
@@ -87,15 +123,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=6, help="simulated trials per mode and ramp pair")
     ap.add_argument("--seed", type=int, default=700_000)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=JSON")
+    ap.add_argument("--turning", action="store_true",
+                    help="calibrate the heading controller (heading_kp, max_turn_rate_rad_s) on the turn rates")
     args = ap.parse_args(argv)
     over: dict = {}
     for item in args.set:
         key, _, val = item.partition("=")
         sect, _, name = key.partition(".")
         over.setdefault(sect, {})[name] = json.loads(val)
-    real = real_speeds(args.data)
     base = config_to_dict(load_config(None, over or None))
     pct = (50, 75, 90, 95, 99)
+    if args.turning:
+        return _turning(args, base, pct)
+    real = real_speeds(args.data)
     print(f"real robot: speed percentiles {pct}: {np.percentile(real, pct).round(1).tolist()} cm/s")
     print("| accel, decel (cm/s^2) | fixed p50/p75/p90/p95/p99 | competent p50/p75/p90/p95/p99 | distance of the upper quarter (cm/s) |")
     print("| --- | --- | --- | --- |")
@@ -106,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             d = {**base, "robot": {**base["robot"], "accel_cm_s2": accel, "decel_cm_s2": decel}}
             cells, dist = [], []
             for mode in ("fixed", "competent"):
-                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i) for i in range(args.trials)])))
+                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i, "speed") for i in range(args.trials)])))
                 cells.append("/".join(f"{x:.1f}" for x in np.percentile(v, pct)))
                 dist.append(upper_distance(v, real))
             mean = float(np.mean(dist))
@@ -116,6 +156,36 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
     print(f"closest: accel {best[1]:g}, decel {best[2]:g} cm/s^2 (mean distance {best[0]:.2f} cm/s); "
           f"{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def _turning(args, base: dict, pct: tuple) -> int:
+    """The --turning grid: the turn rates' upper quarter against the real robot's, per (kp, max turn)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    real = real_turn_rates(args.data)
+    print(f"real robot: turn rate percentiles {pct}: {np.percentile(real, pct).round(0).tolist()} deg/s")
+    print("| heading_kp, max_turn_rate_rad_s | fixed p50/p75/p90/p95/p99 | competent p50/p75/p90/p95/p99 | "
+          "distance of the upper quarter (deg/s), fixed / competent |")
+    print("| --- | --- | --- | --- |")
+    t0 = time.perf_counter()
+    best = None
+    with ProcessPoolExecutor() as pool:
+        for kp, max_turn in TURN_GRID:
+            d = {**base, "robot": {**base["robot"], "heading_kp": kp, "max_turn_rate_rad_s": max_turn}}
+            cells, dist = [], []
+            for mode in ("fixed", "competent"):
+                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i, "turn")
+                                                          for i in range(args.trials)])))
+                cells.append("/".join(f"{x:.0f}" for x in np.percentile(v, pct)))
+                dist.append(upper_distance(v, real))
+            mean = float(np.mean(dist))
+            if best is None or mean < best[0]:
+                best = (mean, kp, max_turn)
+            print(f"| {kp:g}, {max_turn:g} | {cells[0]} | {cells[1]} | {dist[0]:.1f} / {dist[1]:.1f} "
+                  f"(mean {mean:.1f}) |", flush=True)
+    print(f"closest: heading_kp {best[1]:g}, max_turn_rate_rad_s {best[2]:g} (mean distance {best[0]:.1f} "
+          f"deg/s); {time.perf_counter() - t0:.0f} s")
     return 0
 
 

@@ -94,6 +94,7 @@ SPACE = (
     ("idle_pause_factor", 1.0, 8.0, True),
     ("idle_pause_length_factor", 1.0, 6.0, True),
     ("follow_pause_after_escape_s", 0.5, 60.0, True),
+    ("freeze_chance_per_kick", 0.0, 0.4, False),
 )
 
 

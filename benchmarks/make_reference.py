@@ -14,7 +14,9 @@ trial with one live fish, 20 Hz). Given that folder, this script writes
   the files' two halves (alternate files, and the first vs second half in time).
 - ``tests/data/reference_robot_trial.json``: the trial's layout, its per-trial summary
   (``controller.analysis.summary.summarise`` with the default configuration: the figures, not the file),
-  the fish's speed quantiles and how often its naive orientations flip head and tail.
+  the fish's speed quantiles, how often its naive orientations flip head and tail, and the upper
+  quarter of the robot's turn rate (``benchmarks/calibrate_robot.py --turning``: the 75th..99th
+  percentiles of |heading change| over 0.2 s, deg/s).
 
 Numbers are rounded to 5 significant digits. Run it again whenever the analysis changes what it
 measures; ``tests/test_reference_data.py`` recomputes both references from the files (when they are
@@ -34,6 +36,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import wasserstein_distance
 
+from benchmarks.calibrate_robot import QUANTILES as TURN_QUANTILES
+from benchmarks.calibrate_robot import TURN_WINDOW_S, turn_rate_deg_s
 from controller.analysis.evaluate import QUANTITIES, set_values
 from controller.analysis.summary import summarise
 from controller.config import TanksideConfig
@@ -130,6 +134,8 @@ def robot_trial_reference(path: Path) -> dict:
     p = fish.positions.astype(np.float64)
     speed = np.hypot(*(p[1:] - p[:-1]).T) * track.frequency_hz
     speed = speed[np.isfinite(speed)]
+    o = track.robot.orientations
+    robot_turn = turn_rate_deg_s(np.arctan2(o[:, 1], o[:, 0]), track.frequency_hz)
     keys = ("frequency_hz", "duration_s", "follow_count", "follow_total_s", "follow_mean_s", "avoidance_mean",
             "fish_speed_mean")
     return {
@@ -143,6 +149,11 @@ def robot_trial_reference(path: Path) -> dict:
         "fish_speed_quantiles_cm_s": [sig(v) for v in midpoint_quantiles(speed, 100)],
         "naive_head_tail_flips": naive_flips(fish.orientations),
         "flip_deg": FLIP_DEG,
+        "robot_turn_rate_quantiles_deg_s": {
+            "quantiles": [sig(q) for q in TURN_QUANTILES],
+            "values": [sig(v) for v in np.quantile(robot_turn, TURN_QUANTILES)],
+            "window_s": TURN_WINDOW_S,
+        },
     }
 
 

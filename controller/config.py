@@ -158,9 +158,11 @@ class RobotConfig(Section):
                                "robot trial: benchmarks/calibrate_robot.py)")
     decel_cm_s2: float = Field(25.0, gt=0, description="linear ramp down of forward speed (calibrated likewise)")
     rotate_first_rad: float = Field(0.6, gt=0, description="above this heading error the robot turns on the spot")
-    max_turn_rate_rad_s: float = Field(6.0, gt=0, description="limit of the heading controller's output")
+    max_turn_rate_rad_s: float = Field(3.0, gt=0, description="limit of the heading controller's output "
+                                       "(calibrated with heading_kp on the real robot trial's turn rates)")
     motor_time_constant_s: float = Field(0.06, ge=0, description="first-order lag of the wheel motors")
-    heading_kp: float = Field(6.0, ge=0)
+    heading_kp: float = Field(1.25, ge=0, description="turn rate (rad/s) per rad of heading error (calibrated: "
+                              "benchmarks/calibrate_robot.py --turning)")
     heading_ki: float = Field(0.0, ge=0)
     heading_kd: float = Field(0.2, ge=0)
     heading_i_limit: float = Field(1.0, ge=0, description="rad s, anti wind-up")

@@ -438,3 +438,41 @@ def test_no_following_bout_starts_soon_after_an_escape():
     assert not f.following and f.follow_bouts == 0
     f._start_or_end_bout(2.0, 0.9, 10.0, escaped_at + 20.0)  # the pause is over
     assert f.following and f.follow_bouts == 1
+
+
+def _lone_fish_beside_a_still_replica(freeze: float, seconds: float = 60.0, seed: int = 11) -> tuple[float, int]:
+    """A fish that never pauses of its own accord (rest chance 0), free in the tank, not following, with the
+    replica held still 4 cm away (inside its keep-away distance, so keeping away pushes it to swim; a still
+    replica draws no escape): (share of the steps it rests, freezes begun)."""
+    cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "freeze_chance_per_kick": freeze,
+                                "follow_start_rate_per_s": 0.0, "interest_mean": 0.1})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(seed), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    f.free_since_s = f.t_s
+    f._rest_p = 0.0
+    resting, freezes, was = 0, 0, False
+    steps = int(seconds / cfg.dt_s)
+    for _ in range(steps):
+        f.step(True, f.x_cm + 4.0, f.y_cm, 0.0, 0.0, 0.0)
+        resting += f.resting
+        freezes += f.resting and f.frozen and not was
+        was = f.resting
+        assert not f.following
+    return resting / steps, freezes
+
+
+def test_a_lone_fish_freezes_beside_the_replica_and_keeping_away_does_not_wake_it():
+    """docs/guppy-model.md: outside a bout, at each kick a chance freeze_chance_per_kick to freeze, whatever
+    the fish's own pauses, as long as an idle pause on average; keeping away does not end a freeze, and no
+    refractory time follows it. With the chance 0 the fish (rest chance 0) never stops."""
+    share, freezes = _lone_fish_beside_a_still_replica(0.0)
+    assert share == 0.0 and freezes == 0
+    share, freezes = _lone_fish_beside_a_still_replica(1.0)
+    # a freeze at every kick: resting all the time but for the kick at which one freeze ends (about 1 step
+    # in 13 at a kick every 0.5 s and freezes of 5 * 1.47 s); many freezes, back to back
+    assert share > 0.9
+    mean_s = TanksideConfig().guppy.rest_mean_s * TanksideConfig().guppy.idle_pause_length_factor
+    assert 0.4 * 60.0 / mean_s < freezes < 2.5 * 60.0 / mean_s
+    share, freezes = _lone_fish_beside_a_still_replica(0.1)
+    assert 0.3 < share < 0.98 and freezes >= 2

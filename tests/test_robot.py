@@ -85,16 +85,17 @@ def test_straight_drive_integrates_pose():
 def test_rotates_before_driving():
     r = make(0.0, 0.0, 0.0)
     r.send((-20.0, 0.0), 20.0)  # target straight behind
-    turned_first = False
+    turned_first = facing = False
     for _ in range(100):
         r.step()
         err = abs((math.pi - r.heading_rad + math.pi) % (2 * math.pi) - math.pi)
-        if err > CFG.robot.rotate_first_rad + 0.2:
+        if not facing and err > CFG.robot.rotate_first_rad + 0.2:
             # still facing away: essentially on the spot
             assert abs(r.speed_cm_s) < 1.0
             assert math.hypot(r.x_cm, r.y_cm) < 0.3
             turned_first = True
-    assert turned_first
+        facing = facing or err < CFG.robot.rotate_first_rad
+    assert turned_first and facing
     assert r.x_cm < -15.0  # and then it drove there
 
 
@@ -215,3 +216,42 @@ def test_default_ramps_are_the_calibrated_ones():
         r.step()
         down.append(r.speed_ref_cm_s)
     assert down[0] == pytest.approx(10.0 - 25.0 * DT) and down[9] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_turn_rate_hand_worked():
+    import numpy as np
+
+    from benchmarks.calibrate_robot import turn_rate_deg_s
+
+    # 10 deg per step at 25 Hz, over 0.2 s windows (5 steps): 50 deg in 0.2 s = 250 deg/s
+    assert turn_rate_deg_s(np.radians(np.arange(0.0, 100.0, 10.0)), 25.0) == pytest.approx([250.0] * 5)
+    # wrapped: 170 deg to -170 deg is a 20 deg turn, in one step at 5 Hz: 100 deg/s
+    assert turn_rate_deg_s(np.radians([170.0, -170.0]), 5.0) == pytest.approx([100.0])
+    # a missing heading drops the windows it is in
+    assert turn_rate_deg_s(np.array([0.0, np.nan, 0.1, 0.2]), 5.0) == pytest.approx([np.degrees(0.1) * 5.0])
+
+
+def _turn_distance_deg_s(heading_kp: float, max_turn_rate_rad_s: float) -> float:
+    """Mean |difference| of the 75th..99th percentiles of the simulated robot's turn rate (2 fixed and 2
+    competent compiled trials) from the real robot trial's (tests/data reference), deg/s."""
+    import numpy as np
+
+    from benchmarks.calibrate_robot import _trial
+    from controller.config import config_to_dict
+    from tests.reference_data import robot_trial_reference
+
+    ref = robot_trial_reference()["robot_turn_rate_quantiles_deg_s"]
+    d = config_to_dict(TanksideConfig())
+    d["robot"].update(heading_kp=heading_kp, max_turn_rate_rad_s=max_turn_rate_rad_s)
+    sim = np.concatenate([_trial((d, mode, 700_000 + i, "turn")) for mode in ("fixed", "competent") for i in (0, 1)])
+    return float(np.mean(np.abs(np.quantile(sim, ref["quantiles"]) - np.asarray(ref["values"]))))
+
+
+def test_default_heading_controller_turns_like_the_real_robot():
+    """docs/robot.md: heading_kp 1.25 and max_turn_rate_rad_s 3 (benchmarks/calibrate_robot.py --turning) give
+    the upper quarter of the real robot's turn rates within about 10 deg/s; the former chosen 6 and 6 (a
+    robot that spun on the spot at up to 340 deg/s) were about 70 deg/s off."""
+    cfg = TanksideConfig()
+    assert (cfg.robot.heading_kp, cfg.robot.max_turn_rate_rad_s) == (1.25, 3.0)
+    assert _turn_distance_deg_s(1.25, 3.0) < 15.0
+    assert _turn_distance_deg_s(6.0, 6.0) > 40.0

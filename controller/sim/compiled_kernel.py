@@ -25,7 +25,7 @@ GUPPY_PARAMS = (
     "_rest_refractory", "core_radius_cm", "core_half_cm", "_rep_range", "_rep_gamma",
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
-    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_pause_len",
+    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_pause_len", "_freeze",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_zone_speed", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
@@ -37,7 +37,7 @@ GUPPY_STATE = (
     "x_cm", "y_cm", "heading_rad", "wobble_rad", "body_heading_rad", "speed_cm_s", "t_s", "resting",
     "_rest_until", "_active_until", "_turn_left", "_turn_per_step", "_kick_left", "_last_kick_t",
     "zone_factor", "wariness", "_refr_left", "_flee_until", "following", "in_box", "free_since_s",
-    "_exiting_until",
+    "_exiting_until", "frozen",
 )
 ROBOT_PARAMS = (
     "dt_s", "_L", "_top_wheel", "_cap_max", "_lim_x", "_lim_y", "_body_x", "_body_y", "_accel_step",
@@ -430,7 +430,7 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
             if dd < d0:
                 gain = gp[G_keep_gain] * (1.0 - interest)
                 keep = gp[G_keep_speed] * (1.0 - interest)
-                if keep > v0:
+                if keep > v0 and not (gs[GS_resting] != 0.0 and gs[GS_frozen] != 0.0):
                     v0 = keep
                     gs[GS_resting] = 0.0
             else:
@@ -472,18 +472,24 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
     u2 = _uniform(rng, ubuf, idx)
     gs[GS_kick_left] = _kick_duration(gp[G_tau_min], gp[G_tau_mean], u1, u2)
     # _pause_or_resume
+    idle = gs[GS_free_since_s] >= 0.0 and gs[GS_following] == 0.0  # free, not following
     if gs[GS_resting] != 0.0:
         if t >= gs[GS_rest_until]:
             gs[GS_resting] = 0.0
-            gs[GS_active_until] = t + gp[G_rest_refractory]
+            gs[GS_active_until] = t if gs[GS_frozen] != 0.0 else t + gp[G_rest_refractory]
+    elif idle and gp[G_freeze] > 0.0 and _uniform(rng, ubuf, idx) < gp[G_freeze]:
+        gs[GS_resting] = 1.0
+        gs[GS_frozen] = 1.0
+        gs[GS_rest_until] = t - gp[G_rest_mean] * gp[G_idle_pause_len] * math.log(_uniform(rng, ubuf, idx))
     elif t >= gs[GS_active_until]:
         p_rest = gp[G_rest_p]
         mean_s = gp[G_rest_mean]
-        if gs[GS_free_since_s] >= 0.0 and gs[GS_following] == 0.0:  # idle: free, not following
+        if idle:
             p_rest *= gp[G_idle_pause]
             mean_s *= gp[G_idle_pause_len]
         if _uniform(rng, ubuf, idx) < p_rest:
             gs[GS_resting] = 1.0
+            gs[GS_frozen] = 0.0
             gs[GS_rest_until] = t - mean_s * math.log(_uniform(rng, ubuf, idx))
     # _wall_noise_and_speed
     wall, rmin = _wall_sum(gp, gs, gs[GS_x_cm], gs[GS_y_cm], gs[GS_heading_rad], box_present, door_open)

@@ -127,6 +127,10 @@ class GuppyConfig(Section):
     wariness_slowing: float = Field(0.144, ge=0, lt=1, description="outside a following bout, kick speed x (1 - this * w): a frightened fish swims less")
     idle_pause_factor: float = Field(1.46, ge=0, description="out of the box with the replica in the tank and outside a following bout, the chance per kick to pause x this (a lone fish that does not follow rests)")
     idle_pause_length_factor: float = Field(1.47, gt=0, description="and such a pause lasts x this on average")
+    freeze_chance_per_kick: float = Field(
+        0.0, ge=0, le=1, description="out of the box with the replica in the tank and outside a following bout, a "
+        "chance per kick, whatever the fish's own pauses, to freeze: a pause as long as an idle pause, after which "
+        "it may freeze again at once, that keeping away does not end (0: no freezing)")
     # the start box and emergence
     emergence_rate_per_s: float = Field(0.02, ge=0, description="door-seeking hazard of a median fish, door open")
     emergence_boldness_effect: float = Field(1.5, ge=0)

@@ -68,6 +68,7 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self.speed_cm_s = 0.0
         self.t_s = 0.0
         self.resting = False
+        self.frozen = False  # the current pause is a freeze (see _pause_or_resume)
         self._rest_until = 0.0
         self._active_until = 0.0
         self._turn_left = 0
@@ -84,6 +85,7 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self._rest_p = traits.rest_probability
         self._rest_mean = g.rest_mean_s
         self._idle_pause, self._idle_pause_len = g.idle_pause_factor, g.idle_pause_length_factor
+        self._freeze = g.freeze_chance_per_kick
         self._v_rest = g.rest_kick_speed_cm_s
         self._v_rest_sd = g.rest_kick_log_sd
         self._turn_steps = max(1, int(round(g.turn_spread_s / dt)))
@@ -277,7 +279,10 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         if self.resting:
             if t >= self._rest_until:
                 self.resting = False
-                self._active_until = t + self._rest_refractory
+                self._active_until = t if self.frozen else t + self._rest_refractory
+        elif idle and self._freeze > 0.0 and d.uniform() < self._freeze:
+            self.resting = self.frozen = True
+            self._rest_until = t - self._rest_mean * self._idle_pause_len * math.log(d.uniform())
         elif t >= self._active_until:
             p_rest = self._rest_p
             if len(self.school) > 1:
@@ -293,6 +298,7 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
                 mean_s *= self._idle_pause_len
             if d.uniform() < p_rest:
                 self.resting = True
+                self.frozen = False
                 self._rest_until = t - mean_s * math.log(d.uniform())
 
     def _wall_noise_and_speed(self) -> tuple[float, float]:

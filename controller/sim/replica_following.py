@@ -110,7 +110,7 @@ class ReplicaFollowing:
             if dd < d0:
                 gain = self._keep_gain * (1.0 - interest)
                 keep = self._keep_speed * (1.0 - interest)
-                if keep > v0:
+                if keep > v0 and not (self.resting and self.frozen):  # a freezing fish keeps still
                     v0 = keep
                     self.resting = False
             else:
