@@ -476,3 +476,47 @@ def test_a_lone_fish_freezes_beside_the_replica_and_keeping_away_does_not_wake_i
     assert 0.4 * 60.0 / mean_s < freezes < 2.5 * 60.0 / mean_s
     share, freezes = _lone_fish_beside_a_still_replica(0.1)
     assert 0.3 < share < 0.98 and freezes >= 2
+
+
+@pytest.mark.parametrize("share, towards", [(1.0, False), (0.5, False), (0.0, True)])
+def test_a_following_fish_keeps_its_share_of_the_personal_zone(share, towards):
+    """docs/guppy-model.md: in a bout the fish's equilibrium distance is max(follow_distance_cm,
+    follow_zone_share x personal zone): 10 cm from the replica (on its left), with a 30 cm zone and a 6 cm
+    follow distance, it turns away for shares 1 and 0.5 (equilibrium 30 and 15 cm) and towards it for 0."""
+    cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "follow_zone_share": share})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(3), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(3), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    f.x_cm, f.y_cm, f.heading_rad = 0.0, 0.0, 0.0
+    f.following = True
+    f._zone_r, f.zone_factor = 30.0, 1.0
+    turn, _ = f._attraction_to_replica(0.0, 5.0, 10.0, math.pi / 2, 0.8, 0.0, 0.0, 0.0)
+    assert (turn > 0.0) == towards and turn != 0.0
+
+
+def _wariness_after_intrusion(rate_per_s: float, robot_speed_cm_s: float, seconds: float = 10.0) -> float:
+    """Wariness of a fish held 4 cm from the robot (inside its zone) while the robot comes straight at it at
+    ``robot_speed_cm_s`` for ``seconds``; tolerance 8 cm/s; no escape can happen (escape rates 0), and
+    wariness does not decay within the test (decay time 1e9 s)."""
+    cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "wariness_intrusion_per_s": rate_per_s,
+                                "tolerance_shy_cm_s": 8.0, "tolerance_bold_cm_s": 8.0, "escape_rate_per_s": 0.0,
+                                "zone_escape_rate_per_s": 0.0, "wariness_decay_s": 1e9})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(4), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(4), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    for _ in range(int(round(seconds / cfg.dt_s))):
+        f.x_cm, f.y_cm, f.speed_cm_s, f._kick_left = 4.0, 0.0, 0.0, 100.0  # held in place, no kick
+        f.zone_factor = 1.0
+        f.step(True, 0.0, 0.0, robot_speed_cm_s, 0.0, 0.0)
+    assert f.escapes == 0
+    return f.wariness
+
+
+def test_a_robot_driving_into_the_zone_frightens_without_a_flight():
+    """docs/guppy-model.md: while the robot is inside the personal zone and comes closer faster than the
+    fish's tolerance, wariness grows at wariness_intrusion_per_s x (1 - w): after 10 s at 0.05 per s,
+    1 - (1 - 0.05 * 0.04)^250 = 0.394 (1 - exp(-0.5) = 0.393 in continuous time); slower than the tolerance,
+    or with the rate 0, not at all."""
+    assert _wariness_after_intrusion(0.05, 12.0) == pytest.approx(1.0 - (1.0 - 0.05 * 0.04) ** 250, rel=1e-6)
+    assert _wariness_after_intrusion(0.05, 6.0) == 0.0
+    assert _wariness_after_intrusion(0.0, 12.0) == 0.0
