@@ -1,5 +1,5 @@
 """The simulated tank the tracking tests film: the fish's response to the replica and the robot's speed
-ramps as they were when the tests' scenes were chosen (tests/data/tracking_scene_model.json).
+ramps and turning as they were when the tests' scenes were chosen (tests/data/tracking_scene_model.json).
 
 The tracking tests need scenes with contacts (fish on fish in the crowded start box, the robot chasing a
 fish), not the newest fit of the in-silico population: refitting the fish's response to the replica to the
@@ -19,8 +19,8 @@ SCENE_MODEL = Path(__file__).resolve().parent / "data" / "tracking_scene_model.j
 
 
 def scene_config(overrides: dict | None = None) -> TanksideConfig:
-    """The configuration of a tracking test's scene: the frozen [guppy] response and [robot] ramps, then
-    ``overrides`` (section -> {key: value})."""
+    """The configuration of a tracking test's scene: the frozen [guppy] response and [robot] ramps and
+    turning, then ``overrides`` (section -> {key: value})."""
     frozen = json.loads(SCENE_MODEL.read_text())
     merged = {section: dict(values) for section, values in frozen.items()}
     for section, values in (overrides or {}).items():
