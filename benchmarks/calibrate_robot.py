@@ -114,8 +114,6 @@ def upper_distance(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from concurrent.futures import ProcessPoolExecutor
-
     from controller.config import config_to_dict
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -132,60 +130,44 @@ def main(argv: list[str] | None = None) -> int:
         sect, _, name = key.partition(".")
         over.setdefault(sect, {})[name] = json.loads(val)
     base = config_to_dict(load_config(None, over or None))
-    pct = (50, 75, 90, 95, 99)
     if args.turning:
-        return _turning(args, base, pct)
-    real = real_speeds(args.data)
-    print(f"real robot: speed percentiles {pct}: {np.percentile(real, pct).round(1).tolist()} cm/s")
-    print("| accel, decel (cm/s^2) | fixed p50/p75/p90/p95/p99 | competent p50/p75/p90/p95/p99 | distance of the upper quarter (cm/s) |")
-    print("| --- | --- | --- | --- |")
-    t0 = time.perf_counter()
-    best = None
-    with ProcessPoolExecutor() as pool:
-        for accel, decel in GRID:
-            d = {**base, "robot": {**base["robot"], "accel_cm_s2": accel, "decel_cm_s2": decel}}
-            cells, dist = [], []
-            for mode in ("fixed", "competent"):
-                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i, "speed") for i in range(args.trials)])))
-                cells.append("/".join(f"{x:.1f}" for x in np.percentile(v, pct)))
-                dist.append(upper_distance(v, real))
-            mean = float(np.mean(dist))
-            if best is None or mean < best[0]:
-                best = (mean, accel, decel)
-            print(f"| {accel:g}, {decel:g} | {cells[0]} | {cells[1]} | {dist[0]:.2f} / {dist[1]:.2f} (mean {mean:.2f}) |",
-                  flush=True)
-    print(f"closest: accel {best[1]:g}, decel {best[2]:g} cm/s^2 (mean distance {best[0]:.2f} cm/s); "
-          f"{time.perf_counter() - t0:.0f} s")
-    return 0
+        return calibrate(args, base, ("heading_kp", "max_turn_rate_rad_s"), TURN_GRID, "turn",
+                         real_turn_rates(args.data), "deg/s", 0)
+    return calibrate(args, base, ("accel_cm_s2", "decel_cm_s2"), GRID, "speed", real_speeds(args.data),
+                     "cm/s", 1)
 
 
-def _turning(args, base: dict, pct: tuple) -> int:
-    """The --turning grid: the turn rates' upper quarter against the real robot's, per (kp, max turn)."""
+def calibrate(args, base: dict, keys: tuple[str, str], grid, what: str, real: np.ndarray, unit: str,
+              digits: int) -> int:
+    """For each pair of values of the two [robot] ``keys`` in ``grid``: the simulated robot's ``what``
+    ("speed" or "turn") over --trials fixed and --trials competent trials, its percentiles and the distance
+    of its upper quarter from the real robot's; prints a markdown table and the closest pair."""
     from concurrent.futures import ProcessPoolExecutor
 
-    real = real_turn_rates(args.data)
-    print(f"real robot: turn rate percentiles {pct}: {np.percentile(real, pct).round(0).tolist()} deg/s")
-    print("| heading_kp, max_turn_rate_rad_s | fixed p50/p75/p90/p95/p99 | competent p50/p75/p90/p95/p99 | "
-          "distance of the upper quarter (deg/s), fixed / competent |")
+    pct = (50, 75, 90, 95, 99)
+    label = "speed" if what == "speed" else "turn rate"
+    print(f"real robot: {label} percentiles {pct}: {np.percentile(real, pct).round(digits).tolist()} {unit}")
+    print(f"| {', '.join(keys)} | fixed p50/p75/p90/p95/p99 | competent p50/p75/p90/p95/p99 | "
+          f"distance of the upper quarter ({unit}), fixed / competent |")
     print("| --- | --- | --- | --- |")
     t0 = time.perf_counter()
     best = None
     with ProcessPoolExecutor() as pool:
-        for kp, max_turn in TURN_GRID:
-            d = {**base, "robot": {**base["robot"], "heading_kp": kp, "max_turn_rate_rad_s": max_turn}}
+        for a, b in grid:
+            d = {**base, "robot": {**base["robot"], keys[0]: a, keys[1]: b}}
             cells, dist = [], []
             for mode in ("fixed", "competent"):
-                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i, "turn")
+                v = np.concatenate(list(pool.map(_trial, [(d, mode, args.seed + i, what)
                                                           for i in range(args.trials)])))
-                cells.append("/".join(f"{x:.0f}" for x in np.percentile(v, pct)))
+                cells.append("/".join(f"{x:.{digits}f}" for x in np.percentile(v, pct)))
                 dist.append(upper_distance(v, real))
             mean = float(np.mean(dist))
             if best is None or mean < best[0]:
-                best = (mean, kp, max_turn)
-            print(f"| {kp:g}, {max_turn:g} | {cells[0]} | {cells[1]} | {dist[0]:.1f} / {dist[1]:.1f} "
-                  f"(mean {mean:.1f}) |", flush=True)
-    print(f"closest: heading_kp {best[1]:g}, max_turn_rate_rad_s {best[2]:g} (mean distance {best[0]:.1f} "
-          f"deg/s); {time.perf_counter() - t0:.0f} s")
+                best = (mean, a, b)
+            print(f"| {a:g}, {b:g} | {cells[0]} | {cells[1]} | {dist[0]:.{digits + 1}f} / {dist[1]:.{digits + 1}f} "
+                  f"(mean {mean:.{digits + 1}f}) |", flush=True)
+    print(f"closest: {keys[0]} {best[1]:g}, {keys[1]} {best[2]:g} (mean distance {best[0]:.{digits + 1}f} {unit}); "
+          f"{time.perf_counter() - t0:.0f} s")
     return 0
 
 
