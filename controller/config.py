@@ -161,7 +161,7 @@ class RobotConfig(Section):
     max_turn_rate_rad_s: float = Field(3.0, gt=0, description="limit of the heading controller's output "
                                        "(calibrated with heading_kp on the real robot trial's turn rates)")
     motor_time_constant_s: float = Field(0.06, ge=0, description="first-order lag of the wheel motors")
-    heading_kp: float = Field(1.25, ge=0, description="turn rate (rad/s) per rad of heading error (calibrated: "
+    heading_kp: float = Field(1.0, ge=0, description="turn rate (rad/s) per rad of heading error (calibrated: "
                               "benchmarks/calibrate_robot.py --turning)")
     heading_ki: float = Field(0.0, ge=0)
     heading_kd: float = Field(0.2, ge=0)

@@ -248,10 +248,10 @@ def _turn_distance_deg_s(heading_kp: float, max_turn_rate_rad_s: float) -> float
 
 
 def test_default_heading_controller_turns_like_the_real_robot():
-    """docs/robot.md: heading_kp 1.25 and max_turn_rate_rad_s 3 (benchmarks/calibrate_robot.py --turning) give
+    """docs/robot.md: heading_kp 1 and max_turn_rate_rad_s 3 (benchmarks/calibrate_robot.py --turning) give
     the upper quarter of the real robot's turn rates within about 10 deg/s; the former chosen 6 and 6 (a
-    robot that spun on the spot at up to 340 deg/s) were about 70 deg/s off."""
+    robot that spun on the spot at up to 340 deg/s) were about 90 deg/s off."""
     cfg = TanksideConfig()
-    assert (cfg.robot.heading_kp, cfg.robot.max_turn_rate_rad_s) == (1.25, 3.0)
-    assert _turn_distance_deg_s(1.25, 3.0) < 15.0
+    assert (cfg.robot.heading_kp, cfg.robot.max_turn_rate_rad_s) == (1.0, 3.0)
+    assert _turn_distance_deg_s(1.0, 3.0) < 15.0
     assert _turn_distance_deg_s(6.0, 6.0) > 40.0
