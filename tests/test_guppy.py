@@ -103,22 +103,23 @@ def test_population_is_seeded_and_varied():
 
 
 # -- approaches ------------------------------------------------------------------------------------
-def scripted_approach(seed: int, carefulness: float, boldness: float | None = None, duration_s: float = 25.0):
+def scripted_approach(seed: int, carefulness: float, boldness: float | None = None, duration_s: float = 25.0,
+                      cfg: TanksideConfig = CFG):
     """The docs/method.md §5 approach with a fixed carefulness a, driven by the simulated robot from 30 cm away.
 
     Target: 6 cm from the fish towards the robot, rotated about the robot by a * pi/2 towards the fish's
     direction of motion; cap 30 * (1 - a + 0.2) / 1.2 cm/s (a = 0: 30 cm/s head-on, a = 1: 5 cm/s oblique).
     Returns (mean avoidance score E_t of docs/method.md §3, number of escapes, the fish).
     """
-    traits = [draw_traits(CFG.guppy, np.random.default_rng(seed + 10_000), boldness=boldness)]
-    probe = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False,
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(seed + 10_000), boldness=boldness)]
+    probe = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False,
                            traits=traits)
     fx, fy = probe.fish[0].x_cm, probe.fish[0].y_cm
     ang = math.atan2(-fy, -fx)
     rx, ry = probe.tank.clamp(fx + 30 * math.cos(ang), fy + 30 * math.sin(ang), 6.0)
-    w = SimulatedWorld(CFG, np.random.default_rng(seed), n_fish=1, with_robot=True, fish_in_box=False,
+    w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=True, fish_in_box=False,
                        traits=traits, robot_start=(rx, ry, math.atan2(fy - ry, fx - rx)))
-    scores = ScoreState(CFG.metrics, DT)
+    scores = ScoreState(cfg.metrics, DT)
     cap = 30.0 * (1 - carefulness + 0.2) / 1.2
     e_sum = 0.0
     n = int(duration_s / DT)
@@ -158,12 +159,23 @@ def test_fast_direct_approach_draws_more_avoidance_than_slow_oblique():
 
 
 def test_bolder_fish_tolerate_faster_approaches():
+    """docs/guppy-model.md: a fish's tolerated approach speed grows with its boldness (tolerance_shy_cm_s at
+    boldness 0 to tolerance_bold_cm_s at 1), so the speed term of the escape hazard spares bold fish. The
+    fitted defaults spread the tolerance over only 7.0-10.6 cm/s, frighten only within 10 cm, and their zone
+    term (which does not depend on boldness) draws most escapes, so the mechanism is checked with a wide
+    spread, a 25 cm threat range and the zone term off."""
+    cfg = TanksideConfig(guppy={**CFG.guppy.model_dump(), "tolerance_shy_cm_s": 4.0, "tolerance_bold_cm_s": 20.0,
+                                "zone_escape_rate_per_s": 0.0, "threat_range_cm": 25.0, "escape_rate_per_s": 3.0})
     seeds = range(24)
     # a moderately fast approach (a = 0.3: 22.5 cm/s); the same fish but for boldness
-    shy = np.array([scripted_approach(s, 0.3, boldness=0.1)[1] for s in seeds])
-    bold = np.array([scripted_approach(s, 0.3, boldness=0.9)[1] for s in seeds])
+    shy = np.array([scripted_approach(s, 0.3, boldness=0.1, cfg=cfg)[1] for s in seeds])
+    bold = np.array([scripted_approach(s, 0.3, boldness=0.9, cfg=cfg)[1] for s in seeds])
     assert shy.mean() > 2 * bold.mean() + 1.0
     assert (shy >= bold).mean() >= 0.8
+    # the fitted defaults keep the direction, if weakly
+    shy = np.array([scripted_approach(s, 0.3, boldness=0.1)[1] for s in seeds])
+    bold = np.array([scripted_approach(s, 0.3, boldness=0.9)[1] for s in seeds])
+    assert shy.mean() > bold.mean()
 
 
 def test_personal_zone_grows_while_intruded_and_shrinks_otherwise():
@@ -175,8 +187,9 @@ def test_personal_zone_grows_while_intruded_and_shrinks_otherwise():
     f._kick_left = 100.0  # no kick during the check
     f._refr_left = 100.0  # and no escape
     f.zone_factor = z0 = 0.5
-    # robot at the origin moving towards the fish at 5 cm/s, inside the zone: x zone_grow per step
-    f.step(True, 0.0, 0.0, 5.0, 0.0, 0.0)
+    # robot at the origin moving towards the fish faster than zone_intrusion_speed_cm_s, inside the zone:
+    # x zone_grow per step
+    f.step(True, 0.0, 0.0, g.zone_intrusion_speed_cm_s + 2.0, 0.0, 0.0)
     assert f.zone_factor == pytest.approx(min(g.zone_factor_max, z0 * traits[0].zone_grow))
     # inside but not coming closer (a fish that swims up to a resting replica): x zone_shrink
     z1 = f.zone_factor
@@ -445,7 +458,8 @@ def _lone_fish_beside_a_still_replica(freeze: float, seconds: float = 60.0, seed
     replica held still 4 cm away (inside its keep-away distance, so keeping away pushes it to swim; a still
     replica draws no escape): (share of the steps it rests, freezes begun)."""
     cfg = TanksideConfig(guppy={**TanksideConfig().guppy.model_dump(), "freeze_chance_per_kick": freeze,
-                                "follow_start_rate_per_s": 0.0, "interest_mean": 0.1})
+                                "follow_start_rate_per_s": 0.0, "interest_mean": 0.1, "rest_mean_s": 5.0,
+                                "idle_pause_length_factor": 1.5})
     traits = [draw_traits(cfg.guppy, np.random.default_rng(seed), boldness=0.5)]
     w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
     f = w.fish[0]
@@ -470,9 +484,9 @@ def test_a_lone_fish_freezes_beside_the_replica_and_keeping_away_does_not_wake_i
     assert share == 0.0 and freezes == 0
     share, freezes = _lone_fish_beside_a_still_replica(1.0)
     # a freeze at every kick: resting all the time but for the kick at which one freeze ends (about 1 step
-    # in 13 at a kick every 0.5 s and freezes of 5 * 1.47 s); many freezes, back to back
+    # in 15 at a kick every 0.5 s and freezes of 5 * 1.5 s); many freezes, back to back
     assert share > 0.9
-    mean_s = TanksideConfig().guppy.rest_mean_s * TanksideConfig().guppy.idle_pause_length_factor
+    mean_s = 5.0 * 1.5
     assert 0.4 * 60.0 / mean_s < freezes < 2.5 * 60.0 / mean_s
     share, freezes = _lone_fish_beside_a_still_replica(0.1)
     assert 0.3 < share < 0.98 and freezes >= 2

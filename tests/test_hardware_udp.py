@@ -175,13 +175,15 @@ def test_emulator_drives_the_robot_and_reports(cfg):
         start = (r.x_cm, r.y_cm)
         target = (start[0] + 20.0, start[1] + 10.0)
         d0 = math.hypot(target[0] - start[0], target[1] - start[1])
-        for _ in range(75):  # 3 s at 25 Hz
+        for _ in range(125):  # 5 s at 25 Hz
             link.send(target, 10.0)
             em.step()
             link.poll()
         d1 = math.hypot(target[0] - r.x_cm, target[1] - r.y_cm)
-        assert d1 < 0.2 * d0, (d0, d1)  # it drove there (22.4 cm at <= 10 cm/s takes ~2.5 s)
-        assert max(c[3] for c in em.commands) == 10.0 and len(em.commands) == 75
+        # it drove there: up to 2 s turning towards the target at the calibrated 1 rad/s per rad (docs/robot.md),
+        # then 22.4 cm at <= 10 cm/s, ~2.5 s
+        assert d1 < 0.2 * d0, (d0, d1)
+        assert max(c[3] for c in em.commands) == 10.0 and len(em.commands) == 125
         odo = link.poll()
         assert odo is not None and math.hypot(odo.pose.x_cm - r.x_cm, odo.pose.y_cm - r.y_cm) < 1.0
         assert link.last_rtt_s is not None
@@ -195,8 +197,11 @@ def test_emulator_drives_the_robot_and_reports(cfg):
         assert em.world.robot.target_cm != (0.0, 0.0)
 
         # the watchdog: commands stop (the controller is gone) -> the robot holds still by itself
-        link.send((-30.0, 30.0), 20.0)
-        for _ in range(5):  # within the watchdog's 0.5 s the last command holds: it turns, then drives
+        rb = em.robot  # a target straight ahead (within the tank), so that it drives at once
+        ahead = (max(-40.0, min(40.0, rb.x_cm + 20.0 * math.cos(rb.heading_rad))),
+                 max(-40.0, min(40.0, rb.y_cm + 20.0 * math.sin(rb.heading_rad))))
+        link.send(ahead, 20.0)
+        for _ in range(5):  # within the watchdog's 0.5 s the last command holds: it drives
             em.step()
         assert em.robot.target_cm is not None and em.watchdog_stops == 0
         for _ in range(5):
