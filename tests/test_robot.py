@@ -169,7 +169,7 @@ def test_none_target_holds_still():
 def test_reaches_a_target(start, target):
     r = make(*start)
     r.send(target, 16.8)
-    for _ in range(int(6 / DT)):
+    for _ in range(int(8 / DT)):  # up to 2 s to turn round (docs/robot.md), then at most 58 cm at 16.8 cm/s
         r.step()
     assert math.hypot(r.x_cm - target[0], r.y_cm - target[1]) < CFG.robot.arrive_cm + 0.1
 
