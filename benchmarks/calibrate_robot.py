@@ -72,17 +72,10 @@ def turn_rate_deg_s(heading_rad: np.ndarray, rate_hz: float, window_s: float = T
 
 def real_turn_rates(folder: Path) -> np.ndarray:
     """The real robot's turn rate (deg/s) over every trial in ``folder``."""
-    from controller.tracks import read_track
+    from benchmarks.robot_trial_fish import real_trial_tracks
 
-    out = []
-    for f in sorted(folder.glob("*.hdf5")):
-        tr = read_track(f)
-        if tr.robot is not None:
-            o = tr.robot.orientations
-            out.append(turn_rate_deg_s(np.arctan2(o[:, 1], o[:, 0]), 1.0 / tr.dt_s))
-    if not out:
-        raise SystemExit(f"no robot trial (*.hdf5) in {folder}; pass --data DIR")
-    return np.concatenate(out)
+    return np.concatenate([turn_rate_deg_s(np.arctan2(tr.robot.orientations[:, 1], tr.robot.orientations[:, 0]),
+                                           1.0 / tr.dt_s) for _, tr in real_trial_tracks(folder, need_fish=False)])
 
 
 def real_speeds(folder: Path) -> np.ndarray:
@@ -107,10 +100,16 @@ def _trial(args: tuple[dict, str, int]) -> np.ndarray:
     return smoothed_speed_cm_s(rec["robot"][trial, :2], 1.0 / cfg.dt_s)
 
 
+def quantile_distance(values: np.ndarray, quantiles, reference_values) -> float:
+    """Mean absolute difference between the ``quantiles`` of ``values`` and a reference's values at them (in
+    the values' unit)."""
+    return float(np.mean(np.abs(np.quantile(values, quantiles) - np.asarray(reference_values, dtype=float))))
+
+
 def upper_distance(a: np.ndarray, b: np.ndarray) -> float:
     """Mean absolute difference of the 75th..99th percentiles (in the values' unit): the Wasserstein
     distance of the distributions' upper quarter."""
-    return float(np.mean(np.abs(np.quantile(a, QUANTILES) - np.quantile(b, QUANTILES))))
+    return quantile_distance(a, QUANTILES, np.quantile(b, QUANTILES))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -95,8 +95,6 @@ SPACE = (
     ("idle_pause_length_factor", 1.0, 6.0, True),
     ("follow_pause_after_escape_s", 0.5, 60.0, True),
     ("freeze_chance_per_kick", 0.0, 0.4, False),
-    ("follow_zone_share", 0.0, 1.0, False),
-    ("wariness_intrusion_per_s", 0.0, 0.3, False),
 )
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,9 @@ sys.path.insert(0, str(ROOT))
 from controller.analysis.episodes import runs  # noqa: E402
 from controller.config import load_config  # noqa: E402
 from controller.metrics import score_arrays  # noqa: E402
+
+if TYPE_CHECKING:
+    from controller.tracks import Track
 
 DATA = ROOT / ".." / "shared" / "data" / "robot-trials"
 
@@ -73,9 +77,9 @@ def describe(fish_xy: np.ndarray, robot_xy: np.ndarray, dt_s: float, cfg) -> dic
     }
 
 
-def real_tracks(folder: Path, need_fish: bool = True) -> list[tuple[str, np.ndarray | None, np.ndarray, float]]:
-    """(file name, fish positions or None, robot positions, dt_s) of each robot trial in ``folder`` (files
-    without a robot, and with ``need_fish`` without a fish, are left out); exits with a message if none."""
+def real_trial_tracks(folder: Path, need_fish: bool = True) -> list[tuple[str, Track]]:
+    """(file name, controller.tracks.Track) of each robot trial in ``folder`` (files without a robot, and
+    with ``need_fish`` without a fish, are left out); exits with a message if the folder has none."""
     from controller.tracks import read_track
 
     files = sorted(folder.glob("*.hdf5"))
@@ -86,8 +90,15 @@ def real_tracks(folder: Path, need_fish: bool = True) -> list[tuple[str, np.ndar
         tr = read_track(f)
         if tr.robot is None or (need_fish and not tr.fish):
             continue
-        out.append((f.name, tr.fish[0].positions if tr.fish else None, tr.robot.positions, tr.dt_s))
+        out.append((f.name, tr))
     return out
+
+
+def real_tracks(folder: Path, need_fish: bool = True) -> list[tuple[str, np.ndarray | None, np.ndarray, float]]:
+    """(file name, fish positions or None, robot positions, dt_s) of each robot trial in ``folder``
+    (real_trial_tracks)."""
+    return [(name, tr.fish[0].positions if tr.fish else None, tr.robot.positions, tr.dt_s)
+            for name, tr in real_trial_tracks(folder, need_fish)]
 
 
 def simulated_tracks(cfg, n: int, seed: int) -> list[tuple[str, np.ndarray, np.ndarray, float, int]]:

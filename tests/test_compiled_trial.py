@@ -66,8 +66,7 @@ def test_the_response_to_the_replica_away_from_its_defaults():
                                            "wariness_sensitisation": -0.5, "zone_intrusion_speed_cm_s": 6.0,
                                            "follow_join_gain": 8.0, "idle_pause_factor": 3.0,
                                            "idle_pause_length_factor": 2.0, "zone_escape_speed_cm_s": 12.0,
-                                           "follow_pause_after_escape_s": 20.0, "freeze_chance_per_kick": 0.2,
-                                           "follow_zone_share": 0.3, "wariness_intrusion_per_s": 0.05}})
+                                           "follow_pause_after_escape_s": 20.0, "freeze_chance_per_kick": 0.2}})
     for mode, seed in (("competent", 41), ("fixed", 42), ("random", 43)):
         fast, slow = _both(cfg, mode, seed)
         assert fast == slow, (mode, seed)

@@ -236,7 +236,7 @@ def _turn_distance_deg_s(heading_kp: float, max_turn_rate_rad_s: float) -> float
     competent compiled trials) from the real robot trial's (tests/data reference), deg/s."""
     import numpy as np
 
-    from benchmarks.calibrate_robot import _trial
+    from benchmarks.calibrate_robot import _trial, quantile_distance
     from controller.config import config_to_dict
     from tests.reference_data import robot_trial_reference
 
@@ -244,7 +244,7 @@ def _turn_distance_deg_s(heading_kp: float, max_turn_rate_rad_s: float) -> float
     d = config_to_dict(TanksideConfig())
     d["robot"].update(heading_kp=heading_kp, max_turn_rate_rad_s=max_turn_rate_rad_s)
     sim = np.concatenate([_trial((d, mode, 700_000 + i, "turn")) for mode in ("fixed", "competent") for i in (0, 1)])
-    return float(np.mean(np.abs(np.quantile(sim, ref["quantiles"]) - np.asarray(ref["values"]))))
+    return quantile_distance(sim, ref["quantiles"], ref["values"])
 
 
 def test_default_heading_controller_turns_like_the_real_robot():

@@ -39,7 +39,6 @@ class Avoidance:
         self._w_gain = g.wariness_gain
         self._w_decay = math.exp(-dt / g.wariness_decay_s)
         self._w_sens = g.wariness_sensitisation
-        self._w_intrusion = g.wariness_intrusion_per_s * dt
         # state
         self.zone_factor = self._z0
         self.wariness = 0.0
@@ -53,9 +52,8 @@ class Avoidance:
 
     def _sense_the_robot(self, rx: float, ry: float, rvx: float, rvy: float) -> None:
         """Every step, out of the box: the personal zone adapts (x zone_grow while the robot is inside and
-        coming closer, else x zone_shrink), wariness grows at ``wariness_intrusion_per_s`` x (1 - w) while
-        the robot is inside it and coming closer faster than the fish's tolerance, and (after the refractory
-        time, within the threat range, the robot coming closer) the escape hazard may start an escape."""
+        coming closer, else x zone_shrink), and (after the refractory time, within the threat range, the
+        robot coming closer) the escape hazard may start an escape."""
         dx = self.x_cm - rx
         dy = self.y_cm - ry
         dist = math.sqrt(dx * dx + dy * dy) + 1e-9
@@ -72,9 +70,6 @@ class Avoidance:
             if z < self._zmin:
                 z = self._zmin
         self.zone_factor = z
-        # a fright without flight: a robot inside the zone, coming closer faster than the fish tolerates
-        if in_zone and u > self._tol and self._w_intrusion > 0.0:
-            self.wariness += self._w_intrusion * (1.0 - self.wariness)
         # the escape hazard
         if self._refr_left > 0.0:
             self._refr_left -= self.dt_s

@@ -26,10 +26,9 @@ GUPPY_PARAMS = (
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
     "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_pause_len", "_freeze",
-    "_follow_zone",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_zone_speed", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
-    "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens", "_w_intrusion",
+    "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
     "_bcx", "_bcy", "_bsx", "_bsy", "_leg", "_door_half", "_door_x", "_door_y", "_door_open_half",
     "_box_clear_cm", "_exit_x", "_exit_y", "_emerge_rate", "_emerge_pull", "_emerge_range", "_lid_urge",
     "_patience", "_door_steer", "dt_s",
@@ -359,8 +358,6 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
         if z < gp[G_zmin]:
             z = gp[G_zmin]
     gs[GS_zone_factor] = z
-    if in_zone and u > gp[G_tol] and gp[G_w_intrusion] > 0.0:
-        gs[GS_wariness] += gp[G_w_intrusion] * (1.0 - gs[GS_wariness])
     if gs[GS_refr_left] > 0.0:
         gs[GS_refr_left] -= gp[G_dt_s]
     elif dist < gp[G_threat_range]:
@@ -425,8 +422,7 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
         following = gs[GS_following] != 0.0
         if following:
             gain = 1.0
-            kept = gp[G_follow_zone] * zone
-            d0 = gp[G_follow_d] if gp[G_follow_d] > kept else kept
+            d0 = gp[G_follow_d] if gp[G_follow_d] > zone else zone
         else:
             d0 = gp[G_follow_d] + gp[G_keep_away] * (1.0 - interest)
             if zone > d0:

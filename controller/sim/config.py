@@ -85,9 +85,6 @@ class GuppyConfig(Section):
     keep_away_gain: float = Field(0.3391, ge=0, description="repulsion inside that distance, x (1 - interest)")
     keep_away_speed_cm_s: float = Field(4.468, ge=0, description="kick speed when keeping away, x (1 - interest)")
     follow_distance_cm: float = Field(6.042, gt=0)
-    follow_zone_share: float = Field(
-        1.0, ge=0, le=1, description="in a bout the fish keeps max(follow distance, this x its personal zone) "
-        "from the replica (1: the whole zone; 0: the follow distance alone)")
     follow_gain_per_s: float = Field(0.3, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(13.84, gt=0)
     follow_speed_match: float = Field(
@@ -126,9 +123,6 @@ class GuppyConfig(Section):
     flee_speed_cm_s: float = Field(14.14, ge=0, description="kick speed while fleeing")
     wariness_gain: float = Field(0.1127, ge=0, le=1, description="added (times 1 - w) at each escape")
     wariness_decay_s: float = Field(476.8, gt=0)
-    wariness_intrusion_per_s: float = Field(
-        0.0, ge=0, description="while the robot is inside the personal zone and coming closer faster than the fish "
-        "tolerates, wariness grows at this rate x (1 - w): a fright without flight (0: only escapes frighten)")
     wariness_sensitisation: float = Field(3.582, gt=-1, description="escape hazard x (1 + this * w); below 0 escapes habituate")
     wariness_slowing: float = Field(0.2355, ge=0, lt=1, description="outside a following bout, kick speed x (1 - this * w): a frightened fish swims less")
     idle_pause_factor: float = Field(1.059, ge=0, description="out of the box with the replica in the tank and outside a following bout, the chance per kick to pause x this (a lone fish that does not follow rests)")

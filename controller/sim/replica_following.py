@@ -45,7 +45,6 @@ class ReplicaFollowing:
         self._follow_power = g.follow_interest_power
         self._join_gain, self._join_range = g.follow_join_gain, g.follow_join_range_cm
         self._follow_pause = g.follow_pause_after_escape_s
-        self._follow_zone = g.follow_zone_share
         # state
         self.following = False
         self.follow_bouts = 0
@@ -95,15 +94,14 @@ class ReplicaFollowing:
     def _attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
                                rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
         """Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing ``psi``: in a
-        bout with equilibrium max(follow distance, follow_zone_share x zone) and a catch-up kick; outside a bout keeping away
+        bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping away
         (turn off and swim off when too close) or weakly pulled."""
         h = self.heading_rad
         zone = self._zone_r * self.zone_factor
         rv2 = rvx * rvx + rvy * rvy
         if self.following:
             gain = 1.0
-            kept = self._follow_zone * zone  # the share of its personal zone a following fish keeps
-            d0 = self._follow_d if self._follow_d > kept else kept
+            d0 = self._follow_d if self._follow_d > zone else zone
         else:
             # outside a bout the fish keeps its distance, the more the less interested it is
             d0 = self._follow_d + self._keep_away * (1.0 - interest)
