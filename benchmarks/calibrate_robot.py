@@ -74,8 +74,8 @@ def real_turn_rates(folder: Path) -> np.ndarray:
     """The real robot's turn rate (deg/s) over every trial in ``folder``."""
     from benchmarks.robot_trial_fish import real_trial_tracks
 
-    return np.concatenate([turn_rate_deg_s(np.arctan2(tr.robot.orientations[:, 1], tr.robot.orientations[:, 0]),
-                                           1.0 / tr.dt_s) for _, tr in real_trial_tracks(folder, need_fish=False)])
+    return np.concatenate([turn_rate_deg_s(tr.robot.headings_rad, 1.0 / tr.dt_s)
+                           for _, tr in real_trial_tracks(folder, need_fish=False)])
 
 
 def real_speeds(folder: Path) -> np.ndarray:

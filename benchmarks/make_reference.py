@@ -134,8 +134,7 @@ def robot_trial_reference(path: Path) -> dict:
     p = fish.positions.astype(np.float64)
     speed = np.hypot(*(p[1:] - p[:-1]).T) * track.frequency_hz
     speed = speed[np.isfinite(speed)]
-    o = track.robot.orientations
-    robot_turn = turn_rate_deg_s(np.arctan2(o[:, 1], o[:, 0]), track.frequency_hz)
+    robot_turn = turn_rate_deg_s(track.robot.headings_rad, track.frequency_hz)
     keys = ("frequency_hz", "duration_s", "follow_count", "follow_total_s", "follow_mean_s", "avoidance_mean",
             "fish_speed_mean")
     return {

@@ -25,7 +25,7 @@ GUPPY_PARAMS = (
     "_rest_refractory", "core_radius_cm", "core_half_cm", "_rep_range", "_rep_gamma",
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
-    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_pause_len", "_freeze",
+    "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_rest_mean", "_freeze",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_zone_speed", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
@@ -480,13 +480,12 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
     elif idle and gp[G_freeze] > 0.0 and _uniform(rng, ubuf, idx) < gp[G_freeze]:
         gs[GS_resting] = 1.0
         gs[GS_frozen] = 1.0
-        gs[GS_rest_until] = t - gp[G_rest_mean] * gp[G_idle_pause_len] * math.log(_uniform(rng, ubuf, idx))
+        gs[GS_rest_until] = t - gp[G_idle_rest_mean] * math.log(_uniform(rng, ubuf, idx))
     elif t >= gs[GS_active_until]:
         p_rest = gp[G_rest_p]
-        mean_s = gp[G_rest_mean]
+        mean_s = gp[G_idle_rest_mean] if idle else gp[G_rest_mean]
         if idle:
             p_rest *= gp[G_idle_pause]
-            mean_s *= gp[G_idle_pause_len]
         if _uniform(rng, ubuf, idx) < p_rest:
             gs[GS_resting] = 1.0
             gs[GS_frozen] = 0.0

@@ -84,7 +84,8 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self._v_kick_sd = g.kick_speed_kick_log_sd
         self._rest_p = traits.rest_probability
         self._rest_mean = g.rest_mean_s
-        self._idle_pause, self._idle_pause_len = g.idle_pause_factor, g.idle_pause_length_factor
+        self._idle_pause = g.idle_pause_factor
+        self._idle_rest_mean = g.rest_mean_s * g.idle_pause_length_factor  # an idle pause's (and a freeze's) mean, s
         self._freeze = g.freeze_chance_per_kick
         self._v_rest = g.rest_kick_speed_cm_s
         self._v_rest_sd = g.rest_kick_log_sd
@@ -282,7 +283,7 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
                 self._active_until = t if self.frozen else t + self._rest_refractory
         elif idle and self._freeze > 0.0 and d.uniform() < self._freeze:
             self.resting = self.frozen = True
-            self._rest_until = t - self._rest_mean * self._idle_pause_len * math.log(d.uniform())
+            self._rest_until = t - self._idle_rest_mean * math.log(d.uniform())
         elif t >= self._active_until:
             p_rest = self._rest_p
             if len(self.school) > 1:
@@ -292,10 +293,9 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
                         ox, oy = o.x_cm - x, o.y_cm - y
                         if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
                             p_rest += self._rest_contagion
-            mean_s = self._rest_mean
+            mean_s = self._idle_rest_mean if idle else self._rest_mean
             if idle:
                 p_rest *= self._idle_pause
-                mean_s *= self._idle_pause_len
             if d.uniform() < p_rest:
                 self.resting = True
                 self.frozen = False

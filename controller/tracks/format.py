@@ -63,6 +63,11 @@ class Entity:
     positions: np.ndarray  # (T, 2) float cm, NaN where lost
     orientations: np.ndarray  # (T, 2) float (cos, sin), NaN where lost
 
+    @property
+    def headings_rad(self) -> np.ndarray:
+        """(T,) heading angles (rad, counter-clockwise from +x) of the stored orientations, NaN where lost."""
+        return np.arctan2(self.orientations[:, 1], self.orientations[:, 0])
+
 
 @dataclass
 class Track:
