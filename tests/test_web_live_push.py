@@ -127,7 +127,9 @@ def test_a_slow_catch_up_answer_does_not_hide_a_trial_pushed_since(server, pages
     pg.route(re.compile(r"/api/live\?"), hold_the_first)
     pg.goto(server.url + "/#/live")
     wait_for(lambda: pg.evaluate("() => window.tankside.live.connection") == "connected", 10, "the live connection")
-    wait_for(lambda: held, 10, "the page catching up")
+    # the route handler runs only while Playwright is called: let it run while waiting (a bare check of
+    # ``held`` saw the request only when it had come before the connection was seen as open)
+    wait_for(lambda: pg.wait_for_timeout(50) or held, 10, "the page catching up")
     answer = held[0].fetch()  # the service's answer now, before the trial starts
     assert answer.json()["running"] is False  # it says: no trial
     tid = start_one(server, "default")
