@@ -56,7 +56,7 @@ SPACE = (
     ("habituation_median_s", 60.0, 600.0, True),
     ("interest_floor", 0.02, 0.4, True),
     ("follow_start_rate_per_s", 0.05, 0.8, True),
-    ("follow_stop_rate_per_s", 0.005, 0.1, True),
+    ("follow_stop_rate_per_s", 0.001, 0.1, True),
     ("idle_attraction", 0.1, 3.0, True),
     ("keep_away_cm", 2.0, 20.0, True),
     ("keep_away_gain", 0.05, 4.0, True),
@@ -95,6 +95,11 @@ SPACE = (
     ("idle_pause_length_factor", 1.0, 6.0, True),
     ("follow_pause_after_escape_s", 0.5, 60.0, True),
     ("freeze_chance_per_kick", 0.0, 0.4, False),
+    ("unease_gain_per_s", 0.5, 100.0, True),
+    ("unease_range_cm", 8.0, 40.0, True),
+    ("unease_decay_s", 10.0, 600.0, True),
+    ("unease_power", 1.0, 12.0, True),
+    ("unease_initial", 0.0, 1.0, False),
 )
 
 

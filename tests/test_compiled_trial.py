@@ -60,13 +60,16 @@ def test_kernel_hypot_is_pythons():
 
 def test_the_response_to_the_replica_away_from_its_defaults():
     # the parameters a fit moves most (frightened fish swimming less, bouts steeper in interest, escapes that
-    # habituate, freezing) take their own branches in the kernel: the same trials with them far from the defaults
+    # habituate, freezing, unease) take their own branches in the kernel: the same trials with them far from
+    # the defaults
     cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0},
                                  "guppy": {"wariness_slowing": 0.6, "follow_interest_power": 2.5,
                                            "wariness_sensitisation": -0.5, "zone_intrusion_speed_cm_s": 6.0,
                                            "follow_join_gain": 8.0, "idle_pause_factor": 3.0,
                                            "idle_pause_length_factor": 2.0, "zone_escape_speed_cm_s": 12.0,
-                                           "follow_pause_after_escape_s": 20.0, "freeze_chance_per_kick": 0.2}})
+                                           "follow_pause_after_escape_s": 20.0, "freeze_chance_per_kick": 0.2,
+                                           "unease_gain_per_s": 20.0, "unease_range_cm": 25.0,
+                                           "unease_decay_s": 30.0, "unease_power": 3.0, "unease_initial": 0.7}})
     for mode, seed in (("competent", 41), ("fixed", 42), ("random", 43)):
         fast, slow = _both(cfg, mode, seed)
         assert fast == slow, (mode, seed)

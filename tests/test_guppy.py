@@ -227,6 +227,7 @@ def test_coasting_and_sliding_along_a_tank_wall_by_hand():
 def test_interest_fades_over_the_trial():
     w = SimulatedWorld(CFG, np.random.default_rng(3), n_fish=1, with_robot=False, fish_in_box=False)
     f = w.fish[0]
+    f.unease = 0.0  # the habituation alone (a fish's unease on leaving the box fades within seconds)
     i0 = f.interest_now()
     for _ in range(int(180 / DT)):
         w.advance()
@@ -234,7 +235,7 @@ def test_interest_fades_over_the_trial():
     for _ in range(int(420 / DT)):
         w.advance()
     i10 = f.interest_now()
-    assert i0 > i3 > i10 >= f.traits.interest0 * CFG.guppy.interest_floor * (1 - f.wariness) - 1e-12
+    assert i0 > i3 > i10 >= f.traits.interest0 * CFG.guppy.interest_floor * f.calm_now() - 1e-12
 
 
 # -- walls and the box -----------------------------------------------------------------------------

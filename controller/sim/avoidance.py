@@ -3,14 +3,17 @@
 Every step the robot's approach feeds the personal zone (gym-guppy: x zone_grow per step while the robot is
 inside and coming closer, x zone_shrink otherwise) and an escape hazard. An escape is a fast start away from
 the robot, then ``flee_duration_s`` of fast kicks away from it; it raises the wariness, which decays slowly,
-sensitises later escapes and lowers the interest in the replica. Distances in cm, speeds in cm/s.
+sensitises later escapes and lowers the interest in the replica. Outside a following bout a robot coming
+closer faster than the fish tolerates also unsettles it (the unease, dU/dt = r (1 - U), fading over
+``unease_decay_s``), escape or not: the fish's calm (1 - wariness)(1 - unease)^p multiplies its interest.
+Distances in cm, speeds in cm/s.
 """
 
 from __future__ import annotations
 
 import math
 
-from controller.sim.guppy_formulas import escape_hazard_per_s, kick_duration_s, wrap
+from controller.sim.guppy_formulas import escape_hazard_per_s, kick_duration_s, unease_after, unsettling_rate_per_s, wrap
 from controller.sim.population import GuppyTraits
 
 
@@ -39,9 +42,13 @@ class Avoidance:
         self._w_gain = g.wariness_gain
         self._w_decay = math.exp(-dt / g.wariness_decay_s)
         self._w_sens = g.wariness_sensitisation
+        self._u_gain = g.unease_gain_per_s
+        self._u_range = g.unease_range_cm
+        self._u_decay = math.exp(-dt / g.unease_decay_s)
         # state
         self.zone_factor = self._z0
         self.wariness = 0.0
+        self.unease = g.unease_initial * (1.0 - traits.boldness)
         self.escapes = 0
         self._refr_left = 0.0
         self._flee_until = -1.0
@@ -70,6 +77,11 @@ class Avoidance:
             if z < self._zmin:
                 z = self._zmin
         self.zone_factor = z
+        # unease: a robot coming closer faster than tolerated unsettles the fish
+        if self._u_gain > 0.0 and not self.following:
+            r = unsettling_rate_per_s(self._u_gain, u, self._tol, self._speed_scale, dist, self._u_range)
+            if r > 0.0:
+                self.unease = unease_after(self.unease, r, self.dt_s)
         # the escape hazard
         if self._refr_left > 0.0:
             self._refr_left -= self.dt_s

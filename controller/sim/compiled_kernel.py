@@ -26,6 +26,7 @@ GUPPY_PARAMS = (
     "_interest0", "_hab", "_floor", "_replica_range", "_grep", "_garep", "_follow_d", "_follow_gain",
     "_follow_vmax", "_follow_match", "_follow_start", "_follow_stop", "_idle_gain", "_keep_away", "_keep_gain",
     "_keep_speed", "_w_slowing", "_follow_power", "_join_gain", "_join_range", "_follow_pause", "_idle_pause", "_idle_rest_mean", "_freeze",
+    "_u_power", "_u_gain", "_u_range", "_u_decay",
     "_zone_r", "_z0", "_zmin", "_zmax", "_intrusion", "_grow", "_shrink", "_tol", "_threat_range",
     "_speed_scale", "_dpow", "_esc_rate", "_zone_rate", "_zone_speed", "_v_esc", "_esc_sd", "_esc_steps", "_refractory",
     "_flee_s", "_flee_speed", "_w_gain", "_w_decay", "_w_sens",
@@ -37,7 +38,7 @@ GUPPY_STATE = (
     "x_cm", "y_cm", "heading_rad", "wobble_rad", "body_heading_rad", "speed_cm_s", "t_s", "resting",
     "_rest_until", "_active_until", "_turn_left", "_turn_per_step", "_kick_left", "_last_kick_t",
     "zone_factor", "wariness", "_refr_left", "_flee_until", "following", "in_box", "free_since_s",
-    "_exiting_until", "frozen",
+    "_exiting_until", "frozen", "unease",
 )
 ROBOT_PARAMS = (
     "dt_s", "_L", "_top_wheel", "_cap_max", "_lim_x", "_lim_y", "_body_x", "_body_y", "_accel_step",
@@ -341,6 +342,15 @@ def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
 
 
 @njit(cache=True)
+def _unsettling_rate(gain, u, tol, scale, d, rng_cm):
+    """guppy_formulas.unsettling_rate_per_s."""
+    excess = u - tol
+    if excess <= 0.0 or d >= rng_cm:
+        return 0.0
+    return gain * excess / scale * (1.0 - d / rng_cm)
+
+
+@njit(cache=True)
 def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present, door_open):
     """avoidance.Avoidance._sense_the_robot (with _adapt_personal_zone)."""
     dx = gs[GS_x_cm] - rx
@@ -358,6 +368,10 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
         if z < gp[G_zmin]:
             z = gp[G_zmin]
     gs[GS_zone_factor] = z
+    if gp[G_u_gain] > 0.0 and gs[GS_following] == 0.0:
+        r = _unsettling_rate(gp[G_u_gain], u, gp[G_tol], gp[G_speed_scale], dist, gp[G_u_range])
+        if r > 0.0:
+            gs[GS_unease] = 1.0 - (1.0 - gs[GS_unease]) * math.exp(-r * gp[G_dt_s])
     if gs[GS_refr_left] > 0.0:
         gs[GS_refr_left] -= gp[G_dt_s]
     elif dist < gp[G_threat_range]:
@@ -377,7 +391,13 @@ def _interest_now(gp, gs):
         return 0.0
     floor = gp[G_floor]
     fade = floor + (1.0 - floor) * math.exp(-(gs[GS_t_s] - gs[GS_free_since_s]) / gp[G_hab])
-    return gp[G_interest0] * fade * (1.0 - gs[GS_wariness])
+    return gp[G_interest0] * fade * _calm_now(gp, gs)
+
+
+@njit(cache=True)
+def _calm_now(gp, gs):
+    """replica_following.ReplicaFollowing.calm_now."""
+    return (1.0 - gs[GS_wariness]) * (1.0 - gs[GS_unease]) ** gp[G_u_power]
 
 
 @njit(cache=True)
@@ -611,6 +631,8 @@ def _guppy_step(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_p
         _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present, door_open)
     if gs[GS_wariness] > 0.0:
         gs[GS_wariness] *= gp[G_w_decay]
+    if gs[GS_unease] > 0.0 and gs[GS_free_since_s] >= 0.0:
+        gs[GS_unease] *= gp[G_u_decay]
     gs[GS_kick_left] -= gp[G_dt_s]
     if gs[GS_kick_left] <= 0.0:
         _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present, door_open, lid_present)

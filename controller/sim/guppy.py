@@ -128,6 +128,8 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
             self._sense_the_robot(rx, ry, rvx, rvy)
         if self.wariness > 0.0:
             self.wariness *= self._w_decay
+        if self.unease > 0.0 and self.free_since_s is not None:
+            self.unease *= self._u_decay
         self._kick_left -= self.dt_s
         if self._kick_left <= 0.0:
             self._kick(has_robot, rx, ry, rvx, rvy, r_heading)

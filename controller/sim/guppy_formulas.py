@@ -12,6 +12,9 @@ Angles in rad, distances in cm, speeds in cm/s, rates per s. Gains come from cfg
                  * (1 + sens * wariness)  + zone_rate * directness * min(1, u / zone_speed) (robot inside
                  the personal zone; the last factor is 1 when zone_speed is 0)
                  u = robot speed towards the fish, directness = u / |v_robot|, closeness = 1 - d / range.
+- unease         dU/dt = r (1 - U), r = gain * (u - tolerance) / speed_scale * (1 - d / range) for u > tolerance
+                 and d < range (0 otherwise), solved exactly per step; the unease decays over unease_decay_s
+                 and lowers the interest by the factor (1 - U)^p.
 - following bout start rate  follow_start * i^k * (1 + join * max(0, 1 - d / join_range));  end rate  follow_stop * (1 - i) / max(i, 0.01)^(k - 1)
                  i = interest_now, k = follow_interest_power (k = 1: start ~ i, end ~ 1 - i; larger k: a fish
                  of little interest follows rarely and briefly).
@@ -91,6 +94,22 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
             pace = approach_cm_s / zone_speed_cm_s
         h += zone_rate_per_s * directness * pace
     return h * (1.0 + sensitisation * wariness)
+
+
+def unsettling_rate_per_s(gain_per_s: float, approach_cm_s: float, tolerance_cm_s: float,
+                          speed_scale_cm_s: float, d_cm: float, range_cm: float) -> float:
+    """docs/method.md §11: how fast a robot coming closer faster than the fish tolerates unsettles it,
+    r = gain * (u - tol) / scale * (1 - d / range) (per s; 0 when u <= tol or d >= range)."""
+    excess = approach_cm_s - tolerance_cm_s
+    if excess <= 0.0 or d_cm >= range_cm:
+        return 0.0
+    return gain_per_s * excess / speed_scale_cm_s * (1.0 - d_cm / range_cm)
+
+
+def unease_after(unease: float, rate_per_s: float, dt_s: float) -> float:
+    """docs/method.md §11: dU/dt = r (1 - U) over one step, solved exactly: 1 - (1 - U) exp(-r dt) (stays
+    below 1 however fast the robot)."""
+    return 1.0 - (1.0 - unease) * math.exp(-rate_per_s * dt_s)
 
 
 def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join_gain: float = 0.0,

@@ -1,6 +1,7 @@
 """Attraction to the replica (docs/method.md §11; docs/guppy-model.md "Replica: interest, following").
 
-interest_now = interest0 * (floor + (1 - floor) exp(-t_free / habituation)) * (1 - wariness). Following comes
+interest_now = interest0 * (floor + (1 - floor) exp(-t_free / habituation)) * calm, with calm = (1 - wariness)
+(1 - unease)^p (controller.sim.avoidance). Following comes
 in bouts, started at a rate x interest_now and ended at a rate x (1 - interest_now) while the replica is within
 ``replica_range_cm``. In a bout the fish is attracted to the replica, aligns with its motion and kicks fast
 enough to catch up; outside a bout it keeps its distance (pushed away inside follow_distance + keep_away *
@@ -45,16 +46,21 @@ class ReplicaFollowing:
         self._follow_power = g.follow_interest_power
         self._join_gain, self._join_range = g.follow_join_gain, g.follow_join_range_cm
         self._follow_pause = g.follow_pause_after_escape_s
+        self._u_power = g.unease_power
         # state
         self.following = False
         self.follow_bouts = 0
 
+    def calm_now(self) -> float:
+        """(1 - wariness) * (1 - unease)^p: how little the fish's encounters with the robot have unsettled it."""
+        return (1.0 - self.wariness) * (1.0 - self.unease) ** self._u_power
+
     def interest_now(self) -> float:
-        """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * (1 - wariness); 0 inside the box."""
+        """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * calm; 0 inside the box."""
         if self.free_since_s is None:
             return 0.0
         fade = self._floor + (1.0 - self._floor) * math.exp(-(self.t_s - self.free_since_s) / self._hab)
-        return self._interest0 * fade * (1.0 - self.wariness)
+        return self._interest0 * fade * self.calm_now()
 
     def _respond_to_replica(self, turn: float, v0: float, rx: float, ry: float, rvx: float, rvy: float,
                             r_heading: float, t: float) -> tuple[float, float]:
