@@ -156,14 +156,15 @@ def test_fast_direct_approach_draws_more_avoidance_than_slow_oblique():
     # and the memory: fish approached hard end up warier (less interested in the replica)
     assert np.mean([r[2].wariness for r in fast]) > 2 * np.mean([r[2].wariness for r in slow])
     assert np.mean([r[2].interest_now() for r in fast]) < np.mean([r[2].interest_now() for r in slow])
+    # and the unease: approached faster than they tolerate, the fish are far more uneasy
+    assert np.mean([r[2].unease for r in fast]) > 3 * np.mean([r[2].unease for r in slow])
 
 
 def test_bolder_fish_tolerate_faster_approaches():
     """docs/guppy-model.md: a fish's tolerated approach speed grows with its boldness (tolerance_shy_cm_s at
     boldness 0 to tolerance_bold_cm_s at 1), so the speed term of the escape hazard spares bold fish. The
-    fitted defaults spread the tolerance over only 7.0-10.6 cm/s, frighten only within 10 cm, and their zone
-    term (which does not depend on boldness) draws most escapes, so the mechanism is checked with a wide
-    spread, a 25 cm threat range and the zone term off."""
+    fitted defaults spread the tolerance over only 3.4-8.9 cm/s and have a zone term (which does not depend on
+    boldness), so the mechanism is checked with a wide spread, a 25 cm threat range and the zone term off."""
     cfg = TanksideConfig(guppy={**CFG.guppy.model_dump(), "tolerance_shy_cm_s": 4.0, "tolerance_bold_cm_s": 20.0,
                                 "zone_escape_rate_per_s": 0.0, "threat_range_cm": 25.0, "escape_rate_per_s": 3.0})
     seeds = range(24)
