@@ -13,7 +13,13 @@ from __future__ import annotations
 
 import math
 
-from controller.sim.guppy_formulas import escape_hazard_per_s, kick_duration_s, unease_after, unsettling_rate_per_s, wrap
+from controller.sim.guppy_formulas import (
+    escape_hazard_per_s,
+    kick_duration_s,
+    unease_after,
+    unsettling_rate_per_s,
+    wrap,
+)
 from controller.sim.population import GuppyTraits
 
 

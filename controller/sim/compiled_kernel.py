@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from controller.sim import guppy_formulas
+
 # ---------------------------------------------------------------------------------------------- parameters
 # the guppy's parameters and derived constants, by the SimulatedGuppy attribute they come from
 GUPPY_PARAMS = (
@@ -150,6 +152,11 @@ def _hypot(a, b):
     x = csum - 1.0 + (frac1 + frac2)
     h += x / (2.0 * h)
     return h / scale
+
+
+# the unease's formulas compiled from controller.sim.guppy_formulas itself (plain floats and math)
+_unsettling_rate = njit(cache=True)(guppy_formulas.unsettling_rate_per_s)
+_unease_after = njit(cache=True)(guppy_formulas.unease_after)
 
 
 @njit(cache=True)
@@ -342,15 +349,6 @@ def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
 
 
 @njit(cache=True)
-def _unsettling_rate(gain, u, tol, scale, d, rng_cm):
-    """guppy_formulas.unsettling_rate_per_s."""
-    excess = u - tol
-    if excess <= 0.0 or d >= rng_cm:
-        return 0.0
-    return gain * excess / scale * (1.0 - d / rng_cm)
-
-
-@njit(cache=True)
 def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present, door_open):
     """avoidance.Avoidance._sense_the_robot (with _adapt_personal_zone)."""
     dx = gs[GS_x_cm] - rx
@@ -371,7 +369,7 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
     if gp[G_u_gain] > 0.0 and gs[GS_following] == 0.0:
         r = _unsettling_rate(gp[G_u_gain], u, gp[G_tol], gp[G_speed_scale], dist, gp[G_u_range])
         if r > 0.0:
-            gs[GS_unease] = 1.0 - (1.0 - gs[GS_unease]) * math.exp(-r * gp[G_dt_s])
+            gs[GS_unease] = _unease_after(gs[GS_unease], r, gp[G_dt_s])
     if gs[GS_refr_left] > 0.0:
         gs[GS_refr_left] -= gp[G_dt_s]
     elif dist < gp[G_threat_range]:
