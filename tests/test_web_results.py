@@ -72,6 +72,9 @@ def test_results_page(tmp_path):
             expect(pg.get_by_role("row", name=re.compile("Mean follow episode"))).to_contain_text("N1/N2=2/2")
             expect(body).to_contain_text("t_2 = ")
 
+            # the fourth trial's end also asks for W3's body size: a notice above the page that takes the
+            # focus; it must be in place before the click, or the page shifts under the pointer mid-click
+            expect(pg.get_by_role("region", name="Body size of fish W3")).to_be_visible()
             pg.get_by_role("link", name=f"Trial #{done[0]['id']}").click()
             expect(pg.get_by_role("heading", name=f"Trial #{done[0]['id']}")).to_be_visible()
 
