@@ -291,6 +291,38 @@ def table(results: dict[str, list[dict]]) -> str:
     return "\n".join(lines)
 
 
+def studies_table(results: dict[str, list[dict]], replicates: int, seed: int) -> str:
+    """Studies of the paper's size (23 + 23 fish in experiment 1, 20 + 20 in experiment 2) drawn from the
+    simulated pools (paper_reference.paper_sized_check): per measure and mode, the 90 % range of such a
+    study's median with the share of studies within the target, and the share of studies with the paper's
+    direction. '!': the paper's median lies outside the range, so it is not a study of this model."""
+    lines = ["| experiment: per-trial median | competent: paper, 90 % of paper-sized studies (share within target) "
+             "| control: the same | share in the paper's direction |", "| --- | --- | --- | --- |"]
+    for ex, trials in results.items():
+        ctrl = paper.CONTROL[ex]
+        n1, n2 = (paper.TRIALS[ex] + 1) // 2, paper.TRIALS[ex] // 2
+        ref = paper.EXPERIMENTS[ex]
+        tol = paper.FITTED_TOLERANCE if ex == "E1" else paper.HELD_OUT_TOLERANCE
+        for key, label in MEASURES:
+            pools = [[t[key] for t in trials if t.get("mode") == m and t.get(key) is not None]
+                     for m in ("competent", ctrl)]
+            if not pools[0] or not pools[1]:
+                continue
+            fixed = key == "carefulness_mean" and ctrl == "fixed"
+            c = paper.paper_sized_check(key, pools[0], pools[1], ref["competent"][key], ref[ctrl][key], n1, n2,
+                                        tol, replicates, seed, fixed_control=fixed)
+            cells = []
+            for mode, name in (("competent", "competent"), ("control", ctrl)):
+                r = c[mode]
+                cells.append(f"{_fmt(ref[name][key], key)}{'' if r['plausible'] else '!'}, "
+                             f"{_fmt(r['p05'], key)}-{_fmt(r['p95'], key)} ({r['within']:.2f})")
+            d = "-" if c["direction"] is None else f"{c['direction']:.2f}"
+            lines.append(f"| {ex} ({ctrl}): {label} | {cells[0]} | {cells[1]} | {d} |")
+    lines.append(f"{replicates} studies per experiment, fish drawn with replacement from the simulated trials; "
+                 "'!': the paper's median is outside the 90 % range")
+    return "\n".join(lines)
+
+
 def _parse_set(items: list[str]) -> dict:
     out: dict = {}
     for it in items:
@@ -425,6 +457,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--engine", choices=("compiled", "python"), default="compiled")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--log", type=Path, help="append every evaluated set as a JSON line")
+    ap.add_argument("--studies", type=int, default=1000, metavar="K",
+                    help="with at least 4 times the paper's trials: K studies of the paper's size drawn from "
+                         "them (0: none)")
     ap.add_argument("--only", metavar="KEY,KEY,...",
                     help="--optimise: search only these parameters of the search space (the others stay as set)")
     args = ap.parse_args(argv)
@@ -455,6 +490,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{', '.join(f'{ex}: {len(v)} trials' for ex, v in results.items())}, fresh seeds from {args.seed}, "
           f"{time.perf_counter() - t0:.0f} s")
     print(table(results))
+    big = {ex: v for ex, v in results.items() if len(v) >= 4 * paper.TRIALS[ex]}
+    if args.studies > 0 and big:
+        print()
+        print(studies_table(big, args.studies, args.seed))
     if "E1" in results:
         obj, parts = objective(results["E1"])
         worst = sorted(parts.items(), key=lambda kv: -kv[1])[:6]

@@ -12,6 +12,10 @@ competent one (the sentence lists them control first).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
+
 from controller.config import REFERENCE_CAREFULNESS
 
 # per-trial medians [min max] where the paper gives them; None where it gives none
@@ -80,3 +84,43 @@ def within(key: str, simulated: float | None, paper: float, tolerance: tuple[flo
     if key in SCORES:
         return abs(simulated - paper) <= tolerance[1]
     return abs(simulated - paper) <= tolerance[0] * abs(paper)
+
+
+def study_medians(values: Sequence[float], n_fish: int, replicates: int, rng: np.random.Generator) -> np.ndarray:
+    """The medians of ``replicates`` studies of ``n_fish`` fish each, drawn with replacement from ``values`` (one
+    per-trial value per simulated fish): how far the median of a study of the paper's size scatters about the
+    model's own (docs/method.md §9: the paper's medians come from 20-23 fish per mode)."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0 or n_fish < 1 or replicates < 1:
+        raise ValueError(f"need values, n_fish >= 1 and replicates >= 1 (got {v.size} values, n_fish={n_fish}, "
+                         f"replicates={replicates})")
+    return np.median(v[rng.integers(0, v.size, size=(replicates, n_fish))], axis=1)
+
+
+def paper_sized_check(key: str, competent: Sequence[float], control: Sequence[float], paper_competent: float,
+                      paper_control: float, n_competent: int, n_control: int, tolerance: tuple[float, float],
+                      replicates: int = 1000, seed: int = 0, fixed_control: bool = False) -> dict:
+    """One measure of one experiment, from pools of simulated per-trial values: ``replicates`` studies of the
+    paper's size (``n_competent`` and ``n_control`` fish) drawn from the pools, and for each mode the 5 and 95 %
+    points of the studies' medians, whether the paper's median lies between them (``plausible``: the paper's
+    figure could be a study of this model), and the share of studies whose median is within ``tolerance`` of
+    the paper's (``within``); ``direction``: the share of studies whose competent-vs-control difference of the
+    medians has the paper's sign. ``fixed_control``: the control's value is constant by design (the fixed
+    robot's carefulness), counted as within and plausible."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5354554459]))
+    out: dict = {}
+    meds = {}
+    for mode, pool, ref, n in (("competent", competent, paper_competent, n_competent),
+                               ("control", control, paper_control, n_control)):
+        m = study_medians(pool, n, replicates, rng)
+        meds[mode] = m
+        lo, hi = (float(x) for x in np.percentile(m, [5, 95]))
+        constant = mode == "control" and fixed_control
+        ok = np.array([within(key, float(x), ref, tolerance) for x in m])
+        out[mode] = {"p05": lo, "p95": hi, "plausible": constant or lo <= ref <= hi,
+                     "within": 1.0 if constant else float(ok.mean())}
+    sign = np.sign(paper_competent - paper_control)
+    out["direction"] = (None if fixed_control or sign == 0
+                        else float(np.mean(np.sign(meds["competent"] - meds["control"]) == sign)))
+    return out

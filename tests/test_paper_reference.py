@@ -1,0 +1,79 @@
+"""The paper's reference figures and the paper-sized studies drawn from simulated pools
+(controller/analysis/paper_reference.py, docs/method.md §9), by hand; and the fit script's table of them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.analysis.paper_reference import paper_sized_check, study_medians, within
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_within_is_relative_for_durations_and_absolute_for_scores():
+    assert within("follow_mean_s", 66.0, 53.4, (0.25, 0.07))  # 12.6 <= 13.35
+    assert not within("follow_mean_s", 67.0, 53.4, (0.25, 0.07))
+    assert within("avoidance_mean", 0.52, 0.46, (0.25, 0.07)) and not within("avoidance_mean", 0.54, 0.46, (0.25, 0.07))
+    assert not within("approach_count", None, 7.0, (0.25, 0.07))
+
+
+def test_study_medians_of_two_fish_from_a_pool_of_0_and_1():
+    # two fish drawn from {0, 1}: median 0 with chance 1/4, 0.5 with 1/2, 1 with 1/4
+    m = study_medians([0.0, 1.0], 2, 40_000, np.random.default_rng(3))
+    shares = [np.mean(m == v) for v in (0.0, 0.5, 1.0)]
+    assert shares == pytest.approx([0.25, 0.5, 0.25], abs=0.01)
+    # a constant pool: every study has its value
+    assert np.all(study_medians([4.0, 4.0, 4.0], 23, 50, np.random.default_rng(0)) == 4.0)
+
+
+def test_study_medians_refuses_an_empty_pool_or_no_fish():
+    with pytest.raises(ValueError, match="need values"):
+        study_medians([float("nan")], 5, 10, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="n_fish"):
+        study_medians([1.0], 0, 10, np.random.default_rng(0))
+
+
+def test_paper_sized_check_by_hand():
+    # competent pool constant 50 (within 25 % of 53.4: |50 - 53.4| = 3.4 <= 13.35), control constant 20
+    # (not within 25 % of 3.1); the paper's competent 53.4 lies outside a range of exactly 50, the direction
+    # (competent longer) holds in every study
+    c = paper_sized_check("follow_mean_s", [50.0] * 10, [20.0] * 10, 53.4, 3.1, 23, 23, (0.25, 0.07), 200)
+    assert c["competent"] == {"p05": 50.0, "p95": 50.0, "plausible": False, "within": 1.0}
+    assert c["control"]["within"] == 0.0 and c["direction"] == 1.0
+    # the other way round: never the paper's direction
+    assert paper_sized_check("follow_mean_s", [2.0] * 5, [20.0] * 5, 53.4, 3.1, 23, 23, (0.25, 0.07),
+                             50)["direction"] == 0.0
+    # a pool of 0..99 and 23 fish: the paper's 53.4 is inside the 90 % range, which is about the pool's
+    # median 49.5 +- 1.645 SE, with the median's standard error 1 / (2 f sqrt(n)) = 1 / (2 * 0.01 * sqrt(23))
+    # = 10.4 (f: the pool's density, 1 per 100): 32-67
+    w = paper_sized_check("follow_mean_s", np.arange(100.0), np.arange(100.0) / 10, 53.4, 3.1, 23, 23,
+                          (0.25, 0.07), 4000)
+    assert w["competent"]["plausible"] and 29 <= w["competent"]["p05"] <= 36 and 63 <= w["competent"]["p95"] <= 70
+
+
+def test_a_constant_fixed_carefulness_counts_as_met():
+    c = paper_sized_check("carefulness_mean", [0.6, 0.7], [0.528] * 3, 0.59, 0.53, 23, 23, (0.25, 0.07), 100,
+                          fixed_control=True)
+    assert c["control"]["within"] == 1.0 and c["control"]["plausible"] and c["direction"] is None
+
+
+def test_the_fit_script_prints_paper_sized_studies():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "fit_population.py"), "--trials", "184",
+                          "--experiments", "E1", "--seed", "940000", "--studies", "200"],
+                         capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    rows = [ln for ln in out.stdout.splitlines() if ln.startswith("| E1 (fixed): ")]
+    assert len(rows) == 6, out.stdout
+    follow = next(r for r in rows if "mean follow episode" in r)
+    # the competent cell: the paper's 53.4, then a range lo-hi with lo < hi and a share in [0, 1]
+    cell = follow.split("|")[2].strip()
+    head, rng_share = cell.split(", ", 1)
+    lo, hi = (float(x) for x in rng_share.split(" ")[0].split("-"))
+    share = float(rng_share.split("(")[1].rstrip(")"))
+    assert head.rstrip("!") == "53.4" and lo < hi and 0.0 <= share <= 1.0
+    assert "200 studies per experiment" in out.stdout
