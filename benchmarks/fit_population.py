@@ -463,6 +463,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", metavar="KEY,KEY,...",
                     help="--optimise: search only these parameters of the search space (the others stay as set)")
     args = ap.parse_args(argv)
+    if args.studies < 0:
+        ap.error(f"--studies: a number of studies, 0 or more (got {args.studies})")
     cfg = load_config(args.config, _parse_set(args.set) or None)
     global ENGINE, SPACE
     if args.only:

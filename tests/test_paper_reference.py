@@ -77,3 +77,10 @@ def test_the_fit_script_prints_paper_sized_studies():
     share = float(rng_share.split("(")[1].rstrip(")"))
     assert head.rstrip("!") == "53.4" and lo < hi and 0.0 <= share <= 1.0
     assert "200 studies per experiment" in out.stdout
+
+
+def test_the_fit_script_refuses_a_negative_number_of_studies():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "fit_population.py"), "--studies", "-3"],
+                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert out.returncode == 2 and "--studies: a number of studies, 0 or more (got -3)" in out.stderr
+    assert "Traceback" not in out.stderr
