@@ -1,5 +1,6 @@
 // After a trial ends the panel asks for the fish's body size (standard length, mm) and stores it
-// with POST /api/fish/{id}/body-sizes. The request sits in the notices bar, visible on every page.
+// with POST /api/fish/{id}/body-sizes. The request sits in the notices bar, visible on every page, and
+// takes the focus unless the experimenter is typing in another field (a note keeps its keystrokes).
 import { h, setChildren, when } from "./dom.js";
 import { get, post, errorSlot, meta } from "./api.js";
 
@@ -24,6 +25,13 @@ export function measurable(trial) {
   return meta.finished_statuses.includes(trial.status) && trial.status !== "aborted";
 }
 const asked = new Set();
+
+/** The experimenter is typing somewhere else (a note, a form field): a notice must not take the focus from it. */
+function typingElsewhere() {
+  const el = document.activeElement;
+  if (!el || el === document.body) return false;
+  return el.isContentEditable || ["INPUT", "TEXTAREA", "SELECT"].includes(el.tagName);
+}
 
 export function askBodySize(trial, { focus = true } = {}) {
   if (!trial || trial.fish_id === null || trial.fish_id === undefined) return;
@@ -52,7 +60,7 @@ export function askBodySize(trial, { focus = true } = {}) {
     }
   });
   document.getElementById("notices").appendChild(box);
-  if (focus) input.focus();
+  if (focus && !typingElsewhere()) input.focus();
 }
 
 /**
