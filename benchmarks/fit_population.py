@@ -151,12 +151,22 @@ def simulate(cfg, control: str, n_trials: int, seed: int, pool) -> list[dict]:
     return list(pool.map(_trial, [(d, s.mode, s.seed, ENGINE) for s in specs], chunksize=2))
 
 
+def per_trial_values(trials: list[dict], mode: str, key: str) -> list[float]:
+    """The per-trial values of ``key`` over the trials of ``mode`` (trials without one left out)."""
+    return [t[key] for t in trials if t.get("mode") == mode and t.get(key) is not None]
+
+
 def medians(trials: list[dict], mode: str) -> dict[str, float | None]:
     out = {}
     for key, _ in MEASURES:
-        v = [t.get(key) for t in trials if t.get("mode") == mode and t.get(key) is not None]
+        v = per_trial_values(trials, mode, key)
         out[key] = float(np.median(v)) if v else None
     return out
+
+
+def tolerance(experiment: str) -> tuple[float, float]:
+    """The target's tolerance: experiment 1 is fitted, the others held out."""
+    return paper.FITTED_TOLERANCE if experiment == "E1" else paper.HELD_OUT_TOLERANCE
 
 
 def pooled(trials: list[dict]) -> dict[str, float]:
@@ -256,7 +266,7 @@ def table(results: dict[str, list[dict]]) -> str:
         for ex, trials in results.items():
             ctrl = paper.CONTROL[ex]
             ref = paper.EXPERIMENTS[ex]
-            tol = paper.FITTED_TOLERANCE if ex == "E1" else paper.HELD_OUT_TOLERANCE
+            tol = tolerance(ex)
             sim = {m: medians(trials, m)[key] for m in ("competent", ctrl)}
             marks = []
             for m in ("competent", ctrl):
@@ -302,10 +312,9 @@ def studies_table(results: dict[str, list[dict]], replicates: int, seed: int) ->
         ctrl = paper.CONTROL[ex]
         n1, n2 = (paper.TRIALS[ex] + 1) // 2, paper.TRIALS[ex] // 2
         ref = paper.EXPERIMENTS[ex]
-        tol = paper.FITTED_TOLERANCE if ex == "E1" else paper.HELD_OUT_TOLERANCE
+        tol = tolerance(ex)
         for key, label in MEASURES:
-            pools = [[t[key] for t in trials if t.get("mode") == m and t.get(key) is not None]
-                     for m in ("competent", ctrl)]
+            pools = [per_trial_values(trials, m, key) for m in ("competent", ctrl)]
             if not pools[0] or not pools[1]:
                 continue
             fixed = key == "carefulness_mean" and ctrl == "fixed"

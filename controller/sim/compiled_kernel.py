@@ -157,6 +157,7 @@ def _hypot(a, b):
 # the unease's formulas compiled from controller.sim.guppy_formulas itself (plain floats and math)
 _unsettling_rate = njit(cache=True)(guppy_formulas.unsettling_rate_per_s)
 _unease_after = njit(cache=True)(guppy_formulas.unease_after)
+_calm = njit(cache=True)(guppy_formulas.calm)
 
 
 @njit(cache=True)
@@ -395,7 +396,7 @@ def _interest_now(gp, gs):
 @njit(cache=True)
 def _calm_now(gp, gs):
     """replica_following.ReplicaFollowing.calm_now."""
-    return (1.0 - gs[GS_wariness]) * (1.0 - gs[GS_unease]) ** gp[G_u_power]
+    return _calm(gs[GS_wariness], gs[GS_unease], gp[G_u_power])
 
 
 @njit(cache=True)

@@ -112,6 +112,11 @@ def unease_after(unease: float, rate_per_s: float, dt_s: float) -> float:
     return 1.0 - (1.0 - unease) * math.exp(-rate_per_s * dt_s)
 
 
+def calm(wariness: float, unease: float, power: float) -> float:
+    """docs/method.md §11: the fish's calm, (1 - wariness) (1 - unease)^power; it multiplies the interest."""
+    return (1.0 - wariness) * (1.0 - unease) ** power
+
+
 def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join_gain: float = 0.0,
                           join_range_cm: float = 1.0, d_cm: float = 1.0) -> float:
     """docs/method.md §11: a following bout starts at follow_start * i^k * (1 + join * max(0, 1 - d / range))

@@ -17,6 +17,7 @@ from controller.sim.guppy_formulas import (
     attraction_turn_rad,
     bout_end_rate_per_s,
     bout_start_rate_per_s,
+    calm,
     repulsion_turn_rad,
 )
 from controller.sim.population import GuppyTraits
@@ -53,7 +54,7 @@ class ReplicaFollowing:
 
     def calm_now(self) -> float:
         """(1 - wariness) * (1 - unease)^p: how little the fish's encounters with the robot have unsettled it."""
-        return (1.0 - self.wariness) * (1.0 - self.unease) ** self._u_power
+        return calm(self.wariness, self.unease, self._u_power)
 
     def interest_now(self) -> float:
         """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * calm; 0 inside the box."""
