@@ -154,10 +154,13 @@ def _hypot(a, b):
     return h / scale
 
 
-# the unease's formulas compiled from controller.sim.guppy_formulas itself (plain floats and math)
+# the unease's, the calm's and the bouts' formulas compiled from controller.sim.guppy_formulas itself
+# (plain floats and math): one definition for both engines
 _unsettling_rate = njit(cache=True)(guppy_formulas.unsettling_rate_per_s)
 _unease_after = njit(cache=True)(guppy_formulas.unease_after)
 _calm = njit(cache=True)(guppy_formulas.calm)
+_bout_start_rate = njit(cache=True)(guppy_formulas.bout_start_rate_per_s)
+_bout_end_rate = njit(cache=True)(guppy_formulas.bout_end_rate_per_s)
 
 
 @njit(cache=True)
@@ -397,19 +400,6 @@ def _interest_now(gp, gs):
 def _calm_now(gp, gs):
     """replica_following.ReplicaFollowing.calm_now."""
     return _calm(gs[GS_wariness], gs[GS_unease], gp[G_u_power])
-
-
-@njit(cache=True)
-def _bout_start_rate(rate, interest, power, join_gain, join_range, d):
-    """guppy_formulas.bout_start_rate_per_s."""
-    near = 1.0 - d / join_range
-    return rate * interest ** power * (1.0 + join_gain * (near if near > 0.0 else 0.0))
-
-
-@njit(cache=True)
-def _bout_end_rate(rate, interest, power):
-    """guppy_formulas.bout_end_rate_per_s."""
-    return rate * (1.0 - interest) / (interest if interest > 0.01 else 0.01) ** (power - 1.0)
 
 
 @njit(cache=True)
