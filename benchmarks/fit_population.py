@@ -298,7 +298,22 @@ def table(results: dict[str, list[dict]]) -> str:
                      + f"; Wasserstein {histogram_distance(d, ref):.3f}")
     lines.append("* outside the target (fitted: 25 %, 0.07 for scores; held out: 40 %, 0.1 for scores); "
                  "'direction!': competent-vs-control difference opposite to the paper's")
+    if "E1" in results and "E2" in results:
+        lines += conflict_lines()
     return "\n".join(lines)
+
+
+def conflict_lines() -> list[str]:
+    """The competent robot's targets that one population cannot meet in both experiments in expectation."""
+    labels = dict(MEASURES)
+    out = []
+    for key, c in paper.competent_target_conflicts().items():
+        (a0, a1), (b0, b1) = c["E1"], c["E2"]
+        common = ("they do not meet, so one population meets both only by the scatter of a paper-sized study"
+                  if c["common"] is None else f"they meet only at {c['common'][0]:.2f}-{c['common'][1]:.2f}")
+        out.append(f"the same competent robot, two targets: {labels.get(key, key)} within "
+                   f"{a0:.2f}-{a1:.2f} (E1, fitted) and {b0:.2f}-{b1:.2f} (E2, held out): {common}")
+    return out
 
 
 def studies_table(results: dict[str, list[dict]], replicates: int, seed: int) -> str:

@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from controller.analysis.paper_reference import paper_sized_check, study_medians, within
+from controller.analysis.paper_reference import (
+    competent_target_conflicts,
+    paper_sized_check,
+    study_medians,
+    target_interval,
+    within,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -20,6 +26,25 @@ def test_within_is_relative_for_durations_and_absolute_for_scores():
     assert not within("follow_mean_s", 67.0, 53.4, (0.25, 0.07))
     assert within("avoidance_mean", 0.52, 0.46, (0.25, 0.07)) and not within("avoidance_mean", 0.54, 0.46, (0.25, 0.07))
     assert not within("approach_count", None, 7.0, (0.25, 0.07))
+
+
+def test_target_interval_is_what_within_accepts():
+    lo, hi = target_interval("follow_mean_s", 53.4, (0.25, 0.07))
+    assert (lo, hi) == pytest.approx((40.05, 66.75))  # 53.4 -+ 13.35
+    assert within("follow_mean_s", hi - 1e-9, 53.4, (0.25, 0.07)) and not within("follow_mean_s", hi + 1e-6, 53.4,
+                                                                                   (0.25, 0.07))
+    assert target_interval("avoidance_mean", 0.48, (0.40, 0.10)) == pytest.approx((0.38, 0.58))  # absolute
+
+
+def test_the_competent_robots_targets_that_cannot_both_hold():
+    c = competent_target_conflicts()
+    # mean follow episode: E1 53.4 -+ 25 % = 40.05-66.75, E2 24.4 -+ 40 % = 14.64-34.16: disjoint
+    assert c["follow_mean_s"]["common"] is None
+    assert c["follow_mean_s"]["E2"] == pytest.approx((14.64, 34.16))
+    # approaches: E1 7 -+ 1.75 = 5.25-8.75, E2 14.5 -+ 5.8 = 8.7-20.3: they share 0.05 of 3.5
+    assert c["approach_count"]["common"] == pytest.approx((8.7, 8.75))
+    # avoidance: 0.46 -+ 0.07 and 0.48 -+ 0.1 share 0.39-0.53, more than a tenth of 0.14
+    assert set(c) == {"follow_mean_s", "approach_count"}
 
 
 def test_study_medians_of_two_fish_from_a_pool_of_0_and_1():
@@ -77,6 +102,16 @@ def test_the_fit_script_prints_paper_sized_studies():
     share = float(rng_share.split("(")[1].rstrip(")"))
     assert head.rstrip("!") == "53.4" and lo < hi and 0.0 <= share <= 1.0
     assert "200 studies per experiment" in out.stdout
+
+
+def test_the_fit_script_names_the_targets_one_population_cannot_meet():
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "fit_population.py"), "--trials", "20",
+                          "--seed", "940000", "--studies", "0"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("the same competent robot, two targets:")]
+    assert len(lines) == 2, out.stdout
+    follow = next(ln for ln in lines if "mean follow episode" in ln)
+    assert "40.05-66.75 (E1, fitted) and 14.64-34.16 (E2, held out): they do not meet" in follow
 
 
 def test_the_fit_script_refuses_a_negative_number_of_studies():

@@ -86,6 +86,34 @@ def within(key: str, simulated: float | None, paper: float, tolerance: tuple[flo
     return abs(simulated - paper) <= tolerance[0] * abs(paper)
 
 
+def target_interval(key: str, paper: float, tolerance: tuple[float, float]) -> tuple[float, float]:
+    """The closed interval of simulated medians that :func:`within` accepts for the paper's ``paper``."""
+    half = tolerance[1] if key in SCORES else tolerance[0] * abs(paper)
+    return paper - half, paper + half
+
+
+def competent_target_conflicts() -> dict[str, dict]:
+    """The competent robot's measures whose fitted (E1) and held-out (E2) targets cannot both hold in expectation.
+
+    Both experiments ran the same competent robot on guppies from the same holding tank (docs/method.md §2), so
+    one simulated population has one expected median of each measure for the competent robot. Where the
+    interval E1's target accepts (fitted tolerance) and the interval E2's accepts (held-out tolerance) do not
+    meet, no population meets both but by the scatter of a study of the paper's size. Returns, per such key
+    (in the order of the paper's table), both intervals and their common part (None when they are disjoint).
+    The measures whose common part is narrower than a tenth of the narrower interval are reported as well."""
+    out: dict[str, dict] = {}
+    for key, e1 in EXPERIMENTS["E1"]["competent"].items():
+        e2 = EXPERIMENTS["E2"]["competent"][key]
+        a = target_interval(key, e1, FITTED_TOLERANCE)
+        b = target_interval(key, e2, HELD_OUT_TOLERANCE)
+        lo, hi = max(a[0], b[0]), min(a[1], b[1])
+        common = (lo, hi) if lo <= hi else None
+        narrow = min(a[1] - a[0], b[1] - b[0])
+        if common is None or common[1] - common[0] < 0.1 * narrow:
+            out[key] = {"E1": a, "E2": b, "common": common}
+    return out
+
+
 def study_medians(values: Sequence[float], n_fish: int, replicates: int, rng: np.random.Generator) -> np.ndarray:
     """The medians of ``replicates`` studies of ``n_fish`` fish each, drawn with replacement from ``values`` (one
     per-trial value per simulated fish): how far the median of a study of the paper's size scatters about the
