@@ -95,8 +95,9 @@ def target_interval(key: str, paper: float, tolerance: tuple[float, float]) -> t
 def competent_target_conflicts() -> dict[str, dict]:
     """The competent robot's measures whose fitted (E1) and held-out (E2) targets cannot both hold in expectation.
 
-    Both experiments ran the same competent robot on guppies from the same holding tank (docs/method.md §2), so
-    one simulated population has one expected median of each measure for the competent robot. Where the
+    Both experiments ran the same competent robot (docs/method.md §4) on female guppies caught at random from
+    the lab's holding tank (the paper's methods), so one simulated population has one expected median of each
+    measure for the competent robot. Where the
     interval E1's target accepts (fitted tolerance) and the interval E2's accepts (held-out tolerance) do not
     meet, no population meets both but by the scatter of a study of the paper's size. Returns, per such key
     (in the order of the paper's table), both intervals and their common part (None when they are disjoint).
