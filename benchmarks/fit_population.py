@@ -207,9 +207,7 @@ def _err(key: str, sim: float | None, ref: float, tol: tuple[float, float]) -> f
     """Error in units of the tolerance (1 = on the bound)."""
     if sim is None:
         return 3.0
-    if key in paper.SCORES:
-        return abs(sim - ref) / tol[1]
-    return abs(sim - ref) / (tol[0] * abs(ref))
+    return abs(sim - ref) / paper.target_half_width(key, ref, tol)
 
 
 def objective(trials: list[dict]) -> tuple[float, dict]:
@@ -220,7 +218,7 @@ def objective(trials: list[dict]) -> tuple[float, dict]:
     sim = {m: medians(trials, m) for m in ("competent", "fixed")}
     for mode in ("competent", "fixed"):
         for key, _ in MEASURES:
-            if key == "carefulness_mean" and mode == "fixed":
+            if paper.constant_by_design(key, mode):
                 continue  # constant 0.528: no information
             e = _err(key, sim[mode][key], ref[mode][key], paper.FITTED_TOLERANCE)
             if key == "follow_mean_s" and mode == "fixed":
@@ -260,24 +258,20 @@ def table(results: dict[str, list[dict]]) -> str:
         head += f" paper {ex} competent / {ctrl} | Tankside {ex} ({kind}) |"
         sep += " --- | --- |"
     lines += [head, sep]
-    flags_all = []
+    sims = {ex: {m: medians(trials, m) for m in ("competent", paper.CONTROL[ex])} for ex, trials in results.items()}
     for key, label in MEASURES:
         row = f"| {label} |"
-        for ex, trials in results.items():
+        for ex in results:
             ctrl = paper.CONTROL[ex]
             ref = paper.EXPERIMENTS[ex]
             tol = tolerance(ex)
-            sim = {m: medians(trials, m)[key] for m in ("competent", ctrl)}
+            sim = {m: sims[ex][m][key] for m in ("competent", ctrl)}
             marks = []
             for m in ("competent", ctrl):
-                ok = paper.within(key, sim[m], ref[m][key], tol)
-                if key == "carefulness_mean" and m == "fixed":
-                    ok = True  # constant by design
+                ok = paper.constant_by_design(key, m) or paper.within(key, sim[m], ref[m][key], tol)
                 marks.append("" if ok else "*")
-                flags_all.append(ok)
             direction = (sim["competent"] is not None and sim[ctrl] is not None
                          and (sim["competent"] - sim[ctrl]) * (ref["competent"][key] - ref[ctrl][key]) > 0)
-            flags_all.append(direction)
             row += (f" {_fmt(ref['competent'][key], key)} / {_fmt(ref[ctrl][key], key)} |"
                     f" {_fmt(sim['competent'], key)}{marks[0]} / {_fmt(sim[ctrl], key)}{marks[1]}"
                     f"{'' if direction else ' (direction!)'} |")
@@ -332,9 +326,8 @@ def studies_table(results: dict[str, list[dict]], replicates: int, seed: int) ->
             pools = [per_trial_values(trials, m, key) for m in ("competent", ctrl)]
             if not pools[0] or not pools[1]:
                 continue
-            fixed = key == "carefulness_mean" and ctrl == "fixed"
             c = paper.paper_sized_check(key, pools[0], pools[1], ref["competent"][key], ref[ctrl][key], n1, n2,
-                                        tol, replicates, seed, fixed_control=fixed)
+                                        tol, replicates, seed, fixed_control=paper.constant_by_design(key, ctrl))
             cells = []
             for mode, name in (("competent", "competent"), ("control", ctrl)):
                 r = c[mode]

@@ -77,18 +77,27 @@ FITTED_TOLERANCE = (0.25, 0.07)
 HELD_OUT_TOLERANCE = (0.40, 0.10)
 
 
+def constant_by_design(key: str, mode: str) -> bool:
+    """The fixed robot's carefulness is 0.528 in every approach (docs/method.md §4): nothing to fit or test."""
+    return key == "carefulness_mean" and mode == "fixed"
+
+
+def target_half_width(key: str, paper: float, tolerance: tuple[float, float]) -> float:
+    """How far a simulated median may lie from the paper's ``paper``: the relative tolerance times the paper's
+    value, or the absolute one for the scores."""
+    return tolerance[1] if key in SCORES else tolerance[0] * abs(paper)
+
+
 def within(key: str, simulated: float | None, paper: float, tolerance: tuple[float, float]) -> bool:
     """A simulated median within the relative tolerance of the paper's (absolute for the scores)."""
     if simulated is None:
         return False
-    if key in SCORES:
-        return abs(simulated - paper) <= tolerance[1]
-    return abs(simulated - paper) <= tolerance[0] * abs(paper)
+    return abs(simulated - paper) <= target_half_width(key, paper, tolerance)
 
 
 def target_interval(key: str, paper: float, tolerance: tuple[float, float]) -> tuple[float, float]:
     """The closed interval of simulated medians that :func:`within` accepts for the paper's ``paper``."""
-    half = tolerance[1] if key in SCORES else tolerance[0] * abs(paper)
+    half = target_half_width(key, paper, tolerance)
     return paper - half, paper + half
 
 
@@ -97,9 +106,9 @@ def competent_target_conflicts() -> dict[str, dict]:
 
     Both experiments ran the same competent robot (docs/method.md §4) on female guppies caught at random from
     the lab's holding tank (the paper's methods), so one simulated population has one expected median of each
-    measure for the competent robot. Where the
-    interval E1's target accepts (fitted tolerance) and the interval E2's accepts (held-out tolerance) do not
-    meet, no population meets both but by the scatter of a study of the paper's size. Returns, per such key
+    measure for the competent robot. Where the interval E1's target accepts (fitted tolerance) and the interval
+    E2's accepts (held-out tolerance) do not meet, no population meets both but by the scatter of a study of
+    the paper's size. Returns, per such key
     (in the order of the paper's table), both intervals and their common part (None when they are disjoint).
     The measures whose common part is narrower than a tenth of the narrower interval are reported as well."""
     out: dict[str, dict] = {}
@@ -146,7 +155,7 @@ def paper_sized_check(key: str, competent: Sequence[float], control: Sequence[fl
         meds[mode] = m
         lo, hi = (float(x) for x in np.percentile(m, [5, 95]))
         constant = mode == "control" and fixed_control
-        ok = np.array([within(key, float(x), ref, tolerance) for x in m])
+        ok = np.abs(m - ref) <= target_half_width(key, ref, tolerance)  # within(), for every study at once
         out[mode] = {"p05": lo, "p95": hi, "plausible": constant or lo <= ref <= hi,
                      "within": 1.0 if constant else float(ok.mean())}
     sign = np.sign(paper_competent - paper_control)
