@@ -1,6 +1,6 @@
 """The messages of a running trial: from its worker process to the service, and on to the browser.
 
-A trial runs in its own process (server/worker.py). What it reports crosses the pipe as one of the
+A trial runs in its own process (server/tank/worker.py). What it reports crosses the pipe as one of the
 types below (pickled), and the service's hub (server/live.py) sends each one's ``to_json()`` to every
 browser on ``/ws/live``. The JSON shapes are documented once, in docs/api.md ("Live messages").
 

@@ -1,6 +1,6 @@
 """The same control loop, paced: one thread steps a TrialRun every dt / speed seconds of wall time.
 
-The service runs each trial in its own worker process (server/worker.py), where :class:`PacedRunner`
+The service runs each trial in its own worker process (server/tank/worker.py), where :class:`PacedRunner`
 steps it; the real tank's command line (controller/hardware/__main__.py) uses it too. The callbacks run
 in this thread and only hand the records over (the worker sends them through a pipe), so whatever the
 caller does meanwhile, it does not delay a control step.

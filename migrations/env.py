@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from alembic import context
 
-from server import access  # noqa: F401  (its tables api_token, audit_entry join the metadata)
+from server.access import tokens  # noqa: F401  (its tables api_token, audit_entry join the metadata)
 from server.models import SQLModel  # noqa: F401  (the tables' metadata, for autogenerate)
-from server import tank_records  # noqa: F401  (its table tank joins the metadata)
+from server.tank import records  # noqa: F401  (its table tank joins the metadata)
 
 config = context.config
 target_metadata = SQLModel.metadata

@@ -1,7 +1,7 @@
 """What the API document (GET /openapi.json) says about errors: the same bodies the service sends.
 
 Every error is JSON ``{"detail": "<what to fix>"}``; a 422 adds ``errors``, one ``{field, reason}`` per
-problem (server/errors.py). Every operation documents the statuses the gate (server/security.py) and
+problem (server/errors.py). Every operation documents the statuses the gate (server/access/gate.py) and
 the error handlers can answer: 401 (token), 403 (another web origin), 404, 409, 413 (body too large),
 415 (not JSON), 421 (host name), 422, 503 (database locked or full: retry). Cross-field rules of the
 request bodies are in their schemas (server/models.py, ``json_schema_extra``).

@@ -1,9 +1,9 @@
 """The FastAPI app: ``create_app(settings)`` and its lifespan.
 
 At start the lifespan applies the database migrations, marks trials left running by a crash as
-interrupted (their tracks read and analysed), creates the tank service (server/tank.py; each trial runs
-in a worker process, server/trial_process.py and server/worker.py) and, unless disabled, the 3-D viewer
-(viser on 127.0.0.1, served to browsers through /viewer/, server/viewer_proxy.py).
+interrupted (their tracks read and analysed), creates the tank service (server/tank/service.py; each trial runs
+in a worker process, server/tank/trial_process.py and server/tank/worker.py) and, unless disabled, the 3-D viewer
+(viser on 127.0.0.1, served to browsers through /viewer/, server/viewer/proxy.py).
 At shutdown a running trial is stopped and stored as interrupted.
 
 The panel (web/) is served at / and its browser libraries at /vendor/<package>/: from the checkout's
@@ -27,16 +27,18 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from controller import __version__
-from server import audit, db, viewer_proxy
-from server.access import TokenCheck
+from server import db
+from server.access import audit
+from server.viewer import proxy as viewer_proxy
+from server.access.tokens import TokenCheck
 from server.api_document import ERROR_RESPONSES
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
 from server.routes import experiments, fish, health, live, meta, replays, results, tanks as tank_routes, trials
-from server.security import RequestGuard
+from server.access.gate import RequestGuard
 from server.settings import Settings
-from server.tanks import TankRegistry
+from server.tank.registry import TankRegistry
 from server.websocket_flow import ExposeWriteBuffer
 
 log = logging.getLogger("tankside.service")
@@ -60,7 +62,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings.tracks_dir.mkdir(parents=True, exist_ok=True)
         await asyncio.to_thread(db.upgrade, settings.database_url)
         engine = db.make_engine(settings.database_url, settings.db_timeout_s)
-        # one tank service per tank record (server/tanks.py); "default" is the tank of `serve --tank ...`
+        # one tank service per tank record (server/tank/registry.py); "default" is the tank of `serve --tank ...`
         tanks = TankRegistry(settings, engine, hub, asyncio.get_running_loop())
         interrupted = await asyncio.to_thread(tanks.load)
         tank = tanks.default
@@ -70,14 +72,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.tank = tank
         app.state.writer = tank.writer  # events, trial ends and the audit log: retried until stored
-        tokens.engine = engine  # named tokens (server/access.py) are read from the database
-        # The 3-D viewer (server/viewer.py) subscribes to the live stream; optional, the panel works without it.
+        tokens.engine = engine  # named tokens (server/access/tokens.py) are read from the database
+        # The 3-D viewer (server/viewer/scene.py) subscribes to the live stream; optional, the panel works without it.
         # viser has no token check of its own: it listens on 127.0.0.1 only, and browsers reach it through
-        # the service at /viewer/ (server/viewer_proxy.py), behind the gate like every other read.
+        # the service at /viewer/ (server/viewer/proxy.py), behind the gate like every other read.
         viewer = None
         if settings.viewer:
             try:
-                from server.viewer import start_viewer
+                from server.viewer.scene import start_viewer
 
                 viewer = await asyncio.to_thread(start_viewer, "127.0.0.1", settings.viewer_port, cfg)
                 hub.subscribers.append(viewer.update)
@@ -113,12 +115,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(ResponseCache)
     for r in (health, meta, fish, experiments, trials, live, audit, replays):
         app.include_router(r.router)
-    tank_routes.install(app)  # /api/tanks: records, emergency stop, camera, calibration (server/tanks.py)
+    tank_routes.install(app)  # /api/tanks: records, emergency stop, camera, calibration (server/tank/registry.py)
     results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream
     viewer_proxy.install(app)  # the 3-D view at /viewer/ (its page and WebSocket, from viser on 127.0.0.1)
     _mount_web(app, settings.resolved_web_dir)
-    app.add_middleware(audit.AuditTrail)  # who changed what (server/audit.py)
-    # outermost: Host, Origin, token before the body, JSON-only bounded bodies (server/security.py)
+    app.add_middleware(audit.AuditTrail)  # who changed what (server/access/audit.py)
+    # outermost: Host, Origin, token before the body, JSON-only bounded bodies (server/access/gate.py)
     app.add_middleware(RequestGuard, tokens=tokens, reads_need_token=settings.token_for_reads,
                        allowed_hosts=settings.split_list(settings.allowed_hosts),
                        allowed_origins=settings.split_list(settings.allowed_origins),

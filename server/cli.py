@@ -15,7 +15,8 @@ from controller import cli as controller_cli
 from controller.config import ConfigError
 from controller.errors import UsageError
 from server import commands as service_commands
-from server import report_cli, token_cli
+from server import report_cli
+from server.access import token_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     controller_cli.register(sub)
     service_commands.register(sub)
     report_cli.register(sub)  # `tankside report`: files (controller) or a stored experiment (service)
-    token_cli.register(sub)  # `tankside token`: per-person access tokens (server/access.py)
+    token_cli.register(sub)  # `tankside token`: per-person access tokens (server/access/tokens.py)
     return parser
 
 

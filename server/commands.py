@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="real tank: the tank's corners in px, clockwise from the top-left of the image")
     p.add_argument("--robot-udp", metavar="HOST:PORT", help="real tank: the robot's UDP address")
     p.add_argument("--background", metavar="IMAGE", help="real tank: image of the empty tank (default: median of start-up frames)")
-    # the 3-D viewer (server/viewer.py)
+    # the 3-D viewer (server/viewer/scene.py)
     p.add_argument("--viewer-port", type=int, metavar="PORT", help="viser's port on 127.0.0.1; browsers use /viewer/ of the service (default 8081; 0: any free port)")
     p.add_argument("--no-viewer", action="store_true", help="do not serve the 3-D view (the panel works without it)")
     p.add_argument("--log-level", default="info", choices=("critical", "error", "warning", "info", "debug"))

@@ -13,7 +13,7 @@ from sqlmodel import Session
 from server.errors import Conflict
 from server.live import TelemetryHub
 from server.settings import Settings
-from server.tank import TankService
+from server.tank.service import TankService
 
 READ_METHODS = ("GET", "HEAD", "OPTIONS")
 
@@ -31,7 +31,7 @@ async def get_session(request: Request) -> AsyncIterator[Session]:
 
 
 async def get_tank(request: Request) -> TankService:
-    """The tank a request is about (server/tanks.py): ``?tank=NAME``; else, for /api/trials/{trial_id}/...,
+    """The tank a request is about (server/tank/registry.py): ``?tank=NAME``; else, for /api/trials/{trial_id}/...,
     the tank running (or that ran) that trial; else the default tank."""
     tanks = getattr(request.app.state, "tanks", None)
     if tanks is None:
@@ -68,7 +68,7 @@ _bearer = HTTPBearer(auto_error=False, description="a token: the service's (--to
 
 async def require_token(_credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
     """Declares the bearer scheme in the API document. The token itself is checked by the gate
-    (server/security.py) before the request's body is read: changing requests need it once a token is
+    (server/access/gate.py) before the request's body is read: changing requests need it once a token is
     configured, reads too beyond loopback."""
 
 

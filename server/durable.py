@@ -2,8 +2,8 @@
 retries a write the database refuses for a while (locked by another program, disk full, read-only
 file) until it is stored.
 
-The trial's events, its end (status, end reason, summary) and the audit log go through it (server/tank.py,
-server/audit.py). A write that fails for another reason (a bug, a constraint) is logged and dropped, so
+The trial's events, its end (status, end reason, summary) and the audit log go through it (server/tank/service.py,
+server/access/audit.py). A write that fails for another reason (a bug, a constraint) is logged and dropped, so
 one bad write cannot hold back the ones behind it.
 """
 

@@ -5,7 +5,7 @@ Code anywhere in the service raises :class:`NotFound` (404), :class:`Conflict` (
 turns them, request validation errors (422, one ``field: reason`` per problem), database integrity errors
 (409) and a database that is locked, full or read-only (503 with ``Retry-After``) into JSON
 ``{"detail": ...}``. Routes do not translate errors themselves. Anything else is answered by the gate
-(server/security.py) as a JSON 500 that keeps the connection.
+(server/access/gate.py) as a JSON 500 that keeps the connection.
 """
 
 from __future__ import annotations

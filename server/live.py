@@ -12,7 +12,7 @@ e.g. the results cache (server/experiment_results.py).
 
 Each tank has its own hub (``/ws/live?tank=NAME``: one tank's stream per page); what concerns the whole lab
 goes to every page whatever tank it follows: ``lab_clients``, one set shared by the hubs of all tanks
-(server/tanks.py), holds every client of every hub, and :meth:`TelemetryHub.publish_lab` offers a message
+(server/tank/registry.py), holds every client of every hub, and :meth:`TelemetryHub.publish_lab` offers a message
 to all of them (the ``prompts`` message: the prompts waiting on a tank).
 """
 
@@ -58,7 +58,7 @@ class TelemetryHub:
     def __init__(self, queue_size: int = QUEUE_SIZE) -> None:
         self.queue_size = queue_size
         self.clients: set[LiveClient] = set()
-        self.lab_clients: set[LiveClient] = set()  # every client of every tank's hub (shared, server/tanks.py)
+        self.lab_clients: set[LiveClient] = set()  # every client of every tank's hub (shared, server/tank/registry.py)
         self.subscribers: list[Callable[[dict], None]] = []
         self.trial_subscribers: list[Callable[[dict], None]] = []
         self.last: dict | None = None

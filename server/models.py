@@ -246,7 +246,7 @@ class Trial(SQLModel, table=True):
         # A fish is held by at most one trial (one that was never started and then aborted frees it).
         Index("uq_trial_fish_held", "fish_id", unique=True,
               sqlite_where=text(TRIAL_HOLDS_FISH_SQL), postgresql_where=text(TRIAL_HOLDS_FISH_SQL)),
-        # One trial at a time per tank: at most one running row per tank (server/tank_records.py).
+        # One trial at a time per tank: at most one running row per tank (server/tank/records.py).
         Index("uq_trial_one_running", "tank", unique=True,
               sqlite_where=text(TRIAL_RUNNING_SQL), postgresql_where=text(TRIAL_RUNNING_SQL)),
     )

@@ -57,7 +57,7 @@ class Settings(BaseSettings):
                        "(two services on one database: each its own); default: every record")
     sim_speed: float = Field(1.0, gt=0, le=10000, description="simulated trials run this many times real time")
     token: str | None = Field(None, description="bearer token required by every changing request")
-    # -- access (server/security.py, server/access.py) --
+    # -- access (server/access/gate.py, server/access/tokens.py) --
     token_file: Path | None = Field(None, description="file holding the token (kept out of `ps`), instead of token")
     reads_need_token: bool | None = Field(None, description="reads, tracks and the live stream need the token "
                                           "too; default: yes beyond loopback")
@@ -75,7 +75,7 @@ class Settings(BaseSettings):
     telemetry_hz: float = Field(25.0, gt=0, le=10000, description="telemetry messages per second of wall time, at most")
     camera_fps: float = Field(4.0, ge=0, le=25, description="camera view: scaled JPEGs per second from each "
                               "trial's worker (0: none)")
-    # -- the 3-D viewer (server/viewer.py) --
+    # -- the 3-D viewer (server/viewer/scene.py) --
     viewer: bool = Field(True, description="serve the 3-D view of the tank (viser) at /viewer/")
     viewer_port: int = Field(8081, ge=0, le=65535, description="viser's port on 127.0.0.1, served through /viewer/ "
                            "(0: any free port)")

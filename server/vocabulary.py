@@ -2,7 +2,7 @@
 
 Modes (controller/modes.py), trial statuses (server/models.py), prompts and their texts
 (controller/experimenter.py), stages and phases (controller/record.py), the trace's fields and interval
-(controller/messages.py), the kinds of tank and tracking (server/tank_records.py), and the tank's geometry
+(controller/messages.py), the kinds of tank and tracking (server/tank/records.py), and the tank's geometry
 from the service's configuration.
 """
 
@@ -15,7 +15,7 @@ from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S
 from controller.modes import CONTROL_MODES, MODES
 from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason
 from server.models import FINISHED_STATUSES, TRIAL_STATUSES
-from server.tank_records import TANK_KINDS, TRACKING_KINDS
+from server.tank.records import TANK_KINDS, TRACKING_KINDS
 
 
 def vocabulary(cfg: TanksideConfig) -> dict:

@@ -1,5 +1,5 @@
 """Flow control shared by the service's WebSockets (the live stream, server/routes/live.py, and the 3-D
-view's relay, server/viewer_proxy.py): see how much a client has not read yet, hold messages back while it
+view's relay, server/viewer/proxy.py): see how much a client has not read yet, hold messages back while it
 is behind, and run a socket's two directions until one ends."""
 
 from __future__ import annotations

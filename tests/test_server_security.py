@@ -1,4 +1,4 @@
-"""The request gate (server/security.py) through a real service: no other web page can drive the tank
+"""The request gate (server/access/gate.py) through a real service: no other web page can drive the tank
 (Origin, JSON-only bodies), no rebound DNS name is served (Host), bodies are bounded and the token is
 checked before the body is read; beyond loopback reads and the live stream need the token too, and the
 token can come from the environment or a file."""
@@ -176,8 +176,8 @@ def test_an_unhandled_error_is_a_json_500_and_the_connection_stays_usable():
     from starlette.responses import JSONResponse
     from starlette.routing import Route
 
-    from server.access import TokenCheck
-    from server.security import RequestGuard
+    from server.access.tokens import TokenCheck
+    from server.access.gate import RequestGuard
     from tests.server_process import free_port
 
     def boom(_request):

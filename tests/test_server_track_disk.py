@@ -148,7 +148,7 @@ def test_a_disk_still_full_at_the_end_ends_the_trial_with_one_clear_line(tmp_pat
 
 def test_an_end_reason_is_one_line_and_keeps_its_start_and_its_end():
     from controller.pacing import error_line
-    from server.tank_end import END_REASON_MAX, fit_reason
+    from server.tank.end import END_REASON_MAX, fit_reason
 
     # HDF5's messages span lines (ctime's newline): the worker sends the whole message in one line
     err = OSError(5, "Can't write data (file write failed: time = Tue Dec 15 07:31:43 2026\n, filename = "

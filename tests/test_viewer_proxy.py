@@ -1,4 +1,4 @@
-"""The 3-D view through the service (server/viewer_proxy.py) with a real service and viser: beyond
+"""The 3-D view through the service (server/viewer/proxy.py) with a real service and viser: beyond
 loopback its page and its WebSocket need the token like every other read (header, the panel's cookie,
 or the WebSocket sub-protocol); viser's own messages arrive through the relay; viser itself listens on
 127.0.0.1 only."""

@@ -1,4 +1,4 @@
-"""The 3-D viewer (server/viewer.py): the scene follows the telemetry, trails span a fixed time, the
+"""The 3-D viewer (server/viewer/scene.py): the scene follows the telemetry, trails span a fixed time, the
 viewer's own web server answers; in Chromium the panel loads it through the service's /viewer/ and viser's
 client connects back through it, on loopback and, with the saved token, beyond it."""
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from server.viewer import CM, heading_wxyz, start_viewer, trail_segments
+from server.viewer.scene import CM, heading_wxyz, start_viewer, trail_segments
 
 
 def test_heading_quaternion_turns_about_z():

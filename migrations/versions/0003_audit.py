@@ -1,4 +1,4 @@
-"""Named access tokens and the audit log (server/access.py).
+"""Named access tokens and the audit log (server/access/tokens.py).
 
 - ``api_token``: a person's token by name; only its SHA-256 is stored; ``revoked_at`` once revoked.
 - ``audit_entry``: who (``actor``, a token's name) did what (``action`` on ``resource`` ``resource_id``,

@@ -99,7 +99,7 @@ def delete_experiment(experiment_id: ExperimentId, session: SessionDep):
 
 def _queue_tank(session, name: str | None) -> str | None:
     """The tank a trial is queued to: a tank record (of this service or of another on the same database)."""
-    from server.tank_records import Tank
+    from server.tank.records import Tank
 
     if name is None:
         return None

@@ -24,7 +24,7 @@ async def live_state(tank: TankDep):
 async def live_stream(ws: WebSocket):
     """Each client gets its own bounded queue (drop-oldest): a stalled client only loses its own
     messages. The connection is read only to notice the client leaving."""
-    # a browser sends its token as the sub-protocol "bearer.<token>" next to "tankside" (server/security.py)
+    # a browser sends its token as the sub-protocol "bearer.<token>" next to "tankside" (server/access/gate.py)
     app = ws.app
     tanks = getattr(app.state, "tanks", None)
     name = ws.query_params.get("tank")

@@ -12,7 +12,7 @@ from fastapi.concurrency import run_in_threadpool
 
 from server.deps import AuthDep
 from server.errors import Conflict, NotFound
-from server.track_reading import trace_from_track
+from server.tank.track_reading import trace_from_track
 
 REPLAYS_DIR_NAME = "replays"
 TRACK_SUFFIXES = (".hdf5", ".h5")

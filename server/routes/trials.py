@@ -24,7 +24,7 @@ from server.models import (
     TrialStatusName,
     TrialUpdate,
 )
-from server.track_reading import trace_from_track
+from server.tank.track_reading import trace_from_track
 from server.views import queue_order, trial_public, trials_public
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[AuthDep])
@@ -120,7 +120,7 @@ def _record_run_parameters(request: Request, session, trial_id: int, tank) -> No
     controller configuration (the service's, with the experiment's duration and the trial's values)."""
     from controller import __version__
     from server.experiment_results import with_trial_values
-    from server.tank_start import trial_config
+    from server.tank.start import trial_config
 
     session.expire_all()
     trial = get_trial_or_404(session, trial_id)
@@ -206,7 +206,7 @@ def add_event(trial_id: TrialId, body: TrialEventCreate, request: Request, sessi
 
 def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str) -> None:
     """Every open page sees a note the moment it is stored (an ``event`` message, as the controller's)."""
-    tanks = getattr(request.app.state, "tanks", None)  # the hub of the trial's tank (server/tanks.py)
+    tanks = getattr(request.app.state, "tanks", None)  # the hub of the trial's tank (server/tank/registry.py)
     tank = tanks.for_trial(trial_id) if tanks is not None else request.app.state.tank
     hub, loop = tank.hub, tank.loop
     try:

@@ -357,7 +357,7 @@ export function viewerSrc(url) {
 
 /** An iframe cannot send the token as a header, nor can viser's own client on its WebSocket: the saved
  * token goes along as the cookie "tankside_token", which the browser sends only to the 3-D view's path
- * (and not from other sites); the service accepts it there only, for reads (server/security.py). Clearing
+ * (and not from other sites); the service accepts it there only, for reads (server/access/gate.py). Clearing
  * or changing the saved token clears or updates the cookie at once (web/api.js, setToken). */
 export function shareTokenWithViewer(src) {
   let path = "/viewer";

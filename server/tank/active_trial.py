@@ -1,6 +1,6 @@
-"""The running trial as a tank's service sees it (server/tank.py): its worker process and what the worker
-reported; shared by the start (server/tank_start.py), the reader thread, the end (server/tank_end.py) and
-the live state (server/tank_live.py)."""
+"""The running trial as a tank's service sees it (server/tank/service.py): its worker process and what the worker
+reported; shared by the start (server/tank/start.py), the reader thread, the end (server/tank/end.py) and
+the live state (server/tank/live_state.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 from controller.config import TanksideConfig
 from controller.messages import Finish, Prompt
-from server.trial_process import TrialProcess
+from server.tank.trial_process import TrialProcess
 
 
 @dataclass

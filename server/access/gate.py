@@ -7,10 +7,10 @@ In this order, each refusal a JSON ``{"detail": ...}`` that says what to fix:
 2. **Origin** (changing requests and the WebSocket, 403): absent (scripts, curl), the service's own origin
    (the panel) or one listed in ``allowed_origins``. Another web page cannot drive the tank.
 3. **Method** (405 with ``Allow``): a method no route of that /api/ path serves.
-4. **Token** (401): with a token configured (the service's, or any person's, server/access.py), changing
+4. **Token** (401): with a token configured (the service's, or any person's, server/access/tokens.py), changing
    requests need ``Authorization: Bearer <token>``; with ``reads_need_token`` (on by default beyond
    loopback) so do reads of /api/ (not /api/health), track files, the live stream and the 3-D view
-   (/viewer/, server/viewer_proxy.py). Checked before the body is read. The WebSocket may carry the
+   (/viewer/, server/viewer/proxy.py). Checked before the body is read. The WebSocket may carry the
    token as a sub-protocol ``bearer.<token>`` (browsers cannot set headers on a WebSocket). Reads of
    the 3-D view (its page and its WebSocket, GET only) may carry it as the cookie ``tankside_token``
    (path /viewer, SameSite=Strict, set by the panel): the page is loaded by an iframe and viser's own
@@ -20,8 +20,8 @@ In this order, each refusal a JSON ``{"detail": ...}`` that says what to fix:
    application/json`` (an HTML form or ``text/plain`` cannot); at most ``max_body_bytes``, refused from
    ``Content-Length`` before reading, or as soon as a chunked body goes over.
 
-The person's name (a token's name, :data:`server.access.ANONYMOUS` without any token) is put in the
-request's state as ``actor`` for the audit log (server/audit.py). An exception no handler answered
+The person's name (a token's name, :data:`server.access.tokens.ANONYMOUS` without any token) is put in the
+request's state as ``actor`` for the audit log (server/access/audit.py). An exception no handler answered
 becomes a JSON 500 here, so the connection stays usable (Starlette's own handler closes it).
 """
 
@@ -36,7 +36,7 @@ from urllib.parse import unquote, urlsplit
 
 from starlette.requests import cookie_parser
 
-from server.access import ANONYMOUS, TokenCheck
+from server.access.tokens import ANONYMOUS, TokenCheck
 
 log = logging.getLogger("tankside.security")
 
@@ -45,7 +45,7 @@ MAX_BODY_BYTES = 64 * 1024
 ALWAYS_OPEN = ("/api/health",)  # answers monitors and start-up checks without a token
 WS_TOKEN_PREFIX = "bearer."
 WS_SUBPROTOCOL = "tankside"
-VIEWER_PATH = "/viewer"  # the 3-D view through the service (server/viewer_proxy.py)
+VIEWER_PATH = "/viewer"  # the 3-D view through the service (server/viewer/proxy.py)
 VIEWER_TOKEN_COOKIE = "tankside_token"
 
 

@@ -1,7 +1,7 @@
-"""A trial's end on a tank (part of TankService, server/tank.py): stop, abort and the emergency stop, the
+"""A trial's end on a tank (part of TankService, server/tank/service.py): stop, abort and the emergency stop, the
 worker's end turned into a status, end reason and summary, stored by the durable writer (retried while the
 database refuses) with the events the database lacks from the track; and at start-up the trials a crash
-left running, marked interrupted and analysed from their tracks (server/track_reading.py).
+left running, marked interrupted and analysed from their tracks (server/tank/track_reading.py).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from sqlmodel import Session, col, select
 
 from controller.messages import Abort, EmergencyStop, EndReason, Finish, Stop
 from controller.record import Event as LogEvent
-from server.active_trial import ActiveTrial
+from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound, Unavailable
 from server.models import Experiment, Trial, TrialEvent, utcnow
-from server.tank_start import trial_config
-from server.track_reading import analyse_track
+from server.tank.start import trial_config
+from server.tank.track_reading import analyse_track
 
 log = logging.getLogger("tankside.tank")
 

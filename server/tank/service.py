@@ -1,6 +1,6 @@
 """The tank controller inside the service: one trial at a time, paced, streamed and stored.
 
-A trial runs in its own worker process (server/trial_process.py starts it, server/worker.py runs
+A trial runs in its own worker process (server/tank/trial_process.py starts it, server/tank/worker.py runs
 controller.pacing.PacedRunner stepping controller.loop's TrialRun), so the control loop never waits for
 the service's GIL. The worker sends the typed messages of controller/messages.py over a pipe; one reader
 thread here hops them onto the event loop with ``loop.call_soon_threadsafe`` (to the hub, server/live.py)
@@ -16,7 +16,7 @@ can delay a control step.
 
 When a trial ends its status, end reason and summary (docs/method.md §8) are stored with the track's path.
 At start (:meth:`TankService.recover`) a trial left ``running`` by a crash is marked ``interrupted``; its
-track (flushed every second while it ran) is read and analysed (server/track_reading.py), and events
+track (flushed every second while it ran) is read and analysed (server/tank/track_reading.py), and events
 missing from the database are taken from it.
 """
 
@@ -40,16 +40,16 @@ from controller.messages import (
     Telemetry,
     TracePoint,
 )
-from server.active_trial import ActiveTrial
+from server.tank.active_trial import ActiveTrial
 from server.durable import DurableWriter
 from server.live import TelemetryHub
 from server.models import Trial, TrialEvent
 from server.settings import Settings
-from server.tank_end import WAIT_FOR_END_S, TrialEnd
-from server.tank_live import TankLive
-from server.tank_setup import TankSetup
-from server.tank_start import TrialStart
-from server.trial_process import start_fork_server_in_background
+from server.tank.end import WAIT_FOR_END_S, TrialEnd
+from server.tank.live_state import TankLive
+from server.tank.setup import TankSetup
+from server.tank.start import TrialStart
+from server.tank.trial_process import start_fork_server_in_background
 from server.views import trial_public
 from server.vocabulary import tank_geometry
 
@@ -80,14 +80,14 @@ class TankService(TrialStart, TrialEnd, TankLive):
         self.last_steps: list[float] = []  # compute time of each control step of the last trial (s)
         self.last_late: list[float] = []  # how late each of its steps started (s)
         self._lock = threading.Lock()
-        # events, trial ends (and the audit log, server/audit.py): in order, retried until stored
+        # events, trial ends (and the audit log, server/access/audit.py): in order, retried until stored
         self.writer = DurableWriter("tankside-db")
         # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
         self._min_publish_s = 0.9 / settings.telemetry_hz
         start_fork_server_in_background()
 
     def configure(self, setup: TankSetup, cfg: TanksideConfig) -> None:
-        """The tank's set-up and configuration (at start, or edited between trials: server/tanks.py)."""
+        """The tank's set-up and configuration (at start, or edited between trials: server/tank/registry.py)."""
         self.setup = setup
         self.name = setup.name
         self.kind = setup.kind

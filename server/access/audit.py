@@ -1,6 +1,6 @@
-"""The audit log: who (the token's name, server/access.py) changed what and when.
+"""The audit log: who (the token's name, server/access/tokens.py) changed what and when.
 
-:class:`AuditTrail` (pure ASGI middleware, just inside the gate of server/security.py) writes one
+:class:`AuditTrail` (pure ASGI middleware, just inside the gate of server/access/gate.py) writes one
 ``audit_entry`` row for each change the service accepted (a 2xx answer to POST, PATCH or DELETE under
 /api/): the action (register, edit, delete, body-size, create, queue, start, stop, abort, acknowledge,
 note), the resource (fish, experiment, trial) and its id (for a queued trial, each id the answer names).
@@ -16,7 +16,7 @@ import re
 from fastapi import APIRouter, Query
 from sqlmodel import Session, col, select
 
-from server.access import ANONYMOUS, AuditEntry, AuditEntryPublic
+from server.access.tokens import ANONYMOUS, AuditEntry, AuditEntryPublic
 from server.deps import AuthDep, SessionDep
 from server.ids import TrialId
 from server.errors import NotFound

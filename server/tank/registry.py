@@ -1,6 +1,6 @@
 """Several tanks on one service: the registry of tank services, one per tank record.
 
-Each tank (a row of ``tank``, server/tank_records.py) has its own :class:`server.tank.TankService`: its
+Each tank (a row of ``tank``, server/tank/records.py) has its own :class:`server.tank.service.TankService`: its
 own trial worker, live hub (``/ws/live?tank=NAME``), running trial and prompts; one trial at a time per
 tank, several tanks at once. What is shared holds across tanks by the database itself: the queue (a
 trial runs on the tank it is started on), a fish held by at most one trial (``uq_trial_fish_held``),
@@ -30,9 +30,9 @@ from sqlmodel import Session, select
 from server.errors import Conflict, NotFound
 from server.live import TelemetryHub
 from server.models import Trial, utcnow
-from server.tank import TankService
-from server.tank_records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
-from server.tank_setup import TankSetup
+from server.tank.service import TankService
+from server.tank.records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
+from server.tank.setup import TankSetup
 
 log = logging.getLogger("tankside.tanks")
 

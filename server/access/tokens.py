@@ -5,7 +5,7 @@ that names the person behind every change.
   stored; the token itself is printed once, when it is made. A revoked token keeps its row, so the audit
   log still names its owner.
 - ``audit_entry``: who (the token's name) did what (``action`` on ``resource`` ``resource_id``) and when,
-  written for every change the service accepted (server/audit.py).
+  written for every change the service accepted (server/access/audit.py).
 
 The service's own token (``--token``, ``TANKSIDE_TOKEN`` or ``TANKSIDE_TOKEN_FILE``) is named
 :data:`SERVICE_TOKEN_NAME`; without any token (loopback only) changes are logged as :data:`ANONYMOUS`.

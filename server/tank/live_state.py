@@ -1,4 +1,4 @@
-"""A tank's live state and prompts (part of TankService, server/tank.py): what GET /api/live shows (the
+"""A tank's live state and prompts (part of TankService, server/tank/service.py): what GET /api/live shows (the
 running or last trial, the hub's last telemetry and trace, pending prompts, health, whether the trial gives
 camera pictures, geometry), the tank's ``prompts`` message for every page (the lab-wide prompts), the
 acknowledgement of a pending prompt and the time of a note.

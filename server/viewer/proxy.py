@@ -1,7 +1,7 @@
 """The 3-D view through the service: ``/viewer/`` serves viser's page, ``WS /viewer`` its WebSocket.
 
-viser (server/viewer.py) listens on 127.0.0.1 only, on its own port; from other machines the view is
-reached through the service, behind the same gate as every other read (server/security.py: Host,
+viser (server/viewer/scene.py) listens on 127.0.0.1 only, on its own port; from other machines the view is
+reached through the service, behind the same gate as every other read (server/access/gate.py: Host,
 Origin on the WebSocket, and, when reads need the token, the token). Two routes, no API operations:
 
 - ``GET /viewer/<path>``: viser's HTTP answer for ``/<path>`` (its client is one self-contained
@@ -31,7 +31,7 @@ from fastapi import FastAPI, HTTPException, Request, WebSocket, WebSocketDisconn
 from fastapi.responses import RedirectResponse, Response
 from websockets.asyncio.client import connect
 
-from server.security import VIEWER_PATH, WS_TOKEN_PREFIX
+from server.access.gate import VIEWER_PATH, WS_TOKEN_PREFIX
 from server.websocket_flow import unsent_bytes, until_either, wait_until_read
 
 log = logging.getLogger("tankside.viewer")

@@ -1,4 +1,4 @@
-"""Starting a trial on a tank (part of TankService, server/tank.py): check that the tank and the trial
+"""Starting a trial on a tank (part of TankService, server/tank/service.py): check that the tank and the trial
 can, claim the trial in the database by one conditional UPDATE, build its TrialJob and start its worker
 process; a worker that does not start puts the trial back in the queue.
 """
@@ -12,14 +12,14 @@ from sqlalchemy import update
 from sqlmodel import Session, select
 
 from controller.config import TanksideConfig
-from server.active_trial import ActiveTrial
+from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound
 from server.experiment_results import with_trial_values
 from server.models import Experiment, Fish, Trial, utcnow
 from server.settings import TRACKS_DIR_NAME
-from server.tank_setup import setup_sim_camera
-from server.trial_process import TrialNotBuilt, TrialProcess
-from server.worker import RealTank, TrialJob
+from server.tank.setup import setup_sim_camera
+from server.tank.trial_process import TrialNotBuilt, TrialProcess
+from server.tank.worker import RealTank, TrialJob
 
 
 def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:

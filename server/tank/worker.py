@@ -1,6 +1,6 @@
 """The trial worker: one process per trial, so that the control loop never shares a GIL with the service.
 
-The service starts :func:`run_trial_worker` in a child process (server/trial_process.py, multiprocessing
+The service starts :func:`run_trial_worker` in a child process (server/tank/trial_process.py, multiprocessing
 "forkserver": the controller's modules are imported once, each trial forks in milliseconds) with a
 :class:`TrialJob`. In the child, :class:`controller.pacing.PacedRunner` steps the trial in real time (or
 faster in simulation); its callbacks send the typed messages of controller/messages.py over the pipe

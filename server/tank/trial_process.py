@@ -1,4 +1,4 @@
-"""The service's side of a trial's worker process (server/worker.py): start it, command it, read it.
+"""The service's side of a trial's worker process (server/tank/worker.py): start it, command it, read it.
 
 Each trial runs in its own process, so the control loop never waits for the service's GIL. Processes
 come from a multiprocessing fork server that has imported the controller once, so a trial starts in
@@ -13,7 +13,7 @@ import threading
 from collections.abc import Iterator
 
 from controller.messages import Command, EndReason, Error, Finish, Started, WorkerMessage
-from server.worker import TrialJob
+from server.tank.worker import TrialJob
 
 log = logging.getLogger("tankside.tank")
 
@@ -21,7 +21,7 @@ WAIT_FOR_WORKER_S = 60.0  # a start waits this long for the worker to have built
 # Modules the fork server imports once, so that each trial's worker starts in milliseconds.
 WORKER_PRELOAD = ["controller.loop", "controller.pacing", "controller.sim.world", "controller.behaviour",
                   "controller.tracks", "controller.analysis.summary", "controller.hardware.trial",
-                  "controller.messages", "server.worker"]
+                  "controller.messages", "server.tank.worker"]
 try:
     _mp = multiprocessing.get_context("forkserver")
     _mp.set_forkserver_preload(WORKER_PRELOAD)
@@ -61,7 +61,7 @@ class TrialProcess:
 
     @classmethod
     def start(cls, job: TrialJob) -> TrialProcess:
-        from server.worker import run_trial_worker
+        from server.tank.worker import run_trial_worker
 
         parent, child = _mp.Pipe()
         proc = _mp.Process(target=run_trial_worker, args=(child, job), name=f"tankside-trial-{job.trial_id}",

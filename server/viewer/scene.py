@@ -1,7 +1,7 @@
 """The 3-D view of the tank (viser): floor, walls and start box, the replica and the fish moving live.
 
 It runs inside the service process on its own port (viser's own web server and thread), which the service
-binds to 127.0.0.1 only: browsers reach it through the service at /viewer/ (server/viewer_proxy.py, behind
+binds to 127.0.0.1 only: browsers reach it through the service at /viewer/ (server/viewer/proxy.py, behind
 the token), and the live page embeds that in an iframe; the panel works without it. Use::
 
     viewer = start_viewer("127.0.0.1", 8081, cfg)   # port 0: any free port

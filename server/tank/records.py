@@ -1,12 +1,12 @@
 """Tanks as records: the table, its request bodies and answers, and the checks of a tank's set-up.
 
-A service drives several tanks (server/tanks.py, one :class:`server.tank.TankService` each). Each tank
+A service drives several tanks (server/tank/registry.py, one :class:`server.tank.service.TankService` each). Each tank
 is a row: its ``name`` (the key, in URLs), its ``kind`` (``sim``, ``sim-manual`` or ``real``), for a
 simulated tank whether it is tracked through its rendered camera (``tracking = "camera"``, as
 ``tankside simulate --camera``) or from the simulation's truth, for a real tank its camera, corners,
 robot address and background image, and configuration overrides (nested like the TOML configuration,
 applied over the service's ``--config`` for every trial on that tank). The tank ``default`` is created
-from ``tankside serve --tank ...`` when missing, later changed only by the options given (server/tanks.py).
+from ``tankside serve --tank ...`` when missing, later changed only by the options given (server/tank/registry.py).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""`tankside token create NAME | list | revoke NAME`: per-person access tokens (server/access.py).
+"""`tankside token create NAME | list | revoke NAME`: per-person access tokens (server/access/tokens.py).
 
 They act on the service's database (``--data`` / ``--db``, as ``tankside db``), so they work whether or
 not the service runs; a running service sees a new or revoked token within two seconds. ``create``
@@ -51,7 +51,7 @@ def _engine(args: argparse.Namespace):
 def run_create(args: argparse.Namespace) -> int:
     from sqlmodel import Session
 
-    from server.access import TokenError, create_token
+    from server.access.tokens import TokenError, create_token
 
     engine = _engine(args)
     try:
@@ -75,7 +75,7 @@ def run_create(args: argparse.Namespace) -> int:
 def run_list(args: argparse.Namespace) -> int:
     from sqlmodel import Session
 
-    from server.access import list_tokens
+    from server.access.tokens import list_tokens
     from server.models import _utc_iso
 
     engine = _engine(args)
@@ -95,7 +95,7 @@ def run_list(args: argparse.Namespace) -> int:
 def run_revoke(args: argparse.Namespace) -> int:
     from sqlmodel import Session
 
-    from server.access import TokenError, revoke_token
+    from server.access.tokens import TokenError, revoke_token
 
     engine = _engine(args)
     try:
