@@ -3,47 +3,20 @@ config, one module each under controller/commands/. The `tankside` command itsel
 error handling and the service's commands) is server/cli.py: the controller does not know the server.
 
 Errors the user can fix (bad options, files, configuration) raise ``UsageError`` or ``ConfigError``;
-the root prints them as one line on stderr and exits with status 2, never a traceback.
+the root prints them as one line on stderr and exits with status 2, never a traceback. The options the
+commands share are controller/commands/options.py.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from controller.config import MAX_TRIAL_DURATION_S, TanksideConfig, load_config
-from controller.errors import UsageError
+from controller.commands import analyze, config, evaluate, insilico, power, simulate, stats, study, track
 
-__all__ = ["UsageError", "add_config_option", "add_duration_option", "check_duration", "load_trial_config",
-           "register"]
-
-
-def add_config_option(p: argparse.ArgumentParser) -> None:
-    """Every command takes ``--config FILE`` (TOML, see `tankside config`)."""
-    p.add_argument("--config", metavar="FILE", help="TOML file overriding the documented defaults")
-
-
-def add_duration_option(p: argparse.ArgumentParser) -> None:
-    """Commands that run trials take ``--duration S`` (checked by check_duration, used by load_trial_config)."""
-    p.add_argument("--duration", type=float, metavar="S",
-                   help="trial duration in s (default: protocol.trial_duration_s)")
-
-
-def check_duration(args: argparse.Namespace) -> None:
-    """``--duration``, if given, is more than 0 and at most the longest trial a configuration takes."""
-    if args.duration is not None and not 0 < args.duration <= MAX_TRIAL_DURATION_S:
-        raise UsageError(f"--duration must be more than 0 and at most {MAX_TRIAL_DURATION_S} s, got {args.duration:g}")
-
-
-def load_trial_config(args: argparse.Namespace) -> TanksideConfig:
-    """The configuration of ``--config FILE`` (or the defaults) with ``--duration S`` as the trial duration."""
-    overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration is not None else None
-    return load_config(args.config, overrides)
+__all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the controller's sub-commands, in the order `tankside --help` lists them."""
-    # imported here: each command module uses add_config_option from this module
-    from controller.commands import analyze, config, evaluate, insilico, power, simulate, stats, study, track
-
     for command in (simulate, analyze, evaluate, stats, track, insilico, study, power, config):
         command.register(sub)

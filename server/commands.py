@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from controller.cli import add_config_option
+from controller.commands.options import add_config_option
 from controller.errors import UsageError
 
 

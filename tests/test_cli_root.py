@@ -56,7 +56,7 @@ def test_every_trial_command_refuses_a_duration_out_of_range(command, duration, 
 
 @pytest.mark.parametrize("command", ["simulate", "insilico", "study", "power"])
 def test_every_trial_command_takes_the_longest_duration(command):
-    from controller.cli import check_duration, load_trial_config
+    from controller.commands.options import check_duration, load_trial_config
 
     parser = sub_commands(build_parser())[command]
     args = parser.parse_args(["--duration", "86400"])

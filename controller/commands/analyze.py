@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from controller.cli import add_config_option
+from controller.commands.options import add_config_option
 from controller.config import load_config
 
 # (summary key, column title, format) of the text table

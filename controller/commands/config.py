@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from controller.cli import add_config_option
+from controller.commands.options import add_config_option
 from controller.config import dump_config, load_config
 
 

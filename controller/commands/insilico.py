@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from controller.analysis.stats import format_mann_whitney
-from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.commands.options import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
 from controller.errors import UsageError
 from controller.insilico import CONTROL_MODES, run_experiment

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.commands.options import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
 from controller.errors import UsageError
 from controller.insilico import CONTROL_MODES, TrialSpec, run_trials

@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from controller.cli import add_config_option
+from controller.commands.options import add_config_option
 from controller.errors import UsageError
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from controller.cli import UsageError, add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.commands.options import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.errors import UsageError
 from controller.commands import print_json
 from controller.loop import run_unpaced, simulated_trial
 from controller.modes import MODES

@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 
-from controller.cli import add_config_option
+from controller.commands.options import add_config_option
 from controller.config import load_config
 from controller.errors import UsageError
 

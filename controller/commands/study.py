@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.commands.options import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
 from controller.errors import UsageError
 from controller.study import EXPERIMENT_CONTROLS, PAPER_FISH, PAPER_PRETRIALS, run_study

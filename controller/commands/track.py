@@ -13,7 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from controller.cli import UsageError, add_config_option
+from controller.commands.options import add_config_option
+from controller.errors import UsageError
 from controller.config import load_config
 from controller.record import Phase, Stage, StepRecord
 
