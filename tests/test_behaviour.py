@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller.behaviour import MODES, Behaviour, Decision
+from controller.behaviour import MODES, Behaviour
 from controller.behaviour.approach import approach_side, approach_speed_cap_cm_s, approach_target
 from controller.behaviour.lead import LeadState, burst_target, first_corner_index, lead_speed_cap_cm_s
 from controller.behaviour.milling import milling_target
@@ -345,11 +345,14 @@ def test_random_mode_draws_per_approach_and_reports_last_in_lead():
     assert ds[0].speed_cap_cm_s == pytest.approx(30 * (1 - a0 + 0.2) / 1.2)
 
 
-def test_decision_type():
+def test_a_decision_carries_only_the_events_of_its_own_step():
     b = make()
     b.start_trial(0.0)
-    d = b.step(Pose(0, 0, 0), Pose(20, 0, 0), 0.0)
-    assert isinstance(d, Decision) and isinstance(d.events, list)
+    first = b.step(Pose(0, 0, 0), Pose(20, 0, 0), 0.0)
+    second = b.step(Pose(0, 0, 0), Pose(20, 0, 0), DT)
+    assert [(e.type, e.t_s) for e in first.events] == [("phase", 0.0)] and "trial started" in first.events[0].text
+    assert second.events == [] and first.events is not second.events
+    assert len(first.events) == 1  # the next step did not add to the list the first decision handed out
 
 
 # ---------------------------------------------------------------------------------------------- properties

@@ -65,8 +65,25 @@ def test_pid_hand_worked():
     assert out == pytest.approx(0.3)
 
 
-def test_satisfies_link_protocol():
-    assert isinstance(make(), RobotLink)
+def test_the_link_caps_the_speed_and_close_stops_the_robot():
+    # the RobotLink contract (controller/robot/link.py), through the protocol's two calls only
+    r = make(-30.0, 0.0, 0.0)
+    link: RobotLink = r
+    link.send((30.0, 0.0), 1000.0)
+    assert 0 < r.speed_cap_cm_s <= CFG.robot.speed_cap_cm_s
+    link.send((30.0, 0.0), float("nan"))
+    assert r.speed_cap_cm_s == 0.0
+    link.send((30.0, 0.0), 10.0)
+    for _ in range(50):
+        r.step()
+    assert r.speed_cm_s > 5.0
+    link.close()
+    for _ in range(100):
+        r.step()
+    x_cm = r.x_cm
+    r.step()
+    assert r.target_cm is None
+    assert r.speed_cm_s == pytest.approx(0.0, abs=1e-9) and r.x_cm == pytest.approx(x_cm, abs=1e-9)
 
 
 def test_straight_drive_integrates_pose():
