@@ -106,7 +106,7 @@ def main() -> None:
         return
 
     from server.client import TanksideClient
-    from tests.server_process import ServerProcess, fast_config
+    from tests.support.server_process import ServerProcess, fast_config
 
     with tempfile.TemporaryDirectory(prefix="tankside-bench-") as tmp:
         tmp = Path(tmp)

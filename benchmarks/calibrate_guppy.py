@@ -16,7 +16,7 @@ data.
 
 The real pairs are the RoboFish lab's live-pair tracks (robofish 1.0, 25 Hz): with ``--data DIR`` (a folder
 of them) the comparison uses the files; without it, the compact reference kept in the repository
-(tests/data/reference_live_pairs.json, made by benchmarks/make_reference.py: each distribution's 500
+(tests/support/data/reference_live_pairs.json, made by benchmarks/make_reference.py: each distribution's 500
 quantiles, which give the same distances to within its ``quantile_error``, and the floors measured on the
 files). Usage:  python benchmarks/calibrate_guppy.py [--batches 3] [--data DIR]
 """
@@ -35,7 +35,7 @@ from scipy.stats import wasserstein_distance
 from controller.config import TanksideConfig, load_config
 from controller.sim.world import SimulatedWorld
 
-REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference_live_pairs.json"
+REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "support" / "data" / "reference_live_pairs.json"
 FEATURES = ("speed_cm_s", "wall_distance_cm", "heading_change_deg")
 TARGETS = (1.5, 1.2, 0.6)
 GYM_GUPPY = (3.1, 1.8, 2.3)

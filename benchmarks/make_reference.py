@@ -4,7 +4,7 @@ The real tracks are the RoboFish lab's published recordings in the robofish trac
 ``live-pairs/`` (pairs of female guppies, no robot, 25 Hz) and a folder ``robot-trials/`` (one RoboFish
 trial with one live fish, 20 Hz). Given that folder, this script writes
 
-- ``tests/data/reference_live_pairs.json``: each file's layout (entities, rate, frames) and, pooled over
+- ``tests/support/data/reference_live_pairs.json``: each file's layout (entities, rate, frames) and, pooled over
   all files, the distributions that a fish model is judged on (docs/method.md §11), exactly as
   ``tankside evaluate`` computes them (``controller.analysis.evaluate.set_values`` at 25 Hz): speed,
   heading change per step, distance to the nearest wall, distance between the two fish and follow speed.
@@ -12,17 +12,17 @@ trial with one live fish, 20 Hz). Given that folder, this script writes
   which is all a Wasserstein distance needs (``quantile_error`` is the distance between the full values
   and their quantiles: the price of the compression). Also the floor: the Wasserstein distances between
   the files' two halves (alternate files, and the first vs second half in time).
-- ``tests/data/reference_robot_trial.json``: the trial's layout, its per-trial summary
+- ``tests/support/data/reference_robot_trial.json``: the trial's layout, its per-trial summary
   (``controller.analysis.summary.summarise`` with the default configuration: the figures, not the file),
   the fish's speed quantiles, how often its naive orientations flip head and tail, and the upper
   quarter of the robot's turn rate (``benchmarks/calibrate_robot.py --turning``: the 75th..99th
   percentiles of |heading change| over 0.2 s, deg/s).
 
 Numbers are rounded to 5 significant digits. Run it again whenever the analysis changes what it
-measures; ``tests/test_reference_data.py`` recomputes both references from the files (when they are
+measures; ``tests/benchmarks/test_reference_data.py`` recomputes both references from the files (when they are
 there) and fails if the stored ones are stale.
 
-Usage:  python benchmarks/make_reference.py --data DIR [--out tests/data]
+Usage:  python benchmarks/make_reference.py --data DIR [--out tests/support/data]
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ RATE_HZ = 25.0
 LIVE_QUANTITIES = ("speed", "heading_change", "wall_distance", "iid", "follow")
 FLOOR_QUANTITIES = ("speed", "wall_distance", "heading_change")
 FLIP_DEG = 120.0  # a jump of the heading by more than this between frames counts as a head-tail flip
-OUT = Path(__file__).resolve().parents[1] / "tests" / "data"
+OUT = Path(__file__).resolve().parents[1] / "tests" / "support" / "data"
 
 
 def sig(x: float, digits: int = 5) -> float | None:

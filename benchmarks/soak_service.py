@@ -134,7 +134,7 @@ def main() -> None:
         return
 
     from server.client import TanksideClient
-    from tests.server_process import ServerProcess, fast_config
+    from tests.support.server_process import ServerProcess, fast_config
 
     total_s = 60.0 * a.minutes
     trial_s = max(20.0, min(300.0, total_s / 6))  # at least a handful of trials in the run

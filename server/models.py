@@ -2,7 +2,7 @@
 
 Tables: fish, body_size, experiment, trial, trial_event. Times are stored as UTC and sent with a "Z".
 The schema itself is created by the migrations in migrations/versions/ (0001_initial.py, 0002_results.py,
-...); keep the two in step (tests/test_migrations.py compares them).
+...); keep the two in step (tests/server/test_migrations.py compares them).
 """
 
 from __future__ import annotations

@@ -1,11 +1,23 @@
-"""Shared by the tests: the service fixtures (one real service per test module, tests/server_process.py)
-and the ``--wheel`` option that runs tests/test_wheel.py (the built wheel, installed outside the checkout)."""
+"""Shared by all the tests: the ``--wheel`` option that runs tests/package/test_wheel.py (the built wheel,
+installed outside the checkout), and the check that every test starting a process the suite waits on is
+marked ``integration``.
+
+The tests mirror the code: tests/controller/, tests/server/, tests/web/ (the panel), tests/package/ (the
+repository as a whole), tests/benchmarks/; the helpers they share are tests/support/. Each folder's
+conftest.py holds its fixtures. Markers (pyproject.toml): ``integration`` starts a real service process,
+headless Chromium, PostgreSQL or a Dask cluster (``-m "not integration"`` runs the unit tests alone);
+``browser`` drives Chromium; ``slow`` takes more than about half a minute on its own; ``wheel`` needs
+``--wheel``. docs/architecture.md "Tests" says how to run them (in parallel: ``-n``, pytest-xdist).
+"""
 
 from __future__ import annotations
 
 import pytest
 
-from tests.server_process import ServerProcess, fast_config
+# A test that asks for one of these fixtures starts a service, a browser or PostgreSQL.
+INTEGRATION_FIXTURES = {"server", "client", "browser", "pages", "postgres", "panel_service"}
+# A module that holds one of these names starts such processes itself.
+INTEGRATION_NAMES = {"ServerProcess", "PanelServer", "chromium", "sync_playwright", "PostgresCluster"}
 
 
 def pytest_addoption(parser):
@@ -13,59 +25,22 @@ def pytest_addoption(parser):
                      help="also build the wheel, install it in a fresh venv and smoke-test it (slow; scripts/test does)")
 
 
+def unmarked_integration(item) -> bool:
+    if item.get_closest_marker("integration") is not None:
+        return False
+    module = getattr(item, "module", None)
+    names = set(vars(module)) if module is not None else set()
+    return bool(INTEGRATION_FIXTURES & set(getattr(item, "fixturenames", ()))) or bool(INTEGRATION_NAMES & names)
+
+
 def pytest_collection_modifyitems(config, items):
+    unmarked = sorted({item.nodeid.split("::")[0] for item in items if unmarked_integration(item)})
+    if unmarked:
+        raise pytest.UsageError("these test modules start a service, a browser or PostgreSQL but are not marked "
+                                "integration (add `pytestmark = pytest.mark.integration`): " + ", ".join(unmarked))
     if config.getoption("--wheel"):
         return
     skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does, after the suite)")
     for item in items:
         if "wheel" in item.keywords:
             item.add_marker(skip)
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    """One service per test module: simulated tank at high speed, short timeline."""
-    folder = tmp_path_factory.mktemp("service")
-    with ServerProcess(folder / "data", config=fast_config(folder)) as srv:
-        yield srv
-
-
-@pytest.fixture(scope="module")
-def client(server):
-    """A headless client of the module's service."""
-    with server.client() as c:
-        yield c
-
-
-@pytest.fixture(scope="session")
-def postgres():
-    """A throw-away PostgreSQL server for the whole session (tests/postgres_cluster.py); the tests that use
-    it are skipped, with the reason, only where the server or psycopg cannot be installed."""
-    from tests import postgres_cluster
-
-    why = postgres_cluster.unavailable()
-    if why is not None:
-        pytest.skip(f"PostgreSQL: {why}")
-    cluster = postgres_cluster.PostgresCluster.start()
-    yield cluster
-    cluster.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    """Debian's headless Chromium for one test module of the panel (tests/panel_browser.py, imported here
-    only when a browser test asks, so that importing it skips just those modules where Chromium is missing)."""
-    from tests.panel_browser import chromium
-
-    with chromium() as b:
-        yield b
-
-
-@pytest.fixture
-def pages(browser, request):
-    """Pages that record JavaScript errors and leave a screenshot in test-artifacts/ when the test fails."""
-    from tests.panel_browser import Pages
-
-    p = Pages(browser, request)
-    yield p
-    p.close()

@@ -14,7 +14,7 @@ whatever its length.
 On a 1-D mask with a flat element of L steps, that closing fills exactly the False gaps shorter than L
 between two True stretches, and that opening removes exactly the True stretches shorter than L (except
 those touching an end); both are computed that way, from the mask's runs, in O(T) instead of O(T L)
-(``tests/test_episodes_runs.py`` checks them against ``scipy.ndimage`` on random masks).
+(``tests/controller/analysis/test_episodes_runs.py`` checks them against ``scipy.ndimage`` on random masks).
 """
 
 from __future__ import annotations

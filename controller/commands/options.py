@@ -1,6 +1,6 @@
 """The options the `tankside` sub-commands share (``--config FILE``, ``--duration S``) and the configuration
 they give. The command modules and server/commands.py import them from here; controller/cli.py only
-registers the commands, so no module imports one that imports it back (tests/test_layering.py)."""
+registers the commands, so no module imports one that imports it back (tests/package/test_layering.py)."""
 
 from __future__ import annotations
 

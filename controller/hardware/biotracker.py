@@ -8,7 +8,7 @@ every client that connects (docs/hardware.md, "BioTracker as the pose source", h
     entity = <id>,<x_cm>,<y_cm>,<orientation_rad>,<orientation_deg>,<width>,<height>,<timestamp_ms>,<F|T>
 
 The positions are in cm of BioTracker's rectified arena. :func:`parse_positions` reads one line (pure);
-:func:`format_positions` writes one (for a stand-in BioTracker, tests/fake_biotracker.py).
+:func:`format_positions` writes one (for a stand-in BioTracker, tests/support/fake_biotracker.py).
 :class:`BioTrackerSource` connects, reads the stream in a thread and gives the newest poses as a
 :class:`PoseFrame` in Tankside's world frame; controller.hardware.world.RealTankWorld takes it in place of
 a camera (``gives_poses``) and then skips the background and its own tracker.

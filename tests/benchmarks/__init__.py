@@ -1,0 +1,1 @@
+"""Tests of benchmarks/ scripts and of the reference data they make."""

@@ -1,0 +1,1 @@
+"""Tests of controller/sim/: the simulated tank and guppy."""

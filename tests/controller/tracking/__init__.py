@@ -1,0 +1,1 @@
+"""Tests of controller/tracking/: the camera tracker."""

@@ -1,0 +1,1 @@
+"""Tests of server/: most start a real `tankside serve` process (marked integration)."""

@@ -1,0 +1,122 @@
+"""Shared by the panel's browser tests (tests/web/: test_day.py, test_replay.py, test_tanks.py, test_results.py, ...): the
+service with the 3-D viewer, Debian's headless Chromium through Playwright, and a page that records
+JavaScript errors and leaves a screenshot in test-artifacts/ when its test fails.
+
+Importing this module skips the test module when Chromium, the panel's npm packages or Playwright are
+missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.support.server_process import ServerProcess
+from tests.support.server_process import wait_for as shared_wait_for
+
+CHROMIUM = "/usr/bin/chromium"
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--disable-quic", "--autoplay-policy=no-user-gesture-required"]
+
+if not Path(CHROMIUM).exists():
+    pytest.skip(f"Debian's Chromium is not installed at {CHROMIUM} (scripts/setup --browser installs it)",
+                allow_module_level=True)
+if not (ROOT / "web" / "node_modules" / "uplot").is_dir():
+    pytest.skip("the panel's npm packages are missing: run scripts/setup (npm ci in web/)", allow_module_level=True)
+
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python) is not installed: pip install -e '.[dev]'")
+expect = sync_api.expect
+
+
+class PanelServer(ServerProcess):
+    """The test service (tests/support/server_process.py) with a small JSON API helper; ``viewer``: the 3-D view
+    on a free port."""
+
+    def __init__(self, *args, viewer: bool = False, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.viewer = viewer
+
+    def command(self) -> list[str]:
+        cmd = super().command()
+        if self.viewer:
+            cmd = [c for c in cmd if c != "--no-viewer"] + ["--viewer-port", "0"]
+        return cmd
+
+    def api(self, method: str, path: str, body: dict | None = None):
+        r = httpx.request(method, self.url + path, json=body, timeout=20)
+        r.raise_for_status()
+        return r.json() if r.content else None
+
+    def status(self, method: str, path: str, body: dict | None = None) -> tuple[int, dict | None]:
+        r = httpx.request(method, self.url + path, json=body, timeout=20)
+        return r.status_code, (r.json() if r.content else None)
+
+
+@contextlib.contextmanager
+def chromium():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+class Pages:
+    """Opens pages (each in its own browser context: two tabs of two people), checks them at the end."""
+
+    def __init__(self, browser, request) -> None:
+        self.browser = browser
+        self.request = request
+        self.opened: list[tuple] = []
+        self.failed_before = request.session.testsfailed
+
+    def new(self, width: int = 1366, height: int = 900):
+        context = self.browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True)
+        pg = context.new_page()
+        errors: list[str] = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.set_default_timeout(15_000)
+        self.opened.append((context, pg, errors))
+        return pg
+
+    def close(self) -> None:
+        failed = self.request.session.testsfailed > self.failed_before
+        errors = []
+        for i, (context, pg, errs) in enumerate(self.opened):
+            if failed:
+                ARTIFACTS.mkdir(exist_ok=True)
+                name = re.sub(r"[^A-Za-z0-9_.-]+", "_", self.request.node.name) + f"-{i}"
+                with contextlib.suppress(Exception):  # a failed screenshot must not hide the real failure
+                    pg.screenshot(path=str(ARTIFACTS / f"{name}.png"), full_page=True)
+                    (ARTIFACTS / f"{name}.errors.txt").write_text("\n".join(errs))
+            errors += errs
+            with contextlib.suppress(Exception):
+                context.close()
+        assert not errors, f"JavaScript errors on the page: {errors}"
+
+
+def wait_for(pred, timeout_s: float = 15.0, what: str = "condition"):
+    return shared_wait_for(pred, timeout_s, what, poll_s=0.1)
+
+
+def live_trial_id(pg):
+    return pg.evaluate("() => window.tankside.live.trial && window.tankside.live.trial.id")
+
+
+def box(locator) -> dict:
+    """The element's box in CSS pixels of the viewport (x, y, width, height)."""
+    b = locator.bounding_box()
+    assert b is not None, "the element is not rendered"
+    return b
+
+
+def in_viewport(locator, width: int, height: int) -> bool:
+    b = box(locator)
+    return b["x"] >= 0 and b["y"] >= 0 and b["x"] + b["width"] <= width and b["y"] + b["height"] <= height

@@ -1,0 +1,1 @@
+"""Tests of the panel (web/) in headless Chromium against a real service (all integration)."""
