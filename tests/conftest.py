@@ -33,11 +33,20 @@ def unmarked_integration(item) -> bool:
     return bool(INTEGRATION_FIXTURES & set(getattr(item, "fixturenames", ()))) or bool(INTEGRATION_NAMES & names)
 
 
+def module_of(item) -> str:
+    return item.nodeid.split("::")[0]
+
+
 def pytest_collection_modifyitems(config, items):
-    unmarked = sorted({item.nodeid.split("::")[0] for item in items if unmarked_integration(item)})
+    unmarked = sorted({module_of(item) for item in items if unmarked_integration(item)})
     if unmarked:
         raise pytest.UsageError("these test modules start a service, a browser or PostgreSQL but are not marked "
                                 "integration (add `pytestmark = pytest.mark.integration`): " + ", ".join(unmarked))
+    # The modules with a slow test first, each module's tests kept together (its module-scoped service is
+    # started once): under pytest-xdist (scripts/test: -n, --dist loadfile) the longest modules then start
+    # at once instead of last, when the other workers would wait for them.
+    slow = {module_of(item) for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: module_of(item) not in slow)
     if config.getoption("--wheel"):
         return
     skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does, after the suite)")
