@@ -1,4 +1,4 @@
-"""PostgreSQL lost while a trial runs (the real server of tests/conftest.py's ``postgres``, stopped with
+"""PostgreSQL lost while a trial runs (the real server of tests/server/conftest.py's ``postgres``, stopped with
 ``pg_ctl stop`` mid-trial and started again): the trial goes on (telemetry, track file), its end waits
 for the database, and once the database is back its end, summary and events are stored and the service
 goes on serving (the next trial runs)."""

@@ -1,4 +1,4 @@
-"""The API behind the panel's day at the tank, against a real service (tests/conftest.py `server`): moving
+"""The API behind the panel's day at the tank, against a real service (tests/server/conftest.py `server`): moving
 queued trials, session fields, the parameters a trial ran with, archived and deleted experiments, tags
 unique regardless of case, no arrival in the future, an aborted trial freeing its fish, "no fish is due"
 in words, and notes sent to every live client."""
