@@ -9,6 +9,8 @@ from controller.insilico import TrialSpec, run_trial
 from controller.study import plan_study, run_study, with_reference
 from tests.support.server_process import fast_config
 
+pytestmark = pytest.mark.slow  # `tankside study` end to end
+
 
 @pytest.fixture()
 def cfg(tmp_path):

@@ -24,7 +24,7 @@ MAX_EXAMPLES = 20  # per operation and phase: about 2,000 requests over the 30-o
 SEED = 20261215
 ROOT = Path(__file__).resolve().parents[2]
 
-pytestmark = [pytest.mark.integration, pytest.mark.skipif(shutil.which("schemathesis", path=str(Path(sys.executable).parent)) is None,
+pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.skipif(shutil.which("schemathesis", path=str(Path(sys.executable).parent)) is None,
                                 reason="schemathesis is not installed (pip install -e '.[dev]')")]
 
 

@@ -15,7 +15,7 @@ import pytest
 from tests.support.panel_browser import PanelServer, box, expect, in_viewport, live_trial_id, wait_for
 from tests.support.server_process import fast_config, unique
 
-pytestmark = [pytest.mark.integration, pytest.mark.browser]
+pytestmark = [pytest.mark.integration, pytest.mark.browser, pytest.mark.slow]
 SPEED = 20.0
 LENGTH_MESSAGE = "Standard length: enter the length in millimetres between 5 and 80"
 

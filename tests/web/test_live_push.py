@@ -80,6 +80,18 @@ def test_the_banner_shows_another_tanks_prompt_from_the_live_connection(server, 
 def test_the_3d_views_cookie_follows_the_saved_token(server, pages):
     pg = pages.new()
     viewer = server.url + "/viewer/"
+    # The 3-D view's own page (viser: a large bundle and WebGL in software) is a same-origin iframe, so it runs
+    # on this page's one main thread: loading it starved the page on a loaded machine, and the next click
+    # ("Save token") timed out. What this test needs of the view is its request and the cookie that request
+    # carries, so the request is recorded and not answered; tests/web/test_viewer.py loads the real view.
+    asked: list[str] = []
+
+    def hold_the_view(route):
+        if route.request.is_navigation_request():
+            asked.append(route.request.headers.get("cookie", ""))
+        route.abort()
+
+    pg.route(re.compile(r"/viewer/"), hold_the_view)
 
     def save_token(value: str) -> None:
         form = pg.locator("#token-form")
@@ -96,6 +108,8 @@ def test_the_3d_views_cookie_follows_the_saved_token(server, pages):
     pg.get_by_text("3D view", exact=True).click()
     expect(pg.get_by_title("3D view of the tank (viser)")).to_be_visible()
     assert cookie() == [("tankside_token", "first-token-123", "/viewer")]
+    wait_for(lambda: pg.wait_for_timeout(50) or asked, 10, "the 3-D view's request")
+    assert "tankside_token=first-token-123" in asked[-1]  # the view's own request carries the copy
     save_token("second-token-456")  # changed: the copy follows at once
     assert cookie() == [("tankside_token", "second-token-456", "/viewer")]
     save_token("")  # cleared: the copy is gone at once
@@ -103,8 +117,11 @@ def test_the_3d_views_cookie_follows_the_saved_token(server, pages):
     # after a reload, on another page, the panel still knows where the copy is
     save_token("third-token-789")
     pg.get_by_text("3D view", exact=True).click()  # closed, and opened again: the cookie set anew
+    expect(pg.get_by_title("3D view of the tank (viser)")).to_have_count(0)
     pg.get_by_text("3D view", exact=True).click()
     wait_for(lambda: cookie() == [("tankside_token", "third-token-789", "/viewer")], 5, "the cookie set anew")
+    wait_for(lambda: pg.wait_for_timeout(50) or len(asked) == 2, 10, "the reopened view's request")
+    assert "tankside_token=third-token-789" in asked[-1]
     pg.goto(server.url + "/#/fish")
     pg.reload()
     save_token("")

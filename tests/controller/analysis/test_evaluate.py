@@ -16,6 +16,8 @@ from controller.analysis.evaluate import QUANTITIES, evaluate, follow_over_dista
 from controller.tracks import Entity, read_track
 from tests.support.reference_data import live_pairs_reference, real_data, write_stand_in_pair
 
+pytestmark = pytest.mark.slow  # `tankside evaluate` with its plots as a subprocess
+
 
 def _write(path: Path, rate_hz: float, duration_s: float, shift_x: float = 0.0, seed: int = 0) -> Path:
     """Two fish on smooth wandering paths (no robot), robofish 1.0 as another tool writes it."""

@@ -18,6 +18,8 @@ from controller.analysis.paper_reference import (
     within,
 )
 
+pytestmark = pytest.mark.slow  # runs the fit script
+
 ROOT = Path(__file__).resolve().parents[3]
 
 

@@ -16,6 +16,8 @@ import pytest
 from controller.config import TanksideConfig
 from controller.sim.camera import BoxState, CameraRenderer, Entity
 
+pytestmark = pytest.mark.slow  # videos written and tracked back by subprocesses
+
 RES = 512
 N = 150
 DT = 0.04

@@ -23,6 +23,8 @@ from controller.analysis.evaluate import set_values
 from controller.tracks import read_track
 from tests.support.reference_data import live_pairs_reference, real_data
 
+pytestmark = pytest.mark.slow  # simulates the live pairs (about half a minute on a quiet machine)
+
 SEEDS = range(8)  # pool at least 8 simulated pairs: the real pairs differ a lot from one another
 LIMITS = [("speed", 1.5), ("wall_distance", 1.2), ("heading_change", 0.6)]
 
