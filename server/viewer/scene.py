@@ -220,7 +220,6 @@ class Viewer:
             robot_trail = list(self._robot_trail)
         if tel is None or version == self._drawn_version:
             return
-        self._drawn_version = version
         z = self._z
         fish = tel.get("fish") or []
         self._ensure_fish(len(fish))
@@ -252,6 +251,7 @@ class Viewer:
                 self._target.position = (target[0] * CM, target[1] * CM, z)
                 self._target.visible = True
         self.frames_sent += 1
+        self._drawn_version = version  # only now: whoever waits for this version sees the whole frame drawn
 
     def _run(self) -> None:
         next_t = time.monotonic()
