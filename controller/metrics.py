@@ -29,6 +29,8 @@ import math
 import numpy as np
 
 from controller.config import CarefulnessConfig, MetricsConfig
+from controller.rules import rule
+
 
 NAN = float("nan")
 
@@ -51,6 +53,7 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------------------------- docs/method.md §3
+@rule
 def approach_speed_cm_s(
     fx_prev: float, fy_prev: float, fx: float, fy: float, rx_prev: float, ry_prev: float, dt_s: float
 ) -> float:
@@ -67,26 +70,31 @@ def approach_speed_cm_s(
     return ((fx - fx_prev) * rho_x + (fy - fy_prev) * rho_y) / norm / dt_s
 
 
+@rule
 def clip_normalise(x: float, lo: float, hi: float) -> float:
     """docs/method.md §3: |x|_lo^hi = (clip(x, lo, hi) - lo) / (hi - lo), in [0, 1]."""
     return (min(max(x, lo), hi) - lo) / (hi - lo)
 
 
+@rule
 def clip01(x: float) -> float:
     """Clip to [0, 1] (the outer |.|_0^1 of docs/method.md §3 and 4)."""
     return min(max(x, 0.0), 1.0)
 
 
+@rule
 def avoidance_event(d_cm_s: float, lo: float, hi: float) -> float:
     """docs/method.md §3: e_t = |-d_t|_{v_s}^{v_p} if d_t < 0 else 0 (moving away from the robot)."""
     return clip_normalise(-d_cm_s, lo, hi) if d_cm_s < 0.0 else 0.0
 
 
+@rule
 def follow_event(d_cm_s: float, lo: float, hi: float) -> float:
     """docs/method.md §3: o_t = |d_t|_{v_s}^{v_p} if d_t > 0 else 0 (moving towards the robot)."""
     return clip_normalise(d_cm_s, lo, hi) if d_cm_s > 0.0 else 0.0
 
 
+@rule
 def in_interaction_zone(fx: float, fy: float, rx: float, ry: float, zone_cm: float) -> bool:
     """docs/method.md §3: I_t = 1 if |f_t - r_t| < d_I (56 cm), current positions."""
     dx = fx - rx
@@ -94,12 +102,14 @@ def in_interaction_zone(fx: float, fy: float, rx: float, ry: float, zone_cm: flo
     return math.sqrt(dx * dx + dy * dy) < zone_cm
 
 
+@rule
 def avoidance_update(score_prev: float, e: float, in_zone: bool, beta: float, scale: float) -> float:
     """docs/method.md §3: E_t = clip(beta * I_t * s_e * e_t + (1 - beta) * E_{t-1}, 0, 1)."""
     i = 1.0 if in_zone else 0.0
     return clip01(beta * i * scale * e + (1.0 - beta) * score_prev)
 
 
+@rule
 def follow_update(score_prev: float, o: float, in_zone: bool, beta: float, scale: float, decay: float) -> float:
     """docs/method.md §3: O_t = clip(beta_o * I_t * s_o * (1 + exp(-o_t / 3)) * o_t + (1 - beta_o) * O_{t-1}, 0, 1)."""
     i = 1.0 if in_zone else 0.0
@@ -107,6 +117,7 @@ def follow_update(score_prev: float, o: float, in_zone: bool, beta: float, scale
 
 
 # ---------------------------------------------------------------------------------------------- docs/method.md §4
+@rule
 def carefulness_integrator(
     a_prev: float, avoidance: float, eta: float, baseline: float, dt_s: float, sign: float = 1.0
 ) -> float:
@@ -117,6 +128,7 @@ def carefulness_integrator(
     return clip01(a_prev + eta * (sign * (avoidance - baseline)) * dt_s)
 
 
+@rule
 def carefulness_printed(
     a_prev: float, avoidance: float, eta: float, baseline: float, dt_s: float, sign: float = 1.0
 ) -> float:

@@ -50,7 +50,7 @@ def test_fish_that_never_leaves_is_stopped_the_same():
 def test_kernel_hypot_is_pythons():
     import math
 
-    from controller.sim.compiled_kernel import _hypot
+    from controller.sim.engine.hypot import cpython_hypot as _hypot
 
     rng = np.random.default_rng(5)
     for a, b in zip(rng.normal(0, 30, 2000), rng.normal(0, 30, 2000)):

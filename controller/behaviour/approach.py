@@ -4,18 +4,24 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
 
+
+
+@rule
 def approach_side(fx: float, fy: float, heading_rad: float, rx: float, ry: float) -> float:
     """docs/method.md §5: s = +1 if the robot is left of the fish w.r.t. its heading, i.e.
     cross(heading_f, r - f) > 0 in the y-up world frame; else -1."""
     return _side(math.cos(heading_rad), math.sin(heading_rad), rx - fx, ry - fy)
 
 
+@rule
 def _side(cos_h: float, sin_h: float, vx: float, vy: float) -> float:
     """approach_side from the heading's cos/sin and v = r - f (approach_target has them already)."""
     return 1.0 if cos_h * vy - sin_h * vx > 0.0 else -1.0
 
 
+@rule
 def approach_target(
     fx: float,
     fy: float,
@@ -53,6 +59,7 @@ def approach_target(
     return (rx + c * px - si * py, ry + si * px + c * py)
 
 
+@rule
 def approach_speed_cap_cm_s(carefulness: float, v_max_cm_s: float, speed_base: float, normaliser: float) -> float:
     """docs/method.md §5: cap = v_max * s_t / 1.2 with s_t = 1 - a_t + s_c (s_c = 0.2).
 

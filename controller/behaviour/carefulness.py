@@ -22,6 +22,8 @@ import numpy as np
 from controller.config import CarefulnessConfig
 from controller.metrics import carefulness_update_function
 from controller.modes import MODES
+from controller.rules import rule
+
 
 N_BINS = 10
 
@@ -120,6 +122,7 @@ def carefulness_bin(a: float, n_bins: int = N_BINS) -> int:
     return min(max(k, 0), n_bins - 1)
 
 
+@rule
 def draw_bin(weights, u: float) -> int:
     """The bin k whose cumulative normalised weight first exceeds u in [0, 1) (inverse-CDF draw)."""
     total = 0.0

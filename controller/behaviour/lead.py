@@ -8,12 +8,17 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
 
+
+
+@rule
 def lead_speed_cap_cm_s(v_max_cm_s: float, speed_factor: float, normaliser: float) -> float:
     """docs/method.md §6: the lead phase's speed cap v_max * 0.8717 / 1.2 = 21.79 cm/s (with v_max = 30 cm/s)."""
     return v_max_cm_s * speed_factor / normaliser
 
 
+@rule
 def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: float) -> int:
     """docs/method.md §6: the next corner clockwise (seen from above, y up) from the robot's position.
 
@@ -32,6 +37,7 @@ def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: flo
     return best
 
 
+@rule
 def burst_target(rx: float, ry: float, cx: float, cy: float, burst_cm: float) -> tuple[float, float, bool]:
     """docs/method.md §6: the point ``burst_cm`` (15 cm) along the line from the robot to the corner, or the corner
     itself if it is closer. Returns (x, y, is_corner)."""

@@ -9,13 +9,18 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
 
+
+
+@rule
 def milling_target(rx: float, ry: float, cx: float, cy: float, radius_cm: float, lookahead_rad: float) -> tuple[float, float]:
     """The point on the circle (centre cx, cy) ``lookahead_rad`` counter-clockwise of the robot's angle."""
     theta = math.atan2(ry - cy, rx - cx) + lookahead_rad
     return (cx + radius_cm * math.cos(theta), cy + radius_cm * math.sin(theta))
 
 
+@rule
 def milling_lookahead_rad(speed_cm_s: float, lookahead_s: float, radius_cm: float) -> float:
     """Arc angle covered in ``lookahead_s`` at ``speed_cm_s`` on a circle of ``radius_cm``."""
     return speed_cm_s * lookahead_s / radius_cm

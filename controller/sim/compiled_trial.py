@@ -33,9 +33,9 @@ def kernel():
     """The compiled trial (numba, compiled at the first call and cached on disk)."""
     global _KERNEL
     if _KERNEL is None:
-        from controller.sim import compiled_kernel
+        from controller.sim.engine import trial
 
-        _KERNEL = compiled_kernel
+        _KERNEL = trial
     return _KERNEL.run_trial
 
 
@@ -58,8 +58,7 @@ def _state(obj, names) -> np.ndarray:
 
 
 def _pid(pid) -> np.ndarray:
-    return np.array([pid.kp, pid.ki, pid.kd, pid.i_limit, pid.integral, pid.prev_error,
-                     1.0 if pid._fresh else 0.0], dtype=np.float64)
+    return np.array(pid.state, dtype=np.float64)
 
 
 def _draw_buffers(draws) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -78,7 +77,8 @@ def compiled_inputs(run) -> tuple:
     start box, the simulated experimenter, not yet stepped): parameters and state copied from its objects."""
     from controller.behaviour.carefulness import AdaptiveCarefulness, FixedCarefulness, RandomCarefulness
     from controller.experimenter import SimulatedExperimenter
-    from controller.sim.compiled_kernel import BEHAVIOUR_PARAMS, GUPPY_PARAMS, GUPPY_STATE, ROBOT_PARAMS, ROBOT_STATE
+    from controller.robot.simulated import RobotParams
+    from controller.sim.engine.layout import BEHAVIOUR_PARAMS, GUPPY_PARAMS, GUPPY_STATE
 
     world = run.world
     if run.step_index != 0 or world.n_fish != 1 or world.robot is None or not run.plan.use_start_box:
@@ -91,8 +91,8 @@ def compiled_inputs(run) -> tuple:
     cfg = run.cfg
     gp = _state(fish, GUPPY_PARAMS)
     gs = _state(fish, GUPPY_STATE)
-    rp = _state(robot, ROBOT_PARAMS)
-    rs = _state(robot, ROBOT_STATE)
+    rp = RobotParams(*(float(v) for v in robot.params))
+    rs = np.array(robot.state, dtype=np.float64)
     pol = beh.policy
     c = cfg.carefulness
     m = cfg.metrics
@@ -127,7 +127,7 @@ def compiled_inputs(run) -> tuple:
         raise ValueError(f"unexpected carefulness policy {type(pol).__name__} for {beh.mode}")
     reference = np.asarray(c.reference_distribution, dtype=np.float64)
     brng = pol._rng if isinstance(pol, RandomCarefulness) else np.random.default_rng(0)
-    corners = np.asarray(beh.lead.corners, dtype=np.float64)
+    corners = tuple((float(x), float(y)) for x, y in beh.lead.corners)
     normals, uniforms, idx = _draw_buffers(fish._d)
     dt = cfg.dt_s
     n_max = int(math.ceil((p.acclimatisation_s + p.experimenter_reaction_s + p.max_emergence_s
@@ -140,7 +140,7 @@ def run_compiled(run) -> dict:
     """Run a freshly built TrialRun (see compiled_inputs) to its end in the compiled kernel; returns
     {"steps", "end": "completed"|"stopped", "fish": (T, 3), "robot": (T, 3), "stage", "phase" (int8),
     "carefulness", "avoidance_score", "follow_score"}."""
-    from controller.sim.compiled_kernel import END_COMPLETED, END_STOPPED
+    from controller.sim.engine.layout import END_COMPLETED, END_STOPPED
 
     args = compiled_inputs(run)
     n_max = args[15]

@@ -24,19 +24,25 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
+
+
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
 
+@rule
 def wrap(a: float) -> float:
     return (a + _PI) % _TWO_PI - _PI
 
 
+@rule
 def kick_duration_s(tau_min_s: float, tau_mean_s: float, u1: float, u2: float) -> float:
     """docs/method.md §11 (Calovi 2018): tau = tau_min - (tau_mean - tau_min) / 2 * ln(u1 u2), u1, u2 in (0, 1]."""
     return tau_min_s - 0.5 * (tau_mean_s - tau_min_s) * math.log(u1 * u2)
 
 
+@rule
 def wall_turn_rad(gamma: float, length_cm: float, epsilon: float, r_w_cm: float, theta_w_rad: float) -> float:
     """docs/method.md §11 wall term: gamma * exp(-(r_w/l_w)^2) * sin(theta_w) * (1 + eps cos 2 theta_w).
 
@@ -47,18 +53,21 @@ def wall_turn_rad(gamma: float, length_cm: float, epsilon: float, r_w_cm: float,
     return gamma * math.exp(-q * q) * math.sin(theta_w_rad) * (1.0 + epsilon * math.cos(2.0 * theta_w_rad))
 
 
+@rule
 def attraction_turn_rad(gamma: float, d0_cm: float, length_cm: float, d_cm: float, psi_rad: float) -> float:
     """Calovi-form attraction: gamma * (d - d0)/d0 / (1 + (d/l)^2) * sin(psi); repulsive below d0."""
     q = d_cm / length_cm
     return gamma * (d_cm - d0_cm) / d0_cm / (1.0 + q * q) * math.sin(psi_rad)
 
 
+@rule
 def alignment_turn_rad(gamma: float, length_cm: float, d_cm: float, dphi_rad: float) -> float:
     """Calovi-form alignment: gamma * exp(-(d/l)^2) * sin(phi_other - phi)."""
     q = d_cm / length_cm
     return gamma * math.exp(-q * q) * math.sin(dphi_rad)
 
 
+@rule
 def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: float) -> float:
     """Soft body-body repulsion at a kick: -gamma * (1 - d / range) * sin(psi) for d < range, else 0.
 
@@ -70,6 +79,7 @@ def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: floa
 
 
 
+@rule
 def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
                         tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
                         zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float,
@@ -96,6 +106,7 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
     return h * (1.0 + sensitisation * wariness)
 
 
+@rule
 def unsettling_rate_per_s(gain_per_s: float, approach_cm_s: float, tolerance_cm_s: float,
                           speed_scale_cm_s: float, d_cm: float, range_cm: float) -> float:
     """docs/method.md §11: how fast a robot coming closer faster than the fish tolerates unsettles it,
@@ -106,17 +117,20 @@ def unsettling_rate_per_s(gain_per_s: float, approach_cm_s: float, tolerance_cm_
     return gain_per_s * excess / speed_scale_cm_s * (1.0 - d_cm / range_cm)
 
 
+@rule
 def unease_after(unease: float, rate_per_s: float, dt_s: float) -> float:
     """docs/method.md §11: dU/dt = r (1 - U) over one step, solved exactly: 1 - (1 - U) exp(-r dt) (stays
     below 1 however fast the robot)."""
     return 1.0 - (1.0 - unease) * math.exp(-rate_per_s * dt_s)
 
 
+@rule
 def calm(wariness: float, unease: float, power: float) -> float:
     """docs/method.md §11: the fish's calm, (1 - wariness) (1 - unease)^power; it multiplies the interest."""
     return (1.0 - wariness) * (1.0 - unease) ** power
 
 
+@rule
 def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join_gain: float = 0.0,
                           join_range_cm: float = 1.0, d_cm: float = 1.0) -> float:
     """docs/method.md §11: a following bout starts at follow_start * i^k * (1 + join * max(0, 1 - d / range))
@@ -125,6 +139,7 @@ def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join
     return rate_per_s * interest ** power * (1.0 + join_gain * (near if near > 0.0 else 0.0))
 
 
+@rule
 def bout_end_rate_per_s(rate_per_s: float, interest: float, power: float) -> float:
     """docs/method.md §11: a following bout ends at follow_stop * (1 - i) / max(i, 0.01)^(k - 1)."""
     return rate_per_s * (1.0 - interest) / (interest if interest > 0.01 else 0.01) ** (power - 1.0)

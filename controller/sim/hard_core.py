@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
 
+
+
+@rule
 def axis_gap_cm(ax: float, ay: float, aux: float, auy: float, ah: float,
                 bx: float, by: float, bux: float, buy: float, bh: float) -> tuple[float, float, float]:
     """Closest approach of two body axes (segments centre +- half length * unit direction).

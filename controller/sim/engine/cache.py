@@ -1,0 +1,121 @@
+"""Compiling the engine and its on-disk cache, keyed on every source file the engine compiles.
+
+numba's ``cache=True`` keys a function's cache on the file that defines it (a hash of that file): a
+change in a rule of another file that the function calls (controller.rules) would leave the old machine
+code in use. :class:`EngineCacheLocator` is put first among numba's cache locators and applies only to the
+functions compiled through :func:`compiled`: their source stamp is one hash of every file of the engine
+package and every file that defines a rule (:func:`engine_sources`), so a change in any of them recompiles
+the whole engine at its next use. The cache lives in ``NUMBA_CACHE_DIR`` when that is set, else in a
+``__pycache__/tankside-engine`` folder next to the engine (or, when that is not writable, in the temporary
+folder).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import inspect
+import os
+import tempfile
+
+from numba import njit
+from numba.core import caching, config
+from numba.extending import overload, register_jitable
+
+from controller.rules import RULES, TWINS
+
+_ENGINE_DIR = os.path.dirname(os.path.abspath(__file__))
+_COMPILED: set = set()  # the Python functions compiled through compiled()
+_REGISTERED: set = set()  # the rules already made known to numba
+
+
+def register_rules() -> None:
+    """Make every marked rule (controller.rules) callable from compiled code: ``register_jitable``, or an
+    overload running its twin."""
+    for fn in RULES:
+        if fn in _REGISTERED:
+            continue
+        _REGISTERED.add(fn)
+        twin = TWINS.get(fn)
+        if twin is None:
+            register_jitable(fn)
+        else:
+            overload(fn, jit_options={"nopython": True}, strict=False)(_returning(_twin(twin)))
+
+
+def _twin(name: str):
+    module, _, function = name.partition(":")
+    return getattr(importlib.import_module(module), function)
+
+
+def _returning(impl):
+    def typer(*args):
+        return impl
+
+    return typer
+
+
+def engine_sources() -> list[str]:
+    """Every source file the engine compiles: the engine package's modules and the files defining rules."""
+    files = {os.path.join(_ENGINE_DIR, n) for n in os.listdir(_ENGINE_DIR) if n.endswith(".py")}
+    files.update(os.path.abspath(inspect.getfile(fn)) for fn in RULES)
+    files.update(os.path.abspath(inspect.getfile(_twin(name))) for name in TWINS.values())
+    return sorted(files)
+
+
+def source_stamp() -> str:
+    """One hash of the contents of :func:`engine_sources` (file names relative to the package root)."""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(_ENGINE_DIR)))
+    h = hashlib.sha256()
+    for path in engine_sources():
+        h.update(os.path.relpath(path, root).encode())
+        with open(path, "rb") as f:
+            h.update(hashlib.sha256(f.read()).digest())
+    return h.hexdigest()
+
+
+class EngineCacheLocator(caching._CacheLocator):
+    """numba cache locator of the engine's functions (only those): stamp = :func:`source_stamp`."""
+
+    def __init__(self, py_func, py_file, path):
+        self._lineno = py_func.__code__.co_firstlineno
+        self._path = path
+
+    def get_cache_path(self):
+        return self._path
+
+    def get_source_stamp(self):
+        return source_stamp()
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if py_func not in _COMPILED:
+            return None
+        if config.CACHE_DIR:
+            candidates = [os.path.join(config.CACHE_DIR, cls.get_suitable_cache_subpath(py_file))]
+        else:
+            candidates = [os.path.join(os.path.dirname(py_file), "__pycache__", "tankside-engine")]
+        candidates.append(os.path.join(tempfile.gettempdir(), f"tankside-engine-{os.getuid()}",
+                                       cls.get_suitable_cache_subpath(py_file)))
+        for path in candidates:
+            self = cls(py_func, py_file, path)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                continue
+            return self
+        raise RuntimeError(f"no writable cache folder for the engine's {py_func.__qualname__}")
+
+
+if EngineCacheLocator not in caching.CacheImpl._locator_classes:
+    caching.CacheImpl._locator_classes.insert(0, EngineCacheLocator)
+
+
+def compiled(fn):
+    """``fn`` compiled by numba (nopython, cached under the engine's key); the rules registered first."""
+    register_rules()
+    _COMPILED.add(fn)
+    return njit(cache=True)(fn)

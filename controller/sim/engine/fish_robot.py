@@ -1,0 +1,165 @@
+"""The simulated guppy and the robot in compiled code (docs/method.md §11): avoidance, interest, following
+bouts, the exit hazard; the formulas are the rules of controller.sim.guppy_formulas."""
+
+from __future__ import annotations
+
+import math
+
+from controller.sim.engine.cache import compiled
+from controller.sim.engine.draws import _normal, _uniform
+from controller.sim.engine.fish_walls import _wall_sum
+from controller.sim.guppy_formulas import (
+    alignment_turn_rad,
+    attraction_turn_rad,
+    bout_end_rate_per_s,
+    bout_start_rate_per_s,
+    calm,
+    escape_hazard_per_s,
+    kick_duration_s,
+    repulsion_turn_rad,
+    unease_after,
+    unsettling_rate_per_s,
+    wrap,
+)
+from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
+
+
+@compiled
+def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
+    """avoidance.Avoidance._escape."""
+    away = math.atan2(dy, dx) + gp[G_esc_sd] * _normal(rng, nbuf, idx)
+    turn = wrap(away - gs[GS_heading_rad]) + _wall_sum(gp, gs, gs[GS_x_cm], gs[GS_y_cm], away, box_present,
+                                                        door_open)[0]
+    steps = gp[G_esc_steps]
+    gs[GS_turn_left] = steps
+    gs[GS_turn_per_step] = turn / steps
+    gs[GS_speed_cm_s] = gp[G_v_esc] * math.exp(0.2 * _normal(rng, nbuf, idx))
+    u1 = _uniform(rng, ubuf, idx)
+    u2 = _uniform(rng, ubuf, idx)
+    gs[GS_kick_left] = kick_duration_s(gp[G_tau_min], gp[G_tau_mean], u1, u2)
+    gs[GS_refr_left] = gp[G_refractory]
+    gs[GS_flee_until] = gs[GS_t_s] + gp[G_flee_s]
+    gs[GS_wariness] += gp[G_w_gain] * (1.0 - gs[GS_wariness])
+    gs[GS_resting] = 0.0
+    gs[GS_following] = 0.0
+
+
+@compiled
+def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present, door_open):
+    """avoidance.Avoidance._sense_the_robot (with _adapt_personal_zone)."""
+    dx = gs[GS_x_cm] - rx
+    dy = gs[GS_y_cm] - ry
+    dist = math.sqrt(dx * dx + dy * dy) + 1e-9
+    u = (rvx * dx + rvy * dy) / dist
+    z = gs[GS_zone_factor]
+    in_zone = dist < gp[G_zone_r] * z
+    if in_zone and u > gp[G_intrusion]:
+        z *= gp[G_grow]
+        if z > gp[G_zmax]:
+            z = gp[G_zmax]
+    else:
+        z *= gp[G_shrink]
+        if z < gp[G_zmin]:
+            z = gp[G_zmin]
+    gs[GS_zone_factor] = z
+    if gp[G_u_gain] > 0.0 and gs[GS_following] == 0.0:
+        r = unsettling_rate_per_s(gp[G_u_gain], u, gp[G_tol], gp[G_speed_scale], dist, gp[G_u_range])
+        if r > 0.0:
+            gs[GS_unease] = unease_after(gs[GS_unease], r, gp[G_dt_s])
+    if gs[GS_refr_left] > 0.0:
+        gs[GS_refr_left] -= gp[G_dt_s]
+    elif dist < gp[G_threat_range]:
+        if u > 0.0:
+            directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
+            hz = escape_hazard_per_s(gp[G_esc_rate], gp[G_zone_rate], 1.0 - dist / gp[G_threat_range], u, gp[G_tol],
+                                gp[G_speed_scale], directness, gp[G_dpow], gs[GS_zone_factor] / gp[G_z0], in_zone,
+                                gp[G_w_sens], gs[GS_wariness], gp[G_zone_speed])
+            if hz > 0.0 and _uniform(rng, ubuf, idx) < hz * gp[G_dt_s]:
+                _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open)
+
+
+@compiled
+def _calm_now(gp, gs):
+    """replica_following.ReplicaFollowing.calm_now."""
+    return calm(gs[GS_wariness], gs[GS_unease], gp[G_u_power])
+
+
+@compiled
+def _interest_now(gp, gs):
+    """replica_following.ReplicaFollowing.interest_now (free_since_s < 0: still in the box, None)."""
+    if gs[GS_free_since_s] < 0.0:
+        return 0.0
+    floor = gp[G_floor]
+    fade = floor + (1.0 - floor) * math.exp(-(gs[GS_t_s] - gs[GS_free_since_s]) / gp[G_hab])
+    return gp[G_interest0] * fade * _calm_now(gp, gs)
+
+
+@compiled
+def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, ubuf, idx):
+    """replica_following: _respond_to_replica, _start_or_end_bout, _attraction_to_replica."""
+    interest = _interest_now(gp, gs)
+    h = gs[GS_heading_rad]
+    ox = rx - gs[GS_x_cm]
+    oy = ry - gs[GS_y_cm]
+    dd = math.sqrt(ox * ox + oy * oy) + 1e-9
+    elapsed = t - gs[GS_last_kick_t]
+    rr = gp[G_replica_range]
+    k = gp[G_follow_power]
+    if gs[GS_following] != 0.0:
+        if dd > rr or _uniform(rng, ubuf, idx) < bout_end_rate_per_s(gp[G_follow_stop], interest, k) * elapsed:
+            gs[GS_following] = 0.0
+    elif (dd < rr and t - (gs[GS_flee_until] - gp[G_flee_s]) >= gp[G_follow_pause]
+          and _uniform(rng, ubuf, idx) < bout_start_rate_per_s(gp[G_follow_start], interest, k, gp[G_join_gain],
+                                                          gp[G_join_range], dd) * elapsed):
+        gs[GS_following] = 1.0
+    if gs[GS_following] == 0.0:
+        v0 *= 1.0 - gp[G_w_slowing] * gs[GS_wariness]
+    if dd < gp[G_rep_range]:
+        turn += repulsion_turn_rad(gp[G_rep_gamma], gp[G_rep_range], dd, math.atan2(oy, ox) - h)
+    if dd < rr:
+        psi = math.atan2(oy, ox) - h
+        zone = gp[G_zone_r] * gs[GS_zone_factor]
+        rv2 = rvx * rvx + rvy * rvy
+        following = gs[GS_following] != 0.0
+        if following:
+            gain = 1.0
+            d0 = gp[G_follow_d] if gp[G_follow_d] > zone else zone
+        else:
+            d0 = gp[G_follow_d] + gp[G_keep_away] * (1.0 - interest)
+            if zone > d0:
+                d0 = zone
+            if dd < d0:
+                gain = gp[G_keep_gain] * (1.0 - interest)
+                keep = gp[G_keep_speed] * (1.0 - interest)
+                if keep > v0 and not (gs[GS_resting] != 0.0 and gs[GS_frozen] != 0.0):
+                    v0 = keep
+                    gs[GS_resting] = 0.0
+            else:
+                gain = gp[G_idle_gain] * interest
+        turn += gain * attraction_turn_rad(gp[G_grep], d0, rr, dd, psi)
+        if rv2 > 1.0:
+            turn += gain * alignment_turn_rad(gp[G_garep], rr, dd, r_heading - h)
+        if following:
+            catch = gp[G_follow_gain] * abs(dd - d0) + math.sqrt(rv2)
+            if catch > gp[G_follow_vmax]:
+                catch = gp[G_follow_vmax]
+            if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
+                v0 = catch
+                gs[GS_resting] = 0.0
+            elif catch < v0:
+                v0 -= gp[G_follow_match] * (v0 - (catch if catch > 0.0 else 0.0))
+    return turn, v0
+
+
+@compiled
+def _exit_hazard(gp, gs, rx, ry, box_present, door_open, lid_present):
+    """start_box.StartBoxSides.exit_hazard_per_s (with a robot)."""
+    if not (box_present and door_open and gs[GS_in_box] != 0.0):
+        return 0.0
+    rate = gp[G_emerge_rate] * (1.0 if lid_present else gp[G_lid_urge])
+    ddx = rx - gp[G_door_x]
+    ddy = ry - gp[G_door_y]
+    er = gp[G_emerge_range]
+    near = math.exp(-(ddx * ddx + ddy * ddy) / (er * er))
+    rate *= 1.0 + gp[G_emerge_pull] * gp[G_interest0] * near
+    return rate
