@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 from controller.config import ProtocolConfig, TankConfig
+from controller.rules import rule
 
 _CORNER_SIGNS = {
     "bottom_left": (-1.0, -1.0),
@@ -17,6 +18,16 @@ _CORNER_SIGNS = {
     "top_left": (-1.0, 1.0),
     "top_right": (1.0, 1.0),
 }
+
+
+@rule
+def box_depth_cm(corner_x_cm: float, corner_y_cm: float, sx: float, sy: float, leg_cm: float, x_cm: float,
+                 y_cm: float) -> float:
+    """docs/method.md §2: signed distance (cm) of (x, y) from the start box's hypotenuse, positive inside: the
+    triangle is {u >= 0, v >= 0, u + v <= leg} with u = (x - corner_x) sx, v = (y - corner_y) sy."""
+    u = (x_cm - corner_x_cm) * sx
+    v = (y_cm - corner_y_cm) * sy
+    return (leg_cm - u - v) / math.sqrt(2.0)
 
 
 @dataclass(frozen=True)
@@ -57,9 +68,7 @@ class Tank:
         The triangle is {u >= 0, v >= 0, u + v <= leg} with u, v measured from the box corner into
         the tank; the hypotenuse is the line u + v = leg.
         """
-        u = (x - self.box_corner[0]) * self.sx
-        v = (y - self.box_corner[1]) * self.sy
-        return (self.box_leg_cm - u - v) / math.sqrt(2.0)
+        return box_depth_cm(self.box_corner[0], self.box_corner[1], self.sx, self.sy, self.box_leg_cm, x, y)
 
     def in_box(self, x: float, y: float) -> bool:
         return self.box_depth(x, y) > 0.0 and self.inside(x, y)

@@ -2,18 +2,18 @@
 
 Two ways to use them, with identical results (``==``, not ``isclose``):
 
-* step by step inside the 25 Hz loop: :class:`ScoreState` for the scores (plain floats and ``math``);
-  the carefulness policy (``AdaptiveCarefulness.update`` in controller/behaviour/carefulness.py, an
-  inlined copy of :func:`carefulness_integrator` / :func:`carefulness_printed`) updates the carefulness;
+* step by step inside the 25 Hz loop: :class:`ScoreState` for the scores (plain floats and ``math``,
+  through the rule :func:`score_step`); the carefulness policy (``AdaptiveCarefulness.update`` in
+  controller/behaviour/carefulness.py) through the rule :func:`carefulness_step`. The compiled engine
+  (controller.sim.engine) runs the same two rules, compiled (controller.rules);
 * over whole arrays offline (a track file): :func:`score_arrays` and :func:`carefulness_arrays`.
 
-The formulas are the scalar functions below. :meth:`ScoreState.update` and :func:`score_arrays` carry
-inlined copies of :func:`approach_speed_cm_s`, :func:`avoidance_event` / :func:`follow_event`,
-:func:`avoidance_update` and :func:`follow_update` (a function call per sample costs more than the
-arithmetic), with the same IEEE operations in the same order (+, -, *, / and sqrt are correctly rounded
-in numpy and in plain Python), so the results are equal, not close. :func:`carefulness_arrays` calls
-:func:`carefulness_integrator` or :func:`carefulness_printed`. tests/test_metrics.py asserts the
-equality of the copies with the functions and of the step-wise with the array-wise values.
+The formulas are the scalar functions below; :func:`score_step` chains them. :func:`score_arrays` carries
+vectorised copies of :func:`approach_speed_cm_s`, :func:`avoidance_event` / :func:`follow_event`,
+:func:`avoidance_update` and :func:`follow_update`, with the same IEEE operations in the same order (+, -,
+*, / and sqrt are correctly rounded in numpy and in plain Python), so the results are equal, not close.
+:func:`carefulness_arrays` calls :func:`carefulness_integrator` or :func:`carefulness_printed`.
+tests/test_metrics.py asserts the equality of the step-wise with the array-wise values.
 
 Lost samples (NaN positions): d_t, e_t, o_t are NaN and the scores (and carefulness) are held. The first
 valid sample after a lost one only stores positions (d_t needs two consecutive valid samples), like the
@@ -149,6 +149,28 @@ def carefulness_update_function(form: str):
     raise ValueError(f"carefulness.form must be 'integrator' or 'printed', not {form!r}")
 
 
+@rule
+def score_step(dt_s: float, lo: float, hi: float, beta_e: float, scale_e: float, beta_o: float, scale_o: float,
+               decay_o: float, fx_prev: float, fy_prev: float, rx_prev: float, ry_prev: float, fx: float,
+               fy: float, in_zone: bool, avoidance: float, follow: float) -> tuple[float, float, float, float, float]:
+    """docs/method.md §3, one step of two consecutive valid samples: (d_t, e_t, o_t, E_t, O_t) from the
+    previous and current positions and E_{t-1}, O_{t-1} (the formulas above, chained)."""
+    d = approach_speed_cm_s(fx_prev, fy_prev, fx, fy, rx_prev, ry_prev, dt_s)
+    e = avoidance_event(d, lo, hi)
+    o = follow_event(d, lo, hi)
+    return (d, e, o, avoidance_update(avoidance, e, in_zone, beta_e, scale_e),
+            follow_update(follow, o, in_zone, beta_o, scale_o, decay_o))
+
+
+@rule
+def carefulness_step(a_prev: float, avoidance: float, eta: float, baseline: float, dt_s: float, sign: float,
+                     printed: bool) -> float:
+    """docs/method.md §4: the carefulness update of the configured form (printed or integrator)."""
+    if printed:
+        return carefulness_printed(a_prev, avoidance, eta, baseline, dt_s, sign)
+    return carefulness_integrator(a_prev, avoidance, eta, baseline, dt_s, sign)
+
+
 # ---------------------------------------------------------------------------------------------- step-wise
 class ScoreState:
     """docs/method.md §3 step by step: call :meth:`update` once per control step with the current positions (cm).
@@ -209,51 +231,10 @@ class ScoreState:
         in_zone = dist < self._zone
         self.in_zone = in_zone
         if self._primed:
-            # Inlined copies of approach_speed_cm_s, avoidance_event / follow_event, avoidance_update and
-            # follow_update (function calls cost ~0.1 us each here): the same float operations in the same
-            # order; tests/test_metrics.py asserts == against those functions and score_arrays.
-            fx0 = self._fx
-            fy0 = self._fy
-            rho_x = self._rx - fx0
-            rho_y = self._ry - fy0
-            norm = math.sqrt(rho_x * rho_x + rho_y * rho_y)
-            if norm == 0.0:
-                d = 0.0
-            else:
-                d = ((fx - fx0) * rho_x + (fy - fy0) * rho_y) / norm / self._dt
-            lo = self._lo
-            hi = self._hi
-            e = 0.0
-            o = 0.0
-            if d < 0.0:
-                x = -d
-                if x < lo:
-                    x = lo
-                elif x > hi:
-                    x = hi
-                e = (x - lo) / (hi - lo)
-            elif d > 0.0:
-                x = d
-                if x < lo:
-                    x = lo
-                elif x > hi:
-                    x = hi
-                o = (x - lo) / (hi - lo)
-            i = 1.0 if in_zone else 0.0
-            beta = self._beta_e
-            v = beta * i * self._scale_e * e + (1.0 - beta) * self.avoidance
-            if v < 0.0:
-                v = 0.0
-            elif v > 1.0:
-                v = 1.0
-            self.avoidance = v
-            beta = self._beta_o
-            v = beta * i * self._scale_o * (1.0 + math.exp(-o / self._decay_o)) * o + (1.0 - beta) * self.follow
-            if v < 0.0:
-                v = 0.0
-            elif v > 1.0:
-                v = 1.0
-            self.follow = v
+            d, e, o, self.avoidance, self.follow = score_step(
+                self._dt, self._lo, self._hi, self._beta_e, self._scale_e, self._beta_o, self._scale_o,
+                self._decay_o, self._fx, self._fy, self._rx, self._ry, fx, fy, in_zone, self.avoidance,
+                self.follow)
             self.d_cm_s = d
             self.e = e
             self.o = o

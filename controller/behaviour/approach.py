@@ -66,3 +66,14 @@ def approach_speed_cap_cm_s(carefulness: float, v_max_cm_s: float, speed_base: f
     30 cm/s at a = 0, 16.8 cm/s at a = 0.528, 5 cm/s at a = 1.
     """
     return v_max_cm_s * (1.0 - carefulness + speed_base) / normaliser
+
+
+@rule
+def approach_transition(near_steps: int, dist_cm: float, comfort_cm: float, too_close_cm: float, lead_after_s: float,
+                        dt_s: float) -> tuple[int, bool]:
+    """docs/method.md §5 transition: (consecutive steps with the fish within ``comfort_cm``, whether that has
+    lasted more than ``lead_after_s`` with the fish not closer than ``too_close_cm``: on to LEAD)."""
+    if dist_cm <= comfort_cm:
+        near_steps += 1
+        return near_steps, near_steps * dt_s > lead_after_s and dist_cm >= too_close_cm
+    return 0, False

@@ -20,7 +20,7 @@ from typing import Protocol
 import numpy as np
 
 from controller.config import CarefulnessConfig
-from controller.metrics import carefulness_update_function
+from controller.metrics import carefulness_step, carefulness_update_function
 from controller.modes import MODES
 from controller.rules import rule
 
@@ -48,7 +48,7 @@ class AdaptiveCarefulness:
     object is the one place that holds the carefulness parameters (eta, baseline, sign) of a running trial.
     """
 
-    __slots__ = ("mode", "value", "_initial", "_eta", "_base", "_dt", "_sign", "_printed", "_keep")
+    __slots__ = ("mode", "value", "_initial", "_eta", "_base", "_dt", "_sign", "_printed")
 
     def __init__(self, cfg: CarefulnessConfig, dt_s: float, *, inverse: bool = False):
         carefulness_update_function(cfg.form)  # rejects an unknown form
@@ -59,7 +59,6 @@ class AdaptiveCarefulness:
         self._dt = float(dt_s)
         self._sign = -1.0 if inverse else 1.0
         self._printed = cfg.form == "printed"
-        self._keep = 1.0 - self._eta  # the printed form's (1 - eta)
         self.value = self._initial
 
     def reset(self) -> None:
@@ -72,20 +71,10 @@ class AdaptiveCarefulness:
         pass
 
     def update(self, avoidance: float) -> float:
-        """docs/method.md §4: a_t from a_{t-1} and the avoidance score E_t.
-
-        The behaviour's one fast copy of a formula: :func:`controller.metrics.carefulness_integrator`
-        (or :func:`~controller.metrics.carefulness_printed`) inlined, with the same float operations in the
-        same order, because the three nested calls cost about 0.3 us per step (benchmarks/bench_behaviour.py
-        shows it). tests/test_carefulness.py asserts ``==`` against those functions.
-        """
-        step = self._eta * (self._sign * (avoidance - self._base)) * self._dt
-        a = self._keep * self.value + step if self._printed else self.value + step
-        if a < 0.0:  # clip01 (NaN passes through, as with min/max)
-            a = 0.0
-        elif a > 1.0:
-            a = 1.0
-        self.value = a
+        """docs/method.md §4: a_t from a_{t-1} and the avoidance score E_t (controller.metrics.carefulness_step,
+        the rule the compiled engine runs too)."""
+        self.value = a = carefulness_step(self.value, avoidance, self._eta, self._base, self._dt, self._sign,
+                                          self._printed)
         return a
 
 
@@ -111,9 +100,15 @@ class FixedCarefulness:
         return self.value
 
 
+@rule
+def bin_centre(k: int, n_bins: int) -> float:
+    """docs/method.md §4: the centre of bin k of n_bins ([0, .1], (.1, .2], ..., (.9, 1] for 10)."""
+    return (k + 0.5) / n_bins
+
+
 def bin_centres(n_bins: int = N_BINS) -> tuple[float, ...]:
     """docs/method.md §4: the centres of the bins [0, .1], (.1, .2], ..., (.9, 1]: 0.05, 0.15, ..., 0.95."""
-    return tuple((k + 0.5) / n_bins for k in range(n_bins))
+    return tuple(bin_centre(k, n_bins) for k in range(n_bins))
 
 
 def carefulness_bin(a: float, n_bins: int = N_BINS) -> int:
@@ -138,6 +133,32 @@ def draw_bin(weights, u: float) -> int:
             if target < acc:
                 return k
     return last  # rounding at u close to 1
+
+
+@rule
+def any_positive(weights) -> bool:
+    for w in weights:
+        if w > 0.0:
+            return True
+    return False
+
+
+@rule
+def draw_approach_bin(chi, reference, u: float) -> int:
+    """docs/method.md §4 random, an approach begins: chi back to the reference when it is all zero, then the
+    bin drawn from it (``u`` uniform in [0, 1)). ``chi`` is changed in place."""
+    if not any_positive(chi):
+        chi[:] = reference
+    return draw_bin(chi, u)
+
+
+@rule
+def correct_chi(chi, reference, k: int, duration_s: float, trial_duration_s: float) -> None:
+    """docs/method.md §4 random, an approach that used bin k ends after ``duration_s``:
+    chi_k <- max(0, chi_k - T / trial_duration), chi back to the reference when it is all zero (in place)."""
+    chi[k] = max(0.0, chi[k] - duration_s / trial_duration_s)
+    if not any_positive(chi):
+        chi[:] = reference
 
 
 class RandomCarefulness:
@@ -168,9 +189,7 @@ class RandomCarefulness:
         self._t0: float | None = None
 
     def begin_approach(self, t_s: float) -> None:
-        if not any(w > 0.0 for w in self.chi):
-            self.chi = list(self._reference)
-        k = draw_bin(self.chi, float(self._rng.random()))
+        k = draw_approach_bin(self.chi, self._reference, float(self._rng.random()))
         self.bin = k
         self.draws.append(k)
         self.value = self._centres[k]
@@ -179,12 +198,8 @@ class RandomCarefulness:
     def end_approach(self, t_s: float) -> None:
         if self.bin is None or self._t0 is None:
             return
-        duration = t_s - self._t0
-        k = self.bin
-        self.chi[k] = max(0.0, self.chi[k] - duration / self._trial_s)
+        correct_chi(self.chi, self._reference, self.bin, t_s - self._t0, self._trial_s)
         self._t0 = None
-        if not any(w > 0.0 for w in self.chi):
-            self.chi = list(self._reference)
 
     def update(self, avoidance: float) -> float:
         return self.value

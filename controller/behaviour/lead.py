@@ -50,6 +50,51 @@ def burst_target(rx: float, ry: float, cx: float, cy: float, burst_cm: float) ->
     return rx + k * vx, ry + k * vy, False
 
 
+# lead_target's outcome: the burst under way, a new burst started, waiting for the fish
+LEAD_UNDER_WAY, LEAD_NEW_BURST, LEAD_WAITING = 0, 1, 2
+
+
+@rule
+def lead_target(corners_cw, corner_index: int, has_burst: bool, burst_x: float, burst_y: float,
+                burst_is_corner: bool, rx: float, ry: float, fish_distance_cm: float, burst_cm: float,
+                wait_within_cm: float, done_cm: float, lx: float, ly: float):
+    """docs/method.md §6, one lead step: a burst ends when the robot is within ``done_cm`` of its target (a
+    corner reached: on to the next one clockwise); the next burst starts as soon as the fish is within
+    ``wait_within_cm``, until then the robot holds its target (with no burst yet: where it stands). Targets
+    are clamped to |x| <= lx, |y| <= ly.
+
+    Returns (x, y, corner index, burst is a corner, a corner was reached, outcome LEAD_*)."""
+    reached = False
+    if has_burst:
+        dx = burst_x - rx
+        dy = burst_y - ry
+        if math.sqrt(dx * dx + dy * dy) > done_cm:
+            return burst_x, burst_y, corner_index, burst_is_corner, reached, LEAD_UNDER_WAY
+        if burst_is_corner:  # the corner is reached: on to the next one clockwise
+            reached = True
+            corner_index = (corner_index + 1) % len(corners_cw)
+            burst_is_corner = False
+    if fish_distance_cm <= wait_within_cm:
+        cx, cy = corners_cw[corner_index]
+        x, y, is_corner = burst_target(rx, ry, cx, cy, burst_cm)
+        return (min(max(x, -lx), lx), min(max(y, -ly), ly), corner_index, is_corner, reached,
+                LEAD_NEW_BURST)
+    if not has_burst:  # hold where the lead phase began
+        return min(max(rx, -lx), lx), min(max(ry, -ly), ly), corner_index, burst_is_corner, reached, LEAD_WAITING
+    return burst_x, burst_y, corner_index, burst_is_corner, reached, LEAD_WAITING
+
+
+@rule
+def lead_transition(far_steps: int, dist_cm: float, wait_within_cm: float, lose_after_s: float,
+                    dt_s: float) -> tuple[int, bool]:
+    """docs/method.md §6 lose rule: (consecutive steps with the fish beyond ``wait_within_cm``, whether that
+    has lasted more than ``lose_after_s``: back to APPROACH)."""
+    if dist_cm > wait_within_cm:
+        far_steps += 1
+        return far_steps, far_steps * dt_s > lose_after_s
+    return 0, False
+
+
 class LeadState:
     """The lead phase's own state: which corner, the current burst, waiting or not.
 
@@ -89,27 +134,23 @@ class LeadState:
 
     def target(self, rx: float, ry: float, fish_distance_cm: float) -> tuple[float, float]:
         burst = self.burst
-        if burst is not None:
-            dx = burst[0] - rx
-            dy = burst[1] - ry
-            if math.sqrt(dx * dx + dy * dy) > self.done_cm:
-                return burst  # the burst is under way
-            if self.burst_is_corner:  # the corner is reached: on to the next one clockwise
-                self.corners_visited.append(self.corner_index)
-                self.corner_index = (self.corner_index + 1) % len(self.corners)
-                self.burst_is_corner = False
-        if fish_distance_cm <= self.wait_within_cm:
-            cx, cy = self.corners[self.corner_index]
-            x, y, is_corner = burst_target(rx, ry, cx, cy, self.burst_cm)
-            lx, ly = self._lx, self._ly
-            x = min(max(x, -lx), lx)
-            y = min(max(y, -ly), ly)
-            self.burst = burst = (x, y)
-            self.burst_is_corner = is_corner
+        has_burst = burst is not None
+        x, y, k, is_corner, reached, outcome = lead_target(
+            self.corners, self.corner_index, has_burst, burst[0] if has_burst else 0.0,
+            burst[1] if has_burst else 0.0, self.burst_is_corner, rx, ry, fish_distance_cm, self.burst_cm,
+            self.wait_within_cm, self.done_cm, self._lx, self._ly)
+        if outcome == LEAD_UNDER_WAY:
+            return burst
+        if reached:
+            self.corners_visited.append(self.corner_index)
+        self.corner_index = k
+        self.burst_is_corner = is_corner
+        if outcome == LEAD_NEW_BURST:
             self.waiting = False
             self.bursts += 1
-            return burst
-        self.waiting = True
-        if burst is None:  # hold where the lead phase began
-            self.burst = burst = (min(max(rx, -self._lx), self._lx), min(max(ry, -self._ly), self._ly))
+        else:
+            self.waiting = True
+            if has_burst:
+                return burst
+        self.burst = burst = (x, y)
         return burst

@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.behaviour.approach import approach_speed_cap_cm_s, approach_target
+from controller.behaviour.approach import approach_speed_cap_cm_s, approach_target, approach_transition
 from controller.behaviour.carefulness import MODES, RandomCarefulness, make_policy
-from controller.behaviour.lead import LeadState, lead_speed_cap_cm_s
+from controller.behaviour.lead import LeadState, lead_speed_cap_cm_s, lead_transition
 from controller.behaviour.milling import milling_lookahead_rad, milling_target
 from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
@@ -171,28 +171,23 @@ class Behaviour:
         """docs/method.md §5. Transition: the fish within ``comfort_cm`` (12 cm) for more than ``lead_after_s``
         (2 s) of consecutive steps and not closer than ``too_close_cm`` (6 cm) -> LEAD. Otherwise the target
         rotated by the carefulness, at the carefulness's speed cap."""
-        if dist <= self._comfort:
-            self._near_steps += 1
+        self._near_steps, go = approach_transition(self._near_steps, dist, self._comfort, self._too_close,
+                                                   self._lead_after, self.dt_s)
+        if go:
             near_s = self._near_steps * self.dt_s
-            if near_s > self._lead_after and dist >= self._too_close:
-                self._enter_lead(t_s, f"fish within {self._comfort:.1f} cm for {near_s:.2f} s", robot, events)
-                return self._lead_decision(robot, dist, events)
-        else:
-            self._near_steps = 0
+            self._enter_lead(t_s, f"fish within {self._comfort:.1f} cm for {near_s:.2f} s", robot, events)
+            return self._lead_decision(robot, dist, events)
         return self._approach_decision(fish, robot, events)
 
     def _lead(self, fish: Pose, robot: Pose, dist: float, t_s: float, events: list[Event]) -> Decision:
         """docs/method.md §6. Transition: the fish beyond ``wait_within_cm`` (28 cm) for more than
         ``lose_after_s`` (1 s) of consecutive steps -> APPROACH. Otherwise the next burst towards the corners,
         clockwise, waiting for the fish before each burst."""
-        if dist > self._wait_within:
-            self._far_steps += 1
+        self._far_steps, go = lead_transition(self._far_steps, dist, self._wait_within, self._lose_after, self.dt_s)
+        if go:
             far_s = self._far_steps * self.dt_s
-            if far_s > self._lose_after:
-                self._enter_approach(t_s, f"fish beyond {self._wait_within:.1f} cm for {far_s:.2f} s", events)
-                return self._approach_decision(fish, robot, events)
-        else:
-            self._far_steps = 0
+            self._enter_approach(t_s, f"fish beyond {self._wait_within:.1f} cm for {far_s:.2f} s", events)
+            return self._approach_decision(fish, robot, events)
         return self._lead_decision(robot, dist, events)
 
     def _approach_decision(self, fish: Pose, robot: Pose, events: list[Event]) -> Decision:

@@ -45,6 +45,19 @@ BEHAVIOUR_PARAMS = (
     "tank_bcx", "tank_bcy", "tank_sx", "tank_sy", "tank_leg", "robot_core_r", "robot_core_half", "max_push_cm",
 )
 
+# the behaviour's state in the compiled trial (controller/sim/engine/behaviour.py; flags 0/1)
+BEHAVIOUR_STATE = (
+    "phase", "care", "rbin", "rt0", "has_t0", "near_steps", "far_steps", "cap", "avoid", "follow", "primed",
+    "sfx", "sfy", "srx", "sry", "corner_index", "has_burst", "burst_x", "burst_y", "burst_is_corner",
+    "has_target", "tx", "ty", "cmd_cap",
+)
+# the timeline's state in the compiled trial (controller/sim/engine/timeline.py; flags 0/1)
+TIMELINE_STATE = (
+    "box_present", "lid_present", "door_open", "stage", "due_door", "due_lid", "due_box", "prompted_door",
+    "prompted_lid", "prompted_box", "lid_prompt_t", "door_open_t", "trial_start_t", "trial_start_step",
+    "stop_requested", "end_code",
+)
+
 
 # record codes (controller.record.Stage / Phase)
 ST_ACCLIM, ST_EMERGENCE, ST_TRIAL, ST_ENDED = 0, 1, 2, 3
@@ -57,7 +70,8 @@ _TWO_PI = 2.0 * math.pi
 _SQRT_HALF = math.sqrt(0.5)
 _SQRT_TWO = math.sqrt(2.0)
 
-for _prefix, _names in (("G", GUPPY_PARAMS), ("GS", GUPPY_STATE), ("B", BEHAVIOUR_PARAMS)):
+for _prefix, _names in (("G", GUPPY_PARAMS), ("GS", GUPPY_STATE), ("B", BEHAVIOUR_PARAMS),
+                        ("BS", BEHAVIOUR_STATE), ("TS", TIMELINE_STATE)):
     for _i, _n in enumerate(_names):
         globals()[f"{_prefix}_{_n.lstrip('_')}"] = _i
 
