@@ -16,6 +16,7 @@ import math
 from controller.sim.guppy_formulas import (
     escape_hazard_per_s,
     kick_duration_s,
+    personal_zone_factor,
     unease_after,
     unsettling_rate_per_s,
     wrap,
@@ -72,17 +73,8 @@ class Avoidance:
         dist = math.sqrt(dx * dx + dy * dy) + 1e-9
         u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
         # the personal zone grows while the robot is inside it and coming closer, else it shrinks
-        z = self.zone_factor
-        in_zone = dist < self._zone_r * z
-        if in_zone and u > self._intrusion:
-            z *= self._grow
-            if z > self._zmax:
-                z = self._zmax
-        else:
-            z *= self._shrink
-            if z < self._zmin:
-                z = self._zmin
-        self.zone_factor = z
+        self.zone_factor = z, in_zone = personal_zone_factor(self.zone_factor, dist, self._zone_r, u, self._intrusion,
+                                                             self._grow, self._shrink, self._zmin, self._zmax)
         # unease: a robot coming closer faster than tolerated unsettles the fish
         if self._u_gain > 0.0 and not self.following:
             r = unsettling_rate_per_s(self._u_gain, u, self._tol, self._speed_scale, dist, self._u_range)

@@ -30,7 +30,8 @@ from controller.sim.guppy_formulas import (
     attraction_turn_rad,
     kick_duration_s,
     repulsion_turn_rad,
-    wall_turn_rad,
+    slide_along_tank_wall,
+    tank_wall_sum,
     wrap,
 )
 from controller.sim.population import GuppyTraits
@@ -165,20 +166,8 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self.body_heading_rad = (h + self.wobble_rad + _PI) % _TWO_PI - _PI
 
     def _slide_along_tank_wall(self, nx: float, ny: float, h: float) -> tuple[float, float, float]:
-        """Stop at the tank wall and slide along it: the new heading runs along the wall, turned
-        ``wall_deflection_rad`` away from it."""
-        lx, ly = self._lim_x, self._lim_y
-        if nx > lx or nx < -lx:
-            away = -1.0 if nx > 0.0 else 1.0  # +x side: turn towards -x
-            up = math.sin(h) >= 0.0
-            nx = lx if nx > lx else -lx
-            h = (0.5 * _PI if up else -0.5 * _PI) + (-away if up else away) * self._deflect
-        if ny > ly or ny < -ly:
-            away = -1.0 if ny > 0.0 else 1.0
-            right = math.cos(h) >= 0.0
-            ny = ly if ny > ly else -ly
-            h = (0.0 if right else _PI) + (away if right else -away) * self._deflect
-        return nx, ny, h
+        """Stop at the tank wall and slide along it (guppy_formulas.slide_along_tank_wall)."""
+        return slide_along_tank_wall(self._lim_x, self._lim_y, self._deflect, nx, ny, h)
 
     def nudge(self, dx_cm: float, dy_cm: float) -> bool:
         """Move by (dx, dy) after a body contact (controller.sim.hard_core), within the walls and not through
@@ -200,49 +189,11 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
     def _wall_sum(self, x: float, y: float, h: float) -> tuple[float, float]:
         """(wall turn summed over the four walls and, if present, the box's hypotenuse, plus thigmotaxis;
         min wall distance)."""
-        gw, lw, ew = self._gw, self._lw, self._ew
-        reach = 3.0 * lw
-        turn = 0.0
-        rmin = 1e9
-        # (distance, direction towards the wall) for x = +hw, x = -hw, y = +hh, y = -hh
-        r = self._hw - x
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h))
-        r = self._hw + x
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h - _PI))
-        r = self._hh - y
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h - 0.5 * _PI))
-        r = self._hh + y
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h + 0.5 * _PI))
-        if self._thig_g > 0.0 and rmin > self._thig_r:
-            turn += self._thigmotaxis_turn(x, y, h, rmin)
+        turn, rmin = tank_wall_sum(self._hw, self._hh, self._gw, self._lw, self._ew, self._thig_g, self._thig_r,
+                                   x, y, h)
         if self._box.box_present:
-            turn, rmin = self._box_wall_term(x, y, h, reach, turn, rmin)
+            turn, rmin = self._box_wall_term(x, y, h, 3.0 * self._lw, turn, rmin)
         return turn, rmin
-
-    def _thigmotaxis_turn(self, x: float, y: float, h: float, rmin: float) -> float:
-        """Far from the walls (beyond ``thigmotaxis_distance_cm``), a turn towards the nearest one."""
-        if rmin == self._hw - x:
-            wd = 0.0
-        elif rmin == self._hw + x:
-            wd = _PI
-        elif rmin == self._hh - y:
-            wd = 0.5 * _PI
-        else:
-            wd = -0.5 * _PI
-        excess = (rmin - self._thig_r) / self._thig_r
-        return self._thig_g * (excess if excess < 1.0 else 1.0) * math.sin(wd - h)
 
     # -- the kick ----------------------------------------------------------------------------------
     def _kick(self, has_robot: bool, rx: float, ry: float, rvx: float, rvy: float, r_heading: float) -> None:

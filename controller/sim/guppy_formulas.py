@@ -143,3 +143,98 @@ def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join
 def bout_end_rate_per_s(rate_per_s: float, interest: float, power: float) -> float:
     """docs/method.md §11: a following bout ends at follow_stop * (1 - i) / max(i, 0.01)^(k - 1)."""
     return rate_per_s * (1.0 - interest) / (interest if interest > 0.01 else 0.01) ** (power - 1.0)
+
+
+@rule
+def thigmotaxis_turn_rad(half_width_cm: float, half_height_cm: float, gamma: float, distance_cm: float, x: float,
+                         y: float, h: float, rmin: float) -> float:
+    """Far from the walls (beyond ``distance_cm``, rmin the nearest wall's distance), a turn towards the
+    nearest one: gamma * min(1, (rmin - d) / d) * sin(direction of that wall - heading)."""
+    if rmin == half_width_cm - x:
+        wd = 0.0
+    elif rmin == half_width_cm + x:
+        wd = _PI
+    elif rmin == half_height_cm - y:
+        wd = 0.5 * _PI
+    else:
+        wd = -0.5 * _PI
+    excess = (rmin - distance_cm) / distance_cm
+    return gamma * (excess if excess < 1.0 else 1.0) * math.sin(wd - h)
+
+
+@rule
+def tank_wall_sum(half_width_cm: float, half_height_cm: float, gamma: float, length_cm: float, epsilon: float,
+                  thig_gamma: float, thig_distance_cm: float, x: float, y: float, h: float) -> tuple[float, float]:
+    """docs/method.md §11: (the wall term summed over the four tank walls within 3 l_w, plus thigmotaxis;
+    the nearest wall's distance)."""
+    reach = 3.0 * length_cm
+    turn = 0.0
+    rmin = 1e9
+    # (distance, direction towards the wall) for x = +hw, x = -hw, y = +hh, y = -hh
+    r = half_width_cm - x
+    if r < rmin:
+        rmin = r
+    if r < reach:
+        turn += wall_turn_rad(gamma, length_cm, epsilon, r, wrap(h))
+    r = half_width_cm + x
+    if r < rmin:
+        rmin = r
+    if r < reach:
+        turn += wall_turn_rad(gamma, length_cm, epsilon, r, wrap(h - _PI))
+    r = half_height_cm - y
+    if r < rmin:
+        rmin = r
+    if r < reach:
+        turn += wall_turn_rad(gamma, length_cm, epsilon, r, wrap(h - 0.5 * _PI))
+    r = half_height_cm + y
+    if r < rmin:
+        rmin = r
+    if r < reach:
+        turn += wall_turn_rad(gamma, length_cm, epsilon, r, wrap(h + 0.5 * _PI))
+    if thig_gamma > 0.0 and rmin > thig_distance_cm:
+        turn += thigmotaxis_turn_rad(half_width_cm, half_height_cm, thig_gamma, thig_distance_cm, x, y, h, rmin)
+    return turn, rmin
+
+
+@rule
+def slide_along_tank_wall(lim_x_cm: float, lim_y_cm: float, deflect_rad: float, nx: float, ny: float,
+                          h: float) -> tuple[float, float, float]:
+    """Stop at the tank wall and slide along it: the new heading runs along the wall, turned ``deflect_rad``
+    away from it."""
+    if nx > lim_x_cm or nx < -lim_x_cm:
+        away = -1.0 if nx > 0.0 else 1.0  # +x side: turn towards -x
+        up = math.sin(h) >= 0.0
+        nx = lim_x_cm if nx > lim_x_cm else -lim_x_cm
+        h = (0.5 * _PI if up else -0.5 * _PI) + (-away if up else away) * deflect_rad
+    if ny > lim_y_cm or ny < -lim_y_cm:
+        away = -1.0 if ny > 0.0 else 1.0
+        right = math.cos(h) >= 0.0
+        ny = lim_y_cm if ny > lim_y_cm else -lim_y_cm
+        h = (0.0 if right else _PI) + (away if right else -away) * deflect_rad
+    return nx, ny, h
+
+
+@rule
+def personal_zone_factor(z: float, dist_cm: float, zone_radius_cm: float, approach_cm_s: float,
+                         intrusion_cm_s: float, grow: float, shrink: float, z_min: float,
+                         z_max: float) -> tuple[float, bool]:
+    """docs/method.md §11 personal zone (gym-guppy): (the zone factor after this step, whether the robot was
+    inside the zone): x grow while the robot is inside and coming closer faster than ``intrusion_cm_s``,
+    else x shrink, within [z_min, z_max]."""
+    in_zone = dist_cm < zone_radius_cm * z
+    if in_zone and approach_cm_s > intrusion_cm_s:
+        z *= grow
+        if z > z_max:
+            z = z_max
+    else:
+        z *= shrink
+        if z < z_min:
+            z = z_min
+    return z, in_zone
+
+
+@rule
+def interest(interest0: float, floor: float, habituation_s: float, t_free_s: float, calm_now: float) -> float:
+    """docs/method.md §11: interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * calm."""
+    fade = floor + (1.0 - floor) * math.exp(-t_free_s / habituation_s)
+    return interest0 * fade * calm_now

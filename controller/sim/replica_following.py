@@ -18,6 +18,7 @@ from controller.sim.guppy_formulas import (
     bout_end_rate_per_s,
     bout_start_rate_per_s,
     calm,
+    interest,
     repulsion_turn_rad,
 )
 from controller.sim.population import GuppyTraits
@@ -60,8 +61,7 @@ class ReplicaFollowing:
         """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * calm; 0 inside the box."""
         if self.free_since_s is None:
             return 0.0
-        fade = self._floor + (1.0 - self._floor) * math.exp(-(self.t_s - self.free_since_s) / self._hab)
-        return self._interest0 * fade * self.calm_now()
+        return interest(self._interest0, self._floor, self._hab, self.t_s - self.free_since_s, self.calm_now())
 
     def _respond_to_replica(self, turn: float, v0: float, rx: float, ry: float, rvx: float, rvy: float,
                             r_heading: float, t: float) -> tuple[float, float]:

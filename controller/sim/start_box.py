@@ -11,10 +11,129 @@ from __future__ import annotations
 import math
 
 from controller.geometry import Tank
+from controller.rules import rule
 from controller.sim.guppy_formulas import wall_turn_rad, wrap
 from controller.sim.population import GuppyTraits
 
 _SQRT_HALF = math.sqrt(0.5)
+
+
+@rule
+def box_clear_cm(corner_x: float, corner_y: float, sx: float, sy: float, leg_cm: float, clear_cm: float,
+                 door_open_half_cm: float, lim_x_cm: float, lim_y_cm: float, in_box: bool, door_open: bool,
+                 x: float, y: float) -> tuple[float, float]:
+    """The box's hypotenuse is a wall too: the centre keeps ``clear_cm`` from it on the fish's side (the body
+    does not lie over the wall), except in the open doorway; then within the tank limits."""
+    u = (x - corner_x) * sx
+    v = (y - corner_y) * sy
+    depth = (leg_cm - u - v) * _SQRT_HALF  # > 0 inside
+    if in_box:
+        if depth >= clear_cm:
+            return x, y
+        shift = depth - clear_cm  # < 0: move inwards
+    else:
+        if depth <= -clear_cm:
+            return x, y
+        shift = depth + clear_cm  # > 0: move outwards
+    if door_open and abs(u - v) * _SQRT_HALF < door_open_half_cm:
+        return x, y
+    x += shift * sx * _SQRT_HALF
+    y += shift * sy * _SQRT_HALF
+    x = lim_x_cm if x > lim_x_cm else (-lim_x_cm if x < -lim_x_cm else x)
+    y = lim_y_cm if y > lim_y_cm else (-lim_y_cm if y < -lim_y_cm else y)
+    return x, y
+
+
+# box_crossing's outcomes
+BOX_NOT_CROSSED, BOX_THROUGH_DOOR, BOX_BLOCKED = 0, 1, 2
+
+
+@rule
+def box_crossing(corner_x: float, corner_y: float, sx: float, sy: float, leg_cm: float, door_half_cm: float,
+                 lim_x_cm: float, lim_y_cm: float, door_open: bool, in_box: bool, leaving: bool, x: float, y: float,
+                 nx: float, ny: float, h: float):
+    """A step from (x, y) to (nx, ny) that crosses the hypotenuse: through the open door for a fish on its way
+    out (``leaving``), else blocked, sliding along the wall. Returns (outcome BOX_*, nx, ny, heading, inside
+    after the step)."""
+    nu = (nx - corner_x) * sx
+    nv = (ny - corner_y) * sy
+    new_inside = nu + nv < leg_cm
+    if new_inside == in_box:
+        return BOX_NOT_CROSSED, nx, ny, h, in_box
+    # crossing the hypotenuse: only through the open door (where the step crosses the line)
+    u = (x - corner_x) * sx
+    v = (y - corner_y) * sy
+    d_old = leg_cm - u - v
+    d_new = leg_cm - nu - nv
+    frac = d_old / (d_old - d_new) if d_old != d_new else 0.0
+    along = (u - v + frac * ((nu - u) - (nv - v))) * _SQRT_HALF
+    # out only while the fish has decided to leave (a shy fish does not slip out by chance); back in: never
+    if door_open and in_box and leaving and abs(along) < door_half_cm:
+        return BOX_THROUGH_DOOR, nx, ny, h, new_inside
+    # blocked: stay and slide along the hypotenuse (direction (sx, -sy) / sqrt 2 or its opposite)
+    tx = sx * _SQRT_HALF
+    ty = -sy * _SQRT_HALF
+    if math.cos(h) * tx + math.sin(h) * ty < 0.0:
+        tx = -tx
+        ty = -ty
+    # at the acute corners of the triangle the slide would run into a tank wall: slide the other way
+    if abs(x + tx) > lim_x_cm or abs(y + ty) > lim_y_cm:
+        tx = -tx
+        ty = -ty
+    return BOX_BLOCKED, x, y, math.atan2(ty, tx), in_box
+
+
+@rule
+def box_wall_term(corner_x: float, corner_y: float, sx: float, sy: float, leg_cm: float, door_half_cm: float,
+                  gamma: float, length_cm: float, epsilon: float, door_open: bool, leaving: bool, x: float,
+                  y: float, h: float, reach_cm: float, turn: float, rmin: float) -> tuple[float, float]:
+    """The hypotenuse's wall term added to ``turn`` (and the minimum wall distance), except at the door of a
+    fish on its way out (``leaving``)."""
+    u = (x - corner_x) * sx
+    v = (y - corner_y) * sy
+    depth = (leg_cm - u - v) * _SQRT_HALF  # > 0 inside
+    r = abs(depth)
+    at_door = door_open and leaving and abs(u - v) * _SQRT_HALF < door_half_cm + 1.0
+    if r < reach_cm and not at_door:
+        # direction towards the hypotenuse: out of the box (sx, sy) from inside, the opposite outside
+        wdir = math.atan2(sy, sx) if depth > 0.0 else math.atan2(-sy, -sx)
+        turn += wall_turn_rad(gamma, length_cm, epsilon, r, wrap(h - wdir))
+        if r < rmin:
+            rmin = r
+    return turn, rmin
+
+
+@rule
+def keep_to_own_side(corner_x: float, corner_y: float, sx: float, sy: float, leg_cm: float, lim_x_cm: float,
+                     lim_y_cm: float, in_box: bool, nx: float, ny: float) -> tuple[bool, float, float]:
+    """A contact push must not cross the box's wall: back onto the fish's side of the hypotenuse (the push
+    slides along it). Returns (whether the push can stay on this side, nx, ny)."""
+    excess = (nx - corner_x) * sx + (ny - corner_y) * sy - leg_cm  # u + v - leg, < 0 inside
+    if (excess < 0.0) != in_box:
+        # back onto this side of the hypotenuse along its normal (sx, sy) / sqrt 2
+        back = excess + (1e-6 if in_box else -1e-6)
+        nx -= 0.5 * back * sx
+        ny -= 0.5 * back * sy
+        nx = lim_x_cm if nx > lim_x_cm else (-lim_x_cm if nx < -lim_x_cm else nx)
+        ny = lim_y_cm if ny > lim_y_cm else (-lim_y_cm if ny < -lim_y_cm else ny)
+        if ((nx - corner_x) * sx + (ny - corner_y) * sy < leg_cm) != in_box:
+            return False, nx, ny
+    return True, nx, ny
+
+
+@rule
+def exit_hazard_per_s(emerge_rate_per_s: float, lid_urge: float, pull: float, interest0: float, range_cm: float,
+                      door_x: float, door_y: float, lid_present: bool, has_robot: bool, rx: float,
+                      ry: float) -> float:
+    """docs/method.md §11: the rate (1/s) of deciding to leave the open box: emergence_rate * drive * (lid_urge
+    once the lid is off) * (1 + pull * interest0 * exp(-(d_replica_door / range)^2))."""
+    rate = emerge_rate_per_s * (1.0 if lid_present else lid_urge)
+    if has_robot:
+        ddx = rx - door_x
+        ddy = ry - door_y
+        near = math.exp(-(ddx * ddx + ddy * ddy) / (range_cm * range_cm))
+        rate *= 1.0 + pull * interest0 * near
+    return rate
 
 
 class BoxState:
@@ -62,17 +181,13 @@ class StartBoxSides:
         return self._box.box_present
 
     def exit_hazard_per_s(self, has_robot: bool, rx: float, ry: float) -> float:
-        """Rate (1/s) of deciding to leave the open box: emergence_rate * drive * (lid_urge once the lid is
-        off) * (1 + pull * interest0 * exp(-(d_replica_door / range)^2)); 0 while the door is closed."""
+        """Rate (1/s) of deciding to leave the open box (the rule :func:`exit_hazard_per_s`); 0 while the door
+        is closed."""
         box = self._box
         if not (box.box_present and box.door_open and self.in_box):
             return 0.0
-        rate = self._emerge_rate * (1.0 if box.lid_present else self._lid_urge)
-        if has_robot:
-            ddx, ddy = rx - self._door_x, ry - self._door_y
-            near = math.exp(-(ddx * ddx + ddy * ddy) / (self._emerge_range * self._emerge_range))
-            rate *= 1.0 + self._emerge_pull * self._interest0 * near
-        return rate
+        return exit_hazard_per_s(self._emerge_rate, self._lid_urge, self._emerge_pull, self._interest0,
+                                 self._emerge_range, self._door_x, self._door_y, box.lid_present, has_robot, rx, ry)
 
     def _leave_the_box(self, turn: float, v0: float, has_robot: bool, rx: float, ry: float,
                        t: float) -> tuple[float, float]:
@@ -92,94 +207,32 @@ class StartBoxSides:
                        rmin: float) -> tuple[float, float]:
         """The hypotenuse's wall term added to ``turn`` (and the minimum wall distance), except at the door
         of a fish on its way out."""
-        box = self._box
-        sx, sy = self._bsx, self._bsy
-        u = (x - self._bcx) * sx
-        v = (y - self._bcy) * sy
-        depth = (self._leg - u - v) * _SQRT_HALF  # > 0 inside
-        r = abs(depth)
-        at_door = (box.door_open and self.t_s < self._exiting_until
-                   and abs(u - v) * _SQRT_HALF < self._door_half + 1.0)
-        if r < reach and not at_door:
-            # direction towards the hypotenuse: out of the box (sx, sy) from inside, the opposite outside
-            wdir = math.atan2(sy, sx) if depth > 0.0 else math.atan2(-sy, -sx)
-            turn += wall_turn_rad(self._gw, self._lw, self._ew, r, wrap(h - wdir))
-            if r < rmin:
-                rmin = r
-        return turn, rmin
+        return box_wall_term(self._bcx, self._bcy, self._bsx, self._bsy, self._leg, self._door_half, self._gw,
+                             self._lw, self._ew, self._box.door_open, self.t_s < self._exiting_until, x, y, h,
+                             reach, turn, rmin)
 
     def _keep_to_own_side(self, nx: float, ny: float) -> tuple[float, float] | None:
         """A contact push must not cross the box's wall: back onto the fish's side of the hypotenuse (the push
         slides along it), then clear of it. None when the push cannot stay on this side."""
-        lx, ly = self._lim_x, self._lim_y
-        sx, sy = self._bsx, self._bsy
-        excess = (nx - self._bcx) * sx + (ny - self._bcy) * sy - self._leg  # u + v - leg, < 0 inside
-        if (excess < 0.0) != self.in_box:
-            # back onto this side of the hypotenuse along its normal (sx, sy) / sqrt 2
-            back = excess + (1e-6 if self.in_box else -1e-6)
-            nx -= 0.5 * back * sx
-            ny -= 0.5 * back * sy
-            nx = lx if nx > lx else (-lx if nx < -lx else nx)
-            ny = ly if ny > ly else (-ly if ny < -ly else ny)
-            if ((nx - self._bcx) * sx + (ny - self._bcy) * sy < self._leg) != self.in_box:
-                return None
-        return self._box_clear(nx, ny)
+        ok, nx, ny = keep_to_own_side(self._bcx, self._bcy, self._bsx, self._bsy, self._leg, self._lim_x,
+                                      self._lim_y, self.in_box, nx, ny)
+        return self._box_clear(nx, ny) if ok else None
 
     def _box_clear(self, x: float, y: float) -> tuple[float, float]:
-        """The box's hypotenuse is a wall too: the centre keeps ``wall_clearance_cm`` from it on the fish's
-        side (the body does not lie over the wall), except in the open doorway."""
-        sx, sy = self._bsx, self._bsy
-        u = (x - self._bcx) * sx
-        v = (y - self._bcy) * sy
-        depth = (self._leg - u - v) * _SQRT_HALF  # > 0 inside
-        c = self._box_clear_cm
-        if self.in_box:
-            if depth >= c:
-                return x, y
-            shift = depth - c  # < 0: move inwards
-        else:
-            if depth <= -c:
-                return x, y
-            shift = depth + c  # > 0: move outwards
-        box = self._box
-        if box.door_open and abs(u - v) * _SQRT_HALF < self._door_open_half:
-            return x, y
-        x += shift * sx * _SQRT_HALF
-        y += shift * sy * _SQRT_HALF
-        lx, ly = self._lim_x, self._lim_y
-        x = lx if x > lx else (-lx if x < -lx else x)
-        y = ly if y > ly else (-ly if y < -ly else y)
-        return x, y
+        """The box's hypotenuse keeps ``wall_clearance_cm`` from the fish's centre (rule :func:`box_clear_cm`)."""
+        return box_clear_cm(self._bcx, self._bcy, self._bsx, self._bsy, self._leg, self._box_clear_cm,
+                            self._door_open_half, self._lim_x, self._lim_y, self.in_box, self._box.door_open, x, y)
 
     def _box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
         """A step from (x, y) to (nx, ny) that crosses the hypotenuse: through the open door for a fish on its
         way out (it is free from now on), else blocked, sliding along the wall at half speed."""
-        sx, sy = self._bsx, self._bsy
-        leg = self._leg
-        nu = (nx - self._bcx) * sx
-        nv = (ny - self._bcy) * sy
-        new_inside = nu + nv < leg
-        if new_inside == self.in_box:
-            return nx, ny, h
-        # crossing the hypotenuse: only through the open door (where the step crosses the line)
-        u = (x - self._bcx) * sx
-        v = (y - self._bcy) * sy
-        d_old = leg - u - v
-        d_new = leg - nu - nv
-        frac = d_old / (d_old - d_new) if d_old != d_new else 0.0
-        along = (u - v + frac * ((nu - u) - (nv - v))) * _SQRT_HALF
-        # out only while the fish has decided to leave (a shy fish does not slip out by chance); back in: never
-        if self._box.door_open and self.in_box and self.t_s < self._exiting_until and abs(along) < self._door_half:
-            self.in_box = new_inside
-            if not new_inside and self.free_since_s is None:
+        outcome, nx, ny, h, inside = box_crossing(self._bcx, self._bcy, self._bsx, self._bsy, self._leg,
+                                                  self._door_half, self._lim_x, self._lim_y, self._box.door_open,
+                                                  self.in_box, self.t_s < self._exiting_until, x, y, nx, ny, h)
+        if outcome == BOX_THROUGH_DOOR:
+            self.in_box = inside
+            if not inside and self.free_since_s is None:
                 self.free_since_s = self.t_s
-            return nx, ny, h
-        # blocked: stay and slide along the hypotenuse (direction (sx, -sy) / sqrt 2 or its opposite)
-        tx, ty = sx * _SQRT_HALF, -sy * _SQRT_HALF
-        if math.cos(h) * tx + math.sin(h) * ty < 0.0:
-            tx, ty = -tx, -ty
-        # at the acute corners of the triangle the slide would run into a tank wall: slide the other way
-        if abs(x + tx) > self._lim_x or abs(y + ty) > self._lim_y:
-            tx, ty = -tx, -ty
-        self.speed_cm_s *= 0.5
-        return x, y, math.atan2(ty, tx)
+        elif outcome == BOX_BLOCKED:
+            self.speed_cm_s *= 0.5
+        return nx, ny, h

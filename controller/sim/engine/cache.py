@@ -63,15 +63,28 @@ def engine_sources() -> list[str]:
     return sorted(files)
 
 
-def source_stamp() -> str:
-    """One hash of the contents of :func:`engine_sources` (file names relative to the package root)."""
+def source_stamp(paths: list[str] | None = None) -> str:
+    """One hash of the contents of ``paths`` (default :func:`engine_sources`; names relative to the package
+    root)."""
     root = os.path.dirname(os.path.dirname(os.path.dirname(_ENGINE_DIR)))
     h = hashlib.sha256()
-    for path in engine_sources():
+    for path in engine_sources() if paths is None else paths:
         h.update(os.path.relpath(path, root).encode())
         with open(path, "rb") as f:
             h.update(hashlib.sha256(f.read()).digest())
     return h.hexdigest()
+
+
+_STAMP: list = []
+
+
+def _process_stamp() -> str:
+    """The stamp of the sources as this process first compiles or loads the engine (all its modules are
+    imported by then), kept for the process: a file edited while the process runs does not get its new
+    stamp attached to the code compiled from the old one."""
+    if not _STAMP:
+        _STAMP.append(source_stamp())
+    return _STAMP[0]
 
 
 class EngineCacheLocator(caching._CacheLocator):
@@ -85,7 +98,7 @@ class EngineCacheLocator(caching._CacheLocator):
         return self._path
 
     def get_source_stamp(self):
-        return source_stamp()
+        return _process_stamp()
 
     def get_disambiguator(self):
         return str(self._lineno)

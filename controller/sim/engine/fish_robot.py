@@ -8,6 +8,7 @@ import math
 from controller.sim.engine.cache import compiled
 from controller.sim.engine.draws import _normal, _uniform
 from controller.sim.engine.fish_walls import _wall_sum
+from controller.sim.start_box import exit_hazard_per_s
 from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
@@ -15,7 +16,9 @@ from controller.sim.guppy_formulas import (
     bout_start_rate_per_s,
     calm,
     escape_hazard_per_s,
+    interest,
     kick_duration_s,
+    personal_zone_factor,
     repulsion_turn_rad,
     unease_after,
     unsettling_rate_per_s,
@@ -51,16 +54,8 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
     dy = gs[GS_y_cm] - ry
     dist = math.sqrt(dx * dx + dy * dy) + 1e-9
     u = (rvx * dx + rvy * dy) / dist
-    z = gs[GS_zone_factor]
-    in_zone = dist < gp[G_zone_r] * z
-    if in_zone and u > gp[G_intrusion]:
-        z *= gp[G_grow]
-        if z > gp[G_zmax]:
-            z = gp[G_zmax]
-    else:
-        z *= gp[G_shrink]
-        if z < gp[G_zmin]:
-            z = gp[G_zmin]
+    z, in_zone = personal_zone_factor(gs[GS_zone_factor], dist, gp[G_zone_r], u, gp[G_intrusion], gp[G_grow],
+                                      gp[G_shrink], gp[G_zmin], gp[G_zmax])
     gs[GS_zone_factor] = z
     if gp[G_u_gain] > 0.0 and gs[GS_following] == 0.0:
         r = unsettling_rate_per_s(gp[G_u_gain], u, gp[G_tol], gp[G_speed_scale], dist, gp[G_u_range])
@@ -89,9 +84,7 @@ def _interest_now(gp, gs):
     """replica_following.ReplicaFollowing.interest_now (free_since_s < 0: still in the box, None)."""
     if gs[GS_free_since_s] < 0.0:
         return 0.0
-    floor = gp[G_floor]
-    fade = floor + (1.0 - floor) * math.exp(-(gs[GS_t_s] - gs[GS_free_since_s]) / gp[G_hab])
-    return gp[G_interest0] * fade * _calm_now(gp, gs)
+    return interest(gp[G_interest0], gp[G_floor], gp[G_hab], gs[GS_t_s] - gs[GS_free_since_s], _calm_now(gp, gs))
 
 
 @compiled
@@ -156,10 +149,5 @@ def _exit_hazard(gp, gs, rx, ry, box_present, door_open, lid_present):
     """start_box.StartBoxSides.exit_hazard_per_s (with a robot)."""
     if not (box_present and door_open and gs[GS_in_box] != 0.0):
         return 0.0
-    rate = gp[G_emerge_rate] * (1.0 if lid_present else gp[G_lid_urge])
-    ddx = rx - gp[G_door_x]
-    ddy = ry - gp[G_door_y]
-    er = gp[G_emerge_range]
-    near = math.exp(-(ddx * ddx + ddy * ddy) / (er * er))
-    rate *= 1.0 + gp[G_emerge_pull] * gp[G_interest0] * near
-    return rate
+    return exit_hazard_per_s(gp[G_emerge_rate], gp[G_lid_urge], gp[G_emerge_pull], gp[G_interest0],
+                             gp[G_emerge_range], gp[G_door_x], gp[G_door_y], lid_present, True, rx, ry)

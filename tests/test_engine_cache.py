@@ -1,0 +1,101 @@
+"""The compiled engine's on-disk cache never runs old code (issue 21): its key is every source file the
+engine compiles (controller/sim/engine/cache.py), so a rule changed after a warm run is compiled anew and
+both engines still agree."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from controller.sim import compiled_trial
+
+pytestmark = pytest.mark.skipif(not compiled_trial.available(), reason="numba is not installed")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# one short trial in both engines, printed as JSON (run in a fresh interpreter each time)
+_TRIAL = """
+import json
+from controller.config import load_config
+from controller.insilico import TrialSpec, run_trial
+cfg = load_config(overrides={"protocol": {"trial_duration_s": 40.0, "acclimatisation_s": 2.0}})
+spec = TrialSpec(0, "competent", 12, None)
+fast = run_trial(cfg, spec, engine="compiled")
+slow = run_trial(cfg, spec, engine="python")
+import controller.sim.guppy_formulas as f
+print(json.dumps({"compiled": fast, "python": slow, "formulas": f.__file__}))
+"""
+
+
+def _run(copy: Path, cache: Path) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(PYTHONPATH=str(copy), NUMBA_CACHE_DIR=str(cache))
+    out = subprocess.run([sys.executable, "-c", _TRIAL], cwd=copy, env=env, capture_output=True, text=True,
+                         timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
+    copy = tmp_path / "src"
+    shutil.copytree(ROOT / "controller", copy / "controller", ignore=shutil.ignore_patterns("__pycache__"))
+    cache = tmp_path / "numba-cache"
+    warm = _run(copy, cache)  # compiles and fills the cache
+    assert warm["formulas"].startswith(str(copy))
+    assert warm["compiled"] == warm["python"]
+    assert any(cache.rglob("*.nbi")), "the engine wrote no cache"
+    formulas = copy / "controller" / "sim" / "guppy_formulas.py"
+    text = formulas.read_text()
+    old = "    return (1.0 - wariness) * (1.0 - unease) ** power\n"
+    assert text.count(old) == 1
+    formulas.write_text(text.replace(old, "    return 0.0\n"))  # calm = 0: no interest in the replica
+    changed = _run(copy, cache)
+    assert changed["compiled"] == changed["python"]  # the compiled engine runs the new formula too
+    assert changed["python"] != warm["python"]  # and the change matters to this trial
+
+
+def test_every_compiled_function_is_keyed_on_its_file():
+    """Every function the engine's modules call from compiled code is the engine's own (compiled through
+    cache.compiled) or a marked rule, and the file of each is in the cache key."""
+    import inspect
+    import pkgutil
+    import types
+
+    from numba.core.registry import CPUDispatcher
+
+    import controller.sim.engine as engine
+    from controller.rules import RULES
+    from controller.sim.engine import cache
+
+    sources = set(cache.engine_sources())
+    for info in pkgutil.iter_modules(engine.__path__):
+        mod = __import__(f"controller.sim.engine.{info.name}", fromlist=["_"])
+        for name, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher):
+                assert obj.py_func in cache._COMPILED, (info.name, name)
+                assert os.path.abspath(inspect.getfile(obj.py_func)) in sources
+            elif isinstance(obj, types.FunctionType) and obj.__module__.startswith("controller.") \
+                    and info.name not in ("cache", "hypot"):
+                assert obj in RULES, f"{info.name}.{name} is neither compiled nor a rule"
+                assert os.path.abspath(inspect.getfile(obj)) in sources
+    assert str(ROOT / "controller" / "sim" / "guppy_formulas.py") in sources
+    assert str(ROOT / "controller" / "robot" / "simulated.py") in sources
+
+
+def test_the_stamp_follows_every_source(tmp_path):
+    from controller.sim.engine import cache
+
+    files = cache.engine_sources()
+    assert cache.source_stamp() == cache.source_stamp(files)
+    a, b = tmp_path / "a.py", tmp_path / "b.py"
+    a.write_text("x = 1\n")
+    b.write_text("y = 2\n")
+    stamp = cache.source_stamp([str(a), str(b)])
+    b.write_text("y = 3\n")  # the second of two files changes: a new stamp
+    assert cache.source_stamp([str(a), str(b)]) != stamp
