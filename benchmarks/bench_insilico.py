@@ -1,5 +1,5 @@
 """Benchmark: in-silico trials per second, `tankside insilico` today against the way it ran before
-(the target: 1000 ten-minute trials in under 60 s on 2 cores).
+(the target: 1000 ten-minute trials in under 15 s on 2 cores).
 
 All run alternating competent / fixed trials of the protocol's full timeline (acclimatisation, emergence
 from the start box, a 600 s trial) on the same number of processes, in the same run:
@@ -103,7 +103,7 @@ def main() -> None:
     steps, t_steps, t_sum = one_trial_breakdown(cfg, 7)
     print(f"one trial in Python, one core: {steps} steps {t_steps:.3f} s ({t_steps / steps * 1e6:.1f} us/step), "
           f"summary from memory {t_sum * 1e3:.1f} ms")
-    print(f"target: 1000 trials in under 60 s on {args.workers} processes; compiled: "
+    print(f"target: 1000 trials in under 15 s on {args.workers} processes; compiled: "
           f"{1000 * (tc - start_c) / nf + start_c:.1f} s")
 
 

@@ -73,8 +73,9 @@ class Avoidance:
         dist = math.sqrt(dx * dx + dy * dy) + 1e-9
         u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
         # the personal zone grows while the robot is inside it and coming closer, else it shrinks
-        self.zone_factor = z, in_zone = personal_zone_factor(self.zone_factor, dist, self._zone_r, u, self._intrusion,
-                                                             self._grow, self._shrink, self._zmin, self._zmax)
+        z, in_zone = personal_zone_factor(self.zone_factor, dist, self._zone_r, u, self._intrusion, self._grow,
+                                          self._shrink, self._zmin, self._zmax)
+        self.zone_factor = z
         # unease: a robot coming closer faster than tolerated unsettles the fish
         if self._u_gain > 0.0 and not self.following:
             r = unsettling_rate_per_s(self._u_gain, u, self._tol, self._speed_scale, dist, self._u_range)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
 from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
@@ -100,41 +101,58 @@ class ReplicaFollowing:
 
     def _attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
                                rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
-        """Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing ``psi``: in a
-        bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping away
-        (turn off and swim off when too close) or weakly pulled."""
-        h = self.heading_rad
-        zone = self._zone_r * self.zone_factor
-        rv2 = rvx * rvx + rvy * rvy
-        if self.following:
-            gain = 1.0
-            d0 = self._follow_d if self._follow_d > zone else zone
-        else:
-            # outside a bout the fish keeps its distance, the more the less interested it is
-            d0 = self._follow_d + self._keep_away * (1.0 - interest)
-            if zone > d0:
-                d0 = zone
-            if dd < d0:
-                gain = self._keep_gain * (1.0 - interest)
-                keep = self._keep_speed * (1.0 - interest)
-                if keep > v0 and not (self.resting and self.frozen):  # a freezing fish keeps still
-                    v0 = keep
-                    self.resting = False
-            else:
-                gain = self._idle_gain * interest
-        turn += gain * attraction_turn_rad(self._grep, d0, self._replica_range, dd, psi)
-        if rv2 > 1.0:
-            turn += gain * alignment_turn_rad(self._garep, self._replica_range, dd, r_heading - h)
-        if self.following:
-            # catch-up speed: follow_gain * |d - d0| + the replica's speed, at most follow_speed_max: a fish
-            # too close to the replica drifts back to d0 as one too far catches up (it does not sit still)
-            catch = self._follow_gain * abs(dd - d0) + math.sqrt(rv2)
-            if catch > self._follow_vmax:
-                catch = self._follow_vmax
-            if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
-                v0 = catch
-                self.resting = False
-            elif catch < v0:
-                # speed matching: a fish that has caught up does not swim faster than the replica needs
-                v0 -= self._follow_match * (v0 - (catch if catch > 0.0 else 0.0))
+        """The rule :func:`replica_attraction` for this fish (a fish that swims off or catches up stops resting)."""
+        turn, v0, wake = replica_attraction(
+            turn, v0, dd, psi, interest, rvx, rvy, r_heading, self.heading_rad, self._zone_r * self.zone_factor,
+            self.following, self.resting, self.frozen, self._follow_d, self._keep_away, self._keep_gain,
+            self._keep_speed, self._idle_gain, self._grep, self._garep, self._replica_range, self._follow_gain,
+            self._follow_vmax, self._follow_match)
+        if wake:
+            self.resting = False
         return turn, v0
+
+
+@rule
+def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: float, rvx: float, rvy: float,
+                       r_heading: float, h: float, zone_cm: float, following: bool, resting: bool, frozen: bool,
+                       follow_d: float, keep_away: float, keep_gain: float, keep_speed: float, idle_gain: float,
+                       grep: float, garep: float, replica_range: float, follow_gain: float, follow_vmax: float,
+                       follow_match: float) -> tuple[float, float, bool]:
+    """docs/method.md §11: Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing
+    ``psi``: in a bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping
+    away (turn off and swim off when too close) or weakly pulled. Returns (turn, kick speed, whether the fish
+    stops resting)."""
+    wake = False
+    rv2 = rvx * rvx + rvy * rvy
+    if following:
+        gain = 1.0
+        d0 = follow_d if follow_d > zone_cm else zone_cm
+    else:
+        # outside a bout the fish keeps its distance, the more the less interested it is
+        d0 = follow_d + keep_away * (1.0 - interest)
+        if zone_cm > d0:
+            d0 = zone_cm
+        if dd < d0:
+            gain = keep_gain * (1.0 - interest)
+            keep = keep_speed * (1.0 - interest)
+            if keep > v0 and not (resting and frozen):  # a freezing fish keeps still
+                v0 = keep
+                wake = True
+        else:
+            gain = idle_gain * interest
+    turn += gain * attraction_turn_rad(grep, d0, replica_range, dd, psi)
+    if rv2 > 1.0:
+        turn += gain * alignment_turn_rad(garep, replica_range, dd, r_heading - h)
+    if following:
+        # catch-up speed: follow_gain * |d - d0| + the replica's speed, at most follow_speed_max: a fish too
+        # close to the replica drifts back to d0 as one too far catches up (it does not sit still)
+        catch = follow_gain * abs(dd - d0) + math.sqrt(rv2)
+        if catch > follow_vmax:
+            catch = follow_vmax
+        if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
+            v0 = catch
+            wake = True
+        elif catch < v0:
+            # speed matching: a fish that has caught up does not swim faster than the replica needs
+            v0 -= follow_match * (v0 - (catch if catch > 0.0 else 0.0))
+    return turn, v0, wake

@@ -8,10 +8,9 @@ import math
 from controller.sim.engine.cache import compiled
 from controller.sim.engine.draws import _normal, _uniform
 from controller.sim.engine.fish_walls import _wall_sum
+from controller.sim.replica_following import replica_attraction
 from controller.sim.start_box import exit_hazard_per_s
 from controller.sim.guppy_formulas import (
-    alignment_turn_rad,
-    attraction_turn_rad,
     bout_end_rate_per_s,
     bout_start_rate_per_s,
     calm,
@@ -110,37 +109,13 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     if dd < gp[G_rep_range]:
         turn += repulsion_turn_rad(gp[G_rep_gamma], gp[G_rep_range], dd, math.atan2(oy, ox) - h)
     if dd < rr:
-        psi = math.atan2(oy, ox) - h
-        zone = gp[G_zone_r] * gs[GS_zone_factor]
-        rv2 = rvx * rvx + rvy * rvy
-        following = gs[GS_following] != 0.0
-        if following:
-            gain = 1.0
-            d0 = gp[G_follow_d] if gp[G_follow_d] > zone else zone
-        else:
-            d0 = gp[G_follow_d] + gp[G_keep_away] * (1.0 - interest)
-            if zone > d0:
-                d0 = zone
-            if dd < d0:
-                gain = gp[G_keep_gain] * (1.0 - interest)
-                keep = gp[G_keep_speed] * (1.0 - interest)
-                if keep > v0 and not (gs[GS_resting] != 0.0 and gs[GS_frozen] != 0.0):
-                    v0 = keep
-                    gs[GS_resting] = 0.0
-            else:
-                gain = gp[G_idle_gain] * interest
-        turn += gain * attraction_turn_rad(gp[G_grep], d0, rr, dd, psi)
-        if rv2 > 1.0:
-            turn += gain * alignment_turn_rad(gp[G_garep], rr, dd, r_heading - h)
-        if following:
-            catch = gp[G_follow_gain] * abs(dd - d0) + math.sqrt(rv2)
-            if catch > gp[G_follow_vmax]:
-                catch = gp[G_follow_vmax]
-            if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
-                v0 = catch
-                gs[GS_resting] = 0.0
-            elif catch < v0:
-                v0 -= gp[G_follow_match] * (v0 - (catch if catch > 0.0 else 0.0))
+        turn, v0, wake = replica_attraction(
+            turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy, r_heading, h,
+            gp[G_zone_r] * gs[GS_zone_factor], gs[GS_following] != 0.0, gs[GS_resting] != 0.0, gs[GS_frozen] != 0.0,
+            gp[G_follow_d], gp[G_keep_away], gp[G_keep_gain], gp[G_keep_speed], gp[G_idle_gain], gp[G_grep],
+            gp[G_garep], rr, gp[G_follow_gain], gp[G_follow_vmax], gp[G_follow_match])
+        if wake:
+            gs[GS_resting] = 0.0
     return turn, v0
 
 
