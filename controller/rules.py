@@ -18,6 +18,7 @@ CPython's algorithm, controller/sim/engine/hypot.py).
 from __future__ import annotations
 
 RULES: list = []  # the marked functions, in the order their modules were imported
+LAYOUTS: list = []  # records whose field order is an array layout of the compiled engine
 TWINS: dict = {}  # rule -> "module:function" the engine compiles in its place
 
 
@@ -25,6 +26,13 @@ def rule(fn):
     """Mark ``fn`` as a rule both engines run (see the module docstring)."""
     RULES.append(fn)
     return fn
+
+
+def layout(cls):
+    """Mark a record (NamedTuple) whose field order is an array layout of the compiled engine: its file is
+    part of the engine's cache key."""
+    LAYOUTS.append(cls)
+    return cls
 
 
 def rule_with_twin(twin: str):

@@ -73,6 +73,8 @@ def test_every_compiled_function_is_keyed_on_its_file():
     from controller.rules import RULES
     from controller.sim.engine import cache
 
+    from controller.rules import LAYOUTS, TWINS
+
     sources = set(cache.engine_sources())
     for info in pkgutil.iter_modules(engine.__path__):
         mod = __import__(f"controller.sim.engine.{info.name}", fromlist=["_"])
@@ -80,10 +82,16 @@ def test_every_compiled_function_is_keyed_on_its_file():
             if isinstance(obj, CPUDispatcher):
                 assert obj.py_func in cache._COMPILED, (info.name, name)
                 assert os.path.abspath(inspect.getfile(obj.py_func)) in sources
-            elif isinstance(obj, types.FunctionType) and obj.__module__.startswith("controller.") \
-                    and info.name not in ("cache", "hypot"):
+            elif (isinstance(obj, types.FunctionType) and obj.__module__.startswith("controller.")
+                  and obj.__module__ != "controller.sim.engine.cache" and info.name not in ("cache", "hypot")):
                 assert obj in RULES, f"{info.name}.{name} is neither compiled nor a rule"
                 assert os.path.abspath(inspect.getfile(obj)) in sources
+    for fn in RULES:  # every rule, every twin and every record's file is in the key
+        assert os.path.abspath(inspect.getfile(fn)) in sources, fn
+    for twin in TWINS.values():
+        assert str(ROOT / (twin.partition(":")[0].replace(".", "/") + ".py")) in sources
+    for cls in LAYOUTS:
+        assert os.path.abspath(inspect.getfile(cls)) in sources, cls
     assert str(ROOT / "controller" / "sim" / "guppy_formulas.py") in sources
     assert str(ROOT / "controller" / "robot" / "simulated.py") in sources
 

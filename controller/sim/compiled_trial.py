@@ -23,8 +23,6 @@ import math
 import numpy as np
 
 MODE_CODES = {"competent": 0, "fixed": 1, "random": 2, "inverse": 3}
-# the parameter and state names copied into the kernel live in controller/sim/compiled_kernel.py, so that
-# numba's on-disk cache (keyed on that file) is renewed whenever they change
 
 _KERNEL = None
 
@@ -48,15 +46,6 @@ def available() -> bool:
     return True
 
 
-def _state(obj, names) -> np.ndarray:
-    """The named attributes as floats (booleans 0/1; None, i.e. free_since_s of a fish still in the box, -1)."""
-    out = np.empty(len(names), dtype=np.float64)
-    for i, n in enumerate(names):
-        v = getattr(obj, n)
-        out[i] = -1.0 if v is None else float(v)
-    return out
-
-
 def _pid(pid) -> np.ndarray:
     return np.array(pid.state, dtype=np.float64)
 
@@ -78,7 +67,7 @@ def compiled_inputs(run) -> tuple:
     from controller.behaviour.carefulness import AdaptiveCarefulness, FixedCarefulness, RandomCarefulness
     from controller.experimenter import SimulatedExperimenter
     from controller.robot.simulated import RobotParams
-    from controller.sim.engine.layout import BEHAVIOUR_PARAMS, GUPPY_PARAMS, GUPPY_STATE
+    from controller.sim.engine.layout import TrialParams
 
     world = run.world
     if run.step_index != 0 or world.n_fish != 1 or world.robot is None or not run.plan.use_start_box:
@@ -89,8 +78,8 @@ def compiled_inputs(run) -> tuple:
     robot = world.robot
     beh = run.behaviour
     cfg = run.cfg
-    gp = _state(fish, GUPPY_PARAMS)
-    gs = _state(fish, GUPPY_STATE)
+    gp = np.array(fish.params(), dtype=np.float64)
+    gs = np.array(fish.state(), dtype=np.float64)
     rp = RobotParams(*(float(v) for v in robot.params))
     rs = np.array(robot.state, dtype=np.float64)
     pol = beh.policy
@@ -120,7 +109,7 @@ def compiled_inputs(run) -> tuple:
         "tank_leg": tank.box_leg_cm, "robot_core_r": r_core, "robot_core_half": r_half,
         "max_push_cm": world._max_push_cm,
     }
-    bp = np.array([float(values[n]) for n in BEHAVIOUR_PARAMS], dtype=np.float64)
+    bp = np.array(TrialParams(**{k: float(v) for k, v in values.items()}), dtype=np.float64)
     expected = {"competent": AdaptiveCarefulness, "inverse": AdaptiveCarefulness, "fixed": FixedCarefulness,
                 "random": RandomCarefulness}[beh.mode]
     if not isinstance(pol, expected):

@@ -34,6 +34,7 @@ from controller.sim.guppy_formulas import (
     tank_wall_sum,
     wrap,
 )
+from controller.sim.guppy_records import GuppyParams, GuppyState
 from controller.sim.population import GuppyTraits
 from controller.sim.replica_following import ReplicaFollowing
 from controller.sim.start_box import BoxState, StartBoxSides
@@ -121,6 +122,55 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self._rep_range = g.repulsion_range_cm
         self._rep_gamma = g.repulsion_gamma
         self._rep_brake = g.repulsion_brake
+
+    # -- the typed records (controller.sim.guppy_records) ----------------------------------------------
+    def params(self) -> GuppyParams:
+        """This fish's parameters as one typed record (what the compiled engine takes)."""
+        return GuppyParams(
+            decay=self._decay, tau_min=self._tau_min, tau_mean=self._tau_mean, v_kick=self._v_kick,
+            v_kick_sd=self._v_kick_sd, rest_p=self._rest_p, rest_mean=self._rest_mean, v_rest=self._v_rest,
+            v_rest_sd=self._v_rest_sd, turn_steps=self._turn_steps, jitter=self._jitter, wob_a=self._wob_a,
+            wob_rest=self._wob_rest, wob_speed=self._wob_speed, wob_vmax=self._wob_vmax, hw=self._hw,
+            hh=self._hh, lim_x=self._lim_x, lim_y=self._lim_y, gw=self._gw, lw=self._lw, ew=self._ew,
+            gr=self._gr, alpha=self._alpha, deflect=self._deflect, thig_g=self._thig_g, thig_r=self._thig_r,
+            rest_refractory=self._rest_refractory, core_radius_cm=self.core_radius_cm,
+            core_half_cm=self.core_half_cm, rep_range=self._rep_range, rep_gamma=self._rep_gamma,
+            interest0=self._interest0, hab=self._hab, floor=self._floor, replica_range=self._replica_range,
+            grep=self._grep, garep=self._garep, follow_d=self._follow_d, follow_gain=self._follow_gain,
+            follow_vmax=self._follow_vmax, follow_match=self._follow_match, follow_start=self._follow_start,
+            follow_stop=self._follow_stop, idle_gain=self._idle_gain, keep_away=self._keep_away,
+            keep_gain=self._keep_gain, keep_speed=self._keep_speed, w_slowing=self._w_slowing,
+            follow_power=self._follow_power, join_gain=self._join_gain, join_range=self._join_range,
+            follow_pause=self._follow_pause, idle_pause=self._idle_pause,
+            idle_rest_mean=self._idle_rest_mean, freeze=self._freeze, u_power=self._u_power,
+            u_gain=self._u_gain, u_range=self._u_range, u_decay=self._u_decay, zone_r=self._zone_r,
+            z0=self._z0, zmin=self._zmin, zmax=self._zmax, intrusion=self._intrusion, grow=self._grow,
+            shrink=self._shrink, tol=self._tol, threat_range=self._threat_range,
+            speed_scale=self._speed_scale, dpow=self._dpow, esc_rate=self._esc_rate,
+            zone_rate=self._zone_rate, zone_speed=self._zone_speed, v_esc=self._v_esc, esc_sd=self._esc_sd,
+            esc_steps=self._esc_steps, refractory=self._refractory, flee_s=self._flee_s,
+            flee_speed=self._flee_speed, w_gain=self._w_gain, w_decay=self._w_decay, w_sens=self._w_sens,
+            bcx=self._bcx, bcy=self._bcy, bsx=self._bsx, bsy=self._bsy, leg=self._leg,
+            door_half=self._door_half, door_x=self._door_x, door_y=self._door_y,
+            door_open_half=self._door_open_half, box_clear_cm=self._box_clear_cm, exit_x=self._exit_x,
+            exit_y=self._exit_y, emerge_rate=self._emerge_rate, emerge_pull=self._emerge_pull,
+            emerge_range=self._emerge_range, lid_urge=self._lid_urge, patience=self._patience,
+            door_steer=self._door_steer, dt_s=self.dt_s)
+
+    def state(self) -> GuppyState:
+        """This fish's state as one typed record (flags 0/1, free_since_s -1 in the box)."""
+        return GuppyState(
+            x_cm=float(self.x_cm), y_cm=float(self.y_cm), heading_rad=float(self.heading_rad),
+            wobble_rad=float(self.wobble_rad), body_heading_rad=float(self.body_heading_rad),
+            speed_cm_s=float(self.speed_cm_s), t_s=float(self.t_s), resting=1.0 if self.resting else 0.0,
+            rest_until=float(self._rest_until), active_until=float(self._active_until),
+            turn_left=float(self._turn_left), turn_per_step=float(self._turn_per_step),
+            kick_left=float(self._kick_left), last_kick_t=float(self._last_kick_t),
+            zone_factor=float(self.zone_factor), wariness=float(self.wariness),
+            refr_left=float(self._refr_left), flee_until=float(self._flee_until), following=1.0 if
+            self.following else 0.0, in_box=1.0 if self.in_box else 0.0, free_since_s=-1.0 if
+            self.free_since_s is None else self.free_since_s, exiting_until=float(self._exiting_until),
+            frozen=1.0 if self.frozen else 0.0, unease=float(self.unease))
 
     # -- one control step --------------------------------------------------------------------------
     def step(self, has_robot: bool, rx: float, ry: float, rvx: float, rvy: float, r_heading: float) -> None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import inspect
+import importlib.util
 import os
 import tempfile
 
@@ -55,11 +55,33 @@ def _returning(impl):
     return typer
 
 
+# the model's files the engine compiles from (rules, their twins, the records of its layouts), declared here
+# so that the cache key does not depend on what happens to be imported when numba asks for it;
+# tests/test_engine_cache.py checks that every rule and record the engine uses is in one of them
+MODEL_SOURCES = (
+    "controller.behaviour.approach",
+    "controller.behaviour.carefulness",
+    "controller.behaviour.lead",
+    "controller.behaviour.milling",
+    "controller.geometry",
+    "controller.metrics",
+    "controller.robot.pid",
+    "controller.robot.simulated",
+    "controller.rules",
+    "controller.sim.guppy_formulas",
+    "controller.sim.guppy_records",
+    "controller.sim.hard_core",
+    "controller.sim.replica_following",
+    "controller.sim.start_box",
+)
+
+
 def engine_sources() -> list[str]:
-    """Every source file the engine compiles: the engine package's modules and the files defining rules."""
+    """Every source file the engine compiles: the engine package's modules and :data:`MODEL_SOURCES` (the
+    files defining rules and their twins, and the records whose field orders are the engine's layouts)."""
     files = {os.path.join(_ENGINE_DIR, n) for n in os.listdir(_ENGINE_DIR) if n.endswith(".py")}
-    files.update(os.path.abspath(inspect.getfile(fn)) for fn in RULES)
-    files.update(os.path.abspath(inspect.getfile(_twin(name))) for name in TWINS.values())
+    for name in MODEL_SOURCES:
+        files.add(os.path.abspath(importlib.util.find_spec(name).origin))
     return sorted(files)
 
 
@@ -79,9 +101,8 @@ _STAMP: list = []
 
 
 def _process_stamp() -> str:
-    """The stamp of the sources as this process first compiles or loads the engine (all its modules are
-    imported by then), kept for the process: a file edited while the process runs does not get its new
-    stamp attached to the code compiled from the old one."""
+    """The stamp of the sources as this process first meets the engine, kept for the process: a file edited
+    while the process runs does not get its new stamp attached to code compiled from the old one."""
     if not _STAMP:
         _STAMP.append(source_stamp())
     return _STAMP[0]
