@@ -2,18 +2,16 @@
 
 The same trial as ``simulated_trial(cfg, mode, seed, None)`` stepped by ``TrialRun`` -- one fish, the robot,
 the start box and the simulated experimenter (docs/method.md §2 timeline), the behaviour of the mode
-(docs/method.md §3-§7), the simulated guppy (docs/method.md §11) -- with the same floating-point operations
-in the same order and the same random numbers: the world, the fish and the behaviour are built by the
-Python classes (traits, start poses, the first draws), their state and parameters are copied into one
-compiled function that runs the timeline to its end, drawing its random numbers from the same numpy
-Generators in the same blocks (numba's Generator methods give numpy's numbers). The per-step record
-(poses, stage, phase, scores, carefulness) comes back as arrays and is summarised by the same
-``summarise`` as a track file; ``tests/test_compiled_trial.py`` checks that the summaries are equal.
+(docs/method.md §3-§7), the simulated guppy (docs/method.md §11): the world, the fish and the behaviour are
+built by the Python classes (traits, start poses, the first draws); their parameters and state cross as
+typed records (GuppyParams, GuppyState, RobotParams, TrialParams) into the compiled engine
+(controller.sim.engine), which runs the timeline to its end with the model's own rules (controller.rules:
+one source for both engines), drawing its random numbers from the same numpy Generators in the same
+blocks. The per-step record (poses, stage, phase, scores, carefulness) comes back as arrays and is
+summarised by the same ``summarise`` as a track file; ``tests/test_compiled_trial.py`` and
+``tests/test_engines_agree.py`` check that the summaries are equal.
 
 What it does not cover (use the per-trial path): several fish, a camera, a real tank, track files.
-
-Every change to the simulated guppy, the robot, the behaviour or the timeline must be made here too; the
-test fails when the two differ.
 """
 
 from __future__ import annotations
@@ -51,14 +49,9 @@ def _pid(pid) -> np.ndarray:
 
 
 def _draw_buffers(draws) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    block = int(draws._block)
-    normals = np.asarray(draws._normals, dtype=np.float64) if draws._normals else np.zeros(block)
-    uniforms = np.asarray(draws._uniforms, dtype=np.float64) if draws._uniforms else np.zeros(block)
-    idx = np.array([draws._ni if draws._normals else block, draws._ui if draws._uniforms else block],
-                   dtype=np.int64)
-    if normals.size != block or uniforms.size != block:
-        raise ValueError("draw blocks of another size than the Draws block")
-    return normals, uniforms, idx
+    """The fish's draw blocks and their positions (controller.sim.draws.Draws) as arrays."""
+    return (np.array(draws.normals, dtype=np.float64), np.array(draws.uniforms, dtype=np.float64),
+            np.array(draws.idx, dtype=np.int64))
 
 
 def compiled_inputs(run) -> tuple:
@@ -122,7 +115,7 @@ def compiled_inputs(run) -> tuple:
     n_max = int(math.ceil((p.acclimatisation_s + p.experimenter_reaction_s + p.max_emergence_s
                            + p.trial_duration_s) / dt)) + 10
     return (MODE_CODES[beh.mode], gp, gs, rp, rs, _pid(robot.heading_pid), _pid(robot.speed_pid), bp, corners,
-            reference, fish._d._rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
+            reference, fish._d.rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
 
 
 def run_compiled(run) -> dict:

@@ -24,7 +24,8 @@ import math
 from controller.config import TanksideConfig
 from controller.geometry import Tank
 from controller.sim.avoidance import Avoidance
-from controller.sim.draws import Draws
+from controller.rules import rule
+from controller.sim.draws import Draws, next_uniform
 from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
@@ -274,35 +275,21 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self.speed_cm_s = v0
 
     def _pause_or_resume(self, t: float, idle: bool = False) -> None:
-        """Pauses: a resting fish resumes when its pause is over (then stays active for
-        ``rest_refractory_s``); an active one pauses with its chance per kick, raised by each resting mate
-        within ``wake_distance_cm`` (contagion), for an exponential time. ``idle`` (out of the box with the
-        replica in the tank, not following it): the chance x ``idle_pause_factor``, the mean pause x
-        ``idle_pause_length_factor``."""
+        """Pauses (the rule :func:`pause_or_resume`), the chance raised by each resting mate within
+        ``wake_distance_cm`` (contagion). ``idle``: out of the box with the replica in the tank, not
+        following it."""
+        p_rest = self._rest_p
+        if len(self.school) > 1 and not self.resting:
+            x, y = self.x_cm, self.y_cm
+            for o in self.school:
+                if o is not self and o.resting:
+                    ox, oy = o.x_cm - x, o.y_cm - y
+                    if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
+                        p_rest += self._rest_contagion
         d = self._d
-        if self.resting:
-            if t >= self._rest_until:
-                self.resting = False
-                self._active_until = t if self.frozen else t + self._rest_refractory
-        elif idle and self._freeze > 0.0 and d.uniform() < self._freeze:
-            self.resting = self.frozen = True
-            self._rest_until = t - self._idle_rest_mean * math.log(d.uniform())
-        elif t >= self._active_until:
-            p_rest = self._rest_p
-            if len(self.school) > 1:
-                x, y = self.x_cm, self.y_cm
-                for o in self.school:
-                    if o is not self and o.resting:
-                        ox, oy = o.x_cm - x, o.y_cm - y
-                        if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
-                            p_rest += self._rest_contagion
-            mean_s = self._idle_rest_mean if idle else self._rest_mean
-            if idle:
-                p_rest *= self._idle_pause
-            if d.uniform() < p_rest:
-                self.resting = True
-                self.frozen = False
-                self._rest_until = t - mean_s * math.log(d.uniform())
+        self.resting, self.frozen, self._rest_until, self._active_until = pause_or_resume(
+            t, idle, self.resting, self.frozen, self._rest_until, self._active_until, p_rest, self._rest_refractory,
+            self._freeze, self._idle_rest_mean, self._rest_mean, self._idle_pause, d.rng, d.uniforms, d.idx)
 
     def _wall_noise_and_speed(self) -> tuple[float, float]:
         """The heading change from wall avoidance and noise (less noise near a wall), and the kick speed
@@ -346,3 +333,31 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
                 v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
         v0 *= max(0.2, 1.0 + self._speed_match * boost) * (brake if brake > 0.0 else 0.0)
         return turn, v0
+
+
+@rule
+def pause_or_resume(t: float, idle: bool, resting: bool, frozen: bool, rest_until: float, active_until: float,
+                    p_rest: float, rest_refractory_s: float, freeze_chance: float, idle_rest_mean_s: float,
+                    rest_mean_s: float, idle_pause: float, rng, ubuf, idx) -> tuple[bool, bool, float, float]:
+    """docs/method.md §11 pauses, at a kick: a resting fish resumes when its pause is over (then stays active
+    for ``rest_refractory_s``; after a freeze at once); an ``idle`` fish (out of the box with the replica
+    in the tank, not following it) may freeze; an active one pauses with chance ``p_rest`` (x idle_pause
+    when idle) for an exponential time of mean ``rest_mean_s`` (idle: ``idle_rest_mean_s``).
+    Returns (resting, frozen, rest until, active until); the uniforms from the block ``ubuf``."""
+    if resting:
+        if t >= rest_until:
+            resting = False
+            active_until = t if frozen else t + rest_refractory_s
+    elif idle and freeze_chance > 0.0 and next_uniform(rng, ubuf, idx) < freeze_chance:
+        resting = True
+        frozen = True
+        rest_until = t - idle_rest_mean_s * math.log(next_uniform(rng, ubuf, idx))
+    elif t >= active_until:
+        mean_s = idle_rest_mean_s if idle else rest_mean_s
+        if idle:
+            p_rest *= idle_pause
+        if next_uniform(rng, ubuf, idx) < p_rest:
+            resting = True
+            frozen = False
+            rest_until = t - mean_s * math.log(next_uniform(rng, ubuf, idx))
+    return resting, frozen, rest_until, active_until

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from controller.rules import rule
+from controller.sim.draws import next_uniform
 from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
@@ -83,20 +84,14 @@ class ReplicaFollowing:
         return turn, v0
 
     def _start_or_end_bout(self, dd: float, interest: float, elapsed: float, t: float) -> None:
-        """A bout ends beyond the range or at its end rate; one starts within the range at its start rate
-        (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s; ``elapsed``: s since the last kick), but
-        not within ``follow_pause_after_escape_s`` of the last escape (it began at _flee_until - flee_s)."""
+        """A bout ends or starts (the rule :func:`bout_change`)."""
         d = self._d
-        k = self._follow_power
-        if self.following:
-            if (dd > self._replica_range
-                    or d.uniform() < bout_end_rate_per_s(self._follow_stop, interest, k) * elapsed):
-                self.following = False
-        elif (dd < self._replica_range
-              and t - (self._flee_until - self._flee_s) >= self._follow_pause
-              and d.uniform() < bout_start_rate_per_s(self._follow_start, interest, k, self._join_gain,
-                                                       self._join_range, dd) * elapsed):
-            self.following = True
+        following, started = bout_change(
+            self.following, dd, interest, elapsed, t, self._replica_range, self._follow_stop, self._follow_start,
+            self._follow_power, self._join_gain, self._join_range, self._flee_until - self._flee_s,
+            self._follow_pause, d.rng, d.uniforms, d.idx)
+        self.following = following
+        if started:
             self.follow_bouts += 1
 
     def _attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
@@ -156,3 +151,24 @@ def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: 
             # speed matching: a fish that has caught up does not swim faster than the replica needs
             v0 -= follow_match * (v0 - (catch if catch > 0.0 else 0.0))
     return turn, v0, wake
+
+
+@rule
+def bout_change(following: bool, dd: float, interest: float, elapsed_s: float, t: float, range_cm: float,
+                stop_rate_per_s: float, start_rate_per_s: float, power: float, join_gain: float,
+                join_range_cm: float, last_escape_t: float, pause_after_escape_s: float, rng, ubuf,
+                idx) -> tuple[bool, bool]:
+    """docs/method.md §11 following bouts, at a kick: a bout ends beyond ``range_cm`` or at its end rate; one
+    starts within the range at its start rate (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s;
+    ``elapsed_s``: since the last kick), but not within ``pause_after_escape_s`` of the last escape.
+    Returns (following, a bout started); the uniforms from the block ``ubuf``."""
+    if following:
+        if dd > range_cm or next_uniform(rng, ubuf, idx) < bout_end_rate_per_s(stop_rate_per_s, interest,
+                                                                               power) * elapsed_s:
+            return False, False
+        return True, False
+    if (dd < range_cm and t - last_escape_t >= pause_after_escape_s
+            and next_uniform(rng, ubuf, idx) < bout_start_rate_per_s(start_rate_per_s, interest, power, join_gain,
+                                                                     join_range_cm, dd) * elapsed_s):
+        return True, True
+    return False, False

@@ -68,6 +68,8 @@ MODEL_SOURCES = (
     "controller.robot.pid",
     "controller.robot.simulated",
     "controller.rules",
+    "controller.sim.draws",
+    "controller.sim.guppy",
     "controller.sim.guppy_formulas",
     "controller.sim.guppy_records",
     "controller.sim.hard_core",

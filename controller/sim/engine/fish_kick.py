@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 
 from controller.sim.engine.cache import compiled
-from controller.sim.engine.draws import _normal, _uniform
+from controller.sim.draws import next_normal, next_uniform
 from controller.sim.engine.fish_robot import _exit_hazard, _respond_to_replica, _sense_the_robot
 from controller.sim.engine.fish_walls import _coast, _wall_sum
+from controller.sim.guppy import pause_or_resume
 from controller.sim.guppy_formulas import kick_duration_s, wrap
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
@@ -16,41 +17,30 @@ from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present, door_open, lid_present):
     """guppy.SimulatedGuppy._kick for a fish alone with the robot."""
     t = gs[GS_t_s]
-    u1 = _uniform(rng, ubuf, idx)
-    u2 = _uniform(rng, ubuf, idx)
+    u1 = next_uniform(rng, ubuf, idx)
+    u2 = next_uniform(rng, ubuf, idx)
     gs[GS_kick_left] = kick_duration_s(gp[G_tau_min], gp[G_tau_mean], u1, u2)
     # _pause_or_resume
     idle = gs[GS_free_since_s] >= 0.0 and gs[GS_following] == 0.0  # free, not following
-    if gs[GS_resting] != 0.0:
-        if t >= gs[GS_rest_until]:
-            gs[GS_resting] = 0.0
-            gs[GS_active_until] = t if gs[GS_frozen] != 0.0 else t + gp[G_rest_refractory]
-    elif idle and gp[G_freeze] > 0.0 and _uniform(rng, ubuf, idx) < gp[G_freeze]:
-        gs[GS_resting] = 1.0
-        gs[GS_frozen] = 1.0
-        gs[GS_rest_until] = t - gp[G_idle_rest_mean] * math.log(_uniform(rng, ubuf, idx))
-    elif t >= gs[GS_active_until]:
-        p_rest = gp[G_rest_p]
-        mean_s = gp[G_idle_rest_mean] if idle else gp[G_rest_mean]
-        if idle:
-            p_rest *= gp[G_idle_pause]
-        if _uniform(rng, ubuf, idx) < p_rest:
-            gs[GS_resting] = 1.0
-            gs[GS_frozen] = 0.0
-            gs[GS_rest_until] = t - mean_s * math.log(_uniform(rng, ubuf, idx))
+    resting, frozen, gs[GS_rest_until], gs[GS_active_until] = pause_or_resume(
+        t, idle, gs[GS_resting] != 0.0, gs[GS_frozen] != 0.0, gs[GS_rest_until], gs[GS_active_until], gp[G_rest_p],
+        gp[G_rest_refractory], gp[G_freeze], gp[G_idle_rest_mean], gp[G_rest_mean], gp[G_idle_pause], rng, ubuf,
+        idx)
+    gs[GS_resting] = 1.0 if resting else 0.0
+    gs[GS_frozen] = 1.0 if frozen else 0.0
     # _wall_noise_and_speed
     wall, rmin = _wall_sum(gp, gs, gs[GS_x_cm], gs[GS_y_cm], gs[GS_heading_rad], box_present, door_open)
     q = rmin / gp[G_lw]
-    turn = wall + gp[G_gr] * (1.0 - gp[G_alpha] * math.exp(-q * q)) * _normal(rng, nbuf, idx)
+    turn = wall + gp[G_gr] * (1.0 - gp[G_alpha] * math.exp(-q * q)) * next_normal(rng, nbuf, idx)
     if gs[GS_resting] != 0.0:
-        v0 = gp[G_v_rest] * math.exp(gp[G_v_rest_sd] * _normal(rng, nbuf, idx))
+        v0 = gp[G_v_rest] * math.exp(gp[G_v_rest_sd] * next_normal(rng, nbuf, idx))
     else:
-        v0 = gp[G_v_kick] * math.exp(gp[G_v_kick_sd] * _normal(rng, nbuf, idx))
+        v0 = gp[G_v_kick] * math.exp(gp[G_v_kick_sd] * next_normal(rng, nbuf, idx))
     inside = gs[GS_in_box] != 0.0 and box_present
     if t < gs[GS_flee_until]:  # _flee
         away = math.atan2(gs[GS_y_cm] - ry, gs[GS_x_cm] - rx)
         turn = 0.5 * turn + 0.5 * wrap(away - gs[GS_heading_rad])
-        vf = gp[G_flee_speed] * math.exp(gp[G_v_kick_sd] * _normal(rng, nbuf, idx))
+        vf = gp[G_flee_speed] * math.exp(gp[G_v_kick_sd] * next_normal(rng, nbuf, idx))
         if vf > v0:
             v0 = vf
     if not inside:
@@ -63,7 +53,7 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
             if v0 < gp[G_v_kick]:
                 v0 = gp[G_v_kick]
             gs[GS_resting] = 0.0
-        elif (_uniform(rng, ubuf, idx)
+        elif (next_uniform(rng, ubuf, idx)
               < _exit_hazard(gp, gs, rx, ry, box_present, door_open, lid_present) * (t - gs[GS_last_kick_t])):
             gs[GS_exiting_until] = t + gp[G_patience]
     gs[GS_last_kick_t] = t

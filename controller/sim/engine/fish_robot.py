@@ -6,13 +6,11 @@ from __future__ import annotations
 import math
 
 from controller.sim.engine.cache import compiled
-from controller.sim.engine.draws import _normal, _uniform
+from controller.sim.draws import next_normal, next_uniform
 from controller.sim.engine.fish_walls import _wall_sum
-from controller.sim.replica_following import replica_attraction
+from controller.sim.replica_following import bout_change, replica_attraction
 from controller.sim.start_box import exit_hazard_per_s
 from controller.sim.guppy_formulas import (
-    bout_end_rate_per_s,
-    bout_start_rate_per_s,
     calm,
     escape_hazard_per_s,
     interest,
@@ -29,15 +27,15 @@ from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 @compiled
 def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
     """avoidance.Avoidance._escape."""
-    away = math.atan2(dy, dx) + gp[G_esc_sd] * _normal(rng, nbuf, idx)
+    away = math.atan2(dy, dx) + gp[G_esc_sd] * next_normal(rng, nbuf, idx)
     turn = wrap(away - gs[GS_heading_rad]) + _wall_sum(gp, gs, gs[GS_x_cm], gs[GS_y_cm], away, box_present,
                                                         door_open)[0]
     steps = gp[G_esc_steps]
     gs[GS_turn_left] = steps
     gs[GS_turn_per_step] = turn / steps
-    gs[GS_speed_cm_s] = gp[G_v_esc] * math.exp(0.2 * _normal(rng, nbuf, idx))
-    u1 = _uniform(rng, ubuf, idx)
-    u2 = _uniform(rng, ubuf, idx)
+    gs[GS_speed_cm_s] = gp[G_v_esc] * math.exp(0.2 * next_normal(rng, nbuf, idx))
+    u1 = next_uniform(rng, ubuf, idx)
+    u2 = next_uniform(rng, ubuf, idx)
     gs[GS_kick_left] = kick_duration_s(gp[G_tau_min], gp[G_tau_mean], u1, u2)
     gs[GS_refr_left] = gp[G_refractory]
     gs[GS_flee_until] = gs[GS_t_s] + gp[G_flee_s]
@@ -68,7 +66,7 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
             hz = escape_hazard_per_s(gp[G_esc_rate], gp[G_zone_rate], 1.0 - dist / gp[G_threat_range], u, gp[G_tol],
                                 gp[G_speed_scale], directness, gp[G_dpow], gs[GS_zone_factor] / gp[G_z0], in_zone,
                                 gp[G_w_sens], gs[GS_wariness], gp[G_zone_speed])
-            if hz > 0.0 and _uniform(rng, ubuf, idx) < hz * gp[G_dt_s]:
+            if hz > 0.0 and next_uniform(rng, ubuf, idx) < hz * gp[G_dt_s]:
                 _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open)
 
 
@@ -96,14 +94,10 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     dd = math.sqrt(ox * ox + oy * oy) + 1e-9
     elapsed = t - gs[GS_last_kick_t]
     rr = gp[G_replica_range]
-    k = gp[G_follow_power]
-    if gs[GS_following] != 0.0:
-        if dd > rr or _uniform(rng, ubuf, idx) < bout_end_rate_per_s(gp[G_follow_stop], interest, k) * elapsed:
-            gs[GS_following] = 0.0
-    elif (dd < rr and t - (gs[GS_flee_until] - gp[G_flee_s]) >= gp[G_follow_pause]
-          and _uniform(rng, ubuf, idx) < bout_start_rate_per_s(gp[G_follow_start], interest, k, gp[G_join_gain],
-                                                          gp[G_join_range], dd) * elapsed):
-        gs[GS_following] = 1.0
+    following, _ = bout_change(gs[GS_following] != 0.0, dd, interest, elapsed, t, rr, gp[G_follow_stop],
+                               gp[G_follow_start], gp[G_follow_power], gp[G_join_gain], gp[G_join_range],
+                               gs[GS_flee_until] - gp[G_flee_s], gp[G_follow_pause], rng, ubuf, idx)
+    gs[GS_following] = 1.0 if following else 0.0
     if gs[GS_following] == 0.0:
         v0 *= 1.0 - gp[G_w_slowing] * gs[GS_wariness]
     if dd < gp[G_rep_range]:

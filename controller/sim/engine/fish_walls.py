@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from controller.sim.engine.cache import compiled
-from controller.sim.engine.draws import _normal
+from controller.sim.draws import next_normal
 from controller.sim.guppy_formulas import slide_along_tank_wall, tank_wall_sum
 from controller.sim.hard_core import axis_gap_cm
 from controller.sim.start_box import (
@@ -51,13 +51,13 @@ def _coast(gp, gs, rng, nbuf, idx, box_present, door_open):
         h += gs[GS_turn_per_step]
         gs[GS_turn_left] -= 1
     if gp[G_jitter] > 0.0:
-        h += gp[G_jitter] * _normal(rng, nbuf, idx)
+        h += gp[G_jitter] * next_normal(rng, nbuf, idx)
     h = (h + _PI) % _TWO_PI - _PI
     v = gs[GS_speed_cm_s] * gp[G_decay]
     gs[GS_speed_cm_s] = v
     vw = v if v < gp[G_wob_vmax] else gp[G_wob_vmax]
     gs[GS_wobble_rad] = (gp[G_wob_a] * gs[GS_wobble_rad]
-                         + (gp[G_wob_rest] + gp[G_wob_speed] * vw) * _normal(rng, nbuf, idx))
+                         + (gp[G_wob_rest] + gp[G_wob_speed] * vw) * next_normal(rng, nbuf, idx))
     nx = x + v * math.cos(h) * dt
     ny = y + v * math.sin(h) * dt
     lx = gp[G_lim_x]
