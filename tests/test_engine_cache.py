@@ -83,7 +83,7 @@ def test_every_compiled_function_is_keyed_on_its_file():
                 assert obj.py_func in cache._COMPILED, (info.name, name)
                 assert os.path.abspath(inspect.getfile(obj.py_func)) in sources
             elif (isinstance(obj, types.FunctionType) and obj.__module__.startswith("controller.")
-                  and obj.__module__ != "controller.sim.engine.cache" and info.name not in ("cache", "hypot")):
+                  and not obj.__module__.startswith("controller.sim.engine")):  # the engine's own: in the key
                 assert obj in RULES, f"{info.name}.{name} is neither compiled nor a rule"
                 assert os.path.abspath(inspect.getfile(obj)) in sources
     for fn in RULES:  # every rule, every twin and every record's file is in the key
