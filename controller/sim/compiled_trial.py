@@ -2,18 +2,16 @@
 
 The same trial as ``simulated_trial(cfg, mode, seed, None)`` stepped by ``TrialRun`` -- one fish, the robot,
 the start box and the simulated experimenter (docs/method.md §2 timeline), the behaviour of the mode
-(docs/method.md §3-§7), the simulated guppy (docs/method.md §11) -- with the same floating-point operations
-in the same order and the same random numbers: the world, the fish and the behaviour are built by the
-Python classes (traits, start poses, the first draws), their state and parameters are copied into one
-compiled function that runs the timeline to its end, drawing its random numbers from the same numpy
-Generators in the same blocks (numba's Generator methods give numpy's numbers). The per-step record
-(poses, stage, phase, scores, carefulness) comes back as arrays and is summarised by the same
-``summarise`` as a track file; ``tests/test_compiled_trial.py`` checks that the summaries are equal.
+(docs/method.md §3-§7), the simulated guppy (docs/method.md §11): the world, the fish and the behaviour are
+built by the Python classes (traits, start poses, the first draws); their parameters and state cross as
+typed records (GuppyParams, GuppyState, RobotParams, TrialParams) into the compiled engine
+(controller.sim.engine), which runs the timeline to its end with the model's own rules (controller.rules:
+one source for both engines), drawing its random numbers from the same numpy Generators in the same
+blocks. The per-step record (poses, stage, phase, scores, carefulness) comes back as arrays and is
+summarised by the same ``summarise`` as a track file; ``tests/controller/sim/test_compiled_trial.py`` and
+``tests/controller/sim/test_engines_agree.py`` check that the summaries are equal.
 
 What it does not cover (use the per-trial path): several fish, a camera, a real tank, track files.
-
-Every change to the simulated guppy, the robot, the behaviour or the timeline must be made here too; the
-test fails when the two differ.
 """
 
 from __future__ import annotations
@@ -23,8 +21,6 @@ import math
 import numpy as np
 
 MODE_CODES = {"competent": 0, "fixed": 1, "random": 2, "inverse": 3}
-# the parameter and state names copied into the kernel live in controller/sim/compiled_kernel.py, so that
-# numba's on-disk cache (keyed on that file) is renewed whenever they change
 
 _KERNEL = None
 
@@ -33,9 +29,9 @@ def kernel():
     """The compiled trial (numba, compiled at the first call and cached on disk)."""
     global _KERNEL
     if _KERNEL is None:
-        from controller.sim import compiled_kernel
+        from controller.sim.engine import trial
 
-        _KERNEL = compiled_kernel
+        _KERNEL = trial
     return _KERNEL.run_trial
 
 
@@ -48,29 +44,14 @@ def available() -> bool:
     return True
 
 
-def _state(obj, names) -> np.ndarray:
-    """The named attributes as floats (booleans 0/1; None, i.e. free_since_s of a fish still in the box, -1)."""
-    out = np.empty(len(names), dtype=np.float64)
-    for i, n in enumerate(names):
-        v = getattr(obj, n)
-        out[i] = -1.0 if v is None else float(v)
-    return out
-
-
 def _pid(pid) -> np.ndarray:
-    return np.array([pid.kp, pid.ki, pid.kd, pid.i_limit, pid.integral, pid.prev_error,
-                     1.0 if pid._fresh else 0.0], dtype=np.float64)
+    return np.array(pid.state, dtype=np.float64)
 
 
 def _draw_buffers(draws) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    block = int(draws._block)
-    normals = np.asarray(draws._normals, dtype=np.float64) if draws._normals else np.zeros(block)
-    uniforms = np.asarray(draws._uniforms, dtype=np.float64) if draws._uniforms else np.zeros(block)
-    idx = np.array([draws._ni if draws._normals else block, draws._ui if draws._uniforms else block],
-                   dtype=np.int64)
-    if normals.size != block or uniforms.size != block:
-        raise ValueError("draw blocks of another size than the Draws block")
-    return normals, uniforms, idx
+    """The fish's draw blocks and their positions (controller.sim.draws.Draws) as arrays."""
+    return (np.array(draws.normals, dtype=np.float64), np.array(draws.uniforms, dtype=np.float64),
+            np.array(draws.idx, dtype=np.int64))
 
 
 def compiled_inputs(run) -> tuple:
@@ -78,7 +59,8 @@ def compiled_inputs(run) -> tuple:
     start box, the simulated experimenter, not yet stepped): parameters and state copied from its objects."""
     from controller.behaviour.carefulness import AdaptiveCarefulness, FixedCarefulness, RandomCarefulness
     from controller.experimenter import SimulatedExperimenter
-    from controller.sim.compiled_kernel import BEHAVIOUR_PARAMS, GUPPY_PARAMS, GUPPY_STATE, ROBOT_PARAMS, ROBOT_STATE
+    from controller.robot.simulated import RobotParams
+    from controller.sim.engine.layout import TrialParams
 
     world = run.world
     if run.step_index != 0 or world.n_fish != 1 or world.robot is None or not run.plan.use_start_box:
@@ -89,10 +71,10 @@ def compiled_inputs(run) -> tuple:
     robot = world.robot
     beh = run.behaviour
     cfg = run.cfg
-    gp = _state(fish, GUPPY_PARAMS)
-    gs = _state(fish, GUPPY_STATE)
-    rp = _state(robot, ROBOT_PARAMS)
-    rs = _state(robot, ROBOT_STATE)
+    gp = np.array(fish.params(), dtype=np.float64)
+    gs = np.array(fish.state(), dtype=np.float64)
+    rp = RobotParams(*(float(v) for v in robot.params))
+    rs = np.array(robot.state, dtype=np.float64)
     pol = beh.policy
     c = cfg.carefulness
     m = cfg.metrics
@@ -120,27 +102,27 @@ def compiled_inputs(run) -> tuple:
         "tank_leg": tank.box_leg_cm, "robot_core_r": r_core, "robot_core_half": r_half,
         "max_push_cm": world._max_push_cm,
     }
-    bp = np.array([float(values[n]) for n in BEHAVIOUR_PARAMS], dtype=np.float64)
+    bp = np.array(TrialParams(**{k: float(v) for k, v in values.items()}), dtype=np.float64)
     expected = {"competent": AdaptiveCarefulness, "inverse": AdaptiveCarefulness, "fixed": FixedCarefulness,
                 "random": RandomCarefulness}[beh.mode]
     if not isinstance(pol, expected):
         raise ValueError(f"unexpected carefulness policy {type(pol).__name__} for {beh.mode}")
     reference = np.asarray(c.reference_distribution, dtype=np.float64)
     brng = pol._rng if isinstance(pol, RandomCarefulness) else np.random.default_rng(0)
-    corners = np.asarray(beh.lead.corners, dtype=np.float64)
+    corners = tuple((float(x), float(y)) for x, y in beh.lead.corners)
     normals, uniforms, idx = _draw_buffers(fish._d)
     dt = cfg.dt_s
     n_max = int(math.ceil((p.acclimatisation_s + p.experimenter_reaction_s + p.max_emergence_s
                            + p.trial_duration_s) / dt)) + 10
     return (MODE_CODES[beh.mode], gp, gs, rp, rs, _pid(robot.heading_pid), _pid(robot.speed_pid), bp, corners,
-            reference, fish._d._rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
+            reference, fish._d.rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
 
 
 def run_compiled(run) -> dict:
     """Run a freshly built TrialRun (see compiled_inputs) to its end in the compiled kernel; returns
     {"steps", "end": "completed"|"stopped", "fish": (T, 3), "robot": (T, 3), "stage", "phase" (int8),
     "carefulness", "avoidance_score", "follow_score"}."""
-    from controller.sim.compiled_kernel import END_COMPLETED, END_STOPPED
+    from controller.sim.engine.layout import END_COMPLETED, END_STOPPED
 
     args = compiled_inputs(run)
     n_max = args[15]

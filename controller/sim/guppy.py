@@ -24,15 +24,18 @@ import math
 from controller.config import TanksideConfig
 from controller.geometry import Tank
 from controller.sim.avoidance import Avoidance
-from controller.sim.draws import Draws
+from controller.rules import rule
+from controller.sim.draws import Draws, next_uniform
 from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
     kick_duration_s,
     repulsion_turn_rad,
-    wall_turn_rad,
+    slide_along_tank_wall,
+    tank_wall_sum,
     wrap,
 )
+from controller.sim.guppy_records import GuppyParams, GuppyState
 from controller.sim.population import GuppyTraits
 from controller.sim.replica_following import ReplicaFollowing
 from controller.sim.start_box import BoxState, StartBoxSides
@@ -121,6 +124,55 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self._rep_gamma = g.repulsion_gamma
         self._rep_brake = g.repulsion_brake
 
+    # -- the typed records (controller.sim.guppy_records) ----------------------------------------------
+    def params(self) -> GuppyParams:
+        """This fish's parameters as one typed record (what the compiled engine takes)."""
+        return GuppyParams(
+            decay=self._decay, tau_min=self._tau_min, tau_mean=self._tau_mean, v_kick=self._v_kick,
+            v_kick_sd=self._v_kick_sd, rest_p=self._rest_p, rest_mean=self._rest_mean, v_rest=self._v_rest,
+            v_rest_sd=self._v_rest_sd, turn_steps=self._turn_steps, jitter=self._jitter, wob_a=self._wob_a,
+            wob_rest=self._wob_rest, wob_speed=self._wob_speed, wob_vmax=self._wob_vmax, hw=self._hw,
+            hh=self._hh, lim_x=self._lim_x, lim_y=self._lim_y, gw=self._gw, lw=self._lw, ew=self._ew,
+            gr=self._gr, alpha=self._alpha, deflect=self._deflect, thig_g=self._thig_g, thig_r=self._thig_r,
+            rest_refractory=self._rest_refractory, core_radius_cm=self.core_radius_cm,
+            core_half_cm=self.core_half_cm, rep_range=self._rep_range, rep_gamma=self._rep_gamma,
+            interest0=self._interest0, hab=self._hab, floor=self._floor, replica_range=self._replica_range,
+            grep=self._grep, garep=self._garep, follow_d=self._follow_d, follow_gain=self._follow_gain,
+            follow_vmax=self._follow_vmax, follow_match=self._follow_match, follow_start=self._follow_start,
+            follow_stop=self._follow_stop, idle_gain=self._idle_gain, keep_away=self._keep_away,
+            keep_gain=self._keep_gain, keep_speed=self._keep_speed, w_slowing=self._w_slowing,
+            follow_power=self._follow_power, join_gain=self._join_gain, join_range=self._join_range,
+            follow_pause=self._follow_pause, idle_pause=self._idle_pause,
+            idle_rest_mean=self._idle_rest_mean, freeze=self._freeze, u_power=self._u_power,
+            u_gain=self._u_gain, u_range=self._u_range, u_decay=self._u_decay, zone_r=self._zone_r,
+            z0=self._z0, zmin=self._zmin, zmax=self._zmax, intrusion=self._intrusion, grow=self._grow,
+            shrink=self._shrink, tol=self._tol, threat_range=self._threat_range,
+            speed_scale=self._speed_scale, dpow=self._dpow, esc_rate=self._esc_rate,
+            zone_rate=self._zone_rate, zone_speed=self._zone_speed, v_esc=self._v_esc, esc_sd=self._esc_sd,
+            esc_steps=self._esc_steps, refractory=self._refractory, flee_s=self._flee_s,
+            flee_speed=self._flee_speed, w_gain=self._w_gain, w_decay=self._w_decay, w_sens=self._w_sens,
+            bcx=self._bcx, bcy=self._bcy, bsx=self._bsx, bsy=self._bsy, leg=self._leg,
+            door_half=self._door_half, door_x=self._door_x, door_y=self._door_y,
+            door_open_half=self._door_open_half, box_clear_cm=self._box_clear_cm, exit_x=self._exit_x,
+            exit_y=self._exit_y, emerge_rate=self._emerge_rate, emerge_pull=self._emerge_pull,
+            emerge_range=self._emerge_range, lid_urge=self._lid_urge, patience=self._patience,
+            door_steer=self._door_steer, dt_s=self.dt_s)
+
+    def state(self) -> GuppyState:
+        """This fish's state as one typed record (flags 0/1, free_since_s -1 in the box)."""
+        return GuppyState(
+            x_cm=float(self.x_cm), y_cm=float(self.y_cm), heading_rad=float(self.heading_rad),
+            wobble_rad=float(self.wobble_rad), body_heading_rad=float(self.body_heading_rad),
+            speed_cm_s=float(self.speed_cm_s), t_s=float(self.t_s), resting=1.0 if self.resting else 0.0,
+            rest_until=float(self._rest_until), active_until=float(self._active_until),
+            turn_left=float(self._turn_left), turn_per_step=float(self._turn_per_step),
+            kick_left=float(self._kick_left), last_kick_t=float(self._last_kick_t),
+            zone_factor=float(self.zone_factor), wariness=float(self.wariness),
+            refr_left=float(self._refr_left), flee_until=float(self._flee_until), following=1.0 if
+            self.following else 0.0, in_box=1.0 if self.in_box else 0.0, free_since_s=-1.0 if
+            self.free_since_s is None else self.free_since_s, exiting_until=float(self._exiting_until),
+            frozen=1.0 if self.frozen else 0.0, unease=float(self.unease))
+
     # -- one control step --------------------------------------------------------------------------
     def step(self, has_robot: bool, rx: float, ry: float, rvx: float, rvy: float, r_heading: float) -> None:
         self.t_s += self.dt_s
@@ -165,20 +217,8 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self.body_heading_rad = (h + self.wobble_rad + _PI) % _TWO_PI - _PI
 
     def _slide_along_tank_wall(self, nx: float, ny: float, h: float) -> tuple[float, float, float]:
-        """Stop at the tank wall and slide along it: the new heading runs along the wall, turned
-        ``wall_deflection_rad`` away from it."""
-        lx, ly = self._lim_x, self._lim_y
-        if nx > lx or nx < -lx:
-            away = -1.0 if nx > 0.0 else 1.0  # +x side: turn towards -x
-            up = math.sin(h) >= 0.0
-            nx = lx if nx > lx else -lx
-            h = (0.5 * _PI if up else -0.5 * _PI) + (-away if up else away) * self._deflect
-        if ny > ly or ny < -ly:
-            away = -1.0 if ny > 0.0 else 1.0
-            right = math.cos(h) >= 0.0
-            ny = ly if ny > ly else -ly
-            h = (0.0 if right else _PI) + (away if right else -away) * self._deflect
-        return nx, ny, h
+        """Stop at the tank wall and slide along it (guppy_formulas.slide_along_tank_wall)."""
+        return slide_along_tank_wall(self._lim_x, self._lim_y, self._deflect, nx, ny, h)
 
     def nudge(self, dx_cm: float, dy_cm: float) -> bool:
         """Move by (dx, dy) after a body contact (controller.sim.hard_core), within the walls and not through
@@ -200,49 +240,11 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
     def _wall_sum(self, x: float, y: float, h: float) -> tuple[float, float]:
         """(wall turn summed over the four walls and, if present, the box's hypotenuse, plus thigmotaxis;
         min wall distance)."""
-        gw, lw, ew = self._gw, self._lw, self._ew
-        reach = 3.0 * lw
-        turn = 0.0
-        rmin = 1e9
-        # (distance, direction towards the wall) for x = +hw, x = -hw, y = +hh, y = -hh
-        r = self._hw - x
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h))
-        r = self._hw + x
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h - _PI))
-        r = self._hh - y
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h - 0.5 * _PI))
-        r = self._hh + y
-        if r < rmin:
-            rmin = r
-        if r < reach:
-            turn += wall_turn_rad(gw, lw, ew, r, wrap(h + 0.5 * _PI))
-        if self._thig_g > 0.0 and rmin > self._thig_r:
-            turn += self._thigmotaxis_turn(x, y, h, rmin)
+        turn, rmin = tank_wall_sum(self._hw, self._hh, self._gw, self._lw, self._ew, self._thig_g, self._thig_r,
+                                   x, y, h)
         if self._box.box_present:
-            turn, rmin = self._box_wall_term(x, y, h, reach, turn, rmin)
+            turn, rmin = self._box_wall_term(x, y, h, 3.0 * self._lw, turn, rmin)
         return turn, rmin
-
-    def _thigmotaxis_turn(self, x: float, y: float, h: float, rmin: float) -> float:
-        """Far from the walls (beyond ``thigmotaxis_distance_cm``), a turn towards the nearest one."""
-        if rmin == self._hw - x:
-            wd = 0.0
-        elif rmin == self._hw + x:
-            wd = _PI
-        elif rmin == self._hh - y:
-            wd = 0.5 * _PI
-        else:
-            wd = -0.5 * _PI
-        excess = (rmin - self._thig_r) / self._thig_r
-        return self._thig_g * (excess if excess < 1.0 else 1.0) * math.sin(wd - h)
 
     # -- the kick ----------------------------------------------------------------------------------
     def _kick(self, has_robot: bool, rx: float, ry: float, rvx: float, rvy: float, r_heading: float) -> None:
@@ -273,35 +275,21 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
         self.speed_cm_s = v0
 
     def _pause_or_resume(self, t: float, idle: bool = False) -> None:
-        """Pauses: a resting fish resumes when its pause is over (then stays active for
-        ``rest_refractory_s``); an active one pauses with its chance per kick, raised by each resting mate
-        within ``wake_distance_cm`` (contagion), for an exponential time. ``idle`` (out of the box with the
-        replica in the tank, not following it): the chance x ``idle_pause_factor``, the mean pause x
-        ``idle_pause_length_factor``."""
+        """Pauses (the rule :func:`pause_or_resume`), the chance raised by each resting mate within
+        ``wake_distance_cm`` (contagion). ``idle``: out of the box with the replica in the tank, not
+        following it."""
+        p_rest = self._rest_p
+        if len(self.school) > 1 and not self.resting:
+            x, y = self.x_cm, self.y_cm
+            for o in self.school:
+                if o is not self and o.resting:
+                    ox, oy = o.x_cm - x, o.y_cm - y
+                    if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
+                        p_rest += self._rest_contagion
         d = self._d
-        if self.resting:
-            if t >= self._rest_until:
-                self.resting = False
-                self._active_until = t if self.frozen else t + self._rest_refractory
-        elif idle and self._freeze > 0.0 and d.uniform() < self._freeze:
-            self.resting = self.frozen = True
-            self._rest_until = t - self._idle_rest_mean * math.log(d.uniform())
-        elif t >= self._active_until:
-            p_rest = self._rest_p
-            if len(self.school) > 1:
-                x, y = self.x_cm, self.y_cm
-                for o in self.school:
-                    if o is not self and o.resting:
-                        ox, oy = o.x_cm - x, o.y_cm - y
-                        if ox * ox + oy * oy < self._wake_cm * self._wake_cm:
-                            p_rest += self._rest_contagion
-            mean_s = self._idle_rest_mean if idle else self._rest_mean
-            if idle:
-                p_rest *= self._idle_pause
-            if d.uniform() < p_rest:
-                self.resting = True
-                self.frozen = False
-                self._rest_until = t - mean_s * math.log(d.uniform())
+        self.resting, self.frozen, self._rest_until, self._active_until = pause_or_resume(
+            t, idle, self.resting, self.frozen, self._rest_until, self._active_until, p_rest, self._rest_refractory,
+            self._freeze, self._idle_rest_mean, self._rest_mean, self._idle_pause, d.rng, d.uniforms, d.idx)
 
     def _wall_noise_and_speed(self) -> tuple[float, float]:
         """The heading change from wall avoidance and noise (less noise near a wall), and the kick speed
@@ -345,3 +333,31 @@ class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
                 v0 = self._v_kick * math.exp(self._v_kick_sd * d.normal())
         v0 *= max(0.2, 1.0 + self._speed_match * boost) * (brake if brake > 0.0 else 0.0)
         return turn, v0
+
+
+@rule
+def pause_or_resume(t: float, idle: bool, resting: bool, frozen: bool, rest_until: float, active_until: float,
+                    p_rest: float, rest_refractory_s: float, freeze_chance: float, idle_rest_mean_s: float,
+                    rest_mean_s: float, idle_pause: float, rng, ubuf, idx) -> tuple[bool, bool, float, float]:
+    """docs/method.md §11 pauses, at a kick: a resting fish resumes when its pause is over (then stays active
+    for ``rest_refractory_s``; after a freeze at once); an ``idle`` fish (out of the box with the replica
+    in the tank, not following it) may freeze; an active one pauses with chance ``p_rest`` (x idle_pause
+    when idle) for an exponential time of mean ``rest_mean_s`` (idle: ``idle_rest_mean_s``).
+    Returns (resting, frozen, rest until, active until); the uniforms from the block ``ubuf``."""
+    if resting:
+        if t >= rest_until:
+            resting = False
+            active_until = t if frozen else t + rest_refractory_s
+    elif idle and freeze_chance > 0.0 and next_uniform(rng, ubuf, idx) < freeze_chance:
+        resting = True
+        frozen = True
+        rest_until = t - idle_rest_mean_s * math.log(next_uniform(rng, ubuf, idx))
+    elif t >= active_until:
+        mean_s = idle_rest_mean_s if idle else rest_mean_s
+        if idle:
+            p_rest *= idle_pause
+        if next_uniform(rng, ubuf, idx) < p_rest:
+            resting = True
+            frozen = False
+            rest_until = t - mean_s * math.log(next_uniform(rng, ubuf, idx))
+    return resting, frozen, rest_until, active_until

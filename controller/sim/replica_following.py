@@ -12,12 +12,15 @@ from __future__ import annotations
 
 import math
 
+from controller.rules import rule
+from controller.sim.draws import next_uniform
 from controller.sim.guppy_formulas import (
     alignment_turn_rad,
     attraction_turn_rad,
     bout_end_rate_per_s,
     bout_start_rate_per_s,
     calm,
+    interest,
     repulsion_turn_rad,
 )
 from controller.sim.population import GuppyTraits
@@ -60,8 +63,7 @@ class ReplicaFollowing:
         """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * calm; 0 inside the box."""
         if self.free_since_s is None:
             return 0.0
-        fade = self._floor + (1.0 - self._floor) * math.exp(-(self.t_s - self.free_since_s) / self._hab)
-        return self._interest0 * fade * self.calm_now()
+        return interest(self._interest0, self._floor, self._hab, self.t_s - self.free_since_s, self.calm_now())
 
     def _respond_to_replica(self, turn: float, v0: float, rx: float, ry: float, rvx: float, rvy: float,
                             r_heading: float, t: float) -> tuple[float, float]:
@@ -82,59 +84,91 @@ class ReplicaFollowing:
         return turn, v0
 
     def _start_or_end_bout(self, dd: float, interest: float, elapsed: float, t: float) -> None:
-        """A bout ends beyond the range or at its end rate; one starts within the range at its start rate
-        (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s; ``elapsed``: s since the last kick), but
-        not within ``follow_pause_after_escape_s`` of the last escape (it began at _flee_until - flee_s)."""
+        """A bout ends or starts (the rule :func:`bout_change`)."""
         d = self._d
-        k = self._follow_power
-        if self.following:
-            if (dd > self._replica_range
-                    or d.uniform() < bout_end_rate_per_s(self._follow_stop, interest, k) * elapsed):
-                self.following = False
-        elif (dd < self._replica_range
-              and t - (self._flee_until - self._flee_s) >= self._follow_pause
-              and d.uniform() < bout_start_rate_per_s(self._follow_start, interest, k, self._join_gain,
-                                                       self._join_range, dd) * elapsed):
-            self.following = True
+        following, started = bout_change(
+            self.following, dd, interest, elapsed, t, self._replica_range, self._follow_stop, self._follow_start,
+            self._follow_power, self._join_gain, self._join_range, self._flee_until - self._flee_s,
+            self._follow_pause, d.rng, d.uniforms, d.idx)
+        self.following = following
+        if started:
             self.follow_bouts += 1
 
     def _attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
                                rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
-        """Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing ``psi``: in a
-        bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping away
-        (turn off and swim off when too close) or weakly pulled."""
-        h = self.heading_rad
-        zone = self._zone_r * self.zone_factor
-        rv2 = rvx * rvx + rvy * rvy
-        if self.following:
-            gain = 1.0
-            d0 = self._follow_d if self._follow_d > zone else zone
-        else:
-            # outside a bout the fish keeps its distance, the more the less interested it is
-            d0 = self._follow_d + self._keep_away * (1.0 - interest)
-            if zone > d0:
-                d0 = zone
-            if dd < d0:
-                gain = self._keep_gain * (1.0 - interest)
-                keep = self._keep_speed * (1.0 - interest)
-                if keep > v0 and not (self.resting and self.frozen):  # a freezing fish keeps still
-                    v0 = keep
-                    self.resting = False
-            else:
-                gain = self._idle_gain * interest
-        turn += gain * attraction_turn_rad(self._grep, d0, self._replica_range, dd, psi)
-        if rv2 > 1.0:
-            turn += gain * alignment_turn_rad(self._garep, self._replica_range, dd, r_heading - h)
-        if self.following:
-            # catch-up speed: follow_gain * |d - d0| + the replica's speed, at most follow_speed_max: a fish
-            # too close to the replica drifts back to d0 as one too far catches up (it does not sit still)
-            catch = self._follow_gain * abs(dd - d0) + math.sqrt(rv2)
-            if catch > self._follow_vmax:
-                catch = self._follow_vmax
-            if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
-                v0 = catch
-                self.resting = False
-            elif catch < v0:
-                # speed matching: a fish that has caught up does not swim faster than the replica needs
-                v0 -= self._follow_match * (v0 - (catch if catch > 0.0 else 0.0))
+        """The rule :func:`replica_attraction` for this fish (a fish that swims off or catches up stops resting)."""
+        turn, v0, wake = replica_attraction(
+            turn, v0, dd, psi, interest, rvx, rvy, r_heading, self.heading_rad, self._zone_r * self.zone_factor,
+            self.following, self.resting, self.frozen, self._follow_d, self._keep_away, self._keep_gain,
+            self._keep_speed, self._idle_gain, self._grep, self._garep, self._replica_range, self._follow_gain,
+            self._follow_vmax, self._follow_match)
+        if wake:
+            self.resting = False
         return turn, v0
+
+
+@rule
+def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: float, rvx: float, rvy: float,
+                       r_heading: float, h: float, zone_cm: float, following: bool, resting: bool, frozen: bool,
+                       follow_d: float, keep_away: float, keep_gain: float, keep_speed: float, idle_gain: float,
+                       grep: float, garep: float, replica_range: float, follow_gain: float, follow_vmax: float,
+                       follow_match: float) -> tuple[float, float, bool]:
+    """docs/method.md §11: Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing
+    ``psi``: in a bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping
+    away (turn off and swim off when too close) or weakly pulled. Returns (turn, kick speed, whether the fish
+    stops resting)."""
+    wake = False
+    rv2 = rvx * rvx + rvy * rvy
+    if following:
+        gain = 1.0
+        d0 = follow_d if follow_d > zone_cm else zone_cm
+    else:
+        # outside a bout the fish keeps its distance, the more the less interested it is
+        d0 = follow_d + keep_away * (1.0 - interest)
+        if zone_cm > d0:
+            d0 = zone_cm
+        if dd < d0:
+            gain = keep_gain * (1.0 - interest)
+            keep = keep_speed * (1.0 - interest)
+            if keep > v0 and not (resting and frozen):  # a freezing fish keeps still
+                v0 = keep
+                wake = True
+        else:
+            gain = idle_gain * interest
+    turn += gain * attraction_turn_rad(grep, d0, replica_range, dd, psi)
+    if rv2 > 1.0:
+        turn += gain * alignment_turn_rad(garep, replica_range, dd, r_heading - h)
+    if following:
+        # catch-up speed: follow_gain * |d - d0| + the replica's speed, at most follow_speed_max: a fish too
+        # close to the replica drifts back to d0 as one too far catches up (it does not sit still)
+        catch = follow_gain * abs(dd - d0) + math.sqrt(rv2)
+        if catch > follow_vmax:
+            catch = follow_vmax
+        if dd > d0 and math.cos(psi) > 0.0 and catch > v0:
+            v0 = catch
+            wake = True
+        elif catch < v0:
+            # speed matching: a fish that has caught up does not swim faster than the replica needs
+            v0 -= follow_match * (v0 - (catch if catch > 0.0 else 0.0))
+    return turn, v0, wake
+
+
+@rule
+def bout_change(following: bool, dd: float, interest: float, elapsed_s: float, t: float, range_cm: float,
+                stop_rate_per_s: float, start_rate_per_s: float, power: float, join_gain: float,
+                join_range_cm: float, last_escape_t: float, pause_after_escape_s: float, rng, ubuf,
+                idx) -> tuple[bool, bool]:
+    """docs/method.md §11 following bouts, at a kick: a bout ends beyond ``range_cm`` or at its end rate; one
+    starts within the range at its start rate (guppy_formulas.bout_end_rate_per_s / bout_start_rate_per_s;
+    ``elapsed_s``: since the last kick), but not within ``pause_after_escape_s`` of the last escape.
+    Returns (following, a bout started); the uniforms from the block ``ubuf``."""
+    if following:
+        if dd > range_cm or next_uniform(rng, ubuf, idx) < bout_end_rate_per_s(stop_rate_per_s, interest,
+                                                                               power) * elapsed_s:
+            return False, False
+        return True, False
+    if (dd < range_cm and t - last_escape_t >= pause_after_escape_s
+            and next_uniform(rng, ubuf, idx) < bout_start_rate_per_s(start_rate_per_s, interest, power, join_gain,
+                                                                     join_range_cm, dd) * elapsed_s):
+        return True, True
+    return False, False
