@@ -28,7 +28,7 @@ from controller.config import TanksideConfig, dump_config
 from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES
-from controller.record import EndReason, Event, Phase, Stage, StepRecord
+from controller.record import STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
 from controller.safety import LostTracking, lost_tracking
 from controller.world import Observation, Pose, World
 
@@ -178,8 +178,11 @@ class TrialRun:
     def trial_time_s(self) -> float | None:
         return None if self._trial_start_t is None else self.t_s - self._trial_start_t
 
-    def _event(self, t_s: float, type_: str, text: str, prompt: str | None = None) -> None:
-        ev = Event(t_s, type_, text, prompt)
+    def _event(self, t_s: float, type_: str, text: str, *, prompt_kind: str | None = None,
+               stage: Stage | None = None, end_reason: EndReason | None = None) -> None:
+        ev = Event(t_s, type_, text, prompt_kind=prompt_kind,
+                   stage=None if stage is None else STAGE_NAMES[stage],
+                   end_reason=None if end_reason is None else EndReason(end_reason).value)
         self.events.append(ev)
         self.writer.add_event(ev)
 
@@ -187,19 +190,20 @@ class TrialRun:
         self._prompted.add(kind)
         self.pending_prompts.append(kind)
         self.experimenter.prompt(kind, t_s)
-        self._event(t_s, "prompt", kind, prompt=kind)  # the text is the kind; its words: PROMPTS
+        self._event(t_s, "prompt", kind, prompt_kind=kind)  # its words: PROMPTS
 
     def _acknowledged(self, kind: str, t_s: float) -> None:
         if kind not in self.pending_prompts:
             self._event(t_s, "note", f"acknowledgement {kind} without a pending prompt ignored")
             return
         self.pending_prompts.remove(kind)
-        self._event(t_s, "ack", kind, prompt=kind)
+        self._event(t_s, "ack", kind, prompt_kind=kind)
         if kind == "door_opened":
             self.world.set_door_open(True)
             self._door_open_t = t_s
             self.stage = Stage.EMERGENCE
-            self._event(t_s, "stage", "emergence: door open, milling until the fish has left the box")
+            self._event(t_s, "stage", "emergence: door open, milling until the fish has left the box",
+                        stage=Stage.EMERGENCE)
         elif kind == "lid_removed":
             self.world.remove_lid()
         elif kind == "box_removed":
@@ -227,7 +231,8 @@ class TrialRun:
             if fish is not None and fish_has_left_box(self.tank, fish, self._body_length_cm):
                 self.stage = Stage.TRIAL
                 self._trial_start_t = t
-                self._event(t, "stage", f"trial: the fish left the start box {since_door:.2f} s after the door opened")
+                self._event(t, "stage", f"trial: the fish left the start box {since_door:.2f} s after the door opened",
+                            stage=Stage.TRIAL)
                 self.behaviour.start_trial(t)
             elif since_door >= self._max_emergence_s:
                 self._stop_reason = f"the fish did not leave the start box within {self._max_emergence_s:.0f} s"
@@ -235,11 +240,24 @@ class TrialRun:
             if t - self._trial_start_t >= self._duration_s - 1e-9:
                 self._end(t, EndReason.COMPLETED, f"trial duration {self._duration_s:.0f} s reached")
 
+    def next_prompt(self) -> tuple[str, float] | None:
+        """The next timed prompt of the timeline (docs/method.md §2) as (kind, due_at_s in track time), or
+        None when none is timed: the door after the acclimatisation, the lid ``lid_prompt_after_s`` after
+        the door opened, the box ``box_prompt_after_s`` after the lid prompt (while the fish is in the box)."""
+        if self.stage == Stage.ACCLIMATISATION and "door_opened" not in self._prompted:
+            return "door_opened", float(self._acclimatisation_s)
+        if self.stage == Stage.EMERGENCE and self._door_open_t is not None:
+            if "lid_removed" not in self._prompted:
+                return "lid_removed", round(self._door_open_t + self._lid_after_s, 4)
+            if self._lid_prompt_t is not None and "box_removed" not in self._prompted:
+                return "box_removed", round(self._lid_prompt_t + self._box_after_s, 4)
+        return None
+
     def _end(self, t: float, status: EndReason, reason: str) -> None:
         self.status = status
         self.end_detail = reason
         self.stage = Stage.ENDED
-        self._event(t, "stage", f"ended ({status}): {reason}")
+        self._event(t, "stage", f"ended ({status}): {reason}", stage=Stage.ENDED, end_reason=status)
 
     def step(self) -> StepRecord:
         """One control step. Returns the record of what was seen and done."""

@@ -52,7 +52,8 @@ class MemoryTrack:
         self._recs.append(rec)
 
     def add_event(self, ev: Event) -> None:
-        self._events.append(Event(float(ev.t_s), str(ev.type), str(ev.text)))
+        self._events.append(Event(float(ev.t_s), str(ev.type), str(ev.text), prompt_kind=ev.prompt_kind,
+                                  stage=ev.stage, end_reason=ev.end_reason))
 
     def set_attr(self, key: str, value) -> None:
         if key != "world_size_cm":

@@ -12,6 +12,7 @@ Worker -> service:
 - :class:`TracePoint` — one sample of the trial's trace (every ``TRACE_INTERVAL_S`` of trial time);
 - :class:`Event` — one row of the trial's event log (phase, stage, prompt, ack, note ...);
 - :class:`Prompt` — a prompt fell due: the experimenter has something to do in the tank;
+- :class:`NextPrompt` — the next timed prompt and when it falls due (whenever that changes);
 - :class:`StepDurations` — compute times of the last control steps (for /api/health/steps);
 - :class:`Finish` — the trial ended: why (:class:`EndReason`), its summary, the error if it failed.
 
@@ -36,7 +37,7 @@ TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 
 __all__ = [
     "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "Event", "Finish",
-    "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
+    "NextPrompt", "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
     "CameraFrame", "EmergencyStop", "TankHealth",
 ]
 
@@ -169,20 +170,29 @@ TRACE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(TracePoint))
 @dataclass(slots=True)
 class Event:
     """One row of the trial's event log. ``type``: its kind (phase, stage, prompt, ack, note, camera ...);
-    ``text``: what happened, for people; ``prompt``: the prompt's kind for prompt and ack events."""
+    ``text``: what happened, for people. The typed fields, for programs (None where they do not apply):
+    ``stage``: the stage a stage event enters (STAGE_NAMES); ``end_reason``: why the trial ended, on the
+    event that ends it (:class:`EndReason`); ``prompt_kind``: the prompt's kind for prompt and ack events."""
 
-    t_s: float
+    t_s: float | None
     type: str
     text: str
-    prompt: str | None = None
+    prompt_kind: str | None = None
+    stage: str | None = None
+    end_reason: str | None = None
 
     @classmethod
     def from_log(cls, ev: LogEvent) -> Event:
-        return cls(round(float(ev.t_s), 4), ev.type, ev.text, ev.prompt)
+        return cls(round(float(ev.t_s), 4), ev.type, ev.text, prompt_kind=ev.prompt_kind, stage=ev.stage,
+                   end_reason=ev.end_reason)
+
+    def public(self) -> dict:
+        """The event as the API and the browser see it (docs/api.md, "Events")."""
+        return {"t_s": self.t_s, "type": self.type, "text": self.text, "stage": self.stage,
+                "end_reason": self.end_reason, "prompt_kind": self.prompt_kind}
 
     def to_json(self, trial_id: int) -> dict:
-        return {"type": "event", "trial_id": trial_id,
-                "event": {"t_s": self.t_s, "type": self.type, "text": self.text, "prompt": self.prompt}}
+        return {"type": "event", "trial_id": trial_id, "event": self.public()}
 
 
 @dataclass(slots=True)
@@ -201,6 +211,23 @@ class Prompt:
 
     def to_json(self, trial_id: int) -> dict:
         return {"type": "prompt", "trial_id": trial_id, **self.public()}
+
+
+@dataclass(slots=True)
+class NextPrompt:
+    """The next timed prompt of the running trial (docs/method.md §2): ``kind`` falls due at ``due_at_s``
+    (track time, s) if the timeline gets there; both None when no prompt is timed. The worker sends one
+    whenever it changes, so the panel counts down without a copy of the timeline."""
+
+    kind: str | None
+    due_at_s: float | None
+
+    def public(self) -> dict:
+        return {"kind": self.kind, "text": None if self.kind is None else PROMPTS[self.kind],
+                "due_at_s": self.due_at_s}
+
+    def to_json(self, trial_id: int) -> dict:
+        return {"type": "next_prompt", "trial_id": trial_id, **self.public()}
 
 
 @dataclass(slots=True)
@@ -257,7 +284,7 @@ class CameraFrame:
     t_s: float
 
 
-WorkerMessage = (Started | Error | Telemetry | TracePoint | Event | Prompt | StepDurations | TankHealth
+WorkerMessage = (Started | Error | Telemetry | TracePoint | Event | Prompt | NextPrompt | StepDurations | TankHealth
                  | CameraFrame | Finish)
 
 

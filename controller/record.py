@@ -47,15 +47,23 @@ class EndReason(StrEnum):
 
 @dataclass(slots=True)
 class Event:
-    """A pyControl-style log row: time, type, content."""
+    """A pyControl-style log row: time, type, content, and the typed fields that say what it means.
+
+    ``text`` is for people; programs read the fields (nothing is parsed out of the text):
+    ``stage``: stage events, the stage entered (a name of STAGE_NAMES); ``end_reason``: the stage event
+    that ends the trial, why (an :class:`EndReason` value); ``prompt_kind``: prompt and ack events, the
+    prompt's kind (controller.experimenter.PROMPTS)."""
 
     t_s: float
     type: str  # e.g. "phase", "stage", "prompt", "ack", "note", "tracking"
     text: str
-    prompt: str | None = None  # prompt and ack events: the prompt's kind (controller.experimenter.PROMPTS)
+    prompt_kind: str | None = None
+    stage: str | None = None
+    end_reason: str | None = None
 
     def as_dict(self) -> dict:
-        return {"t_s": round(self.t_s, 4), "type": self.type, "text": self.text}
+        return {"t_s": round(self.t_s, 4), "type": self.type, "text": self.text, "stage": self.stage,
+                "end_reason": self.end_reason, "prompt_kind": self.prompt_kind}
 
 
 @dataclass(slots=True)

@@ -326,9 +326,15 @@ class PromptPublic(SQLModel):
 
 
 class TrialEventPublic(SQLModel):
+    """One event of a trial's log (docs/api.md, "Events"): ``text`` for people, the typed fields for
+    programs (null where they do not apply)."""
+
     t_s: float | None
     type: str
     text: str
+    stage: str | None = Field(default=None, description="stage events: the stage entered")
+    end_reason: str | None = Field(default=None, description="the event that ends the trial: why")
+    prompt_kind: str | None = Field(default=None, description="prompt and ack events: the prompt's kind")
 
 
 class TrialPublic(SQLModel):
@@ -400,5 +406,20 @@ class TrialEvent(SQLModel, table=True):
     t_s: float | None = None
     type: str = Field(max_length=32)
     text: str = Field(default="", max_length=2000)
+    # the typed fields of controller/record.py: Event (migration 0008); null where they do not apply
+    stage: str | None = Field(default=None, max_length=32)
+    end_reason: str | None = Field(default=None, max_length=16)
+    prompt_kind: str | None = Field(default=None, max_length=32)
     source: str = Field(default="controller", max_length=16)
     created_at: datetime = Field(default_factory=utcnow)
+
+    @classmethod
+    def of_message(cls, trial_id: int, ev, source: str = "controller") -> "TrialEvent":
+        """The row of a controller event (controller.messages.Event or controller.record.Event)."""
+        return cls(trial_id=trial_id, t_s=None if ev.t_s is None else float(ev.t_s), type=ev.type,
+                   text=ev.text[:2000], stage=ev.stage, end_reason=ev.end_reason, prompt_kind=ev.prompt_kind,
+                   source=source)
+
+    def public(self) -> TrialEventPublic:
+        return TrialEventPublic(t_s=self.t_s, type=self.type, text=self.text, stage=self.stage,
+                                end_reason=self.end_reason, prompt_kind=self.prompt_kind)

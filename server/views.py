@@ -17,7 +17,6 @@ from server.models import (
     PromptPublic,
     Trial,
     TrialEvent,
-    TrialEventPublic,
     TrialPublic,
 )
 from server.scheduling import holds_fish, next_mode
@@ -75,13 +74,14 @@ def session_fields(exp: Experiment | None) -> list[str]:
 
 
 def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
-    """The trial's prompts and whether each was acknowledged. The text of a prompt event and of an ack
-    event is the prompt's kind (controller.loop); the words come from controller.experimenter.PROMPTS."""
+    """The trial's prompts and whether each was acknowledged, from the events' ``prompt_kind``; the
+    words come from controller.experimenter.PROMPTS."""
     out: list[PromptPublic] = []
-    acked: set[str] = {e.text for e in events if e.type == "ack"}
+    acked: set[str] = {e.prompt_kind for e in events if e.type == "ack" and e.prompt_kind}
     for e in events:
-        if e.type == "prompt" and e.text in PROMPTS:
-            out.append(PromptPublic(kind=e.text, text=PROMPTS[e.text], due_at_s=e.t_s, acknowledged=e.text in acked))
+        if e.type == "prompt" and e.prompt_kind in PROMPTS:
+            k = e.prompt_kind
+            out.append(PromptPublic(kind=k, text=PROMPTS[k], due_at_s=e.t_s, acknowledged=k in acked))
     return out
 
 
@@ -129,7 +129,7 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 end_reason=t.end_reason,
                 track_available=track_available(t, data_dir),
                 prompts=prompts_from_events(evs),
-                events=[TrialEventPublic(t_s=e.t_s, type=e.type, text=e.text) for e in evs],
+                events=[e.public() for e in evs],
                 summary=t.summary,
                 fixed_value=t.fixed_value,
                 reference_distribution=t.reference_distribution,

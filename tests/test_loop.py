@@ -71,7 +71,7 @@ def test_timeline_order_and_times(tmp_path):
     assert stages[3][0] - t_trial == pytest.approx(20.0, abs=0.05)
     types = [e.type for e in run.events]
     assert types.index("prompt") < types.index("ack")
-    assert [e.prompt for e in run.events if e.type == "prompt"][0] == "door_opened"
+    assert [e.prompt_kind for e in run.events if e.type == "prompt"][0] == "door_opened"
     assert run.status == "completed"
     assert summary["left_start_box_s"] == pytest.approx(t_trial, abs=0.05)
     with h5py.File(tmp_path / "t.hdf5") as f:
@@ -84,7 +84,7 @@ def test_prompts_for_lid_and_box_and_no_emergence(tmp_path):
     run = TrialRun(cfg, plan=TrialPlan("fixed", 2), world=world, track_path=tmp_path / "t.hdf5",
                    experimenter=SimulatedExperimenter(1.0))
     run_unpaced(run)
-    prompts = [(e.t_s, e.prompt) for e in run.events if e.type == "prompt"]
+    prompts = [(e.t_s, e.prompt_kind) for e in run.events if e.type == "prompt"]
     assert [k for _, k in prompts] == ["door_opened", "lid_removed", "box_removed"]
     # door acknowledged at 5 s; lid prompt 6 s later; box prompt 6 s after the lid prompt.
     assert prompts[1][0] == pytest.approx(11.0, abs=0.05) and prompts[2][0] == pytest.approx(17.0, abs=0.05)

@@ -67,10 +67,11 @@ def test_trace_point_fields_are_the_trace_fields():
 
 
 def test_events_and_prompts_carry_the_prompt_kind_as_a_field():
-    ev = Event.from_log(LogEvent(4.00001, "ack", "door_opened", prompt="door_opened"))
+    ev = Event.from_log(LogEvent(4.00001, "ack", "door_opened", prompt_kind="door_opened"))
     assert ev.to_json(9) == {"type": "event", "trial_id": 9,
-                             "event": {"t_s": 4.0, "type": "ack", "text": "door_opened", "prompt": "door_opened"}}
-    assert Event.from_log(LogEvent(1.0, "phase", "milling -> approach: the fish left")).prompt is None
+                             "event": {"t_s": 4.0, "type": "ack", "text": "door_opened", "stage": None,
+                                       "end_reason": None, "prompt_kind": "door_opened"}}
+    assert Event.from_log(LogEvent(1.0, "phase", "milling -> approach: the fish left")).prompt_kind is None
     assert Prompt("lid_removed", 2.0).to_json(9) == {"type": "prompt", "trial_id": 9, "kind": "lid_removed",
                                                     "text": "Remove the lid of the start box", "due_at_s": 2.0}
 

@@ -54,7 +54,8 @@ def _scripted_track(path: Path) -> Path:
                 carefulness=(0.3 if i < 600 else 0.7) if in_trial else 0.9,
                 avoidance_score=0.2 if in_trial else 0.9,
                 follow_score=o, trial_time_s=(i - 100) * DT if i >= 100 else None))
-    w.add_event(Event(1104 * DT, "stage", "ended (completed): trial duration 40 s reached"))
+    w.add_event(Event(1104 * DT, "stage", "ended (completed): trial duration 40 s reached", stage="ended",
+                      end_reason="completed"))
     w.close()
     return path
 

@@ -54,9 +54,10 @@ def step_of_follow_total(episodes: list[tuple[int, int]], total_steps: float) ->
 
 
 def _status(track: Track) -> str | None:
+    """Why the trial ended: the typed ``end_reason`` of its last ending event (None if it has none)."""
     for ev in reversed(track.events):
-        if ev.type == "stage" and ev.text.startswith("ended ("):
-            return ev.text[len("ended ("):].split(")", 1)[0]
+        if ev.end_reason is not None:
+            return ev.end_reason
     return None
 
 

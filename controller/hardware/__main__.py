@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def on_event(ev) -> None:
         if ev.type == "prompt":
-            print(f"[{ev.t_s:7.2f} s] >>> {PROMPTS[ev.prompt]}, then press Enter", file=sys.stderr, flush=True)
+            print(f"[{ev.t_s:7.2f} s] >>> {PROMPTS[ev.prompt_kind]}, then press Enter", file=sys.stderr, flush=True)
         elif ev.type in ("camera", "stage", "ack"):
             print(f"[{ev.t_s:7.2f} s] {ev.type}: {ev.text}", file=sys.stderr, flush=True)
 

@@ -37,7 +37,8 @@ class RealTrialRun(TrialRun):
         world.on_event = self._world_event
 
     def _world_event(self, ev: Event) -> None:
-        ev = Event(self.t_s, ev.type, ev.text)  # on the trial's clock
+        ev = Event(self.t_s, ev.type, ev.text, prompt_kind=ev.prompt_kind, stage=ev.stage,
+                   end_reason=ev.end_reason)  # on the trial's clock
         self.events.append(ev)
         self.writer.add_event(ev)
 

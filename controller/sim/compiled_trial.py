@@ -188,7 +188,7 @@ def compiled_track(run, rec: dict):
     rpos, rori = _poses(rec["robot"])
     n = rec["steps"]
     t_end = round((n - 1) * dt, 9)
-    events = [Event(t_end, "stage", f"ended ({rec['end']}): compiled trial")] if rec["end"] != "running" else []
+    events = [Event(t_end, "stage", f"ended ({rec['end']}): compiled trial", stage="ended", end_reason=rec["end"])] if rec["end"] != "running" else []
     params = {"mode": run.plan.mode, "seed": run.plan.seed, "use_start_box": True, "world": "simulated",
               "camera": False, "engine": "compiled"}
     return Track(

@@ -14,7 +14,7 @@ Layout (robofish track format 1.0 plus one ``/tankside`` group)::
     /tankside/phase, stage          int8 (T,), attr values = the names of the codes
     /tankside/carefulness, avoidance_score, follow_score, quality   float64 (T,)
     /tankside/robot_target          float32 (T, 2) cm, NaN when the robot holds still
-    /tankside/events                compound (t_s float64, type str, text str), one row per event
+    /tankside/events                compound (t_s float64, type, text, stage, end_reason, prompt_kind str)
     /tankside/truth/<name>/positions, orientations   (simulation only) the true poses
 
 This module holds the format's constants, what a read track is (:class:`Track`, :class:`Entity`) and
@@ -36,9 +36,24 @@ FORMAT_VERSION = (1, 0)
 FORMAT_URL = "https://git.imp.fu-berlin.de/bioroboticslab/robofish/track_format/-/releases/1.0"
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
+_STR = h5py.string_dtype("utf-8")
+# one row per event; the typed fields (controller/record.py: Event) are "" where they do not apply. Files
+# written before the typed fields have only (t_s, type, text): reading.py fills them (tracks/legacy.py).
 EVENT_DTYPE = np.dtype(
-    [("t_s", "<f8"), ("type", h5py.string_dtype("utf-8")), ("text", h5py.string_dtype("utf-8"))]
+    [("t_s", "<f8"), ("type", _STR), ("text", _STR), ("stage", _STR), ("end_reason", _STR), ("prompt_kind", _STR)]
 )
+EVENT_TYPED_FIELDS = ("stage", "end_reason", "prompt_kind")
+
+
+def event_row(ev: Event) -> tuple:
+    """An event as a row of EVENT_DTYPE."""
+    return (float(ev.t_s), str(ev.type), str(ev.text), ev.stage or "", ev.end_reason or "", ev.prompt_kind or "")
+
+
+def event_of_row(t_s: float, type_: str, text: str, stage: str, end_reason: str, prompt_kind: str) -> Event:
+    """The event of a row of EVENT_DTYPE ("" -> None)."""
+    return Event(float(t_s), type_, text, prompt_kind=prompt_kind or None, stage=stage or None,
+                 end_reason=end_reason or None)
 # per-step scalar datasets under /tankside: name -> dtype
 SCALAR_DTYPES = {
     "t_s": "<f8",

@@ -14,7 +14,8 @@ import h5py
 import numpy as np
 
 from controller.record import Event
-from controller.tracks.format import HDF5_SIGNATURE, Entity, Track, TrackError
+from controller.tracks.format import EVENT_TYPED_FIELDS, HDF5_SIGNATURE, Entity, Track, TrackError, event_of_row
+from controller.tracks.legacy import typed_fields
 
 
 def _attr_value(v):
@@ -156,6 +157,14 @@ def _read(f: h5py.File, p: Path) -> Track:
     return track
 
 
+def _event(row, names: tuple[str, ...]) -> Event:
+    """One row of /tankside/events; a file from before the typed fields gets them from its text, once."""
+    type_, text = _attr_value(row["type"]), _attr_value(row["text"])
+    if all(f in names for f in EVENT_TYPED_FIELDS):
+        return event_of_row(row["t_s"], type_, text, *(_attr_value(row[f]) for f in EVENT_TYPED_FIELDS))
+    return Event(float(row["t_s"]), type_, text, **typed_fields(type_, text))
+
+
 def _read_tankside(ts: h5py.Group, track: Track) -> None:
     arrays: dict[str, np.ndarray] = {}
     for name, obj in ts.items():
@@ -166,7 +175,7 @@ def _read_tankside(ts: h5py.Group, track: Track) -> None:
     track.tankside = arrays
     if "events" in ts:
         ev = ts["events"][()]
-        track.events = [Event(float(r["t_s"]), _attr_value(r["type"]), _attr_value(r["text"])) for r in ev]
+        track.events = [_event(r, ev.dtype.names) for r in ev]
     pj = ts.attrs.get("parameters_json")
     if pj is not None:
         track.params = json.loads(_attr_value(pj))

@@ -25,7 +25,9 @@ import numpy as np
 from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
 from controller.tracks.columns import check_track, pose_columns, scalar_columns, target_column, track_parameters
 from controller.tracks.disk import PROBE_MIN_BYTES, disk_takes, write_problem
-from controller.tracks.format import EVENT_DTYPE, FORMAT_URL, FORMAT_VERSION, SCALAR_DTYPES, Track, jsonable
+from controller.tracks.format import (
+    EVENT_DTYPE, FORMAT_URL, FORMAT_VERSION, SCALAR_DTYPES, Track, event_of_row, event_row, jsonable,
+)
 
 BACKLOG_LIMIT_S = 300.0  # steps kept in memory while the disk refuses them: 5 min (7500 steps at 25 Hz)
 _MAX_BUFFER_ROWS = 4096
@@ -222,7 +224,7 @@ class TrackWriter:
         return f"{self.disk_problem}: the track file holds {held}"
 
     def add_event(self, ev: Event) -> None:
-        self._events.append((float(ev.t_s), str(ev.type), str(ev.text)))
+        self._events.append(event_row(ev))
 
     def set_attr(self, key: str, value) -> None:
         """Add or change one parameter (stored at the next flush, e.g. the body size after the trial)."""
@@ -348,8 +350,8 @@ class TrackWriter:
         mem = MemoryTrack(fish_names=self.fish_names, robot_name=self.robot_name, dt_s=self.dt_s, attrs={})
         for rec in self._recs:
             mem.append(rec)
-        for t_s, type_, text in self._events:
-            mem.add_event(Event(t_s, type_, text))
+        for row in self._events:
+            mem.add_event(event_of_row(*row))
         rest = mem.track()
         for name, e in track.entities.items():
             r = rest.entities[name]

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from controller.config import TanksideConfig
-from controller.messages import Finish, Prompt
+from controller.messages import Finish, NextPrompt, Prompt
 from server.tank.trial_process import TrialProcess
 
 
@@ -23,6 +23,7 @@ class ActiveTrial:
     cfg: TanksideConfig
     process: TrialProcess | None = None
     pending_prompts: list[Prompt] = field(default_factory=list)
+    next_prompt: NextPrompt | None = None  # the worker's last word on the next timed prompt
     t_s: float = 0.0
     step_durations_s: list[float] = field(default_factory=list)
     step_late_s: list[float] = field(default_factory=list)  # how late each step started (s)

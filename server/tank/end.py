@@ -78,8 +78,7 @@ class TrialEnd:
         for ev in events:
             key = (round(float(ev.t_s), 3), ev.type, ev.text)
             if key not in have:
-                s.add(TrialEvent(trial_id=trial_id, t_s=float(ev.t_s), type=ev.type, text=ev.text,
-                                 source="track"))
+                s.add(TrialEvent.of_message(trial_id, ev, source="track"))
 
     def stop(self, trial_id: int, *, abort: bool = False) -> None:
         """End the running trial early (stop: data kept and analysed; abort: does not count).

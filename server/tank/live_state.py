@@ -92,6 +92,9 @@ class TankLive:
             "last": last,
             "trace": self.hub.trace_copy(),
             "pending_prompts": pending,
+            # the next timed prompt ({kind, text, due_at_s}; kind None: none is timed), from the worker
+            "next_prompt": None if active is None or active.ended is not None or active.next_prompt is None
+            else active.next_prompt.public(),
             "geometry": self.geometry,
             "viewer_url": self.viewer_url,
             "clients": [{"queued": c.queue.qsize(), "dropped": c.dropped} for c in list(self.hub.clients)],

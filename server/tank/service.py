@@ -33,6 +33,7 @@ from controller.messages import (
     CameraFrame,
     Event,
     Finish,
+    NextPrompt,
     Prompt,
     StepDurations,
     Stop,
@@ -120,7 +121,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     to_loop(hub.add_trace_point, msg)
                 case Event():
                     if msg.type == "ack":
-                        a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt]
+                        a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt_kind]
                     self.writer.submit(self._store_event, trial_id, msg, what=f"an event of trial {trial_id}")
                     to_loop(hub.publish_event, trial_id, msg)
                     if msg.type == "ack":
@@ -129,6 +130,9 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     a.pending_prompts = [*a.pending_prompts, msg]
                     to_loop(hub.publish_prompt, trial_id, msg)
                     self.publish_prompts(a)
+                case NextPrompt():
+                    a.next_prompt = msg
+                    to_loop(hub.publish, msg.to_json(trial_id))
                 case StepDurations():
                     a.step_durations_s.extend(msg.durations_s)
                     a.step_late_s.extend(msg.late_s)
@@ -158,7 +162,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
     # -- the database writer thread (server/durable.py: retried while the database refuses) ---------------
     def _store_event(self, trial_id: int, ev: Event) -> None:
         with Session(self.engine) as s:
-            s.add(TrialEvent(trial_id=trial_id, t_s=ev.t_s, type=ev.type, text=ev.text[:2000]))
+            s.add(TrialEvent.of_message(trial_id, ev))
             s.commit()
 
     # -- shutdown -----------------------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from controller.messages import (
     Error,
     Event,
     Finish,
+    NextPrompt,
     Prompt,
     Started,
     StepDurations,
@@ -197,10 +198,20 @@ def run_trial_worker(conn, job: TrialJob) -> None:
         if now >= state["next_steps"]:
             flush_steps(now)
 
+    def send_next_prompt() -> None:
+        """The next timed prompt, when it changed (prompts, acknowledgements and stages change it)."""
+        nxt = run.next_prompt()
+        msg = NextPrompt(None, None) if nxt is None else NextPrompt(nxt[0], nxt[1])
+        if msg != state.get("next_prompt"):
+            state["next_prompt"] = msg
+            send(msg)
+
     def on_event(ev) -> None:
         send(Event.from_log(ev))
         if ev.type == "prompt":
-            send(Prompt(ev.prompt, round(float(ev.t_s), 4)))
+            send(Prompt(ev.prompt_kind, round(float(ev.t_s), 4)))
+        if ev.type in ("prompt", "ack", "stage"):
+            send_next_prompt()
 
     def on_finish(summary, status) -> None:
         flush_steps(time.perf_counter())
@@ -210,6 +221,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
     runner = PacedRunner(run, speed=job.speed, on_record=on_record, on_event=on_event, on_finish=on_finish,
                          name=f"tankside-trial-{trial_id}")
     send(Started(camera=gives_pictures(run.world, job.camera_fps)))
+    send_next_prompt()
     runner.start()
     world = run.world
     camera_period = 1.0 / job.camera_fps if job.camera_fps > 0 else None
