@@ -8,7 +8,6 @@ The schema itself is created by the migrations in migrations/versions/ (0001_ini
 from __future__ import annotations
 
 from datetime import date, datetime, timezone
-from enum import StrEnum
 from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, PlainSerializer, field_validator, model_validator
@@ -20,28 +19,15 @@ from controller.experimenter import PROMPTS
 from server import input_rules
 from server.api_document import one_of_required
 from controller.modes import CONTROL_MODES, MODES
-
-
-class TrialStatus(StrEnum):
-    """A trial's place in the queue and how it ended (docs/api.md "Statuses")."""
-
-    QUEUED = "queued"
-    RUNNING = "running"
-    COMPLETED = "completed"  # the trial duration was reached
-    STOPPED = "stopped"  # ended early (the experimenter, or the fish never left the box); data analysed
-    ABORTED = "aborted"  # does not count (before it started: the fish is free again)
-    INTERRUPTED = "interrupted"  # the service died or was shut down during the trial
-
+from controller.statuses import FINISHED_STATUSES, TRIAL_STATUSES
 
 EXPERIMENT_KINDS = ("experiment", "pretrial")  # a pre-trial runs the competent mode only
-TRIAL_STATUSES = tuple(s.value for s in TrialStatus)
-FINISHED_STATUSES = tuple(s.value for s in TrialStatus if s not in (TrialStatus.QUEUED, TrialStatus.RUNNING))
 ACK_KINDS = tuple(PROMPTS)  # an acknowledgement answers the prompt of the same kind
 EVENT_TYPES = (*ACK_KINDS, "note")
 
 # The same lists as validation types (a Literal of a tuple is a Literal of its items).
 ControlMode = Literal[CONTROL_MODES]
-TrialStatusName = Literal[TRIAL_STATUSES]
+TrialStatusName = Literal[tuple(s.value for s in TRIAL_STATUSES)]
 EventType = Literal[EVENT_TYPES]
 ExperimentKind = Literal["experiment", "pretrial"]
 Mode = Literal[MODES]

@@ -1,6 +1,7 @@
 """What the browser needs to name and draw things, from the one place each is defined (GET /api/meta).
 
-Modes (controller/modes.py), trial statuses (server/models.py), prompts and their texts
+Modes (controller/modes.py), trial statuses (controller/statuses.py), the summary's labels and units
+(controller/analysis/measures.py), prompts and their texts
 (controller/experimenter.py), stages and phases (controller/record.py), the trace's fields and interval
 (controller/messages.py), the kinds of tank and tracking (server/tank/records.py), and the tank's geometry
 from the service's configuration.
@@ -8,13 +9,14 @@ from the service's configuration.
 
 from __future__ import annotations
 
+from controller.analysis.measures import MEASURES
 from controller.config import TanksideConfig
 from controller.experimenter import PROMPTS, PROMPTS_DONE
 from controller.geometry import Tank, milling_centre
 from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S
 from controller.modes import CONTROL_MODES, MODES
 from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason
-from server.models import FINISHED_STATUSES, TRIAL_STATUSES
+from controller.statuses import DEFAULT_INCLUDED_STATUSES, FINISHED_STATUSES, INCLUDABLE_STATUSES, TRIAL_STATUSES
 from server.tank.records import TANK_KINDS, TRACKING_KINDS
 
 
@@ -23,8 +25,13 @@ def vocabulary(cfg: TanksideConfig) -> dict:
     return {
         "modes": list(MODES),
         "control_modes": list(CONTROL_MODES),  # in the order of experiments 1, 2, 3 (docs/method.md §9)
-        "statuses": list(TRIAL_STATUSES),
-        "finished_statuses": list(FINISHED_STATUSES),
+        "statuses": [s.value for s in TRIAL_STATUSES],
+        "finished_statuses": [s.value for s in FINISHED_STATUSES],  # ended: a trial's end reloads results
+        # what an experiment's results may analyse (?include=), and what they analyse by default
+        "includable_statuses": [s.value for s in INCLUDABLE_STATUSES],
+        "default_included_statuses": [s.value for s in DEFAULT_INCLUDED_STATUSES],
+        # the summary's keys as people read them: [{key, label, unit}] (controller/analysis/measures.py)
+        "measures": [m.public() for m in MEASURES],
         "end_reasons": [r.value for r in EndReason],
         "prompts": [{"kind": k, "text": PROMPTS[k], "done": PROMPTS_DONE[k]} for k in PROMPTS],
         "stages": list(STAGE_NAMES),
@@ -34,10 +41,6 @@ def vocabulary(cfg: TanksideConfig) -> dict:
         "tank_kinds": list(TANK_KINDS),
         "tracking_kinds": list(TRACKING_KINDS),
         "geometry": tank_geometry(cfg),
-        # when the timed prompts fall due (s of track time; docs/method.md §2), for the panel's countdown
-        "timeline": {"acclimatisation_s": cfg.protocol.acclimatisation_s,
-                     "lid_prompt_after_s": cfg.protocol.lid_prompt_after_s,
-                     "box_prompt_after_s": cfg.protocol.box_prompt_after_s},
     }
 
 

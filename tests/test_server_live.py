@@ -62,11 +62,11 @@ def test_hello_then_the_trial_as_it_happens(client, server):
     assert tel[-1]["stage"] == "ended" and tel[-1]["trial_time_s"] is not None
     assert any(m["trial_time_s"] is None for m in tel[:1])  # before the trial clock
     events = [m["event"] for m in by_type["event"]]
-    assert all(set(e) == {"t_s", "type", "text", "prompt"} for e in events)
-    acks = [e["prompt"] for e in events if e["type"] == "ack"]
-    prompted = [e["prompt"] for e in events if e["type"] == "prompt"]
+    assert all(set(e) == {"t_s", "type", "text", "stage", "end_reason", "prompt_kind"} for e in events)
+    acks = [e["prompt_kind"] for e in events if e["type"] == "ack"]
+    prompted = [e["prompt_kind"] for e in events if e["type"] == "prompt"]
     assert acks[0] == "door_opened" and acks == prompted  # (lid and box too if the fish stayed in)
-    assert all(e["prompt"] is None for e in events if e["type"] not in ("prompt", "ack"))
+    assert all(e["prompt_kind"] is None for e in events if e["type"] not in ("prompt", "ack"))
     door = by_type["prompt"][0]
     assert door == {"type": "prompt", "trial_id": t["id"], "kind": "door_opened",
                     "text": "Open the door of the start box", "due_at_s": door["due_at_s"]}

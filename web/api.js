@@ -131,14 +131,23 @@ export async function api(method, path, body) {
 export const get = (path) => api("GET", path);
 
 /**
- * The service's vocabulary, GET /api/meta: modes, control_modes, statuses, finished_statuses, prompts
- * [{kind, text, done}], stages, phases, trace_fields, geometry. Loaded once before the first page (app.js).
+ * The service's vocabulary, GET /api/meta: modes, control_modes, statuses, finished_statuses,
+ * includable_statuses, default_included_statuses, measures [{key, label, unit}], prompts [{kind, text, done}],
+ * stages, phases, trace_fields, geometry. Loaded once before the first page (app.js).
  */
 export let meta = null;
 export async function loadMeta() {
   meta = await get("/api/meta");
   return meta;
 }
+
+/** A summary key as people read it, "Label (unit)", from GET /api/meta measures (one set of labels). */
+export function measureLabel(key) {
+  const m = meta && (meta.measures || []).find((x) => x.key === key);
+  if (!m) return key.replaceAll("_", " ");
+  return m.unit ? `${m.label} (${m.unit})` : m.label;
+}
+
 export const post = (path, body = {}) => api("POST", path, body);
 export const patch = (path, body) => api("PATCH", path, body);
 export const del = (path) => api("DELETE", path);

@@ -163,6 +163,7 @@ export class LiveConnection {
     this.last = null;
     this.stage = null;
     this.prompts = [];
+    this.nextPrompt = null; // the worker's next timed prompt: {trial_id, kind, text, due_at_s}
     this.geometry = null;
     this.viewerUrl = null;
     this.series = new Series();
@@ -187,7 +188,7 @@ export class LiveConnection {
     if (!name || name === this.tank) return;
     this.tank = name;
     try { localStorage.setItem(TANK_KEY, name); } catch { /* private mode */ }
-    this.trial = this.lastTrial = this.last = this.stage = this.health = this.camera = null;
+    this.trial = this.lastTrial = this.last = this.stage = this.health = this.camera = this.nextPrompt = null;
     this.prompts = [];
     this.series.reset();
     this._clearTrails();
@@ -309,6 +310,7 @@ export class LiveConnection {
     this.stage = live.stage || null;
     this.last = live.last || null;
     this.prompts = live.pending_prompts.slice();
+    this.nextPrompt = live.running && live.next_prompt && live.trial ? { trial_id: live.trial.id, ...live.next_prompt } : null;
     // The REST trace is downsampled; keep our own full-rate samples when they cover it.
     const trace = live.trace;
     const newTrial = !this.trial || this.trial.id !== prevTrialId;
@@ -362,11 +364,16 @@ export class LiveConnection {
           this.trial.events.push(msg.event);
           // an acknowledgement, by anyone (this page, another tab, the simulated experimenter): the
           // prompt is answered, every page drops it at once
-          if (msg.event.type === "ack") this.dropPrompt(msg.event.prompt);
+          if (msg.event.type === "ack") this.dropPrompt(msg.event.prompt_kind);
         } else if (this.lastTrial && msg.trial_id === this.lastTrial.id && this.lastTrial !== this.trial) {
           (this.lastTrial.events ||= []).push(msg.event);
         }
         this.emit("event", msg);
+        break;
+      case "next_prompt": // the worker's next timed prompt ({kind, text, due_at_s}; kind null: none)
+        // kept with its trial's id: it may come before the "trial" message that makes the trial this page's
+        this.nextPrompt = { trial_id: msg.trial_id, kind: msg.kind, text: msg.text, due_at_s: msg.due_at_s };
+        this.emit("prompts", this.prompts);
         break;
       case "prompt":
         if (!this.prompts.some((p) => p.kind === msg.kind)) this.prompts.push({ kind: msg.kind, text: msg.text, due_at_s: msg.due_at_s });
@@ -388,6 +395,7 @@ export class LiveConnection {
         } else if (tr && this.trial && this.trial.id === tr.id) {
           this.trial = null;
           this.prompts = [];
+          this.nextPrompt = null;
           this.camera = false;
           this.stage = "ended";
         }

@@ -41,31 +41,17 @@ export function chime() {
 }
 
 /**
- * The next timed prompt of the running trial: {kind, text, inS (wall-clock seconds)} or null.
- * Track times from the trial's events (method.md §2): the door after the acclimatisation, the lid
- * lid_prompt_after_s after the door opened (if the fish is still in the box), the box box_prompt_after_s
- * after the lid prompt.
+ * The next timed prompt of the running trial: {kind, text, inS (wall-clock seconds)} or null. The trial's
+ * worker says which prompt comes next and when (its "next_prompt" message, and GET /api/live's
+ * next_prompt): the panel keeps no copy of the timeline, it only counts down to due_at_s (track time).
  */
 export function nextTimedPrompt(live) {
-  const trial = live.trial, m = live.last, tl = meta.timeline;
-  if (!trial || !m || !tl) return null;
-  const stage = live.stage || m.stage;
-  const evs = trial.events || [];
-  const at = (type, kind) => { const e = evs.find((x) => x.type === type && (x.prompt === kind || x.text === kind)); return e ? e.t_s : null; };
-  const pending = new Set(live.prompts.map((p) => p.kind));
-  let kind = null, dueS = null;
-  if (stage === "acclimatisation" && at("prompt", "door_opened") === null && !pending.has("door_opened")) {
-    kind = "door_opened"; dueS = tl.acclimatisation_s;
-  } else if (stage === "emergence") {
-    const door = at("ack", "door_opened");
-    const lid = at("prompt", "lid_removed");
-    if (door !== null && lid === null && !pending.has("lid_removed")) { kind = "lid_removed"; dueS = door + tl.lid_prompt_after_s; }
-    else if (lid !== null && at("prompt", "box_removed") === null && !pending.has("box_removed")) { kind = "box_removed"; dueS = lid + tl.box_prompt_after_s; }
-  }
-  if (kind === null) return null;
+  const trial = live.trial, m = live.last, next = live.nextPrompt;
+  if (!trial || !m || !next || next.trial_id !== trial.id || !next.kind || typeof next.due_at_s !== "number") return null;
+  if (live.prompts.some((p) => p.kind === next.kind)) return null; // due already: it is waiting
   const speed = (live.live && live.live.sim_speed) || 1;
-  const text = meta.prompts.find((p) => p.kind === kind)?.text || kind;
-  return { kind, text, inS: Math.max(0, (dueS - m.t_s) / speed) };
+  const text = next.text || meta.prompts.find((p) => p.kind === next.kind)?.text || next.kind;
+  return { kind: next.kind, text, inS: Math.max(0, (next.due_at_s - m.t_s) / speed) };
 }
 
 /**

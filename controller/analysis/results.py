@@ -30,9 +30,10 @@ from controller.analysis.stats import (
     t_per_approach_index,
     unpaired_t,
 )
+from controller.statuses import DEFAULT_INCLUDED_STATUSES, INCLUDABLE_STATUSES
 
-DEFAULT_INCLUDE = ("completed", "stopped")
-INCLUDABLE = ("completed", "stopped", "interrupted")
+DEFAULT_INCLUDE: tuple[str, ...] = tuple(s.value for s in DEFAULT_INCLUDED_STATUSES)
+INCLUDABLE: tuple[str, ...] = tuple(s.value for s in INCLUDABLE_STATUSES)
 MAX_APPROACH_INDEX = 15
 FIRST_MINUTES_S = 180.0  # "episodes that began in the first 3 minutes" (docs/method.md §9)
 NO_TRIAL = "no finished trial yet"

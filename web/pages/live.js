@@ -339,9 +339,9 @@ export function mount(root, { live }) {
   };
 }
 
-/** The track time at which the trial clock started, from the "stage" event "trial: ..." (or null). */
+/** The track time at which the trial clock started: the event that enters the stage "trial" (or null). */
 export function trialStartFromEvents(evs) {
-  const e = (evs || []).find((x) => x.type === "stage" && /^trial\b/.test(x.text || ""));
+  const e = (evs || []).find((x) => x.type === "stage" && x.stage === "trial");
   return e ? e.t_s : null;
 }
 

@@ -2,25 +2,8 @@
 // sentences), the body-size t-test and the pooled figures, the paper's figures, then the per-trial table
 // (sortable, each row linking to its trial). It reloads by itself when a trial of this experiment ends.
 import { h, setChildren, num } from "../dom.js";
-import { get, errorSlot } from "../api.js";
+import { get, errorSlot, meta, measureLabel } from "../api.js";
 
-const FINISHED = new Set(["completed", "stopped", "aborted", "interrupted"]);
-const INCLUDABLE = ["completed", "stopped", "interrupted"];
-const MEASURES = {
-  follow_mean_s: "Mean follow episode (s)",
-  follow_total_s: "Total following (s)",
-  approach_count: "Approaches per trial",
-  approaches_before_follow: "Approaches before following",
-  avoidance_mean: "Mean avoidance score",
-  carefulness_mean: "Mean carefulness",
-  robot_speed_approach_mean: "Robot speed in approach (cm/s)",
-  fish_speed_approach_mean: "Fish speed in approach (cm/s)",
-  approach_duration_mean_s: "Mean approach duration (s)",
-  follow_count: "Follow episodes",
-  left_start_box_s: "Time to leave the start box (s)",
-  fish_speed_mean: "Mean fish speed (cm/s)",
-  duration_s: "Trial duration (s)",
-};
 const FIGURE_TEXT = {
   avoidance: "Avoidance score over trial time per mode, mean with a 68 % confidence band",
   follow: "Mean follow time over the approach index (first 15) with approach counts; per-trial totals as half-violins",
@@ -43,8 +26,11 @@ export function mount(root, { params, live }) {
   const comparison = h("section", { class: "card", "aria-label": "Comparison" });
   const figures = h("section", { class: "card", "aria-label": "Figures" });
   const trials = h("section", { class: "card", "aria-label": "Trials" });
-  const include = new Set(["completed", "stopped"]);
-  const boxes = INCLUDABLE.map((s) => {
+  // the statuses the results may analyse, and the default ones: GET /api/meta (controller/statuses.py)
+  const defaults = meta.default_included_statuses;
+  const finished = new Set(meta.finished_statuses);
+  const include = new Set(defaults);
+  const boxes = meta.includable_statuses.map((s) => {
     const input = h("input", { type: "checkbox", id: `include-${s}`, checked: include.has(s), onchange: () => { if (input.checked) include.add(s); else include.delete(s); if (!include.size) { include.add(s); input.checked = true; } load(); } });
     return h("label", { for: `include-${s}`, class: "inline" }, input, ` ${s}`);
   });
@@ -56,7 +42,7 @@ export function mount(root, { params, live }) {
   let sort = { key: "trial_id", dir: 1 };
   let last = null;
 
-  const query = () => (include.size === 2 && include.has("completed") && include.has("stopped") ? "" : `include=${[...include].join(",")}`);
+  const query = () => (include.size === defaults.length && defaults.every((s) => include.has(s)) ? "" : `include=${[...include].join(",")}`);
 
   async function load() {
     let res;
@@ -107,7 +93,7 @@ export function mount(root, { params, live }) {
         h("caption", { text: `Two-sided Mann-Whitney U, median [min max]; CLES = P(${names[0]} > ${names[1]}) + 0.5 P(=)` }),
         h("thead", {}, h("tr", {}, h("th", { scope: "col", text: "Measure" }), h("th", { scope: "col", text: "Result (as the paper prints it)" }), h("th", { scope: "col", text: "" }))),
         h("tbody", {}, ...rows.map(([key, c]) => {
-          const label = MEASURES[key] || key.replaceAll("_", " ");
+          const label = measureLabel(key);
           const text = c.text || c.missing;
           return h("tr", {}, h("th", { scope: "row", text: label }), h("td", {}, c.text ? h("code", { text }) : h("span", { class: "muted", text })),
             h("td", {}, c.text ? copyButton(`${label}: ${text}`, `Copy the ${label} result`) : null));
@@ -166,7 +152,7 @@ export function mount(root, { params, live }) {
         : h("p", { class: "muted", text: "No analysed trial yet." }));
   }
 
-  const off = live.on("trial", (t) => { if (t && t.experiment_id === id && FINISHED.has(t.status)) load(); });
+  const off = live.on("trial", (t) => { if (t && t.experiment_id === id && finished.has(t.status)) load(); });
   load();
   return () => { alive = false; off(); };
 }

@@ -1,35 +1,11 @@
 // Trial page: the per-trial summary, the recorded traces and paths, the events, the track file.
 import { h, setChildren, when, num, clock, field } from "../dom.js";
-import { get, post, patch, errorSlot, meta } from "../api.js";
+import { get, post, patch, errorSlot, meta, measureLabel } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { Replay } from "../replay.js";
 import { trialStartFromEvents } from "./live.js";
 import { ScoreChart, leadIntervals } from "../charts.js";
 import { askBodySize, measurable } from "../bodysize.js";
-
-const SUMMARY_LABELS = {
-  mode: "Mode",
-  status: "Status",
-  fish: "Fish (in the track)",
-  frequency_hz: "Frame rate (Hz)",
-  file_duration_s: "Recorded (s)",
-  duration_s: "Trial duration (s)",
-  left_start_box_s: "Time to leave the start box (s)",
-  follow_episodes: "Follow episodes (start–end, s)",
-  follow_count: "Follow episodes",
-  follow_total_s: "Total following (s)",
-  follow_mean_s: "Mean follow episode (s)",
-  approach_count: "Approach phases",
-  approaches_before_follow: "Approaches before following",
-  follow_before_approaches_s: "… counted until this much following (s)",
-  approach_duration_mean_s: "Mean approach duration (s)",
-  follow_by_approach_s: "Following after each approach (s)",
-  avoidance_mean: "Mean avoidance score",
-  carefulness_mean: "Mean carefulness",
-  robot_speed_approach_mean: "Mean robot speed in approach (cm/s)",
-  fish_speed_approach_mean: "Mean fish speed in approach (cm/s)",
-  fish_speed_mean: "Mean fish speed (cm/s)",
-};
 
 export function mount(root, { params, live }) {
   const id = Number(params[0]);
@@ -90,7 +66,7 @@ export function mount(root, { params, live }) {
     for (const [k, v] of Object.entries(s)) {
       // the trial's status is the service's (the track of an interrupted trial has no end of its own)
       if (k === "notes" || k === "status" || (v !== null && typeof v === "object" && !Array.isArray(v))) continue;
-      const label = SUMMARY_LABELS[k] || k.replaceAll("_", " ");
+      const label = measureLabel(k);
       if (k === "fish") { rows.push(h("tr", {}, h("th", { scope: "row", text: "Fish" }), h("td", { class: "tag", text: String(trial.fish_tag ?? v) }))); continue; }
       const text = typeof v === "number" ? (Number.isInteger(v) ? String(v) : num(v, 3)) : Array.isArray(v) ? v.map((x) => (Array.isArray(x) ? `${num(x[0], 1)}–${num(x[1], 1)}` : String(x))).join(", ") || "none" : String(v ?? "–");
       rows.push(h("tr", {}, h("th", { scope: "row", text: label }), h("td", { text })));
