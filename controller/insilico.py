@@ -18,7 +18,7 @@ from pathlib import Path
 from controller.analysis.stats import compare_treatments
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
 from controller.loop import run_unpaced, simulated_trial
-from controller.modes import CONTROL_MODES
+from controller.modes import CONTROL_MODES, Mode
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ def plan_trials(control: str, n_trials: int, seed: int, out_dir: str | Path | No
     """Alternate competent / control (competent first); trial i gets fish seed ``seed + i``."""
     specs = []
     for i in range(n_trials):
-        mode = "competent" if i % 2 == 0 else control
+        mode = Mode.COMPETENT if i % 2 == 0 else control
         path = str(Path(out_dir) / f"trial-{i:04d}-{mode}-seed{seed + i}.hdf5") if out_dir else None
         specs.append(TrialSpec(i, mode, seed + i, path))
     return specs
@@ -127,7 +127,7 @@ def run_experiment(cfg: TanksideConfig, control: str, n_trials: int, *, seed: in
         with sweep_client(workers=workers if workers is None else min(workers, len(specs)),
                           scheduler=scheduler) as c:
             summaries = run_trials(cfg, specs, client=c, chunk=chunk, progress=progress, engine=engine)
-    competent = [s for s in summaries if s.get("mode") == "competent"]
+    competent = [s for s in summaries if s.get("mode") == Mode.COMPETENT]
     controls = [s for s in summaries if s.get("mode") == control]
     comparison = compare_treatments(competent, controls) if competent and controls else {}
     return {"control": control, "trials": summaries, "comparison": comparison}

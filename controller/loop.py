@@ -30,6 +30,7 @@ from controller.geometry import Tank
 from controller.modes import MODES
 from controller.record import STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
 from controller.safety import LostTracking, lost_tracking
+from controller.statuses import TrialStatus
 from controller.world import Observation, Pose, World
 
 @dataclass(frozen=True)
@@ -119,7 +120,7 @@ class TrialRun:
         self.events: list[Event] = []
         self.pending_prompts: list[str] = []
         self.step_index = 0
-        self.status: str = "running"  # then an EndReason (completed, stopped, aborted)
+        self.status: str = TrialStatus.RUNNING  # then an EndReason (completed, stopped, aborted, failed)
         self.end_detail: str | None = None  # why it ended, in words
         self.done = False
         self._stop_reason: str | None = None

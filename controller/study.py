@@ -20,8 +20,10 @@ from pathlib import Path
 from controller.analysis.results import experiment_results
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
 from controller.insilico import TrialSpec, plan_trials, run_trials
+from controller.modes import Mode
+from controller.statuses import TrialStatus
 
-EXPERIMENT_CONTROLS = {1: "fixed", 2: "random", 3: "inverse"}
+EXPERIMENT_CONTROLS = {1: Mode.FIXED, 2: Mode.RANDOM, 3: Mode.INVERSE}
 PAPER_FISH = {1: 46, 2: 40, 3: 40}  # experiments 1 and 2 as in the paper; 3 as experiment 2
 PAPER_PRETRIALS = 20
 
@@ -35,7 +37,7 @@ def plan_study(experiment: int, fish: int, pretrials: int, seed: int,
     for d in (pre_dir, exp_dir):
         if d is not None:
             d.mkdir(parents=True, exist_ok=True)
-    pre = [TrialSpec(i, "competent", seed + i,
+    pre = [TrialSpec(i, Mode.COMPETENT, seed + i,
                      str(pre_dir / f"pretrial-{i:04d}-seed{seed + i}.hdf5") if pre_dir else None)
            for i in range(pretrials)]
     return pre, plan_trials(control, fish, seed + pretrials, exp_dir)
@@ -48,7 +50,7 @@ def trial_records(results: list[dict]) -> list[dict]:
         s = r["summary"]
         out.append({"trial_id": s["trial_index"] + 1, "fish_tag": f"seed {s['seed']}",
                     "body_size_mm": r.get("body_size_mm"), "mode": s.get("mode"),
-                    "status": s.get("status") or "aborted", "summary": s if s.get("mode") else None,
+                    "status": s.get("status") or TrialStatus.ABORTED, "summary": s if s.get("mode") else None,
                     "series": r.get("series"), "problem": None})
     return out
 
@@ -82,7 +84,7 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
         pre = run_trials(cfg, pre_specs, client=client, chunk=chunk, progress=progress, series=True,
                          engine=engine)
         pre_records = trial_records(pre)
-        pre_results = experiment_results(pre_records, ["competent"], kind="pretrial")
+        pre_results = experiment_results(pre_records, [Mode.COMPETENT], kind="pretrial")
     dist = pre_results.get("reference_distribution") if pre_results else None
     mean = pre_results.get("reference_mean") if pre_results else None
     exp_cfg = with_reference(cfg, dist, mean)
@@ -92,7 +94,7 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
     trials = run_trials(exp_cfg, exp_specs, client=client, chunk=chunk, progress=progress, series=True,
                          engine=engine)
     records = trial_records(trials)
-    results = experiment_results(records, ["competent", control])
+    results = experiment_results(records, [Mode.COMPETENT, control])
     return {"experiment": experiment, "control": control, "fish": fish, "pretrials": pretrials, "seed": seed,
             "reference": reference, "pretrial_results": pre_results, "results": results,
             "records": {"pretrials": pre_records, "experiment": records}}

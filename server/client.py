@@ -22,7 +22,9 @@ from pathlib import Path
 
 import httpx
 
-ENDED = ("completed", "stopped", "aborted", "interrupted")
+from controller.statuses import FINISHED_STATUSES
+
+ENDED = FINISHED_STATUSES
 
 
 class ClientError(Exception):

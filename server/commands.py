@@ -8,6 +8,7 @@ import sys
 
 from controller.cli import add_config_option
 from controller.errors import UsageError
+from controller.modes import Mode
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -207,7 +208,7 @@ def _client_commands(csub: argparse._SubParsersAction) -> None:
         (["fish_id"], {"type": int}), (["mm"], {"type": float}))
     add("experiment-add", "create an experiment", lambda c, a: c.create_experiment(
         a.name, a.control_mode, **_only(trial_duration_s=a.trial_duration_s, first_mode=a.first_mode)),
-        (["name"], {}), (["--control-mode"], {"required": True, "choices": ("fixed", "random", "inverse")}),
+        (["name"], {}), (["--control-mode"], {"required": True, "choices": (Mode.FIXED, Mode.RANDOM, Mode.INVERSE)}),
         (["--trial-duration-s"], {"type": float}), (["--first-mode"], {}))
     add("experiment", "show an experiment with its trial counts", lambda c, a: c.experiment(a.experiment_id),
         (["experiment_id"], {"type": int}))

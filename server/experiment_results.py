@@ -25,6 +25,8 @@ from sqlmodel import Session, col, func, select
 
 from controller.analysis.results import experiment_results
 from controller.config import TanksideConfig
+from controller.modes import Mode
+from controller.statuses import INCLUDABLE_STATUSES, TrialStatus
 from server.models import FINISHED_STATUSES, BodySize, Experiment, Fish, Trial
 
 log = logging.getLogger("tankside.results")
@@ -45,7 +47,7 @@ def json_safe(v):
 
 def modes_of(exp: Experiment) -> list[str]:
     """The experiment's modes: competent and its control mode; competent only for a pre-trial."""
-    return ["competent"] if exp.kind == "pretrial" or exp.control_mode is None else ["competent", exp.control_mode]
+    return [Mode.COMPETENT] if exp.kind == "pretrial" or exp.control_mode is None else [Mode.COMPETENT, exp.control_mode]
 
 
 def _latest_sizes(session: Session, fish_ids: set[int]) -> dict[int, tuple[int, float]]:
@@ -143,7 +145,7 @@ def load_records(session: Session, exp: Experiment, data_dir: Path, extracts: Tr
         rec = {"trial_id": t.id, "fish_tag": tags.get(t.fish_id, ""), "body_size_mm": sizes.get(t.fish_id, (0, None))[1],
                "mode": t.mode, "status": t.status, "summary": t.summary, "series": None, "problem": None,
                "track_file": t.track_file}
-        if t.status != "aborted":
+        if t.status != TrialStatus.ABORTED:
             if not t.track_file:
                 rec["problem"] = "the trial has no track file"
             else:
@@ -228,7 +230,7 @@ class ResultsCache:
 
 def finished_count(session: Session, experiment_id: int) -> int:
     return session.exec(select(func.count()).select_from(Trial).where(
-        Trial.experiment_id == experiment_id, col(Trial.status).in_(("completed", "stopped", "interrupted")))).one()
+        Trial.experiment_id == experiment_id, col(Trial.status).in_(INCLUDABLE_STATUSES))).one()
 
 
 # ---------------------------------------------------------------------------------- pre-trials

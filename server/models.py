@@ -18,8 +18,8 @@ from controller.config import MAX_TRIAL_DURATION_S
 from controller.experimenter import PROMPTS
 from server import input_rules
 from server.api_document import one_of_required
-from controller.modes import CONTROL_MODES, MODES
-from controller.statuses import FINISHED_STATUSES, TRIAL_STATUSES
+from controller.modes import CONTROL_MODES, MODES, Mode
+from controller.statuses import FINISHED_STATUSES, TRIAL_STATUSES, TrialStatus
 
 EXPERIMENT_KINDS = ("experiment", "pretrial")  # a pre-trial runs the competent mode only
 ACK_KINDS = tuple(PROMPTS)  # an acknowledgement answers the prompt of the same kind
@@ -30,7 +30,7 @@ ControlMode = Literal[CONTROL_MODES]
 TrialStatusName = Literal[tuple(s.value for s in TRIAL_STATUSES)]
 EventType = Literal[EVENT_TYPES]
 ExperimentKind = Literal["experiment", "pretrial"]
-Mode = Literal[MODES]
+ModeName = Literal[MODES]
 Sex = Literal["female", "male", "unknown"]
 
 # SQL conditions shared by the tables' partial unique indexes and by scheduling (text, so that the
@@ -145,7 +145,7 @@ class ExperimentBase(SQLModel):
     kind: str = Field(default="experiment", max_length=16)  # EXPERIMENT_KINDS
     control_mode: str | None = Field(default=None, max_length=16)  # None for a pre-trial
     trial_duration_s: float = Field(default=600.0, ge=1.0, le=MAX_TRIAL_DURATION_S)
-    first_mode: str = Field(default="competent", max_length=16)
+    first_mode: str = Field(default=Mode.COMPETENT, max_length=16)
     description: str | None = Field(default=None, max_length=2000)
     # the pre-trial experiment whose carefulness mean and distribution the control trials use
     reference_experiment_id: int | None = None
@@ -156,9 +156,9 @@ def _experiment_rules(schema: dict, cls=None) -> None:
     (other than competent) or reference; an experiment has a control mode and starts with competent or it."""
     input_rules.schema_rules(schema)
     pretrial = {"required": ["kind"], "properties": {
-        "kind": {"const": "pretrial"}, "control_mode": {"type": "null"}, "first_mode": {"const": "competent"},
+        "kind": {"const": "pretrial"}, "control_mode": {"type": "null"}, "first_mode": {"const": Mode.COMPETENT},
         "reference_experiment_id": {"type": "null"}}}
-    first = [{"properties": {"first_mode": {"const": "competent"}}}] + [
+    first = [{"properties": {"first_mode": {"const": Mode.COMPETENT}}}] + [
         {"required": ["first_mode"], "properties": {"control_mode": {"const": m}, "first_mode": {"const": m}}}
         for m in CONTROL_MODES]
     experiment = {"required": ["control_mode"], "properties": {
@@ -172,20 +172,20 @@ class ExperimentCreate(ExperimentBase, _Input):
     name: str = Field(min_length=1, max_length=120)
     kind: ExperimentKind = "experiment"
     control_mode: ControlMode | None = None
-    first_mode: Mode = "competent"
+    first_mode: ModeName = Mode.COMPETENT
     reference_experiment_id: int | None = Field(default=None, ge=1)
 
     @model_validator(mode="after")
     def _first_mode_is_one_of_the_two(self) -> "ExperimentCreate":
         if self.kind == "pretrial":
-            if self.control_mode is not None or self.first_mode != "competent":
+            if self.control_mode is not None or self.first_mode != Mode.COMPETENT:
                 raise ValueError("a pretrial runs the competent mode only: leave out control_mode and first_mode")
             if self.reference_experiment_id is not None:
                 raise ValueError("a pretrial has no reference_experiment_id (it makes the reference)")
             return self
         if self.control_mode is None:
             raise ValueError("an experiment needs control_mode: 'fixed', 'random' or 'inverse'")
-        if self.first_mode not in ("competent", self.control_mode):
+        if self.first_mode not in (Mode.COMPETENT, self.control_mode):
             raise ValueError(
                 f"first_mode must be 'competent' or the control mode {self.control_mode!r}, "
                 f"not {self.first_mode!r}"
@@ -241,7 +241,7 @@ class Trial(SQLModel, table=True):
     experiment_id: int = Field(foreign_key="experiment.id", index=True)
     fish_id: int = Field(foreign_key="fish.id", index=True)
     mode: str = Field(max_length=16)
-    status: str = Field(default="queued", max_length=16, index=True)
+    status: str = Field(default=TrialStatus.QUEUED, max_length=16, index=True)
     seed: int
     # the tank that runs (or ran) it: set when it starts (POST /api/trials/{id}/start {"tank": NAME})
     tank: str = Field(default="default", max_length=64, sa_column_kwargs={"server_default": "default"})

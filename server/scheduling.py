@@ -16,6 +16,8 @@ import secrets
 from sqlalchemy import and_, exists, func, not_
 from sqlmodel import Session, col, select
 
+from controller.modes import Mode
+from controller.statuses import TrialStatus
 from server.errors import Conflict, NotFound
 from server.models import Experiment, Fish, Trial
 
@@ -23,12 +25,12 @@ from server.models import Experiment, Fish, Trial
 def holds_fish():
     """SQL condition on Trial: the trial holds its fish (the same as the unique index's condition): every
     trial but an aborted one (an aborted trial does not count, so its fish can be queued again)."""
-    return Trial.status != "aborted"
+    return Trial.status != TrialStatus.ABORTED
 
 
 def counts_for_alternation():
     """SQL condition on Trial: the trial counts for the mode balance (everything but aborted)."""
-    return Trial.status != "aborted"
+    return Trial.status != TrialStatus.ABORTED
 
 
 def due_fish(session: Session, limit: int | None = None) -> list[Fish]:
@@ -51,13 +53,13 @@ def choose_mode(counts: dict[str, int], last_mode: str | None, first_mode: str, 
     """Pure rule: fewer trials wins; tie -> opposite of the last, or first_mode when there is none.
     A pre-trial experiment (no control mode) runs the competent mode only."""
     if control_mode is None:
-        return "competent"
-    a, b = counts.get("competent", 0), counts.get(control_mode, 0)
+        return Mode.COMPETENT
+    a, b = counts.get(Mode.COMPETENT, 0), counts.get(control_mode, 0)
     if a != b:
-        return "competent" if a < b else control_mode
+        return Mode.COMPETENT if a < b else control_mode
     if last_mode is None:
         return first_mode
-    return control_mode if last_mode == "competent" else "competent"
+    return control_mode if last_mode == Mode.COMPETENT else Mode.COMPETENT
 
 
 def next_mode(session: Session, experiment: Experiment) -> str:
@@ -101,7 +103,7 @@ def queue_trials(session: Session, experiment: Experiment, fish: list[Fish], tan
     trials = []
     for f in fish:
         t = Trial(experiment_id=experiment.id, fish_id=f.id, mode=next_mode(session, experiment),
-                  status="queued", seed=new_seed(), queued_tank=tank)
+                  status=TrialStatus.QUEUED, seed=new_seed(), queued_tank=tank)
         session.add(t)
         session.flush()  # the next mode sees this trial
         trials.append(t)

@@ -7,6 +7,8 @@ from pathlib import Path
 from sqlmodel import Session, col, func, select
 
 from controller.experimenter import PROMPTS
+from controller.modes import Mode
+from controller.statuses import TrialStatus
 from server.models import (
     DEFAULT_SESSION_FIELDS,
     BodySize,
@@ -52,7 +54,7 @@ def fishes_public(session: Session, fishes: list[Fish]) -> list[FishPublic]:
 
 
 def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
-    modes = ["competent"] if exp.control_mode is None else ["competent", exp.control_mode]  # a pre-trial: competent only
+    modes = [Mode.COMPETENT] if exp.control_mode is None else [Mode.COMPETENT, exp.control_mode]  # a pre-trial: competent only
     counts: dict[str, dict[str, int]] = {m: {} for m in modes}
     rows = session.exec(
         select(Trial.mode, Trial.status, func.count()).where(Trial.experiment_id == exp.id)
@@ -91,7 +93,7 @@ def queue_order():
 
 
 def _queue_positions(session: Session) -> dict[int, int]:
-    ids = session.exec(select(Trial.id).where(Trial.status == "queued").order_by(*queue_order())).all()
+    ids = session.exec(select(Trial.id).where(Trial.status == TrialStatus.QUEUED).order_by(*queue_order())).all()
     return {tid: i + 1 for i, tid in enumerate(ids)}
 
 
@@ -146,4 +148,4 @@ def trial_public(session: Session, trial: Trial, data_dir: Path) -> TrialPublic:
 
 
 def track_available(trial: Trial, data_dir: Path) -> bool:
-    return trial.track_file is not None and trial.status != "running" and (data_dir / trial.track_file).is_file()
+    return trial.track_file is not None and trial.status != TrialStatus.RUNNING and (data_dir / trial.track_file).is_file()

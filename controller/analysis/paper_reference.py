@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from controller.config import REFERENCE_CAREFULNESS
+from controller.modes import Mode
 
 # per-trial medians [min max] where the paper gives them; None where it gives none
 EXPERIMENTS: dict[str, dict[str, dict[str, float]]] = {
@@ -59,7 +60,7 @@ EXPERIMENTS: dict[str, dict[str, dict[str, float]]] = {
 }
 
 TRIALS = {"E1": 46, "E2": 40}
-CONTROL = {"E1": "fixed", "E2": "random"}
+CONTROL = {"E1": Mode.FIXED, "E2": Mode.RANDOM}
 
 # pooled over all 86 trials
 FOLLOW_FRACTION = 3.9 / 14.3  # following totalled 3.9 h of 14.3 h (27 %)
@@ -79,7 +80,7 @@ HELD_OUT_TOLERANCE = (0.40, 0.10)
 
 def constant_by_design(key: str, mode: str) -> bool:
     """The fixed robot's carefulness is 0.528 in every approach (docs/method.md §4): nothing to fit or test."""
-    return key == "carefulness_mean" and mode == "fixed"
+    return key == "carefulness_mean" and mode == Mode.FIXED
 
 
 def target_half_width(key: str, paper: float, tolerance: tuple[float, float]) -> float:
@@ -112,8 +113,8 @@ def competent_target_conflicts() -> dict[str, dict]:
     (in the order of the paper's table), both intervals and their common part (None when they are disjoint).
     The measures whose common part is narrower than a tenth of the narrower interval are reported as well."""
     out: dict[str, dict] = {}
-    for key, e1 in EXPERIMENTS["E1"]["competent"].items():
-        e2 = EXPERIMENTS["E2"]["competent"][key]
+    for key, e1 in EXPERIMENTS["E1"][Mode.COMPETENT].items():
+        e2 = EXPERIMENTS["E2"][Mode.COMPETENT][key]
         a = target_interval(key, e1, FITTED_TOLERANCE)
         b = target_interval(key, e2, HELD_OUT_TOLERANCE)
         lo, hi = max(a[0], b[0]), min(a[1], b[1])
@@ -149,7 +150,7 @@ def paper_sized_check(key: str, competent: Sequence[float], control: Sequence[fl
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5354554459]))
     out: dict = {}
     meds = {}
-    for mode, pool, ref, n in (("competent", competent, paper_competent, n_competent),
+    for mode, pool, ref, n in ((Mode.COMPETENT, competent, paper_competent, n_competent),
                                ("control", control, paper_control, n_control)):
         m = study_medians(pool, n, replicates, rng)
         meds[mode] = m
@@ -160,5 +161,5 @@ def paper_sized_check(key: str, competent: Sequence[float], control: Sequence[fl
                      "within": 1.0 if constant else float(ok.mean())}
     sign = np.sign(paper_competent - paper_control)
     out["direction"] = (None if fixed_control or sign == 0
-                        else float(np.mean(np.sign(meds["competent"] - meds["control"]) == sign)))
+                        else float(np.mean(np.sign(meds[Mode.COMPETENT] - meds["control"]) == sign)))
     return out

@@ -30,7 +30,7 @@ from controller.analysis.stats import (
     t_per_approach_index,
     unpaired_t,
 )
-from controller.statuses import DEFAULT_INCLUDED_STATUSES, INCLUDABLE_STATUSES
+from controller.statuses import DEFAULT_INCLUDED_STATUSES, INCLUDABLE_STATUSES, TrialStatus
 
 DEFAULT_INCLUDE: tuple[str, ...] = tuple(s.value for s in DEFAULT_INCLUDED_STATUSES)
 INCLUDABLE: tuple[str, ...] = tuple(s.value for s in INCLUDABLE_STATUSES)
@@ -155,9 +155,9 @@ def experiment_results(records: Sequence[dict], modes: Sequence[str], include: S
     left_out, used = [], []
     for r in records:
         st = r["status"]
-        if st in ("queued", "running"):
+        if st in (TrialStatus.QUEUED, TrialStatus.RUNNING):
             continue
-        if st == "aborted":
+        if st == TrialStatus.ABORTED:
             left_out.append({"trial_id": r["trial_id"], "status": st, "reason": "aborted trials are never analysed"})
         elif st not in include:
             left_out.append({"trial_id": r["trial_id"], "status": st,

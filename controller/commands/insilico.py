@@ -10,6 +10,7 @@ from controller.cli import add_config_option, add_duration_option, check_duratio
 from controller.commands import print_json
 from controller.errors import UsageError
 from controller.insilico import CONTROL_MODES, run_experiment
+from controller.modes import Mode
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
 SHOWN = ("follow_mean_s", "follow_total_s", "approach_count", "avoidance_mean", "carefulness_mean")
@@ -17,7 +18,7 @@ SHOWN = ("follow_mean_s", "follow_total_s", "approach_count", "avoidance_mean", 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("insilico", help="run many simulated trials, competent vs a control mode, with statistics")
-    p.add_argument("--control", default="fixed", metavar="MODE",
+    p.add_argument("--control", default=Mode.FIXED, metavar="MODE",
                    help="the control mode (experiment 1: fixed, 2: random, 3: inverse; default fixed)")
     p.add_argument("--trials", type=int, default=20, metavar="N", help="number of trials, alternating (default 20)")
     p.add_argument("--seed", type=int, default=0, help="trial i simulates the fish of seed SEED + i")
@@ -51,6 +52,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"in-silico experiment: competent vs {args.control}, {args.trials} trials")
     for key in SHOWN:
         r = result["comparison"].get(key)
-        line = format_mann_whitney(r, ("competent", args.control)) if r else "no values"
+        line = format_mann_whitney(r, (Mode.COMPETENT, args.control)) if r else "no values"
         print(f"  {key:<20} {line}")
     return 0

@@ -10,6 +10,7 @@ from controller.cli import add_config_option, add_duration_option, check_duratio
 from controller.commands import print_json
 from controller.errors import UsageError
 from controller.insilico import CONTROL_MODES, TrialSpec, run_trials
+from controller.modes import Mode
 from controller.power import MEASURES, plot_power, power_curve
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
@@ -19,7 +20,7 @@ DEFAULT_POOL = 200
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("power", help="power of an in-silico study over the number of fish (how many fish for 80 %%)")
-    p.add_argument("--control", default="fixed", metavar="MODE",
+    p.add_argument("--control", default=Mode.FIXED, metavar="MODE",
                    help="the control mode: fixed (experiment 1), random (2) or inverse (3); default fixed")
     p.add_argument("--n", default=DEFAULT_NS, metavar="N,N,..",
                    help=f"study sizes in fish, both treatments together (default {DEFAULT_NS})")
@@ -75,7 +76,7 @@ def check(args: argparse.Namespace) -> list[int]:
 
 def pool_specs(control: str, pool: int, seed: int) -> list[TrialSpec]:
     """``pool`` trials per treatment, alternating, every trial a new fish (seed + i)."""
-    return [TrialSpec(i, "competent" if i % 2 == 0 else control, seed + i, None) for i in range(2 * pool)]
+    return [TrialSpec(i, Mode.COMPETENT if i % 2 == 0 else control, seed + i, None) for i in range(2 * pool)]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
                                 engine=args.engine)
     except SweepError as err:
         raise UsageError(str(err)) from None
-    competent = [s for s in trials if s.get("mode") == "competent"]
+    competent = [s for s in trials if s.get("mode") == Mode.COMPETENT]
     control = [s for s in trials if s.get("mode") == args.control]
     result = power_curve(competent, control, args.control, ns, replicates=args.replicates, alpha=args.alpha,
                          seed=args.seed)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from controller.cli import add_config_option
 from controller.errors import UsageError
+from controller.statuses import TrialStatus
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -59,7 +60,7 @@ def records_from_files(files: list[str], mode: str, cfg, first_id: int) -> list[
         except Exception as err:  # noqa: BLE001 - a file that reads but cannot be analysed
             raise UsageError(f"{name}: cannot be analysed: {err}") from None
         out.append({"trial_id": first_id + i, "fish_tag": Path(name).stem, "body_size_mm": None, "mode": mode,
-                    "status": "completed", "summary": summary, "series": series, "problem": None, "file": name})
+                    "status": TrialStatus.COMPLETED, "summary": summary, "series": series, "problem": None, "file": name})
     return out
 
 

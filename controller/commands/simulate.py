@@ -8,7 +8,7 @@ from pathlib import Path
 from controller.cli import UsageError, add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
 from controller.loop import run_unpaced, simulated_trial
-from controller.modes import MODES
+from controller.modes import MODES, Mode
 
 MAX_FISH = 50
 
@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "simulate a group of fish without the robot and without the start box."
         ),
     )
-    p.add_argument("--mode", choices=MODES, default="competent", help="carefulness policy (default competent)")
+    p.add_argument("--mode", choices=MODES, default=Mode.COMPETENT, help="carefulness policy (default competent)")
     p.add_argument("--seed", type=int, default=0, help="seed of the fish population, the robot and the policy")
     add_duration_option(p)
     p.add_argument("--out", metavar="FILE", help="track file to write (default: tankside-MODE-seedN.hdf5)")

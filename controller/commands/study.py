@@ -10,6 +10,7 @@ from pathlib import Path
 from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
 from controller.commands import print_json
 from controller.errors import UsageError
+from controller.modes import Mode
 from controller.study import EXPERIMENT_CONTROLS, PAPER_FISH, PAPER_PRETRIALS, run_study
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
@@ -85,7 +86,7 @@ def format_study(study: dict) -> str:
     """The study in the paper's words: the reference, every comparison, t per approach index, pooled figures."""
     res = study["results"]
     control = study["control"]
-    names = ("competent", control)
+    names = (Mode.COMPETENT, control)
     ref = study["reference"]
     n = res["N"]
     lines = [f"in-silico study, experiment {study['experiment']}: competent vs {control}, "
@@ -139,7 +140,7 @@ def write_study_report(study: dict, records: list[dict], path: str) -> Path:
     p = check_report_path(path)
     title = (f"In-silico study, experiment {study['experiment']}: competent against {study['control']} "
              f"({study['fish']} fish, seed {study['seed']})")
-    page = write_report(p.parent, title, records, ["competent", study["control"]], study["results"],
+    page = write_report(p.parent, title, records, [Mode.COMPETENT, study["control"]], study["results"],
                         study["reference"]["distribution"])
     if page != p:
         page.replace(p)

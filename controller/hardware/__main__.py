@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     from controller.config import ConfigError, load_config
     from controller.hardware.trial import real_trial
     from controller.hardware.world import HardwareError
-    from controller.modes import MODES
+    from controller.modes import MODES, Mode
     from controller.pacing import PacedRunner
 
     p = argparse.ArgumentParser(prog="python -m controller.hardware", description=__doc__.split("\n\n")[0])
@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tank-corners", required=True, metavar="X,Y;X,Y;X,Y;X,Y",
                    help="the tank's corners in pixels, clockwise from the top-left")
     p.add_argument("--robot-udp", metavar="HOST:PORT", help="the robot's UDP address")
-    p.add_argument("--mode", choices=MODES, default="competent")
+    p.add_argument("--mode", choices=MODES, default=Mode.COMPETENT)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fish", type=int, default=1)
     p.add_argument("--out", required=True, metavar="FILE", help="track file to write (.hdf5)")

@@ -10,6 +10,7 @@ from sqlalchemy import and_, not_, or_
 from sqlmodel import col, select
 
 from controller.messages import Event
+from controller.statuses import TrialStatus
 from server.ids import MAX_ID, TrialId
 from server.deps import AuthDep, SessionDep, TankDep
 from server.errors import Conflict, NotFound
@@ -60,7 +61,7 @@ async def list_trials(
     if tank is not None:
         q = q.where(of_tank(tank))
     # the queued ones in the order they will run (moved ones by their rank), the others as queued
-    rows = list(session.exec(q.order_by(*queue_order()) if status == "queued" else q.order_by(col(Trial.id))))
+    rows = list(session.exec(q.order_by(*queue_order()) if status == TrialStatus.QUEUED else q.order_by(col(Trial.id))))
     return trials_public(session, rows, request.app.state.settings.data_dir)
 
 
@@ -72,7 +73,7 @@ async def get_trial(trial_id: TrialId, request: Request, session: SessionDep):
 def of_tank(name: str):
     """SQL condition on Trial: the trial is in ``name``'s list: queued to it or to any tank (queued ones),
     run on it (the others)."""
-    queued = Trial.status == "queued"
+    queued = Trial.status == TrialStatus.QUEUED
     return or_(and_(queued, or_(col(Trial.queued_tank).is_(None), Trial.queued_tank == name)),
                and_(not_(queued), Trial.tank == name))
 
@@ -87,7 +88,7 @@ def start_tank(request: Request, trial: Trial, named: str | None, tank):
     """The tank a start runs the trial on: the one named, else the one it is queued to, else the default
     tank. Naming another tank than the one it is queued to is a 409 with the reason."""
     tanks = request.app.state.tanks
-    queued = trial.queued_tank if trial.status == "queued" else None
+    queued = trial.queued_tank if trial.status == TrialStatus.QUEUED else None
     if named and queued and named != queued:
         raise Conflict(f"trial {trial.id} is queued to tank {queued}, not {named}: start it on tank {queued} "
                        "(or name no tank), or queue the fish to tank " + named)
@@ -156,9 +157,9 @@ def move_trial(trial_id: TrialId, body: TrialMove, request: Request, session: Se
     """Move a queued trial to ``position`` in the queue (1: it runs next); answers the queue in its new
     order. The queued trials keep their set of ranks, so trials queued later still come last."""
     trial = get_trial_or_404(session, trial_id)
-    if trial.status != "queued":
+    if trial.status != TrialStatus.QUEUED:
         raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be moved in the queue")
-    queued = list(session.exec(select(Trial).where(Trial.status == "queued").order_by(*queue_order())))
+    queued = list(session.exec(select(Trial).where(Trial.status == TrialStatus.QUEUED).order_by(*queue_order())))
     keys = sorted(t.queue_rank if t.queue_rank is not None else t.id for t in queued)
     order = [t for t in queued if t.id != trial_id]
     order.insert(min(body.position, len(queued)) - 1, trial)
@@ -166,7 +167,7 @@ def move_trial(trial_id: TrialId, body: TrialMove, request: Request, session: Se
         t.queue_rank = key
         session.add(t)
     session.commit()
-    rows = list(session.exec(select(Trial).where(Trial.status == "queued").order_by(*queue_order())))
+    rows = list(session.exec(select(Trial).where(Trial.status == TrialStatus.QUEUED).order_by(*queue_order())))
     return trials_public(session, rows, request.app.state.settings.data_dir)
 
 
@@ -220,7 +221,7 @@ def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str)
 async def download_track(trial_id: TrialId, request: Request, session: SessionDep):
     """The trial's track file (robofish HDF5). 409 while the trial runs, 404 if there is none."""
     trial = get_trial_or_404(session, trial_id)
-    if trial.status == "running":
+    if trial.status == TrialStatus.RUNNING:
         raise Conflict(f"trial {trial_id} is running; its track can be downloaded when it has ended")
     if trial.track_file is None:
         raise NotFound(f"trial {trial_id} has no track (status {trial.status})")

@@ -14,6 +14,7 @@ from sqlmodel import Session, col, select
 
 from controller.messages import Abort, EmergencyStop, EndReason, Finish, Stop
 from controller.record import Event as LogEvent
+from controller.statuses import TrialStatus
 from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound, Unavailable
 from server.models import Experiment, Trial, TrialEvent, utcnow
@@ -49,7 +50,7 @@ class TrialEnd:
         done = []
         names = tanks or [self.name]
         with Session(self.engine) as s:
-            for trial in s.exec(select(Trial).where(Trial.status == "running", col(Trial.tank).in_(names))).all():
+            for trial in s.exec(select(Trial).where(Trial.status == TrialStatus.RUNNING, col(Trial.tank).in_(names))).all():
                 exp = s.get(Experiment, trial.experiment_id)
                 reason = "interrupted: the service stopped while the trial was running"
                 if trial.track_file:
@@ -59,7 +60,7 @@ class TrialEnd:
                     if problem:
                         reason += f"; {problem}"
                     self._merge_events(s, trial.id, events)
-                trial.status = "interrupted"
+                trial.status = TrialStatus.INTERRUPTED
                 trial.ended_at = utcnow()
                 trial.end_reason = reason
                 s.add(trial)
@@ -92,8 +93,8 @@ class TrialEnd:
                     trial = s.get(Trial, trial_id)
                     if trial is None:
                         raise NotFound(f"trial {trial_id} not found")
-                    if abort and trial.status == "queued":
-                        trial.status = "aborted"
+                    if abort and trial.status == TrialStatus.QUEUED:
+                        trial.status = TrialStatus.ABORTED
                         trial.ended_at = utcnow()
                         trial.end_reason = "aborted before it started"
                         s.add(trial)
@@ -176,13 +177,13 @@ class TrialEnd:
         summary, status, reason = finish.summary, str(finish.reason), finish.detail
         if finish.reason == EndReason.FAILED and finish.error:  # it raised: detail is the error in one line
             line = finish.detail or " ".join((finish.error.strip().splitlines() or ["unknown error"])[-1].split())
-            status, reason = "interrupted", f"the controller failed: {line}"
+            status, reason = TrialStatus.INTERRUPTED, f"the controller failed: {line}"
         elif finish.reason == EndReason.FAILED:  # it could not go on (a full data disk ...): detail says why
-            status, reason = "interrupted", finish.detail or "the controller failed"
+            status, reason = TrialStatus.INTERRUPTED, finish.detail or "the controller failed"
         elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
-            status, reason = "interrupted", "interrupted: the service was shut down during the trial"
+            status, reason = TrialStatus.INTERRUPTED, "interrupted: the service was shut down during the trial"
         events: list[LogEvent] = []
-        if status == "interrupted" and summary is None:
+        if status == TrialStatus.INTERRUPTED and summary is None:
             analysed, events, problem = analyse_track(a.track_path, a.cfg)
             summary = summary if summary is not None else analysed
             if problem:
@@ -205,11 +206,11 @@ class TrialEnd:
         """Store the trial's end with the events the database lacks; raises while the database refuses
         (the writer retries). An abort that arrived meanwhile makes it aborted."""
         status, reason, summary, events = end
-        if a.abort_requested and status in ("completed", "stopped"):
-            status, reason = "aborted", "aborted by the experimenter"
+        if a.abort_requested and status in (TrialStatus.COMPLETED, TrialStatus.STOPPED):
+            status, reason = TrialStatus.ABORTED, "aborted by the experimenter"
         with Session(self.engine) as s:
             trial = s.get(Trial, a.trial_id)
-            if trial.status == "running":  # (not if stored already by an earlier attempt)
+            if trial.status == TrialStatus.RUNNING:  # (not if stored already by an earlier attempt)
                 trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = fit_reason(reason or status)

@@ -27,6 +27,7 @@ from pathlib import Path
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
+from controller.statuses import TrialStatus
 from server.errors import Conflict, NotFound
 from server.live import TelemetryHub
 from server.models import Trial, utcnow
@@ -79,7 +80,7 @@ class TankRegistry:
         if wanted is not None:
             log.info("serving the tanks %s (requests that name no tank: %s)", ", ".join(names), self.default_name)
         with Session(self.engine) as s:  # trials left running on tanks that are no longer records
-            orphans = {t.tank for t in s.exec(select(Trial).where(Trial.status == "running"))
+            orphans = {t.tank for t in s.exec(select(Trial).where(Trial.status == TrialStatus.RUNNING))
                        if t.tank not in all_names}
         done = self.default.recover([self.default_name, *sorted(orphans)])
         for name, svc in self.services.items():
@@ -262,7 +263,7 @@ def overview(svc: TankService) -> dict:
     last = svc.hub.last
     state = "idle"
     if a is not None:
-        state = "ending" if a.ended is not None else "running"
+        state = "ending" if a.ended is not None else TrialStatus.RUNNING
     health = svc.health or {}
     tracking = health.get("tracking") or {}
     return {

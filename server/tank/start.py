@@ -12,6 +12,7 @@ from sqlalchemy import update
 from sqlmodel import Session, select
 
 from controller.config import TanksideConfig
+from controller.statuses import TrialStatus
 from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound
 from server.experiment_results import with_trial_values
@@ -48,9 +49,9 @@ class TrialStart:
                 trial = s.get(Trial, trial_id)
                 if trial is None:
                     raise NotFound(f"trial {trial_id} not found")
-                if trial.status != "queued":
+                if trial.status != TrialStatus.QUEUED:
                     raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be started")
-                other = s.exec(select(Trial).where(Trial.status == "running", Trial.tank == self.name)).first()
+                other = s.exec(select(Trial).where(Trial.status == TrialStatus.RUNNING, Trial.tank == self.name)).first()
                 if other is not None:
                     raise Conflict(f"trial {other.id} is running on tank {self.name}; stop or abort it before "
                                    "starting another there")
@@ -94,8 +95,8 @@ class TrialStart:
         """Store the trial as running before its worker starts, by one conditional UPDATE (queued ->
         running): of two requests, or two services on one database, starting it at the same moment
         exactly one changes the row; the other gets 409 and starts nothing."""
-        claimed = s.execute(update(Trial).where(Trial.id == trial.id, Trial.status == "queued")
-                            .values(status="running", started_at=utcnow(), track_file=rel, tank=tank)).rowcount
+        claimed = s.execute(update(Trial).where(Trial.id == trial.id, Trial.status == TrialStatus.QUEUED)
+                            .values(status=TrialStatus.RUNNING, started_at=utcnow(), track_file=rel, tank=tank)).rowcount
         if claimed != 1:
             s.rollback()
             raise Conflict(f"trial {trial.id} is running already: another request or service started it")
@@ -106,8 +107,8 @@ class TrialStart:
     def _unclaim(s: Session, trial_id: int) -> None:
         """The worker did not start: the trial goes back to the queue."""
         s.rollback()
-        s.execute(update(Trial).where(Trial.id == trial_id, Trial.status == "running")
-                  .values(status="queued", started_at=None, track_file=None))
+        s.execute(update(Trial).where(Trial.id == trial_id, Trial.status == TrialStatus.RUNNING)
+                  .values(status=TrialStatus.QUEUED, started_at=None, track_file=None))
         s.commit()
 
     def _real_tank(self) -> RealTank | None:
