@@ -10,7 +10,7 @@ Worker -> service:
   could not be built (why, one line);
 - :class:`Telemetry` — one control step (at most ``telemetry_hz`` per second of wall time);
 - :class:`TracePoint` — one sample of the trial's trace (every ``TRACE_INTERVAL_S`` of trial time);
-- :class:`Event` — one row of the trial's event log (phase, stage, prompt, ack, note ...);
+- :class:`EventMessage` — one row of the trial's event log (phase, stage, prompt, ack, note ...);
 - :class:`Prompt` — a prompt fell due: the experimenter has something to do in the tank;
 - :class:`NextPrompt` — the next timed prompt and when it falls due (whenever that changes);
 - :class:`StepDurations` — compute times of the last control steps (for /api/health/steps);
@@ -36,7 +36,7 @@ from controller.record import Event as LogEvent
 TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 
 __all__ = [
-    "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "Event", "Finish",
+    "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "EventMessage", "Finish",
     "NextPrompt", "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
     "CameraFrame", "EmergencyStop", "TankHealth",
 ]
@@ -168,7 +168,7 @@ TRACE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(TracePoint))
 
 
 @dataclass(slots=True)
-class Event:
+class EventMessage:
     """One row of the trial's event log. ``type``: its kind (phase, stage, prompt, ack, note, camera ...);
     ``text``: what happened, for people. The typed fields, for programs (None where they do not apply):
     ``stage``: the stage a stage event enters (STAGE_NAMES); ``end_reason``: why the trial ended, on the
@@ -182,7 +182,7 @@ class Event:
     end_reason: str | None = None
 
     @classmethod
-    def from_log(cls, ev: LogEvent) -> Event:
+    def from_log(cls, ev: LogEvent) -> EventMessage:
         return cls(round(float(ev.t_s), 4), ev.type, ev.text, prompt_kind=ev.prompt_kind, stage=ev.stage,
                    end_reason=ev.end_reason)
 
@@ -284,7 +284,7 @@ class CameraFrame:
     t_s: float
 
 
-WorkerMessage = (Started | Error | Telemetry | TracePoint | Event | Prompt | NextPrompt | StepDurations | TankHealth
+WorkerMessage = (Started | Error | Telemetry | TracePoint | EventMessage | Prompt | NextPrompt | StepDurations | TankHealth
                  | CameraFrame | Finish)
 
 

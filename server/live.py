@@ -23,7 +23,7 @@ import json
 import logging
 from collections.abc import Callable
 
-from controller.messages import TRACE_FIELDS, Event, Prompt, Telemetry, TracePoint
+from controller.messages import TRACE_FIELDS, EventMessage, Prompt, Telemetry, TracePoint
 
 log = logging.getLogger("tankside.live")
 
@@ -99,7 +99,7 @@ class TelemetryHub:
             except Exception:  # a broken subscriber must not break the stream
                 log.exception("telemetry subscriber %r failed", fn)
 
-    def publish_event(self, trial_id: int, ev: Event) -> None:
+    def publish_event(self, trial_id: int, ev: EventMessage) -> None:
         self.publish(ev.to_json(trial_id))
 
     def publish_prompt(self, trial_id: int, prompt: Prompt) -> None:

@@ -14,7 +14,7 @@ from controller.messages import (
     Acknowledge,
     EndReason,
     Error,
-    Event,
+    EventMessage,
     Finish,
     Prompt,
     Started,
@@ -40,7 +40,7 @@ def _record(**kw) -> StepRecord:
 def test_every_message_crosses_the_pipe_unchanged():
     rec = _record()
     messages = [Started(), Error("Traceback ...\nValueError: no camera"), Telemetry.from_record(rec, 3, "fixed"),
-                TracePoint.from_record(rec), Event(1.5, "prompt", "door_opened", "door_opened"),
+                TracePoint.from_record(rec), EventMessage(1.5, "prompt", "door_opened", "door_opened"),
                 Prompt("door_opened", 1.5), StepDurations([0.001, 0.002]),
                 Finish(EndReason.STOPPED, "stopped by the experimenter", {"n": 1}, None),
                 Stop("why"), Abort("why"), Acknowledge("lid_removed")]
@@ -67,11 +67,11 @@ def test_trace_point_fields_are_the_trace_fields():
 
 
 def test_events_and_prompts_carry_the_prompt_kind_as_a_field():
-    ev = Event.from_log(LogEvent(4.00001, "ack", "door_opened", prompt_kind="door_opened"))
+    ev = EventMessage.from_log(LogEvent(4.00001, "ack", "door_opened", prompt_kind="door_opened"))
     assert ev.to_json(9) == {"type": "event", "trial_id": 9,
                              "event": {"t_s": 4.0, "type": "ack", "text": "door_opened", "stage": None,
                                        "end_reason": None, "prompt_kind": "door_opened"}}
-    assert Event.from_log(LogEvent(1.0, "phase", "milling -> approach: the fish left")).prompt_kind is None
+    assert EventMessage.from_log(LogEvent(1.0, "phase", "milling -> approach: the fish left")).prompt_kind is None
     assert Prompt("lid_removed", 2.0).to_json(9) == {"type": "prompt", "trial_id": 9, "kind": "lid_removed",
                                                     "text": "Remove the lid of the start box", "due_at_s": 2.0}
 

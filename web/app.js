@@ -4,7 +4,7 @@ import { h, setChildren } from "./dom.js";
 import { getToken, loadMeta, setToken } from "./api.js";
 import { askBodySize, measurable, askForUnmeasured } from "./bodysize.js";
 import { installPromptBanner } from "./prompts.js";
-import { LiveConnection } from "./live.js";
+import { LiveConnection } from "./live_connection.js";
 import * as livePage from "./pages/live.js";
 import * as queuePage from "./pages/queue.js";
 import * as fishPage from "./pages/fish.js";

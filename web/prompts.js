@@ -2,7 +2,7 @@
 // page: the list with its buttons, a banner above every page but the live one (which shows the same list
 // beside the tank), a sound when a prompt falls due (can be muted) and a countdown to the next timed
 // prompt. A prompt disappears from every open page the moment it is answered, by anyone: the service
-// sends the acknowledgement as an event to every page (live.js drops the prompt). The banner also lists the
+// sends the acknowledgement as an event to every page (live_connection.js drops the prompt). The banner also lists the
 // prompts waiting on every other tank, with the tank's name: the service pushes them to every page on its
 // live connection (the "prompts" messages, live.labPrompts), nothing is polled.
 import { h, setChildren, clock } from "./dom.js";

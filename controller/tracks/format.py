@@ -132,7 +132,7 @@ def software_version() -> str:
 
 
 def jsonable(v):
-    """A trial parameter as a JSON value (numpy scalars and arrays, paths, nested lists and dicts)."""
+    """A trial parameter as a JSON value (numpy scalars and arrays, paths, enum members, nested lists and dicts)."""
     if isinstance(v, np.generic):
         return v.item()
     if isinstance(v, np.ndarray):
@@ -143,4 +143,6 @@ def jsonable(v):
         return [jsonable(x) for x in v]
     if isinstance(v, dict):
         return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, str):
+        return str(v)  # a StrEnum member (Mode, TrialStatus ...) as its plain value
     return v

@@ -9,7 +9,7 @@ from fastapi.responses import FileResponse
 from sqlalchemy import and_, not_, or_
 from sqlmodel import col, select
 
-from controller.messages import Event
+from controller.messages import EventMessage
 from controller.statuses import TrialStatus
 from server.ids import MAX_ID, TrialId
 from server.deps import AuthDep, SessionDep, TankDep
@@ -78,7 +78,7 @@ def of_tank(name: str):
                and_(not_(queued), Trial.tank == name))
 
 
-class TrialStart(BaseModel):
+class TrialStartBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
     tank: str | None = Field(None, description="the tank to run it on (GET /api/tanks); default: the tank it "
                              "is queued to, else the default tank")
@@ -106,7 +106,7 @@ def start_tank(request: Request, trial: Trial, named: str | None, tank):
 
 @router.post("/{trial_id}/start", response_model=TrialPublic)
 def start_trial(trial_id: TrialId, request: Request, session: SessionDep, tank: TankDep,
-                body: TrialStart | None = None):
+                body: TrialStartBody | None = None):
     """Start a queued trial on a tank (``{"tank": NAME}``; default: the tank it is queued to, else the
     default tank). 409 while that tank runs another trial, if this one is not queued, or if it is queued
     to another tank than the one named."""
@@ -211,7 +211,7 @@ def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str)
     tank = tanks.for_trial(trial_id) if tanks is not None else request.app.state.tank
     hub, loop = tank.hub, tank.loop
     try:
-        loop.call_soon_threadsafe(hub.publish_event, trial_id, Event(t_s, "note", text))
+        loop.call_soon_threadsafe(hub.publish_event, trial_id, EventMessage(t_s, "note", text))
     except RuntimeError:  # the loop has closed (the service is shutting down)
         pass
 

@@ -31,7 +31,7 @@ from sqlmodel import Session
 from controller.config import TanksideConfig
 from controller.messages import (
     CameraFrame,
-    Event,
+    EventMessage,
     Finish,
     NextPrompt,
     Prompt,
@@ -119,7 +119,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     to_loop(hub.publish_telemetry, msg)
                 case TracePoint():
                     to_loop(hub.add_trace_point, msg)
-                case Event():
+                case EventMessage():
                     if msg.type == "ack":
                         a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt_kind]
                     self.writer.submit(self._store_event, trial_id, msg, what=f"an event of trial {trial_id}")
@@ -160,7 +160,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
         self.writer.submit(self._finish, a, end, what=f"the end of trial {trial_id}", on_retry=refused)
 
     # -- the database writer thread (server/durable.py: retried while the database refuses) ---------------
-    def _store_event(self, trial_id: int, ev: Event) -> None:
+    def _store_event(self, trial_id: int, ev: EventMessage) -> None:
         with Session(self.engine) as s:
             s.add(TrialEvent.of_message(trial_id, ev))
             s.commit()

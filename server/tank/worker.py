@@ -4,7 +4,7 @@ The service starts :func:`run_trial_worker` in a child process (server/tank/tria
 "forkserver": the controller's modules are imported once, each trial forks in milliseconds) with a
 :class:`TrialJob`. In the child, :class:`controller.pacing.PacedRunner` steps the trial in real time (or
 faster in simulation); its callbacks send the typed messages of controller/messages.py over the pipe
-(Started or Error first, then Telemetry, TracePoint, Event, Prompt, StepDurations, and Finish last). The
+(Started or Error first, then Telemetry, TracePoint, EventMessage, Prompt, NextPrompt, StepDurations, and Finish last). The
 child's main thread hands the service's commands (Stop, Abort, Acknowledge) to the runner.
 If the service dies (the pipe closes) the worker aborts the trial, which closes the track file cleanly.
 """
@@ -26,7 +26,7 @@ from controller.messages import (
     EmergencyStop,
     EndReason,
     Error,
-    Event,
+    EventMessage,
     Finish,
     NextPrompt,
     Prompt,
@@ -207,7 +207,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
             send(msg)
 
     def on_event(ev) -> None:
-        send(Event.from_log(ev))
+        send(EventMessage.from_log(ev))
         if ev.type == "prompt":
             send(Prompt(ev.prompt_kind, round(float(ev.t_s), 4)))
         if ev.type in ("prompt", "ack", "stage"):
