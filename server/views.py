@@ -7,6 +7,8 @@ from pathlib import Path
 from sqlmodel import Session, col, func, select
 
 from controller.experimenter import PROMPTS
+from controller.modes import Mode
+from controller.statuses import TrialStatus
 from server.models import (
     DEFAULT_SESSION_FIELDS,
     BodySize,
@@ -17,7 +19,6 @@ from server.models import (
     PromptPublic,
     Trial,
     TrialEvent,
-    TrialEventPublic,
     TrialPublic,
 )
 from server.scheduling import holds_fish, next_mode
@@ -53,7 +54,7 @@ def fishes_public(session: Session, fishes: list[Fish]) -> list[FishPublic]:
 
 
 def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
-    modes = ["competent"] if exp.control_mode is None else ["competent", exp.control_mode]  # a pre-trial: competent only
+    modes = [Mode.COMPETENT] if exp.control_mode is None else [Mode.COMPETENT, exp.control_mode]  # a pre-trial: competent only
     counts: dict[str, dict[str, int]] = {m: {} for m in modes}
     rows = session.exec(
         select(Trial.mode, Trial.status, func.count()).where(Trial.experiment_id == exp.id)
@@ -75,13 +76,14 @@ def session_fields(exp: Experiment | None) -> list[str]:
 
 
 def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
-    """The trial's prompts and whether each was acknowledged. The text of a prompt event and of an ack
-    event is the prompt's kind (controller.loop); the words come from controller.experimenter.PROMPTS."""
+    """The trial's prompts and whether each was acknowledged, from the events' ``prompt_kind``; the
+    words come from controller.experimenter.PROMPTS."""
     out: list[PromptPublic] = []
-    acked: set[str] = {e.text for e in events if e.type == "ack"}
+    acked: set[str] = {e.prompt_kind for e in events if e.type == "ack" and e.prompt_kind}
     for e in events:
-        if e.type == "prompt" and e.text in PROMPTS:
-            out.append(PromptPublic(kind=e.text, text=PROMPTS[e.text], due_at_s=e.t_s, acknowledged=e.text in acked))
+        if e.type == "prompt" and e.prompt_kind in PROMPTS:
+            k = e.prompt_kind
+            out.append(PromptPublic(kind=k, text=PROMPTS[k], due_at_s=e.t_s, acknowledged=k in acked))
     return out
 
 
@@ -91,7 +93,7 @@ def queue_order():
 
 
 def _queue_positions(session: Session) -> dict[int, int]:
-    ids = session.exec(select(Trial.id).where(Trial.status == "queued").order_by(*queue_order())).all()
+    ids = session.exec(select(Trial.id).where(Trial.status == TrialStatus.QUEUED).order_by(*queue_order())).all()
     return {tid: i + 1 for i, tid in enumerate(ids)}
 
 
@@ -129,7 +131,7 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 end_reason=t.end_reason,
                 track_available=track_available(t, data_dir),
                 prompts=prompts_from_events(evs),
-                events=[TrialEventPublic(t_s=e.t_s, type=e.type, text=e.text) for e in evs],
+                events=[e.public() for e in evs],
                 summary=t.summary,
                 fixed_value=t.fixed_value,
                 reference_distribution=t.reference_distribution,
@@ -146,4 +148,4 @@ def trial_public(session: Session, trial: Trial, data_dir: Path) -> TrialPublic:
 
 
 def track_available(trial: Trial, data_dir: Path) -> bool:
-    return trial.track_file is not None and trial.status != "running" and (data_dir / trial.track_file).is_file()
+    return trial.track_file is not None and trial.status != TrialStatus.RUNNING and (data_dir / trial.track_file).is_file()

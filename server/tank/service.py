@@ -31,8 +31,9 @@ from sqlmodel import Session
 from controller.config import TanksideConfig
 from controller.messages import (
     CameraFrame,
-    Event,
+    EventMessage,
     Finish,
+    NextPrompt,
     Prompt,
     StepDurations,
     Stop,
@@ -118,9 +119,9 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     to_loop(hub.publish_telemetry, msg)
                 case TracePoint():
                     to_loop(hub.add_trace_point, msg)
-                case Event():
+                case EventMessage():
                     if msg.type == "ack":
-                        a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt]
+                        a.pending_prompts = [p for p in a.pending_prompts if p.kind != msg.prompt_kind]
                     self.writer.submit(self._store_event, trial_id, msg, what=f"an event of trial {trial_id}")
                     to_loop(hub.publish_event, trial_id, msg)
                     if msg.type == "ack":
@@ -129,6 +130,9 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     a.pending_prompts = [*a.pending_prompts, msg]
                     to_loop(hub.publish_prompt, trial_id, msg)
                     self.publish_prompts(a)
+                case NextPrompt():
+                    a.next_prompt = msg
+                    to_loop(hub.publish, msg.to_json(trial_id))
                 case StepDurations():
                     a.step_durations_s.extend(msg.durations_s)
                     a.step_late_s.extend(msg.late_s)
@@ -156,9 +160,9 @@ class TankService(TrialStart, TrialEnd, TankLive):
         self.writer.submit(self._finish, a, end, what=f"the end of trial {trial_id}", on_retry=refused)
 
     # -- the database writer thread (server/durable.py: retried while the database refuses) ---------------
-    def _store_event(self, trial_id: int, ev: Event) -> None:
+    def _store_event(self, trial_id: int, ev: EventMessage) -> None:
         with Session(self.engine) as s:
-            s.add(TrialEvent(trial_id=trial_id, t_s=ev.t_s, type=ev.type, text=ev.text[:2000]))
+            s.add(TrialEvent.of_message(trial_id, ev))
             s.commit()
 
     # -- shutdown -----------------------------------------------------------------------------------------
