@@ -1,6 +1,6 @@
 """A trial's status (docs/api.md "Statuses"), defined here once: the control loop (running, then how it
 ended), the analysis (which statuses it may include), the service's tables and the panel (GET /api/meta)
-take them from here. Compare and store the members, never bare strings (tests/test_vocabulary_enums.py)."""
+take them from here. Compare and store the members, never bare strings (tests/package/test_vocabulary_enums.py)."""
 
 from __future__ import annotations
 

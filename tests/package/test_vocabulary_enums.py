@@ -13,7 +13,7 @@ import pytest
 from controller.modes import Mode
 from controller.statuses import TrialStatus
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEFINED_IN = {"controller/statuses.py", "controller/modes.py", "controller/record.py"}
 # the simulation engine's files are being reworked on another branch: their literals move with that work
 BEING_REWORKED = {"controller/sim/compiled_trial.py", "controller/behaviour/carefulness.py"}

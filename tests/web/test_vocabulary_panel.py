@@ -8,10 +8,10 @@ import re
 
 import pytest
 
-from tests.panel_browser import PanelServer, expect
-from tests.server_process import fast_config, unique
+from tests.support.panel_browser import PanelServer, expect
+from tests.support.server_process import fast_config, unique
 
-pytestmark = [pytest.mark.browser]
+pytestmark = [pytest.mark.integration, pytest.mark.browser]
 SPEED = 20.0
 
 

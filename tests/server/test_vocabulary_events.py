@@ -22,8 +22,10 @@ from controller.record import Event
 from controller.statuses import FINISHED_STATUSES, INCLUDABLE_STATUSES
 from controller.tracks import read_track
 from server import db
-from tests.scripted_world import ScriptedWorld
-from tests.server_process import ServerProcess, fast_config, unique, wait_for
+from tests.support.scripted_world import ScriptedWorld
+from tests.support.server_process import ServerProcess, fast_config, unique, wait_for
+
+pytestmark = pytest.mark.integration  # one test starts a real `tankside serve` process
 
 SHORT = {"protocol": {"acclimatisation_s": 4.0, "trial_duration_s": 20.0, "lid_prompt_after_s": 6.0,
                       "box_prompt_after_s": 6.0, "max_emergence_s": 30.0, "experimenter_reaction_s": 1.0}}
