@@ -41,6 +41,10 @@ class TrialPlan:
     use_start_box: bool = True
 
 
+_LABEL_PHASES = {"milling": Phase.MILLING, "approach": Phase.APPROACH, "lead": Phase.LEAD,
+                 "stopped": Phase.STOPPED}  # a leader's phase label as recorded (others: Phase.OTHER)
+
+
 def fish_has_left_box(tank: Tank, fish: Pose, body_length_cm: float) -> bool:
     """docs/method.md §2: the whole body (body_length_cm) is outside the start-box triangle.
 
@@ -84,17 +88,39 @@ class TrialRun:
             track_path = Path(self._tmpdir.name) / "trial.hdf5"
         self.track_path = Path(track_path)
 
+        self.behaviour = None  # the protocol's milling (docs/method.md §2); for a paper mode also its leader
+        self.leader = None  # controller.leaders: what drives the robot in the trial stage
+        self.leader_spec = None
         if plan.mode is not None:
-            if plan.mode not in MODES:
-                raise ValueError(f"unknown mode {plan.mode!r}; expected one of {', '.join(MODES)}")
+            from controller import leaders
+
             if not world.has_robot:
                 raise ValueError(f"mode {plan.mode!r} needs a robot in the world")
             from controller.behaviour import Behaviour
 
             rng = behaviour_rng if behaviour_rng is not None else np.random.default_rng(plan.seed)
-            self.behaviour = Behaviour(cfg, plan.mode, rng, self.tank)
-        else:
-            self.behaviour = None
+            if plan.mode in MODES:
+                self.behaviour = Behaviour(cfg, plan.mode, rng, self.tank)
+                self.leader = leaders.PaperLeader(plan.mode, self.behaviour)
+                self.leader_spec = leaders.LeaderSpec(plan.mode, "paper", __version__)
+            else:
+                try:
+                    self.leader_spec = spec = leaders.find_leader(plan.mode)
+                except leaders.LeaderError as err:
+                    raise ValueError(str(err)) from None
+                # milling only: the behaviour of the competent mode before the trial stage (its draws aside)
+                self.behaviour = Behaviour(cfg, "competent", np.random.default_rng(plan.seed), self.tank)
+                self.leader = leaders.make_plugin(spec)
+                from controller.metrics import ScoreState
+
+                self._scores = ScoreState(cfg.metrics, float(cfg.dt_s))  # docs/method.md §3, for leaders without
+            self._guard = leaders.StepGuard(leaders.STEP_BUDGET_S)
+            self._leader_label = None
+            self._leader_stopped: str | None = None  # why the leader was stopped (it is not called again)
+            self._max_cap = leaders.max_speed_cap_cm_s(cfg)
+            self._default_cap = leaders.default_speed_cap_cm_s(cfg)
+            self._margin_cm = float(cfg.robot.target_margin_cm)
+            self.leader.reset(int(plan.seed))
 
         fish_names = [f"fish_{i + 1}" for i in range(world.n_fish)]
         robot_name = "robot_1" if world.has_robot else None
@@ -104,6 +130,8 @@ class TrialRun:
             "software": f"tankside {__version__}",
             "configuration_toml": dump_config(cfg),
             "use_start_box": plan.use_start_box,
+            **({"leader": self.leader_spec.name, "leader_version": self.leader_spec.version,
+                "leader_source": self.leader_spec.source} if self.leader_spec is not None else {}),
             **(extra_attrs or {}),
         }
         if in_memory:
@@ -146,7 +174,7 @@ class TrialRun:
             self.stage = Stage.TRIAL
             self._trial_start_t = 0.0
             if self.behaviour is not None:
-                self.behaviour.start_trial(0.0)
+                self._start_leader(0.0)
 
     # -- requests from outside (any thread) ----------------------------------------------------------
     def request_stop(self, reason: str = "stopped by the experimenter") -> None:
@@ -228,7 +256,7 @@ class TrialRun:
                 self.stage = Stage.TRIAL
                 self._trial_start_t = t
                 self._event(t, "stage", f"trial: the fish left the start box {since_door:.2f} s after the door opened")
-                self.behaviour.start_trial(t)
+                self._start_leader(t)
             elif since_door >= self._max_emergence_s:
                 self._stop_reason = f"the fish did not leave the start box within {self._max_emergence_s:.0f} s"
         elif stage == Stage.TRIAL:
@@ -265,16 +293,20 @@ class TrialRun:
             carefulness = avoidance = follow = math.nan
         else:
             if stage == Stage.TRIAL:
-                d = behaviour.step(fish0, obs.robot, t)
-            elif stage == Stage.ENDED:
-                d = behaviour.stop(t)
+                phase, target, cap, carefulness, avoidance, follow = self._lead_step(obs, fish0, t)
             else:
-                d = behaviour.mill(obs.robot, t)
-            for ev in d.events:
-                self.events.append(ev)
-                self.writer.add_event(ev)
-            phase, target, cap = d.phase, d.target_cm, d.speed_cap_cm_s
-            carefulness, avoidance, follow = d.carefulness, d.avoidance_score, d.follow_score
+                d = behaviour.stop(t) if stage == Stage.ENDED else behaviour.mill(obs.robot, t)
+                if stage == Stage.ENDED and self._leader_label is not None and self.leader_spec.factory is not None:
+                    d.events = [Event(t, "phase", f"{self._leader_label} -> stopped: trial ended")]
+                    self._leader_label = "stopped"
+                for ev in d.events:
+                    self.events.append(ev)
+                    self.writer.add_event(ev)
+                phase, target, cap = d.phase, d.target_cm, d.speed_cap_cm_s
+                carefulness, avoidance, follow = d.carefulness, d.avoidance_score, d.follow_score
+                if self.leader_spec.factory is not None and stage == Stage.ENDED:
+                    sc = self._scores
+                    carefulness, avoidance, follow = math.nan, sc.avoidance, sc.follow
             if world.has_robot:
                 target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
@@ -304,6 +336,77 @@ class TrialRun:
         else:
             world.advance()
         return rec
+
+    def _start_leader(self, t: float) -> None:
+        """The trial clock starts: the paper's behaviour to its approach; a plug-in's scores to their start."""
+        if self.leader_spec.factory is None:
+            self.behaviour.start_trial(t)
+        else:
+            self._scores.reset()
+
+    def _lead_step(self, obs: Observation, fish0: Pose | None, t: float):
+        """One trial step of the leader (controller/leaders.py): its observation, its step under the guard
+        (an exception or a step over the budget stops the trial: the robot holds, the reason is an event),
+        its command checked against the tank and the speed caps. Returns phase, target, cap, carefulness,
+        avoidance and follow score."""
+        from controller.leaders import Observation as LeaderObservation
+        from controller.leaders import check_command
+
+        plugin = self.leader_spec.factory is not None
+        robot = obs.robot
+        if fish0 is not None and (fish0.x_cm != fish0.x_cm or fish0.y_cm != fish0.y_cm):
+            fish0 = None
+        if robot is not None and (robot.x_cm != robot.x_cm or robot.y_cm != robot.y_cm):
+            robot = None
+        if plugin:  # the scores of docs/method.md §3, kept by the loop for a leader that does not
+            sc = self._scores
+            if fish0 is None or robot is None:
+                sc.mark_lost()
+            else:
+                sc.update(fish0.x_cm, fish0.y_cm, robot.x_cm, robot.y_cm)
+        if self._leader_stopped is not None:  # stopped in an earlier step: hold until the trial ends
+            return self._held_phase(), None, 0.0, math.nan, *self._scores_now()
+        lobs = LeaderObservation(
+            t, self.dt_s, "trial",
+            None if fish0 is None else (fish0.x_cm, fish0.y_cm),
+            None if fish0 is None else fish0.heading_rad,
+            None if robot is None else (robot.x_cm, robot.y_cm),
+            None if robot is None else robot.heading_rad,
+            t - self._trial_start_t, self.tank.half_width_cm, self.tank.half_height_cm,
+        )
+        cmd, problem = self._guard.call(self.leader.step, lobs)
+        if problem is None:
+            for ev in getattr(cmd, "events", ()) or ():
+                self.events.append(ev)
+                self.writer.add_event(ev)
+            target, cap, problem = check_command(cmd, self.tank.half_width_cm, self.tank.half_height_cm,
+                                                 self._margin_cm, self._default_cap, self._max_cap)
+        if problem is not None:
+            reason = f"leader {self.leader_spec.name!r} stopped: {problem}"
+            self._leader_stopped = reason
+            self._event(t, "leader", reason)
+            self._event(t, "safety", "the robot holds still")
+            if self._stop_reason is None:
+                self._stop_reason = reason
+            return self._held_phase(), None, 0.0, math.nan, *self._scores_now()
+        label = str(cmd.phase)
+        if plugin:
+            if label != self._leader_label:
+                self._event(t, "phase", f"{self._leader_label or 'milling'} -> {label}: leader {self.leader_spec.name}")
+                self._leader_label = label
+            phase = _LABEL_PHASES.get(label, Phase.OTHER)
+            av = self._scores.avoidance if cmd.avoidance_score is None else float(cmd.avoidance_score)
+            fo = self._scores.follow if cmd.follow_score is None else float(cmd.follow_score)
+            ca = math.nan if cmd.carefulness is None else float(cmd.carefulness)
+            return phase, target, cap, ca, av, fo
+        return _LABEL_PHASES[label], target, cap, cmd.carefulness, cmd.avoidance_score, cmd.follow_score
+
+    def _held_phase(self) -> Phase:
+        return self.behaviour.phase if self.leader_spec.factory is None else Phase.STOPPED
+
+    def _scores_now(self) -> tuple[float, float]:
+        sc = self._scores if self.leader_spec.factory is not None else self.behaviour.scores
+        return sc.avoidance, sc.follow
 
     def _safe_command(self, obs: Observation, stage: Stage, t: float, target, cap):
         """The behaviour's command, or "hold still" after an emergency stop or while tracking has been

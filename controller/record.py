@@ -19,6 +19,7 @@ class Phase(IntEnum):
     APPROACH = 1
     LEAD = 2
     STOPPED = 3
+    OTHER = 4  # a plug-in leader's own label (controller/leaders.py; the label itself is in the phase events)
 
 
 class Stage(IntEnum):
