@@ -13,13 +13,47 @@ import argparse
 from controller.config import MAX_TRIAL_DURATION_S, TanksideConfig, load_config
 from controller.errors import UsageError
 
-__all__ = ["UsageError", "add_config_option", "add_duration_option", "check_duration", "load_trial_config",
-           "register"]
+__all__ = ["UsageError", "add_config_option", "add_duration_option", "add_leader_option", "check_control",
+           "check_duration", "load_leaders", "load_trial_config", "register"]
 
 
 def add_config_option(p: argparse.ArgumentParser) -> None:
     """Every command takes ``--config FILE`` (TOML, see `tankside config`)."""
     p.add_argument("--config", metavar="FILE", help="TOML file overriding the documented defaults")
+
+
+def add_leader_option(p: argparse.ArgumentParser) -> None:
+    """Commands that run trials take ``--leader package.module:Class`` (repeatable): a leader not installed,
+    importable from PYTHONPATH (docs/leaders.md)."""
+    p.add_argument("--leader", action="append", default=[], metavar="MODULE:CLASS",
+                   help="a plug-in leader not installed (package.module:Class on PYTHONPATH); repeatable")
+
+
+def load_leaders(args: argparse.Namespace) -> dict:
+    """The leaders of ``--leader`` made known (also to worker processes); every leader by name. A path that
+    does not import or two leaders with one name: UsageError naming them."""
+    from controller.leaders import LeaderError, add_leader_paths, available_leaders
+
+    try:
+        add_leader_paths(list(getattr(args, "leader", None) or []))
+        return available_leaders()
+    except LeaderError as err:
+        raise UsageError(str(err)) from None
+
+
+def check_control(args: argparse.Namespace, option: str = "--control") -> str:
+    """The control treatment of ``--control NAME``: a leader other than the competent one (the paper's control
+    modes or a plug-in). Without --control: the leader of the last ``--leader``, else fixed. Sets args.control."""
+    specs = load_leaders(args)
+    value = args.control
+    if value is None:
+        paths = list(getattr(args, "leader", None) or [])
+        value = next((n for n, s in specs.items() if paths and s.source == f"--leader {paths[-1]}"), "fixed")
+    names = [n for n in specs if n != "competent"]
+    if value not in names:
+        raise UsageError(f"{option} must name a leader other than competent ({', '.join(names)}), got {value!r}")
+    args.control = value
+    return value
 
 
 def add_duration_option(p: argparse.ArgumentParser) -> None:

@@ -18,7 +18,7 @@ from pathlib import Path
 from controller.analysis.stats import compare_treatments
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
 from controller.loop import run_unpaced, simulated_trial
-from controller.modes import CONTROL_MODES
+from controller.modes import CONTROL_MODES, MODES
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,9 @@ def run_trial(cfg: TanksideConfig, spec: TrialSpec, *, series: bool = False, eng
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     use_compiled = engine != "python" and compiled_trial.can_compile(spec.track_path, spec.mode)
+    if engine == "compiled" and not use_compiled and spec.mode not in MODES:
+        raise ValueError(f"the compiled engine runs the paper's modes only; leader {spec.mode!r} runs with "
+                         "engine python or auto (docs/leaders.md)")
     if engine == "compiled" and not use_compiled:
         raise ValueError("the compiled engine needs numba and no track file")
     if use_compiled:

@@ -34,6 +34,7 @@ from controller.modes import MODES
 ENTRY_POINT_GROUP = "tankside.leaders"
 ENV_VAR = "TANKSIDE_LEADERS"  # import paths of leaders not installed, separated by commas
 STEP_BUDGET_S = 0.010  # a leader's step may take this long (docs/leaders.md "Safety")
+WAIT_WINDOW_S = 0.25  # ... and wait beyond it in every step for this long (see StepGuard)
 
 
 class LeaderError(ValueError):
@@ -323,14 +324,17 @@ def _thread_usage() -> tuple[float, int]:
 class StepGuard:
     """Calls a leader's step and says why it must end the trial: an exception, or a step over the budget.
 
-    Over budget: the step took longer than ``budget_s`` of wall time and, in that time, either used that
-    much CPU or waited (slept, blocked on I/O: a voluntary context switch). A step that was only
-    pre-empted by another process on a loaded machine, or in which Python's garbage collector ran, is not
-    the leader's fault: the pre-emption does not count, the collector's time is taken off."""
+    Over budget (docs/leaders.md "Safety"): the step used more than ``budget_s`` of its thread's CPU time
+    (Python's garbage collector's time taken off), or it waited (slept, blocked on I/O: its wall time over
+    ``budget_s`` with a voluntary context switch) in every step for ``WAIT_WINDOW_S`` or longer than
+    ``WAIT_WINDOW_S`` once. A step only pre-empted by another process does not count, nor does a wait of a
+    few steps: in a process with other threads (Dask's worker, the track writer) a step can wait tens of ms
+    for the interpreter lock without any fault of the leader (measured: up to 72 ms on a loaded machine)."""
 
     def __init__(self, budget_s: float = STEP_BUDGET_S) -> None:
         self.budget_s = budget_s
         self.slowest_s = 0.0
+        self.late_steps = 0  # consecutive steps that waited beyond the budget
 
     def call(self, step: Callable[[Observation], Any], obs: Observation) -> tuple[Any, str | None]:
         clock = time.perf_counter
@@ -342,12 +346,22 @@ class StepGuard:
         except Exception as err:  # noqa: BLE001 - the leader's fault ends the trial, it never crashes the loop
             return None, f"the leader raised {type(err).__name__}: {err}"
         wall = clock() - t0
-        if wall > self.budget_s:
-            wall -= _COLLECTOR.total_s - gc0
-        if wall > self.slowest_s:
-            self.slowest_s = wall
-        if wall > self.budget_s:
-            cpu1, vol1 = _thread_usage()
-            if cpu1 - cpu0 - (_COLLECTOR.total_s - gc0) > self.budget_s or vol1 > vol0:
-                return None, f"the leader's step took {1000 * wall:.1f} ms (budget {1000 * self.budget_s:.0f} ms)"
+        budget = self.budget_s
+        if wall <= budget:
+            self.late_steps = 0
+            if wall > self.slowest_s:
+                self.slowest_s = wall
+            return cmd, None
+        cpu1, vol1 = _thread_usage()
+        in_gc = _COLLECTOR.total_s - gc0
+        wall -= in_gc
+        self.slowest_s = max(self.slowest_s, wall)
+        if cpu1 - cpu0 - in_gc > budget:
+            return None, f"the leader's step took {1000 * wall:.1f} ms (budget {1000 * budget:.0f} ms)"
+        if wall > budget and vol1 > vol0:
+            self.late_steps += 1
+            if self.late_steps * budget >= WAIT_WINDOW_S or wall > WAIT_WINDOW_S:
+                return None, (f"the leader's step waited {1000 * wall:.1f} ms (budget {1000 * budget:.0f} ms)")
+        else:
+            self.late_steps = 0
         return cmd, None

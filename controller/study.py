@@ -27,9 +27,10 @@ PAPER_PRETRIALS = 20
 
 
 def plan_study(experiment: int, fish: int, pretrials: int, seed: int,
-               out_dir: str | Path | None = None) -> tuple[list[TrialSpec], list[TrialSpec]]:
-    """(pre-trial specs, experiment specs); track files under ``out_dir``/pretrials and /experiment-N."""
-    control = EXPERIMENT_CONTROLS[experiment]
+               out_dir: str | Path | None = None, control: str | None = None) -> tuple[list[TrialSpec], list[TrialSpec]]:
+    """(pre-trial specs, experiment specs); track files under ``out_dir``/pretrials and /experiment-N.
+    ``control``: a leader in place of the experiment's control mode."""
+    control = control or EXPERIMENT_CONTROLS[experiment]
     pre_dir = Path(out_dir) / "pretrials" if out_dir else None
     exp_dir = Path(out_dir) / f"experiment-{experiment}" if out_dir else None
     for d in (pre_dir, exp_dir):
@@ -65,8 +66,9 @@ def with_reference(cfg: TanksideConfig, distribution: list[float] | None, mean: 
 
 def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int = PAPER_PRETRIALS, seed: int = 0,
               client=None, chunk: int | None = None, progress: bool = False,
-              out_dir: str | Path | None = None, engine: str = "auto") -> dict:
+              out_dir: str | Path | None = None, engine: str = "auto", control: str | None = None) -> dict:
     """Pre-trials, then the experiment, on ``client`` (a Dask client; None: in this process).
+    ``control``: a leader in place of the experiment's control mode (docs/leaders.md).
 
     Returns {"experiment", "control", "fish", "pretrials", "seed", "reference": {"source", "mean",
     "distribution"}, "pretrial_results": results object | None, "results": results object, "records":
@@ -74,8 +76,8 @@ def run_study(cfg: TanksideConfig, experiment: int, fish: int, *, pretrials: int
     for the report; not part of the printed study)."""
     if experiment not in EXPERIMENT_CONTROLS:
         raise ValueError(f"experiment must be one of 1, 2, 3, got {experiment}")
-    control = EXPERIMENT_CONTROLS[experiment]
-    pre_specs, exp_specs = plan_study(experiment, fish, pretrials, seed, out_dir)
+    control = control or EXPERIMENT_CONTROLS[experiment]
+    pre_specs, exp_specs = plan_study(experiment, fish, pretrials, seed, out_dir, control)
     pre_results = None
     pre_records: list[dict] = []
     if pre_specs:

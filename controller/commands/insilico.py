@@ -6,10 +6,11 @@ import argparse
 import sys
 
 from controller.analysis.stats import format_mann_whitney
-from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.cli import (add_config_option, add_duration_option, add_leader_option, check_control, check_duration,
+                            load_trial_config)
 from controller.commands import print_json
 from controller.errors import UsageError
-from controller.insilico import CONTROL_MODES, run_experiment
+from controller.insilico import run_experiment
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
 SHOWN = ("follow_mean_s", "follow_total_s", "approach_count", "avoidance_mean", "carefulness_mean")
@@ -17,8 +18,10 @@ SHOWN = ("follow_mean_s", "follow_total_s", "approach_count", "avoidance_mean", 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("insilico", help="run many simulated trials, competent vs a control mode, with statistics")
-    p.add_argument("--control", default="fixed", metavar="MODE",
-                   help="the control mode (experiment 1: fixed, 2: random, 3: inverse; default fixed)")
+    p.add_argument("--control", default=None, metavar="MODE",
+                   help="the control mode (experiment 1: fixed, 2: random, 3: inverse; default fixed) or any "
+                        "leader's name (docs/leaders.md)")
+    add_leader_option(p)
     p.add_argument("--trials", type=int, default=20, metavar="N", help="number of trials, alternating (default 20)")
     p.add_argument("--seed", type=int, default=0, help="trial i simulates the fish of seed SEED + i")
     add_duration_option(p)
@@ -30,8 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.control not in CONTROL_MODES:
-        raise UsageError(f"--control must be one of {', '.join(CONTROL_MODES)}, got {args.control!r}")
+    check_control(args)
     if not 2 <= args.trials <= 100_000:
         raise UsageError(f"--trials must be between 2 and 100000, got {args.trials}")
     check_duration(args)

@@ -6,10 +6,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.cli import (add_config_option, add_duration_option, add_leader_option, check_control, check_duration,
+                            load_trial_config)
 from controller.commands import print_json
 from controller.errors import UsageError
-from controller.insilico import CONTROL_MODES, TrialSpec, run_trials
+from controller.insilico import TrialSpec, run_trials
 from controller.power import MEASURES, plot_power, power_curve
 from controller.sweeps import SweepError, add_sweep_options, check_sweep_options, sweep_client
 
@@ -19,8 +20,10 @@ DEFAULT_POOL = 200
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("power", help="power of an in-silico study over the number of fish (how many fish for 80 %%)")
-    p.add_argument("--control", default="fixed", metavar="MODE",
-                   help="the control mode: fixed (experiment 1), random (2) or inverse (3); default fixed")
+    p.add_argument("--control", default=None, metavar="MODE",
+                   help="the control mode: fixed (experiment 1), random (2) or inverse (3); default fixed; or "
+                        "any leader's name (docs/leaders.md)")
+    add_leader_option(p)
     p.add_argument("--n", default=DEFAULT_NS, metavar="N,N,..",
                    help=f"study sizes in fish, both treatments together (default {DEFAULT_NS})")
     p.add_argument("--replicates", type=int, default=500, metavar="R", help="replicate studies per N (default 500)")
@@ -54,8 +57,7 @@ def parse_ns(text: str) -> list[int]:
 
 
 def check(args: argparse.Namespace) -> list[int]:
-    if args.control not in CONTROL_MODES:
-        raise UsageError(f"--control must be one of {', '.join(CONTROL_MODES)}, got {args.control!r}")
+    check_control(args)
     ns = parse_ns(args.n)
     if not 1 <= args.replicates <= 1_000_000:
         raise UsageError(f"--replicates must be between 1 and 1000000, got {args.replicates}")

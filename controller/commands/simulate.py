@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from controller.cli import UsageError, add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.cli import (UsageError, add_config_option, add_duration_option, add_leader_option, check_duration,
+                            load_leaders, load_trial_config)
 from controller.commands import print_json
 from controller.loop import run_unpaced, simulated_trial
-from controller.modes import MODES
 
 MAX_FISH = 50
 
@@ -22,7 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "simulate a group of fish without the robot and without the start box."
         ),
     )
-    p.add_argument("--mode", choices=MODES, default="competent", help="carefulness policy (default competent)")
+    p.add_argument("--mode", default="competent", metavar="LEADER",
+                   help="the leader: competent (default), fixed, random, inverse or a plug-in (docs/leaders.md)")
+    add_leader_option(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the fish population, the robot and the policy")
     add_duration_option(p)
     p.add_argument("--out", metavar="FILE", help="track file to write (default: tankside-MODE-seedN.hdf5)")
@@ -43,6 +45,9 @@ def _check(args: argparse.Namespace) -> None:
         raise UsageError(f"--resolution must be between 64 and 2040 px, got {args.resolution}")
     if args.seed < 0:
         raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
+    names = list(load_leaders(args))
+    if args.mode not in names:
+        raise UsageError(f"--mode must name a leader ({', '.join(names)}), got {args.mode!r}")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,7 +7,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from controller.cli import add_config_option, add_duration_option, check_duration, load_trial_config
+from controller.cli import (add_config_option, add_duration_option, add_leader_option, check_control, check_duration,
+                            load_trial_config)
 from controller.commands import print_json
 from controller.errors import UsageError
 from controller.study import EXPERIMENT_CONTROLS, PAPER_FISH, PAPER_PRETRIALS, run_study
@@ -27,6 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                      "with the paper's statistics")
     p.add_argument("--experiment", type=int, default=1, metavar="E",
                    help="1: competent vs fixed, 2: vs random, 3: vs inverse (default 1)")
+    p.add_argument("--control", default=None, metavar="LEADER",
+                   help="compare the competent robot with this leader instead of the experiment's control mode "
+                        "(a plug-in's name, docs/leaders.md)")
+    add_leader_option(p)
     p.add_argument("--fish", type=int, metavar="N", help="fish in the experiment, modes alternating "
                    "(default: the paper's, 46 for experiment 1, 40 for 2 and 3)")
     p.add_argument("--pretrials", type=int, default=PAPER_PRETRIALS, metavar="M",
@@ -53,6 +58,8 @@ def check(args: argparse.Namespace) -> int:
         raise UsageError(f"--pretrials must be between 0 and 100000, got {args.pretrials}")
     check_duration(args)
     check_sweep_options(args)
+    if args.control is not None or args.leader:
+        check_control(args)
     if args.report:
         check_report_path(args.report)
     return fish
@@ -66,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         with sweep_client(args.workers, args.scheduler) as client:
             study = run_study(cfg, args.experiment, fish, pretrials=args.pretrials, seed=args.seed, client=client,
                               chunk=args.chunk, progress=progress, out_dir=args.out_dir,
-                              engine=args.engine)
+                              engine=args.engine, control=args.control)
     except SweepError as err:
         raise UsageError(str(err)) from None
     records = study.pop("records")
