@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--viewer-port", type=int, metavar="PORT", help="viser's port on 127.0.0.1; browsers use /viewer/ of the service (default 8081; 0: any free port)")
     p.add_argument("--no-viewer", action="store_true", help="do not serve the 3-D view (the panel works without it)")
     p.add_argument("--log-level", default="info", choices=("critical", "error", "warning", "info", "debug"))
+    from controller.cli import add_leader_option
+
+    add_leader_option(p)  # plug-in leaders not installed (docs/leaders.md); the trial workers inherit them
     p.set_defaults(func=run_serve)
 
     p = sub.add_parser("db", help="the service's database (migrations)")
@@ -98,7 +101,9 @@ def run_serve(args: argparse.Namespace) -> int:
     from server import db
     from server.app import create_app
     from server.settings import SettingsError
+    from controller.cli import load_leaders
 
+    load_leaders(args)  # a --leader that does not import, or two leaders with one name: one line, exit 2
     settings = _settings(args, host=args.host, port=args.port, tank=args.tank, sim_speed=args.sim_speed,
                          token=args.token, token_file=args.token_file, reads_need_token=args.reads_need_token,
                          allowed_hosts=",".join(args.allowed_host) if args.allowed_host else None,

@@ -165,6 +165,17 @@ class ExperimentBase(SQLModel):
     reference_experiment_id: int | None = None
 
 
+MODE_NAME_MAX = 16  # the width of the mode columns (experiment.control_mode, first_mode, trial.mode)
+
+
+def experiment_control_names() -> list[str]:
+    """The leaders an experiment may compare with the competent robot (controller/leaders.py): the paper's
+    control modes, then every plug-in leader this process knows whose name fits the mode columns."""
+    from controller.leaders import control_leader_names
+
+    return [n for n in control_leader_names() if len(n) <= MODE_NAME_MAX]
+
+
 def _experiment_rules(schema: dict, cls=None) -> None:
     """The cross-field rules of ExperimentCreate in its schema: a pre-trial has no control mode, first mode
     (other than competent) or reference; an experiment has a control mode and starts with competent or it."""
@@ -172,11 +183,12 @@ def _experiment_rules(schema: dict, cls=None) -> None:
     pretrial = {"required": ["kind"], "properties": {
         "kind": {"const": "pretrial"}, "control_mode": {"type": "null"}, "first_mode": {"const": "competent"},
         "reference_experiment_id": {"type": "null"}}}
+    controls = experiment_control_names()  # the paper's control modes and the plug-in leaders of this process
     first = [{"properties": {"first_mode": {"const": "competent"}}}] + [
         {"required": ["first_mode"], "properties": {"control_mode": {"const": m}, "first_mode": {"const": m}}}
-        for m in CONTROL_MODES]
+        for m in controls]
     experiment = {"required": ["control_mode"], "properties": {
-        "kind": {"const": "experiment"}, "control_mode": {"enum": list(CONTROL_MODES)}}, "anyOf": first}
+        "kind": {"const": "experiment"}, "control_mode": {"enum": controls}}, "anyOf": first}
     schema["oneOf"] = [pretrial, experiment]
 
 
@@ -185,8 +197,8 @@ class ExperimentCreate(ExperimentBase, _Input):
 
     name: str = Field(min_length=1, max_length=120)
     kind: ExperimentKind = "experiment"
-    control_mode: ControlMode | None = None
-    first_mode: Mode = "competent"
+    control_mode: str | None = Field(default=None, min_length=1, max_length=MODE_NAME_MAX)  # any leader but competent
+    first_mode: str = Field(default="competent", min_length=1, max_length=MODE_NAME_MAX)
     reference_experiment_id: int | None = Field(default=None, ge=1)
 
     @model_validator(mode="after")
@@ -198,7 +210,11 @@ class ExperimentCreate(ExperimentBase, _Input):
                 raise ValueError("a pretrial has no reference_experiment_id (it makes the reference)")
             return self
         if self.control_mode is None:
-            raise ValueError("an experiment needs control_mode: 'fixed', 'random' or 'inverse'")
+            raise ValueError("an experiment needs control_mode: 'fixed', 'random' or 'inverse' (or a plug-in leader)")
+        controls = experiment_control_names()
+        if self.control_mode not in controls:
+            raise ValueError(f"control_mode {self.control_mode!r} names no leader to compare with the competent "
+                             f"robot; choose one of {', '.join(controls)} (GET /api/meta: leaders)")
         if self.first_mode not in ("competent", self.control_mode):
             raise ValueError(
                 f"first_mode must be 'competent' or the control mode {self.control_mode!r}, "

@@ -14,15 +14,19 @@ from controller.geometry import Tank, milling_centre
 from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S
 from controller.modes import CONTROL_MODES, MODES
 from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason
-from server.models import FINISHED_STATUSES, TRIAL_STATUSES
+from controller.leaders import available_leaders
+from server.models import FINISHED_STATUSES, TRIAL_STATUSES, experiment_control_names
 from server.tank.records import TANK_KINDS, TRACKING_KINDS
 
 
 def vocabulary(cfg: TanksideConfig) -> dict:
     """GET /api/meta: the names the API uses, in their order, and the tank the service drives."""
     return {
-        "modes": list(MODES),
+        "modes": list(MODES),  # the paper's four
         "control_modes": list(CONTROL_MODES),  # in the order of experiments 1, 2, 3 (docs/method.md §9)
+        # every leader this service knows (controller/leaders.py): the paper's modes and the plug-ins
+        "leaders": [spec.as_dict() for spec in available_leaders().values()],
+        "experiment_control_modes": experiment_control_names(),  # what an experiment's control_mode may name
         "statuses": list(TRIAL_STATUSES),
         "finished_statuses": list(FINISHED_STATUSES),
         "end_reasons": [r.value for r in EndReason],
