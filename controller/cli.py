@@ -51,7 +51,7 @@ def check_control(args: argparse.Namespace, option: str = "--control") -> str:
         value = next((n for n, s in specs.items() if paths and s.source == f"--leader {paths[-1]}"), "fixed")
     names = [n for n in specs if n != "competent"]
     if value not in names:
-        raise UsageError(f"{option} must name a leader other than competent ({', '.join(names)}), got {value!r}")
+        raise UsageError(f"{option} must be one of {', '.join(names)} (a leader other than competent), got {value!r}")
     args.control = value
     return value
 

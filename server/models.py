@@ -201,6 +201,15 @@ class ExperimentCreate(ExperimentBase, _Input):
     first_mode: str = Field(default="competent", min_length=1, max_length=MODE_NAME_MAX)
     reference_experiment_id: int | None = Field(default=None, ge=1)
 
+    @field_validator("control_mode", mode="after")
+    @classmethod
+    def _control_mode_is_a_leader(cls, v: str | None) -> str | None:
+        controls = experiment_control_names()
+        if v is not None and v not in controls:
+            raise ValueError(f"{v!r} names no leader to compare with the competent robot; choose one of "
+                             f"{', '.join(controls)} (GET /api/meta: leaders)")
+        return v
+
     @model_validator(mode="after")
     def _first_mode_is_one_of_the_two(self) -> "ExperimentCreate":
         if self.kind == "pretrial":
@@ -211,10 +220,6 @@ class ExperimentCreate(ExperimentBase, _Input):
             return self
         if self.control_mode is None:
             raise ValueError("an experiment needs control_mode: 'fixed', 'random' or 'inverse' (or a plug-in leader)")
-        controls = experiment_control_names()
-        if self.control_mode not in controls:
-            raise ValueError(f"control_mode {self.control_mode!r} names no leader to compare with the competent "
-                             f"robot; choose one of {', '.join(controls)} (GET /api/meta: leaders)")
         if self.first_mode not in ("competent", self.control_mode):
             raise ValueError(
                 f"first_mode must be 'competent' or the control mode {self.control_mode!r}, "

@@ -231,7 +231,7 @@ def test_cli_leader_path_runs_and_bad_names_exit_2(plugins, tmp_path):
     assert out["control"] == "racer" and [t["mode"] for t in out["trials"]] == ["competent", "racer"]
     for args, words in [
         (("simulate", "--mode", "bold"), "--mode must name a leader"),
-        (("insilico", "--control", "bold"), "--control must name a leader other than competent"),
+        (("insilico", "--control", "bold"), "--control must be one of fixed, random, inverse"),
         (("insilico", "--leader", "no_such_module:Leader"), "'no_such_module:Leader' does not import"),
         (("power", "--leader", "test_plugin_leaders"), "is not of the form package.module:Class"),
         (("simulate", "--leader", "test_plugin_leaders:Fixed2"), "two leaders are named 'fixed'"),

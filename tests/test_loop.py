@@ -194,7 +194,7 @@ def run_cli(*args, cwd=None):
 
 
 @pytest.mark.parametrize("args, says", [
-    (["simulate", "--mode", "bold"], "invalid choice"),
+    (["simulate", "--mode", "bold"], "--mode must name a leader"),
     (["simulate", "--duration", "-5"], "--duration must be more than 0"),
     (["simulate", "--duration", "1e9"], "--duration must be more than 0"),
     (["simulate", "--fish", "0"], "--fish must be between"),
