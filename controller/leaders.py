@@ -60,6 +60,22 @@ class Observation:
     tank_half_height_cm: float = 50.0
 
 
+def make_observation(t_s: float, dt_s: float, stage: str, fish: Any, robot: Any, trial_time_s: float,
+                     half_width_cm: float, half_height_cm: float) -> Observation:
+    """The leader's Observation from the world's poses (controller.world.Pose or None; NaN coordinates: unseen).
+    The control loop and the Gymnasium environment (controller/gym_env.py) make it the same way."""
+    if fish is not None and (fish.x_cm != fish.x_cm or fish.y_cm != fish.y_cm):
+        fish = None
+    if robot is not None and (robot.x_cm != robot.x_cm or robot.y_cm != robot.y_cm):
+        robot = None
+    return Observation(
+        t_s, dt_s, stage,
+        None if fish is None else (fish.x_cm, fish.y_cm), None if fish is None else fish.heading_rad,
+        None if robot is None else (robot.x_cm, robot.y_cm), None if robot is None else robot.heading_rad,
+        trial_time_s, half_width_cm, half_height_cm,
+    )
+
+
 @dataclass(frozen=True, slots=True)
 class Command:
     """A leader's answer: where the robot drives next (None: hold still) and a short label of what it does,

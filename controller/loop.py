@@ -69,9 +69,12 @@ class TrialRun:
         behaviour_rng: np.random.Generator | None = None,
         extra_attrs: dict | None = None,
         in_memory: bool = False,
+        leader=None,
     ) -> None:
         """``in_memory``: no track file; the rows stay in memory (controller.memory_track.MemoryTrack)
-        and :meth:`finish` summarises them, with the same numbers as the file would give."""
+        and :meth:`finish` summarises them, with the same numbers as the file would give.
+        ``leader``: a leader object (controller/leaders.py) to run instead of the one named by the plan's
+        mode (the Gymnasium environment's); the plan's mode is then its name."""
         from controller.tracks import TrackWriter  # local: keeps import of the loop light
 
         self.cfg = cfg
@@ -99,7 +102,15 @@ class TrialRun:
             from controller.behaviour import Behaviour
 
             rng = behaviour_rng if behaviour_rng is not None else np.random.default_rng(plan.seed)
-            if plan.mode in MODES:
+            if leader is not None:
+                self.leader_spec = leaders.LeaderSpec(plan.mode, "in process", str(getattr(leader, "version", None)
+                                                                                     or "unknown"), type(leader))
+                self.behaviour = Behaviour(cfg, "competent", np.random.default_rng(plan.seed), self.tank)
+                self.leader = leader
+                from controller.metrics import ScoreState
+
+                self._scores = ScoreState(cfg.metrics, float(cfg.dt_s))
+            elif plan.mode in MODES:
                 self.behaviour = Behaviour(cfg, plan.mode, rng, self.tank)
                 self.leader = leaders.PaperLeader(plan.mode, self.behaviour)
                 self.leader_spec = leaders.LeaderSpec(plan.mode, "paper", __version__)
@@ -349,31 +360,19 @@ class TrialRun:
         (an exception or a step over the budget stops the trial: the robot holds, the reason is an event),
         its command checked against the tank and the speed caps. Returns phase, target, cap, carefulness,
         avoidance and follow score."""
-        from controller.leaders import Observation as LeaderObservation
-        from controller.leaders import check_command
+        from controller.leaders import check_command, make_observation
 
         plugin = self.leader_spec.factory is not None
-        robot = obs.robot
-        if fish0 is not None and (fish0.x_cm != fish0.x_cm or fish0.y_cm != fish0.y_cm):
-            fish0 = None
-        if robot is not None and (robot.x_cm != robot.x_cm or robot.y_cm != robot.y_cm):
-            robot = None
+        lobs = make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self._trial_start_t,
+                                self.tank.half_width_cm, self.tank.half_height_cm)
         if plugin:  # the scores of docs/method.md §3, kept by the loop for a leader that does not
             sc = self._scores
-            if fish0 is None or robot is None:
+            if lobs.fish_xy_cm is None or lobs.robot_xy_cm is None:
                 sc.mark_lost()
             else:
-                sc.update(fish0.x_cm, fish0.y_cm, robot.x_cm, robot.y_cm)
+                sc.update(*lobs.fish_xy_cm, *lobs.robot_xy_cm)
         if self._leader_stopped is not None:  # stopped in an earlier step: hold until the trial ends
             return self._held_phase(), None, 0.0, math.nan, *self._scores_now()
-        lobs = LeaderObservation(
-            t, self.dt_s, "trial",
-            None if fish0 is None else (fish0.x_cm, fish0.y_cm),
-            None if fish0 is None else fish0.heading_rad,
-            None if robot is None else (robot.x_cm, robot.y_cm),
-            None if robot is None else robot.heading_rad,
-            t - self._trial_start_t, self.tank.half_width_cm, self.tank.half_height_cm,
-        )
         cmd, problem = self._guard.call(self.leader.step, lobs)
         if problem is None:
             for ev in getattr(cmd, "events", ()) or ():
