@@ -24,12 +24,12 @@ import gc
 import importlib
 import math
 import os
-import resource
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, runtime_checkable
 
 from controller.modes import MODES
+from controller.world import Pose as _Pose
 
 ENTRY_POINT_GROUP = "tankside.leaders"
 ENV_VAR = "TANKSIDE_LEADERS"  # import paths of leaders not installed, separated by commas
@@ -64,19 +64,19 @@ def make_observation(t_s: float, dt_s: float, stage: str, fish: Any, robot: Any,
                      half_width_cm: float, half_height_cm: float) -> Observation:
     """The leader's Observation from the world's poses (controller.world.Pose or None; NaN coordinates: unseen).
     The control loop and the Gymnasium environment (controller/gym_env.py) make it the same way."""
-    if fish is not None and (fish.x_cm != fish.x_cm or fish.y_cm != fish.y_cm):
-        fish = None
-    if robot is not None and (robot.x_cm != robot.x_cm or robot.y_cm != robot.y_cm):
-        robot = None
-    return Observation(
-        t_s, dt_s, stage,
-        None if fish is None else (fish.x_cm, fish.y_cm), None if fish is None else fish.heading_rad,
-        None if robot is None else (robot.x_cm, robot.y_cm), None if robot is None else robot.heading_rad,
-        trial_time_s, half_width_cm, half_height_cm,
-    )
+    fxy = fh = rxy = rh = None
+    if fish is not None:
+        fx, fy = fish.x_cm, fish.y_cm
+        if fx == fx and fy == fy:  # not NaN
+            fxy, fh = (fx, fy), fish.heading_rad
+    if robot is not None:
+        rx, ry = robot.x_cm, robot.y_cm
+        if rx == rx and ry == ry:
+            rxy, rh = (rx, ry), robot.heading_rad
+    return Observation(t_s, dt_s, stage, fxy, fh, rxy, rh, trial_time_s, half_width_cm, half_height_cm)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Command:
     """A leader's answer: where the robot drives next (None: hold still) and a short label of what it does,
     recorded per step (``phase``). The labels ``approach`` and ``lead`` are the paper's phases and count as
@@ -124,10 +124,10 @@ class PaperLeader:
         self.behaviour.start_trial(t_s)
 
     def step(self, obs: Observation) -> Command:
-        from controller.world import Pose
-
-        fish = None if obs.fish_xy_cm is None else Pose(obs.fish_xy_cm[0], obs.fish_xy_cm[1], obs.fish_heading_rad)
-        robot = None if obs.robot_xy_cm is None else Pose(obs.robot_xy_cm[0], obs.robot_xy_cm[1], obs.robot_heading_rad)
+        fxy = obs.fish_xy_cm
+        rxy = obs.robot_xy_cm
+        fish = None if fxy is None else _Pose(fxy[0], fxy[1], obs.fish_heading_rad)
+        robot = None if rxy is None else _Pose(rxy[0], rxy[1], obs.robot_heading_rad)
         d = self.behaviour.step(fish, robot, obs.t_s)
         return Command(d.target_cm, _PHASE_LABELS[d.phase], d.speed_cap_cm_s, d.carefulness, d.avoidance_score,
                        d.follow_score, d.events)
@@ -286,30 +286,37 @@ def check_command(cmd: Any, half_width_cm: float, half_height_cm: float, margin_
     """(target, speed cap, problem): a target inside the tank (docs/method.md §1) is clamped ``margin_cm``
     inside the walls as the paper's are; the cap is at most ``max_cap_cm_s``. ``problem`` (a sentence) when
     the command is not a Command, its target is not two finite numbers or lies outside the tank."""
-    if not isinstance(cmd, Command):
+    if type(cmd) is not Command and not isinstance(cmd, Command):
         return None, 0.0, f"step returned {type(cmd).__name__}, not a Command"
     target = cmd.target_xy_cm
-    cap = default_cap_cm_s if cmd.speed_cap_cm_s is None else cmd.speed_cap_cm_s
-    try:
-        cap = float(cap)
-    except (TypeError, ValueError):
-        return None, 0.0, f"speed cap {cmd.speed_cap_cm_s!r} is not a number"
+    cap = cmd.speed_cap_cm_s
+    if cap is None:
+        cap = default_cap_cm_s
+    elif type(cap) is not float:
+        try:
+            cap = float(cap)
+        except (TypeError, ValueError):
+            return None, 0.0, f"speed cap {cmd.speed_cap_cm_s!r} is not a number"
     if not cap >= 0.0:  # NaN too
         return None, 0.0, f"speed cap {cap!r} cm/s is not a non-negative number"
-    cap = min(cap, max_cap_cm_s)
+    if cap > max_cap_cm_s:
+        cap = max_cap_cm_s
     if target is None:
         return None, cap, None
     try:
-        x, y = (float(v) for v in target)
+        x, y = target
+        x = float(x)
+        y = float(y)
     except (TypeError, ValueError):
         return None, 0.0, f"target {target!r} is not two numbers (x_cm, y_cm)"
-    if not (math.isfinite(x) and math.isfinite(y)):
-        return None, 0.0, f"target ({x}, {y}) is not finite"
-    if abs(x) > half_width_cm or abs(y) > half_height_cm:
+    if not (-half_width_cm <= x <= half_width_cm and -half_height_cm <= y <= half_height_cm):  # NaN too
+        if x != x or y != y or math.isinf(x) or math.isinf(y):
+            return None, 0.0, f"target ({x}, {y}) is not finite"
         return None, 0.0, (f"target ({x:.1f}, {y:.1f}) cm lies outside the tank "
                            f"(|x| <= {half_width_cm:g}, |y| <= {half_height_cm:g})")
-    lx, ly = half_width_cm - margin_cm, half_height_cm - margin_cm
-    return (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, None
+    lx = half_width_cm - margin_cm
+    ly = half_height_cm - margin_cm
+    return (lx if x > lx else -lx if x < -lx else x, ly if y > ly else -ly if y < -ly else y), cap, None
 
 
 class _CollectorTime:
@@ -331,21 +338,16 @@ _COLLECTOR = _CollectorTime()
 gc.callbacks.append(_COLLECTOR)
 
 
-def _thread_usage() -> tuple[float, int]:
-    """This thread's CPU time and its voluntary context switches so far (it slept or waited)."""
-    ru = resource.getrusage(resource.RUSAGE_THREAD)
-    return ru.ru_utime + ru.ru_stime, ru.ru_nvcsw
-
-
 class StepGuard:
     """Calls a leader's step and says why it must end the trial: an exception, or a step over the budget.
 
     Over budget (docs/leaders.md "Safety"): the step used more than ``budget_s`` of its thread's CPU time
-    (Python's garbage collector's time taken off), or it waited (slept, blocked on I/O: its wall time over
-    ``budget_s`` with a voluntary context switch) in every step for ``WAIT_WINDOW_S`` or longer than
-    ``WAIT_WINDOW_S`` once. A step only pre-empted by another process does not count, nor does a wait of a
-    few steps: in a process with other threads (Dask's worker, the track writer) a step can wait tens of ms
-    for the interpreter lock without any fault of the leader (measured: up to 72 ms on a loaded machine)."""
+    (Python's garbage collector's time taken off), or its wall time was over ``budget_s`` without that
+    CPU (it waited: slept, blocked on I/O) in every step for ``WAIT_WINDOW_S``, or for longer than
+    ``WAIT_WINDOW_S`` once. A wait of a few steps does not count: pre-emption by another process, or
+    another thread of the process holding the interpreter lock (Dask's worker, the track writer), is no
+    fault of the leader (measured: up to 72 ms on a loaded machine). Per step this costs one reading of
+    the thread's CPU clock and two of the wall clock."""
 
     def __init__(self, budget_s: float = STEP_BUDGET_S) -> None:
         self.budget_s = budget_s
@@ -354,7 +356,7 @@ class StepGuard:
 
     def call(self, step: Callable[[Observation], Any], obs: Observation) -> tuple[Any, str | None]:
         clock = time.perf_counter
-        cpu0, vol0 = _thread_usage()
+        cpu0 = time.thread_time()
         gc0 = _COLLECTOR.total_s
         t0 = clock()
         try:
@@ -365,16 +367,15 @@ class StepGuard:
         budget = self.budget_s
         if wall <= budget:
             self.late_steps = 0
-            if wall > self.slowest_s:
-                self.slowest_s = wall
             return cmd, None
-        cpu1, vol1 = _thread_usage()
         in_gc = _COLLECTOR.total_s - gc0
+        cpu = time.thread_time() - cpu0 - in_gc
         wall -= in_gc
-        self.slowest_s = max(self.slowest_s, wall)
-        if cpu1 - cpu0 - in_gc > budget:
+        if wall > self.slowest_s:
+            self.slowest_s = wall
+        if cpu > budget:
             return None, f"the leader's step took {1000 * wall:.1f} ms (budget {1000 * budget:.0f} ms)"
-        if wall > budget and vol1 > vol0:
+        if wall > budget:
             self.late_steps += 1
             if self.late_steps * budget >= WAIT_WINDOW_S or wall > WAIT_WINDOW_S:
                 return None, (f"the leader's step waited {1000 * wall:.1f} ms (budget {1000 * budget:.0f} ms)")

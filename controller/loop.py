@@ -41,6 +41,9 @@ class TrialPlan:
     use_start_box: bool = True
 
 
+from controller.leaders import check_command as _check_command  # noqa: E402 - after Phase's import
+from controller.leaders import make_observation as _make_observation  # noqa: E402
+
 _LABEL_PHASES = {"milling": Phase.MILLING, "approach": Phase.APPROACH, "lead": Phase.LEAD,
                  "stopped": Phase.STOPPED}  # a leader's phase label as recorded (others: Phase.OTHER)
 
@@ -360,10 +363,8 @@ class TrialRun:
         (an exception or a step over the budget stops the trial: the robot holds, the reason is an event),
         its command checked against the tank and the speed caps. Returns phase, target, cap, carefulness,
         avoidance and follow score."""
-        from controller.leaders import check_command, make_observation
-
         plugin = self.leader_spec.factory is not None
-        lobs = make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self._trial_start_t,
+        lobs = _make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self._trial_start_t,
                                 self.tank.half_width_cm, self.tank.half_height_cm)
         if plugin:  # the scores of docs/method.md §3, kept by the loop for a leader that does not
             sc = self._scores
@@ -378,7 +379,7 @@ class TrialRun:
             for ev in getattr(cmd, "events", ()) or ():
                 self.events.append(ev)
                 self.writer.add_event(ev)
-            target, cap, problem = check_command(cmd, self.tank.half_width_cm, self.tank.half_height_cm,
+            target, cap, problem = _check_command(cmd, self.tank.half_width_cm, self.tank.half_height_cm,
                                                  self._margin_cm, self._default_cap, self._max_cap)
         if problem is not None:
             reason = f"leader {self.leader_spec.name!r} stopped: {problem}"
