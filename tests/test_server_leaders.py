@@ -104,6 +104,10 @@ def test_whole_experiment_wall_against_competent(server, tmp_path):
         pg.on("pageerror", lambda e: errors.append(str(e)))
         pg.set_default_timeout(15_000)
         pg.goto(server.url + "/#/experiments")
+        select = pg.get_by_label("Control mode")  # the panel offers the plug-ins as control modes
+        expect(select.locator("option")).to_have_text(["fixed (experiment 1)", "random (experiment 2)",
+                                                       "inverse (experiment 3)", "wall (plug-in leader 0.1.0)",
+                                                       "centre (plug-in leader 1.2)"])
         pg.get_by_role("link", name="Results of Walls").click()
         table = pg.get_by_role("table", name=re.compile("Mann-Whitney U"))
         row = table.get_by_role("row", name=re.compile("Mean follow episode"))

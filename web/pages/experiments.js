@@ -6,9 +6,22 @@ import { get, post, patch, del, errorSlot, meta } from "../api.js";
 /** Shorter than this, a trial duration is probably a typo (the paper's trials last 600 s). */
 const SHORT_TRIAL_S = 60;
 
+/** The control modes an experiment may name: the paper's (experiments 1, 2, 3), then the plug-in leaders
+ * the service knows (GET /api/meta: experiment_control_modes, leaders; docs/leaders.md). */
+function controlOptions() {
+  const names = meta.experiment_control_modes || meta.control_modes;
+  const leaders = new Map((meta.leaders || []).map((l) => [l.name, l]));
+  return names.map((m) => {
+    const paper = meta.control_modes.indexOf(m);
+    if (paper >= 0) return [m, `${m} (experiment ${paper + 1})`];
+    const l = leaders.get(m);
+    return [m, `${m} (plug-in leader${l ? ` ${l.version}` : ""})`];
+  });
+}
+
 export function mount(root) {
   const name = field("Name", { name: "name", required: true, placeholder: "e.g. Experiment 1" });
-  const control = field("Control mode", { kind: "select", name: "control_mode", options: meta.control_modes.map((m, i) => [m, `${m} (experiment ${i + 1})`]) });
+  const control = field("Control mode", { kind: "select", name: "control_mode", options: controlOptions() });
   const duration = field("Trial duration (s)", { type: "number", name: "trial_duration_s", value: 600, min: 1, step: 1 });
   const first = field("First mode", { kind: "select", name: "first_mode", options: [["competent", "competent"], ["control", "the control mode"]] });
   const kind = field("Kind", { kind: "select", name: "kind", options: [["experiment", "experiment: competent against the control mode"], ["pretrial", "pre-trials: competent only, they measure the reference"]] });
