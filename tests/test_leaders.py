@@ -248,3 +248,16 @@ def test_the_paper_leader_wrapper_keeps_the_papers_numbers():
     python = run_trial(cfg, TrialSpec(0, "random", 5, None), engine="python")
     compiled = run_trial(cfg, TrialSpec(0, "random", 5, None), engine="compiled")
     assert python == compiled
+
+
+def test_study_and_power_take_a_plugin_as_the_control(capsys):
+    from server.cli import main
+
+    assert main(["study", "--experiment", "1", "--control", "wall", "--fish", "2", "--pretrials", "2",
+                 "--duration", "10", "--workers", "1", "--json"]) == 0
+    study = json.loads(capsys.readouterr().out)
+    assert study["control"] == "wall" and study["results"]["N"] == {"competent": 1, "wall": 1}
+    assert main(["power", "--control", "wall", "--n", "2,4", "--pool", "2", "--replicates", "5",
+                 "--duration", "10", "--workers", "1", "--json"]) == 0
+    power = json.loads(capsys.readouterr().out)
+    assert power["control"] == "wall" and power["n"] == [2, 4]
