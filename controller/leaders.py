@@ -192,6 +192,11 @@ def _name_of(obj: Any, path: str, what: str) -> str:
     return name
 
 
+# Installed entry points that do not import, by entry-point name: skipped in the list of leaders, named
+# when asked for (find_leader), so that one broken package does not stop everything else.
+BROKEN_ENTRY_POINTS: dict[str, str] = {}
+
+
 def leader_paths_from_env() -> list[str]:
     return [p.strip() for p in os.environ.get(ENV_VAR, "").split(",") if p.strip()]
 
@@ -226,7 +231,11 @@ def available_leaders(extra_paths: list[str] | None = None) -> dict[str, LeaderS
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         dist = getattr(ep, "dist", None)
         what = f"entry point {ep.name} = {ep.value}" + (f" of {dist.name}" if dist is not None else "")
-        cls = _load_class(ep.value, f"the {what}")
+        try:
+            cls = _load_class(ep.value, f"the {what}")
+        except LeaderError as err:  # an installed plug-in that is broken must not stop the paper's modes
+            BROKEN_ENTRY_POINTS[ep.name] = str(err)
+            continue
         add(LeaderSpec(_name_of(cls, ep.value, what), what,
                        _version_of(cls, dist.version if dist is not None else None), cls))
     for path in leader_paths_from_env() if extra_paths is None else extra_paths:
@@ -247,6 +256,8 @@ def control_leader_names() -> list[str]:
 def find_leader(name: str) -> LeaderSpec:
     specs = available_leaders()
     spec = specs.get(name)
+    if spec is None and name in BROKEN_ENTRY_POINTS:
+        raise LeaderError(BROKEN_ENTRY_POINTS[name])
     if spec is None:
         raise LeaderError(f"unknown mode {name!r}: no leader of that name; known: {', '.join(specs)}")
     return spec

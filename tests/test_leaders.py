@@ -261,3 +261,17 @@ def test_study_and_power_take_a_plugin_as_the_control(capsys):
                  "--duration", "10", "--workers", "1", "--json"]) == 0
     power = json.loads(capsys.readouterr().out)
     assert power["control"] == "wall" and power["n"] == [2, 4]
+
+
+def test_a_broken_installed_leader_does_not_stop_the_others(tmp_path, monkeypatch):
+    """An installed distribution whose entry point does not import: skipped in the list, named when asked for."""
+    info = tmp_path / "broken_leader-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-leader\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[tankside.leaders]\nbroken = no_such_module_xyz:Leader\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    specs = leaders.available_leaders()
+    assert "competent" in specs and "wall" in specs and "broken" not in specs
+    with pytest.raises(leaders.LeaderError, match="entry point broken = no_such_module_xyz:Leader of broken-leader "
+                                                  "'no_such_module_xyz:Leader' does not import"):
+        leaders.find_leader("broken")
