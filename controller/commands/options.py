@@ -1,4 +1,4 @@
-"""The options the `tankside` sub-commands share (``--config FILE``, ``--duration S``) and the configuration
+"""The options the `tankside` sub-commands share (``--config FILE``, ``--duration S``, ``--leader``) and the configuration
 they give. The command modules and server/commands.py import them from here; controller/cli.py only
 registers the commands, so no module imports one that imports it back (tests/package/test_layering.py)."""
 
@@ -9,7 +9,8 @@ import argparse
 from controller.config import MAX_TRIAL_DURATION_S, TanksideConfig, load_config
 from controller.errors import UsageError
 
-__all__ = ["add_config_option", "add_duration_option", "check_duration", "load_trial_config"]
+__all__ = ["add_config_option", "add_duration_option", "add_leader_option", "check_control", "check_duration",
+           "load_leaders", "load_trial_config"]
 
 
 def add_config_option(p: argparse.ArgumentParser) -> None:
@@ -33,3 +34,37 @@ def load_trial_config(args: argparse.Namespace) -> TanksideConfig:
     """The configuration of ``--config FILE`` (or the defaults) with ``--duration S`` as the trial duration."""
     overrides = {"protocol": {"trial_duration_s": args.duration}} if args.duration is not None else None
     return load_config(args.config, overrides)
+
+
+def add_leader_option(p: argparse.ArgumentParser) -> None:
+    """Commands that run trials take ``--leader package.module:Class`` (repeatable): a leader not installed,
+    importable from PYTHONPATH (docs/leaders.md)."""
+    p.add_argument("--leader", action="append", default=[], metavar="MODULE:CLASS",
+                   help="a plug-in leader not installed (package.module:Class on PYTHONPATH); repeatable")
+
+
+def load_leaders(args: argparse.Namespace) -> dict:
+    """The leaders of ``--leader`` made known (also to worker processes); every leader by name. A path that
+    does not import or two leaders with one name: UsageError naming them."""
+    from controller.leaders import LeaderError, add_leader_paths, available_leaders
+
+    try:
+        add_leader_paths(list(getattr(args, "leader", None) or []))
+        return available_leaders()
+    except LeaderError as err:
+        raise UsageError(str(err)) from None
+
+
+def check_control(args: argparse.Namespace, option: str = "--control") -> str:
+    """The control treatment of ``--control NAME``: a leader other than the competent one (the paper's control
+    modes or a plug-in). Without --control: the leader of the last ``--leader``, else fixed. Sets args.control."""
+    specs = load_leaders(args)
+    value = args.control
+    if value is None:
+        paths = list(getattr(args, "leader", None) or [])
+        value = next((n for n, s in specs.items() if paths and s.source == f"--leader {paths[-1]}"), "fixed")
+    names = [n for n in specs if n != "competent"]
+    if value not in names:
+        raise UsageError(f"{option} must be one of {', '.join(names)} (a leader other than competent), got {value!r}")
+    args.control = value
+    return value
