@@ -1,4 +1,4 @@
-"""A trial's end on a tank (part of TankService, server/tank/service.py): stop, abort and the emergency stop, the
+"""A trial's end on a tank (a collaborator of TankService, server/tank/service.py): stop, abort and the emergency stop, the
 worker's end turned into a status, end reason and summary, stored by the durable writer (retried while the
 database refuses) with the events the database lacks from the track; and at start-up the trials a crash
 left running, marked interrupted and analysed from their tracks (server/tank/track_reading.py).
@@ -40,21 +40,28 @@ def fit_reason(text: str, limit: int = END_REASON_MAX) -> str:
     return f"{text[:head]} … {text[len(text) - (limit - 3 - head):]}"
 
 
-class TrialEnd:
-    """TankService's end of a trial and recovery (uses its lock, engine, data folder, writer and hub)."""
+class TrialEnder:
+    """A tank's end of a trial and its recovery: a collaborator of its TankService (``tank``: the running
+    trial, the set-up, the lock, publishing), with the database, the data folder and the durable writer."""
+
+    def __init__(self, tank, engine, data_dir: Path, writer) -> None:
+        self.tank = tank
+        self.engine = engine
+        self.data_dir = Path(data_dir)
+        self.writer = writer
 
     def recover(self, tanks: list[str] | None = None) -> list[int]:
         """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted;
         keep and analyse their tracks."""
         done = []
-        names = tanks or [self.name]
+        names = tanks or [self.tank.name]
         with Session(self.engine) as s:
             for trial in s.exec(select(Trial).where(Trial.status == "running", col(Trial.tank).in_(names))).all():
                 exp = s.get(Experiment, trial.experiment_id)
                 reason = "interrupted: the service stopped while the trial was running"
                 if trial.track_file:
                     path = self.data_dir / trial.track_file
-                    summary, events, problem = analyse_track(path, trial_config(self.cfg, exp), TRACK_BUSY_RETRY_S)
+                    summary, events, problem = analyse_track(path, trial_config(self.tank.cfg, exp), TRACK_BUSY_RETRY_S)
                     trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
@@ -86,8 +93,8 @@ class TrialEnd:
 
         Aborting a queued trial takes it off the queue (and frees its fish). Waits until stored.
         """
-        with self._lock:
-            active = self.active
+        with self.tank.lock:
+            active = self.tank.active
             if active is None or active.trial_id != trial_id:
                 with Session(self.engine) as s:
                     trial = s.get(Trial, trial_id)
@@ -101,7 +108,7 @@ class TrialEnd:
                         s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
                         s.commit()
                         s.refresh(trial)
-                        self._publish_trial(s, trial)
+                        self.tank.publish_trial(s, trial)
                         return
                     what = "a queued or running" if abort else "a running"
                     raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
@@ -122,23 +129,23 @@ class TrialEnd:
         On a real tank the service also sends "stop and hold" to the robot's address itself, so the
         robot holds whether or not a trial runs and however busy the worker is."""
         reason = "emergency stop: the robot holds still"
-        sent = self._send_hold() if self.kind == "real" else False
-        active = self.active
+        sent = self._send_hold() if self.tank.kind == "real" else False
+        active = self.tank.active
         if active is None or active.ended is not None:
-            return {"tank": self.name, "trial_id": None, "robot_hold_sent": sent}
+            return {"tank": self.tank.name, "trial_id": None, "robot_hold_sent": sent}
         active.command(EmergencyStop(reason))
         self._wait_for_end(active)
-        return {"tank": self.name, "trial_id": active.trial_id, "robot_hold_sent": True}
+        return {"tank": self.tank.name, "trial_id": active.trial_id, "robot_hold_sent": True}
 
     def _send_hold(self) -> bool:
         from controller.hardware.robot_udp import UdpRobotLink
 
-        if not self.setup.robot_udp:
+        if not self.tank.setup.robot_udp:
             return False
         try:
-            link = UdpRobotLink(self.setup.robot_udp, self.cfg)
+            link = UdpRobotLink(self.tank.setup.robot_udp, self.tank.cfg)
         except (OSError, ValueError) as err:
-            log.warning("emergency stop of tank %s: the robot's address did not resolve (%s)", self.name, err)
+            log.warning("emergency stop of tank %s: the robot's address did not resolve (%s)", self.tank.name, err)
             return False
         link.close()  # closing sends one "hold still" (target null, speed 0)
         return link.sent > 0
@@ -172,7 +179,7 @@ class TrialEnd:
 
         return describe_database_error(error or "")
 
-    def _end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
+    def end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
         """(status, reason, summary, the track's events) of an ended worker, before anything is stored."""
         summary, status, reason = finish.summary, str(finish.reason), finish.detail
         if finish.reason == EndReason.FAILED and finish.error:  # it raised: detail is the error in one line
@@ -180,7 +187,7 @@ class TrialEnd:
             status, reason = "interrupted", f"the controller failed: {line}"
         elif finish.reason == EndReason.FAILED:  # it could not go on (a full data disk ...): detail says why
             status, reason = "interrupted", finish.detail or "the controller failed"
-        elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
+        elif self.tank.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
             status, reason = "interrupted", "interrupted: the service was shut down during the trial"
         events: list[LogEvent] = []
         if status == "interrupted" and summary is None:
@@ -202,7 +209,7 @@ class TrialEnd:
         except (TrackError, OSError):
             return []
 
-    def _finish(self, a: ActiveTrial, end: tuple[str, str, dict | None, list[LogEvent]]) -> None:
+    def store_end(self, a: ActiveTrial, end: tuple[str, str, dict | None, list[LogEvent]]) -> None:
         """Store the trial's end with the events the database lacks; raises while the database refuses
         (the writer retries). An abort that arrived meanwhile makes it aborted."""
         status, reason, summary, events = end
@@ -219,8 +226,8 @@ class TrialEnd:
                 self._merge_events(s, trial.id, events)
             s.commit()
             s.refresh(trial)
-            with self._lock:
-                if self.active is a:
-                    self.active = None
+            with self.tank.lock:
+                if self.tank.active is a:
+                    self.tank.active = None
             a.finished.set()
-            self._publish_trial(s, trial)
+            self.tank.publish_trial(s, trial)

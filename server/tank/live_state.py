@@ -1,10 +1,12 @@
-"""A tank's live state and prompts (part of TankService, server/tank/service.py): what GET /api/live shows (the
+"""A tank's live state and prompts (a collaborator of TankService, server/tank/service.py): what GET /api/live shows (the
 running or last trial, the hub's last telemetry and trace, pending prompts, health, whether the trial gives
 camera pictures, geometry), the tank's ``prompts`` message for every page (the lab-wide prompts), the
 acknowledgement of a pending prompt and the time of a note.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from sqlmodel import Session
 
@@ -15,15 +17,23 @@ from server.models import Trial
 from server.views import trial_public
 
 
-class TankLive:
-    """TankService's live state and prompts (uses its active trial, hub, engine and set-up)."""
+class LiveView:
+    """A tank's live state and prompts: a collaborator of its TankService (``tank``: the running trial,
+    set-up, health and camera), with the database, the data folder and the tank's hub."""
+
+    def __init__(self, tank, engine, data_dir: Path, hub) -> None:
+        self.tank = tank
+        self.engine = engine
+        self.data_dir = Path(data_dir)
+        self.hub = hub
+        self._live_trial: tuple | None = None  # ((trial id, data version), trial dict)
 
     def acknowledge(self, trial_id: int, kind: str) -> None:
-        active = self.active
+        active = self.tank.active
         if active is None or active.trial_id != trial_id:
             self._require_trial(trial_id)
             raise Conflict(f"trial {trial_id} is not running; acknowledgements are for the running trial")
-        if not self.manual:
+        if not self.tank.manual:
             raise Conflict(
                 "on the simulated tank ('sim') the simulated experimenter acknowledges the prompts; "
                 "run the service with --tank sim-manual (or real) to acknowledge them through the API"
@@ -36,19 +46,19 @@ class TankLive:
     def prompts_message(self, active=None) -> dict:
         """The lab-wide ``prompts`` message of this tank: the prompts waiting on it now (all of them, so
         that each message replaces the one before); ``active``: the running trial (default: the tank's)."""
-        a = self.active if active is None else active
+        a = self.tank.active if active is None else active
         running = a is not None and a.ended is None
-        return {"type": "prompts", "tank": self.name, "tank_kind": self.kind,
+        return {"type": "prompts", "tank": self.tank.name, "tank_kind": self.tank.kind,
                 "trial_id": a.trial_id if running else None,
                 "prompts": [p.public() for p in list(a.pending_prompts)] if running else []}
 
     def publish_prompts(self, active=None) -> None:
         """Send this tank's ``prompts`` message to every page of every tank (any thread)."""
-        self._to_loop(self.hub.publish_lab, self.prompts_message(active))
+        self.tank.to_loop(self.hub.publish_lab, self.prompts_message(active))
 
     def note_time_s(self, trial_id: int) -> float | None:
         """The track time of a note added now (None if the trial is not running)."""
-        active = self.active
+        active = self.tank.active
         if active is not None and active.trial_id == trial_id:
             return round(active.t_s, 4)
         return None
@@ -59,8 +69,8 @@ class TankLive:
                 raise NotFound(f"trial {trial_id} not found")
 
     def live_state(self) -> dict:
-        active = self.active
-        trial_id = active.trial_id if active is not None else self.last_trial_id
+        active = self.tank.active
+        trial_id = active.trial_id if active is not None else self.tank.last_trial_id
         trial = None
         if trial_id is not None:
             version = data_version.value
@@ -75,16 +85,16 @@ class TankLive:
                 self._live_trial = ((trial_id, version), trial)
         last = self.hub.last
         pending = [] if active is None else [p.public() for p in list(active.pending_prompts)]
-        cam = self.camera
+        cam = self.tank.camera
         return {
-            "tank": self.kind,
-            "tank_name": self.name,
-            "health": self.health,
+            "tank": self.tank.kind,
+            "tank_name": self.tank.name,
+            "health": self.tank.health,
             "camera": active is not None and active.camera,  # the running trial gives camera pictures
             "camera_frame": None if cam is None or active is None else {
                 "width_px": cam.width_px, "height_px": cam.height_px, "scale": cam.scale, "t_s": cam.t_s},
-            "calibration": self.setup.calibration_json(self.cfg),
-            "sim_speed": self.speed,
+            "calibration": self.tank.setup.calibration_json(self.tank.cfg),
+            "sim_speed": self.tank.speed,
             "running": active is not None and active.ended is None,
             "end_pending": active is not None and active.end_pending,  # ended; its end not stored yet
             "trial": trial,
@@ -92,14 +102,14 @@ class TankLive:
             "last": last,
             "trace": self.hub.trace_copy(),
             "pending_prompts": pending,
-            "geometry": self.geometry,
-            "viewer_url": self.viewer_url,
+            "geometry": self.tank.geometry,
+            "viewer_url": self.tank.viewer_url,
             "clients": [{"queued": c.queue.qsize(), "dropped": c.dropped} for c in list(self.hub.clients)],
         }
 
     def trace(self, trial_id: int) -> dict | None:
         """The running trial's trace from memory (None if ``trial_id`` is not running)."""
-        active = self.active
+        active = self.tank.active
         if active is not None and active.trial_id == trial_id:
             return self.hub.trace_copy()
         return None

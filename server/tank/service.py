@@ -45,10 +45,10 @@ from server.durable import DurableWriter
 from server.live import TelemetryHub
 from server.models import Trial, TrialEvent
 from server.settings import Settings
-from server.tank.end import WAIT_FOR_END_S, TrialEnd
-from server.tank.live_state import TankLive
+from server.tank.end import WAIT_FOR_END_S, TrialEnder
+from server.tank.live_state import LiveView
 from server.tank.setup import TankSetup
-from server.tank.start import TrialStart
+from server.tank.start import TrialStarter
 from server.tank.trial_process import start_fork_server_in_background
 from server.views import trial_public
 from server.vocabulary import tank_geometry
@@ -56,9 +56,14 @@ from server.vocabulary import tank_geometry
 log = logging.getLogger("tankside.tank")
 
 
-class TankService(TrialStart, TrialEnd, TankLive):
+class TankService:
     """Runs trials on the tank, one at a time. Thread-safe: start/stop/acknowledge come from request
-    threads, the worker's messages from the reader thread; the hub is touched only on the event loop."""
+    threads, the worker's messages from the reader thread; the hub is touched only on the event loop.
+
+    It holds the tank's state (set-up, configuration, the running trial, the lock) and reads the worker;
+    its collaborators get explicit references: ``starter`` (server/tank/start.py), ``ender``
+    (server/tank/end.py: stop, abort, emergency stop, the stored end, recovery) and ``live``
+    (server/tank/live_state.py: GET /api/live, prompts, acknowledgements)."""
 
     def __init__(self, settings: Settings, engine, hub: TelemetryHub, cfg: TanksideConfig, loop,
                  setup: TankSetup | None = None) -> None:
@@ -76,15 +81,48 @@ class TankService(TrialStart, TrialEnd, TankLive):
         self.active: ActiveTrial | None = None
         self.last_trial_id: int | None = None
         self.stopping = False
-        self._live_trial: tuple | None = None  # ((trial id, data version), trial dict)
         self.last_steps: list[float] = []  # compute time of each control step of the last trial (s)
         self.last_late: list[float] = []  # how late each of its steps started (s)
-        self._lock = threading.Lock()
+        self.lock = threading.Lock()
         # events, trial ends (and the audit log, server/access/audit.py): in order, retried until stored
         self.writer = DurableWriter("tankside-db")
         # telemetry: at most settings.telemetry_hz messages per second of wall time (0.9: timing jitter)
-        self._min_publish_s = 0.9 / settings.telemetry_hz
+        self.min_publish_s = 0.9 / settings.telemetry_hz
+        self.starter = TrialStarter(self, engine, settings, hub)
+        self.ender = TrialEnder(self, engine, self.data_dir, self.writer)
+        self.live = LiveView(self, engine, self.data_dir, hub)
         start_fork_server_in_background()
+
+    # -- what requests call: handed to the collaborators ------------------------------------------------
+    def start(self, trial_id: int) -> None:
+        self.starter.start(trial_id)
+
+    def stop(self, trial_id: int, *, abort: bool = False) -> None:
+        self.ender.stop(trial_id, abort=abort)
+
+    def emergency_stop(self) -> dict:
+        return self.ender.emergency_stop()
+
+    def recover(self, tanks: list[str] | None = None) -> list[int]:
+        return self.ender.recover(tanks)
+
+    def acknowledge(self, trial_id: int, kind: str) -> None:
+        self.live.acknowledge(trial_id, kind)
+
+    def prompts_message(self, active=None) -> dict:
+        return self.live.prompts_message(active)
+
+    def publish_prompts(self, active=None) -> None:
+        self.live.publish_prompts(active)
+
+    def note_time_s(self, trial_id: int) -> float | None:
+        return self.live.note_time_s(trial_id)
+
+    def live_state(self) -> dict:
+        return self.live.live_state()
+
+    def trace(self, trial_id: int) -> dict | None:
+        return self.live.trace(trial_id)
 
     def configure(self, setup: TankSetup, cfg: TanksideConfig) -> None:
         """The tank's set-up and configuration (at start, or edited between trials: server/tank/registry.py)."""
@@ -96,20 +134,20 @@ class TankService(TrialStart, TrialEnd, TankLive):
         self.speed = 1.0 if setup.kind == "real" else setup.sim_speed  # the real tank: real time
         self.geometry = tank_geometry(cfg)
 
-    def _to_loop(self, fn, *args) -> None:
+    def to_loop(self, fn, *args) -> None:
         try:
             self.loop.call_soon_threadsafe(fn, *args)
         except RuntimeError:  # the loop has closed (service shutting down)
             pass
 
-    def _publish_trial(self, session: Session, trial: Trial) -> dict:
+    def publish_trial(self, session: Session, trial: Trial) -> dict:
         pub = trial_public(session, trial, self.data_dir).model_dump(mode="json")
-        self._to_loop(self.hub.publish_trial, pub)
+        self.to_loop(self.hub.publish_trial, pub)
         return pub
 
     # -- the worker's messages (the reader thread) -------------------------------------------------------
-    def _read_worker(self, a: ActiveTrial) -> None:
-        hub, to_loop, trial_id = self.hub, self._to_loop, a.trial_id
+    def read_worker(self, a: ActiveTrial) -> None:
+        hub, to_loop, trial_id = self.hub, self.to_loop, a.trial_id
         finish: Finish | None = None
         for msg in a.process.messages():
             match msg:
@@ -141,7 +179,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
                     self.camera = msg
                 case Finish():
                     finish = msg
-        end = self._end_of(a, finish)
+        end = self.ender.end_of(a, finish)
         a.ended = finish
         self.publish_prompts(a)  # an ended trial has no prompts waiting
         a.worker_done.set()
@@ -153,7 +191,7 @@ class TankService(TrialStart, TrialEnd, TankLive):
 
             a.store_refused = database_problem(err) if isinstance(err, OperationalError) else str(err)
 
-        self.writer.submit(self._finish, a, end, what=f"the end of trial {trial_id}", on_retry=refused)
+        self.writer.submit(self.ender.store_end, a, end, what=f"the end of trial {trial_id}", on_retry=refused)
 
     # -- the database writer thread (server/durable.py: retried while the database refuses) ---------------
     def _store_event(self, trial_id: int, ev: Event) -> None:

@@ -1,4 +1,4 @@
-"""Starting a trial on a tank (part of TankService, server/tank/service.py): check that the tank and the trial
+"""Starting a trial on a tank (a collaborator of TankService, server/tank/service.py): check that the tank and the trial
 can, claim the trial in the database by one conditional UPDATE, build its TrialJob and start its worker
 process; a worker that does not start puts the trial back in the queue.
 """
@@ -27,21 +27,29 @@ def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:
     return base.with_trial_duration(exp.trial_duration_s)
 
 
-class TrialStart:
-    """TankService's start of a trial (uses its lock, engine, settings, set-up, hub and reader thread)."""
+class TrialStarter:
+    """A tank's start of a trial: a collaborator of its TankService (``tank``: the running trial, the
+    set-up and configuration, the lock, the reader thread), with the database and the settings it uses."""
+
+    def __init__(self, tank, engine, settings, hub) -> None:
+        self.tank = tank
+        self.engine = engine
+        self.settings = settings
+        self.hub = hub
+        self.data_dir = Path(settings.data_dir)
 
     def start(self, trial_id: int) -> None:
-        with self._lock:
-            if self.stopping:
+        with self.tank.lock:
+            if self.tank.stopping:
                 raise Conflict("the service is shutting down")
-            if self.active is not None and self.active.end_pending:
+            if self.tank.active is not None and self.tank.active.end_pending:
                 raise Conflict(
-                    f"trial {self.active.trial_id} has ended on tank {self.name}, but its end is not stored yet "
-                    f"({self.active.store_refused or 'the database has not answered'}); it is stored as soon as "
+                    f"trial {self.tank.active.trial_id} has ended on tank {self.tank.name}, but its end is not stored yet "
+                    f"({self.tank.active.store_refused or 'the database has not answered'}); it is stored as soon as "
                     "the database answers, then the tank takes the next trial")
-            if self.active is not None:
+            if self.tank.active is not None:
                 raise Conflict(
-                    f"trial {self.active.trial_id} is running on tank {self.name}; stop or abort it before "
+                    f"trial {self.tank.active.trial_id} is running on tank {self.tank.name}; stop or abort it before "
                     "starting another there (or start this one on another tank)"
                 )
             with Session(self.engine) as s:
@@ -50,15 +58,15 @@ class TrialStart:
                     raise NotFound(f"trial {trial_id} not found")
                 if trial.status != "queued":
                     raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be started")
-                other = s.exec(select(Trial).where(Trial.status == "running", Trial.tank == self.name)).first()
+                other = s.exec(select(Trial).where(Trial.status == "running", Trial.tank == self.tank.name)).first()
                 if other is not None:
-                    raise Conflict(f"trial {other.id} is running on tank {self.name}; stop or abort it before "
+                    raise Conflict(f"trial {other.id} is running on tank {self.tank.name}; stop or abort it before "
                                    "starting another there")
                 exp = s.get(Experiment, trial.experiment_id)
                 fish = s.get(Fish, trial.fish_id)
-                cfg = with_trial_values(trial_config(self.cfg, exp), trial)  # a pre-trial's reference, if any
+                cfg = with_trial_values(trial_config(self.tank.cfg, exp), trial)  # a pre-trial's reference, if any
                 rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
-                self._claim(s, trial, rel, self.name)
+                self._claim(s, trial, rel, self.tank.name)
                 path = self.data_dir / rel
                 path.parent.mkdir(parents=True, exist_ok=True)
                 if path.exists():  # left by a start that failed before it was stored
@@ -66,10 +74,10 @@ class TrialStart:
                 active = ActiveTrial(trial_id=trial.id, mode=trial.mode, track_path=path, cfg=cfg)
                 job = TrialJob(
                     trial_id=trial.id, cfg=cfg, mode=trial.mode, seed=trial.seed, track_path=str(path),
-                    manual=self.manual, speed=self.speed, min_publish_s=self._min_publish_s,
+                    manual=self.tank.manual, speed=self.tank.speed, min_publish_s=self.tank.min_publish_s,
                     attrs={"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
-                           "tank": self.kind, "tank_name": self.name},
-                    real=self._real_tank(), sim_camera=setup_sim_camera(self.setup),
+                           "tank": self.tank.kind, "tank_name": self.tank.name},
+                    real=self._real_tank(), sim_camera=setup_sim_camera(self.tank.setup),
                     camera_fps=self.settings.camera_fps,
                 )
                 try:
@@ -79,15 +87,15 @@ class TrialStart:
                     if isinstance(err, TrialNotBuilt):
                         raise Conflict(str(err)) from None
                     raise
-                self.active = active
-                self.health = self.camera = None  # the new trial's come with its first messages
-                self.last_trial_id = trial.id
-                self.last_steps = active.step_durations_s
-                self.last_late = active.step_late_s
-                self._to_loop(self.hub.reset_trace)
-                threading.Thread(target=self._read_worker, args=(active,), daemon=True,
+                self.tank.active = active
+                self.tank.health = self.tank.camera = None  # the new trial's come with its first messages
+                self.tank.last_trial_id = trial.id
+                self.tank.last_steps = active.step_durations_s
+                self.tank.last_late = active.step_late_s
+                self.tank.to_loop(self.hub.reset_trace)
+                threading.Thread(target=self.tank.read_worker, args=(active,), daemon=True,
                                  name=f"tankside-reader-{trial.id}").start()
-                self._publish_trial(s, trial)
+                self.tank.publish_trial(s, trial)
 
     @staticmethod
     def _claim(s: Session, trial: Trial, rel: str, tank: str) -> None:
@@ -112,7 +120,7 @@ class TrialStart:
 
     def _real_tank(self) -> RealTank | None:
         """The real tank's set-up for the worker, None on a simulated tank."""
-        st = self.setup
+        st = self.tank.setup
         if st.kind != "real":
             return None
         return RealTank(camera=st.camera, tank_corners=st.corners, robot_udp=st.robot_udp,
