@@ -16,11 +16,11 @@ from fastapi.responses import JSONResponse
 from server.deps import AuthDep
 from server.errors import Conflict, NotFound
 from server.tank.records import TankCreate, TankPublic, TankSetupError, TankUpdate
+from server.tank.paths import BACKGROUNDS_DIR, served_background
 from server.tank.setup import CameraUnavailable, jpeg, png, snapshot, take_background
 
 router = APIRouter(prefix="/api/tanks", tags=["tanks"], dependencies=[AuthDep])
 
-BACKGROUNDS_DIR = "backgrounds"  # in the data folder: the backgrounds taken in the panel
 
 
 def _tanks(request: Request):
@@ -123,11 +123,19 @@ def capture_background(name: str, request: Request):
 
 @router.get("/{name}/background.png", responses={200: {"content": {"image/png": {}}}})
 async def background_picture(name: str, request: Request):
+    """The tank's background, as a PNG the service encodes from the decoded image; only an image in the
+    data folder's backgrounds/ (or the one `tankside serve --background` names) is served."""
     svc = _tanks(request).get(name)
     bg = svc.setup.background
-    if not bg or not Path(bg).is_file():
-        raise NotFound(f"tank {name} has no background image; take one (POST .../background)")
-    return Response(await run_in_threadpool(Path(bg).read_bytes), media_type="image/png")
+    settings = request.app.state.settings
+    allowed = [(Path(settings.data_dir) / BACKGROUNDS_DIR).resolve()]
+    if settings.background is not None:
+        allowed.append(Path(settings.background).resolve())
+    data = None if not bg else await run_in_threadpool(served_background, Path(bg), allowed)
+    if data is None:
+        raise NotFound(f"tank {name} has no background image in the data folder's {BACKGROUNDS_DIR}/; "
+                       "take one (POST .../background)")
+    return Response(data, media_type="image/png")
 
 
 def install(app: FastAPI) -> None:

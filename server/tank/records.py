@@ -47,9 +47,14 @@ def check_corners_text(text: str) -> str:
 
 
 def check_camera_text(text: str) -> str:
-    from controller.hardware.trial import camera_kind
+    """A device index, URL, basler: or biotracker: text is checked here; a video file by the registry,
+    which knows the data folder it must be in (server/tank/paths.py)."""
+    from controller.hardware.trial import camera_kind, is_basler, is_biotracker
     from controller.hardware.world import HardwareError
 
+    t = text.strip()
+    if not (t.isdigit() or "://" in t or is_basler(t) or is_biotracker(t)):
+        return text
     try:
         camera_kind(text)
     except HardwareError as err:
@@ -91,7 +96,8 @@ class TankFields(SQLModel):
 
 
 class TankCreate(TankFields, _Input):
-    name: str = Field(min_length=1, max_length=64, regex=NAME_PATTERN)
+    # schema_extra: SQLModel's own ``regex`` is not passed on to pydantic (the name rule was not checked)
+    name: str = Field(min_length=1, max_length=64, schema_extra={"pattern": NAME_PATTERN})
     config: dict[str, Any] | None = None
 
     @field_validator("camera", "corners", "robot_udp", "background")

@@ -32,6 +32,7 @@ from server.live import TelemetryHub
 from server.models import Trial, utcnow
 from server.tank.service import TankService
 from server.tank.records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
+from server.tank.paths import check_background, check_camera
 from server.tank.setup import TankSetup
 
 log = logging.getLogger("tankside.tanks")
@@ -193,7 +194,10 @@ class TankRegistry:
             with Session(self.engine) as s:
                 if s.get(Tank, body.name) is not None or body.name in self.services:
                     raise Conflict(f"tank {body.name!r} exists already; choose another name or PATCH it")
-                row = Tank(**body.model_dump())
+                fields = body.model_dump()
+                fields["background"] = check_background(self.data_dir, fields["background"])
+                check_camera(self.data_dir, fields["camera"])
+                row = Tank(**fields)
                 try:
                     self._setup(row)
                 except ValueError as err:  # bad configuration overrides
@@ -214,6 +218,10 @@ class TankRegistry:
                     raise NotFound(f"tank {name!r} not found")
                 if svc.active is not None:
                     raise Conflict(f"tank {name} is running trial {svc.active.trial_id}; change it between trials")
+                if changes.get("background"):
+                    changes["background"] = check_background(self.data_dir, changes["background"])
+                if changes.get("camera"):
+                    check_camera(self.data_dir, changes["camera"])
                 merged = {**row.model_dump(), **changes}
                 for k in ("camera", "corners", "robot_udp", "background"):
                     merged[k] = merged.get(k) or None

@@ -47,10 +47,12 @@ class TankSetup:
 
     @classmethod
     def from_record(cls, tank, default_speed: float, data_dir: Path) -> TankSetup:
-        bg = tank.background
+        bg, camera = tank.background, tank.camera
         if bg and not Path(bg).is_absolute():
             bg = str((Path(data_dir) / bg).resolve())
-        return cls(name=tank.name, kind=tank.kind, tracking=tank.tracking or "truth", camera=tank.camera,
+        if camera and _is_file_camera(camera) and not Path(camera.strip()).is_absolute():
+            camera = str((Path(data_dir) / camera.strip()).resolve())  # a video file in the data folder
+        return cls(name=tank.name, kind=tank.kind, tracking=tank.tracking or "truth", camera=camera,
                    corners=tank.corners, robot_udp=tank.robot_udp, background=bg,
                    sim_speed=tank.sim_speed or default_speed, overrides=dict(tank.config or {}))
 
@@ -97,6 +99,13 @@ class TankSetup:
         return {"corners_px": [[round(x, 2), round(y, 2)] for x, y in cal.corners_px],
                 "cm_to_px": [round(v, 9) for v in cal.Hinv.ravel().tolist()],
                 "width_cm": cfg.tank.width_cm, "height_cm": cfg.tank.height_cm}
+
+
+def _is_file_camera(text: str) -> bool:
+    from controller.hardware.trial import is_basler, is_biotracker
+
+    t = text.strip()
+    return not (t.isdigit() or "://" in t or is_basler(t) or is_biotracker(t))
 
 
 def setup_sim_camera(setup: TankSetup) -> bool:
