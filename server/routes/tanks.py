@@ -59,7 +59,7 @@ def delete_tank(name: str, request: Request):
 def emergency_stop(name: str, request: Request):
     """Emergency stop: the robot gets "stop and hold" at once and the running trial ends as stopped.
     Answers once the end is stored (``trial_id`` None when no trial was running)."""
-    return _tanks(request).get(name).emergency_stop()
+    return _tanks(request).emergency_stop(name)
 
 
 @router.get("/{name}/camera.jpg", responses={200: {"content": {"image/jpeg": {}}}})

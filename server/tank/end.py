@@ -55,8 +55,13 @@ class TrialEnder:
         keep and analyse their tracks."""
         done = []
         names = tanks or [self.tank.name]
+        leases = self.tank.leases
         with Session(self.engine) as s:
             for trial in s.exec(select(Trial).where(Trial.status == "running", col(Trial.tank).in_(names))).all():
+                if leases is not None and not leases.may_recover(trial.tank):
+                    log.info("trial %d runs on tank %s, driven by another service (its lease is held): "
+                             "not recovered here", trial.id, trial.tank)
+                    continue
                 exp = s.get(Experiment, trial.experiment_id)
                 reason = "interrupted: the service stopped while the trial was running"
                 if trial.track_file:
@@ -93,6 +98,7 @@ class TrialEnder:
 
         Aborting a queued trial takes it off the queue (and frees its fish). Waits until stored.
         """
+        forward = None
         with self.tank.lock:
             active = self.tank.active
             if active is None or active.trial_id != trial_id:
@@ -110,14 +116,21 @@ class TrialEnder:
                         s.refresh(trial)
                         self.tank.publish_trial(s, trial)
                         return
-                    what = "a queued or running" if abort else "a running"
-                    raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
-                                   f"{'aborted' if abort else 'stopped'}")
-            if abort:
+                    holder = self._driver_elsewhere(trial)
+                    if holder is not None:  # another service drives it: the stop goes there
+                        forward = (trial.tank, "abort" if abort else "stop", trial.id, holder)
+                    else:
+                        what = "a queued or running" if abort else "a running"
+                        raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
+                                       f"{'aborted' if abort else 'stopped'}")
+            if forward is None and abort:
                 active.abort_requested = True  # also if the worker has ended already: stored as aborted
                 active.command(Abort("aborted by the experimenter"))
-            else:
+            elif forward is None:
                 active.command(Stop("stopped by the experimenter"))
+        if forward is not None:
+            self.tank.leases.send(*forward)
+            return
         if abort and not active.worker_done.wait(WAIT_FOR_ABORT_S):
             log.warning("the worker of trial %d did not end after the abort; killing it", trial_id)
             active.process.kill()  # its reader then stores the end from the track (abort always works)
@@ -132,10 +145,20 @@ class TrialEnder:
         sent = self._send_hold() if self.tank.kind == "real" else False
         active = self.tank.active
         if active is None or active.ended is not None:
+            holder = None if self.tank.leases is None else self.tank.leases.holder_elsewhere(self.tank.name)
+            if holder is not None:  # another service drives the tank: the stop goes there (and its answer)
+                answer = self.tank.leases.send(self.tank.name, "estop", None, holder)
+                return {**answer, "robot_hold_sent": bool(answer.get("robot_hold_sent")) or sent}
             return {"tank": self.tank.name, "trial_id": None, "robot_hold_sent": sent}
         active.command(EmergencyStop(reason))
         self._wait_for_end(active)
         return {"tank": self.tank.name, "trial_id": active.trial_id, "robot_hold_sent": True}
+
+    def _driver_elsewhere(self, trial: Trial) -> str | None:
+        """The other live service that drives the running ``trial``'s tank, else None."""
+        if trial.status != "running" or self.tank.leases is None:
+            return None
+        return self.tank.leases.holder_elsewhere(trial.tank)
 
     def _send_hold(self) -> bool:
         from controller.hardware.robot_udp import UdpRobotLink
@@ -229,5 +252,7 @@ class TrialEnder:
             with self.tank.lock:
                 if self.tank.active is a:
                     self.tank.active = None
+                    if self.tank.leases is not None:  # the tank is free for any service again
+                        self.tank.leases.release(self.tank.name)
             a.finished.set()
             self.tank.publish_trial(s, trial)

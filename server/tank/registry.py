@@ -32,6 +32,7 @@ from server.live import TelemetryHub
 from server.models import Trial, utcnow
 from server.tank.service import TankService
 from server.tank.records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
+from server.tank.leases import LeaseKeeper, service_id
 from server.tank.paths import check_background, check_camera
 from server.tank.setup import TankSetup
 
@@ -49,6 +50,8 @@ class TankRegistry:
         self.data_dir = Path(settings.data_dir)
         self.services: dict[str, TankService] = {}
         self._lock = threading.Lock()
+        # one driver per tank across services on one database (server/tank/leases.py)
+        self.leases = LeaseKeeper(engine, service_id(settings.port), self.services)
 
     # -- start-up -------------------------------------------------------------------------------------
     def load(self) -> list[int]:
@@ -86,6 +89,7 @@ class TankRegistry:
         for name, svc in self.services.items():
             if name != self.default_name:
                 done += svc.recover()
+        self.leases.start(lambda svc, tank: svc.recover([tank]))  # heartbeats, commands, expired leases
         return done
 
     # the serve options that make the default tank, and its record's fields
@@ -138,7 +142,7 @@ class TankRegistry:
         if hub is not self.default_hub:  # every tank's trial ends reach the results cache
             hub.trial_subscribers = self.default_hub.trial_subscribers
             hub.lab_clients = self.default_hub.lab_clients  # and every page gets every tank's prompts
-        svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup)
+        svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup, leases=self.leases)
         self.services[row.name] = svc
         return svc
 
@@ -258,6 +262,17 @@ class TankRegistry:
             t.start()
         for t in threads:
             t.join()
+        self.leases.stop()
+
+    def emergency_stop(self, name: str) -> dict:
+        """The emergency stop of tank ``name``: by its service here, or, for a tank this service does not
+        serve, through the database by the service that drives it (server/tank/leases.py)."""
+        if name in self.services:
+            return self.services[name].emergency_stop()
+        holder = self.leases.holder_elsewhere(name)
+        if holder is None:
+            self.get(name)  # 404 naming the tanks
+        return self.leases.send(name, "estop", None, holder)
 
 
 def _describe(values: dict) -> str:

@@ -66,8 +66,9 @@ class TankService:
     (server/tank/live_state.py: GET /api/live, prompts, acknowledgements)."""
 
     def __init__(self, settings: Settings, engine, hub: TelemetryHub, cfg: TanksideConfig, loop,
-                 setup: TankSetup | None = None) -> None:
+                 setup: TankSetup | None = None, leases=None) -> None:
         self.settings = settings
+        self.leases = leases  # server/tank/leases.py: one driver per tank across services (None: alone)
         self.engine = engine
         self.hub = hub
         self.cfg = cfg

@@ -60,13 +60,23 @@ class TrialStarter:
                     raise Conflict(f"trial {trial_id} is {trial.status}; only a queued trial can be started")
                 other = s.exec(select(Trial).where(Trial.status == "running", Trial.tank == self.tank.name)).first()
                 if other is not None:
-                    raise Conflict(f"trial {other.id} is running on tank {self.tank.name}; stop or abort it before "
-                                   "starting another there")
+                    holder = None if self.tank.leases is None else self.tank.leases.holder_elsewhere(self.tank.name)
+                    where = "" if holder is None else f", driven by the service {holder}"
+                    raise Conflict(f"trial {other.id} is running on tank {self.tank.name}{where}; stop or abort it "
+                                   "before starting another there")
                 exp = s.get(Experiment, trial.experiment_id)
                 fish = s.get(Fish, trial.fish_id)
                 cfg = with_trial_values(trial_config(self.tank.cfg, exp), trial)  # a pre-trial's reference, if any
                 rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
-                self._claim(s, trial, rel, self.tank.name)
+                leases = self.tank.leases
+                if leases is not None:  # 409 naming the service that drives the tank now
+                    leases.acquire(self.tank.name)
+                try:
+                    self._claim(s, trial, rel, self.tank.name)
+                except BaseException:
+                    if leases is not None:
+                        leases.release(self.tank.name)
+                    raise
                 path = self.data_dir / rel
                 path.parent.mkdir(parents=True, exist_ok=True)
                 if path.exists():  # left by a start that failed before it was stored
@@ -84,6 +94,8 @@ class TrialStarter:
                     active.process = TrialProcess.start(job)
                 except BaseException as err:  # a camera that does not open ...: 409, the trial stays queued
                     self._unclaim(s, trial.id)
+                    if leases is not None:
+                        leases.release(self.tank.name)
                     if isinstance(err, TrialNotBuilt):
                         raise Conflict(str(err)) from None
                     raise
