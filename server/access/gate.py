@@ -36,7 +36,7 @@ from urllib.parse import unquote, urlsplit
 
 from starlette.requests import cookie_parser
 
-from server.access.tokens import ANONYMOUS, TokenCheck
+from server.access.tokens import ANONYMOUS, SERVICE_TOKEN_NAME, TokenCheck, token_sha256
 
 log = logging.getLogger("tankside.security")
 
@@ -129,6 +129,52 @@ def viewer_cookie_token(scope) -> str | None:
     raw = _header(scope, b"cookie")
     value = cookie_parser(raw).get(VIEWER_TOKEN_COOKIE) if raw else None
     return unquote(value) if value else None
+
+
+REVOKED_CHECK_S = 0.5  # an open stream's person's token is checked this often (closed within 2 s of a revoke)
+REVOKED_CLOSE_CODE = 4401
+
+
+async def watch_revocation(app, scope, receive, send, tokens: TokenCheck, sha256: str, actor: str) -> None:
+    """Run a WebSocket (the live stream, the 3-D view's relay) opened with a person's token, and close it
+    (code 4401, the reason naming the person) once that token is revoked: checked every REVOKED_CHECK_S."""
+    revoked = asyncio.Event()
+
+    async def receive_or_revoked():
+        if revoked.is_set():
+            return {"type": "websocket.disconnect", "code": REVOKED_CLOSE_CODE}
+        got = asyncio.ensure_future(receive())
+        gone = asyncio.ensure_future(revoked.wait())
+        await asyncio.wait({got, gone}, return_when=asyncio.FIRST_COMPLETED)
+        if got.done():
+            gone.cancel()
+            return got.result()
+        got.cancel()
+        return {"type": "websocket.disconnect", "code": REVOKED_CLOSE_CODE}
+
+    async def send_unless_revoked(message) -> None:
+        if revoked.is_set():
+            raise RuntimeError("the stream was closed: its token was revoked")
+        await send(message)
+
+    stream = asyncio.ensure_future(app(scope, receive_or_revoked, send_unless_revoked))
+    while not stream.done():
+        await asyncio.wait({stream}, timeout=REVOKED_CHECK_S)
+        if stream.done() or await asyncio.to_thread(tokens.still_active, sha256):
+            continue
+        revoked.set()
+        log.warning("the token of %s was revoked: its open stream %s is closed", actor, scope.get("path"))
+        try:
+            await send({"type": "websocket.close", "code": REVOKED_CLOSE_CODE,
+                        "reason": f"the token of {actor} was revoked"[:120]})
+        except Exception:  # noqa: BLE001 - the connection is gone already
+            pass
+        stream.cancel()
+    try:
+        await stream
+    except asyncio.CancelledError:
+        if not revoked.is_set():
+            raise
 
 
 def ws_token(scope) -> str | None:
@@ -226,7 +272,11 @@ class RequestGuard:
                 return
         scope.setdefault("state", {})["actor"] = actor or ANONYMOUS
         if kind == "websocket":
-            await self.app(scope, receive, send)
+            given = self.tokens.given(authorization)
+            if actor not in (None, SERVICE_TOKEN_NAME) and given:  # a person's token: closed once revoked
+                await watch_revocation(self.app, scope, receive, send, self.tokens, token_sha256(given), actor)
+            else:
+                await self.app(scope, receive, send)
             return
         # -- the body: JSON only, bounded --
         if changing and path.startswith("/api/"):

@@ -157,6 +157,25 @@ class TokenCheck:
                 pass
             self._read_at = time.monotonic()
 
+    def still_active(self, sha256: str) -> bool:
+        """The named token with this hash is not revoked (read from the database now; True while the
+        database does not answer, as the cached list stays in use then)."""
+        if self.engine is None:
+            return True
+        try:
+            with Session(self.engine) as s:
+                row = s.exec(select(ApiToken.id).where(ApiToken.token_sha256 == sha256,
+                                                       col(ApiToken.revoked_at).is_(None))).first()
+        except Exception:  # noqa: BLE001
+            return True
+        return row is not None
+
+    @staticmethod
+    def given(authorization: str | None) -> str | None:
+        """The token of ``Authorization: Bearer <token>``."""
+        scheme, _, given = (authorization or "").partition(" ")
+        return given.strip() if scheme.lower() == "bearer" and given.strip() else None
+
     def identify(self, authorization: str) -> str | None:
         """The name behind ``Authorization: Bearer <token>``, None if it names no valid token."""
         scheme, _, given = authorization.partition(" ")
