@@ -51,8 +51,9 @@ class TrialEnder:
         self.writer = writer
 
     def recover(self, tanks: list[str] | None = None) -> list[int]:
-        """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted;
-        keep and analyse their tracks."""
+        """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted,
+        or as completed when their track records the trial's end as completed; keep and analyse their
+        tracks. Only under a free or expired lease (server/tank/leases.py)."""
         done = []
         names = tanks or [self.tank.name]
         leases = self.tank.leases
@@ -64,14 +65,19 @@ class TrialEnder:
                     continue
                 exp = s.get(Experiment, trial.experiment_id)
                 reason = "interrupted: the service stopped while the trial was running"
+                status = "interrupted"
                 if trial.track_file:
                     path = self.data_dir / trial.track_file
                     summary, events, problem = analyse_track(path, trial_config(self.tank.cfg, exp), TRACK_BUSY_RETRY_S)
                     trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
+                    elif summary is not None and summary.get("status") == "completed":
+                        # the track is the record: the trial ran to its end, only storing its end was lost
+                        status, reason = "completed", ("completed (recovered from its track: the service stopped "
+                                                       "before the database stored the end)")
                     self._merge_events(s, trial.id, events)
-                trial.status = "interrupted"
+                trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = reason
                 s.add(trial)
@@ -79,7 +85,7 @@ class TrialEnder:
                 done.append(trial.id)
             s.commit()
         for tid in done:
-            log.warning("trial %d was running when the service stopped; marked interrupted", tid)
+            log.warning("trial %d was running when the service stopped; recovered from its track", tid)
         return done
 
     @staticmethod

@@ -297,9 +297,11 @@ class LeaseKeeper:
     def stop(self) -> None:
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(2.0)
-        for tank in sorted(self.held):
-            self.release(tank)
+            self._thread.join(0.5)  # (it may wait in the database: it is a daemon)
+        if self.held:  # given back if the database answers within a second; else they expire by themselves
+            giving = threading.Thread(target=lambda: [self.release(t) for t in sorted(self.held)], daemon=True)
+            giving.start()
+            giving.join(1.0)
 
 
 __all__ = ["LEASE_EXPIRES_S", "LeaseKeeper", "TankCommand", "TankLease", "holder_alive", "service_id"]

@@ -257,6 +257,8 @@ class TankRegistry:
 
     # -- shutdown -------------------------------------------------------------------------------------
     def shutdown(self) -> None:
+        """Every tank's shutdown at once (each within SHUTDOWN_WITHIN_S; heartbeats go on meanwhile),
+        then the leases' (given back if the database answers within a second)."""
         threads = [threading.Thread(target=svc.shutdown, daemon=True) for svc in self.services.values()]
         for t in threads:
             t.start()

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from pathlib import Path
 
 from sqlmodel import Session
@@ -54,6 +55,8 @@ from server.views import trial_public
 from server.vocabulary import tank_geometry
 
 log = logging.getLogger("tankside.tank")
+
+SHUTDOWN_WITHIN_S = 6.0  # a tank's part of the shutdown (SIGTERM: the service exits within 10 s)
 
 
 class TankService:
@@ -201,14 +204,18 @@ class TankService:
             s.commit()
 
     # -- shutdown -----------------------------------------------------------------------------------------
-    def shutdown(self) -> None:
-        """Stop the running trial (stored as interrupted, data analysed) and the writer thread."""
+    def shutdown(self, within_s: float = SHUTDOWN_WITHIN_S) -> None:
+        """Stop the running trial (stored as interrupted, data analysed) and the writer thread, within
+        ``within_s`` in all (SIGTERM, `docker stop`: 10 s): what the database has not taken by then is
+        recovered from the track at the next start (a completed trial as completed)."""
+        deadline = time.monotonic() + within_s
         self.stopping = True
         active = self.active
         if active is not None:
-            active.command(Stop("the service was shut down"))
-            active.finished.wait(WAIT_FOR_END_S)
-        if not self.writer.shutdown(WAIT_FOR_END_S):
+            if active.ended is None:
+                active.command(Stop("the service was shut down"))
+            active.finished.wait(max(0.0, min(WAIT_FOR_END_S, deadline - time.monotonic())))
+        if not self.writer.shutdown(max(0.1, deadline - time.monotonic())):
             log.warning("the database did not answer at shutdown: %d writes not stored (a running trial's "
                         "end is recovered from its track at the next start)", self.writer.pending)
 
