@@ -2,7 +2,8 @@
 
 The panel and scripts poll the same few resources; between two changes the answer is the same bytes.
 Only the listed, purely database-derived paths are cached; the live state, health, traces of a running
-trial and track downloads never are.
+trial and track downloads never are. Nothing is cached where several services may share the database
+(``--db URL``: another service's commits do not reach this process's version).
 """
 
 from __future__ import annotations
@@ -18,13 +19,15 @@ MAX_ENTRIES = 512
 class ResponseCache:
     """Pure ASGI middleware (no per-request task or thread)."""
 
-    def __init__(self, app) -> None:
+    def __init__(self, app, enabled: bool = True) -> None:
         self.app = app
+        self.enabled = enabled  # off where several services may share the database (Settings.database_shared)
         self.entries: dict[tuple[str, bytes], tuple[int, list[dict]]] = {}
         self.hits = 0
 
     async def __call__(self, scope, receive, send) -> None:
-        if scope["type"] != "http" or scope["method"] != "GET" or not CACHED.match(scope["path"]):
+        if (not self.enabled or scope["type"] != "http" or scope["method"] != "GET"
+                or not CACHED.match(scope["path"])):
             await self.app(scope, receive, send)
             return
         key = (scope["path"], scope.get("query_string", b""))

@@ -93,6 +93,13 @@ class Settings(BaseSettings):
         return f"sqlite:///{(self.data_dir / DB_FILE_NAME).resolve()}"
 
     @property
+    def database_shared(self) -> bool:
+        """The database may be shared with other services (``--db URL``): then no answer is cached
+        from one commit to the next in this process (server/cache.py), as another service's commits
+        would not invalidate it."""
+        return self.db_url is not None
+
+    @property
     def tracks_dir(self) -> Path:
         return self.data_dir / TRACKS_DIR_NAME
 

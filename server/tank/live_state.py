@@ -74,7 +74,7 @@ class LiveView:
         trial = None
         if trial_id is not None:
             version = data_version.value
-            cached = self._live_trial
+            cached = None if self.tank.settings.database_shared else self._live_trial
             if cached is not None and cached[0] == (trial_id, version):
                 trial = cached[1]
             else:
