@@ -19,12 +19,17 @@ from typing import Any
 
 from server.ids import MAX_ID
 
-_BAD = "\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069"  # free text: \t \n \r allowed
+# free text: \t \n \r allowed; not: control characters, bidirectional marks and overrides, zero-width
+# characters and the byte-order mark (they make a text display as another)
+_BAD = "\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u061c\u200b-\u200f\u2028-\u202e\u2060-\u2069\ufeff"
 TEXT_PATTERN = f"^[^{_BAD}]*$"
 NONBLANK_PATTERN = f"^[^{_BAD}]*[^\\s{_BAD}][^{_BAD}]*$"  # a field that must not be empty (it is stripped)
 TAG_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9 ._:/#+-]*$"
 FIELD_PATTERNS = {"tag": TAG_PATTERN}
 _text = re.compile(TEXT_PATTERN)
+# a session field's name: one line, no path characters ('/', '\\', '..'), not blank at its ends
+SESSION_KEY = re.compile(f"^(?!.*\\.\\.)[^\\s/\\\\{_BAD}]([^\\t\\n\\r/\\\\{_BAD}]*[^\\s/\\\\{_BAD}])?$")
+_line = re.compile(f"^[^\\t\\n\\r{_BAD}]*$")  # a session value: one line of text
 
 
 def _kinds(annotation) -> set[type]:
@@ -55,6 +60,14 @@ def check_value(name: str, annotation, value: Any) -> Any:
     numeric = bool(kinds & {int, float}) and bool not in kinds
     boolean = bool in kinds and not kinds & {int, float, str}
     dated = bool(kinds & {date, datetime}) and not kinds & {int, float}
+    if name == "session" and isinstance(value, dict):
+        for k, v in value.items():
+            if not isinstance(k, str) or not SESSION_KEY.match(k):
+                raise ValueError(f"session field name {k!r}: one line of text without control characters, "
+                                 "'/', '\\' or '..'")
+            if isinstance(v, str) and not _line.match(v):
+                raise ValueError(f"session field {k!r}: its value is one line of text (no TAB, line break or "
+                                 "control characters)")
     items = value if isinstance(value, list) else [value]
     for v in items:
         if numeric and isinstance(v, (bool, str)):
@@ -65,6 +78,8 @@ def check_value(name: str, annotation, value: Any) -> Any:
             raise ValueError(f"give a date as text (YYYY-MM-DD), not the number {v!r}")
         if isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_ID:
             raise ValueError(f"{v} is out of range (at most {MAX_ID})")
+        if isinstance(v, float) and int in kinds and float not in kinds and not abs(v) <= MAX_ID:
+            raise ValueError(f"{v!r} is out of range (a whole number, at most {MAX_ID})")
         if isinstance(v, str):
             pattern = FIELD_PATTERNS.get(name)
             if pattern is not None and not re.match(pattern, v):

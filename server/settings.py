@@ -163,6 +163,15 @@ class Settings(BaseSettings):
         """Refuse settings that are unsafe or unusable (raises SettingsError with one line)."""
         if self.tank not in TANKS:
             raise SettingsError(f"tank {self.tank!r} is not available; choose one of {', '.join(TANKS)}")
+        if self.db_url is not None:
+            from sqlalchemy.engine import make_url
+            from sqlalchemy.exc import ArgumentError
+
+            try:
+                make_url(self.db_url)
+            except ArgumentError:
+                raise SettingsError(f"--db {self.db_url!r} is not a database URL; give e.g. "
+                                    "sqlite:///path/tankside.sqlite or postgresql+psycopg://user@host/name") from None
         token = self.service_token()
         if not self.loopback and not token:
             raise SettingsError(

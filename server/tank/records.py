@@ -91,7 +91,7 @@ class TankFields(SQLModel):
     corners: str | None = Field(default=None, max_length=200)
     robot_udp: str | None = Field(default=None, max_length=300)
     background: str | None = Field(default=None, max_length=500)
-    sim_speed: float | None = Field(default=None, gt=0, le=10000)
+    sim_speed: float | None = Field(default=None, ge=0.01, le=10000)  # times real time (5e-324 overflows)
     description: str | None = Field(default=None, max_length=500)
 
 
@@ -118,7 +118,7 @@ class TankUpdate(_Input):
     corners: str | None = Field(default=None, max_length=200)
     robot_udp: str | None = Field(default=None, max_length=300)
     background: str | None = Field(default=None, max_length=500)
-    sim_speed: float | None = Field(default=None, gt=0, le=10000)
+    sim_speed: float | None = Field(default=None, ge=0.01, le=10000)
     description: str | None = Field(default=None, max_length=500)
     config: dict[str, Any] | None = None
 
