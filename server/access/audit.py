@@ -40,6 +40,12 @@ ACTIONS: tuple[tuple[str, re.Pattern, str, str], ...] = tuple(
         ("POST", r"^/api/trials/(\d+)/stop$", "trial", "stop"),
         ("POST", r"^/api/trials/(\d+)/abort$", "trial", "abort"),
         ("POST", r"^/api/trials/(\d+)/events$", "trial", "event"),
+        # tanks are named, not numbered: the name is in the entry's path (create: in the answer's path)
+        ("POST", r"^/api/tanks$", "tank", "create"),
+        ("PATCH", r"^/api/tanks/([^/]+)$", "tank", "edit"),
+        ("DELETE", r"^/api/tanks/([^/]+)$", "tank", "delete"),
+        ("POST", r"^/api/tanks/([^/]+)/estop$", "tank", "estop"),
+        ("POST", r"^/api/tanks/([^/]+)/background$", "tank", "background"),
     ))
 
 
@@ -53,7 +59,7 @@ def classify(method: str, path: str) -> tuple[str, str, int | None, bool]:
             group = hit.group(1) if hit.groups() else None
             if group is not None and group.isdigit():
                 return resource, action, int(group), False
-            return resource, action, None, action in ("register", "create", "queue")
+            return resource, action, None, resource != "tank" and action in ("register", "create", "queue")
     return "other", method.lower(), None, False
 
 
@@ -80,6 +86,11 @@ def entries_for(actor: str, method: str, path: str, status: int, request_body: b
     if action == "event":
         action = _event_action(request_body)
     ids = _ids(response_body) if ids_in_answer else [rid]
+    if resource == "tank" and action == "create":  # the entry names the tank made: its path
+        try:
+            path = f"{path}/{json.loads(response_body)['name']}"
+        except (ValueError, KeyError, TypeError):
+            pass
     now = utcnow()
     return [AuditEntry(at=now, actor=actor, action=action, resource=resource, resource_id=i, method=method,
                        path=path[:500], status=status) for i in (ids or [None])]

@@ -100,6 +100,9 @@ def origin_allowed(origin: str | None, host: str | None, scheme: str, allowed: t
     if parts.scheme not in ("http", "https") or not parts.hostname:
         return False
     default = {"http": "80", "https": "443", "ws": "80", "wss": "443"}
+    own_scheme = {"ws": "http", "wss": "https"}.get(scheme, scheme)  # a WebSocket's page is http(s)
+    if parts.scheme != own_scheme:  # http://host:port is another origin than https://host:port
+        return False
     o_port = str(parts.port) if parts.port else default[parts.scheme]
     h_name, h_port = split_host(host)
     if h_port is None:
