@@ -27,9 +27,11 @@ NONBLANK_PATTERN = f"^[^{_BAD}]*[^\\s{_BAD}][^{_BAD}]*$"  # a field that must no
 TAG_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9 ._:/#+-]*$"
 FIELD_PATTERNS = {"tag": TAG_PATTERN}
 _text = re.compile(TEXT_PATTERN)
-# a session field's name: one line, no path characters ('/', '\\', '..'), not blank at its ends
-SESSION_KEY = re.compile(f"^(?!.*\\.\\.)[^\\s/\\\\{_BAD}]([^\\t\\n\\r/\\\\{_BAD}]*[^\\s/\\\\{_BAD}])?$")
-_line = re.compile(f"^[^\\t\\n\\r{_BAD}]*$")  # a session value: one line of text
+# a session field's name: one line, no path characters ('/', '\\'), not blank at its ends
+SESSION_KEY_PATTERN = f"^[^\\s/\\\\{_BAD}]([^\\t\\n\\r/\\\\{_BAD}]*[^\\s/\\\\{_BAD}])?$"
+LINE_PATTERN = f"^[^\\t\\n\\r{_BAD}]*$"  # a session value: one line of text
+SESSION_KEY = re.compile(SESSION_KEY_PATTERN)
+_line = re.compile(LINE_PATTERN)
 
 
 def _kinds(annotation) -> set[type]:
@@ -64,7 +66,7 @@ def check_value(name: str, annotation, value: Any) -> Any:
         for k, v in value.items():
             if not isinstance(k, str) or not SESSION_KEY.match(k):
                 raise ValueError(f"session field name {k!r}: one line of text without control characters, "
-                                 "'/', '\\' or '..'")
+                                 "'/' or '\\', not blank at its ends")
             if isinstance(v, str) and not _line.match(v):
                 raise ValueError(f"session field {k!r}: its value is one line of text (no TAB, line break or "
                                  "control characters)")
@@ -94,6 +96,11 @@ def schema_rules(schema: dict, _cls=None) -> None:
     for name, prop in schema.get("properties", {}).items():
         for option in prop.get("anyOf", [prop]):
             _add(name, option)
+            if name == "session" and option.get("type") == "object":  # check_value's rule, stated
+                option.setdefault("propertyNames", {})["pattern"] = SESSION_KEY_PATTERN
+                for value in option.get("additionalProperties", {}).get("anyOf", []):
+                    if value.get("type") == "string":
+                        value["pattern"] = LINE_PATTERN
 
 
 def _add(name: str, s: dict) -> None:

@@ -29,7 +29,10 @@ def inside(data_dir: Path, text: str, field: str, folder: str = "") -> str:
         raise TankSetupError(f"{field}: {text!r} is an absolute path; name a file in {where} "
                              f"(relative, e.g. '{folder or 'videos'}/name.png')")
     rel = Path(*p.parts[1:]) if folder and p.parts and p.parts[0] == folder else Path(*p.parts)
-    resolved = (base / rel).resolve()
+    try:
+        resolved = (base / rel).resolve()
+    except (OSError, RuntimeError) as err:  # a name too long, a loop of links ...
+        raise TankSetupError(f"{field}: {text[:80]!r} names no usable file ({type(err).__name__})") from None
     if not resolved.is_relative_to(base):
         raise TankSetupError(f"{field}: {text!r} leads out of {where} (through '..' or a symbolic link); "
                              f"name a file inside it")
@@ -50,7 +53,7 @@ def check_background(data_dir: Path, text: str | None) -> str | None:
         return None
     inside(data_dir, text, "background", BACKGROUNDS_DIR)
     path = resolve(data_dir, text, BACKGROUNDS_DIR)
-    if not path.is_file():
+    if not _is_file(path):
         raise TankSetupError(f"background: no file {text!r} in the data folder's {BACKGROUNDS_DIR}/; take one "
                              "(POST /api/tanks/NAME/background) or put the image there")
     return path.relative_to(Path(data_dir).resolve()).as_posix()  # stored as backgrounds/NAME
@@ -67,10 +70,17 @@ def check_camera(data_dir: Path, text: str | None) -> str | None:
     if t.isdigit() or "://" in t or is_basler(t) or is_biotracker(t):
         return text
     inside(data_dir, t, "camera")
-    if not resolve(data_dir, t).is_file():
+    if not _is_file(resolve(data_dir, t)):
         raise TankSetupError(f"camera {text!r}: not a device index (0, 1 ...), a video file in the data folder, "
                              "a stream URL, basler:SERIAL or biotracker:HOST:PORT")
     return text
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:  # a name too long for the file system ...
+        return False
 
 
 def served_background(path: Path, allowed: list[Path]) -> bytes | None:
@@ -78,8 +88,11 @@ def served_background(path: Path, allowed: list[Path]) -> bytes | None:
     inside one of ``allowed`` (symbolic links followed) or is no image."""
     import cv2
 
-    real = Path(path).resolve()
-    if not any(real == a or real.is_relative_to(a) for a in allowed) or not real.is_file():
+    try:
+        real = Path(path).resolve()
+    except (OSError, RuntimeError):
+        return None
+    if not any(real == a or real.is_relative_to(a) for a in allowed) or not _is_file(real):
         return None
     image = cv2.imread(str(real), cv2.IMREAD_UNCHANGED)
     if image is None:
