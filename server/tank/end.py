@@ -1,4 +1,4 @@
-"""A trial's end on a tank (part of TankService, server/tank/service.py): stop, abort and the emergency stop, the
+"""A trial's end on a tank (a collaborator of TankService, server/tank/service.py): stop, abort and the emergency stop, the
 worker's end turned into a status, end reason and summary, stored by the durable writer (retried while the
 database refuses) with the events the database lacks from the track; and at start-up the trials a crash
 left running, marked interrupted and analysed from their tracks (server/tank/track_reading.py).
@@ -41,26 +41,44 @@ def fit_reason(text: str, limit: int = END_REASON_MAX) -> str:
     return f"{text[:head]} … {text[len(text) - (limit - 3 - head):]}"
 
 
-class TrialEnd:
-    """TankService's end of a trial and recovery (uses its lock, engine, data folder, writer and hub)."""
+class TrialEnder:
+    """A tank's end of a trial and its recovery: a collaborator of its TankService (``tank``: the running
+    trial, the set-up, the lock, publishing), with the database, the data folder and the durable writer."""
+
+    def __init__(self, tank, engine, data_dir: Path, writer) -> None:
+        self.tank = tank
+        self.engine = engine
+        self.data_dir = Path(data_dir)
+        self.writer = writer
 
     def recover(self, tanks: list[str] | None = None) -> list[int]:
-        """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted;
-        keep and analyse their tracks."""
+        """Mark trials left running (the service died) on this tank (or on ``tanks``) as interrupted,
+        or as completed when their track records the trial's end as completed; keep and analyse their
+        tracks. Only under a free or expired lease (server/tank/leases.py)."""
         done = []
-        names = tanks or [self.name]
+        names = tanks or [self.tank.name]
+        leases = self.tank.leases
         with Session(self.engine) as s:
             for trial in s.exec(select(Trial).where(Trial.status == TrialStatus.RUNNING, col(Trial.tank).in_(names))).all():
+                if leases is not None and not leases.may_recover(trial.tank):
+                    log.info("trial %d runs on tank %s, driven by another service (its lease is held): "
+                             "not recovered here", trial.id, trial.tank)
+                    continue
                 exp = s.get(Experiment, trial.experiment_id)
                 reason = "interrupted: the service stopped while the trial was running"
+                status = TrialStatus.INTERRUPTED
                 if trial.track_file:
                     path = self.data_dir / trial.track_file
-                    summary, events, problem = analyse_track(path, trial_config(self.cfg, exp), TRACK_BUSY_RETRY_S)
+                    summary, events, problem = analyse_track(path, trial_config(self.tank.cfg, exp), TRACK_BUSY_RETRY_S)
                     trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
+                    elif summary is not None and summary.get("status") == TrialStatus.COMPLETED:
+                        # the track is the record: the trial ran to its end, only storing its end was lost
+                        status, reason = TrialStatus.COMPLETED, ("completed (recovered from its track: the service stopped "
+                                                       "before the database stored the end)")
                     self._merge_events(s, trial.id, events)
-                trial.status = TrialStatus.INTERRUPTED
+                trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = reason
                 s.add(trial)
@@ -68,7 +86,7 @@ class TrialEnd:
                 done.append(trial.id)
             s.commit()
         for tid in done:
-            log.warning("trial %d was running when the service stopped; marked interrupted", tid)
+            log.warning("trial %d was running when the service stopped; recovered from its track", tid)
         return done
 
     @staticmethod
@@ -86,8 +104,9 @@ class TrialEnd:
 
         Aborting a queued trial takes it off the queue (and frees its fish). Waits until stored.
         """
-        with self._lock:
-            active = self.active
+        forward = None
+        with self.tank.lock:
+            active = self.tank.active
             if active is None or active.trial_id != trial_id:
                 with Session(self.engine) as s:
                     trial = s.get(Trial, trial_id)
@@ -101,16 +120,23 @@ class TrialEnd:
                         s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
                         s.commit()
                         s.refresh(trial)
-                        self._publish_trial(s, trial)
+                        self.tank.publish_trial(s, trial)
                         return
-                    what = "a queued or running" if abort else "a running"
-                    raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
-                                   f"{'aborted' if abort else 'stopped'}")
-            if abort:
+                    holder = self._driver_elsewhere(trial)
+                    if holder is not None:  # another service drives it: the stop goes there
+                        forward = (trial.tank, "abort" if abort else "stop", trial.id, holder)
+                    else:
+                        what = "a queued or running" if abort else "a running"
+                        raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
+                                       f"{'aborted' if abort else 'stopped'}")
+            if forward is None and abort:
                 active.abort_requested = True  # also if the worker has ended already: stored as aborted
                 active.command(Abort("aborted by the experimenter"))
-            else:
+            elif forward is None:
                 active.command(Stop("stopped by the experimenter"))
+        if forward is not None:
+            self.tank.leases.send(*forward)
+            return
         if abort and not active.worker_done.wait(WAIT_FOR_ABORT_S):
             log.warning("the worker of trial %d did not end after the abort; killing it", trial_id)
             active.process.kill()  # its reader then stores the end from the track (abort always works)
@@ -122,23 +148,33 @@ class TrialEnd:
         On a real tank the service also sends "stop and hold" to the robot's address itself, so the
         robot holds whether or not a trial runs and however busy the worker is."""
         reason = "emergency stop: the robot holds still"
-        sent = self._send_hold() if self.kind == "real" else False
-        active = self.active
+        sent = self._send_hold() if self.tank.kind == "real" else False
+        active = self.tank.active
         if active is None or active.ended is not None:
-            return {"tank": self.name, "trial_id": None, "robot_hold_sent": sent}
+            holder = None if self.tank.leases is None else self.tank.leases.holder_elsewhere(self.tank.name)
+            if holder is not None:  # another service drives the tank: the stop goes there (and its answer)
+                answer = self.tank.leases.send(self.tank.name, "estop", None, holder)
+                return {**answer, "robot_hold_sent": bool(answer.get("robot_hold_sent")) or sent}
+            return {"tank": self.tank.name, "trial_id": None, "robot_hold_sent": sent}
         active.command(EmergencyStop(reason))
         self._wait_for_end(active)
-        return {"tank": self.name, "trial_id": active.trial_id, "robot_hold_sent": True}
+        return {"tank": self.tank.name, "trial_id": active.trial_id, "robot_hold_sent": True}
+
+    def _driver_elsewhere(self, trial: Trial) -> str | None:
+        """The other live service that drives the running ``trial``'s tank, else None."""
+        if trial.status != TrialStatus.RUNNING or self.tank.leases is None:
+            return None
+        return self.tank.leases.holder_elsewhere(trial.tank)
 
     def _send_hold(self) -> bool:
         from controller.hardware.robot_udp import UdpRobotLink
 
-        if not self.setup.robot_udp:
+        if not self.tank.setup.robot_udp:
             return False
         try:
-            link = UdpRobotLink(self.setup.robot_udp, self.cfg)
+            link = UdpRobotLink(self.tank.setup.robot_udp, self.tank.cfg)
         except (OSError, ValueError) as err:
-            log.warning("emergency stop of tank %s: the robot's address did not resolve (%s)", self.name, err)
+            log.warning("emergency stop of tank %s: the robot's address did not resolve (%s)", self.tank.name, err)
             return False
         link.close()  # closing sends one "hold still" (target null, speed 0)
         return link.sent > 0
@@ -172,7 +208,7 @@ class TrialEnd:
 
         return describe_database_error(error or "")
 
-    def _end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
+    def end_of(self, a: ActiveTrial, finish: Finish) -> tuple[str, str, dict | None, list[LogEvent]]:
         """(status, reason, summary, the track's events) of an ended worker, before anything is stored."""
         summary, status, reason = finish.summary, str(finish.reason), finish.detail
         if finish.reason == EndReason.FAILED and finish.error:  # it raised: detail is the error in one line
@@ -180,7 +216,7 @@ class TrialEnd:
             status, reason = TrialStatus.INTERRUPTED, f"the controller failed: {line}"
         elif finish.reason == EndReason.FAILED:  # it could not go on (a full data disk ...): detail says why
             status, reason = TrialStatus.INTERRUPTED, finish.detail or "the controller failed"
-        elif self.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
+        elif self.tank.stopping and finish.reason in (EndReason.STOPPED, EndReason.ABORTED):
             status, reason = TrialStatus.INTERRUPTED, "interrupted: the service was shut down during the trial"
         events: list[LogEvent] = []
         if status == TrialStatus.INTERRUPTED and summary is None:
@@ -202,7 +238,7 @@ class TrialEnd:
         except (TrackError, OSError):
             return []
 
-    def _finish(self, a: ActiveTrial, end: tuple[str, str, dict | None, list[LogEvent]]) -> None:
+    def store_end(self, a: ActiveTrial, end: tuple[str, str, dict | None, list[LogEvent]]) -> None:
         """Store the trial's end with the events the database lacks; raises while the database refuses
         (the writer retries). An abort that arrived meanwhile makes it aborted."""
         status, reason, summary, events = end
@@ -219,8 +255,10 @@ class TrialEnd:
                 self._merge_events(s, trial.id, events)
             s.commit()
             s.refresh(trial)
-            with self._lock:
-                if self.active is a:
-                    self.active = None
+            with self.tank.lock:
+                if self.tank.active is a:
+                    self.tank.active = None
+                    if self.tank.leases is not None:  # the tank is free for any service again
+                        self.tank.leases.release(self.tank.name)
             a.finished.set()
-            self._publish_trial(s, trial)
+            self.tank.publish_trial(s, trial)

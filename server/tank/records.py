@@ -47,9 +47,14 @@ def check_corners_text(text: str) -> str:
 
 
 def check_camera_text(text: str) -> str:
-    from controller.hardware.trial import camera_kind
+    """A device index, URL, basler: or biotracker: text is checked here; a video file by the registry,
+    which knows the data folder it must be in (server/tank/paths.py)."""
+    from controller.hardware.trial import camera_kind, is_basler, is_biotracker
     from controller.hardware.world import HardwareError
 
+    t = text.strip()
+    if not (t.isdigit() or "://" in t or is_basler(t) or is_biotracker(t)):
+        return text
     try:
         camera_kind(text)
     except HardwareError as err:
@@ -86,12 +91,13 @@ class TankFields(SQLModel):
     corners: str | None = Field(default=None, max_length=200)
     robot_udp: str | None = Field(default=None, max_length=300)
     background: str | None = Field(default=None, max_length=500)
-    sim_speed: float | None = Field(default=None, gt=0, le=10000)
+    sim_speed: float | None = Field(default=None, ge=0.01, le=10000)  # times real time (5e-324 overflows)
     description: str | None = Field(default=None, max_length=500)
 
 
 class TankCreate(TankFields, _Input):
-    name: str = Field(min_length=1, max_length=64, regex=NAME_PATTERN)
+    # schema_extra: SQLModel's own ``regex`` is not passed on to pydantic (the name rule was not checked)
+    name: str = Field(min_length=1, max_length=64, schema_extra={"pattern": NAME_PATTERN})
     config: dict[str, Any] | None = None
 
     @field_validator("camera", "corners", "robot_udp", "background")
@@ -112,7 +118,7 @@ class TankUpdate(_Input):
     corners: str | None = Field(default=None, max_length=200)
     robot_udp: str | None = Field(default=None, max_length=300)
     background: str | None = Field(default=None, max_length=500)
-    sim_speed: float | None = Field(default=None, gt=0, le=10000)
+    sim_speed: float | None = Field(default=None, ge=0.01, le=10000)
     description: str | None = Field(default=None, max_length=500)
     config: dict[str, Any] | None = None
 

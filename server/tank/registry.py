@@ -33,6 +33,8 @@ from server.live import TelemetryHub
 from server.models import Trial, utcnow
 from server.tank.service import TankService
 from server.tank.records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
+from server.tank.leases import LeaseKeeper, service_id
+from server.tank.paths import check_background, check_camera
 from server.tank.setup import TankSetup
 
 log = logging.getLogger("tankside.tanks")
@@ -49,6 +51,8 @@ class TankRegistry:
         self.data_dir = Path(settings.data_dir)
         self.services: dict[str, TankService] = {}
         self._lock = threading.Lock()
+        # one driver per tank across services on one database (server/tank/leases.py)
+        self.leases = LeaseKeeper(engine, service_id(settings.port), self.services)
 
     # -- start-up -------------------------------------------------------------------------------------
     def load(self) -> list[int]:
@@ -86,6 +90,7 @@ class TankRegistry:
         for name, svc in self.services.items():
             if name != self.default_name:
                 done += svc.recover()
+        self.leases.start(lambda svc, tank: svc.recover([tank]))  # heartbeats, commands, expired leases
         return done
 
     # the serve options that make the default tank, and its record's fields
@@ -138,7 +143,7 @@ class TankRegistry:
         if hub is not self.default_hub:  # every tank's trial ends reach the results cache
             hub.trial_subscribers = self.default_hub.trial_subscribers
             hub.lab_clients = self.default_hub.lab_clients  # and every page gets every tank's prompts
-        svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup)
+        svc = TankService(self.settings, self.engine, hub, cfg, self.loop, setup, leases=self.leases)
         self.services[row.name] = svc
         return svc
 
@@ -194,7 +199,10 @@ class TankRegistry:
             with Session(self.engine) as s:
                 if s.get(Tank, body.name) is not None or body.name in self.services:
                     raise Conflict(f"tank {body.name!r} exists already; choose another name or PATCH it")
-                row = Tank(**body.model_dump())
+                fields = body.model_dump()
+                fields["background"] = check_background(self.data_dir, fields["background"])
+                check_camera(self.data_dir, fields["camera"])
+                row = Tank(**fields)
                 try:
                     self._setup(row)
                 except ValueError as err:  # bad configuration overrides
@@ -215,6 +223,10 @@ class TankRegistry:
                     raise NotFound(f"tank {name!r} not found")
                 if svc.active is not None:
                     raise Conflict(f"tank {name} is running trial {svc.active.trial_id}; change it between trials")
+                if changes.get("background"):
+                    changes["background"] = check_background(self.data_dir, changes["background"])
+                if changes.get("camera"):
+                    check_camera(self.data_dir, changes["camera"])
                 merged = {**row.model_dump(), **changes}
                 for k in ("camera", "corners", "robot_udp", "background"):
                     merged[k] = merged.get(k) or None
@@ -246,11 +258,24 @@ class TankRegistry:
 
     # -- shutdown -------------------------------------------------------------------------------------
     def shutdown(self) -> None:
+        """Every tank's shutdown at once (each within SHUTDOWN_WITHIN_S; heartbeats go on meanwhile),
+        then the leases' (given back if the database answers within a second)."""
         threads = [threading.Thread(target=svc.shutdown, daemon=True) for svc in self.services.values()]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
+        self.leases.stop()
+
+    def emergency_stop(self, name: str) -> dict:
+        """The emergency stop of tank ``name``: by its service here, or, for a tank this service does not
+        serve, through the database by the service that drives it (server/tank/leases.py)."""
+        if name in self.services:
+            return self.services[name].emergency_stop()
+        holder = self.leases.holder_elsewhere(name)
+        if holder is None:
+            self.get(name)  # 404 naming the tanks
+        return self.leases.send(name, "estop", None, holder)
 
 
 def _describe(values: dict) -> str:
