@@ -25,7 +25,7 @@ from sqlmodel import Session, col, func, select
 
 from controller.analysis.results import experiment_results
 from controller.config import TanksideConfig
-from server.models import FINISHED_STATUSES, BodySize, Experiment, Fish, Trial
+from server.models import FINISHED_STATUSES, BodySize, Experiment, Fish, Trial, TrialEvent
 
 log = logging.getLogger("tankside.results")
 
@@ -73,12 +73,17 @@ def _file_state(data_dir: Path, rel: str | None) -> tuple[int, int] | None:
 def fingerprint(session: Session, exp: Experiment, data_dir: Path) -> tuple:
     """What the results depend on: the trials and body sizes in the database, the track files on disk."""
     rows = session.exec(
-        select(Trial.id, Trial.status, Trial.ended_at, Trial.track_file, Trial.fish_id, Trial.mode)
+        select(Trial.id, Trial.status, Trial.ended_at, Trial.track_file, Trial.fish_id, Trial.mode, Trial.excluded,
+               Trial.excluded_reason, Trial.session)
         .where(Trial.experiment_id == exp.id, col(Trial.status).in_(FINISHED_STATUSES)).order_by(col(Trial.id))
     ).all()
     sizes = _latest_sizes(session, {r[4] for r in rows})
     files = tuple(_file_state(data_dir, r[3]) for r in rows)
-    return exp.kind, exp.control_mode, tuple(tuple(r) for r in rows), files, tuple(sorted(sizes.items()))
+    rows = tuple((*r[:8], repr(sorted((r[8] or {}).items()))) for r in rows)  # (the JSON session as text)
+    notes = session.exec(select(func.count(), func.max(TrialEvent.id)).select_from(TrialEvent).join(
+        Trial, Trial.id == TrialEvent.trial_id).where(Trial.experiment_id == exp.id, TrialEvent.type == "note")).one()
+    return (exp.kind, exp.control_mode, repr(exp.session_fields), rows, files, tuple(sorted(sizes.items())),
+            tuple(notes))
 
 
 @dataclass
@@ -138,11 +143,12 @@ def load_records(session: Session, exp: Experiment, data_dir: Path, extracts: Tr
     fish_ids = {t.fish_id for t in trials}
     tags = dict(session.exec(select(Fish.id, Fish.tag).where(col(Fish.id).in_(fish_ids))).all()) if fish_ids else {}
     sizes = _latest_sizes(session, fish_ids)
+    notes = experimenter_notes(session, [t.id for t in trials])
     records = []
     for t in trials:
         rec = {"trial_id": t.id, "fish_tag": tags.get(t.fish_id, ""), "body_size_mm": sizes.get(t.fish_id, (0, None))[1],
                "mode": t.mode, "status": t.status, "summary": t.summary, "series": None, "problem": None,
-               "track_file": t.track_file}
+               "track_file": t.track_file, **trial_facts(t), "experimenter_notes": notes.get(t.id, [])}
         if t.status != "aborted":
             if not t.track_file:
                 rec["problem"] = "the trial has no track file"
@@ -153,6 +159,34 @@ def load_records(session: Session, exp: Experiment, data_dir: Path, extracts: Tr
                 rec["series"], rec["problem"] = series, problem
         records.append(rec)
     return records
+
+
+def experimenter_notes(session: Session, trial_ids: list[int]) -> dict[int, list[str]]:
+    """The notes of each trial (the experimenter's and the service's, e.g. why it was interrupted), oldest first."""
+    out: dict[int, list[str]] = {}
+    if not trial_ids:
+        return out
+    for tid, text in session.exec(select(TrialEvent.trial_id, TrialEvent.text).where(
+            col(TrialEvent.trial_id).in_(trial_ids), TrialEvent.type == "note").order_by(col(TrialEvent.id))):
+        out.setdefault(tid, []).append(text)
+    return out
+
+
+def trial_facts(t: Trial) -> dict:
+    """What the counting rule (controller/analysis/counting.py) needs of a trial besides its status and
+    summary: whether it ever started and whether the experimenter excluded it (and why)."""
+    return {"started": t.started_at is not None, "excluded": bool(t.excluded), "excluded_reason": t.excluded_reason,
+            "session": dict(t.session or {})}
+
+
+def count_records(session: Session, exp: Experiment) -> list[dict]:
+    """The experiment's finished trials as trial records for counting (the experiment's ``analysed``):
+    the stored summary, no per-trial arrays; the track's problem only if the trial names none."""
+    trials = session.exec(select(Trial).where(Trial.experiment_id == exp.id,
+                                              col(Trial.status).in_(FINISHED_STATUSES)).order_by(col(Trial.id)))
+    return [{"trial_id": t.id, "mode": t.mode, "status": t.status, "summary": t.summary,
+             "problem": None if t.track_file or t.status == "aborted" else "the trial has no track file",
+             **trial_facts(t)} for t in trials]
 
 
 class ResultsCache:
@@ -177,7 +211,9 @@ class ResultsCache:
         if hit is not None and hit[0] == fp:
             return hit
         records = load_records(session, exp, self.data_dir, self.extracts)
-        results = experiment_results(records, modes_of(exp), include, exp.kind)
+        from server.views import session_field_types
+
+        results = experiment_results(records, modes_of(exp), include, exp.kind, session_field_types(exp))
         entry = (fp, records, results)
         with self._lock:
             self._entries[key] = entry

@@ -207,15 +207,23 @@ class ExperimentCreate(ExperimentBase, _Input):
         return self
 
 
-# The session fields a trial records when an experiment does not name its own (PATCH session_fields).
-DEFAULT_SESSION_FIELDS = ("experimenter", "water temperature (°C)")
+class SessionFieldType(_Input):
+    """One session field of an experiment's trials: text, or a number with its unit (server/session_values.py)."""
+
+    name: str = Field(min_length=1, max_length=60)
+    kind: Literal["text", "number"] = "text"
+    unit: str | None = Field(default=None, max_length=20)
+
+
 
 
 class ExperimentUpdate(_Input):
     name: str = Field(default=None, min_length=1, max_length=120)  # may be left out, not null
     description: str | None = Field(default=None, max_length=2000)
     archived: bool | None = None
-    session_fields: list[Annotated[str, Field(min_length=1, max_length=60)]] | None = Field(default=None, max_length=20)
+    # names (text fields) or {name, kind: text|number, unit}; null: the defaults (server/session_values.py)
+    session_fields: list[Annotated[str, Field(min_length=1, max_length=60)] | SessionFieldType] | None = Field(
+        default=None, max_length=20)
 
 
 class Experiment(ExperimentBase, table=True):
@@ -225,17 +233,20 @@ class Experiment(ExperimentBase, table=True):
     reference_experiment_id: int | None = Field(default=None, foreign_key="experiment.id")
     created_at: datetime = Field(default_factory=utcnow)
     archived: bool = Field(default=False, sa_column_kwargs={"server_default": false()})  # set aside
-    session_fields: list[str] | None = Field(default=None, sa_column=Column(JSON))  # None: the defaults
+    # names, or {name, kind, unit} objects; None: the defaults (server/session_values.py)
+    session_fields: list[Any] | None = Field(default=None, sa_column=Column(JSON))
 
 
 class ExperimentPublic(ExperimentBase):
     id: int
     created_at: UTCDateTime
     archived: bool = False
-    session_fields: list[str]  # the session fields its trials record
+    session_fields: list[str]  # the names of the session fields its trials record
+    session_field_types: list[dict[str, Any]] = []  # the same as {name, kind: text|number, unit}
     modes: list[str]  # [competent, control_mode]
     counts: dict[str, dict[str, int]]  # mode -> status -> number of trials
     next_mode: str  # the mode the next queued trial gets
+    analysed: dict[str, int] = {}  # mode -> trials the results analyse (their N; controller/analysis/counting.py)
 
 
 # ------------------------------------------------------------------------------------------ trials
@@ -273,6 +284,9 @@ class Trial(SQLModel, table=True):
     queue_rank: int | None = None  # the order of the queued trials (None: by id, the order queued)
     session: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))  # experimenter, water ...
     run_parameters: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))  # stored at start
+    # the experimenter left it out of the results (PATCH /api/trials/{id}), with the reason
+    excluded: bool = Field(default=False, sa_column_kwargs={"server_default": false()})
+    excluded_reason: str | None = Field(default=None, max_length=500)
 
 
 TANK_FIELD_DESCRIPTION = "the tank to queue it to (GET /api/tanks); left out: any tank (it starts on the default tank)"
@@ -313,9 +327,24 @@ class TrialMove(_Input):
 
 
 class TrialUpdate(_Input):
-    """The trial's session fields, after the fact too (values: text; null or empty removes one)."""
+    """The trial's session fields, after the fact too (null or empty removes one; a number field takes a
+    number or a text with a decimal point or comma), and whether it is excluded from the results (a reason
+    is required to exclude)."""
 
-    session: dict[Annotated[str, Field(min_length=1, max_length=60)], Annotated[str, Field(max_length=200)] | None] = Field(max_length=20)
+    session: dict[Annotated[str, Field(min_length=1, max_length=60)],
+                  Annotated[str, Field(max_length=200)] | float | None] | None = Field(default=None, max_length=20)
+    excluded: bool | None = None
+    excluded_reason: str | None = Field(default=None, max_length=500)
+
+    @model_validator(mode="after")
+    def _a_reason_to_exclude(self) -> "TrialUpdate":
+        if self.excluded is True and not (self.excluded_reason or "").strip():
+            raise ValueError("excluded_reason: say why the trial is excluded (e.g. \"the fish jumped out\")")
+        if self.excluded is not True and self.excluded_reason is not None:
+            raise ValueError("excluded_reason goes with \"excluded\": true")
+        if self.session is None and self.excluded is None:
+            raise ValueError("give session (the session fields) or excluded (with excluded_reason)")
+        return self
 
 
 class PromptPublic(SQLModel):
@@ -355,6 +384,8 @@ class TrialPublic(SQLModel):
     experiment_name: str = ""
     session: dict[str, Any] = {}  # the session fields recorded (experimenter, water temperature ...)
     run_parameters: dict[str, Any] | None = None  # tank, sim speed, software version, configuration
+    excluded: bool = False  # left out of the results by the experimenter
+    excluded_reason: str | None = None
 
 
 # ------------------------------------------------------------------------------------ trial events

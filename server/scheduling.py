@@ -6,7 +6,9 @@
   order of registration).
 - The next trial of an experiment gets the mode (competent or the control mode) with fewer trials that
   are queued, running or finished, aborted ones not counting; on a tie the opposite of the mode of the
-  experiment's most recent such trial, or ``first_mode`` for the very first.
+  trial before it, or ``first_mode`` for the very first. "Before" is: the trials that ran or run (by id),
+  then the queued ones in queue order. The queued trials' modes are given again by the same rule after
+  every removal, move or abort (:func:`realign_queued_modes`), so the queue always alternates.
 """
 
 from __future__ import annotations
@@ -61,19 +63,53 @@ def choose_mode(counts: dict[str, int], last_mode: str | None, first_mode: str, 
 
 
 def next_mode(session: Session, experiment: Experiment) -> str:
-    rows = session.exec(
-        select(Trial.mode, func.count())
-        .where(Trial.experiment_id == experiment.id, counts_for_alternation())
-        .group_by(Trial.mode)
-    ).all()
-    counts = {m: n for m, n in rows}
-    last = session.exec(
-        select(Trial.mode)
-        .where(Trial.experiment_id == experiment.id, counts_for_alternation())
-        .order_by(col(Trial.id).desc())
-        .limit(1)
-    ).first()
-    return choose_mode(counts, last, experiment.first_mode, experiment.control_mode)
+    """The mode the next queued trial gets: the alternation over the trials that ran or run, then the
+    queued ones in queue order (:func:`alternated_modes`)."""
+    ran, waiting = _ran_and_waiting(session, experiment)
+    return alternated_modes(ran, len(waiting) + 1, experiment.first_mode, experiment.control_mode)[-1]
+
+
+def _ran_and_waiting(session: Session, experiment: Experiment) -> tuple[list[str], list[Trial]]:
+    from server.views import queue_order
+
+    ran = session.exec(select(Trial.mode).where(Trial.experiment_id == experiment.id, counts_for_alternation(),
+                                                Trial.status != "queued").order_by(col(Trial.id))).all()
+    waiting = list(session.exec(select(Trial).where(Trial.experiment_id == experiment.id, Trial.status == "queued")
+                                .order_by(*queue_order())))
+    return list(ran), waiting
+
+
+def alternated_modes(ran: list[str], n_waiting: int, first_mode: str, control_mode: str | None) -> list[str]:
+    """Pure rule: the modes of ``n_waiting`` trials that have not run, in queue order, after the trials that
+    ran or run (``ran``, oldest first, aborted ones left out): each gets :func:`choose_mode` of the
+    trials before it."""
+    counts: dict[str, int] = {}
+    for m in ran:
+        counts[m] = counts.get(m, 0) + 1
+    last = ran[-1] if ran else None
+    out = []
+    for _ in range(n_waiting):
+        m = choose_mode(counts, last, first_mode, control_mode)
+        counts[m] = counts.get(m, 0) + 1
+        last = m
+        out.append(m)
+    return out
+
+
+def realign_queued_modes(session: Session, experiment_id: int) -> list[Trial]:
+    """After a removal, a move or an abort: give the experiment's queued trials, in queue order, the modes
+    the alternation rule gives (:func:`alternated_modes`); the caller commits. Returns the trials changed."""
+    exp = session.get(Experiment, experiment_id)
+    if exp is None:
+        return []
+    ran, waiting = _ran_and_waiting(session, exp)
+    changed = []
+    for t, m in zip(waiting, alternated_modes(ran, len(waiting), exp.first_mode, exp.control_mode)):
+        if t.mode != m:
+            t.mode = m
+            session.add(t)
+            changed.append(t)
+    return changed
 
 
 def new_seed() -> int:
@@ -130,5 +166,5 @@ def pick_fish(session: Session, fish_ids: list[int] | None, count: int | None) -
     return due
 
 
-__all__ = ["choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
+__all__ = ["alternated_modes", "realign_queued_modes", "choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
            "holding_trial", "holds_fish"]

@@ -8,7 +8,6 @@ from sqlmodel import Session, col, func, select
 
 from controller.experimenter import PROMPTS
 from server.models import (
-    DEFAULT_SESSION_FIELDS,
     BodySize,
     Experiment,
     ExperimentPublic,
@@ -63,15 +62,34 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
         counts.setdefault(mode, {})[status] = n
     return ExperimentPublic.model_validate(
         exp, update={"modes": modes, "counts": counts, "next_mode": next_mode(session, exp),
-                     "session_fields": session_fields(exp)}
+                     "session_fields": session_fields(exp), "session_field_types": session_field_types(exp),
+                     "analysed": analysed(session, exp)}
     )
 
 
-def session_fields(exp: Experiment | None) -> list[str]:
-    """The session fields the experiment's trials record (its own list, or the defaults)."""
+def session_field_types(exp: Experiment | None) -> list[dict]:
+    """The session fields the experiment's trials record, as {name, kind, unit} (its own list, or the defaults)."""
+    from server.session_values import DEFAULT_SESSION_FIELDS, field_type
+
     if exp is not None and exp.session_fields:
-        return list(exp.session_fields)
-    return list(DEFAULT_SESSION_FIELDS)
+        return [field_type(f) for f in exp.session_fields]
+    return [dict(f) for f in DEFAULT_SESSION_FIELDS]
+
+
+def session_fields(exp: Experiment | None) -> list[str]:
+    """The names of the session fields the experiment's trials record."""
+    return [f["name"] for f in session_field_types(exp)]
+
+
+def analysed(session: Session, exp: Experiment) -> dict[str, int]:
+    """Trials analysed per mode, by the results' rule (controller/analysis/counting.py) with the default
+    statuses: the results' N. From the database and the track files' presence (a track that exists but
+    cannot be read shows in the results' left_out only)."""
+    from server.experiment_results import count_records, modes_of
+    from controller.analysis.counting import analysed_counts
+    from controller.analysis.results import DEFAULT_INCLUDE
+
+    return analysed_counts(count_records(session, exp), modes_of(exp), DEFAULT_INCLUDE)
 
 
 def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
@@ -136,6 +154,8 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 experiment_name=names.get(t.experiment_id, ""),
                 session=t.session or {},
                 run_parameters=t.run_parameters,
+                excluded=bool(t.excluded),
+                excluded_reason=t.excluded_reason,
             )
         )
     return out

@@ -122,7 +122,7 @@ def test_left_out_trials_say_why_and_include_changes_them():
     assert res["N"] == {"competent": 1, "fixed": 1}
     why = {r["trial_id"]: r["reason"] for r in res["left_out"]}
     assert set(why) == {3, 4, 5}
-    assert "?include=" in why[3] and "never" in why[4] and "missing" in why[5]
+    assert "not among the statuses analysed" in why[3] and "never" in why[4] and "missing" in why[5]
     res2 = experiment_results(records, ["competent", "fixed"], include=["completed", "stopped", "interrupted"])
     assert res2["N"]["fixed"] == 2 and 3 not in {r["trial_id"] for r in res2["left_out"]}
     with pytest.raises(ValueError, match="aborted"):

@@ -31,26 +31,50 @@ def unit(column: str) -> str:
     return "-"
 
 
+SESSION_KEYS = ("session", "experimenter_notes")  # the row's session values and notes, written apart
+
+
 def columns(rows: list[dict]) -> list[str]:
     cols = list(LEADING)
     for r in rows:
         for k in r:
-            if k not in cols:
+            if k not in cols and k not in SESSION_KEYS:
                 cols.append(k)
     return cols
 
 
+def session_header(field: Mapping) -> str:
+    """A session field's CSV header: ``name [unit]`` (a text field: ``name [text]``)."""
+    return f"{field['name']} [{field.get('unit') or field.get('kind') or 'text'}]"
+
+
+def session_columns(results: Mapping) -> list[dict]:
+    """The experiment's session fields, then any other field a trial recorded (as text)."""
+    fields = [dict(f) for f in results.get("session_fields", [])]
+    names = {f["name"] for f in fields}
+    for r in results["trials"]:
+        for k in (r.get("session") or {}):
+            if k not in names:
+                names.add(k)
+                fields.append({"name": k, "kind": "text", "unit": None})
+    return fields
+
+
 def trials_csv(results: Mapping) -> str:
-    """One row per trial of the results (the leading columns, then every summary key); header cells are
-    ``name [unit]``; lists are JSON text; missing values empty."""
+    """One row per trial of the results (the leading columns, every summary key, one column per session
+    field, the trial's notes); header cells are ``name [unit]``; lists are JSON text; missing values empty."""
     rows = results["trials"]
     cols = columns(rows)
+    fields = session_columns(results)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow([f"{c} [{unit(c)}]" for c in cols])
+    w.writerow([f"{c} [{unit(c)}]" for c in cols] + [session_header(f) for f in fields]
+               + ["experimenter_notes [text (JSON list)]"])
     for r in rows:
+        values = r.get("session") or {}
         w.writerow(["" if r.get(c) is None else json.dumps(r[c]) if isinstance(r.get(c), (list, dict)) else r[c]
-                    for c in cols])
+                    for c in cols] + ["" if values.get(f["name"]) is None else values[f["name"]] for f in fields]
+                   + [json.dumps(r.get("experimenter_notes") or [])])
     return buf.getvalue()
 
 
@@ -124,5 +148,14 @@ def report_html(results: Mapping, figures: Mapping[str, bytes], title: str) -> s
         out.append("<h2>Trials</h2><table><thead><tr>" + "".join(f"<th>{_esc(k)}</th>" for k in keys) + "</tr></thead><tbody>")
         out += ["<tr>" + "".join(f"<td>{_esc(_num(r.get(k)))}</td>" for k in keys) + "</tr>" for r in trial_rows]
         out.append("</tbody></table>")
+        fields = session_columns(results)
+        if fields or any(r.get("experimenter_notes") for r in trial_rows):
+            out.append("<h2>Session fields and notes</h2><table><thead><tr><th>trial</th>"
+                       + "".join(f"<th>{_esc(f['name'])}{' (' + _esc(f['unit']) + ')' if f.get('unit') else ''}</th>"
+                                 for f in fields) + "<th>notes</th></tr></thead><tbody>")
+            out += ["<tr>" + f"<td>{_esc(r['trial_id'])}</td>"
+                    + "".join(f"<td>{_esc(_num((r.get('session') or {}).get(f['name'])))}</td>" for f in fields)
+                    + f"<td>{_esc('; '.join(r.get('experimenter_notes') or []))}</td></tr>" for r in trial_rows]
+            out.append("</tbody></table>")
     out.append("</body></html>")
     return "\n".join(out)

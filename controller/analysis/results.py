@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from controller.analysis.counting import what_counts
 from controller.analysis.series import CAREFULNESS_BINS, approaches_before_follow
 from controller.analysis.stats import (
     TREATMENT_KEYS,
@@ -146,34 +147,24 @@ def approaches_for_following(series: Sequence[dict | None], grid_s: Sequence[flo
 
 
 def experiment_results(records: Sequence[dict], modes: Sequence[str], include: Sequence[str] = DEFAULT_INCLUDE,
-                       kind: str = "experiment") -> dict:
-    """The results object of one experiment (docs/analysis.md): see the module docstring for ``records``."""
+                       kind: str = "experiment", session_fields: Sequence[dict] = ()) -> dict:
+    """The results object of one experiment (docs/analysis.md): see the module docstring for ``records``.
+    ``session_fields``: the experiment's session fields ``{name, kind, unit}``; each analysed trial's row
+    carries its values under ``session`` and its notes under ``experimenter_notes``."""
     include = check_include(include)
     modes = list(modes)
     names = (modes[0], modes[1]) if len(modes) == 2 else None
-    left_out, used = [], []
-    for r in records:
-        st = r["status"]
-        if st in ("queued", "running"):
-            continue
-        if st == "aborted":
-            left_out.append({"trial_id": r["trial_id"], "status": st, "reason": "aborted trials are never analysed"})
-        elif st not in include:
-            left_out.append({"trial_id": r["trial_id"], "status": st,
-                             "reason": f"status {st} not included (add it with ?include=)"})
-        elif r.get("problem") or r.get("summary") is None:
-            left_out.append({"trial_id": r["trial_id"], "status": st,
-                             "reason": r.get("problem") or "the trial has no summary (its track was not analysed)"})
-        else:
-            used.append(r)
+    used, left_out = what_counts(records, include)
     by_mode = {m: [r for r in used if r["mode"] == m] for m in modes}
     rows = [{"trial_id": r["trial_id"], "fish_tag": r["fish_tag"], "body_size_mm": r.get("body_size_mm"),
-             "mode": r["mode"], "status": r["status"], **{k: v for k, v in r["summary"].items() if k not in ("mode", "status")}}
+             "mode": r["mode"], "status": r["status"], **{k: v for k, v in r["summary"].items() if k not in ("mode", "status")},
+             "session": dict(r.get("session") or {}), "experimenter_notes": list(r.get("experimenter_notes") or [])}
             for r in used]
     out = {
         "kind": kind,
         "modes": modes,
         "include": list(include),
+        "session_fields": [dict(f) for f in session_fields],
         "N": {m: len(v) for m, v in by_mode.items()},
         "trials": rows,
         "left_out": left_out,

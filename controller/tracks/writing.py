@@ -367,3 +367,17 @@ class TrackWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def append_events(path, events) -> None:
+    """Add events (``controller.record.Event``: t_s, type, text) to a closed track file's event log, e.g.
+    the service's record of how a trial really ended after its worker had closed the file
+    (docs/track-format.md). Raises OSError or h5py's errors if the file cannot be opened for writing."""
+    rows = [(float(e.t_s), str(e.type), str(e.text)) for e in events]
+    if not rows:
+        return
+    with h5py.File(path, "r+") as f:
+        ds = f["tankside"]["events"]
+        n = ds.shape[0]
+        ds.resize(n + len(rows), axis=0)
+        ds[n:] = np.array(rows, dtype=EVENT_DTYPE)

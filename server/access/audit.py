@@ -36,6 +36,7 @@ ACTIONS: tuple[tuple[str, re.Pattern, str, str], ...] = tuple(
         ("PATCH", r"^/api/experiments/(\d+)$", "experiment", "edit"),
         ("DELETE", r"^/api/experiments/(\d+)$", "experiment", "delete"),
         ("POST", r"^/api/experiments/\d+/trials(/batch)?$", "trial", "queue"),
+        ("PATCH", r"^/api/trials/(\d+)$", "trial", "edit"),
         ("POST", r"^/api/trials/(\d+)/start$", "trial", "start"),
         ("POST", r"^/api/trials/(\d+)/stop$", "trial", "stop"),
         ("POST", r"^/api/trials/(\d+)/abort$", "trial", "abort"),
@@ -74,11 +75,28 @@ def _event_action(body: bytes) -> str:
     return "note" if kind == "note" else "acknowledge"
 
 
+def _trial_edit_action(body: bytes) -> str:
+    """exclude / include (the results' exclusions, with the reason) or session (session fields)."""
+    try:
+        data = json.loads(body)
+    except ValueError:
+        return "edit"
+    if not isinstance(data, dict):
+        return "edit"
+    if data.get("excluded") is True:
+        return "exclude"  # (the reason is on the trial)
+    if data.get("excluded") is False:
+        return "include"
+    return "session"
+
+
 def entries_for(actor: str, method: str, path: str, status: int, request_body: bytes,
                 response_body: bytes) -> list[AuditEntry]:
     resource, action, rid, ids_in_answer = classify(method, path)
     if action == "event":
         action = _event_action(request_body)
+    elif resource == "trial" and action == "edit":
+        action = _trial_edit_action(request_body)
     ids = _ids(response_body) if ids_in_answer else [rid]
     now = utcnow()
     return [AuditEntry(at=now, actor=actor, action=action, resource=resource, resource_id=i, method=method,

@@ -24,6 +24,7 @@ from server.models import (
     TrialStatusName,
     TrialUpdate,
 )
+from server.scheduling import realign_queued_modes
 from server.tank.track_reading import trace_from_track
 from server.views import queue_order, trial_public, trials_public
 
@@ -136,19 +137,46 @@ def _record_run_parameters(request: Request, session, trial_id: int, tank) -> No
 @router.patch("/{trial_id}", response_model=TrialPublic)
 def update_trial(trial_id: TrialId, body: TrialUpdate, request: Request, session: SessionDep):
     """Record session fields (experimenter, water temperature ...), before, during or after the trial:
-    the given keys are set; a null or empty value removes one."""
+    the given keys are set; a null or empty value removes one; a number field's value must be a number
+    ("26,5" is 26.5). ``{"excluded": true, "excluded_reason": "..."}`` leaves a finished trial out of the
+    results (``{"excluded": false}`` takes it in again); the audit log records who and when."""
+    from server.views import session_field_types
+    from server.session_values import session_value
+
     trial = get_trial_or_404(session, trial_id)
-    values = dict(trial.session or {})
-    for key, value in body.session.items():
-        key = key.strip()
-        if value is None or not str(value).strip():
-            values.pop(key, None)
-        else:
-            values[key] = str(value).strip()
-    trial.session = values
+    if body.session is not None:
+        kinds = {f["name"]: f for f in session_field_types(session.get(Experiment, trial.experiment_id))}
+        values = dict(trial.session or {})
+        for key, value in body.session.items():
+            key = key.strip()
+            if value is None or not str(value).strip():
+                values.pop(key, None)
+            else:
+                values[key] = session_value(key, kinds.get(key), value)
+        trial.session = values
+    if body.excluded is not None:
+        if body.excluded and trial.status in ("queued", "running"):
+            raise Conflict(f"trial {trial_id} is {trial.status}; a trial can be excluded once it has ended "
+                           "(take a queued one off the queue instead)")
+        trial.excluded = body.excluded
+        trial.excluded_reason = body.excluded_reason.strip() if body.excluded else None
     session.add(trial)
     session.commit()
+    if body.excluded is not None:
+        _publish_trial(request, trial_id)
     return _public(request, session, trial_id)
+
+
+def _publish_trial(request: Request, trial_id: int) -> None:
+    """Every open page (and the results cache) hears that the trial changed (a ``trial`` message)."""
+    from sqlmodel import Session
+
+    tanks = getattr(request.app.state, "tanks", None)
+    tank = tanks.for_trial(trial_id) if tanks is not None else request.app.state.tank
+    with Session(request.app.state.engine) as s:
+        trial = s.get(Trial, trial_id)
+        if trial is not None:
+            tank._publish_trial(s, trial)
 
 
 @router.post("/{trial_id}/move", response_model=list[TrialPublic])
@@ -165,6 +193,8 @@ def move_trial(trial_id: TrialId, body: TrialMove, request: Request, session: Se
     for key, t in zip(keys, order):
         t.queue_rank = key
         session.add(t)
+    session.flush()
+    realign_queued_modes(session, trial.experiment_id)  # the modes follow the new order
     session.commit()
     rows = list(session.exec(select(Trial).where(Trial.status == "queued").order_by(*queue_order())))
     return trials_public(session, rows, request.app.state.settings.data_dir)

@@ -17,6 +17,8 @@ from controller.record import Event as LogEvent
 from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound, Unavailable
 from server.models import Experiment, Trial, TrialEvent, utcnow
+from server.scheduling import realign_queued_modes
+from server.tank.real_end import store_real_end, with_real_end
 from server.tank.start import trial_config
 from server.tank.track_reading import analyse_track
 
@@ -55,10 +57,12 @@ class TrialEnd:
                 if trial.track_file:
                     path = self.data_dir / trial.track_file
                     summary, events, problem = analyse_track(path, trial_config(self.cfg, exp), TRACK_BUSY_RETRY_S)
+                    summary, events = with_real_end("interrupted", summary, events)
                     trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
                     self._merge_events(s, trial.id, events)
+                    store_real_end(s, trial.id, "interrupted", reason, path)
                 trial.status = "interrupted"
                 trial.ended_at = utcnow()
                 trial.end_reason = reason
@@ -99,6 +103,7 @@ class TrialEnd:
                         trial.end_reason = "aborted before it started"
                         s.add(trial)
                         s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
+                        realign_queued_modes(s, trial.experiment_id)  # the alternation without it
                         s.commit()
                         s.refresh(trial)
                         self._publish_trial(s, trial)
@@ -211,12 +216,16 @@ class TrialEnd:
         with Session(self.engine) as s:
             trial = s.get(Trial, a.trial_id)
             if trial.status == "running":  # (not if stored already by an earlier attempt)
+                summary, events = with_real_end(status, summary, events)  # its real end, wherever written
                 trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = fit_reason(reason or status)
                 trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
                 s.add(trial)
                 self._merge_events(s, trial.id, events)
+                store_real_end(s, trial.id, status, trial.end_reason, a.track_path)
+                if status == "aborted":
+                    realign_queued_modes(s, trial.experiment_id)  # an aborted trial does not count
             s.commit()
             s.refresh(trial)
             with self._lock:
