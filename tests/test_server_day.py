@@ -60,7 +60,8 @@ def test_moving_queued_trials(api):
 
 def test_session_fields_run_parameters_and_an_aborted_trial_freeing_its_fish(api):
     exp = new_experiment(api)
-    assert exp["session_fields"] == ["experimenter", "water temperature (°C)"]
+    assert exp["session_fields"] == ["experimenter", "water temperature"]
+    assert exp["session_field_types"][1] == {"name": "water temperature", "kind": "number", "unit": "°C"}
     exp = api("PATCH", f"/api/experiments/{exp['id']}", {"session_fields": ["experimenter", "light (lx)"]})
     assert exp["session_fields"] == ["experimenter", "light (lx)"]
     (fish,) = new_fish(api, 1)
