@@ -393,7 +393,7 @@ def test_trial_page_names_paths_by_time_session_fields_and_notes_after_the_fact(
     pg.get_by_label("water temperature (°C)").fill("25.5")
     pg.get_by_role("button", name="Save session fields").click()
     expect(pg.get_by_text("Saved.")).to_be_visible()
-    assert server.api("GET", f"/api/trials/{trial['id']}")["session"] == {"experimenter": "A. Person", "water temperature (°C)": "25.5"}
+    assert server.api("GET", f"/api/trials/{trial['id']}")["session"] == {"experimenter": "A. Person", "water temperature": 25.5}
     # a note after the trial
     pg.get_by_label("Note", exact=True).fill("water changed afterwards")
     pg.get_by_role("button", name="Add note").click()

@@ -146,7 +146,7 @@ def test_finished_trials_show_key_figures_sortable(server, finished, pages):
         assert rows() == asc[::-1]
     for tag, v in follow.items():
         expect(table.get_by_role("row").filter(has_text=tag)).to_contain_text(f"{v:.1f}")
-    expect(pg.get_by_text(re.compile(r"competent: 1 finished of 1"))).to_be_visible()
+    expect(pg.get_by_text(re.compile(r"competent: 1 analysed of 1"))).to_be_visible()
 
 
 def test_a_foreign_robofish_file_replays_from_the_replays_folder(server, finished, pages):

@@ -84,6 +84,8 @@ live.on("status", (s) => { if (s.status) showConnection(s); });
 live.on("trial", (trial) => {
   if (trial && measurable(trial)) askBodySize(trial);
 });
+// back after a loss (e.g. the service was restarted): what a fresh page would ask, this one asks too
+live.on("reconnected", () => askForUnmeasured());
 
 // --- access token ----------------------------------------------------------------------------------------
 const tokenForm = document.getElementById("token-form");

@@ -138,7 +138,8 @@ export class Trail {
 
 /**
  * One live connection for the whole panel, to one tank at a time (``setTank``). Listeners:
- * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts", fn).
+ * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts"|"reconnected", fn);
+ * "reconnected": the stream is back after a loss (each page loads its data again).
  * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry, camera
  * (the running trial gives camera pictures), labPrompts (the prompts waiting on every tank)}
  */
@@ -259,6 +260,9 @@ export class LiveConnection {
       // Catch up: the hello message carries the state too, but the REST call also fills in what
       // happened while we were away even if the hello is dropped or the server is older.
       this.refresh();
+      // every open page fetches its state again: the service may have restarted meanwhile (a trial
+      // interrupted by a crash, a fish to measure) and a fresh page would show that
+      if (wasRetry) this.emit("reconnected", this);
     };
     ws.onmessage = (ev) => { if (this.ws === ws) this._onMessage(ev.data); }; // not an old tank's
     ws.onclose = () => {

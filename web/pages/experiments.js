@@ -84,13 +84,19 @@ export function mount(root) {
       f.input.focus();
     });
     fields.addEventListener("click", () => {
-      const f = field("Session fields (one per line)", { kind: "textarea", value: (ex.session_fields || []).join("\n"), hint: "recorded with each trial on its page, e.g. experimenter, water temperature (°C)" });
+      // one field a line: a name (text), or "name [unit]" for a number with its unit
+      const lines = (ex.session_field_types || (ex.session_fields || []).map((name) => ({ name, kind: "text" })))
+        .map((t) => (t.kind === "number" ? `${t.name} [${t.unit || ""}]` : t.name));
+      const f = field("Session fields (one per line)", { kind: "textarea", value: lines.join("\n"), hint: "recorded with each trial on its page; a name for text (experimenter), name [unit] for a number (water temperature [°C])" });
       const save = h("button", { type: "submit", class: "primary", text: "Save session fields" });
       const e = errorSlot(save);
       const form = h("form", { class: "inline", novalidate: true, "aria-label": `Session fields of ${ex.name}` }, f.wrap, save, h("button", { type: "button", text: "Cancel", onclick: () => setChildren(editBox) }), e.el);
       form.addEventListener("submit", async (ev) => {
         ev.preventDefault();
-        const names = f.input.value.split("\n").map((x) => x.trim()).filter(Boolean);
+        const names = f.input.value.split("\n").map((x) => x.trim()).filter(Boolean).map((x) => {
+          const m = x.match(/^(.*\S)\s*\[([^\]]*)\]$/);
+          return m ? { name: m[1], kind: "number", unit: m[2].trim() || null } : x;
+        });
         await e.run(() => patch(`/api/experiments/${ex.id}`, { session_fields: names.length ? names : null }), save);
         if (!e.failed) load();
       });

@@ -55,24 +55,28 @@ export function mount(root, { live }) {
 
   function progress(ex, trials, ctx) {
     const counted = trials.filter((t) => t.status !== "aborted");
-    const done = (m) => counted.filter((t) => t.mode === m && meta.finished_statuses.includes(t.status)).length;
+    // analysed: the results' N, by the same rule (GET /api/experiments: analysed)
+    const done = (m) => (ex.analysed || {})[m] ?? 0;
     const total = (m) => counted.filter((t) => t.mode === m).length;
     const items = ex.modes.map((m) => {
       const n = done(m), all = total(m);
-      return h("span", {}, h("strong", { text: m }), `: ${n} finished of ${all} `,
+      return h("span", {}, h("strong", { text: m }), `: ${n} analysed of ${all} `,
         h("span", { class: "bar", role: "img", "aria-label": `${n} of ${all}` }, h("span", { style: `width: ${all ? Math.round((100 * n) / all) : 0}%` })));
     });
-    const aborted = trials.filter((t) => t.status === "aborted").length;
+    const aborted = trials.filter((t) => t.status === "aborted" && t.started_at).length;
+    const left = counted.filter((t) => meta.finished_statuses.includes(t.status)).length - ex.modes.reduce((a, m) => a + done(m), 0);
     return h("p", { class: "progress", "aria-label": `Progress of ${ex.name}` }, ...items,
       h("span", { text: `fish left (never tested, not queued): ${ctx.due.length} of ${ctx.fish.length}` }),
-      aborted ? h("span", { class: "muted", text: `aborted (not counted): ${aborted}` }) : null);
+      aborted ? h("span", { class: "muted", text: `aborted (not counted): ${aborted}` }) : null,
+      left > 0 ? h("a", { class: "muted", href: `#/experiments/${ex.id}/results`, text: `finished but not analysed: ${left} (see the results)` }) : null);
   }
 
   function experimentSection(ex, trials, ctx) {
     const { due } = ctx;
     const queued = trials.filter((t) => t.status === "queued").sort((a, b) => (a.queue_position ?? 0) - (b.queue_position ?? 0));
     const active = trials.filter((t) => t.status === "running");
-    const finished = trials.filter((t) => t.status !== "queued" && t.status !== "running");
+    // a trial taken off the queue never ran: not a finished trial
+    const finished = trials.filter((t) => t.status !== "queued" && t.status !== "running" && !(t.status === "aborted" && !t.started_at));
 
     // queue one trial
     const fishSel = field("Fish", { kind: "select", name: "fish_id", options: [["", "next fish due"], ...due.map((f) => [String(f.id), f.tag])] });
@@ -216,7 +220,7 @@ export function mount(root, { live }) {
     return table;
   }
 
-  const offs = [live.on("trial", () => load())];
+  const offs = [live.on("trial", () => load()), live.on("reconnected", () => load())];
   load();
   return () => { alive = false; offs.forEach((off) => off()); };
 }

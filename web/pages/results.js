@@ -82,8 +82,8 @@ export function mount(root, { params, live }) {
     setChildren(head, h("section", { class: "card" },
       h("p", {}, `${what} · ${n} · `, h("a", { href: "#/experiments", text: "all experiments" })),
       res.message ? h("p", { class: "notice", role: "status", text: res.message }) : null,
-      res.left_out.length ? h("details", {}, h("summary", { text: `${res.left_out.length} trial(s) left out` }),
-        h("ul", {}, ...res.left_out.map((r) => h("li", {}, h("a", { href: `#/trials/${r.trial_id}`, text: `Trial #${r.trial_id}` }), ` (${r.status}): ${r.reason}`)))) : null,
+      res.left_out.length ? h("details", { open: res.left_out.some((r) => r.excluded) }, h("summary", { text: `${res.left_out.length} trial(s) left out` }),
+        h("ul", {}, ...res.left_out.map((r) => h("li", {}, h("a", { href: `#/trials/${r.trial_id}`, text: `Trial #${r.trial_id}` }), ` (${r.status}${r.excluded ? ", excluded" : ""}): ${r.reason}`)))) : null,
       h("p", {}, h("a", { class: "button", href: res.links.csv, download: `experiment-${ex.id}-trials.csv`, text: "Download trials.csv" }), " ",
         h("a", { class: "button", href: res.links.archive, download: `experiment-${ex.id}.zip`, text: "Download the archive (tracks, CSV, results, report)" }))));
   }
@@ -166,7 +166,9 @@ export function mount(root, { params, live }) {
         : h("p", { class: "muted", text: "No analysed trial yet." }));
   }
 
-  const off = live.on("trial", (t) => { if (t && t.experiment_id === id && FINISHED.has(t.status)) load(); });
+  const offs = [live.on("trial", (t) => { if (t && t.experiment_id === id && FINISHED.has(t.status)) load(); }),
+    live.on("reconnected", () => load())];
+  const off = () => offs.forEach((f) => f());
   load();
   return () => { alive = false; off(); };
 }

@@ -42,6 +42,7 @@ export function mount(root, { params, live }) {
   const replayBox = h("section", { class: "card", "aria-label": "Replay" }, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Loading the recorded trace…" }));
   const events = h("section", { class: "card", "aria-label": "Events" });
   const sessionBox = h("section", { class: "card", "aria-label": "Session" });
+  const countsBox = h("section", { class: "card", "aria-label": "In the results" });
   const paramsBox = h("section", { class: "card", "aria-label": "Parameters" });
   const auditBox = h("section", { class: "card", "aria-label": "Audit log", hidden: true });
   setChildren(root, title, err.el, head,
@@ -50,7 +51,7 @@ export function mount(root, { params, live }) {
       h("div", { class: "tank-col" }, canvas,
         tankLegend([["fish", "fish"], ["robot", "replica"], ["corner", "corner target (lead)"], ["box", "start box"], ["door", "door"]]),
         h("p", { class: "legend muted", text: "Paths coloured by time: light early, dark late." }))),
-    h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), events, sessionBox, paramsBox, auditBox);
+    h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), events, countsBox, sessionBox, paramsBox, auditBox);
   let chart = null;
   let replay = null;
   const tank = new TankView(canvas);
@@ -78,6 +79,7 @@ export function mount(root, { params, live }) {
     renderSummary(trial.summary, trial.status);
     renderEvents(trial.events || []);
     renderSession();
+    renderCounts();
     renderParams();
     loadAudit();
     if (trial.track_available || trial.status === "running") loadTrace(); else setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Nothing to replay: the trial has no track yet." }));
@@ -122,12 +124,45 @@ export function mount(root, { params, live }) {
         : h("p", { class: "muted", text: "No events." }), form);
   }
 
+  // Whether the results analyse this trial, and the experimenter's exclusion (PATCH excluded, with a reason).
+  function renderCounts() {
+    const finished = meta.finished_statuses.includes(trial.status) && trial.status !== "aborted";
+    if (!finished) { countsBox.hidden = true; return; }
+    countsBox.hidden = false;
+    const reason = field("Reason to exclude", { name: "excluded_reason", value: "", hint: "e.g. the fish jumped out; the water was too warm" });
+    const btn = h("button", { type: "submit", text: trial.excluded ? "Include it again" : "Exclude from the results" });
+    const e = errorSlot(btn);
+    const form = h("form", { class: "inline", novalidate: true, "aria-label": `Exclusion of trial #${id}` }, trial.excluded ? null : reason.wrap, btn, e.el);
+    form.addEventListener("submit", async (ev) => {
+      ev.preventDefault();
+      const body = trial.excluded ? { excluded: false } : { excluded: true, excluded_reason: reason.input.value.trim() };
+      if (!trial.excluded && !body.excluded_reason) { e.show("Reason to exclude: say why the trial is left out."); reason.input.focus(); return; }
+      const res = await e.run(() => patch(`/api/trials/${id}`, body), btn);
+      if (!e.failed && res) { trial = res; renderCounts(); loadAudit(); }
+    });
+    setChildren(countsBox, h("h2", { text: "In the results" }),
+      trial.excluded
+        ? h("p", {}, h("strong", { text: "Excluded by the experimenter: " }), String(trial.excluded_reason || ""), ". It is left out of the results, figures, CSV and report.")
+        : h("p", { class: "muted", text: "The results analyse this trial unless its trial clock never started or its status is not analysed (the results page lists what is left out and why)." }),
+      form);
+  }
+
   async function renderSession() {
-    let fields = [];
-    try { fields = (await get(`/api/experiments/${trial.experiment_id}`)).session_fields || []; } catch { /* shown without the list */ }
+    let types = [];
+    try { types = (await get(`/api/experiments/${trial.experiment_id}`)).session_field_types || []; } catch { /* shown without the list */ }
     const values = trial.session || {};
-    const names = [...new Set([...fields, ...Object.keys(values)])];
-    const inputs = names.map((n) => field(n, { name: n, value: values[n] ?? "" }));
+    const byName = new Map(types.map((f) => [f.name, f]));
+    const names = [...new Set([...types.map((f) => f.name), ...Object.keys(values)])];
+    const inputs = names.map((n) => {
+      const f = byName.get(n);
+      const number = f && f.kind === "number";
+      const label = f && f.unit ? `${n} (${f.unit})` : n;
+      const v = values[n];
+      const fl = field(label, { name: n, value: v === undefined || v === null ? "" : String(v),
+        hint: number ? "a number; a decimal comma is fine (26,5)" : null });
+      if (number) fl.input.setAttribute("inputmode", "decimal");
+      return fl;
+    });
     const save = h("button", { type: "submit", class: "primary", text: "Save session fields" });
     const e = errorSlot(save);
     const form = h("form", { class: "grid-form", novalidate: true, "aria-label": `Session fields of trial #${id}` }, ...inputs.map((i) => i.wrap), h("div", { class: "field" }, save), e.el);
@@ -189,8 +224,12 @@ export function mount(root, { params, live }) {
 
   const onResize = () => { if (replay) replay.setTime(replay.t); };
   window.addEventListener("resize", onResize);
+  // another tab's change (a note, an exclusion, the trial's end) and the service back after a restart
+  const offs = [live.on("reconnected", () => load()),
+    live.on("trial", (t) => { if (t && t.id === id && trial && (t.status !== trial.status || t.excluded !== trial.excluded)) load(); }),
+    live.on("event", (m) => { if (m && m.trial_id === id && m.event?.type === "note" && trial && trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load(); })];
   load();
-  return () => { alive = false; window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
+  return () => { alive = false; offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
 }
 
 /** [[x, y], ...] from [[x, y], ...], [[[x, y], ...] per fish] or {x: [...], y: [...]}. */
