@@ -47,7 +47,12 @@ export class Replay {
     this.trace = trace;
     this.ts = trace.t_s.map((x) => (x === null ? NaN : x));
     this.fish = trace.fish_xy || [];
-    this.robot = trace.robot_xy || [];
+    this.robot = trace.robot ? trace.robot.xy : (trace.fish ? [] : trace.robot_xy || []);
+    // every fish of the file (GET .../trace "fish": [{name, xy, heading_rad}]); the headings drawn are the
+    // ones the service checked against the motion ("notes" say when the file's own were not used)
+    this.fishes = Array.isArray(trace.fish) && trace.fish.length ? trace.fish : [{ name: "fish", xy: this.fish }];
+    this.fish = this.fishes[0].xy || this.fish;
+    this.robotHeadings = trace.robot ? trace.robot.heading_rad : null;
     this.t0 = this.ts[0] ?? 0;
     this.t1 = this.ts[this.ts.length - 1] ?? 0;
     this.t = this.t0;
@@ -108,18 +113,23 @@ export class Replay {
     const i = sampleAt(this.ts, t_);
     this.i = i;
     if (i < 0) return;
-    const pose = (pts) => (pts[i] ? { x_cm: pts[i][0], y_cm: pts[i][1], heading_rad: heading(pts, i) } : null);
+    const pose = (pts, heads) => (pts && pts[i] ? { x_cm: pts[i][0], y_cm: pts[i][1],
+      heading_rad: heads && heads[i] !== null && heads[i] !== undefined ? heads[i] : heading(pts, i) } : null);
     const phase = this.trace.phase ? this.trace.phase[i] : null;
+    const robot = pose(this.robot, this.robotHeadings);
     if (this.mode === "moment") {
       let j = i;
       while (j > 0 && this.ts[j - 1] >= t_ - TRAIL_S) j--;
-      this.tank.drawFrame({ fish: pose(this.fish), robot: pose(this.robot), fishTrail: this.fish.slice(j, i + 1), robotTrail: this.robot.slice(j, i + 1), phase });
+      const fishes = this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: (f.xy || []).slice(j, i + 1) }));
+      this.tank.drawFrame({ fishes, robot, robotTrail: this.robot.slice(j, i + 1), phase });
     } else {
       const end = this.mode === "all" ? this.ts.length : i + 1;
-      this.tank.drawPaths(this.fish.slice(0, end), this.robot.slice(0, end), { times: this.ts.slice(0, end), window: [this.t0, this.mode === "all" ? this.t1 : Math.max(t_, this.t0 + 1e-6)] });
-      this.tank.drawFrame({ fish: pose(this.fish), robot: pose(this.robot), phase, keep: true });
+      this.tank.drawPaths(this.fish.slice(0, end), this.robot.slice(0, end), { times: this.ts.slice(0, end), window: [this.t0, this.mode === "all" ? this.t1 : Math.max(t_, this.t0 + 1e-6)],
+        moreFish: this.fishes.slice(1).map((f) => (f.xy || []).slice(0, end)) });
+      this.tank.drawFrame({ fishes: this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: null })), robot, phase, keep: true });
     }
-    this.drawn = { i, t_s: this.ts[i], fish: this.fish[i], robot: this.robot[i] };
+    this.drawn = { i, t_s: this.ts[i], fish: this.fish[i], robot: this.robot[i] ?? null,
+      fishes: this.fishes.map((f) => ({ name: f.name, xy: f.xy ? f.xy[i] : null })) };
     if (this.chart) this.chart.setCursor(this.ts[i]);
     const tt = this.trialStart !== null && this.ts[i] >= this.trialStart - 1e-6 ? ` · trial time ${clock(this.ts[i] - this.trialStart)}` : " · trial clock not started";
     const sc = (k) => num(this.trace[k]?.[i], 3);

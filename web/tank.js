@@ -22,7 +22,10 @@ const COLORS = {
   robot: "#1f6fb2",
   target: "#16a085",
 };
-const FISH_COLORS = ["#e67e22", "#d35400", "#c2185b", "#6d4c41"];
+export const FISH_COLORS = ["#e67e22", "#c2185b", "#6d4c41", "#d35400"];
+const FISH_HUES = [28, 330, 15, 20];
+/** The colour of the k-th fish (the first is the panel's fish orange). */
+export function fishColor(k) { return FISH_COLORS[k % FISH_COLORS.length]; }
 
 export class TankView {
   constructor(canvas, { padPx = 12 } = {}) {
@@ -57,6 +60,9 @@ export class TankView {
   px(x) { return this.pad + (x + this.geometry.width_cm / 2) * this.scale; }
   py(y) { return this.pad + (this.geometry.height_cm / 2 - y) * this.scale; }
 
+  /** Draw the start box and its door (false: a file whose trials have none, e.g. a live pair). */
+  setShowBox(show) { this.showBox = show; }
+
   _background({ showCorners = false, activeCorner = null } = {}) {
     const ctx = this.ctx, g = this.geometry;
     ctx.clearRect(0, 0, this.cssW, this.cssH);
@@ -71,7 +77,8 @@ export class TankView {
     ctx.stroke();
     // start box
     const tri = g.box_triangle;
-    if (tri && tri.length === 3) {
+    const box = this.showBox !== false;
+    if (box && tri && tri.length === 3) {
       ctx.beginPath();
       ctx.moveTo(this.px(tri[0][0]), this.py(tri[0][1]));
       ctx.lineTo(this.px(tri[1][0]), this.py(tri[1][1]));
@@ -83,7 +90,7 @@ export class TankView {
       ctx.lineWidth = 1.5;
       ctx.stroke();
     }
-    if (g.door) {
+    if (box && g.door) {
       ctx.fillStyle = COLORS.door;
       ctx.beginPath();
       ctx.arc(this.px(g.door[0]), this.py(g.door[1]), 3, 0, 2 * Math.PI);
@@ -185,7 +192,7 @@ export class TankView {
   }
 
   /** Replay: the poses at one moment with trails (arrays of [x, y] up to now) and the recent target. */
-  drawFrame({ fish, robot, fishTrail, robotTrail, phase, keep = false }) {
+  drawFrame({ fish, robot, fishTrail, robotTrail, phase, keep = false, fishes = null }) {
     if (!keep) { // keep: draw over what is there (the paths)
       this.fit();
       this._background({ showCorners: phase === "lead" });
@@ -203,9 +210,11 @@ export class TankView {
       ctx.stroke();
       ctx.globalAlpha = 1;
     };
-    line(fishTrail, COLORS.fish);
+    // fishes: [{pose, trail}] of every fish, each in its colour (FISH_COLORS); else the one fish
+    const all = fishes || [{ pose: fish, trail: fishTrail }];
+    all.forEach((f, k) => line(f.trail, fishColor(k)));
     line(robotTrail, COLORS.robot);
-    if (fish) this._animal(fish, COLORS.fish, 3, false);
+    all.forEach((f, k) => { if (f.pose) this._animal(f.pose, fishColor(k), 3, false); });
     if (robot) this._animal(robot, COLORS.robot, 3.5, true);
   }
 
@@ -214,7 +223,7 @@ export class TankView {
    * point) and `window` [t0, t1], only that part is drawn; each segment is coloured by its time (light
    * early, dark late) so that 10 minutes of path do not become one blot.
    */
-  drawPaths(fishXY, robotXY, { times = null, window = null } = {}) {
+  drawPaths(fishXY, robotXY, { times = null, window = null, moreFish = [] } = {}) {
     this.fit();
     this._background({ showCorners: true });
     if (times && times.length) {
@@ -234,6 +243,7 @@ export class TankView {
       };
       byTime(robotXY, 207);
       byTime(fishXY, 28);
+      moreFish.forEach((xy, k) => byTime(xy, FISH_HUES[(k + 1) % FISH_HUES.length]));
       return;
     }
     const path = (pts, color, width) => {
@@ -252,6 +262,7 @@ export class TankView {
     };
     path(robotXY, COLORS.robot, 1.5);
     path(fishXY, COLORS.fish, 1.5);
+    moreFish.forEach((xy, k) => path(xy, fishColor(k + 1), 1.5));
   }
 }
 
@@ -274,6 +285,7 @@ export function legendIcon(kind, label) {
   v.geometry = { width_cm: W, height_cm: H }; v.pad = 0; v.scale = 1; v.cssW = W; v.cssH = H;
   const ctx = v.ctx;
   if (kind === "fish") v._animal({ x_cm: -2, y_cm: 0, heading_rad: 0 }, COLORS.fish, 10, false);
+  else if (kind.startsWith("fish-")) v._animal({ x_cm: -2, y_cm: 0, heading_rad: 0 }, fishColor(Number(kind.slice(5))), 10, false);
   else if (kind === "robot") v._animal({ x_cm: -2, y_cm: 0, heading_rad: 0 }, COLORS.robot, 10, true);
   else if (kind === "target") v._target([0, 0]);
   else if (kind === "corner") {

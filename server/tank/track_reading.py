@@ -76,4 +76,44 @@ def trace_from_track(path: Path, max_hz: float = 1.0 / TRACE_INTERVAL_S) -> dict
         "fish_xy": xy(track.fish[0] if track.fish else None),
         "robot_xy": xy(track.robot),
     }
-    return {k: trace[k] for k in TRACE_FIELDS}
+    out = {k: trace[k] for k in TRACE_FIELDS}
+    out.update(entities_trace(track, idx))
+    return out
+
+
+ORIENTATION_NOTES = {
+    "flipped_y": "{name}: the file's orientations are flipped in y against its motion; drawn as the motion shows",
+    "disagrees": "{name}: the file's orientations do not agree with its motion; the heading drawn is the motion's",
+    "none": "{name}: no orientations to check; the heading drawn is the motion's",
+}
+
+
+def entities_trace(track, idx) -> dict:
+    """Every individual of the file: ``fish`` [{name, xy, heading_rad}], ``robot`` {name, xy, heading_rad} or
+    null, ``start_box`` (the file's trials start in a box: ours with the box), and ``notes`` on what was drawn
+    (the orientations checked against the motion, controller/tracks/orientation.py)."""
+    import numpy as np
+
+    from controller.tracks.orientation import headings_to_draw
+
+    notes = []
+
+    def one(ent):
+        pos = np.asarray(ent.positions, dtype=float)
+        heads, verdict = headings_to_draw(pos, np.asarray(ent.orientations, dtype=float))
+        if verdict != "agrees":
+            notes.append(ORIENTATION_NOTES[verdict].format(name=ent.name))
+        p = pos[idx]
+        return {"name": ent.name,
+                "xy": [None if not np.all(np.isfinite(q)) else [round(float(q[0]), 2), round(float(q[1]), 2)] for q in p],
+                "heading_rad": [finite(round(float(x), 4)) if np.isfinite(x) else None for x in heads[idx]]}
+
+    fish = [one(f) for f in track.fish]
+    robot = one(track.robot) if track.robot is not None else None
+    ours = track.tankside is not None and "stage" in (track.tankside or {})
+    if len(fish) > 1:
+        notes.insert(0, f"{len(fish)} fish in the file" + ("" if robot else ", no robot"))
+    elif robot is None:
+        notes.insert(0, "no robot in the file")
+    return {"fish": fish, "robot": robot, "start_box": bool(ours and track.params.get("use_start_box", True)),
+            "notes": notes}

@@ -26,14 +26,15 @@ export function mount(root, { params, live }) {
     }).catch((e) => err.show(e));
     return undefined;
   }
-  const canvas = h("canvas", { class: "tank paths", role: "img", "aria-label": `The tank of ${name}: the fish and the robot at the replay's moment, with their paths` });
+  const canvas = h("canvas", { class: "tank paths", role: "img", "aria-label": `The tank of ${name}: every individual of the file at the replay's moment, with their paths` });
   const replayBox = h("section", { class: "card", "aria-label": "Replay" }, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Reading the track file…" }));
   const chartBox = h("div", { class: "chart" });
+  const legendBox = h("div");
   setChildren(root, h("h1", { text: `Replay of ${name}` }), err.el,
     h("p", {}, h("a", { href: "#/replays", text: "All track files to replay" })),
     h("div", { class: "live-grid" },
       h("div", { class: "side-col" }, replayBox),
-      h("div", { class: "tank-col" }, canvas, tankLegend([["fish", "fish"], ["robot", "robot"]]))),
+      h("div", { class: "tank-col" }, canvas, legendBox)),
     h("section", { class: "card" }, h("h2", { text: "Recorded scores (Tankside files only)" }), chartBox));
   const tank = new TankView(canvas);
   tank.setGeometry(live.geometry || meta.geometry);
@@ -42,9 +43,17 @@ export function mount(root, { params, live }) {
     if (!alive) return;
     chart = new ScoreChart(chartBox, { threshold: meta.geometry?.follow_threshold ?? 0.4 });
     chart.update({ t: tr.t_s, c: tr.carefulness, e: tr.avoidance_score, o: tr.follow_score, lead: leadIntervals(tr.t_s, tr.phase || []) });
+    // draw what the file holds: each fish by name, a robot and a start box only if it has them
+    tank.setShowBox(tr.start_box !== false);
+    const fishes = Array.isArray(tr.fish) ? tr.fish : [];
+    const items = fishes.map((f, k) => [k === 0 ? "fish" : `fish-${k}`, `fish ${f.name}`]);
+    if (tr.robot) items.push(["robot", `robot ${tr.robot.name}`]);
+    if (tr.start_box) items.push(["box", "start box"], ["door", "door"]);
+    setChildren(legendBox, tankLegend(items.length ? items : [["fish", "fish"]]),
+      tr.notes && tr.notes.length ? h("ul", { class: "notes muted", "aria-label": "What the file holds" }, ...tr.notes.map((n) => h("li", { text: n }))) : null);
     replay = new Replay(tank, chart, tr, tr.events || []);
     setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: `${tr.t_s.length} samples, recorded at ${tr.frequency_hz} Hz` }), replay.el);
-    replay.setTime(tr.t_s[tr.t_s.length - 1] ?? 0);
+    replay.setTime(tr.t_s[0] ?? 0); // from the start: the slider at the beginning
   }).catch((e) => { err.show(e); setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Nothing to replay." })); });
   return () => { alive = false; if (replay) replay.destroy(); if (chart) chart.destroy(); };
 }
