@@ -2,7 +2,7 @@
 // notices (the body size request after a trial ends).
 import { h, setChildren } from "./dom.js";
 import { getToken, loadMeta, setToken } from "./api.js";
-import { askBodySize, measurable, askForUnmeasured } from "./bodysize.js";
+import { askBodySize, measurable, askForUnmeasured, bodySizeMeasured } from "./bodysize.js";
 import { installPromptBanner } from "./prompts.js";
 import { LiveConnection } from "./live.js";
 import * as livePage from "./pages/live.js";
@@ -86,6 +86,7 @@ live.on("trial", (trial) => {
 });
 // back after a loss (e.g. the service was restarted): what a fresh page would ask, this one asks too
 live.on("reconnected", () => askForUnmeasured());
+live.on("body-size", (m) => bodySizeMeasured(m)); // measured in another tab: the question goes here too
 
 // --- access token ----------------------------------------------------------------------------------------
 const tokenForm = document.getElementById("token-form");

@@ -41,7 +41,7 @@ export function askBodySize(trial, { focus = true } = {}) {
   const save = h("button", { type: "submit", class: "primary", text: "Save body size" });
   const later = h("button", { type: "button", text: "Later" });
   const err = errorSlot(input);
-  const box = h("section", { class: "notice", "aria-label": `Body size of fish ${trial.fish_tag ?? trial.fish_id}` });
+  const box = h("section", { class: "notice", "aria-label": `Body size of fish ${trial.fish_tag ?? trial.fish_id}`, "data-fish": String(trial.fish_id), "data-trial": String(trial.id) });
   const form = h("form", { class: "inline", novalidate: true },
     h("label", { for: input.id, text: "Standard length (mm)" }), input, save, later);
   setChildren(box,
@@ -53,7 +53,9 @@ export function askBodySize(trial, { focus = true } = {}) {
     ev.preventDefault();
     const mm = parseLength(input.value);
     if (mm === null) { err.show(LENGTH_MESSAGE); input.focus(); return; }
+    box.dataset.saving = "1";
     const res = await err.run(() => post(`/api/fish/${trial.fish_id}/body-sizes`, { standard_length_mm: mm }), save);
+    if (err.failed) delete box.dataset.saving;
     if (!err.failed) {
       setChildren(box, h("p", { class: "ok" }, `Saved: fish `, h("strong", { text: String(trial.fish_tag ?? trial.fish_id) }), ` is ${res?.standard_length_mm ?? mm} mm long (measured ${when(res?.measured_at)}). `,
         h("button", { type: "button", class: "small", onclick: () => box.remove(), text: "Dismiss" })));
@@ -61,6 +63,18 @@ export function askBodySize(trial, { focus = true } = {}) {
   });
   document.getElementById("notices").appendChild(box);
   if (focus && !typingElsewhere()) input.focus();
+}
+
+/**
+ * A fish was measured (a ``body_size`` message, from this tab or another): its open questions go away,
+ * except one this tab answered itself (it shows "Saved"); questions never pile up for a measured fish.
+ */
+export function bodySizeMeasured(msg) {
+  if (!msg || msg.fish_id === undefined) return;
+  for (const box of document.querySelectorAll(`#notices section.notice[data-fish="${Number(msg.fish_id)}"]`)) {
+    if (box.dataset.saving || box.querySelector(".ok")) continue; // answered here: its "Saved" line stays
+    box.remove();
+  }
 }
 
 /**

@@ -138,7 +138,7 @@ export class Trail {
 
 /**
  * One live connection for the whole panel, to one tank at a time (``setTank``). Listeners:
- * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts"|"reconnected", fn);
+ * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts"|"reconnected"|"body-size", fn);
  * "reconnected": the stream is back after a loss (each page loads its data again).
  * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry, camera
  * (the running trial gives camera pictures), labPrompts (the prompts waiting on every tank)}
@@ -348,6 +348,9 @@ export class LiveConnection {
           this.labPrompts = new Map(msg.prompts.map((p) => [p.tank, p]));
           this.emit("lab-prompts", this.labPrompts);
         }
+        break;
+      case "body_size": // a fish was measured (in any tab, on any tank): its body-size question is answered
+        this.emit("body-size", msg);
         break;
       case "prompts": // the prompts waiting on one tank (any tank, not only the one followed)
         this.labPrompts.set(msg.tank, msg);

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from sqlmodel import col, func, select
 
 from server.ids import FishId
@@ -91,13 +91,26 @@ def delete_fish(fish_id: FishId, session: SessionDep):
 
 
 @router.post("/{fish_id}/body-sizes", response_model=BodySizePublic, status_code=201)
-def add_body_size(fish_id: FishId, body: BodySizeCreate, session: SessionDep):
+def add_body_size(fish_id: FishId, body: BodySizeCreate, session: SessionDep, request: Request):
     fish = get_fish_or_404(session, fish_id)
     size = BodySize(fish_id=fish.id, standard_length_mm=body.standard_length_mm, notes=body.notes)
     session.add(size)
     session.commit()
     session.refresh(size)
+    _publish_body_size(request, BodySizePublic.model_validate(size).model_dump(mode="json"), fish.tag)
     return size
+
+
+def _publish_body_size(request: Request, size: dict, tag: str) -> None:
+    """Every open page, whatever tank it follows, hears that the fish was measured (a ``body_size``
+    message): the body-size question about it goes away in every tab."""
+    tank = getattr(request.app.state, "tank", None)
+    if tank is None:
+        return
+    try:
+        tank.loop.call_soon_threadsafe(tank.hub.publish_lab, {"type": "body_size", "fish_tag": tag, **size})
+    except RuntimeError:  # the loop has closed (the service is shutting down)
+        pass
 
 
 @router.get("/{fish_id}/body-sizes", response_model=list[BodySizePublic])

@@ -47,7 +47,13 @@ export function mount(root, { live }) {
     const open = experiments.filter((ex) => !ex.archived);
     const archived = experiments.filter((ex) => ex.archived);
     const ctx = { due, fish, running, tanks: tanks.map((t) => t.name) };
-    setChildren(body,
+    // which tank runs what, whichever experiment (a trial on another tank is not "none")
+    const tankLine = h("p", { class: "card tanks-running", "aria-label": "What each tank runs" }, h("strong", { text: "Tanks: " }),
+      ...tanks.map((tk, k) => {
+        const t = running.find((r) => r.tank === tk.name);
+        return h("span", {}, k ? " · " : "", `${tk.name}: `, t ? h("span", {}, "runs ", trialLink(t), ` (${t.mode}, ${t.experiment_name || `experiment ${t.experiment_id}`})`) : "idle");
+      }));
+    setChildren(body, tankLine,
       ...open.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx)),
       archived.length ? h("details", { class: "card archived" }, h("summary", { text: `Archived experiments (${archived.length})` }),
         ...archived.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx))) : null);
