@@ -81,7 +81,7 @@ def test_report_of_two_sets_of_files_opens_offline(tracks, tmp_path):
     assert not found["errors"], found["errors"]
     assert [f["id"] for f in found["figures"]] == [f"figure-{n}" for n in FIGURES]
     assert all(f["svg"] and f["w"] > 200 for f in found["figures"])
-    assert any(row.startswith("follow_mean_s") and "N1/N2=3/3" in row for row in found["rows"])
+    assert any(row.startswith("mean follow episode (s)") and "N1/N2=3/3" in row for row in found["rows"])
 
 
 def test_a_bad_file_is_one_line_and_exit_2(tracks, tmp_path):

@@ -176,7 +176,7 @@ def test_the_simulated_experimenters_answer_removes_the_prompt(tmp_path, pages):
         prompts = pg.get_by_role("list", name="Prompts")
         expect(prompts).to_contain_text("Open the door of the start box", timeout=20_000)
         events = pg.get_by_role("list", name="Events of the running trial")
-        expect(events).to_contain_text("ack", timeout=20_000)  # the simulated experimenter opened it
+        expect(events).to_contain_text("done Door opened", timeout=20_000)  # the simulated experimenter opened it
         expect(prompts).to_contain_text("No prompt waiting")
         expect(prompts).not_to_contain_text("Open the door")
         sim.api("POST", f"/api/trials/{trial['id']}/abort")

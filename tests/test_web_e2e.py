@@ -176,7 +176,7 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     expect(door).to_be_visible()
     door.click()
     expect(door).to_have_count(0)
-    expect(pg.get_by_role("list", name="Events of the running trial")).to_contain_text("door_opened")
+    expect(pg.get_by_role("list", name="Events of the running trial")).to_contain_text("Door opened")
     t = server.api("GET", f"/api/trials/{trial_id}")
     assert any(p["kind"] == "door_opened" and p["acknowledged"] for p in t["prompts"])
 

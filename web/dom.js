@@ -84,7 +84,26 @@ export function when(iso) {
   if (!iso) return "–";
   const d = new Date(iso);
   if (Number.isNaN(d.getTime())) return String(iso);
-  return d.toLocaleString();
+  // one format everywhere, local time: 2026-12-22 00:05:57 (dates alone, e.g. arrival, as 2026-12-22)
+  const p = (n) => String(n).padStart(2, "0");
+  return `${d.getFullYear()}-${p(d.getMonth() + 1)}-${p(d.getDate())} ${p(d.getHours())}:${p(d.getMinutes())}:${p(d.getSeconds())}`;
+}
+
+/**
+ * An event of a trial in the panel's words: a prompt by what it asks, an acknowledgement by what was
+ * done, the end of the trial by its real status ({type, text} of the event log; `prompts`: GET /api/meta's).
+ */
+export function eventWords(e, prompts = []) {
+  const p = prompts.find((x) => x.kind === (e.prompt ?? e.text));
+  if (e.type === "prompt") return { type: "prompt", text: p ? p.text : String(e.text) };
+  if (e.type === "ack") return { type: "done", text: p ? p.done : String(e.text) };
+  if (e.type === "stage") {
+    const m = /^ended \(([^)]*)\)(: )?(.*)$/.exec(String(e.text));
+    if (m) return { type: "end", text: `The trial ended (${m[1]})${m[3] ? `: ${m[3]}` : ""}` };
+    return { type: "stage", text: `Stage: ${String(e.text).replace(/^trial:?/, "trial clock started:").replace(/:\s*$/, "")}` };
+  }
+  if (e.type === "phase") return { type: "phase", text: `Robot: ${e.text}` };
+  return { type: String(e.type), text: String(e.text) };
 }
 
 /** A number with fixed decimals, or "–" for null/NaN. */

@@ -2,7 +2,8 @@
 // slider (play, pause, speed, jump to an event). The data are the trial's trace (GET
 // /api/trials/{id}/trace: every 5th frame of the track file at 25 Hz, exact positions, no interpolation),
 // so what is drawn at a time is the track's own sample at or before that time.
-import { h, clock, num } from "./dom.js";
+import { h, clock, num, eventWords } from "./dom.js";
+import { meta } from "./api.js";
 
 const TRAIL_S = 10;
 export const SPEEDS = [1, 2, 5, 10, 30, 60];
@@ -86,7 +87,7 @@ export class Replay {
     speed.addEventListener("change", () => { this.speed = Number(speed.value); });
     const jumpable = events.filter((e) => e.t_s !== null && e.t_s !== undefined && e.type !== "carefulness");
     const jump = h("select", { id: "replay-jump" }, h("option", { value: "", text: "choose an event…" }),
-      ...jumpable.map((e, k) => h("option", { value: String(k), text: `${num(e.t_s, 1)} s ${e.type}: ${e.text}`.slice(0, 90) })));
+      ...jumpable.map((e, k) => h("option", { value: String(k), text: `${num(e.t_s, 1)} s ${eventWords(e, meta.prompts).type}: ${eventWords(e, meta.prompts).text}`.slice(0, 90) })));
     jump.addEventListener("change", () => { if (jump.value !== "") this.jumpTo(jumpable[Number(jump.value)].t_s); });
     const draw = h("select", { id: "replay-draw" },
       h("option", { value: "moment", text: "the moment, with 10-second trails" }),

@@ -21,6 +21,26 @@ UNITS = {"frequency_hz": "Hz", "avoidance_mean": "0-1", "carefulness_mean": "0-1
          "notes": "text (JSON list)"}
 
 
+# the report's words for the per-trial measures (the panel's, web/pages/trial.js)
+LABELS = {"duration_s": "trial duration (s)", "left_start_box_s": "left the start box at (s since placed)",
+          "follow_count": "follow episodes", "follow_total_s": "total following (s)",
+          "follow_mean_s": "mean follow episode (s)", "approach_count": "approach phases",
+          "approaches_before_follow": "approaches before following", "approach_duration_mean_s": "mean approach duration (s)",
+          "avoidance_mean": "mean avoidance score", "carefulness_mean": "mean carefulness",
+          "robot_speed_approach_mean": "mean robot speed in approach (cm/s)",
+          "fish_speed_approach_mean": "mean fish speed in approach (cm/s)", "fish_speed_mean": "mean fish speed (cm/s)",
+          "trial_id": "trial", "fish_tag": "fish", "mode": "mode", "status": "status", "body_size_mm": "body size (mm)"}
+
+
+def label(key: str) -> str:
+    """A measure in words for the report (``follow_mean_s`` -> "mean follow episode (s)")."""
+    if key in LABELS:
+        return LABELS[key]
+    u = unit(key)
+    words = key.removesuffix("_cm_s").removesuffix("_mm").removesuffix("_cm").removesuffix("_s").replace("_", " ")
+    return f"{words} ({u})" if u not in ("-", "name", "id", "tag") else words
+
+
 def unit(column: str) -> str:
     """The unit of a per-trial column (documented in docs/analysis.md)."""
     if column in UNITS:
@@ -114,7 +134,7 @@ def report_html(results: Mapping, figures: Mapping[str, bytes], title: str) -> s
     if rows:
         out.append("<h2>Comparison (two-sided Mann-Whitney U; CLES = P(competent &gt; control) + 0.5 P(=))</h2>"
                    "<table><thead><tr><th>measure</th><th>result</th></tr></thead><tbody>")
-        out += [f"<tr><td>{_esc(k)}</td><td><code>{_esc(t)}</code></td></tr>" for k, t in rows]
+        out += [f"<tr><td>{_esc(label(k))}</td><td><code>{_esc(t)}</code></td></tr>" for k, t in rows]
         out.append("</tbody></table>")
     body = results.get("body_size_t")
     if body:
@@ -145,7 +165,7 @@ def report_html(results: Mapping, figures: Mapping[str, bytes], title: str) -> s
     if trial_rows:
         keys = ["trial_id", "fish_tag", "mode", "status", "body_size_mm", "follow_mean_s", "follow_total_s",
                 "approach_count", "avoidance_mean", "carefulness_mean"]
-        out.append("<h2>Trials</h2><table><thead><tr>" + "".join(f"<th>{_esc(k)}</th>" for k in keys) + "</tr></thead><tbody>")
+        out.append("<h2>Trials</h2><table><thead><tr>" + "".join(f"<th>{_esc(label(k))}</th>" for k in keys) + "</tr></thead><tbody>")
         out += ["<tr>" + "".join(f"<td>{_esc(_num(r.get(k)))}</td>" for k in keys) + "</tr>" for r in trial_rows]
         out.append("</tbody></table>")
         fields = session_columns(results)

@@ -1,6 +1,6 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
 import { mountCameraView, mountOverview } from "../tanks.js";
-import { h, setChildren, clock, num } from "../dom.js";
+import { h, setChildren, clock, num, eventWords } from "../dom.js";
 import { get, post, errorSlot, meta, shareTokenAt } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { ScoreChart } from "../charts.js";
@@ -155,7 +155,7 @@ export function mount(root, { live }) {
     eventsList.setAttribute("aria-label", live.trial ? "Events of the running trial" : "Events of the last trial");
     const startS = live.trial ? live.trialStartS : trialStartFromEvents(evs);
     const recent = evs.slice(-12).reverse();
-    eventsList.replaceChildren(...(recent.length ? recent.map((e) => h("li", {}, h("span", { class: "t", text: timeText(e.t_s, startS) }), " ", h("span", { class: "type", text: e.type }), " ", h("span", { text: e.text }))) : [h("li", { class: "muted", text: "No events yet." })]));
+    eventsList.replaceChildren(...(recent.length ? recent.map((e) => h("li", {}, h("span", { class: "t", text: timeText(e.t_s, startS) }), " ", h("span", { class: "type", text: eventWords(e, meta.prompts).type }), " ", h("span", { text: eventWords(e, meta.prompts).text }))) : [h("li", { class: "muted", text: "No events yet." })]));
   }
 
   /** The finished trial's key figures and a link, until the next trial starts. */

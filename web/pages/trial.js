@@ -1,5 +1,5 @@
 // Trial page: the per-trial summary, the recorded traces and paths, the events, the track file.
-import { h, setChildren, when, num, clock, field } from "../dom.js";
+import { h, setChildren, when, num, clock, field, eventWords } from "../dom.js";
 import { get, post, patch, errorSlot, meta } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { Replay } from "../replay.js";
@@ -14,7 +14,7 @@ const SUMMARY_LABELS = {
   frequency_hz: "Frame rate (Hz)",
   file_duration_s: "Recorded (s)",
   duration_s: "Trial duration (s)",
-  left_start_box_s: "Time to leave the start box (s)",
+  left_start_box_s: "Left the start box at (s since placed)",
   follow_episodes: "Follow episodes (start–end, s)",
   follow_count: "Follow episodes",
   follow_total_s: "Total following (s)",
@@ -120,7 +120,7 @@ export function mount(root, { params, live }) {
       evs.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...["since placed (s)", "trial time", "type", "text", ""].map((c) => h("th", { scope: "col", text: c })))),
         h("tbody", {}, ...evs.map((e) => h("tr", {}, h("td", { text: e.t_s === null || e.t_s === undefined ? "after" : num(e.t_s, 2) }),
           h("td", { text: start !== null && e.t_s !== null && e.t_s >= start - 1e-6 ? clock(e.t_s - start) : "–" }),
-          h("td", { text: e.type }), h("td", { text: e.text }), h("td", {}, jumpBtn(e)))))))
+          h("td", { text: eventWords(e, meta.prompts).type }), h("td", { text: eventWords(e, meta.prompts).text }), h("td", {}, jumpBtn(e)))))))
         : h("p", { class: "muted", text: "No events." }), form);
   }
 
@@ -198,10 +198,13 @@ export function mount(root, { params, live }) {
     }
     if (!alive || !Array.isArray(rows)) return;
     auditBox.hidden = false;
-    const keys = rows.length ? Object.keys(rows[0]).filter((k) => k !== "id") : [];
+    // in words: when, who, what (no API paths, one time format)
+    const ACTIONS = { queue: "queued it", start: "started it", stop: "stopped it", abort: "aborted it", acknowledge: "answered a prompt",
+      note: "added a note", session: "recorded session fields", exclude: "excluded it from the results", include: "included it again", edit: "changed it" };
     setChildren(auditBox, h("h2", { text: `Audit log (${rows.length})` }),
-      rows.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...keys.map((k) => h("th", { scope: "col", text: k.replaceAll("_", " ") })))),
-        h("tbody", {}, ...rows.map((r) => h("tr", {}, ...keys.map((k) => h("td", { text: typeof r[k] === "object" && r[k] !== null ? JSON.stringify(r[k]) : String(r[k] ?? "") })))))))
+      rows.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...["When", "Who", "What"].map((k) => h("th", { scope: "col", text: k })))),
+        h("tbody", {}, ...rows.map((r) => h("tr", {}, h("td", { text: when(r.at) }), h("td", { text: String(r.actor ?? "") }),
+          h("td", { text: ACTIONS[r.action] || String(r.action ?? "") }))))))
         : h("p", { class: "muted", text: "Nothing recorded." }));
   }
 
