@@ -157,7 +157,8 @@ export function errorSlot(control) {
   const slot = {
     el,
     show(err) {
-      el.textContent = err instanceof Error ? err.message : String(err);
+      const text = err instanceof Error ? err.message : String(err);
+      el.textContent = text.charAt(0).toUpperCase() + text.slice(1); // a sentence: the service's messages start lowercase
       el.hidden = false;
       // "cannot reach the service": cleared by itself when the live connection is back (app.js)
       if (err instanceof ApiError && err.status === 0) el.dataset.network = "1"; else delete el.dataset.network;

@@ -144,7 +144,7 @@ function fetchImage(url) {
 export function mountCameraView(container, live) {
   const img = h("img", { class: "camera-img", alt: "The camera's picture of the tank" });
   const overlay = h("canvas", { class: "camera-overlay", "aria-hidden": "true" });
-  const frame = h("div", { class: "camera-frame" }, img, overlay);
+  const frame = h("div", { class: "camera-frame", hidden: true }, img, overlay); // shown once a picture has loaded
   const note = h("p", { class: "muted camera-note" });
   const warning = h("p", { class: "warn tracking-warning", role: "alert", hidden: true });
   const numbers = h("dl", { class: "values health-values" });
@@ -178,9 +178,10 @@ export function mountCameraView(container, live) {
       info = { w: +res.headers.get("X-Camera-Width"), h: +res.headers.get("X-Camera-Height"), scale: +res.headers.get("X-Scale") };
       const blob = await res.blob();
       const next = URL.createObjectURL(blob);
-      await new Promise((ok) => { img.onload = ok; img.onerror = ok; img.src = next; });
+      const loaded = await new Promise((ok) => { img.onload = () => ok(true); img.onerror = () => ok(false); img.src = next; });
       if (url) URL.revokeObjectURL(url);
       url = next;
+      if (!loaded) { frame.hidden = true; note.textContent = `Tank ${live.tank}: the camera's picture could not be shown.`; return; } // no broken-image icon
       frame.hidden = false;
       note.textContent = `Tank ${live.tank}: the camera, ${info.w} × ${info.h} px, with the tracking drawn over it.`;
       draw();

@@ -36,7 +36,7 @@ export function mount(root, { params, live }) {
   const err = errorSlot(null);
   const title = h("h1", { text: `Trial #${id}` });
   const head = h("div");
-  const summary = h("section", { class: "card", "aria-label": "Summary" });
+  const summary = h("section", { class: "card summary-card", "aria-label": "Summary" });
   const chartBox = h("div", { class: "chart" });
   const canvas = h("canvas", { class: "tank paths", role: "img", "aria-label": "The tank during the trial: the fish and the replica at the replay's moment, with their paths" });
   const replayBox = h("section", { class: "card", "aria-label": "Replay" }, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Loading the recorded trace…" }));
@@ -46,12 +46,13 @@ export function mount(root, { params, live }) {
   const paramsBox = h("section", { class: "card", "aria-label": "Parameters" });
   const auditBox = h("section", { class: "card", "aria-label": "Audit log", hidden: true });
   setChildren(root, title, err.el, head,
+    // the slider, the tank and the chart together on one screen; the summary and the rest below
     h("div", { class: "live-grid" },
-      h("div", { class: "side-col" }, replayBox, summary),
+      h("div", { class: "side-col" }, replayBox),
       h("div", { class: "tank-col" }, canvas,
         tankLegend([["fish", "fish"], ["robot", "replica"], ["corner", "corner target (lead)"], ["box", "start box"], ["door", "door"]]),
         h("p", { class: "legend muted", text: "Paths coloured by time: light early, dark late." }))),
-    h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), events, countsBox, sessionBox, paramsBox, auditBox);
+    h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), summary, events, countsBox, sessionBox, paramsBox, auditBox);
   let chart = null;
   let replay = null;
   const tank = new TankView(canvas);
@@ -60,7 +61,14 @@ export function mount(root, { params, live }) {
   let trial = null;
 
   async function load() {
-    try { trial = await get(`/api/trials/${id}`); } catch (e) { err.show(e); return; }
+    try { trial = await get(`/api/trials/${id}`); } catch (e) {
+      err.show(e);
+      if (!trial && alive) { // nothing to show (e.g. #/trials/999): say so instead of "Loading…"
+        title.textContent = e && e.status === 404 ? `Trial #${id} not found` : `Trial #${id}`;
+        setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: e && e.status === 404 ? "There is no such trial: see the Queue page for the trials." : "The trial could not be loaded." }));
+      }
+      return;
+    }
     if (!alive) return;
     err.clear();
     const tag = String(trial.fish_tag ?? trial.fish_id ?? "–");
@@ -74,7 +82,8 @@ export function mount(root, { params, live }) {
       trial.end_reason ? h("p", { class: "muted", text: `How it ended: ${trial.end_reason}` }) : null,
       h("p", { class: "muted", text: `Queued ${when(trial.created_at)} · started ${when(trial.started_at)} · ended ${when(trial.ended_at)}` }),
       h("p", { class: "controls" },
-        trial.track_available ? h("a", { href: `/api/trials/${id}/track`, download: `trial-${id}.hdf5`, class: "button", text: "Download the track file" }) : h("span", { class: "muted", text: "No track file (yet)." }),
+        trial.track_available ? h("a", { href: `/api/trials/${id}/track`, download: `trial-${id}.hdf5`, class: "button", text: "Download the track file" })
+          : h("span", { class: "muted", text: !trial.started_at ? "No track file: the trial never started." : trial.status === "running" ? "The track file can be downloaded when the trial has ended." : "No track file." }),
         measurable(trial) ? h("button", { type: "button", text: "Enter body size", onclick: () => askBodySize(trial) }) : null)));
     renderSummary(trial.summary, trial.status);
     renderEvents(trial.events || []);
@@ -82,7 +91,7 @@ export function mount(root, { params, live }) {
     renderCounts();
     renderParams();
     loadAudit();
-    if (trial.track_available || trial.status === "running") loadTrace(); else setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Nothing to replay: the trial has no track yet." }));
+    if (trial.track_available || trial.status === "running") loadTrace(); else setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: trial.started_at ? "Nothing to replay: the trial has no track." : "Nothing to replay: the trial never started." }));
   }
 
   function renderSummary(s, status) {
