@@ -37,7 +37,7 @@ function mountList(root, live) {
     const made = await err.run(() => post("/api/tanks", body), add);
     if (made) { location.hash = `#/tanks/${encodeURIComponent(made.name)}`; }
   });
-  setChildren(root, h("h1", { class: "page-title", text: "Tanks" }), h("section", { class: "card" }, list), form);
+  setChildren(root, h("h1", { class: "page-title shown", text: "Tanks" }), h("section", { class: "card" }, list), form);
   (async () => {
     const tanks = await get("/api/tanks");
     setChildren(list, ...tanks.map((t) => h("li", {},
@@ -80,7 +80,7 @@ export function homography(src, dst) {
 }
 
 function mountTank(root, name, live) {
-  const title = h("h1", { class: "page-title", text: `Tank ${name}` });
+  const title = h("h1", { class: "page-title shown", text: `Tank ${name}` });
   const info = h("p", { class: "muted" });
   const snapBtn = h("button", { type: "button", class: "primary", text: "Take snapshot" });
   const resetBtn = h("button", { type: "button", text: "Clear corners" });
@@ -124,7 +124,7 @@ function mountTank(root, name, live) {
   });
   setChildren(root, title, info,
     h("section", { class: "card calibration-card", "aria-label": "Calibration" },
-      h("h2", { text: "Calibration" }),
+      h("h2", { text: `Calibration of tank ${name}` }),
       h("p", { text: "Take a snapshot, then click the tank's four corners clockwise from the top-left. The grid of the calibration is drawn back on the picture; save the corners when it lies on the tank." }),
       h("div", { class: "controls" }, snapBtn, resetBtn, saveBtn, bgBtn),
       err.el, said, cornersText,
