@@ -100,7 +100,7 @@ def test_report_of_a_stored_experiment(tracks, tmp_path):
     from sqlmodel import Session
 
     from server import db
-    from server.models import BodySize, Experiment, Fish, Trial
+    from server.models import BodySize, Experiment, Fish, Trial, utcnow
 
     data = tmp_path / "data"
     (data / "tracks").mkdir(parents=True)
@@ -124,7 +124,8 @@ def test_report_of_a_stored_experiment(tracks, tmp_path):
                 rel = f"tracks/{p.name}"
                 shutil.copy(p, data / rel)
                 s.add(Trial(experiment_id=exp.id, fish_id=f.id, mode=mode, status="completed", seed=n, track_file=rel))
-        s.add(Trial(experiment_id=exp.id, fish_id=f.id, mode="fixed", status="aborted", seed=99))
+        # aborted after it had started (one taken off the queue before it started is not listed at all)
+        s.add(Trial(experiment_id=exp.id, fish_id=f.id, mode="fixed", status="aborted", seed=99, started_at=utcnow()))
         s.commit()
         exp_id = exp.id
     engine.dispose()
