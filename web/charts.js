@@ -107,6 +107,19 @@ export class ScoreChart {
     this.lead = view.lead || [];
     const thr = view.t.map(() => this.threshold);
     this.plot.setData([view.t, view.c, view.e, view.o, thr]);
+    this.view = view;
+    if (this.from !== null && this.from !== undefined) this.showFrom(this.from); // (else setData's own range)
+  }
+
+  /** Show the time axis from `t0` (s) to the end (null: the whole recording), e.g. from the trial clock's start. */
+  showFrom(t0) {
+    this.from = t0 ?? null;
+    const t = this.view && this.view.t;
+    if (!this.plot || !t || !t.length) return;
+    const last = t[t.length - 1];
+    if (this.from === null) { this.plot.setData(this.plot.data); return; } // auto range again
+    const min = Math.min(this.from, last);
+    this.plot.setScale("x", { min, max: last > min ? last : min + 1 });
   }
 
   destroy() {

@@ -223,8 +223,16 @@ export function mount(root, { params, live }) {
     if (!alive || !tr || !Array.isArray(tr.t_s)) return;
     if (!chart) chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4 });
     const i = (tr.trial_time_s || []).findIndex((x) => x !== null && x !== undefined);
-    if (i >= 0) chart.marks = [[tr.t_s[i] - tr.trial_time_s[i], "trial start"]];
+    const trialStart = i >= 0 ? tr.t_s[i] - tr.trial_time_s[i] : null;
+    if (i >= 0) chart.marks = [[trialStart, "trial start"]];
+    // the time axis on the trial proper (from 10 s before the trial clock's start), the acclimatisation on request
+    chart.from = trialStart !== null ? Math.max(tr.t_s[0] ?? 0, trialStart - 10) : null;
     chart.update({ t: tr.t_s, c: tr.carefulness, e: tr.avoidance_score, o: tr.follow_score, lead: leadIntervals(tr.t_s, tr.phase || []) });
+    if (trialStart !== null && !chartBox.querySelector(".chart-range")) {
+      const box = h("input", { type: "checkbox", id: `chart-all-${id}` });
+      box.addEventListener("change", () => chart.showFrom(box.checked ? null : Math.max(tr.t_s[0] ?? 0, trialStart - 10)));
+      chartBox.appendChild(h("p", { class: "chart-range small" }, box, " ", h("label", { for: box.id, text: "Show the whole recording (with the acclimatisation)" })));
+    }
     if (replay) replay.destroy();
     tr.fish_xy = firstPath(tr.fish_xy);
     replay = new Replay(tank, chart, tr, trial.events || []);
