@@ -84,6 +84,14 @@ live.on("status", (s) => { if (s.status) showConnection(s); });
 live.on("trial", (trial) => {
   if (trial && measurable(trial)) askBodySize(trial);
 });
+// the notices (e.g. the body-size question) take height from the tank, not the tank's lower edge off screen
+const noticesEl = document.getElementById("notices");
+if (noticesEl && window.ResizeObserver) {
+  new ResizeObserver(() => {
+    document.documentElement.style.setProperty("--notices-h", `${noticesEl.children.length ? noticesEl.offsetHeight : 0}px`);
+    window.dispatchEvent(new Event("resize")); // the canvases fit their new size
+  }).observe(noticesEl);
+}
 // back after a loss (e.g. the service was restarted): what a fresh page would ask, this one asks too
 live.on("reconnected", () => askForUnmeasured());
 live.on("body-size", (m) => bodySizeMeasured(m)); // measured in another tab: the question goes here too

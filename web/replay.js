@@ -101,9 +101,14 @@ export class Replay {
       this.readout,
       h("div", { class: "controls" }, this.playBtn,
         h("span", { class: "field inline-field" }, lab("replay-speed", "Speed"), speed)),
-      h("div", { class: "field" }, lab("replay-jump", "Jump to an event"), jump),
-      h("div", { class: "field" }, lab("replay-draw", "Draw"), draw),
-      h("p", { class: "muted small", text: "Keys on the slider: arrows step one sample (0.2 s), Page Up / Page Down 10 s, Home / End go to the ends." }));
+      h("div", { class: "replay-choices" },
+        h("div", { class: "field" }, lab("replay-jump", "Jump to an event"), jump),
+        h("div", { class: "field" }, lab("replay-draw", "Draw"), draw)));
+    // the keys, for the slider's screen-reader description and its tooltip
+    const keys = h("span", { id: "replay-keys", class: "visually-hidden", text: "Arrows step one sample (0.2 s), Page Up / Page Down 10 s, Home / End go to the ends." });
+    this.el.appendChild(keys);
+    this.slider.setAttribute("aria-describedby", "replay-keys");
+    this.slider.title = keys.textContent;
   }
 
   /** Draw the recorded moment at or before `t` (s since the fish was placed). */

@@ -45,14 +45,15 @@ export function mount(root, { params, live }) {
   const countsBox = h("section", { class: "card", "aria-label": "In the results" });
   const paramsBox = h("section", { class: "card", "aria-label": "Parameters" });
   const auditBox = h("section", { class: "card", "aria-label": "Audit log", hidden: true });
+  root.classList.add("trial-page");
   setChildren(root, title, err.el, head,
     // the slider, the tank and the chart together on one screen; the summary and the rest below
     h("div", { class: "live-grid" },
-      h("div", { class: "side-col" }, replayBox),
+      h("div", { class: "side-col" }, replayBox, h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox)),
       h("div", { class: "tank-col" }, canvas,
         tankLegend([["fish", "fish"], ["robot", "replica"], ["corner", "corner target (lead)"], ["box", "start box"], ["door", "door"]]),
         h("p", { class: "legend muted", text: "Paths coloured by time: light early, dark late." }))),
-    h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), summary, events, countsBox, sessionBox, paramsBox, auditBox);
+    summary, events, countsBox, sessionBox, paramsBox, auditBox);
   let chart = null;
   let replay = null;
   const tank = new TankView(canvas);
@@ -75,7 +76,7 @@ export function mount(root, { params, live }) {
     const expName = trial.experiment_name || `experiment ${trial.experiment_id}`;
     title.textContent = `Trial #${id} · ${tag} · ${trial.mode}`;
     document.title = `Trial #${id} (${tag}) · Tankside`;
-    setChildren(head, h("section", { class: "card" },
+    setChildren(head, h("section", { class: "card trial-head" },
       h("p", {}, "Fish ", h("a", { href: "#/fish", class: "tag" }, h("strong", { text: tag })), " · mode ", h("strong", { text: trial.mode }),
         " · status ", h("span", { class: `status status-${trial.status}`, text: trial.status }), " · experiment ",
         h("a", { href: `#/experiments/${trial.experiment_id}/results`, text: expName })),
@@ -221,7 +222,7 @@ export function mount(root, { params, live }) {
     let tr;
     try { tr = await get(`/api/trials/${id}/trace`); } catch (e) { chartBox.textContent = e.message; return; }
     if (!alive || !tr || !Array.isArray(tr.t_s)) return;
-    if (!chart) chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4 });
+    if (!chart) chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4, height: 170 });
     const i = (tr.trial_time_s || []).findIndex((x) => x !== null && x !== undefined);
     const trialStart = i >= 0 ? tr.t_s[i] - tr.trial_time_s[i] : null;
     if (i >= 0) chart.marks = [[trialStart, "trial start"]];
@@ -237,7 +238,7 @@ export function mount(root, { params, live }) {
     tr.fish_xy = firstPath(tr.fish_xy);
     replay = new Replay(tank, chart, tr, trial.events || []);
     setChildren(replayBox, h("h2", { text: "Replay" }), replay.el,
-      h("p", { class: "muted small" }, "Track files from elsewhere (robofish HDF5) replay on the ", h("a", { href: "#/replays", text: "Replays page" }), "."));
+    );
     replay.setTime(tr.t_s[tr.t_s.length - 1] ?? 0);
     renderEvents(trial.events || []); // with "Replay here" buttons now
   }
@@ -249,7 +250,7 @@ export function mount(root, { params, live }) {
     live.on("trial", (t) => { if (t && t.id === id && trial && (t.status !== trial.status || t.excluded !== trial.excluded)) load(); }),
     live.on("event", (m) => { if (m && m.trial_id === id && m.event?.type === "note" && trial && trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load(); })];
   load();
-  return () => { alive = false; offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
+  return () => { alive = false; root.classList.remove("trial-page"); offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
 }
 
 /** [[x, y], ...] from [[x, y], ...], [[[x, y], ...] per fish] or {x: [...], y: [...]}. */
