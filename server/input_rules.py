@@ -90,4 +90,5 @@ def _add(name: str, s: dict) -> None:
         s.setdefault("maximum", MAX_ID)
         s.setdefault("minimum", -MAX_ID)
     elif kind == "array" and isinstance(s.get("items"), dict):
-        _add(name, s["items"])
+        for option in s["items"].get("anyOf", [s["items"]]):  # (items of several kinds: each)
+            _add(name, option)

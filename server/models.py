@@ -326,10 +326,23 @@ class TrialMove(_Input):
     position: int = Field(ge=1, description="the new place in the queue, 1 = next")
 
 
+def _trial_update_rules(schema: dict, cls=None) -> None:
+    """Session fields or an exclusion (or both); excluding needs a reason that is not blank."""
+    input_rules.schema_rules(schema)
+    schema["anyOf"] = [{"required": ["session"], "properties": {"session": {"type": "object"}}},
+                       {"required": ["excluded"], "properties": {"excluded": {"type": "boolean"}}}]
+    schema["allOf"] = [{"anyOf": [
+        {"properties": {"excluded": {"not": {"const": True}}}},
+        {"required": ["excluded_reason"],
+         "properties": {"excluded_reason": {"type": "string", "pattern": input_rules.NONBLANK_PATTERN}}}]}]
+
+
 class TrialUpdate(_Input):
     """The trial's session fields, after the fact too (null or empty removes one; a number field takes a
     number or a text with a decimal point or comma), and whether it is excluded from the results (a reason
-    is required to exclude)."""
+    is required to exclude; without ``"excluded": true`` a reason is ignored)."""
+
+    model_config = ConfigDict(json_schema_extra=_trial_update_rules)
 
     session: dict[Annotated[str, Field(min_length=1, max_length=60)],
                   Annotated[str, Field(max_length=200)] | float | None] | None = Field(default=None, max_length=20)
@@ -340,8 +353,6 @@ class TrialUpdate(_Input):
     def _a_reason_to_exclude(self) -> "TrialUpdate":
         if self.excluded is True and not (self.excluded_reason or "").strip():
             raise ValueError("excluded_reason: say why the trial is excluded (e.g. \"the fish jumped out\")")
-        if self.excluded is not True and self.excluded_reason is not None:
-            raise ValueError("excluded_reason goes with \"excluded\": true")
         if self.session is None and self.excluded is None:
             raise ValueError("give session (the session fields) or excluded (with excluded_reason)")
         return self
