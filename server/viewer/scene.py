@@ -285,8 +285,9 @@ def start_viewer(host: str = "127.0.0.1", port: int = 8081, cfg: TanksideConfig 
     import viser  # local: the service starts without loading viser when the viewer is disabled
 
     server = viser.ViserServer(host=host, port=port, label="Tankside: the tank in 3-D", verbose=False)
-    # embedded in the live page: a small control panel docked to the right edge (it folds away), no logo or
-    # share button over the tank
+    # embedded in the live page: a small control panel docked to the right edge and minimised (one click
+    # opens it; it would cover half of the embedded view), no logo or share button over the tank
     server.gui.configure_theme(control_width="small", show_logo=False, show_share_button=False)
     server.gui.main_panel.dock_right()
+    server.gui.main_panel.minimize()
     return Viewer(server, cfg, rate_hz=rate_hz, trail_s=trail_s, host=host)
