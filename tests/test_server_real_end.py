@@ -31,7 +31,7 @@ def test_a_trial_interrupted_by_a_crash_says_interrupted_everywhere(tmp_path):
         assert done["status"] == "interrupted"
         assert done["summary"]["status"] == "interrupted", done["summary"]["status"]
         ends = [x["text"] for x in done["events"] if x["type"] == "stage" and x["text"].startswith("ended (")]
-        assert ends and all(x.startswith("ended (interrupted)") for x in ends), ends
+        assert len(ends) == 1 and ends[0].startswith("ended (interrupted)"), ends
         track = read_track(next(srv.data_dir.rglob(f"trial-{t['id']:05d}-*.hdf5")))
         last = [ev.text for ev in track.events if ev.type == "stage" and ev.text.startswith("ended (")][-1]
         assert last.startswith("ended (interrupted)"), last

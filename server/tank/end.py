@@ -61,8 +61,8 @@ class TrialEnd:
                     trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
+                    store_real_end(s, trial.id, "interrupted", reason, path)  # (before the merge: no twins)
                     self._merge_events(s, trial.id, events)
-                    store_real_end(s, trial.id, "interrupted", reason, path)
                 trial.status = "interrupted"
                 trial.ended_at = utcnow()
                 trial.end_reason = reason
@@ -222,8 +222,8 @@ class TrialEnd:
                 trial.end_reason = fit_reason(reason or status)
                 trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
                 s.add(trial)
+                store_real_end(s, trial.id, status, trial.end_reason, a.track_path)  # (before the merge: no twins)
                 self._merge_events(s, trial.id, events)
-                store_real_end(s, trial.id, status, trial.end_reason, a.track_path)
                 if status == "aborted":
                     realign_queued_modes(s, trial.experiment_id)  # an aborted trial does not count
             s.commit()
