@@ -87,3 +87,31 @@ def test_an_emergency_stop_before_the_fish_left_the_box_is_left_out_and_exclusio
         r = call(srv, "PATCH", f"/api/trials/{queued['id']}", {"excluded": True, "excluded_reason": "x"}, expect=409)
         assert "once it has ended" in r["detail"]
         c.abort(queued["id"])
+
+
+def test_typed_session_fields_and_notes_reach_the_csv_and_the_results(srv):
+    with srv.client() as c:
+        exp = c.create_experiment(unique("session"), "fixed", trial_duration_s=20.0)
+        assert exp["session_field_types"] == [{"name": "experimenter", "kind": "text", "unit": None},
+                                              {"name": "water temperature", "kind": "number", "unit": "°C"}]
+        fish = c.register_fish(unique("S"), arrived_on="2000-01-01")
+        t = c.queue_trial(exp["id"], fish_id=fish["id"])
+        c.start(t["id"])
+        assert c.wait(t["id"], timeout_s=120)["status"] == "completed"
+        bad = call(srv, "PATCH", f"/api/trials/{t['id']}", {"session": {"water temperature": "warm"}}, expect=422)
+        assert "water temperature" in bad["detail"] and "°C" in bad["detail"] and "26,5" in bad["detail"]
+        done = call(srv, "PATCH", f"/api/trials/{t['id']}", {"session": {"water temperature": "26,5", "experimenter": "A. P."}})
+        assert done["session"] == {"water temperature": 26.5, "experimenter": "A. P."}
+        c.note(t["id"], "lid put back late")
+        res = call(srv, "GET", f"/api/experiments/{exp['id']}/results")
+        row = next(r for r in res["trials"] if r["trial_id"] == t["id"])
+        assert row["session"]["water temperature"] == 26.5 and "lid put back late" in row["experimenter_notes"]
+        rows = list(csv.DictReader(io.StringIO(call(srv, "GET", f"/api/experiments/{exp['id']}/trials.csv"))))
+        assert rows[0]["water temperature [°C]"] == "26.5" and rows[0]["experimenter [text]"] == "A. P."
+        assert "lid put back late" in rows[0]["experimenter_notes [text (JSON list)]"]
+        # a field of the experimenter's own: name [unit] on the Experiments page is a number with its unit
+        exp = call(srv, "PATCH", f"/api/experiments/{exp['id']}", {"session_fields": [
+            "experimenter", {"name": "light", "kind": "number", "unit": "lx"}]})
+        assert exp["session_fields"] == ["experimenter", "light"]
+        bad = call(srv, "PATCH", f"/api/trials/{t['id']}", {"session": {"light": "bright"}}, expect=422)
+        assert "lx" in bad["detail"]
