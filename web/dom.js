@@ -100,7 +100,7 @@ export function eventWords(e, prompts = []) {
   if (e.type === "stage") {
     const m = /^ended \(([^)]*)\)(: )?(.*)$/.exec(String(e.text));
     if (m) return { type: "end", text: `The trial ended (${m[1]})${m[3] ? `: ${m[3]}` : ""}` };
-    return { type: "stage", text: `Stage: ${String(e.text).replace(/^trial:?/, "trial clock started:").replace(/:\s*$/, "")}` };
+    return { type: "stage", text: String(e.text) }; // already in words ("trial: the fish left the start box ...")
   }
   if (e.type === "phase") return { type: "phase", text: `Robot: ${e.text}` };
   return { type: String(e.type), text: String(e.text) };
