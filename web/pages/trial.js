@@ -60,6 +60,7 @@ export function mount(root, { params, live }) {
   tank.setGeometry(live.geometry || meta.geometry);
   let alive = true;
   let trial = null;
+  let loadedTrace = null; // the status and track availability the replay was made for
 
   async function load() {
     try { trial = await get(`/api/trials/${id}`); } catch (e) {
@@ -92,6 +93,10 @@ export function mount(root, { params, live }) {
     renderCounts();
     renderParams();
     loadAudit();
+    // the trace (and the replay's place) is loaded again only when the track changed: its status or availability
+    const traceKey = `${trial.status}|${trial.track_available}`;
+    if (traceKey === loadedTrace && replay) return;
+    loadedTrace = traceKey;
     if (trial.track_available || trial.status === "running") loadTrace(); else setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: trial.started_at ? "Nothing to replay: the trial has no track." : "Nothing to replay: the trial never started." }));
   }
 
