@@ -2,7 +2,8 @@
 // slider (play, pause, speed, jump to an event). The data are the trial's trace (GET
 // /api/trials/{id}/trace: every 5th frame of the track file at 25 Hz, exact positions, no interpolation),
 // so what is drawn at a time is the track's own sample at or before that time.
-import { h, clock, num } from "./dom.js";
+import { h, clock, num, eventWords } from "./dom.js";
+import { meta } from "./api.js";
 
 const TRAIL_S = 10;
 export const SPEEDS = [1, 2, 5, 10, 30, 60];
@@ -47,7 +48,12 @@ export class Replay {
     this.trace = trace;
     this.ts = trace.t_s.map((x) => (x === null ? NaN : x));
     this.fish = trace.fish_xy || [];
-    this.robot = trace.robot_xy || [];
+    this.robot = trace.robot ? trace.robot.xy : (trace.fish ? [] : trace.robot_xy || []);
+    // every fish of the file (GET .../trace "fish": [{name, xy, heading_rad}]); the headings drawn are the
+    // ones the service checked against the motion ("notes" say when the file's own were not used)
+    this.fishes = Array.isArray(trace.fish) && trace.fish.length ? trace.fish : [{ name: "fish", xy: this.fish }];
+    this.fish = this.fishes[0].xy || this.fish;
+    this.robotHeadings = trace.robot ? trace.robot.heading_rad : null;
     this.t0 = this.ts[0] ?? 0;
     this.t1 = this.ts[this.ts.length - 1] ?? 0;
     this.t = this.t0;
@@ -81,7 +87,7 @@ export class Replay {
     speed.addEventListener("change", () => { this.speed = Number(speed.value); });
     const jumpable = events.filter((e) => e.t_s !== null && e.t_s !== undefined && e.type !== "carefulness");
     const jump = h("select", { id: "replay-jump" }, h("option", { value: "", text: "choose an event…" }),
-      ...jumpable.map((e, k) => h("option", { value: String(k), text: `${num(e.t_s, 1)} s ${e.type}: ${e.text}`.slice(0, 90) })));
+      ...jumpable.map((e, k) => h("option", { value: String(k), text: `${num(e.t_s, 1)} s ${eventWords(e, meta.prompts).type}: ${eventWords(e, meta.prompts).text}`.slice(0, 90) })));
     jump.addEventListener("change", () => { if (jump.value !== "") this.jumpTo(jumpable[Number(jump.value)].t_s); });
     const draw = h("select", { id: "replay-draw" },
       h("option", { value: "moment", text: "the moment, with 10-second trails" }),
@@ -95,9 +101,14 @@ export class Replay {
       this.readout,
       h("div", { class: "controls" }, this.playBtn,
         h("span", { class: "field inline-field" }, lab("replay-speed", "Speed"), speed)),
-      h("div", { class: "field" }, lab("replay-jump", "Jump to an event"), jump),
-      h("div", { class: "field" }, lab("replay-draw", "Draw"), draw),
-      h("p", { class: "muted small", text: "Keys on the slider: arrows step one sample (0.2 s), Page Up / Page Down 10 s, Home / End go to the ends." }));
+      h("div", { class: "replay-choices" },
+        h("div", { class: "field" }, lab("replay-jump", "Jump to an event"), jump),
+        h("div", { class: "field" }, lab("replay-draw", "Draw"), draw)));
+    // the keys, for the slider's screen-reader description and its tooltip
+    const keys = h("span", { id: "replay-keys", class: "visually-hidden", text: "Arrows step one sample (0.2 s), Page Up / Page Down 10 s, Home / End go to the ends." });
+    this.el.appendChild(keys);
+    this.slider.setAttribute("aria-describedby", "replay-keys");
+    this.slider.title = keys.textContent;
   }
 
   /** Draw the recorded moment at or before `t` (s since the fish was placed). */
@@ -108,18 +119,23 @@ export class Replay {
     const i = sampleAt(this.ts, t_);
     this.i = i;
     if (i < 0) return;
-    const pose = (pts) => (pts[i] ? { x_cm: pts[i][0], y_cm: pts[i][1], heading_rad: heading(pts, i) } : null);
+    const pose = (pts, heads) => (pts && pts[i] ? { x_cm: pts[i][0], y_cm: pts[i][1],
+      heading_rad: heads && heads[i] !== null && heads[i] !== undefined ? heads[i] : heading(pts, i) } : null);
     const phase = this.trace.phase ? this.trace.phase[i] : null;
+    const robot = pose(this.robot, this.robotHeadings);
     if (this.mode === "moment") {
       let j = i;
       while (j > 0 && this.ts[j - 1] >= t_ - TRAIL_S) j--;
-      this.tank.drawFrame({ fish: pose(this.fish), robot: pose(this.robot), fishTrail: this.fish.slice(j, i + 1), robotTrail: this.robot.slice(j, i + 1), phase });
+      const fishes = this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: (f.xy || []).slice(j, i + 1) }));
+      this.tank.drawFrame({ fishes, robot, robotTrail: this.robot.slice(j, i + 1), phase });
     } else {
       const end = this.mode === "all" ? this.ts.length : i + 1;
-      this.tank.drawPaths(this.fish.slice(0, end), this.robot.slice(0, end), { times: this.ts.slice(0, end), window: [this.t0, this.mode === "all" ? this.t1 : Math.max(t_, this.t0 + 1e-6)] });
-      this.tank.drawFrame({ fish: pose(this.fish), robot: pose(this.robot), phase, keep: true });
+      this.tank.drawPaths(this.fish.slice(0, end), this.robot.slice(0, end), { times: this.ts.slice(0, end), window: [this.t0, this.mode === "all" ? this.t1 : Math.max(t_, this.t0 + 1e-6)],
+        moreFish: this.fishes.slice(1).map((f) => (f.xy || []).slice(0, end)) });
+      this.tank.drawFrame({ fishes: this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: null })), robot, phase, keep: true });
     }
-    this.drawn = { i, t_s: this.ts[i], fish: this.fish[i], robot: this.robot[i] };
+    this.drawn = { i, t_s: this.ts[i], fish: this.fish[i], robot: this.robot[i] ?? null,
+      fishes: this.fishes.map((f) => ({ name: f.name, xy: f.xy ? f.xy[i] : null })) };
     if (this.chart) this.chart.setCursor(this.ts[i]);
     const tt = this.trialStart !== null && this.ts[i] >= this.trialStart - 1e-6 ? ` · trial time ${clock(this.ts[i] - this.trialStart)}` : " · trial clock not started";
     const sc = (k) => num(this.trace[k]?.[i], 3);

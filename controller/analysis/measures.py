@@ -24,7 +24,7 @@ MEASURES: tuple[Measure, ...] = (
     Measure("frequency_hz", "Frame rate", "Hz"),
     Measure("file_duration_s", "Recorded", "s"),
     Measure("duration_s", "Trial duration", "s"),
-    Measure("left_start_box_s", "Time to leave the start box", "s"),
+    Measure("left_start_box_s", "Left the start box at (s since placed)", "s"),
     Measure("follow_episodes", "Follow episodes (start–end)", "s"),
     Measure("follow_count", "Follow episodes"),
     Measure("follow_total_s", "Total following", "s"),

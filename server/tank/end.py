@@ -18,6 +18,8 @@ from controller.statuses import TrialStatus
 from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound, Unavailable
 from server.models import Experiment, Trial, TrialEvent, utcnow
+from server.scheduling import realign_queued_modes
+from server.tank.real_end import store_real_end, with_real_end
 from server.tank.start import trial_config
 from server.tank.track_reading import analyse_track
 
@@ -70,13 +72,16 @@ class TrialEnder:
                 if trial.track_file:
                     path = self.data_dir / trial.track_file
                     summary, events, problem = analyse_track(path, trial_config(self.tank.cfg, exp), TRACK_BUSY_RETRY_S)
-                    trial.summary = summary
                     if problem:
                         reason += f"; {problem}"
                     elif summary is not None and summary.get("status") == TrialStatus.COMPLETED:
                         # the track is the record: the trial ran to its end, only storing its end was lost
                         status, reason = TrialStatus.COMPLETED, ("completed (recovered from its track: the service stopped "
                                                        "before the database stored the end)")
+                    if status == TrialStatus.INTERRUPTED:
+                        summary, events = with_real_end(status, summary, events)
+                        store_real_end(s, trial.id, status, reason, path)  # (before the merge: no twins)
+                    trial.summary = summary
                     self._merge_events(s, trial.id, events)
                 trial.status = status
                 trial.ended_at = utcnow()
@@ -118,6 +123,7 @@ class TrialEnder:
                         trial.end_reason = "aborted before it started"
                         s.add(trial)
                         s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
+                        realign_queued_modes(s, trial.experiment_id)  # the alternation without it
                         s.commit()
                         s.refresh(trial)
                         self.tank.publish_trial(s, trial)
@@ -247,12 +253,16 @@ class TrialEnder:
         with Session(self.engine) as s:
             trial = s.get(Trial, a.trial_id)
             if trial.status == TrialStatus.RUNNING:  # (not if stored already by an earlier attempt)
+                summary, events = with_real_end(status, summary, events)  # its real end, wherever written
                 trial.status = status
                 trial.ended_at = utcnow()
                 trial.end_reason = fit_reason(reason or status)
                 trial.summary = summary  # JSON-safe (the worker's Finish, or analyse_track)
                 s.add(trial)
+                store_real_end(s, trial.id, status, trial.end_reason, a.track_path)  # (before the merge: no twins)
                 self._merge_events(s, trial.id, events)
+                if status == "aborted":
+                    realign_queued_modes(s, trial.experiment_id)  # an aborted trial does not count
             s.commit()
             s.refresh(trial)
             with self.tank.lock:

@@ -83,7 +83,7 @@ def test_report_of_two_sets_of_files_opens_offline(tracks, tmp_path):
     assert not found["errors"], found["errors"]
     assert [f["id"] for f in found["figures"]] == [f"figure-{n}" for n in FIGURES]
     assert all(f["svg"] and f["w"] > 200 for f in found["figures"])
-    assert any(row.startswith("follow_mean_s") and "N1/N2=3/3" in row for row in found["rows"])
+    assert any(row.startswith("mean follow episode (s)") and "N1/N2=3/3" in row for row in found["rows"])
 
 
 def test_a_bad_file_is_one_line_and_exit_2(tracks, tmp_path):
@@ -102,7 +102,7 @@ def test_report_of_a_stored_experiment(tracks, tmp_path):
     from sqlmodel import Session
 
     from server import db
-    from server.models import BodySize, Experiment, Fish, Trial
+    from server.models import BodySize, Experiment, Fish, Trial, utcnow
 
     data = tmp_path / "data"
     (data / "tracks").mkdir(parents=True)
@@ -126,7 +126,8 @@ def test_report_of_a_stored_experiment(tracks, tmp_path):
                 rel = f"tracks/{p.name}"
                 shutil.copy(p, data / rel)
                 s.add(Trial(experiment_id=exp.id, fish_id=f.id, mode=mode, status="completed", seed=n, track_file=rel))
-        s.add(Trial(experiment_id=exp.id, fish_id=f.id, mode="fixed", status="aborted", seed=99))
+        # aborted after it had started (one taken off the queue before it started is not listed at all)
+        s.add(Trial(experiment_id=exp.id, fish_id=f.id, mode="fixed", status="aborted", seed=99, started_at=utcnow()))
         s.commit()
         exp_id = exp.id
     engine.dispose()

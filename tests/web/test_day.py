@@ -176,7 +176,7 @@ def test_the_simulated_experimenters_answer_removes_the_prompt(tmp_path, pages):
         prompts = pg.get_by_role("list", name="Prompts")
         expect(prompts).to_contain_text("Open the door of the start box", timeout=20_000)
         events = pg.get_by_role("list", name="Events of the running trial")
-        expect(events).to_contain_text("ack", timeout=20_000)  # the simulated experimenter opened it
+        expect(events).to_contain_text("done Door opened", timeout=20_000)  # the simulated experimenter opened it
         expect(prompts).to_contain_text("No prompt waiting")
         expect(prompts).not_to_contain_text("Open the door")
         sim.api("POST", f"/api/trials/{trial['id']}/abort")
@@ -393,7 +393,7 @@ def test_trial_page_names_paths_by_time_session_fields_and_notes_after_the_fact(
     pg.get_by_label("water temperature (°C)").fill("25.5")
     pg.get_by_role("button", name="Save session fields").click()
     expect(pg.get_by_text("Saved.")).to_be_visible()
-    assert server.api("GET", f"/api/trials/{trial['id']}")["session"] == {"experimenter": "A. Person", "water temperature (°C)": "25.5"}
+    assert server.api("GET", f"/api/trials/{trial['id']}")["session"] == {"experimenter": "A. Person", "water temperature": 25.5}
     # a note after the trial
     pg.get_by_label("Note", exact=True).fill("water changed afterwards")
     pg.get_by_role("button", name="Add note").click()

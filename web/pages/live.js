@@ -1,6 +1,6 @@
 // Live page: the running trial as it happens, and Start / Stop / Abort / prompt acknowledgements.
 import { mountCameraView, mountOverview } from "../tanks.js";
-import { h, setChildren, clock, num } from "../dom.js";
+import { h, setChildren, clock, num, eventWords } from "../dom.js";
 import { get, post, errorSlot, meta, shareTokenAt } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { ScoreChart } from "../charts.js";
@@ -155,7 +155,7 @@ export function mount(root, { live }) {
     eventsList.setAttribute("aria-label", live.trial ? "Events of the running trial" : "Events of the last trial");
     const startS = live.trial ? live.trialStartS : trialStartFromEvents(evs);
     const recent = evs.slice(-12).reverse();
-    eventsList.replaceChildren(...(recent.length ? recent.map((e) => h("li", {}, h("span", { class: "t", text: timeText(e.t_s, startS) }), " ", h("span", { class: "type", text: e.type }), " ", h("span", { text: e.text }))) : [h("li", { class: "muted", text: "No events yet." })]));
+    eventsList.replaceChildren(...(recent.length ? recent.map((e) => h("li", {}, h("span", { class: "t", text: timeText(e.t_s, startS) }), " ", h("span", { class: "type", text: eventWords(e, meta.prompts).type }), " ", h("span", { text: eventWords(e, meta.prompts).text }))) : [h("li", { class: "muted", text: "No events yet." })]));
   }
 
   /** The finished trial's key figures and a link, until the next trial starts. */
@@ -169,7 +169,7 @@ export function mount(root, { live }) {
       h("dt", { text: "Follow episodes" }), h("dd", { text: String(s.follow_count ?? "–") }),
       h("dt", { text: "Approach phases" }), h("dd", { text: String(s.approach_count ?? "–") }),
       h("dt", { text: "Mean avoidance score" }), h("dd", { text: num(s.avoidance_mean, 3) }),
-      h("dt", { text: "Time to leave the start box" }), h("dd", { text: s.left_start_box_s === null || s.left_start_box_s === undefined ? "–" : `${num(s.left_start_box_s, 1)} s` }))
+      h("dt", { text: "Left the start box at (s since placed)" }), h("dd", { text: s.left_start_box_s === null || s.left_start_box_s === undefined ? "–" : `${num(s.left_start_box_s, 1)} s` }))
       : h("p", { class: "muted", text: t.status === "aborted" ? "Aborted trials are not analysed." : "No summary (the track could not be analysed)." });
     const why = t.status === "interrupted"
       ? h("p", {}, "The trial was interrupted: ", h("span", { text: t.end_reason || "the service stopped while it was running" }), ". Its track up to then is kept and analysed.")

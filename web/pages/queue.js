@@ -47,7 +47,13 @@ export function mount(root, { live }) {
     const open = experiments.filter((ex) => !ex.archived);
     const archived = experiments.filter((ex) => ex.archived);
     const ctx = { due, fish, running, tanks: tanks.map((t) => t.name) };
-    setChildren(body,
+    // which tank runs what, whichever experiment (a trial on another tank is not "none")
+    const tankLine = h("p", { class: "card tanks-running", "aria-label": "What each tank runs" }, h("strong", { text: "Tanks: " }),
+      ...tanks.map((tk, k) => {
+        const t = running.find((r) => r.tank === tk.name);
+        return h("span", {}, k ? " · " : "", `${tk.name}: `, t ? h("span", {}, "runs ", trialLink(t), ` (${t.mode}, ${t.experiment_name || `experiment ${t.experiment_id}`})`) : "idle");
+      }));
+    setChildren(body, tankLine,
       ...open.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx)),
       archived.length ? h("details", { class: "card archived" }, h("summary", { text: `Archived experiments (${archived.length})` }),
         ...archived.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx))) : null);
@@ -55,24 +61,28 @@ export function mount(root, { live }) {
 
   function progress(ex, trials, ctx) {
     const counted = trials.filter((t) => t.status !== "aborted");
-    const done = (m) => counted.filter((t) => t.mode === m && meta.finished_statuses.includes(t.status)).length;
+    // analysed: the results' N, by the same rule (GET /api/experiments: analysed)
+    const done = (m) => (ex.analysed || {})[m] ?? 0;
     const total = (m) => counted.filter((t) => t.mode === m).length;
     const items = ex.modes.map((m) => {
       const n = done(m), all = total(m);
-      return h("span", {}, h("strong", { text: m }), `: ${n} finished of ${all} `,
+      return h("span", {}, h("strong", { text: m }), `: ${n} analysed of ${all} `,
         h("span", { class: "bar", role: "img", "aria-label": `${n} of ${all}` }, h("span", { style: `width: ${all ? Math.round((100 * n) / all) : 0}%` })));
     });
-    const aborted = trials.filter((t) => t.status === "aborted").length;
+    const aborted = trials.filter((t) => t.status === "aborted" && t.started_at).length;
+    const left = counted.filter((t) => meta.finished_statuses.includes(t.status)).length - ex.modes.reduce((a, m) => a + done(m), 0);
     return h("p", { class: "progress", "aria-label": `Progress of ${ex.name}` }, ...items,
       h("span", { text: `fish left (never tested, not queued): ${ctx.due.length} of ${ctx.fish.length}` }),
-      aborted ? h("span", { class: "muted", text: `aborted (not counted): ${aborted}` }) : null);
+      aborted ? h("span", { class: "muted", text: `aborted (not counted): ${aborted}` }) : null,
+      left > 0 ? h("a", { class: "muted", href: `#/experiments/${ex.id}/results`, text: `finished but not analysed: ${left} (see the results)` }) : null);
   }
 
   function experimentSection(ex, trials, ctx) {
     const { due } = ctx;
     const queued = trials.filter((t) => t.status === "queued").sort((a, b) => (a.queue_position ?? 0) - (b.queue_position ?? 0));
     const active = trials.filter((t) => t.status === "running");
-    const finished = trials.filter((t) => t.status !== "queued" && t.status !== "running");
+    // a trial taken off the queue never ran: not a finished trial
+    const finished = trials.filter((t) => t.status !== "queued" && t.status !== "running" && !(t.status === "aborted" && !t.started_at));
 
     // queue one trial
     const fishSel = field("Fish", { kind: "select", name: "fish_id", options: [["", "next fish due"], ...due.map((f) => [String(f.id), f.tag])] });
@@ -216,7 +226,7 @@ export function mount(root, { live }) {
     return table;
   }
 
-  const offs = [live.on("trial", () => load())];
+  const offs = [live.on("trial", () => load()), live.on("reconnected", () => load())];
   load();
   return () => { alive = false; offs.forEach((off) => off()); };
 }

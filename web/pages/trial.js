@@ -1,5 +1,5 @@
 // Trial page: the per-trial summary, the recorded traces and paths, the events, the track file.
-import { h, setChildren, when, num, clock, field } from "../dom.js";
+import { h, setChildren, when, num, clock, field, eventWords } from "../dom.js";
 import { get, post, patch, errorSlot, meta, measureLabel } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { Replay } from "../replay.js";
@@ -12,51 +12,68 @@ export function mount(root, { params, live }) {
   const err = errorSlot(null);
   const title = h("h1", { text: `Trial #${id}` });
   const head = h("div");
-  const summary = h("section", { class: "card", "aria-label": "Summary" });
+  const summary = h("section", { class: "card summary-card", "aria-label": "Summary" });
   const chartBox = h("div", { class: "chart" });
   const canvas = h("canvas", { class: "tank paths", role: "img", "aria-label": "The tank during the trial: the fish and the replica at the replay's moment, with their paths" });
   const replayBox = h("section", { class: "card", "aria-label": "Replay" }, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Loading the recorded trace…" }));
   const events = h("section", { class: "card", "aria-label": "Events" });
   const sessionBox = h("section", { class: "card", "aria-label": "Session" });
+  const countsBox = h("section", { class: "card", "aria-label": "In the results" });
   const paramsBox = h("section", { class: "card", "aria-label": "Parameters" });
   const auditBox = h("section", { class: "card", "aria-label": "Audit log", hidden: true });
+  root.classList.add("trial-page");
   setChildren(root, title, err.el, head,
+    // the slider, the tank and the chart together on one screen; the summary and the rest below
     h("div", { class: "live-grid" },
-      h("div", { class: "side-col" }, replayBox, summary),
+      h("div", { class: "side-col" }, replayBox, h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox)),
       h("div", { class: "tank-col" }, canvas,
         tankLegend([["fish", "fish"], ["robot", "replica"], ["corner", "corner target (lead)"], ["box", "start box"], ["door", "door"]]),
         h("p", { class: "legend muted", text: "Paths coloured by time: light early, dark late." }))),
-    h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), events, sessionBox, paramsBox, auditBox);
+    summary, events, countsBox, sessionBox, paramsBox, auditBox);
   let chart = null;
   let replay = null;
   const tank = new TankView(canvas);
   tank.setGeometry(live.geometry || meta.geometry);
   let alive = true;
   let trial = null;
+  let loadedTrace = null; // the status and track availability the replay was made for
 
   async function load() {
-    try { trial = await get(`/api/trials/${id}`); } catch (e) { err.show(e); return; }
+    try { trial = await get(`/api/trials/${id}`); } catch (e) {
+      err.show(e);
+      if (!trial && alive) { // nothing to show (e.g. #/trials/999): say so instead of "Loading…"
+        title.textContent = e && e.status === 404 ? `Trial #${id} not found` : `Trial #${id}`;
+        setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: e && e.status === 404 ? "There is no such trial: see the Queue page for the trials." : "The trial could not be loaded." }));
+      }
+      return;
+    }
     if (!alive) return;
     err.clear();
     const tag = String(trial.fish_tag ?? trial.fish_id ?? "–");
     const expName = trial.experiment_name || `experiment ${trial.experiment_id}`;
     title.textContent = `Trial #${id} · ${tag} · ${trial.mode}`;
     document.title = `Trial #${id} (${tag}) · Tankside`;
-    setChildren(head, h("section", { class: "card" },
+    setChildren(head, h("section", { class: "card trial-head" },
       h("p", {}, "Fish ", h("a", { href: "#/fish", class: "tag" }, h("strong", { text: tag })), " · mode ", h("strong", { text: trial.mode }),
         " · status ", h("span", { class: `status status-${trial.status}`, text: trial.status }), " · experiment ",
         h("a", { href: `#/experiments/${trial.experiment_id}/results`, text: expName })),
       trial.end_reason ? h("p", { class: "muted", text: `How it ended: ${trial.end_reason}` }) : null,
       h("p", { class: "muted", text: `Queued ${when(trial.created_at)} · started ${when(trial.started_at)} · ended ${when(trial.ended_at)}` }),
       h("p", { class: "controls" },
-        trial.track_available ? h("a", { href: `/api/trials/${id}/track`, download: `trial-${id}.hdf5`, class: "button", text: "Download the track file" }) : h("span", { class: "muted", text: "No track file (yet)." }),
+        trial.track_available ? h("a", { href: `/api/trials/${id}/track`, download: `trial-${id}.hdf5`, class: "button", text: "Download the track file" })
+          : h("span", { class: "muted", text: !trial.started_at ? "No track file: the trial never started." : trial.status === "running" ? "The track file can be downloaded when the trial has ended." : "No track file." }),
         measurable(trial) ? h("button", { type: "button", text: "Enter body size", onclick: () => askBodySize(trial) }) : null)));
     renderSummary(trial.summary, trial.status);
     renderEvents(trial.events || []);
     renderSession();
+    renderCounts();
     renderParams();
     loadAudit();
-    if (trial.track_available || trial.status === "running") loadTrace(); else setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Nothing to replay: the trial has no track yet." }));
+    // the trace (and the replay's place) is loaded again only when the track changed: its status or availability
+    const traceKey = `${trial.status}|${trial.track_available}`;
+    if (traceKey === loadedTrace && replay) return;
+    loadedTrace = traceKey;
+    if (trial.track_available || trial.status === "running") loadTrace(); else setChildren(replayBox, h("h2", { text: "Replay" }), h("p", { class: "muted", text: trial.started_at ? "Nothing to replay: the trial has no track." : "Nothing to replay: the trial never started." }));
   }
 
   function renderSummary(s, status) {
@@ -94,16 +111,49 @@ export function mount(root, { params, live }) {
       evs.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...["since placed (s)", "trial time", "type", "text", ""].map((c) => h("th", { scope: "col", text: c })))),
         h("tbody", {}, ...evs.map((e) => h("tr", {}, h("td", { text: e.t_s === null || e.t_s === undefined ? "after" : num(e.t_s, 2) }),
           h("td", { text: start !== null && e.t_s !== null && e.t_s >= start - 1e-6 ? clock(e.t_s - start) : "–" }),
-          h("td", { text: e.type }), h("td", { text: e.text }), h("td", {}, jumpBtn(e)))))))
+          h("td", { text: eventWords(e, meta.prompts).type }), h("td", { text: eventWords(e, meta.prompts).text }), h("td", {}, jumpBtn(e)))))))
         : h("p", { class: "muted", text: "No events." }), form);
   }
 
+  // Whether the results analyse this trial, and the experimenter's exclusion (PATCH excluded, with a reason).
+  function renderCounts() {
+    const finished = meta.finished_statuses.includes(trial.status) && trial.status !== "aborted";
+    if (!finished) { countsBox.hidden = true; return; }
+    countsBox.hidden = false;
+    const reason = field("Reason to exclude", { name: "excluded_reason", value: "", hint: "e.g. the fish jumped out; the water was too warm" });
+    const btn = h("button", { type: "submit", text: trial.excluded ? "Include it again" : "Exclude from the results" });
+    const e = errorSlot(btn);
+    const form = h("form", { class: "inline", novalidate: true, "aria-label": `Exclusion of trial #${id}` }, trial.excluded ? null : reason.wrap, btn, e.el);
+    form.addEventListener("submit", async (ev) => {
+      ev.preventDefault();
+      const body = trial.excluded ? { excluded: false } : { excluded: true, excluded_reason: reason.input.value.trim() };
+      if (!trial.excluded && !body.excluded_reason) { e.show("Reason to exclude: say why the trial is left out."); reason.input.focus(); return; }
+      const res = await e.run(() => patch(`/api/trials/${id}`, body), btn);
+      if (!e.failed && res) { trial = res; renderCounts(); loadAudit(); }
+    });
+    setChildren(countsBox, h("h2", { text: "In the results" }),
+      trial.excluded
+        ? h("p", {}, h("strong", { text: "Excluded by the experimenter: " }), String(trial.excluded_reason || ""), ". It is left out of the results, figures, CSV and report.")
+        : h("p", { class: "muted", text: "The results analyse this trial unless its trial clock never started or its status is not analysed (the results page lists what is left out and why)." }),
+      form);
+  }
+
   async function renderSession() {
-    let fields = [];
-    try { fields = (await get(`/api/experiments/${trial.experiment_id}`)).session_fields || []; } catch { /* shown without the list */ }
+    let types = [];
+    try { types = (await get(`/api/experiments/${trial.experiment_id}`)).session_field_types || []; } catch { /* shown without the list */ }
     const values = trial.session || {};
-    const names = [...new Set([...fields, ...Object.keys(values)])];
-    const inputs = names.map((n) => field(n, { name: n, value: values[n] ?? "" }));
+    const byName = new Map(types.map((f) => [f.name, f]));
+    const names = [...new Set([...types.map((f) => f.name), ...Object.keys(values)])];
+    const inputs = names.map((n) => {
+      const f = byName.get(n);
+      const number = f && f.kind === "number";
+      const label = f && f.unit ? `${n} (${f.unit})` : n;
+      const v = values[n];
+      const fl = field(label, { name: n, value: v === undefined || v === null ? "" : String(v),
+        hint: number ? "a number; a decimal comma is fine (26,5)" : null });
+      if (number) fl.input.setAttribute("inputmode", "decimal");
+      return fl;
+    });
     const save = h("button", { type: "submit", class: "primary", text: "Save session fields" });
     const e = errorSlot(save);
     const form = h("form", { class: "grid-form", novalidate: true, "aria-label": `Session fields of trial #${id}` }, ...inputs.map((i) => i.wrap), h("div", { class: "field" }, save), e.el);
@@ -139,10 +189,13 @@ export function mount(root, { params, live }) {
     }
     if (!alive || !Array.isArray(rows)) return;
     auditBox.hidden = false;
-    const keys = rows.length ? Object.keys(rows[0]).filter((k) => k !== "id") : [];
+    // in words: when, who, what (no API paths, one time format)
+    const ACTIONS = { queue: "queued it", start: "started it", stop: "stopped it", abort: "aborted it", acknowledge: "answered a prompt",
+      note: "added a note", session: "recorded session fields", exclude: "excluded it from the results", include: "included it again", edit: "changed it" };
     setChildren(auditBox, h("h2", { text: `Audit log (${rows.length})` }),
-      rows.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...keys.map((k) => h("th", { scope: "col", text: k.replaceAll("_", " ") })))),
-        h("tbody", {}, ...rows.map((r) => h("tr", {}, ...keys.map((k) => h("td", { text: typeof r[k] === "object" && r[k] !== null ? JSON.stringify(r[k]) : String(r[k] ?? "") })))))))
+      rows.length ? h("div", { class: "scroll" }, h("table", {}, h("thead", {}, h("tr", {}, ...["When", "Who", "What"].map((k) => h("th", { scope: "col", text: k })))),
+        h("tbody", {}, ...rows.map((r) => h("tr", {}, h("td", { text: when(r.at) }), h("td", { text: String(r.actor ?? "") }),
+          h("td", { text: ACTIONS[r.action] || String(r.action ?? "") }))))))
         : h("p", { class: "muted", text: "Nothing recorded." }));
   }
 
@@ -150,23 +203,35 @@ export function mount(root, { params, live }) {
     let tr;
     try { tr = await get(`/api/trials/${id}/trace`); } catch (e) { chartBox.textContent = e.message; return; }
     if (!alive || !tr || !Array.isArray(tr.t_s)) return;
-    if (!chart) chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4 });
+    if (!chart) chart = new ScoreChart(chartBox, { threshold: live.geometry?.follow_threshold ?? 0.4, height: 170 });
     const i = (tr.trial_time_s || []).findIndex((x) => x !== null && x !== undefined);
-    if (i >= 0) chart.marks = [[tr.t_s[i] - tr.trial_time_s[i], "trial start"]];
+    const trialStart = i >= 0 ? tr.t_s[i] - tr.trial_time_s[i] : null;
+    if (i >= 0) chart.marks = [[trialStart, "trial start"]];
+    // the time axis on the trial proper (from 10 s before the trial clock's start), the acclimatisation on request
+    chart.from = trialStart !== null ? Math.max(tr.t_s[0] ?? 0, trialStart - 10) : null;
     chart.update({ t: tr.t_s, c: tr.carefulness, e: tr.avoidance_score, o: tr.follow_score, lead: leadIntervals(tr.t_s, tr.phase || []) });
+    if (trialStart !== null && !chartBox.querySelector(".chart-range")) {
+      const box = h("input", { type: "checkbox", id: `chart-all-${id}` });
+      box.addEventListener("change", () => chart.showFrom(box.checked ? null : Math.max(tr.t_s[0] ?? 0, trialStart - 10)));
+      chartBox.appendChild(h("p", { class: "chart-range small" }, box, " ", h("label", { for: box.id, text: "Show the whole recording (with the acclimatisation)" })));
+    }
     if (replay) replay.destroy();
     tr.fish_xy = firstPath(tr.fish_xy);
     replay = new Replay(tank, chart, tr, trial.events || []);
     setChildren(replayBox, h("h2", { text: "Replay" }), replay.el,
-      h("p", { class: "muted small" }, "Track files from elsewhere (robofish HDF5) replay on the ", h("a", { href: "#/replays", text: "Replays page" }), "."));
+    );
     replay.setTime(tr.t_s[tr.t_s.length - 1] ?? 0);
     renderEvents(trial.events || []); // with "Replay here" buttons now
   }
 
   const onResize = () => { if (replay) replay.setTime(replay.t); };
   window.addEventListener("resize", onResize);
+  // another tab's change (a note, an exclusion, the trial's end) and the service back after a restart
+  const offs = [live.on("reconnected", () => load()),
+    live.on("trial", (t) => { if (t && t.id === id && trial && (t.status !== trial.status || t.excluded !== trial.excluded)) load(); }),
+    live.on("event", (m) => { if (m && m.trial_id === id && m.event?.type === "note" && trial && trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load(); })];
   load();
-  return () => { alive = false; window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
+  return () => { alive = false; root.classList.remove("trial-page"); offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
 }
 
 /** [[x, y], ...] from [[x, y], ...], [[[x, y], ...] per fish] or {x: [...], y: [...]}. */
