@@ -15,13 +15,13 @@ from controller.behaviour.carefulness import bin_centre, correct_chi, draw_appro
 from controller.behaviour.lead import LEAD_NEW_BURST, first_corner_index, lead_target, lead_transition
 from controller.behaviour.milling import milling_target
 from controller.metrics import carefulness_step, score_step
-from controller.sim.engine.cache import compiled
+from controller.sim.engine.cache import inlined
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 MODE_COMPETENT, MODE_FIXED, MODE_RANDOM, MODE_INVERSE = 0, 1, 2, 3
 
 
-@compiled
+@inlined
 def initial_state(bs, bp, mode):
     """Behaviour.__init__: milling, the mode's first carefulness, the initial scores."""
     bs[:] = 0.0
@@ -34,12 +34,12 @@ def initial_state(bs, bp, mode):
     bs[BS_follow] = bp[B_sc_o0]
 
 
-@compiled
+@inlined
 def _approach_cap(bs, bp):
     return approach_speed_cap_cm_s(bs[BS_care], bp[B_v_max], bp[B_speed_base], bp[B_speed_norm])
 
 
-@compiled
+@inlined
 def _begin_approach(bs, bp, chi, reference, mode, brng, t):
     """Behaviour._enter_approach: phase APPROACH; the random mode draws its bin (policy.begin_approach)."""
     bs[BS_phase] = PH_APPROACH
@@ -53,7 +53,7 @@ def _begin_approach(bs, bp, chi, reference, mode, brng, t):
     bs[BS_cap] = _approach_cap(bs, bp)
 
 
-@compiled
+@inlined
 def _end_approach(bs, bp, chi, reference, mode, t):
     """policy.end_approach: the random mode corrects chi for the bin it used."""
     if mode == MODE_RANDOM and bs[BS_rbin] >= 0.0 and bs[BS_has_t0] != 0.0:
@@ -61,7 +61,7 @@ def _end_approach(bs, bp, chi, reference, mode, t):
         bs[BS_has_t0] = 0.0
 
 
-@compiled
+@inlined
 def start_trial(bs, bp, chi, reference, mode, brng, t):
     """Behaviour.start_trial: scores and the policy reset, phase APPROACH."""
     bs[BS_avoid] = bp[B_sc_e0]
@@ -78,7 +78,7 @@ def start_trial(bs, bp, chi, reference, mode, brng, t):
     _begin_approach(bs, bp, chi, reference, mode, brng, t)
 
 
-@compiled
+@inlined
 def _update_scores(bs, bp, mode, fx, fy, rx, ry, dt):
     """ScoreState.update and policy.update (docs/method.md §3, §4); returns the fish's distance."""
     dx = fx - rx
@@ -103,7 +103,7 @@ def _update_scores(bs, bp, mode, fx, fy, rx, ry, dt):
     return dist
 
 
-@compiled
+@inlined
 def _lead_step(bs, bp, corners, rx, ry, dist):
     """LeadState.target: the current burst's target (docs/method.md §6)."""
     x, y, k, is_corner, _, outcome = lead_target(
@@ -119,7 +119,7 @@ def _lead_step(bs, bp, corners, rx, ry, dist):
     return x, y
 
 
-@compiled
+@inlined
 def _command(bs, bp, x, y, cap):
     """Behaviour._decide: the target clamped inside the walls, and the speed cap."""
     lx = bp[B_lx]
@@ -130,7 +130,7 @@ def _command(bs, bp, x, y, cap):
     bs[BS_cmd_cap] = cap
 
 
-@compiled
+@inlined
 def trial_step(bs, bp, corners, chi, reference, mode, brng, t, dt, fx, fy, fh, rx, ry):
     """Behaviour.step: scores, carefulness, the phase's transition, then its target (docs/method.md §3-§6)."""
     dist = _update_scores(bs, bp, mode, fx, fy, rx, ry, dt)
@@ -160,7 +160,7 @@ def trial_step(bs, bp, corners, chi, reference, mode, brng, t, dt, fx, fy, fh, r
     _command(bs, bp, x, y, bs[BS_cap])
 
 
-@compiled
+@inlined
 def stop(bs, bp, chi, reference, mode, t):
     """Behaviour.stop: phase STOPPED, no target."""
     if bs[BS_phase] != PH_STOPPED:
@@ -171,7 +171,7 @@ def stop(bs, bp, chi, reference, mode, t):
     bs[BS_cmd_cap] = 0.0
 
 
-@compiled
+@inlined
 def mill(bs, bp, rx, ry):
     """Behaviour.mill: phase MILLING, the target ahead on the milling circle (docs/method.md §2)."""
     bs[BS_phase] = PH_MILLING

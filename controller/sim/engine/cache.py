@@ -155,3 +155,11 @@ def compiled(fn):
     register_rules()
     _COMPILED.add(fn)
     return njit(cache=True)(fn)
+
+
+def inlined(fn):
+    """:func:`compiled`, and inlined into its callers (numba IR): the per-step parts of the trial, whose
+    calls would otherwise cost more than their work."""
+    register_rules()
+    _COMPILED.add(fn)
+    return njit(cache=True, inline="always")(fn)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from controller.sim.engine.cache import compiled
+from controller.sim.engine.cache import inlined
 from controller.sim.draws import next_normal, next_uniform
 from controller.sim.engine.fish_robot import _exit_hazard, _respond_to_replica, _sense_the_robot
 from controller.sim.engine.fish_walls import _coast, _wall_sum
@@ -13,7 +13,7 @@ from controller.sim.guppy_formulas import kick_duration_s, wrap
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 
-@compiled
+@inlined
 def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present, door_open, lid_present):
     """guppy.SimulatedGuppy._kick for a fish alone with the robot."""
     t = gs[GS_t_s]
@@ -67,7 +67,7 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
     gs[GS_speed_cm_s] = v0
 
 
-@compiled
+@inlined
 def _guppy_step(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present, door_open, lid_present):
     """guppy.SimulatedGuppy.step with a robot."""
     gs[GS_t_s] += gp[G_dt_s]

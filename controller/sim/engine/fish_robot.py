@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from controller.sim.engine.cache import compiled
+from controller.sim.engine.cache import inlined
 from controller.sim.draws import next_normal, next_uniform
 from controller.sim.engine.fish_walls import _wall_sum
 from controller.sim.replica_following import bout_change, replica_attraction
@@ -24,7 +24,7 @@ from controller.sim.guppy_formulas import (
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 
-@compiled
+@inlined
 def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
     """avoidance.Avoidance._escape."""
     away = math.atan2(dy, dx) + gp[G_esc_sd] * next_normal(rng, nbuf, idx)
@@ -44,7 +44,7 @@ def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
     gs[GS_following] = 0.0
 
 
-@compiled
+@inlined
 def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present, door_open):
     """avoidance.Avoidance._sense_the_robot (with _adapt_personal_zone)."""
     dx = gs[GS_x_cm] - rx
@@ -70,13 +70,13 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
                 _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open)
 
 
-@compiled
+@inlined
 def _calm_now(gp, gs):
     """replica_following.ReplicaFollowing.calm_now."""
     return calm(gs[GS_wariness], gs[GS_unease], gp[G_u_power])
 
 
-@compiled
+@inlined
 def _interest_now(gp, gs):
     """replica_following.ReplicaFollowing.interest_now (free_since_s < 0: still in the box, None)."""
     if gs[GS_free_since_s] < 0.0:
@@ -84,7 +84,7 @@ def _interest_now(gp, gs):
     return interest(gp[G_interest0], gp[G_floor], gp[G_hab], gs[GS_t_s] - gs[GS_free_since_s], _calm_now(gp, gs))
 
 
-@compiled
+@inlined
 def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, ubuf, idx):
     """replica_following: _respond_to_replica, _start_or_end_bout, _attraction_to_replica."""
     interest = _interest_now(gp, gs)
@@ -113,7 +113,7 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     return turn, v0
 
 
-@compiled
+@inlined
 def _exit_hazard(gp, gs, rx, ry, box_present, door_open, lid_present):
     """start_box.StartBoxSides.exit_hazard_per_s (with a robot)."""
     if not (box_present and door_open and gs[GS_in_box] != 0.0):

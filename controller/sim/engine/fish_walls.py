@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from controller.sim.engine.cache import compiled
+from controller.sim.engine.cache import inlined
 from controller.sim.draws import next_normal
 from controller.sim.guppy_formulas import slide_along_tank_wall, tank_wall_sum
 from controller.sim.hard_core import axis_gap_cm
@@ -20,14 +20,14 @@ from controller.sim.start_box import (
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 
-@compiled
+@inlined
 def _box_clear(gp, x, y, in_box, door_open):
     """start_box.StartBoxSides._box_clear."""
     return box_clear_cm(gp[G_bcx], gp[G_bcy], gp[G_bsx], gp[G_bsy], gp[G_leg], gp[G_box_clear_cm],
                         gp[G_door_open_half], gp[G_lim_x], gp[G_lim_y], in_box, door_open, x, y)
 
 
-@compiled
+@inlined
 def _wall_sum(gp, gs, x, y, h, box_present, door_open):
     """guppy.SimulatedGuppy._wall_sum (with _thigmotaxis_turn and start_box._box_wall_term)."""
     gw = gp[G_gw]
@@ -40,7 +40,7 @@ def _wall_sum(gp, gs, x, y, h, box_present, door_open):
     return turn, rmin
 
 
-@compiled
+@inlined
 def _coast(gp, gs, rng, nbuf, idx, box_present, door_open):
     """guppy.SimulatedGuppy._coast (with _slide_along_tank_wall and start_box._box_collide)."""
     dt = gp[G_dt_s]
@@ -81,7 +81,7 @@ def _coast(gp, gs, rng, nbuf, idx, box_present, door_open):
     gs[GS_body_heading_rad] = (h + gs[GS_wobble_rad] + _PI) % _TWO_PI - _PI
 
 
-@compiled
+@inlined
 def _nudge(gp, gs, dx, dy, box_present, door_open):
     """guppy.SimulatedGuppy.nudge (with start_box._keep_to_own_side)."""
     nx = gs[GS_x_cm] + dx
@@ -100,7 +100,7 @@ def _nudge(gp, gs, dx, dy, box_present, door_open):
     gs[GS_y_cm] = ny
 
 
-@compiled
+@inlined
 def _push_off_replica(gp, gs, rx, ry, rh, rr, rhl, max_push, box_present, door_open):
     """hard_core._push_fish_off_replica for one fish; returns the number of contacts."""
     if box_present and gs[GS_in_box] != 0.0:

@@ -10,11 +10,11 @@ from __future__ import annotations
 import math
 
 from controller.geometry import box_depth_cm
-from controller.sim.engine.cache import compiled
+from controller.sim.engine.cache import inlined
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 
-@compiled
+@inlined
 def initial_state(ts):
     """The box in place with its lid, the door shut, acclimatisation, nothing prompted."""
     ts[:] = 0.0
@@ -29,7 +29,7 @@ def initial_state(ts):
     ts[TS_trial_start_step] = -1.0
 
 
-@compiled
+@inlined
 def _acknowledgements(ts, gs, t):
     """The experimenter's acknowledgements that are due, in the order prompted (TrialRun._acknowledged)."""
     if ts[TS_due_door] <= t:
@@ -51,7 +51,7 @@ def _acknowledgements(ts, gs, t):
                 gs[GS_free_since_s] = gs[GS_t_s]
 
 
-@compiled
+@inlined
 def _emergence(ts, bp, t, step, fx, fy):
     """The emergence stage's rules; True when the fish has just left the box (the trial starts)."""
     since_door = t - ts[TS_door_open_t]
@@ -74,7 +74,7 @@ def _emergence(ts, bp, t, step, fx, fy):
     return False
 
 
-@compiled
+@inlined
 def advance(ts, gs, bp, t, step, fx, fy):
     """TrialRun._timeline at time t (with the stop requested at an earlier step); True when the trial starts
     at this step (the caller starts the behaviour's trial)."""

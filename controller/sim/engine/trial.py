@@ -7,13 +7,13 @@ import numpy as np
 
 from controller.robot.simulated import RS_HEADING, RS_X, RS_Y, clamp_cap, clamp_target, robot_step
 from controller.sim.engine import behaviour, timeline
-from controller.sim.engine.cache import compiled
+from controller.sim.engine.cache import compiled, inlined
 from controller.sim.engine.fish_kick import _guppy_step
 from controller.sim.engine.fish_walls import _push_off_replica
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 
-@compiled
+@inlined
 def _advance_world(gp, gs, rp, rs, hpid, spid, bp, ts, bs, rng, nbuf, ubuf, idx, prev, inv_dt):
     """SimulatedWorld.command and advance: the robot steps towards the command, the fish steps with the
     robot's new pose and velocity, then the hard core (two passes at the most)."""
