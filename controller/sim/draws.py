@@ -25,25 +25,29 @@ def refill_uniforms(rng, buf) -> None:
 
 
 @rule
-def next_normal(rng, buf, idx) -> float:
-    """The next standard normal of the block ``buf`` (a new block when it is used up; idx[0] its position)."""
-    i = idx[0]
+def _next_of_block(rng, buf, idx, k: int) -> float:
+    """The next variate of block k (0 normals, 1 uniforms) at position idx[k]; a new block when it is used up."""
+    i = idx[k]
     if i >= len(buf):
-        refill_normals(rng, buf)
+        if k == 0:
+            refill_normals(rng, buf)
+        else:
+            refill_uniforms(rng, buf)
         i = 0
-    idx[0] = i + 1
+    idx[k] = i + 1
     return buf[i]
+
+
+@rule
+def next_normal(rng, buf, idx) -> float:
+    """The next standard normal of the block ``buf`` (idx[0] its position)."""
+    return _next_of_block(rng, buf, idx, 0)
 
 
 @rule
 def next_uniform(rng, buf, idx) -> float:
     """The next uniform in (0, 1] of the block ``buf`` (idx[1] its position)."""
-    i = idx[1]
-    if i >= len(buf):
-        refill_uniforms(rng, buf)
-        i = 0
-    idx[1] = i + 1
-    return buf[i]
+    return _next_of_block(rng, buf, idx, 1)
 
 
 class Draws:
