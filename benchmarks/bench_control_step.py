@@ -22,8 +22,15 @@ timed step. The protocol is shortened (``--acclimatisation``, ``--trial``) so th
 cover milling, emergence and the trial. The timers wrap the renderer's and the tracker's methods on this
 one world instance (nothing in the controller is changed).
 
+With and without recording (issue 25): the same trial is run twice, first without a video, then with the
+camera's frames recorded (controller/video: h264 in a thread of its own, pinned to another core than
+the step's, as the worker's process has the machine's other cores), both paced at the camera's rate
+(one step every dt_s of wall time, so that the encoder sees the frames as fast as a tank makes them);
+the step's p99 with and without recording, the encoder's time per frame, the frames dropped and the
+file's size (and per 10 minutes) are printed at the end. ``--no-video``: only the run without.
+
 Run: .venv/bin/python benchmarks/bench_control_step.py [--resolution 2040] [--trial 40] [--cpu 0]
-     [--profile out.prof]   (cProfile of the controller's part; sorted by cumulative time)
+     [--no-video] [--unpaced] [--profile out.prof]   (cProfile of the controller's part; sorted by cumulative time)
 """
 
 from __future__ import annotations
@@ -43,6 +50,9 @@ from controller.config import load_config
 from controller.loop import simulated_trial
 from controller.messages import Telemetry
 from server.live import encode
+
+
+ALLOWED_CPUS = sorted(os.sched_getaffinity(0))  # before the runs pin this thread to one of them
 
 
 def pct(a, q: float) -> float:
@@ -65,9 +75,29 @@ def main() -> None:
     ap.add_argument("--cpu", type=int, default=None, help="the core to run on (default: the first allowed)")
     ap.add_argument("--profile", metavar="FILE", help="cProfile the steps into FILE and print the top entries")
     ap.add_argument("--dump", metavar="FILE", help="save the per-step times (s) and stages as .npz")
+    ap.add_argument("--no-video", action="store_true", help="only the run without recording")
+    ap.add_argument("--unpaced", action="store_true", help="step as fast as possible (the encoder then drops most frames)")
     args = ap.parse_args()
+    results = {"without recording": measure(args, record=False)}
+    if not args.no_video:
+        results["with recording"] = measure(args, record=True)
+    print("\nthe step's p99 (controller step + publish), with and without recording the video:")
+    for name, r in results.items():
+        print(f"  {name:<18} p50 {r['p50']:6.3f} ms   p99 {r['p99']:6.3f} ms   "
+              f"({'met' if r['p99'] < 5.0 else 'NOT met'}: p99 < 5 ms)")
+    if "with recording" in results:
+        r, r0 = results["with recording"], results["without recording"]
+        v = r["video"]
+        print(f"  ratio p99 with / without: {r['p99'] / r0['p99']:.2f}   p50: {r['p50'] / r0['p50']:.2f}")
+        print(f"  video: {v['frames']} frames encoded, {v['dropped']} dropped, encoder p50 {v['enc_p50']:.1f} ms "
+              f"p99 {v['enc_p99']:.1f} ms per frame (core {v['core']}); {v['bytes'] / 1e6:.2f} MB = "
+              f"{v['bytes'] / max(v['frames'], 1) / 1e3:.1f} kB per frame -> {v['mb_per_10min']:.0f} MB per 10 minutes")
 
-    cpu = args.cpu if args.cpu is not None else min(os.sched_getaffinity(0))
+
+def measure(args, record: bool) -> dict:
+
+    allowed = ALLOWED_CPUS
+    cpu = args.cpu if args.cpu is not None else allowed[0]
     os.sched_setaffinity(0, {cpu})
     cv2.setNumThreads(1)
     cfg = load_config(None, {"protocol": {"acclimatisation_s": args.acclimatisation, "trial_duration_s": args.trial,
@@ -78,6 +108,15 @@ def main() -> None:
     run = simulated_trial(cfg, args.mode, args.seed, Path(tmp.name) / "bench.hdf5", camera=True,
                           resolution=args.resolution)
     world = run.world
+    recorder, core = None, None
+    if record:
+        from controller.video import VideoSettings
+        from controller.video.attach import record_video
+
+        recorder = record_video(run, VideoSettings())
+        others = [c for c in allowed if c != cpu]
+        core = others[0] if others else cpu
+        os.sched_setaffinity(recorder._thread.native_id, {core})
     renderer, tracker = world.renderer, world.tracker
     timing = {"render": 0.0, "track": 0.0}
     perf = time.perf_counter
@@ -112,10 +151,17 @@ def main() -> None:
         import cProfile
 
         profiler = cProfile.Profile()
+    print(f"\n== {'with' if record else 'without'} recording the video ==")
     print(f"control step at {args.resolution}x{args.resolution} px, one core (cpu {cpu}); "
           f"mode {args.mode}, trial {args.trial:g} s after {args.acclimatisation:g} s of acclimatisation")
     wall0 = perf()
+    next_t = perf()
     while not run.done:
+        if not args.unpaced:  # the camera's cadence: one frame every dt_s of wall time
+            next_t += cfg.dt_s
+            delay = next_t - perf()
+            if delay > 0:
+                time.sleep(delay)
         timing["render"] = timing["track"] = 0.0
         if profiler is not None:
             profiler.enable()
@@ -171,7 +217,17 @@ def main() -> None:
 
         profiler.dump_stats(args.profile)
         pstats.Stats(profiler).sort_stats("cumulative").print_stats(25)
+    out = {"p50": pct(controller + publish, 50), "p99": c99}
+    if recorder is not None:
+        meta = recorder.meta
+        size = recorder.path.stat().st_size
+        enc = np.asarray(recorder.encode_s)
+        frames = meta["frames"]
+        out["video"] = {"frames": frames, "dropped": meta["dropped"], "bytes": size, "core": core,
+                        "enc_p50": pct(enc, 50), "enc_p99": pct(enc, 99),
+                        "mb_per_10min": size / max(frames, 1) * (600.0 / cfg.dt_s) / 1e6}
     tmp.cleanup()
+    return out
 
 
 if __name__ == "__main__":

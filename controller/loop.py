@@ -138,6 +138,7 @@ class TrialRun:
         self._lost = LostTracking()  # controller/safety.py: hold the robot when tracking is lost too long
         self._hold_when_lost_s = cfg.robot.hold_when_lost_s
         self.emergency_hold = False  # set by emergency_stop(): the robot gets no target from then on
+        self.video = None  # a controller.video.VideoRecorder: each step offers it the camera's frame
 
         if plan.use_start_box and plan.mode is not None:
             self.stage = Stage.ACCLIMATISATION
@@ -248,6 +249,8 @@ class TrialRun:
         t = self.t_s
         world = self.world
         obs = world.observe()
+        if self.video is not None:  # never waits: a frame the encoder cannot take is dropped and counted
+            self.video.offer(world.last_frame, t)
         if self._abort_reason is not None:
             self._end(t, EndReason.ABORTED, self._abort_reason)
         elif self._stop_reason is not None:
@@ -333,6 +336,8 @@ class TrialRun:
         from controller.tracks import read_track
 
         self.writer.close()
+        if self.video is not None:
+            self.video.close()
         self.world.close()
         if self.status == EndReason.ABORTED:
             return None

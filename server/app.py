@@ -35,7 +35,7 @@ from server.api_document import ERROR_RESPONSES
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
-from server.routes import experiments, fish, health, live, meta, replays, results, tanks as tank_routes, trials
+from server.routes import experiments, fish, health, live, meta, replays, results, tanks as tank_routes, trials, video
 from server.access.gate import RequestGuard
 from server.settings import Settings
 from server.tank.registry import TankRegistry
@@ -113,7 +113,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
     app.add_middleware(ExposeWriteBuffer)
     app.add_middleware(ResponseCache)
-    for r in (health, meta, fish, experiments, trials, live, audit, replays):
+    for r in (health, meta, fish, experiments, trials, video, live, audit, replays):
         app.include_router(r.router)
     tank_routes.install(app)  # /api/tanks: records, emergency stop, camera, calibration (server/tank/registry.py)
     results.install(app, cfg)  # results, figures, CSV, archive; its cache follows the live stream

@@ -347,6 +347,7 @@ class TrialPublic(SQLModel):
     ended_at: UTCDateTime | None
     end_reason: str | None
     track_available: bool
+    video_available: bool = False  # the camera's video beside the track (GET /api/trials/{id}/video)
     prompts: list[PromptPublic]
     events: list[TrialEventPublic]
     summary: dict[str, Any] | None

@@ -128,6 +128,7 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
                 ended_at=t.ended_at,
                 end_reason=t.end_reason,
                 track_available=track_available(t, data_dir),
+                video_available=video_available(t, data_dir),
                 prompts=prompts_from_events(evs),
                 events=[TrialEventPublic(t_s=e.t_s, type=e.type, text=e.text) for e in evs],
                 summary=t.summary,
@@ -143,6 +144,14 @@ def trials_public(session: Session, trials: list[Trial], data_dir: Path) -> list
 
 def trial_public(session: Session, trial: Trial, data_dir: Path) -> TrialPublic:
     return trials_public(session, [trial], data_dir)[0]
+
+
+def video_available(trial: Trial, data_dir: Path) -> bool:
+    """The trial has ended and its video is beside its track (docs/video.md)."""
+    from controller.video.files import VideoFiles
+
+    return (trial.track_file is not None and trial.status != "running"
+            and VideoFiles(data_dir / trial.track_file).exists())
 
 
 def track_available(trial: Trial, data_dir: Path) -> bool:

@@ -27,6 +27,8 @@ async def health(request: Request, session: SessionDep, settings: SettingsDep, t
         "running_trial_id": active.trial_id if active is not None else None,
         # the running trial's track file on a full disk (what waits in memory), None while it takes every flush
         "track_disk": (tank.health or {}).get("track") if active is not None else None,
+        # the running trial's video: recording, or stopped (a full disk ...) and why; None without one
+        "video": ((tank.health or {}).get("tracking") or {}).get("video") if active is not None else None,
         "auth": request.app.state.tokens.enabled,  # changes need a token (server/access/gate.py)
         "reads_need_token": settings.token_for_reads,
     }

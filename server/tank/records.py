@@ -88,11 +88,27 @@ class TankFields(SQLModel):
     background: str | None = Field(default=None, max_length=500)
     sim_speed: float | None = Field(default=None, gt=0, le=10000)
     description: str | None = Field(default=None, max_length=500)
+    record_video: bool = True  # a camera-tracked tank records every trial's video (docs/video.md)
+
+
+def check_video(value: dict | None) -> dict | None:
+    """A tank's ``video`` settings (codec, quality ...: controller.video.VideoSettings); ValueError says why."""
+    if value is not None:
+        from controller.video.settings import video_settings
+
+        video_settings(value)
+    return value
 
 
 class TankCreate(TankFields, _Input):
     name: str = Field(min_length=1, max_length=64, regex=NAME_PATTERN)
     config: dict[str, Any] | None = None
+    video: dict[str, Any] | None = None
+
+    @field_validator("video")
+    @classmethod
+    def _video_ok(cls, v: dict | None) -> dict | None:
+        return check_video(v)
 
     @field_validator("camera", "corners", "robot_udp", "background")
     @classmethod
@@ -115,6 +131,13 @@ class TankUpdate(_Input):
     sim_speed: float | None = Field(default=None, gt=0, le=10000)
     description: str | None = Field(default=None, max_length=500)
     config: dict[str, Any] | None = None
+    record_video: bool | None = None
+    video: dict[str, Any] | None = None
+
+    @field_validator("video")
+    @classmethod
+    def _video_ok(cls, v: dict | None) -> dict | None:
+        return check_video(v)
 
 
 def check_setup(kind: str, camera: str | None, corners: str | None, robot_udp: str | None,
@@ -142,6 +165,7 @@ class Tank(TankFields, table=True):
     kind: str = Field(default="sim", max_length=16)
     tracking: str = Field(default="truth", max_length=16)
     config: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))
+    video: dict[str, Any] | None = Field(default=None, sa_column=Column(JSON))  # migration 0008
     created_at: datetime = Field(default_factory=utcnow)
     updated_at: datetime = Field(default_factory=utcnow)
 
@@ -149,6 +173,7 @@ class Tank(TankFields, table=True):
 class TankPublic(TankFields):
     name: str
     config: dict[str, Any] | None
+    video: dict[str, Any] | None = None
     created_at: UTCDateTime
     updated_at: UTCDateTime
     default: bool  # the tank of `tankside serve --tank ...`

@@ -36,6 +36,8 @@ class TankSetup:
     background: str | None = None
     sim_speed: float = 1.0
     overrides: dict = field(default_factory=dict)
+    record_video: bool = True  # camera trials record their video (docs/video.md)
+    video: dict = field(default_factory=dict)  # the video settings (controller.video.VideoSettings)
 
     @classmethod
     def from_settings(cls, settings) -> TankSetup:
@@ -52,7 +54,9 @@ class TankSetup:
             bg = str((Path(data_dir) / bg).resolve())
         return cls(name=tank.name, kind=tank.kind, tracking=tank.tracking or "truth", camera=tank.camera,
                    corners=tank.corners, robot_udp=tank.robot_udp, background=bg,
-                   sim_speed=tank.sim_speed or default_speed, overrides=dict(tank.config or {}))
+                   sim_speed=tank.sim_speed or default_speed, overrides=dict(tank.config or {}),
+                   record_video=True if tank.record_video is None else bool(tank.record_video),
+                   video=dict(tank.video or {}))
 
     def config(self, base_path):
         """The controller configuration of this tank's trials: the service's file, then the overrides."""
@@ -101,6 +105,15 @@ class TankSetup:
 
 def setup_sim_camera(setup: TankSetup) -> bool:
     return setup.sim_camera
+
+
+def video_settings_of(setup: TankSetup):
+    """The video settings of the tank's trials (controller.video.VideoSettings), None when its trials
+    record none: recording turned off, or the tank is not tracked from a camera of ours."""
+    from controller.video.settings import video_settings
+
+    camera = setup.sim_camera or (setup.kind == "real" and not (setup.camera or "").strip().startswith("biotracker:"))
+    return video_settings(setup.video) if camera and setup.record_video else None
 
 
 def simulated_corners_px(cfg) -> list[tuple[float, float]]:

@@ -17,7 +17,7 @@ from server.errors import Conflict, NotFound
 from server.experiment_results import with_trial_values
 from server.models import Experiment, Fish, Trial, utcnow
 from server.settings import TRACKS_DIR_NAME
-from server.tank.setup import setup_sim_camera
+from server.tank.setup import setup_sim_camera, video_settings_of
 from server.tank.trial_process import TrialNotBuilt, TrialProcess
 from server.tank.worker import RealTank, TrialJob
 
@@ -25,6 +25,25 @@ from server.tank.worker import RealTank, TrialJob
 def trial_config(base: TanksideConfig, exp: Experiment) -> TanksideConfig:
     """The controller configuration of one trial: the service's, with the experiment's duration."""
     return base.with_trial_duration(exp.trial_duration_s)
+
+
+def check_video_space(data_dir: Path, cfg: TanksideConfig, simulated: bool) -> None:
+    """409 with the figures when the data disk cannot hold the trial's expected video (the longest the
+    timeline can take: acclimatisation, the longest emergence and the trial; docs/video.md, "Disk")."""
+    import shutil
+
+    from controller.video.settings import expected_video_bytes
+
+    p = cfg.protocol
+    duration_s = p.acclimatisation_s + p.max_emergence_s + p.trial_duration_s
+    side = cfg.camera.resolution_px if simulated else 2040
+    need = expected_video_bytes(duration_s, side, side)
+    Path(data_dir).mkdir(parents=True, exist_ok=True)
+    free = shutil.disk_usage(data_dir).free
+    if free < need:
+        raise Conflict(f"the data disk cannot hold this trial's video: {need / 1e6:.0f} MB expected for "
+                       f"{duration_s:.0f} s at {side} x {side} px, {free / 1e6:.0f} MB free; free some space, "
+                       "or turn the tank's record_video off")
 
 
 class TrialStart:
@@ -57,6 +76,9 @@ class TrialStart:
                 exp = s.get(Experiment, trial.experiment_id)
                 fish = s.get(Fish, trial.fish_id)
                 cfg = with_trial_values(trial_config(self.cfg, exp), trial)  # a pre-trial's reference, if any
+                video = video_settings_of(self.setup)
+                if video is not None:
+                    check_video_space(self.data_dir, cfg, self.setup.sim_camera)
                 rel = f"{TRACKS_DIR_NAME}/trial-{trial.id:05d}-{trial.mode}.hdf5"
                 self._claim(s, trial, rel, self.name)
                 path = self.data_dir / rel
@@ -70,7 +92,7 @@ class TrialStart:
                     attrs={"trial_id": trial.id, "experiment": exp.name, "fish_tag": fish.tag,
                            "tank": self.kind, "tank_name": self.name},
                     real=self._real_tank(), sim_camera=setup_sim_camera(self.setup),
-                    camera_fps=self.settings.camera_fps,
+                    camera_fps=self.settings.camera_fps, video=video,
                 )
                 try:
                     active.process = TrialProcess.start(job)

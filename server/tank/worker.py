@@ -70,6 +70,7 @@ class TrialJob:
     real: RealTank | None = None  # None: the simulated tank
     sim_camera: bool = False  # a simulated tank tracked through its rendered camera (simulate --camera)
     camera_fps: float = 4.0  # the camera view's JPEGs per second of wall time (0: none)
+    video: object | None = None  # controller.video.VideoSettings: record the camera (None: no video)
 
 
 def build_trial(job: TrialJob):
@@ -91,7 +92,7 @@ def build_trial(job: TrialJob):
                            camera=job.sim_camera, resolution=job.cfg.camera.resolution_px)
 
 
-def tank_health(world, writer=None) -> TankHealth:
+def tank_health(world, writer=None, run_video=None) -> TankHealth:
     """The robot link, the latency and the tracking quality of a trial's world, and the state of its
     track file's disk (``writer.storage_state()``) (read from another thread than the step's: plain
     attribute reads, no locks)."""
@@ -110,6 +111,8 @@ def tank_health(world, writer=None) -> TankHealth:
     if tracking is not None:
         tracking["poor"] = poor_tracking(tracking)
     track = writer.storage_state() if writer is not None else None
+    if tracking is not None and run_video is not None:  # recording, or stopped and why (docs/video.md)
+        tracking["video"] = run_video.state()
     return TankHealth(link, latency, tracking, track)
 
 
@@ -161,6 +164,10 @@ def run_trial_worker(conn, job: TrialJob) -> None:
         run = build_trial(job)
         for k, v in job.attrs.items():
             run.writer.set_attr(k, v)
+        if job.video is not None:  # the camera's frames into a video beside the track (docs/video.md)
+            from controller.video.attach import record_video
+
+            record_video(run, job.video)
     except ValueError as err:  # a bad set-up (controller.hardware.HardwareError ...): its one-line message
         send(Error(str(err).strip() or traceback.format_exc()))
         conn.close()
@@ -228,7 +235,7 @@ def run_trial_worker(conn, job: TrialJob) -> None:
             if state.get("health_due"):
                 state["health_due"] = False
                 try:
-                    send(tank_health(world, run.writer))
+                    send(tank_health(world, run.writer, run.video))
                 except Exception:  # noqa: BLE001 - counters read while the step changes them
                     pass
             if not conn.poll(0.05):

@@ -1,0 +1,195 @@
+"""Video as the trial's primary record (docs/video.md), through the real service with a simulated tank
+tracked from its rendered camera: every camera trial records its video beside the track file; the video
+decodes and its frames are the track's frames less the dropped ones; its index is on the track's clock;
+it is served with range requests; a tank's record_video false and a tank tracked from the truth have
+none (404 with the reason); an unknown codec is 422; a SIGKILL of the worker that writes it leaves a
+file that plays up to at most 2 s before the kill."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+av = pytest.importorskip("av", reason="PyAV is not installed (pip install -e .)")
+
+from controller.tracks import read_track  # noqa: E402
+from server.client import ClientError  # noqa: E402
+from tests.server_process import ServerProcess, fast_config, unique, wait_for  # noqa: E402
+
+RESOLUTION_PX = 384
+
+
+@pytest.fixture(scope="module")
+def srv(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("video")
+    cfg = fast_config(tmp, acclimatisation_s=1.0, trial_duration_s=5.0)
+    with ServerProcess(tmp / "data", config=cfg, speed=2.0) as s:
+        yield s
+
+
+@pytest.fixture
+def c(srv):
+    with srv.client() as client:
+        yield client
+
+
+def ensure_tank(c, name: str, **fields) -> dict:
+    have = {t["name"] for t in c.tanks()}
+    return c.get(f"/api/tanks/{name}") if name in have else c.create_tank(name, **fields)
+
+
+def camera_tank(c, name: str = "cam", **fields) -> dict:
+    return ensure_tank(c, name, kind="sim", tracking="camera",
+                       config={"camera": {"resolution_px": RESOLUTION_PX}}, **fields)
+
+
+def one_trial(c, duration_s: float = 5.0) -> dict:
+    f = c.register_fish(unique("fish"), arrived_on="2000-01-01")
+    e = c.create_experiment(unique("exp"), "fixed", trial_duration_s=duration_s)
+    (t,) = c.queue_batch(e["id"], fish_ids=[f["id"]])
+    return t
+
+
+def run_trial(c, tank: str, duration_s: float = 5.0) -> dict:
+    t = one_trial(c, duration_s)
+    c.start(t["id"], tank=tank)
+    return c.wait(t["id"], timeout_s=120)
+
+
+def decoded_times_s(data: bytes, tmp: Path) -> list[float]:
+    path = tmp / "got.mp4"
+    path.write_bytes(data)
+    with av.open(str(path)) as f:
+        return [float(fr.time) for fr in f.decode(f.streams.video[0])]
+
+
+def test_a_camera_trial_records_its_video_on_the_tracks_clock_and_serves_it_with_ranges(srv, c, tmp_path):
+    camera_tank(c)
+    done = run_trial(c, "cam")
+    assert done["status"] == "completed", done
+    assert done["video_available"] is True and done["track_available"] is True
+    tid = done["id"]
+    index = c.get(f"/api/trials/{tid}/video/index")
+    track_file = tmp_path / "t.hdf5"
+    track_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content)
+    track = read_track(track_file)
+    track_t = np.asarray(track.tankside["t_s"])
+    # every step's frame was either encoded or dropped (and counted)
+    assert index["frames"] + index["dropped"] == len(track_t), (index["frames"], index["dropped"], len(track_t))
+    assert index["frames"] >= 0.9 * len(track_t) and index["fps"] == pytest.approx(25.0)
+    t_s = np.asarray(index["t_s"])
+    assert len(t_s) == index["frames"] and np.all(np.diff(t_s) > 0)
+    nearest = np.abs(track_t[np.searchsorted(track_t, t_s).clip(0, len(track_t) - 1)] - t_s)
+    assert nearest.max() < 1e-3  # each frame's time is one of the track's step times
+    # the whole file, decoded: the same frames at the same times (the video's clock is the track's)
+    r = httpx.get(f"{srv.url}/api/trials/{tid}/video", timeout=30)
+    assert r.status_code == 200 and r.headers["content-type"] == "video/mp4"
+    assert r.headers.get("accept-ranges") == "bytes"
+    times = decoded_times_s(r.content, tmp_path)
+    assert len(times) == index["frames"]
+    assert np.allclose(times, t_s, atol=1e-3)
+    # a range request, as a browser's seek makes it
+    part = httpx.get(f"{srv.url}/api/trials/{tid}/video", headers={"Range": "bytes=100-1099"}, timeout=30)
+    assert part.status_code == 206 and part.content == r.content[100:1100]
+    assert part.headers["content-range"] == f"bytes 100-1099/{len(r.content)}"
+
+
+def test_no_video_without_a_camera_or_with_recording_off_is_404_with_the_reason(c):
+    camera_tank(c, "cam-off", record_video=False)
+    off = run_trial(c, "cam-off", duration_s=2.0)
+    assert off["status"] == "completed" and off["video_available"] is False
+    with pytest.raises(ClientError) as e:
+        c.get(f"/api/trials/{off['id']}/video")
+    assert e.value.status == 404 and "record_video" in e.value.detail
+    truth = run_trial(c, "default", duration_s=2.0)  # the default tank: tracked from the simulation's truth
+    assert truth["video_available"] is False
+    for path in ("video", "video/index"):
+        with pytest.raises(ClientError) as e:
+            c.get(f"/api/trials/{truth['id']}/{path}")
+        assert e.value.status == 404 and "no video" in e.value.detail
+    queued = one_trial(c)
+    with pytest.raises(ClientError) as e:
+        c.get(f"/api/trials/{queued['id']}/video")
+    assert e.value.status == 404 and "has not run" in e.value.detail
+
+
+def test_video_settings_are_checked_an_unknown_codec_is_422_with_the_reason(c):
+    with pytest.raises(ClientError) as e:
+        c.create_tank(unique("badcodec"), kind="sim", tracking="camera", video={"codec": "divx"})
+    assert e.value.status == 422 and "codec" in e.value.detail and "h264" in e.value.detail
+    with pytest.raises(ClientError) as e:
+        c.create_tank(unique("badq"), kind="sim", tracking="camera", video={"quality": 99})
+    assert e.value.status == 422 and "quality" in e.value.detail
+    name = unique("vp9")
+    t = c.create_tank(name, kind="sim", tracking="camera", video={"codec": "vp9", "quality": 40})
+    assert t["video"] == {"codec": "vp9", "quality": 40} and t["record_video"] is True
+    with pytest.raises(ClientError) as e:
+        c.request("PATCH", f"/api/tanks/{name}", json={"video": {"codec": "mpeg1"}})
+    assert e.value.status == 422 and "codec" in e.value.detail
+
+
+def _descendants(pid: int) -> list[int]:
+    kids: dict[int, list[int]] = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                ppid = int(Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            kids.setdefault(ppid, []).append(int(d))
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        for k in kids.get(p, []):
+            out.append(k)
+            todo.append(k)
+    return out
+
+
+def _writer_of(pid_root: int, path: Path) -> int | None:
+    """The process (under the service) that has ``path`` open: the trial's worker."""
+    for p in _descendants(pid_root):
+        try:
+            for fd in os.listdir(f"/proc/{p}/fd"):
+                if os.readlink(f"/proc/{p}/fd/{fd}") == str(path):
+                    return p
+        except OSError:
+            continue
+    return None
+
+
+def test_a_sigkill_of_the_worker_leaves_a_video_that_plays_up_to_2_s_before_the_kill(srv, c, tmp_path):
+    camera_tank(c)
+    t = one_trial(c, duration_s=60.0)
+    c.start(t["id"], tank="cam")
+    video = None
+    try:
+        track_rel = wait_for(lambda: c.trial(t["id"]).get("status") == "running" and t, 20, "the start")
+        assert track_rel
+        tracks = srv.data_dir / "tracks"
+        video = wait_for(lambda: next(iter(tracks.glob(f"trial-{t['id']:05d}-*.mp4")), None), 20, "the video file")
+        times = video.with_name(video.stem + ".video-t.txt")
+        wait_for(lambda: times.is_file() and len(times.read_text().splitlines()) > 25 * 6, 60, "6 s of video")
+        worker = _writer_of(srv.proc.pid, video.resolve())
+        assert worker is not None, "the worker that writes the video"
+        os.kill(worker, signal.SIGKILL)
+        lines = times.read_text().splitlines()
+        killed_at_s = float(lines[-1].split()[0])  # the last frame handed to the encoder before the kill
+    except BaseException:
+        c.abort(t["id"])
+        raise
+    ended = c.wait(t["id"], timeout_s=60)
+    assert ended["status"] != "running" and ended["video_available"] is True
+    index = c.get(f"/api/trials/{t['id']}/video/index")
+    assert index["finished"] is True and "killed" in (index["stopped"] or "")
+    r = httpx.get(f"{srv.url}/api/trials/{t['id']}/video", timeout=30)
+    times_s = decoded_times_s(r.content, tmp_path)
+    assert len(times_s) == index["frames"] and np.allclose(times_s, index["t_s"], atol=1e-3)
+    assert times_s[-1] >= killed_at_s - 2.0, (times_s[-1], killed_at_s)
+    time.sleep(0)
