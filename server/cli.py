@@ -15,7 +15,7 @@ from controller import cli as controller_cli
 from controller.config import ConfigError
 from controller.errors import UsageError
 from server import commands as service_commands
-from server import report_cli
+from server import report_cli, retrack_cli
 from server.access import token_cli
 
 
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     controller_cli.register(sub)
     service_commands.register(sub)
     report_cli.register(sub)  # `tankside report`: files (controller) or a stored experiment (service)
+    retrack_cli.register(sub)  # `tankside retrack`: a stored trial's video tracked again (docs/video.md)
     token_cli.register(sub)  # `tankside token`: per-person access tokens (server/access/tokens.py)
     return parser
 

@@ -193,3 +193,44 @@ def test_a_sigkill_of_the_worker_leaves_a_video_that_plays_up_to_2_s_before_the_
     assert len(times_s) == index["frames"] and np.allclose(times_s, index["t_s"], atol=1e-3)
     assert times_s[-1] >= killed_at_s - 2.0, (times_s[-1], killed_at_s)
     time.sleep(0)
+
+
+def retrack_cli(*args: str):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "server.cli", "retrack", *args], capture_output=True, text=True,
+                          timeout=600, env={**os.environ, "PYTHONPATH": os.environ.get("PYTHONPATH", "")})
+
+
+def test_retrack_of_a_stored_video_gives_back_the_live_track(srv, c, tmp_path):
+    camera_tank(c)
+    done = run_trial(c, "cam")
+    assert done["video_available"], done
+    out = tmp_path / "again.hdf5"
+    p = retrack_cli("--data", str(srv.data_dir), "--trial", str(done["id"]), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "re-tracking trial" in p.stderr  # the progress bar
+    live_file = tmp_path / "live.hdf5"
+    live_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{done['id']}/track", timeout=20).content)
+    from controller.video.retrack import fish_distance_cm
+
+    live, again = read_track(live_file), read_track(out)
+    assert again.n_steps == live.n_steps and again.frequency_hz == live.frequency_hz
+    d = fish_distance_cm(live, again)
+    assert d is not None and d < 0.5, d
+    assert f"median {d:.3f} cm" in p.stderr
+    seen = ~np.isnan(again.fish[0].positions[:, 0])
+    assert seen.mean() > 0.9  # the fish is found in (almost) every frame of the video
+
+
+def test_retrack_of_an_unknown_trial_or_one_without_video_is_one_line_and_exit_2(srv, c, tmp_path):
+    out = str(tmp_path / "x.hdf5")
+    p = retrack_cli("--data", str(srv.data_dir), "--trial", "999999", "--out", out)
+    assert p.returncode == 2 and "trial 999999 not found" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    truth = run_trial(c, "default", duration_s=2.0)
+    p = retrack_cli("--data", str(srv.data_dir), "--trial", str(truth["id"]), "--out", out)
+    assert p.returncode == 2 and "no video" in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    p = retrack_cli("--data", str(tmp_path / "nowhere"), "--trial", "1", "--out", out)
+    assert p.returncode == 2 and "no database" in p.stderr
+    assert not Path(out).exists()

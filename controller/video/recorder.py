@@ -3,8 +3,8 @@
 The control step hands each frame over with :meth:`VideoRecorder.offer`, which never waits: the frame
 (the camera's array, not copied: the renderer and the camera sources give a new array each frame) goes
 into a bounded queue, or, when the encoder has fallen behind and the queue is full, it is dropped and
-counted. The encoder thread (PyAV/FFmpeg; the codec works with the GIL released) converts grey to
-YUV 4:2:0, encodes, muxes and appends the frame's time to the times file. A disk that refuses the video
+counted. The encoder thread (PyAV/FFmpeg: the array is wrapped, not copied, and the conversion and the
+codec run with the GIL released) converts grey to YUV 4:2:0, encodes, muxes and appends the frame's time to the times file. A disk that refuses the video
 stops the recording (``stopped`` says why), never the trial. docs/video.md.
 """
 
@@ -109,7 +109,9 @@ class VideoRecorder:
             frame, t_s = item
             t0 = perf()
             try:
-                vf = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="gray")
+                # wraps the camera's array without a copy (the GIL is held only for microseconds; the
+                # conversion to YUV and the encoding run without it)
+                vf = av.VideoFrame.from_numpy_buffer(np.ascontiguousarray(frame), format="gray")
                 pts = round(t_s / TIME_BASE)
                 if self._last_t is not None and pts <= self._last_t:
                     continue  # a frame time that does not advance (a repeated frame) is not written
