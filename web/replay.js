@@ -55,6 +55,7 @@ export class Replay {
     this.playing = false;
     this.mode = "moment";
     this.raf = 0;
+    this.followers = []; // called with (t, drawn) after each setTime: the trial's video (web/video.js)
     const i = trace.trial_time_s.findIndex((x) => x !== null && x !== undefined);
     this.trialStart = i >= 0 ? this.ts[i] - trace.trial_time_s[i] : null;
     this._build(events || []);
@@ -121,6 +122,7 @@ export class Replay {
     }
     this.drawn = { i, t_s: this.ts[i], fish: this.fish[i], robot: this.robot[i] };
     if (this.chart) this.chart.setCursor(this.ts[i]);
+    for (const f of this.followers) f(t_, this.drawn);
     const tt = this.trialStart !== null && this.ts[i] >= this.trialStart - 1e-6 ? ` · trial time ${clock(this.ts[i] - this.trialStart)}` : " · trial clock not started";
     const sc = (k) => num(this.trace[k]?.[i], 3);
     this.readout.textContent = `${num(this.ts[i], 1)} s since the fish was placed${tt} · ${phase || "–"} · carefulness ${sc("carefulness")}, avoidance ${sc("avoidance_score")}, follow ${sc("follow_score")}`;

@@ -34,6 +34,17 @@ def video_files(request: Request, session, trial_id: int) -> VideoFiles:
     return files
 
 
+def cm_to_px(corners_px) -> list[float] | None:
+    """The homography world cm -> camera px (3 x 3, row-major) of the recorded corners, for the panel's
+    overlay of the corners and the tracked poses on the video (docs/tracking.md, the calibration)."""
+    if not corners_px:
+        return None
+    from controller.tracking.calibration import Calibration
+
+    cal = Calibration([tuple(c) for c in corners_px])
+    return [float(v) for v in cal.Hinv.ravel()]
+
+
 @router.get("/{trial_id}/video", response_class=FileResponse,
             responses={200: {"content": {"video/mp4": {}, "video/webm": {}}, "description": "the trial's video"},
                        206: {"description": "the requested byte range of the video"}})
@@ -59,7 +70,9 @@ async def trial_video_index(trial_id: TrialId, request: Request, session: Sessio
 
     def read():
         try:
-            return read_index(files.track).as_json()
+            out = read_index(files.track).as_json()
+            out["cm_to_px"] = cm_to_px(out.get("corners_px"))
+            return out
         except VideoMissing as err:
             raise NotFound(f"trial {trial_id}: {err}") from None
         except VideoBroken as err:

@@ -3,6 +3,7 @@ import { h, setChildren, when, num, clock, field } from "../dom.js";
 import { get, post, patch, errorSlot, meta } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { Replay } from "../replay.js";
+import { TrialVideo } from "../video.js";
 import { trialStartFromEvents } from "./live.js";
 import { ScoreChart, leadIntervals } from "../charts.js";
 import { askBodySize, measurable } from "../bodysize.js";
@@ -40,6 +41,7 @@ export function mount(root, { params, live }) {
   const chartBox = h("div", { class: "chart" });
   const canvas = h("canvas", { class: "tank paths", role: "img", "aria-label": "The tank during the trial: the fish and the replica at the replay's moment, with their paths" });
   const replayBox = h("section", { class: "card", "aria-label": "Replay" }, h("h2", { text: "Replay" }), h("p", { class: "muted", text: "Loading the recorded trace…" }));
+  const videoBox = h("div", { class: "video-col" });
   const events = h("section", { class: "card", "aria-label": "Events" });
   const sessionBox = h("section", { class: "card", "aria-label": "Session" });
   const paramsBox = h("section", { class: "card", "aria-label": "Parameters" });
@@ -49,7 +51,7 @@ export function mount(root, { params, live }) {
       h("div", { class: "side-col" }, replayBox, summary),
       h("div", { class: "tank-col" }, canvas,
         tankLegend([["fish", "fish"], ["robot", "replica"], ["corner", "corner target (lead)"], ["box", "start box"], ["door", "door"]]),
-        h("p", { class: "legend muted", text: "Paths coloured by time: light early, dark late." }))),
+        h("p", { class: "legend muted", text: "Paths coloured by time: light early, dark late." }), videoBox)),
     h("section", { class: "card" }, h("h2", { text: "Recorded scores" }), chartBox), events, sessionBox, paramsBox, auditBox);
   let chart = null;
   let replay = null;
@@ -181,10 +183,22 @@ export function mount(root, { params, live }) {
     if (replay) replay.destroy();
     tr.fish_xy = firstPath(tr.fish_xy);
     replay = new Replay(tank, chart, tr, trial.events || []);
+    if (trial.video_available) loadVideo(replay);
     setChildren(replayBox, h("h2", { text: "Replay" }), replay.el,
       h("p", { class: "muted small" }, "Track files from elsewhere (robofish HDF5) replay on the ", h("a", { href: "#/replays", text: "Replays page" }), "."));
     replay.setTime(tr.t_s[tr.t_s.length - 1] ?? 0);
     renderEvents(trial.events || []); // with "Replay here" buttons now
+  }
+
+  async function loadVideo(rp) {
+    let index;
+    try { index = await get(`/api/trials/${id}/video/index`); } catch (e) { setChildren(videoBox, h("p", { class: "muted", text: `No video: ${e.message}` })); return; }
+    if (!alive || rp !== replay) return;
+    const video = new TrialVideo(id, index);
+    setChildren(videoBox, video.el);
+    window.tankside.video = video; // read by the tests
+    rp.followers.push((t, drawn) => video.follow(t, drawn));
+    video.follow(rp.t, rp.drawn);
   }
 
   const onResize = () => { if (replay) replay.setTime(replay.t); };

@@ -1,0 +1,87 @@
+"""The trial page's video (web/video.js): a finished camera trial's <video> plays beside the tank drawing
+and follows the replay: scrubbing the slider, playing and jumping to an event leave the video's
+currentTime on the frame taken at or before the slider's time (within one frame), and the overlay of
+the corners and tracked poses can be switched on. A real service with a simulated tank tracked from its
+rendered camera, headless Chromium."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("av", reason="PyAV is not installed (pip install -e .)")
+
+from tests.panel_browser import PanelServer, expect, wait_for  # noqa: E402
+from tests.server_process import fast_config  # noqa: E402
+
+pytestmark = [pytest.mark.browser]
+SLIDER = "Replay time (s since the fish was placed)"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    d = tmp_path_factory.mktemp("web-video")
+    cfg = fast_config(d, acclimatisation_s=1.0, trial_duration_s=6.0)
+    with PanelServer(d / "data", config=cfg, speed=2.0, tank="sim") as srv:
+        yield srv
+
+
+@pytest.fixture(scope="module")
+def trial(server):
+    server.api("POST", "/api/tanks", {"name": "cam", "kind": "sim", "tracking": "camera",
+                                      "config": {"camera": {"resolution_px": 384}}})
+    exp = server.api("POST", "/api/experiments", {"name": "video", "control_mode": "fixed", "trial_duration_s": 6})
+    f = server.api("POST", "/api/fish", {"tag": "V-1"})
+    t = server.api("POST", f"/api/experiments/{exp['id']}/trials", {"fish_id": f["id"]})
+    server.api("POST", f"/api/trials/{t['id']}/start", {"tank": "cam"})
+    done = wait_for(lambda: (x := server.api("GET", f"/api/trials/{t['id']}"))["status"] == "completed" and x,
+                    120, "the camera trial to complete")
+    assert done["video_available"]
+    return done, server.api("GET", f"/api/trials/{t['id']}/video/index")
+
+
+def frame_time(index: dict, t: float) -> float:
+    """The time of the frame taken at or before t (the index's own times)."""
+    ts = [x for x in index["t_s"] if x <= t + 1e-9]
+    return ts[-1] if ts else index["t_s"][0]
+
+
+def settled(pg, expected: float, fps: float) -> float:
+    """The video's currentTime once it has seeked near ``expected`` (fails after a timeout)."""
+    return wait_for(lambda: (v := pg.evaluate("() => { const v = document.getElementById('trial-video'); "
+                                              "return v && !v.seeking && v.readyState >= 2 ? v.currentTime : null }")) is not None
+                    and abs(v - expected) <= 1.0 / fps and v, 20, f"the video at {expected:.3f} s")
+
+
+def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(server, trial, pages):
+    done, index = trial
+    fps = index["fps"]
+    pg = pages.new()
+    pg.goto(f"{server.url}/#/trials/{done['id']}")
+    expect(pg.locator("#trial-video")).to_be_visible(timeout=20000)
+    wait_for(lambda: pg.evaluate("() => document.getElementById('trial-video').readyState >= 1"), 20, "the video's metadata")
+    slider = pg.get_by_label(SLIDER)
+    for t in (1.0, 2.37, 4.51, 0.13):  # also times between the trace's samples and between frames
+        slider.evaluate("(e, t) => { e.value = String(t); e.dispatchEvent(new Event('input', {bubbles: true})); }", t)
+        got = settled(pg, frame_time(index, t), fps)
+        assert abs(got - t) <= 1.0 / fps + 1e-3, (t, got)
+    # play, then pause: the video stands at the replay's time
+    pg.get_by_role("button", name="Play", exact=True).click()
+    pg.wait_for_timeout(700)
+    pg.get_by_role("button", name="Pause", exact=True).click()
+    t = pg.evaluate("() => window.tankside.replay.t")
+    got = settled(pg, frame_time(index, t), fps)
+    assert abs(got - t) <= 1.0 / fps + 1e-3, (t, got)
+    # jump to an event: the slider's time and the video's agree
+    jump = pg.get_by_label("Jump to an event")
+    values = jump.locator("option").evaluate_all("os => os.map(o => o.value).filter(v => v !== '')")
+    assert values, "the trial has events to jump to"
+    jump.select_option(values[-1])
+    t = pg.evaluate("() => window.tankside.replay.t")
+    got = settled(pg, frame_time(index, t), fps)
+    assert abs(got - t) <= 1.0 / fps + 1e-3, (t, got)
+    # the overlay of the corners and the tracked poses
+    pg.get_by_label("Overlay the tank's corners and the tracked poses").check()
+    drawn = pg.evaluate("""() => { const c = document.querySelector('.video-overlay');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
+        for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n; }""")
+    assert drawn > 100, drawn
