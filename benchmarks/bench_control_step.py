@@ -76,25 +76,30 @@ def main() -> None:
     ap.add_argument("--profile", metavar="FILE", help="cProfile the steps into FILE and print the top entries")
     ap.add_argument("--dump", metavar="FILE", help="save the per-step times (s) and stages as .npz")
     ap.add_argument("--no-video", action="store_true", help="only the run without recording")
+    ap.add_argument("--thread-too", action="store_true", help="also a run with the encoder in a thread of this process")
     ap.add_argument("--unpaced", action="store_true", help="step as fast as possible (the encoder then drops most frames)")
     args = ap.parse_args()
     results = {"without recording": measure(args, record=False)}
     if not args.no_video:
         results["with recording"] = measure(args, record=True)
+        if args.thread_too:
+            results["with recording (thread)"] = measure(args, record=True, encoder_in="thread")
     print("\nthe step's p99 (controller step + publish), with and without recording the video:")
     for name, r in results.items():
         print(f"  {name:<18} p50 {r['p50']:6.3f} ms   p99 {r['p99']:6.3f} ms   "
               f"({'met' if r['p99'] < 5.0 else 'NOT met'}: p99 < 5 ms)")
-    if "with recording" in results:
-        r, r0 = results["with recording"], results["without recording"]
+    r0 = results["without recording"]
+    for name, r in results.items():
+        if "video" not in r:
+            continue
         v = r["video"]
-        print(f"  ratio p99 with / without: {r['p99'] / r0['p99']:.2f}   p50: {r['p50'] / r0['p50']:.2f}")
-        print(f"  video: {v['frames']} frames encoded, {v['dropped']} dropped, encoder p50 {v['enc_p50']:.1f} ms "
-              f"p99 {v['enc_p99']:.1f} ms per frame (core {v['core']}); {v['bytes'] / 1e6:.2f} MB = "
-              f"{v['bytes'] / max(v['frames'], 1) / 1e3:.1f} kB per frame -> {v['mb_per_10min']:.0f} MB per 10 minutes")
+        print(f"  {name}: ratio p99 with / without {r['p99'] / r0['p99']:.2f}, p50 {r['p50'] / r0['p50']:.2f}; "
+              f"{v['frames']} frames encoded, {v['dropped']} dropped, encoder {v['enc_ms']:.1f} ms CPU per frame "
+              f"(core {v['core']}); {v['bytes'] / 1e6:.2f} MB = {v['bytes'] / max(v['frames'], 1) / 1e3:.1f} kB per "
+              f"frame -> {v['mb_per_10min']:.0f} MB per 10 minutes")
 
 
-def measure(args, record: bool) -> dict:
+def measure(args, record: bool, encoder_in: str = "process") -> dict:
 
     allowed = ALLOWED_CPUS
     cpu = args.cpu if args.cpu is not None else allowed[0]
@@ -113,10 +118,13 @@ def measure(args, record: bool) -> dict:
         from controller.video import VideoSettings
         from controller.video.attach import record_video
 
-        recorder = record_video(run, VideoSettings())
+        import resource
+
+        children_cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        recorder = record_video(run, VideoSettings(encoder_in=encoder_in))
         others = [c for c in allowed if c != cpu]
         core = others[0] if others else cpu
-        os.sched_setaffinity(recorder._thread.native_id, {core})
+        os.sched_setaffinity(recorder._proc.pid if recorder._proc is not None else recorder._thread.native_id, {core})
     renderer, tracker = world.renderer, world.tracker
     timing = {"render": 0.0, "track": 0.0}
     perf = time.perf_counter
@@ -151,7 +159,7 @@ def measure(args, record: bool) -> dict:
         import cProfile
 
         profiler = cProfile.Profile()
-    print(f"\n== {'with' if record else 'without'} recording the video ==")
+    print(f"\n== {'with recording the video (encoder in a ' + encoder_in + ')' if record else 'without recording the video'} ==")
     print(f"control step at {args.resolution}x{args.resolution} px, one core (cpu {cpu}); "
           f"mode {args.mode}, trial {args.trial:g} s after {args.acclimatisation:g} s of acclimatisation")
     wall0 = perf()
@@ -221,10 +229,13 @@ def measure(args, record: bool) -> dict:
     if recorder is not None:
         meta = recorder.meta
         size = recorder.path.stat().st_size
-        enc = np.asarray(recorder.encode_s)
         frames = meta["frames"]
-        out["video"] = {"frames": frames, "dropped": meta["dropped"], "bytes": size, "core": core,
-                        "enc_p50": pct(enc, 50), "enc_p99": pct(enc, 99),
+        if recorder.encode_s:
+            enc_ms = float(np.mean(recorder.encode_s)) * 1e3  # wall time per frame in the thread
+        else:  # the encoder process's CPU time
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            enc_ms = (r1.ru_utime + r1.ru_stime - children_cpu0.ru_utime - children_cpu0.ru_stime) / max(frames, 1) * 1e3
+        out["video"] = {"frames": frames, "dropped": meta["dropped"], "bytes": size, "core": core, "enc_ms": enc_ms,
                         "mb_per_10min": size / max(frames, 1) * (600.0 / cfg.dt_s) / 1e6}
     tmp.cleanup()
     return out

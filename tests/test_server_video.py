@@ -2,14 +2,14 @@
 tracked from its rendered camera: every camera trial records its video beside the track file; the video
 decodes and its frames are the track's frames less the dropped ones; its index is on the track's clock;
 it is served with range requests; a tank's record_video false and a tank tracked from the truth have
-none (404 with the reason); an unknown codec is 422; a SIGKILL of the worker that writes it leaves a
-file that plays up to at most 2 s before the kill."""
+none (404 with the reason); an unknown codec is 422; a SIGKILL of the trial's worker and its encoder
+process leaves a file that plays up to at most 2 s before the kill; `tankside retrack` gives the live
+track back and refuses bad input with one line and exit 2."""
 
 from __future__ import annotations
 
 import os
 import signal
-import time
 from pathlib import Path
 
 import httpx
@@ -164,7 +164,7 @@ def _writer_of(pid_root: int, path: Path) -> int | None:
     return None
 
 
-def test_a_sigkill_of_the_worker_leaves_a_video_that_plays_up_to_2_s_before_the_kill(srv, c, tmp_path):
+def test_a_sigkill_of_the_worker_and_its_encoder_leaves_a_video_that_plays_up_to_2_s_before_the_kill(srv, c, tmp_path):
     camera_tank(c)
     t = one_trial(c, duration_s=60.0)
     c.start(t["id"], tank="cam")
@@ -176,9 +176,12 @@ def test_a_sigkill_of_the_worker_leaves_a_video_that_plays_up_to_2_s_before_the_
         video = wait_for(lambda: next(iter(tracks.glob(f"trial-{t['id']:05d}-*.mp4")), None), 20, "the video file")
         times = video.with_name(video.stem + ".video-t.txt")
         wait_for(lambda: times.is_file() and len(times.read_text().splitlines()) > 25 * 6, 60, "6 s of video")
-        worker = _writer_of(srv.proc.pid, video.resolve())
-        assert worker is not None, "the worker that writes the video"
+        encoder = _writer_of(srv.proc.pid, video.resolve())
+        assert encoder is not None, "the encoder process that writes the video"
+        worker = int(Path(f"/proc/{encoder}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        # the worst case: the trial's worker and its encoder die at once, nobody closes the file
         os.kill(worker, signal.SIGKILL)
+        os.kill(encoder, signal.SIGKILL)
         lines = times.read_text().splitlines()
         killed_at_s = float(lines[-1].split()[0])  # the last frame handed to the encoder before the kill
     except BaseException:
@@ -192,7 +195,8 @@ def test_a_sigkill_of_the_worker_leaves_a_video_that_plays_up_to_2_s_before_the_
     times_s = decoded_times_s(r.content, tmp_path)
     assert len(times_s) == index["frames"] and np.allclose(times_s, index["t_s"], atol=1e-3)
     assert times_s[-1] >= killed_at_s - 2.0, (times_s[-1], killed_at_s)
-    time.sleep(0)
+    print(f"SIGKILL at t = {killed_at_s:.2f} s: the video plays up to {times_s[-1]:.2f} s "
+          f"({killed_at_s - times_s[-1]:.2f} s before)")
 
 
 def retrack_cli(*args: str):

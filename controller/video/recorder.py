@@ -62,6 +62,10 @@ class VideoRecorder:
             import cv2
 
             cv2.imwrite(str(self.files.background), np.asarray(background, np.uint8))
+        self._proc = None
+        if settings.encoder_in == "process":
+            self._start_process(encoder, muxer_options)
+            return
         self._times = open(self.files.times, "w", buffering=1)  # noqa: SIM115 - closed by the encoder thread
         self._out = av.open(str(self.path), "w", options=muxer_options)
         gop = max(1, round(settings.keyframe_s * self.fps))
@@ -78,17 +82,95 @@ class VideoRecorder:
         self._thread = threading.Thread(target=self._encode_loop, daemon=True, name="tankside-video")
         self._thread.start()
 
+    def _codec_options(self) -> dict:
+        if self.settings.codec == "h264":
+            return {"preset": "ultrafast", "tune": "zerolatency", "crf": str(self.settings.quality)}
+        return {"deadline": "realtime", "cpu-used": "8", "crf": str(self.settings.quality), "b": "0", "row-mt": "1"}
+
+    def _start_process(self, encoder: str, muxer_options: dict) -> None:
+        """The encoder in its own process (controller/video/encoder_process.py), frames through shared memory."""
+        import os
+        import subprocess
+        import sys
+        from multiprocessing import resource_tracker, shared_memory
+
+        n = self.settings.queue_frames
+        self._shm = shared_memory.SharedMemory(create=True, size=n * self.width * self.height)
+        try:  # the encoder process unlinks the name once attached; nobody else must
+            resource_tracker.unregister(self._shm._name, "shared_memory")  # noqa: SLF001
+        except (KeyError, AttributeError):
+            pass
+        self._slots = np.ndarray((n, self.height, self.width), np.uint8, buffer=self._shm.buf)
+        self._free = list(range(n))
+        spec = {"shm": self._shm.name, "width": self.width, "height": self.height, "slots": n,
+                "path": str(self.path), "times": str(self.files.times), "encoder": encoder,
+                "muxer_options": muxer_options, "options": self._codec_options(), "rate": round(self.fps),
+                "gop": max(1, round(self.settings.keyframe_s * self.fps))}
+        self._proc = subprocess.Popen([sys.executable, "-m", "controller.video.encoder_process", json.dumps(spec)],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
+        first = self._proc.stdout.readline()  # "ready": the file is open (before the trial's first step)
+        if first.strip() != b"ready":
+            self._proc.kill()
+            self._proc.wait()
+            self._shm.close()
+            raise RuntimeError(f"the video encoder did not start (it said {first[:200]!r})")
+        os.set_blocking(self._proc.stdout.fileno(), False)
+        self._pending = b""
+        self._done: int | None = None
+
+    def _collect(self) -> None:
+        """Read the encoder process's answers that have arrived (never waits)."""
+        import os
+
+        try:
+            data = os.read(self._proc.stdout.fileno(), 65536)
+        except BlockingIOError:
+            return
+        except OSError:
+            data = b""
+        if not data:
+            return
+        lines = (self._pending + data).split(b"\n")
+        self._pending = lines.pop()
+        for raw in lines:
+            line = raw.decode(errors="replace")
+            if line.startswith("free "):
+                self._free.append(int(line[5:]))
+                self.frames += 0  # counted from the times at the end
+            elif line.startswith("stopped "):
+                self.stopped = self.stopped or line[8:]
+            elif line.startswith("done "):
+                self._done = int(line[5:])
+
     # -- the control step's side ------------------------------------------------------------------
     def offer(self, frame: np.ndarray | None, t_s: float) -> bool:
         """Hand a frame over without waiting; False if it was dropped (queue full) or recording stopped."""
         if frame is None or self._closed or self.stopped is not None:
             return False
+        if self._proc is not None:
+            return self._offer_to_process(frame, t_s)
         try:
             self._queue.put_nowait((frame, t_s))
             return True
         except queue.Full:
             self.dropped += 1
             return False
+
+    def _offer_to_process(self, frame: np.ndarray, t_s: float) -> bool:
+        if not self._free:
+            self._collect()
+            if not self._free:
+                self.dropped += 1
+                return False
+        slot = self._free.pop()
+        np.copyto(self._slots[slot], frame)  # one memcpy (numpy releases the GIL for it)
+        try:
+            self._proc.stdin.write(f"{slot} {t_s!r} {self.dropped}\n".encode())
+        except OSError as err:  # the encoder process has gone
+            self.stopped = self.stopped or f"the video encoder ended at t = {t_s:.1f} s: {err}"
+            return False
+        self.frames += 1
+        return True
 
     def state(self) -> dict:
         """For the tank's health: recording or stopped (and why), frames encoded and dropped."""
@@ -128,11 +210,56 @@ class VideoRecorder:
     def _stop(self, why: str) -> None:
         self.stopped = why
 
+    def _close_process(self) -> None:
+        import os
+        import subprocess
+
+        try:
+            self._proc.stdin.write(b"end\n")
+            self._proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self._proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+        os.set_blocking(self._proc.stdout.fileno(), True)
+        rest = self._proc.stdout.read() or b""
+        self._pending += rest
+        self._pending += b"\n"
+        os.set_blocking(self._proc.stdout.fileno(), False)
+        self._collect_all()
+        self._proc.stdout.close()
+        self.frames = self._done if self._done is not None else self.frames
+        if self._done is None:
+            self.stopped = self.stopped or f"the video encoder ended with status {self._proc.returncode}"
+        del self._slots
+        self._shm.close()
+
+    def _collect_all(self) -> None:
+        lines = self._pending.split(b"\n")
+        self._pending = b""
+        for raw in lines:
+            line = raw.decode(errors="replace")
+            if line.startswith("stopped "):
+                self.stopped = self.stopped or line[8:]
+            elif line.startswith("done "):
+                self._done = int(line[5:])
+
     def close(self) -> dict:
         """Encode what is queued, close the file, finish its description; returns it."""
         if self._closed:
             return self.meta
         self._closed = True
+        if self._proc is not None:
+            self._close_process()
+            self.meta.update(frames=self.frames, dropped=self.dropped, finished=True, stopped=self.stopped)
+            try:
+                self.files.meta.write_text(json.dumps(self.meta, indent=1))
+            except OSError as err:
+                self.stopped = self.stopped or f"the video's description could not be written: {err}"
+            return self.meta
         self._queue.put(_END)
         self._thread.join()
         try:

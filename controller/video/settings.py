@@ -32,6 +32,7 @@ class VideoSettings(Section):
     quality: int = Field(default=28, ge=0, le=63)
     keyframe_s: float = Field(default=1.0, gt=0.0, le=2.0)
     queue_frames: int = Field(default=8, ge=1, le=250)
+    encoder_in: Literal["process", "thread"] = "process"
 
 
 def video_settings(value: dict | None) -> VideoSettings:

@@ -1,0 +1,89 @@
+"""The encoder's own process (``python -m controller.video.encoder_process``), started by VideoRecorder
+so that encoding never shares the control loop's GIL.
+
+Frames come through shared memory: ``slots`` frames of ``height`` x ``width`` bytes in the block named
+on the command line. The parent writes ``"<slot> <t_s>\\n"`` to stdin after copying a frame into the
+slot; this process encodes it, then answers ``"free <slot>\\n"`` on stdout, so that the slot can be
+used again, appends the frame's line to the times file, and after a refused write answers
+``"stopped <why>\\n"`` once. ``"end\\n"`` (or the end of stdin: the parent died) finishes the file;
+the last line is ``"done <frames>\\n"``. ``"ready\\n"`` first, once the file is open.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from fractions import Fraction
+from multiprocessing import resource_tracker, shared_memory
+
+import numpy as np
+
+TIME_BASE = Fraction(1, 1000)
+
+
+def main(argv: list[str]) -> int:
+    import av
+
+    spec = json.loads(argv[0])
+    shm = shared_memory.SharedMemory(name=spec["shm"])
+    try:  # the name goes at once: no crash of either process can leave the block behind
+        resource_tracker.unregister(shm._name, "shared_memory")  # noqa: SLF001 - Python 3.11 tracks attached blocks
+        shm.unlink()
+    except (FileNotFoundError, KeyError):
+        pass
+    h, w, n = spec["height"], spec["width"], spec["slots"]
+    slots = np.ndarray((n, h, w), np.uint8, buffer=shm.buf)
+    out = av.open(spec["path"], "w", options=spec["muxer_options"])
+    stream = out.add_stream(spec["encoder"], rate=spec["rate"], options=spec["options"])
+    stream.width, stream.height, stream.pix_fmt = w, h, "yuv420p"
+    stream.gop_size = spec["gop"]
+    stream.codec_context.time_base = TIME_BASE
+    stream.codec_context.thread_count = 1
+    times = open(spec["times"], "w", buffering=1)  # noqa: SIM115
+    reply = sys.stdout
+    frames, last_pts, stopped = 0, None, False
+
+    def say(text: str) -> None:
+        reply.write(text + "\n")
+        reply.flush()
+
+    say("ready")
+    for line in sys.stdin:
+        parts = line.split()
+        if not parts or parts[0] == "end":
+            break
+        slot, t_s, dropped = int(parts[0]), float(parts[1]), int(parts[2])
+        if not stopped:
+            try:
+                pts = round(t_s / TIME_BASE)
+                if last_pts is None or pts > last_pts:
+                    vf = av.VideoFrame.from_numpy_buffer(slots[slot], format="gray")
+                    vf.pts, vf.time_base = pts, TIME_BASE
+                    packets = stream.encode(vf)  # the frame is converted (copied) here: the slot is free
+                    say(f"free {slot}")
+                    for p in packets:
+                        out.mux(p)
+                    last_pts = pts
+                    frames += 1
+                    times.write(f"{t_s:.4f} {dropped}\n")
+                    continue
+            except (OSError, av.FFmpegError, ValueError) as err:
+                stopped = True
+                say("stopped " + f"the video stopped at t = {t_s:.1f} s: {err}".replace("\n", " "))
+        say(f"free {slot}")
+    try:
+        if not stopped:
+            for p in stream.encode():
+                out.mux(p)
+        out.close()
+        times.close()
+    except Exception as err:  # noqa: BLE001 - a full disk at the very end: the frames before stay
+        say("stopped " + f"the video could not be closed: {err}".replace("\n", " "))
+    del slots
+    shm.close()
+    say(f"done {frames}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
