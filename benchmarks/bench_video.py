@@ -79,7 +79,8 @@ def record_and_retrack(args, tmp: Path) -> None:
     t0 = time.perf_counter()
     while not run.done:
         run.step()
-        while rec._queue.qsize() > 4:  # paced by the encoder: no frame dropped
+        while (len(rec._free) < 4) if rec._proc is not None else (rec._queue.qsize() > 4):
+            rec._collect() if rec._proc is not None else None  # paced by the encoder: no frame dropped
             time.sleep(0.002)
     run.finish()
     meta = rec.meta

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import sys
 from fractions import Fraction
-from multiprocessing import resource_tracker, shared_memory
+from multiprocessing import shared_memory
 
 import numpy as np
 
@@ -27,8 +27,7 @@ def main(argv: list[str]) -> int:
     spec = json.loads(argv[0])
     shm = shared_memory.SharedMemory(name=spec["shm"])
     try:  # the name goes at once: no crash of either process can leave the block behind
-        resource_tracker.unregister(shm._name, "shared_memory")  # noqa: SLF001 - Python 3.11 tracks attached blocks
-        shm.unlink()
+        shm.unlink()  # (also takes it off this process's resource tracker, which registered it at attach)
     except (FileNotFoundError, KeyError):
         pass
     h, w, n = spec["height"], spec["width"], spec["slots"]

@@ -113,7 +113,7 @@ class VideoRecorder:
             self._proc.kill()
             self._proc.wait()
             self._shm.close()
-            raise RuntimeError(f"the video encoder did not start (it said {first[:200]!r})")
+            raise ValueError(f"the video encoder did not start (it said {first[:200]!r}); record_video false runs the tank without video")
         os.set_blocking(self._proc.stdout.fileno(), False)
         self._pending = b""
         self._done: int | None = None
@@ -136,7 +136,6 @@ class VideoRecorder:
             line = raw.decode(errors="replace")
             if line.startswith("free "):
                 self._free.append(int(line[5:]))
-                self.frames += 0  # counted from the times at the end
             elif line.startswith("stopped "):
                 self.stopped = self.stopped or line[8:]
             elif line.startswith("done "):
@@ -157,11 +156,12 @@ class VideoRecorder:
             return False
 
     def _offer_to_process(self, frame: np.ndarray, t_s: float) -> bool:
+        self._collect()  # freed slots, and whether the encoder has stopped (one non-blocking read)
+        if self.stopped is not None:
+            return False
         if not self._free:
-            self._collect()
-            if not self._free:
-                self.dropped += 1
-                return False
+            self.dropped += 1
+            return False
         slot = self._free.pop()
         np.copyto(self._slots[slot], frame)  # one memcpy (numpy releases the GIL for it)
         try:
