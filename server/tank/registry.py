@@ -206,6 +206,8 @@ class TankRegistry:
 
     def update(self, name: str, body: TankUpdate) -> TankPublic:
         changes = body.model_dump(exclude_unset=True)
+        if "record_video" in changes and changes["record_video"] is None:  # null: unchanged (the column is not null)
+            del changes["record_video"]
         with self._lock:
             svc = self.get(name)
             with Session(self.engine) as s:
