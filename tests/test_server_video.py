@@ -238,3 +238,22 @@ def test_retrack_of_an_unknown_trial_or_one_without_video_is_one_line_and_exit_2
     p = retrack_cli("--data", str(tmp_path / "nowhere"), "--trial", "1", "--out", out)
     assert p.returncode == 2 and "no database" in p.stderr
     assert not Path(out).exists()
+
+
+def test_the_experiment_archive_takes_videos_1_to_include_them(srv, c, tmp_path):
+    import io
+    import zipfile
+
+    camera_tank(c)
+    done = run_trial(c, "cam", duration_s=3.0)
+    assert done["video_available"]
+    url = f"{srv.url}/api/experiments/{done['experiment_id']}/archive"
+    plain = zipfile.ZipFile(io.BytesIO(httpx.get(url, timeout=60).content)).namelist()
+    assert any(n.startswith("tracks/") for n in plain) and not any(n.startswith("videos/") for n in plain)
+    with_videos = zipfile.ZipFile(io.BytesIO(httpx.get(url + "?videos=1", timeout=60).content))
+    names = [n for n in with_videos.namelist() if n.startswith("videos/")]
+    assert {n.rsplit(".", 1)[-1] for n in names} >= {"mp4", "json", "txt", "png"}, names
+    mp4 = next(n for n in names if n.endswith(".mp4"))
+    (tmp_path / "v.mp4").write_bytes(with_videos.read(mp4))
+    index = c.get(f"/api/trials/{done['id']}/video/index")
+    assert len(decoded_times_s((tmp_path / "v.mp4").read_bytes(), tmp_path)) == index["frames"]

@@ -137,7 +137,7 @@ def get_csv(experiment_id: ExperimentId, request: Request, session: SessionDep, 
                     headers={"Content-Disposition": f'attachment; filename="experiment-{exp.id}-trials.csv"'})
 
 
-def write_archive(path: str, request: Request, session, exp, inc, fp, records, res) -> None:
+def write_archive(path: str, request: Request, session, exp, inc, fp, records, res, videos: bool = False) -> None:
     data_dir = request.app.state.settings.data_dir
     figures = {n: figure_bytes(request, session, exp, inc, fp, records, res, n, "svg") for n in FIGURES}
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as z:
@@ -152,17 +152,25 @@ def write_archive(path: str, request: Request, session, exp, inc, fp, records, r
                 p = data_dir / r["track_file"]
                 if p.is_file():
                     z.write(p, f"tracks/{p.name}", compress_type=zipfile.ZIP_STORED)
+                if videos:  # the camera trials' videos with their index and background (docs/video.md)
+                    from controller.video.files import VideoFiles
+
+                    for v in VideoFiles(p).all():
+                        z.write(v, f"videos/{v.name}", compress_type=zipfile.ZIP_STORED)
 
 
 @router.get("/{experiment_id}/archive", responses={200: {"content": {"application/zip": {}},
                                                          "description": "results, figures, trials.csv"}})
-def get_archive(experiment_id: ExperimentId, request: Request, session: SessionDep, include: str | None = IncludeQuery):
-    """A zip of the analysed trials' track files, trials.csv, results.json, report.html and the figures."""
+def get_archive(experiment_id: ExperimentId, request: Request, session: SessionDep, include: str | None = IncludeQuery,
+                videos: bool = Query(False, description="also the camera trials' videos (videos/: the video, its "
+                                                         "index and background; docs/video.md)")):
+    """A zip of the analysed trials' track files, trials.csv, results.json, report.html and the figures
+    (with ``?videos=1`` also their videos)."""
     exp, inc, fp, records, res = _results(request, session, experiment_id, include)
     fd, path = tempfile.mkstemp(prefix="tankside-archive-", suffix=".zip")
     os.close(fd)
     try:
-        write_archive(path, request, session, exp, inc, fp, records, res)
+        write_archive(path, request, session, exp, inc, fp, records, res, videos=videos)
     except BaseException:
         os.unlink(path)
         raise
