@@ -13,7 +13,7 @@ vectorised copies of :func:`approach_speed_cm_s`, :func:`avoidance_event` / :fun
 :func:`avoidance_update` and :func:`follow_update`, with the same IEEE operations in the same order (+, -,
 *, / and sqrt are correctly rounded in numpy and in plain Python), so the results are equal, not close.
 :func:`carefulness_arrays` calls :func:`carefulness_integrator` or :func:`carefulness_printed`.
-tests/test_metrics.py asserts the equality of the step-wise with the array-wise values.
+tests/controller/test_metrics.py asserts the equality of the step-wise with the array-wise values.
 
 Lost samples (NaN positions): d_t, e_t, o_t are NaN and the scores (and carefulness) are held. The first
 valid sample after a lost one only stores positions (d_t needs two consecutive valid samples), like the
