@@ -20,6 +20,7 @@ highest cap) and :class:`StepGuard` (an exception or a step over ``STEP_BUDGET_S
 
 from __future__ import annotations
 
+from controller.modes import Mode
 import gc
 import importlib
 import math
@@ -250,7 +251,7 @@ def leader_names() -> list[str]:
 
 def control_leader_names() -> list[str]:
     """The leaders an experiment may compare with the competent robot: every one but ``competent``."""
-    return [n for n in available_leaders() if n != "competent"]
+    return [n for n in available_leaders() if n != Mode.COMPETENT]
 
 
 def find_leader(name: str) -> LeaderSpec:

@@ -28,7 +28,7 @@ from controller.config import TanksideConfig, dump_config
 from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES
-from controller.record import STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
+from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
 from controller.safety import LostTracking, lost_tracking
 from controller.statuses import TrialStatus
 from controller.world import Observation, Pose, World
@@ -109,7 +109,7 @@ class TrialRun:
             if leader is not None:
                 self.leader_spec = leaders.LeaderSpec(plan.mode, "in process", str(getattr(leader, "version", None)
                                                                                      or "unknown"), type(leader))
-                self.behaviour = Behaviour(cfg, "competent", np.random.default_rng(plan.seed), self.tank)
+                self.behaviour = Behaviour(cfg, Mode.COMPETENT, np.random.default_rng(plan.seed), self.tank)
                 self.leader = leader
                 from controller.metrics import ScoreState
 
@@ -124,7 +124,7 @@ class TrialRun:
                 except leaders.LeaderError as err:
                     raise ValueError(str(err)) from None
                 # milling only: the behaviour of the competent mode before the trial stage (its draws aside)
-                self.behaviour = Behaviour(cfg, "competent", np.random.default_rng(plan.seed), self.tank)
+                self.behaviour = Behaviour(cfg, Mode.COMPETENT, np.random.default_rng(plan.seed), self.tank)
                 self.leader = leaders.make_plugin(spec)
                 from controller.metrics import ScoreState
 
@@ -334,7 +334,7 @@ class TrialRun:
                 d = behaviour.stop(t) if stage == Stage.ENDED else behaviour.mill(obs.robot, t)
                 if stage == Stage.ENDED and self._leader_label is not None and self.leader_spec.factory is not None:
                     d.events = [Event(t, "phase", f"{self._leader_label} -> stopped: trial ended")]
-                    self._leader_label = "stopped"
+                    self._leader_label = PHASE_NAMES[Phase.STOPPED]
                 for ev in d.events:
                     self.events.append(ev)
                     self.writer.add_event(ev)

@@ -12,6 +12,7 @@ power of at least 0.8 (None if none).
 
 from __future__ import annotations
 
+from controller.modes import Mode
 import math
 from collections.abc import Sequence
 
@@ -70,7 +71,7 @@ def power_curve(competent: Sequence[dict], control: Sequence[dict], control_mode
     "power": {measure: [..]}, "ci95": {measure: [[lo, hi], ..]}, "n_for_80": {measure: n | None},
     "direction": {measure: +1 | -1}}."""
     # a plug-in leader (docs/leaders.md) is tested like the inverse mode: in experiment 1's directions
-    directions = PAPER_DIRECTION.get(control_mode, PAPER_DIRECTION["fixed"])
+    directions = PAPER_DIRECTION.get(control_mode, PAPER_DIRECTION[Mode.FIXED])
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x504F574552]))  # resampling, apart from the fish
     out = {"control": control_mode, "n": [int(n) for n in ns], "replicates": int(replicates), "alpha": alpha,
            "pool": {"competent": len(competent), control_mode: len(control)},

@@ -187,7 +187,7 @@ def count_records(session: Session, exp: Experiment) -> list[dict]:
     trials = session.exec(select(Trial).where(Trial.experiment_id == exp.id,
                                               col(Trial.status).in_(FINISHED_STATUSES)).order_by(col(Trial.id)))
     return [{"trial_id": t.id, "mode": t.mode, "status": t.status, "summary": t.summary,
-             "problem": None if t.track_file or t.status == "aborted" else "the trial has no track file",
+             "problem": None if t.track_file or t.status == TrialStatus.ABORTED else "the trial has no track file",
              **trial_facts(t)} for t in trials]
 
 
@@ -213,7 +213,7 @@ class ResultsCache:
         if hit is not None and hit[0] == fp:
             return hit
         records = load_records(session, exp, self.data_dir, self.extracts)
-        from server.views import session_field_types
+        from server.session_values import session_field_types
 
         results = experiment_results(records, modes_of(exp), include, exp.kind, session_field_types(exp))
         entry = (fp, records, results)

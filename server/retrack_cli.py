@@ -5,6 +5,7 @@ service's database (``--db URL`` or the data folder's SQLite file). docs/video.m
 
 from __future__ import annotations
 
+from controller.statuses import TrialStatus
 import argparse
 import sys
 import time
@@ -51,7 +52,7 @@ def track_file_of(data: Path, db_url: str | None, trial_id: int) -> Path:
                 raise UsageError(f"cannot read the database: {str(err).splitlines()[0]}") from None
             if trial is None:
                 raise UsageError(f"trial {trial_id} not found")
-            if trial.status == "running":
+            if trial.status == TrialStatus.RUNNING:
                 raise UsageError(f"trial {trial_id} is running; re-track it when it has ended")
             if trial.track_file is None:
                 raise UsageError(f"trial {trial_id} has no video: it has not run (status {trial.status})")

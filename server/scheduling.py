@@ -72,11 +72,10 @@ def next_mode(session: Session, experiment: Experiment) -> str:
 
 
 def _ran_and_waiting(session: Session, experiment: Experiment) -> tuple[list[str], list[Trial]]:
-    from server.views import queue_order
 
     ran = session.exec(select(Trial.mode).where(Trial.experiment_id == experiment.id, counts_for_alternation(),
-                                                Trial.status != "queued").order_by(col(Trial.id))).all()
-    waiting = list(session.exec(select(Trial).where(Trial.experiment_id == experiment.id, Trial.status == "queued")
+                                                Trial.status != TrialStatus.QUEUED).order_by(col(Trial.id))).all()
+    waiting = list(session.exec(select(Trial).where(Trial.experiment_id == experiment.id, Trial.status == TrialStatus.QUEUED)
                                 .order_by(*queue_order())))
     return list(ran), waiting
 
@@ -170,3 +169,8 @@ def pick_fish(session: Session, fish_ids: list[int] | None, count: int | None) -
 
 __all__ = ["alternated_modes", "realign_queued_modes", "choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
            "holding_trial", "holds_fish"]
+
+
+def queue_order():
+    """ORDER BY of the queued trials: their rank (set when one is moved), else the order queued."""
+    return (func.coalesce(col(Trial.queue_rank), col(Trial.id)), col(Trial.id))

@@ -45,3 +45,10 @@ def session_value(name: str, field: dict | None, value) -> str | float:
         unit = f" in {field['unit']}" if field.get("unit") else ""
         raise HTTPException(422, f"session: {name!r} is a number{unit}: type e.g. 26.5 or 26,5, not {value!r}")
     return v
+
+
+def session_field_types(exp) -> list[dict]:
+    """The session fields an experiment's trials record, as {name, kind, unit} (its own list, or the defaults)."""
+    if exp is not None and exp.session_fields:
+        return [field_type(f) for f in exp.session_fields]
+    return [dict(f) for f in DEFAULT_SESSION_FIELDS]

@@ -20,7 +20,8 @@ from server.models import (
     TrialEvent,
     TrialPublic,
 )
-from server.scheduling import holds_fish, next_mode
+from server.scheduling import holds_fish, next_mode, queue_order
+from server.session_values import session_field_types
 
 
 def fish_public(session: Session, fish: Fish) -> FishPublic:
@@ -68,15 +69,6 @@ def experiment_public(session: Session, exp: Experiment) -> ExperimentPublic:
     )
 
 
-def session_field_types(exp: Experiment | None) -> list[dict]:
-    """The session fields the experiment's trials record, as {name, kind, unit} (its own list, or the defaults)."""
-    from server.session_values import DEFAULT_SESSION_FIELDS, field_type
-
-    if exp is not None and exp.session_fields:
-        return [field_type(f) for f in exp.session_fields]
-    return [dict(f) for f in DEFAULT_SESSION_FIELDS]
-
-
 def session_fields(exp: Experiment | None) -> list[str]:
     """The names of the session fields the experiment's trials record."""
     return [f["name"] for f in session_field_types(exp)]
@@ -103,11 +95,6 @@ def prompts_from_events(events: list[TrialEvent]) -> list[PromptPublic]:
             k = e.prompt_kind
             out.append(PromptPublic(kind=k, text=PROMPTS[k], due_at_s=e.t_s, acknowledged=k in acked))
     return out
-
-
-def queue_order():
-    """ORDER BY of the queued trials: their rank (set when one is moved), else the order queued."""
-    return (func.coalesce(col(Trial.queue_rank), col(Trial.id)), col(Trial.id))
 
 
 def _queue_positions(session: Session) -> dict[int, int]:
@@ -172,7 +159,7 @@ def video_available(trial: Trial, data_dir: Path) -> bool:
     """The trial has ended and its video is beside its track (docs/video.md)."""
     from controller.video.files import VideoFiles
 
-    return (trial.track_file is not None and trial.status != "running"
+    return (trial.track_file is not None and trial.status != TrialStatus.RUNNING
             and VideoFiles(data_dir / trial.track_file).exists())
 
 

@@ -19,6 +19,7 @@ In order, a trial is
 
 from __future__ import annotations
 
+from controller.statuses import TrialStatus
 from collections.abc import Sequence
 
 NEVER_STARTED = "the trial clock never started (the fish had not left the start box): nothing to analyse"
@@ -28,7 +29,7 @@ NO_SUMMARY = "the trial has no summary (its track was not analysed)"
 
 def removed_from_queue(record: dict) -> bool:
     """An aborted trial that never started: taken off the queue, it never ran (not a finished trial)."""
-    return record["status"] == "aborted" and record.get("started") is False
+    return record["status"] == TrialStatus.ABORTED and record.get("started") is False
 
 
 def trial_clock_started(summary: dict) -> bool:
@@ -40,7 +41,7 @@ def trial_clock_started(summary: dict) -> bool:
 def left_out_reason(record: dict, include: Sequence[str]) -> str | None:
     """Why the trial is left out of the results (None: it is analysed). Call only for listed trials."""
     st = record["status"]
-    if st == "aborted":
+    if st == TrialStatus.ABORTED:
         return ABORTED
     if record.get("excluded"):
         why = (record.get("excluded_reason") or "").strip()
@@ -59,7 +60,7 @@ def left_out_reason(record: dict, include: Sequence[str]) -> str | None:
 
 def listed(record: dict) -> bool:
     """Whether the trial appears in the results at all (analysed or left out)."""
-    return record["status"] not in ("queued", "running") and not removed_from_queue(record)
+    return record["status"] not in (TrialStatus.QUEUED, TrialStatus.RUNNING) and not removed_from_queue(record)
 
 
 def what_counts(records: Sequence[dict], include: Sequence[str]) -> tuple[list[dict], list[dict]]:

@@ -14,6 +14,7 @@ random report the value they use in approach (random: the last one drawn).
 
 from __future__ import annotations
 
+from controller.modes import Mode
 import math
 from typing import Protocol
 
@@ -52,7 +53,7 @@ class AdaptiveCarefulness:
 
     def __init__(self, cfg: CarefulnessConfig, dt_s: float, *, inverse: bool = False):
         carefulness_update_function(cfg.form)  # rejects an unknown form
-        self.mode = "inverse" if inverse else "competent"
+        self.mode = Mode.INVERSE if inverse else Mode.COMPETENT
         self._initial = float(cfg.initial)
         self._eta = float(cfg.eta)
         self._base = float(cfg.baseline)
@@ -84,7 +85,7 @@ class FixedCarefulness:
     __slots__ = ("mode", "value")
 
     def __init__(self, cfg: CarefulnessConfig):
-        self.mode = "fixed"
+        self.mode = Mode.FIXED
         self.value = float(cfg.fixed_value)
 
     def reset(self) -> None:
@@ -172,7 +173,7 @@ class RandomCarefulness:
                  "_initial")
 
     def __init__(self, cfg: CarefulnessConfig, rng: np.random.Generator, trial_duration_s: float):
-        self.mode = "random"
+        self.mode = Mode.RANDOM
         self._reference = tuple(float(w) for w in cfg.reference_distribution)
         self._centres = bin_centres(len(self._reference))
         self._trial_s = float(trial_duration_s)
@@ -210,12 +211,12 @@ class RandomCarefulness:
 def make_policy(mode: str, cfg: CarefulnessConfig, dt_s: float, rng: np.random.Generator,
                 trial_duration_s: float) -> CarefulnessPolicy:
     """The carefulness policy of one of MODES."""
-    if mode == "competent":
+    if mode == Mode.COMPETENT:
         return AdaptiveCarefulness(cfg, dt_s)
-    if mode == "inverse":
+    if mode == Mode.INVERSE:
         return AdaptiveCarefulness(cfg, dt_s, inverse=True)
-    if mode == "fixed":
+    if mode == Mode.FIXED:
         return FixedCarefulness(cfg)
-    if mode == "random":
+    if mode == Mode.RANDOM:
         return RandomCarefulness(cfg, rng, trial_duration_s)
     raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")

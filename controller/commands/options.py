@@ -4,6 +4,7 @@ registers the commands, so no module imports one that imports it back (tests/pac
 
 from __future__ import annotations
 
+from controller.modes import Mode
 import argparse
 
 from controller.config import MAX_TRIAL_DURATION_S, TanksideConfig, load_config
@@ -62,8 +63,8 @@ def check_control(args: argparse.Namespace, option: str = "--control") -> str:
     value = args.control
     if value is None:
         paths = list(getattr(args, "leader", None) or [])
-        value = next((n for n, s in specs.items() if paths and s.source == f"--leader {paths[-1]}"), "fixed")
-    names = [n for n in specs if n != "competent"]
+        value = next((n for n, s in specs.items() if paths and s.source == f"--leader {paths[-1]}"), Mode.FIXED)
+    names = [n for n in specs if n != Mode.COMPETENT]
     if value not in names:
         raise UsageError(f"{option} must be one of {', '.join(names)} (a leader other than competent), got {value!r}")
     args.control = value

@@ -16,11 +16,13 @@ What it does not cover (use the per-trial path): several fish, a camera, a real 
 
 from __future__ import annotations
 
+from controller.modes import Mode
+from controller.statuses import TrialStatus
 import math
 
 import numpy as np
 
-MODE_CODES = {"competent": 0, "fixed": 1, "random": 2, "inverse": 3}
+MODE_CODES = {Mode.COMPETENT: 0, Mode.FIXED: 1, Mode.RANDOM: 2, Mode.INVERSE: 3}
 
 _KERNEL = None
 
@@ -89,7 +91,7 @@ def compiled_inputs(run) -> tuple:
         "lead_after": beh._lead_after, "wait_within": beh._wait_within, "lose_after": beh._lose_after,
         "lead_cap": beh._lead_cap, "burst_cm": beh.lead.burst_cm, "burst_done_cm": beh.lead.done_cm,
         "care_initial": float(c.initial), "care_eta": float(c.eta), "care_base": float(c.baseline),
-        "care_printed": 1.0 if c.form == "printed" else 0.0, "care_sign": -1.0 if beh.mode == "inverse" else 1.0,
+        "care_printed": 1.0 if c.form == "printed" else 0.0, "care_sign": -1.0 if beh.mode == Mode.INVERSE else 1.0,
         "fixed_value": float(c.fixed_value), "trial_duration_s": float(p.trial_duration_s),
         "sc_lo": float(m.clip_low_cm_s), "sc_hi": float(m.clip_high_cm_s), "sc_zone": float(m.interaction_zone_cm),
         "sc_beta_e": float(m.avoidance_beta), "sc_scale_e": float(m.avoidance_scale),
@@ -103,8 +105,8 @@ def compiled_inputs(run) -> tuple:
         "max_push_cm": world._max_push_cm,
     }
     bp = np.array(TrialParams(**{k: float(v) for k, v in values.items()}), dtype=np.float64)
-    expected = {"competent": AdaptiveCarefulness, "inverse": AdaptiveCarefulness, "fixed": FixedCarefulness,
-                "random": RandomCarefulness}[beh.mode]
+    expected = {Mode.COMPETENT: AdaptiveCarefulness, Mode.INVERSE: AdaptiveCarefulness, Mode.FIXED: FixedCarefulness,
+                Mode.RANDOM: RandomCarefulness}[beh.mode]
     if not isinstance(pol, expected):
         raise ValueError(f"unexpected carefulness policy {type(pol).__name__} for {beh.mode}")
     reference = np.asarray(c.reference_distribution, dtype=np.float64)
@@ -131,7 +133,7 @@ def run_compiled(run) -> dict:
     codes = np.empty((n_max, 2), dtype=np.int8)
     values = np.empty((n_max, 3))
     steps, end, _ = kernel()(*args, fish, robot, codes, values)
-    return {"steps": int(steps), "end": {END_COMPLETED: "completed", END_STOPPED: "stopped"}.get(end, "running"),
+    return {"steps": int(steps), "end": {END_COMPLETED: TrialStatus.COMPLETED, END_STOPPED: TrialStatus.STOPPED}.get(end, TrialStatus.RUNNING),
             "fish": fish[:steps], "robot": robot[:steps], "stage": codes[:steps, 0].copy(),
             "phase": codes[:steps, 1].copy(), "carefulness": values[:steps, 0].copy(),
             "avoidance_score": values[:steps, 1].copy(), "follow_score": values[:steps, 2].copy()}
@@ -170,7 +172,7 @@ def compiled_track(run, rec: dict):
     rpos, rori = _poses(rec["robot"])
     n = rec["steps"]
     t_end = round((n - 1) * dt, 9)
-    events = [Event(t_end, "stage", f"ended ({rec['end']}): compiled trial", stage="ended", end_reason=rec["end"])] if rec["end"] != "running" else []
+    events = [Event(t_end, "stage", f"ended ({rec['end']}): compiled trial", stage="ended", end_reason=rec["end"])] if rec["end"] != TrialStatus.RUNNING else []
     params = {"mode": run.plan.mode, "seed": run.plan.seed, "use_start_box": True, "world": "simulated",
               "camera": False, "engine": "compiled"}
     return Track(

@@ -27,7 +27,8 @@ from server.models import (
 )
 from server.scheduling import realign_queued_modes
 from server.tank.track_reading import trace_from_track
-from server.views import queue_order, trial_public, trials_public
+from server.scheduling import queue_order
+from server.views import trial_public, trials_public
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[AuthDep])
 
@@ -141,7 +142,7 @@ def update_trial(trial_id: TrialId, body: TrialUpdate, request: Request, session
     the given keys are set; a null or empty value removes one; a number field's value must be a number
     ("26,5" is 26.5). ``{"excluded": true, "excluded_reason": "..."}`` leaves a finished trial out of the
     results (``{"excluded": false}`` takes it in again); the audit log records who and when."""
-    from server.views import session_field_types
+    from server.session_values import session_field_types
     from server.session_values import session_value
 
     trial = get_trial_or_404(session, trial_id)
@@ -156,7 +157,7 @@ def update_trial(trial_id: TrialId, body: TrialUpdate, request: Request, session
                 values[key] = session_value(key, kinds.get(key), value)
         trial.session = values
     if body.excluded is not None:
-        if body.excluded and trial.status in ("queued", "running"):
+        if body.excluded and trial.status in (TrialStatus.QUEUED, TrialStatus.RUNNING):
             raise Conflict(f"trial {trial_id} is {trial.status}; a trial can be excluded once it has ended "
                            "(take a queued one off the queue instead)")
         trial.excluded = body.excluded

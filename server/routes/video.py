@@ -3,6 +3,7 @@ file's clock (docs/video.md; the files: controller/video/files.py)."""
 
 from __future__ import annotations
 
+from controller.statuses import TrialStatus
 from pathlib import Path
 
 from fastapi import APIRouter, Request
@@ -23,7 +24,7 @@ MEDIA_TYPES = {".mp4": "video/mp4", ".webm": "video/webm"}
 def video_files(request: Request, session, trial_id: int) -> VideoFiles:
     """The ended trial's video files; 404 when it has none, 409 while it runs."""
     trial = get_trial_or_404(session, trial_id)
-    if trial.status == "running":
+    if trial.status == TrialStatus.RUNNING:
         raise Conflict(f"trial {trial_id} is running; its video can be played when it has ended")
     if trial.track_file is None:
         raise NotFound(f"trial {trial_id} has no video: it has not run (status {trial.status})")

@@ -261,7 +261,7 @@ class TrialEnder:
                 s.add(trial)
                 store_real_end(s, trial.id, status, trial.end_reason, a.track_path)  # (before the merge: no twins)
                 self._merge_events(s, trial.id, events)
-                if status == "aborted":
+                if status == TrialStatus.ABORTED:
                     realign_queued_modes(s, trial.experiment_id)  # an aborted trial does not count
             s.commit()
             s.refresh(trial)

@@ -1,7 +1,7 @@
 """One vocabulary: trial statuses and the robot's modes are the enums (controller/statuses.py TrialStatus,
 controller/modes.py Mode), never bare strings in controller/ or server/. Checked on the code's syntax
 trees: a string constant equal to a status or a mode is allowed only where the enum is defined, as a
-dict key (a JSON field's name, e.g. "running": true) and inside an f-string (words of a message)."""
+dict key or a looked-up key (a JSON field's name, e.g. "running": true, meta.get("stopped")) and inside an f-string (words of a message)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,6 @@ from controller.statuses import TrialStatus
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFINED_IN = {"controller/statuses.py", "controller/modes.py", "controller/record.py"}
-# the simulation engine's files are being reworked on another branch: their literals move with that work
-BEING_REWORKED = {"controller/sim/compiled_trial.py", "controller/behaviour/carefulness.py"}
 
 
 def bare_literals(values: set[str], root: Path = ROOT) -> list[str]:
@@ -24,7 +22,7 @@ def bare_literals(values: set[str], root: Path = ROOT) -> list[str]:
     for folder in ("controller", "server"):
         for path in sorted((root / folder).rglob("*.py")):
             rel = path.relative_to(root).as_posix()
-            if rel in DEFINED_IN or rel in BEING_REWORKED:
+            if rel in DEFINED_IN:
                 continue
             tree = ast.parse(path.read_text(encoding="utf-8"))
             allowed: set[int] = set()
@@ -33,6 +31,11 @@ def bare_literals(values: set[str], root: Path = ROOT) -> list[str]:
                     allowed |= {id(k) for k in node.keys if k is not None}
                 elif isinstance(node, ast.JoinedStr):
                     allowed |= {id(n) for n in ast.walk(node)}
+                elif isinstance(node, ast.Subscript):  # a JSON field's name: record["stopped"]
+                    allowed.add(id(node.slice))
+                elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "get"
+                      and node.args):  # ... or meta.get("stopped")
+                    allowed.add(id(node.args[0]))
             for node in ast.walk(tree):
                 if (isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in values
                         and id(node) not in allowed):
