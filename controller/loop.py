@@ -27,7 +27,7 @@ from controller import __version__
 from controller.config import TanksideConfig, dump_config
 from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
-from controller.modes import MODES
+from controller.modes import MODES, Mode
 from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
 from controller.safety import LostTracking, lost_tracking
 from controller.statuses import TrialStatus
