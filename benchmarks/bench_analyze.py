@@ -22,7 +22,7 @@ import numpy as np
 
 from controller.analysis.summary import summarise
 from controller.config import TanksideConfig
-from controller.record import Phase, Stage, StepRecord
+from controller.trial_log import Phase, Stage, StepRow
 from controller.tracks import TrackWriter, read_track
 from controller.world import Pose
 
@@ -30,7 +30,7 @@ N_STEPS = 15_000
 DT = 0.04
 
 
-def records(n: int, seed: int = 0) -> list[StepRecord]:
+def records(n: int, seed: int = 0) -> list[StepRow]:
     """A fish wandering in the tank, a robot near it, alternating approach (8 s) and lead (20 s) phases."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) * DT
@@ -41,14 +41,14 @@ def records(n: int, seed: int = 0) -> list[StepRecord]:
     out = []
     for i in range(n):
         phase = Phase.APPROACH if (t[i] % 28.0) < 8.0 else Phase.LEAD
-        out.append(StepRecord(i, float(t[i]), Stage.TRIAL, phase, [Pose(float(fx[i]), float(fy[i]), 0.1 * i)],
+        out.append(StepRow(i, float(t[i]), Stage.TRIAL, phase, [Pose(float(fx[i]), float(fy[i]), 0.1 * i)],
                               Pose(float(rx[i]), float(ry[i]), 0.0), (float(rx[i]), float(ry[i])), 0.5, 0.45,
                               float(follow[i]), 1.0, [Pose(float(fx[i]), float(fy[i]), 0.0)],
                               Pose(float(rx[i]), float(ry[i]), 0.0), float(t[i])))
     return out
 
 
-def write_ours(path: Path, recs: list[StepRecord]) -> tuple[float, float]:
+def write_ours(path: Path, recs: list[StepRow]) -> tuple[float, float]:
     """(append us/step, flush us/step amortised)."""
     w = TrackWriter(path, fish_names=["fish_1"], robot_name="robot_1", dt_s=DT, attrs={"mode": "competent"},
                     truth=True, flush_interval_s=1e9)

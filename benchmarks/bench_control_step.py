@@ -180,7 +180,7 @@ def measure(args, record: bool, encoder_in: str = "process") -> dict:
         t1 = perf()
         if profiler is not None:
             profiler.disable()
-        msg = Telemetry.from_record(rec, 1, args.mode)
+        msg = Telemetry.from_step(rec, 1, args.mode)
         blob = pickle.dumps(msg)
         t2 = perf()
         encode(pickle.loads(blob).to_json())

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from controller.config import TanksideConfig
-from controller.sim.camera import BoxState, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, Entity
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
 from controller.tracking.tracker import Tracker
@@ -58,7 +58,7 @@ def main() -> None:
     cfg = TanksideConfig()
     dt = cfg.dt_s
     cam = CameraRenderer(cfg.camera, cfg.tank, resolution_px=args.resolution, seed=1)
-    box = BoxState(False, False, False)
+    box = DrawnBox(False, False, False)
     cal = Calibration(cam.tank_corners_px())
     bg_img = BackgroundModel.from_frames([cam.render([], box) for _ in range(9)]).image
     frames = [cam.render(e, box) for e in scene(args.frames, dt)]

@@ -88,7 +88,7 @@ def real_speeds(folder: Path) -> np.ndarray:
 
 def _trial(args: tuple[dict, str, int]) -> np.ndarray:
     from controller.config import config_from_dict
-    from controller.record import Stage
+    from controller.trial_log import Stage
     from controller.sim import compiled_trial
 
     cfg_dict, mode, seed, what = args

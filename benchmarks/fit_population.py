@@ -39,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from controller.analysis import paper_reference as paper  # noqa: E402
 from controller.config import config_from_dict, config_to_dict, load_config  # noqa: E402
 from controller.insilico import plan_trials  # noqa: E402
-from controller.record import Stage  # noqa: E402
+from controller.trial_log import Stage  # noqa: E402
 
 MEASURES = (
     ("carefulness_mean", "mean carefulness"),

@@ -105,7 +105,7 @@ def simulated_tracks(cfg, n: int, seed: int) -> list[tuple[str, np.ndarray, np.n
     """``n`` trials alternating competent / fixed (controller.insilico.plan_trials), the trial proper."""
     from controller.analysis.summary import summarise
     from controller.insilico import plan_trials
-    from controller.record import STAGE_NAMES
+    from controller.trial_log import STAGE_NAMES
     from controller.sim import compiled_trial
 
     trial_stage = STAGE_NAMES.index("trial")

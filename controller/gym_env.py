@@ -13,7 +13,7 @@ action is the leader's command.
   it passes the same checks as every leader's (clamped ``robot.target_margin_cm`` inside the walls, the lead
   speed cap, controller/leaders.py).
 - observation: the leader's Observation as a vector (:func:`observation_vector`, ``OBSERVATION_FIELDS``).
-- reward: the follow score of the step (docs/method.md §3), or ``reward_fn(record)`` of the step's StepRecord.
+- reward: the follow score of the step (docs/method.md §3), or ``reward_fn(record)`` of the step's StepRow.
 - terminated when the trial ends (its duration, docs/method.md §2); never truncated by the environment.
 
 The environment's leader is an ordinary Leader (:class:`_ActionLeader`), so what is trained here runs as a
@@ -31,7 +31,7 @@ from gymnasium import spaces
 
 from controller.config import TanksideConfig, load_config
 from controller.leaders import Command, Observation, make_observation
-from controller.record import Stage, StepRecord
+from controller.trial_log import Stage, StepRow
 
 ENV_ID = "Tankside/LeadGuppy-v0"
 STAGES = ("acclimatisation", "emergence", "trial", "ended")
@@ -79,7 +79,7 @@ class LeadGuppyEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, config: TanksideConfig | dict | None = None, duration_s: float | None = None,
-                 reward_fn: Callable[[StepRecord], float] | None = None, start_box: bool = True) -> None:
+                 reward_fn: Callable[[StepRow], float] | None = None, start_box: bool = True) -> None:
         cfg = config if isinstance(config, TanksideConfig) else load_config(overrides=dict(config or {}))
         if duration_s is not None:
             cfg = load_config(overrides={**_as_overrides(cfg), "protocol": {
@@ -161,7 +161,7 @@ class LeadGuppyEnv(gym.Env):
         v = observation_vector(self.leader_observation())
         return np.clip(v, self._low, self._high)
 
-    def _info(self, rec: StepRecord | None) -> dict[str, Any]:
+    def _info(self, rec: StepRow | None) -> dict[str, Any]:
         run = self.run
         info: dict[str, Any] = {"stage": STAGES[int(run.stage)], "status": str(run.status),
                                 "trial_time_s": run.trial_time_s}

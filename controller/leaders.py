@@ -135,7 +135,7 @@ class PaperLeader:
 
 
 def _phase_labels() -> dict:
-    from controller.record import Phase
+    from controller.trial_log import Phase
 
     return {p: p.name.lower() for p in Phase}
 

@@ -28,7 +28,7 @@ from controller.config import TanksideConfig, dump_config
 from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES
-from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRow
 from controller.safety import LostTracking, lost_tracking
 from controller.statuses import TrialStatus
 from controller.world import Observation, Pose, World
@@ -303,7 +303,7 @@ class TrialRun:
         self.stage = Stage.ENDED
         self._event(t, "stage", f"ended ({status}): {reason}", stage=Stage.ENDED, end_reason=status)
 
-    def step(self) -> StepRecord:
+    def step(self) -> StepRow:
         """One control step. Returns the record of what was seen and done."""
         if self.done:
             raise RuntimeError("the trial has ended")
@@ -347,7 +347,7 @@ class TrialRun:
                 target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
 
-        rec = StepRecord(
+        rec = StepRow(
             step=self.step_index,
             t_s=t,
             stage=stage,

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, Event, StepRow
 from controller.tracks.columns import check_track, pose_columns, scalar_columns, target_column, track_parameters
 from controller.tracks.format import Entity, Track, jsonable
 
@@ -38,7 +38,7 @@ class MemoryTrack:
         self.fish_names = list(fish_names)
         self.robot_name = robot_name
         self.dt_s = float(dt_s)
-        self._recs: list[StepRecord] = []
+        self._recs: list[StepRow] = []
         self._events: list[Event] = []
         self._params = track_parameters(attrs)
         self.summary: dict | None = None
@@ -48,7 +48,7 @@ class MemoryTrack:
     def n_written(self) -> int:
         return len(self._recs)
 
-    def append(self, rec: StepRecord) -> None:
+    def append(self, rec: StepRow) -> None:
         self._recs.append(rec)
 
     def add_event(self, ev: Event) -> None:

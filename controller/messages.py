@@ -21,7 +21,7 @@ Worker -> service:
 
 Service -> worker: :class:`Stop`, :class:`Abort`, :class:`Acknowledge`, :class:`EmergencyStop`.
 
-Stages and phases travel by name (``controller.record.STAGE_NAMES`` / ``PHASE_NAMES``), never by code.
+Stages and phases travel by name (``controller.trial_log.STAGE_NAMES`` / ``PHASE_NAMES``), never by code.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ import math
 from dataclasses import dataclass, field, fields
 
 from controller.experimenter import PROMPTS
-from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, StepRecord
-from controller.record import Event as LogEvent
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, StepRow
+from controller.trial_log import Event as LogEvent
 
 TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 
@@ -115,7 +115,7 @@ class Telemetry:
     quality: float | None
 
     @classmethod
-    def from_record(cls, rec: StepRecord, trial_id: int, mode: str) -> Telemetry:
+    def from_step(cls, rec: StepRow, trial_id: int, mode: str) -> Telemetry:
         target = rec.target_cm
         return cls(
             trial_id, rec.step, round(rec.t_s, 4), finite(rec.trial_time_s), STAGE_NAMES[rec.stage],
@@ -153,7 +153,7 @@ class TracePoint:
     robot_xy: list[float] | None
 
     @classmethod
-    def from_record(cls, rec: StepRecord) -> TracePoint:
+    def from_step(cls, rec: StepRow) -> TracePoint:
         return cls(finite(rec.t_s), finite(rec.trial_time_s), STAGE_NAMES[rec.stage], PHASE_NAMES[rec.phase],
                    finite(rec.carefulness), finite(rec.avoidance_score), finite(rec.follow_score),
                    _xy(rec.fish[0] if rec.fish else None), _xy(rec.robot))

@@ -14,7 +14,7 @@ import traceback
 from collections.abc import Callable
 
 from controller.loop import TrialRun
-from controller.record import Event, StepRecord
+from controller.trial_log import Event, StepRow
 
 
 def error_line(err: BaseException) -> str:
@@ -25,7 +25,7 @@ def error_line(err: BaseException) -> str:
 class PacedRunner(threading.Thread):
     """Steps ``run`` at ``speed`` times real time (speed 1: one step per ``run.dt_s`` of wall time).
 
-    Callbacks run in this thread: ``on_record(StepRecord)`` after every step, ``on_event(Event)`` for
+    Callbacks run in this thread: ``on_record(StepRow)`` after every step, ``on_event(Event)`` for
     each new event, ``on_finish(summary | None, status)`` once at the end (status: completed, stopped,
     aborted or failed). ``step_durations_s`` holds the compute time of every step (for benchmarks).
     """
@@ -35,7 +35,7 @@ class PacedRunner(threading.Thread):
         run: TrialRun,
         *,
         speed: float = 1.0,
-        on_record: Callable[[StepRecord], None] | None = None,
+        on_record: Callable[[StepRow], None] | None = None,
         on_event: Callable[[Event], None] | None = None,
         on_finish: Callable[[dict | None, str], None] | None = None,
         name: str = "tankside-trial",

@@ -7,7 +7,7 @@ from alembic import context
 
 from server.access import tokens  # noqa: F401  (its tables api_token, audit_entry join the metadata)
 from server.models import SQLModel  # noqa: F401  (the tables' metadata, for autogenerate)
-from server.tank import records  # noqa: F401  (its table tank joins the metadata)
+from server.tank import models as tank_models  # noqa: F401  (its table tank joins the metadata)
 from server.tank import leases  # noqa: F401  (its tables tank_lease, tank_command)
 
 config = context.config

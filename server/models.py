@@ -264,7 +264,7 @@ class Trial(SQLModel, table=True):
         # A fish is held by at most one trial (one that was never started and then aborted frees it).
         Index("uq_trial_fish_held", "fish_id", unique=True,
               sqlite_where=text(TRIAL_HOLDS_FISH_SQL), postgresql_where=text(TRIAL_HOLDS_FISH_SQL)),
-        # One trial at a time per tank: at most one running row per tank (server/tank/records.py).
+        # One trial at a time per tank: at most one running row per tank (server/tank/models.py).
         Index("uq_trial_one_running", "tank", unique=True,
               sqlite_where=text(TRIAL_RUNNING_SQL), postgresql_where=text(TRIAL_RUNNING_SQL)),
     )
@@ -456,7 +456,7 @@ class TrialEvent(SQLModel, table=True):
     t_s: float | None = None
     type: str = Field(max_length=32)
     text: str = Field(default="", max_length=2000)
-    # the typed fields of controller/record.py: Event (migration 0008); null where they do not apply
+    # the typed fields of controller/trial_log.py: Event (migration 0008); null where they do not apply
     stage: str | None = Field(default=None, max_length=32)
     end_reason: str | None = Field(default=None, max_length=16)
     prompt_kind: str | None = Field(default=None, max_length=32)
@@ -465,7 +465,7 @@ class TrialEvent(SQLModel, table=True):
 
     @classmethod
     def of_message(cls, trial_id: int, ev, source: str = "controller") -> "TrialEvent":
-        """The row of a controller event (controller.messages.Event or controller.record.Event)."""
+        """The row of a controller event (controller.messages.Event or controller.trial_log.Event)."""
         return cls(trial_id=trial_id, t_s=None if ev.t_s is None else float(ev.t_s), type=ev.type,
                    text=ev.text[:2000], stage=ev.stage, end_reason=ev.end_reason, prompt_kind=ev.prompt_kind,
                    source=source)

@@ -2,8 +2,8 @@
 
 Modes (controller/modes.py), trial statuses (controller/statuses.py), the summary's labels and units
 (controller/analysis/measures.py), prompts and their texts
-(controller/experimenter.py), stages and phases (controller/record.py), the trace's fields and interval
-(controller/messages.py), the kinds of tank and tracking (server/tank/records.py), and the tank's geometry
+(controller/experimenter.py), stages and phases (controller/trial_log.py), the trace's fields and interval
+(controller/messages.py), the kinds of tank and tracking (server/tank/models.py), and the tank's geometry
 from the service's configuration.
 """
 
@@ -15,11 +15,11 @@ from controller.experimenter import PROMPTS, PROMPTS_DONE
 from controller.geometry import Tank, milling_centre
 from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S
 from controller.modes import CONTROL_MODES, MODES
-from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason
 from controller.statuses import DEFAULT_INCLUDED_STATUSES, FINISHED_STATUSES, INCLUDABLE_STATUSES, TRIAL_STATUSES
 from controller.leaders import available_leaders
 from server.models import experiment_control_names
-from server.tank.records import TANK_KINDS, TRACKING_KINDS
+from server.tank.models import TANK_KINDS, TRACKING_KINDS
 
 
 def vocabulary(cfg: TanksideConfig) -> dict:

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import wasserstein_distance
 
-from controller.record import Stage
+from controller.trial_log import Stage
 from controller.tracks import Entity, Track
 
 QUANTITIES: list[tuple[str, str, str]] = [

@@ -26,7 +26,7 @@ import numpy as np
 from controller.analysis.episodes import runs
 from controller.analysis.summary import speed_cm_s, summarise
 from controller.config import TanksideConfig
-from controller.record import Phase, Stage
+from controller.trial_log import Phase, Stage
 from controller.tracks import Track
 
 AVOIDANCE_BIN_S = 5.0

@@ -15,7 +15,7 @@ import numpy as np
 
 from controller.analysis.episodes import follow_episodes, runs
 from controller.config import TanksideConfig
-from controller.record import Phase, Stage
+from controller.trial_log import Phase, Stage
 from controller.tracks import Track
 
 _TIME_DECIMALS = 6  # times are multiples of dt; rounding removes float noise such as 8.040000000000001

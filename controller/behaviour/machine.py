@@ -31,7 +31,7 @@ from controller.behaviour.milling import milling_lookahead_rad, milling_target
 from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
 from controller.metrics import ScoreState
-from controller.record import Event, Phase
+from controller.trial_log import Event, Phase
 from controller.world import Pose
 
 _NAMES = {p: p.name.lower() for p in Phase}

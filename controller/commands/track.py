@@ -16,7 +16,7 @@ from pathlib import Path
 from controller.commands.options import add_config_option
 from controller.errors import UsageError
 from controller.config import load_config
-from controller.record import Phase, Stage, StepRecord
+from controller.trial_log import Phase, Stage, StepRow
 
 MAX_FISH = 50
 NO_FISH_FRAMES = 250  # give up when no animal at all was found in this many first frames
@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
                 lost += 1
             elif res.quality < 0.5:
                 predicted += 1
-            writer.append(StepRecord(
+            writer.append(StepRow(
                 step=frames, t_s=fr.t_s, stage=Stage.TRIAL, phase=Phase.STOPPED, fish=list(res.fish),
                 robot=res.robot, target_cm=None, carefulness=float("nan"), avoidance_score=float("nan"),
                 follow_score=float("nan"), quality=res.quality,

@@ -24,7 +24,7 @@ from controller.hardware.robot_udp import AddressError, UdpRobotLink
 from controller.hardware.settings import DEFAULT, HardwareSettings
 from controller.hardware.world import HardwareError, RealTankWorld, load_background
 from controller.loop import TrialPlan, TrialRun
-from controller.record import Event
+from controller.trial_log import Event
 from controller.tracking.calibration import Calibration, CalibrationError
 from controller.tracking.sources import LiveCameraSource, SourceError, VideoFileSource
 

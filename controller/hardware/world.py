@@ -42,7 +42,7 @@ import numpy as np
 
 from controller.config import TanksideConfig
 from controller.hardware.settings import DEFAULT, HardwareSettings
-from controller.record import Event
+from controller.trial_log import Event
 from controller.tracking.background import BackgroundModel, median_background
 from controller.tracking.calibration import Calibration
 from controller.tracking.sources import to_grey

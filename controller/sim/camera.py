@@ -44,7 +44,7 @@ class Entity:
 
 
 @dataclass(frozen=True, slots=True)
-class BoxState:
+class DrawnBox:
     present: bool = True
     lid: bool = True
     door_open: bool = False
@@ -96,7 +96,7 @@ class CameraRenderer:
         self._y0 = span_cm / 2
         self._rng = np.random.default_rng(seed)
         self._noise = self._noise_bank()
-        self._backgrounds: dict[BoxState, tuple[np.ndarray, list[np.ndarray]]] = {}
+        self._backgrounds: dict[DrawnBox, tuple[np.ndarray, list[np.ndarray]]] = {}
         self._outline = {}
         self._blur_px = camera.blur_sigma_cm * self.px_per_cm
         self.frame_index = 0
@@ -128,7 +128,7 @@ class CameraRenderer:
     def _pts(self, pts_cm) -> np.ndarray:
         return np.array([[round(c * _ONE) for c in self.world_to_px(x, y)] for x, y in pts_cm], np.int32)
 
-    def clean_background(self, box: BoxState) -> np.ndarray:
+    def clean_background(self, box: DrawnBox) -> np.ndarray:
         """The static scene without noise or animals, float32 grey levels."""
         cfg = self.cfg
         h, w = self.height_px, self.width_px
@@ -169,7 +169,7 @@ class CameraRenderer:
             img = cv2.GaussianBlur(img, (0, 0), self._blur_px)
         return img
 
-    def _background(self, box: BoxState) -> tuple[np.ndarray, list[np.ndarray]]:
+    def _background(self, box: DrawnBox) -> tuple[np.ndarray, list[np.ndarray]]:
         got = self._backgrounds.get(box)
         if got is None:
             clean = self.clean_background(box)
@@ -187,7 +187,7 @@ class CameraRenderer:
             self._outline[key] = o
         return o
 
-    def render(self, entities: list[Entity], box: BoxState = BoxState(), *, noise_index: int | None = None) -> np.ndarray:
+    def render(self, entities: list[Entity], box: DrawnBox = DrawnBox(), *, noise_index: int | None = None) -> np.ndarray:
         """One uint8 grey frame with the given bodies (world poses) and box state."""
         clean, noisy = self._background(box)
         k = int(self._rng.integers(len(noisy))) if noise_index is None else noise_index % len(noisy)
@@ -226,12 +226,12 @@ class CameraRenderer:
         return frame
 
 
-def entities_from_world(world, robot_body_length_cm: float | None = None) -> tuple[list[Entity], BoxState]:
+def entities_from_world(world, robot_body_length_cm: float | None = None) -> tuple[list[Entity], DrawnBox]:
     """The bodies and box state of a SimulatedWorld-like object (truth poses, body lengths, box flags)."""
     return entities_from_observation(world.observe(), world, robot_body_length_cm)
 
 
-def entities_from_observation(obs, world, robot_body_length_cm: float | None = None) -> tuple[list[Entity], BoxState]:
+def entities_from_observation(obs, world, robot_body_length_cm: float | None = None) -> tuple[list[Entity], DrawnBox]:
     lengths = list(getattr(world, "fish_body_lengths_cm", []) or [])
     ents: list[Entity] = []
     truth_fish = obs.truth_fish if obs.truth_fish is not None else obs.fish
@@ -245,6 +245,6 @@ def entities_from_observation(obs, world, robot_body_length_cm: float | None = N
         if robot_body_length_cm is None:
             robot_body_length_cm = world.cfg.robot.body_length_cm
         ents.append(Entity(r.x_cm, r.y_cm, r.heading_rad, robot_body_length_cm, ROBOT))
-    box = BoxState(bool(getattr(world, "box_present", False)), bool(getattr(world, "lid_present", False)),
+    box = DrawnBox(bool(getattr(world, "box_present", False)), bool(getattr(world, "lid_present", False)),
                    bool(getattr(world, "door_open", False)))
     return ents, box

@@ -164,7 +164,7 @@ def compiled_track(run, rec: dict):
     summary uses (poses, stage, phase, scores, carefulness, the end event, the parameters)."""
     import json
 
-    from controller.record import PHASE_NAMES, STAGE_NAMES, Event
+    from controller.trial_log import PHASE_NAMES, STAGE_NAMES, Event
     from controller.tracks import Entity, Track
 
     dt = run.dt_s

@@ -38,7 +38,7 @@ from controller.sim.guppy_formulas import (
 from controller.sim.guppy_records import GuppyParams, GuppyState
 from controller.sim.population import GuppyTraits
 from controller.sim.replica_following import ReplicaFollowing
-from controller.sim.start_box import BoxState, StartBoxSides
+from controller.sim.start_box import StartBox, StartBoxSides
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -47,7 +47,7 @@ _TWO_PI = 2.0 * math.pi
 class SimulatedGuppy(Avoidance, ReplicaFollowing, StartBoxSides):
     """One simulated fish. The world calls :meth:`step` once per control step."""
 
-    def __init__(self, cfg: TanksideConfig, traits: GuppyTraits, draws: Draws, tank: Tank, box: BoxState,
+    def __init__(self, cfg: TanksideConfig, traits: GuppyTraits, draws: Draws, tank: Tank, box: StartBox,
                  x_cm: float, y_cm: float, heading_rad: float, in_box: bool) -> None:
         g = cfg.guppy
         dt = cfg.dt_s

@@ -1,6 +1,6 @@
 """The start box for the simulated guppy (docs/method.md §2, §11; docs/guppy-model.md "Walls and the start box").
 
-:class:`BoxState` is the box as the world sets it (present, door, lid), shared by the world and its fish.
+:class:`StartBox` is the box as the world sets it (present, door, lid), shared by the world and its fish.
 :class:`StartBoxSides` is the part of :class:`controller.sim.guppy.SimulatedGuppy` that meets the box: its
 hypotenuse is a wall from both sides, crossed only through the open door by a fish that has decided to
 leave (the exit hazard), never back in. Distances in cm, times in s.
@@ -136,7 +136,7 @@ def exit_hazard_per_s(emerge_rate_per_s: float, lid_urge: float, pull: float, in
     return rate
 
 
-class BoxState:
+class StartBox:
     """The start box as the world sets it; shared by the world and its fish."""
 
     __slots__ = ("box_present", "door_open", "lid_present")

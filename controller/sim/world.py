@@ -22,7 +22,7 @@ from controller.sim.draws import Draws
 from controller.sim.guppy import SimulatedGuppy
 from controller.sim.hard_core import separate_bodies
 from controller.sim.population import GuppyTraits, draw_population
-from controller.sim.start_box import BoxState
+from controller.sim.start_box import StartBox
 from controller.world import Observation, Pose
 
 
@@ -43,7 +43,7 @@ class SimulatedWorld:
         self.tank = Tank.from_config(cfg.tank)
         self.t_s = 0.0
         self.step_index = 0
-        self._box = BoxState(box_present=bool(fish_in_box))
+        self._box = StartBox(box_present=bool(fish_in_box))
         self.traits = list(traits) if traits is not None else draw_population(cfg.guppy, rng, self.n_fish)
         if len(self.traits) != self.n_fish:
             raise ValueError("traits must have one entry per fish")

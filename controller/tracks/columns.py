@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.record import StepRecord
+from controller.trial_log import StepRow
 from controller.tracks.format import jsonable, software_version
 
 _NAN = float("nan")
@@ -29,7 +29,7 @@ def track_parameters(attrs: dict) -> dict:
     return params
 
 
-def scalar_columns(recs: list[StepRecord]) -> dict[str, np.ndarray]:
+def scalar_columns(recs: list[StepRow]) -> dict[str, np.ndarray]:
     """The per-step scalars of /tankside (format.SCALAR_DTYPES) of the steps ``recs``."""
     nan = _NAN
     return {
@@ -45,7 +45,7 @@ def scalar_columns(recs: list[StepRecord]) -> dict[str, np.ndarray]:
     }
 
 
-def target_column(recs: list[StepRecord]) -> np.ndarray:
+def target_column(recs: list[StepRow]) -> np.ndarray:
     """(n, 2) robot targets in cm, NaN where the robot holds still (float64; the file keeps float32)."""
     return np.array([_NAN2 if r.target_cm is None else r.target_cm for r in recs], dtype=np.float64).reshape(-1, 2)
 

@@ -30,14 +30,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from controller.record import Event
+from controller.trial_log import Event
 
 FORMAT_VERSION = (1, 0)
 FORMAT_URL = "https://git.imp.fu-berlin.de/bioroboticslab/robofish/track_format/-/releases/1.0"
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 _STR = h5py.string_dtype("utf-8")
-# one row per event; the typed fields (controller/record.py: Event) are "" where they do not apply. Files
+# one row per event; the typed fields (controller/trial_log.py: Event) are "" where they do not apply. Files
 # written before the typed fields have only (t_s, type, text): reading.py fills them (tracks/legacy.py).
 EVENT_DTYPE = np.dtype(
     [("t_s", "<f8"), ("type", _STR), ("text", _STR), ("stage", _STR), ("end_reason", _STR), ("prompt_kind", _STR)]

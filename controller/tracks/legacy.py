@@ -1,7 +1,7 @@
 """Events written before they had typed fields: what their text meant, read once at the border.
 
 Track files and database rows from before the typed fields (``stage``, ``end_reason``, ``prompt_kind``;
-controller/record.py: Event) said these things in the text only: a stage event's text began with the
+controller/trial_log.py: Event) said these things in the text only: a stage event's text began with the
 stage's name (``"trial: the fish left ..."``, ``"ended (stopped): ..."``), a prompt or ack event's text was
 the prompt's kind (since migration 0004). :func:`typed_fields` recovers them; it is called only where old
 data come in: reading a track file whose events have no typed columns (controller/tracks/reading.py) and
@@ -11,7 +11,7 @@ the database migration 0008 that fills the new columns of the stored events. Not
 from __future__ import annotations
 
 from controller.experimenter import PROMPTS
-from controller.record import STAGE_NAMES, EndReason
+from controller.trial_log import STAGE_NAMES, EndReason
 
 _END_REASONS = {r.value for r in EndReason}
 

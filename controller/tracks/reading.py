@@ -13,7 +13,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from controller.record import Event
+from controller.trial_log import Event
 from controller.tracks.format import EVENT_TYPED_FIELDS, HDF5_SIGNATURE, Entity, Track, TrackError, event_of_row
 from controller.tracks.legacy import typed_fields
 

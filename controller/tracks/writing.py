@@ -22,7 +22,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from controller.record import PHASE_NAMES, STAGE_NAMES, Event, StepRecord
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, Event, StepRow
 from controller.tracks.columns import check_track, pose_columns, scalar_columns, target_column, track_parameters
 from controller.tracks.disk import PROBE_MIN_BYTES, disk_takes, write_problem
 from controller.tracks.format import (
@@ -103,7 +103,7 @@ class TrackWriter:
         self.disk_problem: str | None = None  # why the last flush could not write (None: it did)
         self.failure: str | None = None  # the trial's end: its steps beyond the bound, or its end, not written
         self.unwritten_track: Track | None = None  # with ``failure`` at close: every step, file and memory
-        self._recs: list[StepRecord] = []
+        self._recs: list[StepRow] = []
         self._events: list[tuple] = []
         self._n_events = 0  # rows of the events dataset
         self._broken = False  # an HDF5 flush failed: the file is reopened before the next write
@@ -184,7 +184,7 @@ class TrackWriter:
         return [*self._scalar_ds.values(), self._target_ds, *(d for p in pairs for d in p)]
 
     # -- per step --------------------------------------------------------------------------------
-    def append(self, rec: StepRecord) -> None:
+    def append(self, rec: StepRow) -> None:
         """Buffer one step (keeps a reference: do not mutate ``rec`` afterwards); flushes when the
         wall-clock interval has passed. The columns are built in ``flush``, vectorised over the buffer."""
         recs = self._recs
@@ -372,7 +372,7 @@ class TrackWriter:
 
 
 def append_events(path, events) -> None:
-    """Add events (``controller.record.Event``: t_s, type, text) to a closed track file's event log, e.g.
+    """Add events (``controller.trial_log.Event``: t_s, type, text) to a closed track file's event log, e.g.
     the service's record of how a trial really ended after its worker had closed the file
     (docs/track-format.md). Raises OSError or h5py's errors if the file cannot be opened for writing."""
     rows = [(float(e.t_s), str(e.type), str(e.text)) for e in events]

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from controller.config import TanksideConfig, config_from_dict, dump_config
-from controller.record import Phase, Stage, StepRecord
+from controller.trial_log import Phase, Stage, StepRow
 from controller.video.files import VideoFiles, VideoMissing, read_index
 
 
@@ -77,7 +77,7 @@ def retrack(track_path: str | Path, out: str | Path, cfg: TanksideConfig | None 
                                 "retracked_from": track_path.name, "phases_known": False,
                                 "tank_corners_px": cal.as_text(),
                                 "configuration_toml": dump_config(cfg)})
-    empty = StepRecord(step=0, t_s=0.0, stage=Stage.TRIAL, phase=Phase.STOPPED, fish=[None] * n_fish,
+    empty = StepRow(step=0, t_s=0.0, stage=Stage.TRIAL, phase=Phase.STOPPED, fish=[None] * n_fish,
                        robot=None, target_cm=None, carefulness=math.nan, avoidance_score=math.nan,
                        follow_score=math.nan, quality=0.0)
     frames = lost = 0
@@ -104,7 +104,7 @@ def retrack(track_path: str | Path, out: str | Path, cfg: TanksideConfig | None 
                 fish = list(res.fish)
                 if any(p is None for p in fish) or (has_robot and res.robot is None):
                     lost += 1
-                writer.append(StepRecord(step=row, t_s=float(live_t[row]), stage=Stage.TRIAL, phase=Phase.STOPPED,
+                writer.append(StepRow(step=row, t_s=float(live_t[row]), stage=Stage.TRIAL, phase=Phase.STOPPED,
                                          fish=fish, robot=res.robot if has_robot else None, target_cm=None,
                                          carefulness=math.nan, avoidance_score=math.nan, follow_score=math.nan,
                                          quality=res.quality))
@@ -124,7 +124,7 @@ def retrack(track_path: str | Path, out: str | Path, cfg: TanksideConfig | None 
     return {**summary, "fish_distance_median_cm": fish_distance_cm(live, read_track(Path(out)))}
 
 
-def _replace(rec: StepRecord, step: int, t_s: float) -> StepRecord:
+def _replace(rec: StepRow, step: int, t_s: float) -> StepRow:
     from dataclasses import replace
 
     return replace(rec, step=step, t_s=t_s)

@@ -1,6 +1,6 @@
 """Several tanks on one service: the ``tank`` table and the tank of each trial.
 
-- ``tank``: one row per tank (server/tank/records.py): name, kind (sim | sim-manual | real), tracking
+- ``tank``: one row per tank (server/tank/models.py): name, kind (sim | sim-manual | real), tracking
   (truth | camera), camera, corners, robot address, background, simulation speed, description and
   configuration overrides (JSON).
 - ``trial.tank``: the tank that runs or ran the trial (existing trials: ``default``, the tank of

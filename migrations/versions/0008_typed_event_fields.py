@@ -1,6 +1,6 @@
 """Events carry typed fields: ``trial_event.stage``, ``end_reason``, ``prompt_kind``.
 
-What a stored event meant was in its text only; programs now read fields (controller/record.py: Event):
+What a stored event meant was in its text only; programs now read fields (controller/trial_log.py: Event):
 
 - ``stage``: stage events, the stage entered (acclimatisation, emergence, trial, ended);
 - ``end_reason``: the event that ends the trial, why (completed, stopped, aborted, failed);

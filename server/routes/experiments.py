@@ -99,12 +99,12 @@ def delete_experiment(experiment_id: ExperimentId, session: SessionDep):
 
 def _queue_tank(session, name: str | None) -> str | None:
     """The tank a trial is queued to: a tank record (of this service or of another on the same database)."""
-    from server.tank.records import Tank
+    from server.tank.models import TankRow
 
     if name is None:
         return None
-    if session.get(Tank, name) is None:
-        names = session.exec(select(Tank.name).order_by(Tank.name)).all()
+    if session.get(TankRow, name) is None:
+        names = session.exec(select(TankRow.name).order_by(TankRow.name)).all()
         raise NotFound(f"tank {name!r} not found (tanks: {', '.join(names)}); queue to one of them or leave tank out")
     return name
 

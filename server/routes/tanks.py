@@ -1,6 +1,6 @@
 """/api/tanks: the tanks of the service, their emergency stop, camera picture and calibration.
 
-Records (server/tank/records.py) and their services (server/tank/registry.py). A set-up that cannot work
+Records (server/tank/models.py) and their services (server/tank/registry.py). A set-up that cannot work
 (corners that are not four, not convex or not clockwise; a real tank without a camera ...) is a 422
 naming the field and the reason; an existing name 409; changing a tank while it runs a trial 409.
 """
@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse
 
 from server.deps import AuthDep
 from server.errors import Conflict, NotFound
-from server.tank.records import TankCreate, TankPublic, TankSetupError, TankUpdate
+from server.tank.models import TankCreate, TankPublic, TankSetupError, TankUpdate
 from server.tank.paths import BACKGROUNDS_DIR, served_background
 from server.tank.setup import CameraUnavailable, jpeg, png, snapshot, take_background
 
@@ -104,7 +104,7 @@ def snapshot_picture(name: str, request: Request):
 def capture_background(name: str, request: Request):
     """Photograph the empty tank (median of several frames), save it in the data folder and set it as
     the tank's background. Between trials; 409 with the reason if the camera gives no picture."""
-    from server.tank.records import TankUpdate as Update
+    from server.tank.models import TankUpdate as Update
 
     tanks = _tanks(request)
     svc = tanks.get(name)

@@ -13,7 +13,7 @@ from pathlib import Path
 from sqlmodel import Session, col, select
 
 from controller.messages import Abort, EmergencyStop, EndReason, Finish, Stop
-from controller.record import Event as LogEvent
+from controller.trial_log import Event as LogEvent
 from controller.statuses import TrialStatus
 from server.tank.active_trial import ActiveTrial
 from server.errors import Conflict, NotFound, Unavailable

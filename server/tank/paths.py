@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path, PurePosixPath
 
-from server.tank.records import TankSetupError
+from server.tank.models import TankSetupError
 
 BACKGROUNDS_DIR = "backgrounds"  # in the data folder: the backgrounds taken in the panel (or put there)
 

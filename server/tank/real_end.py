@@ -9,7 +9,7 @@ from pathlib import Path
 
 from sqlmodel import Session, select
 
-from controller.record import Event as LogEvent
+from controller.trial_log import Event as LogEvent
 from server.models import TrialEvent
 
 log = logging.getLogger("tankside.tank")

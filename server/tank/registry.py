@@ -1,6 +1,6 @@
 """Several tanks on one service: the registry of tank services, one per tank record.
 
-Each tank (a row of ``tank``, server/tank/records.py) has its own :class:`server.tank.service.TankService`: its
+Each tank (a row of ``tank``, server/tank/models.py) has its own :class:`server.tank.service.TankService`: its
 own trial worker, live hub (``/ws/live?tank=NAME``), running trial and prompts; one trial at a time per
 tank, several tanks at once. What is shared holds across tanks by the database itself: the queue (a
 trial runs on the tank it is started on), a fish held by at most one trial (``uq_trial_fish_held``),
@@ -32,7 +32,7 @@ from server.errors import Conflict, NotFound
 from server.live import TelemetryHub
 from server.models import Trial, utcnow
 from server.tank.service import TankService
-from server.tank.records import DEFAULT_TANK, Tank, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
+from server.tank.models import DEFAULT_TANK, TankRow, TankCreate, TankPublic, TankSetupError, TankUpdate, check_setup
 from server.tank.leases import LeaseKeeper, service_id
 from server.tank.paths import check_background, check_camera
 from server.tank.setup import TankSetup
@@ -63,7 +63,7 @@ class TankRegistry:
         with Session(self.engine) as s:
             if wanted is None or DEFAULT_TANK in wanted:
                 self._default_record(s)
-            rows = {r.name: r for r in s.exec(select(Tank).order_by(Tank.name))}
+            rows = {r.name: r for r in s.exec(select(TankRow).order_by(TankRow.name))}
             if wanted is not None:
                 missing = [n for n in wanted if n not in rows]
                 if missing:
@@ -73,7 +73,7 @@ class TankRegistry:
                 if not served:
                     log.warning("--tanks names no tank record: serving the tank %s", DEFAULT_TANK)
                     self._default_record(s)
-                    served = [s.exec(select(Tank).where(Tank.name == DEFAULT_TANK)).one()]
+                    served = [s.exec(select(TankRow).where(TankRow.name == DEFAULT_TANK)).one()]
             else:
                 served = list(rows.values())
             all_names = set(rows) | {r.name for r in served}
@@ -105,9 +105,9 @@ class TankRegistry:
                   "background": None if st.background is None else str(Path(st.background).resolve())}
         given = {field: values[field] for option, field in self.DEFAULT_TANK_OPTIONS if option in st.model_fields_set}
         for attempt in (1, 2):  # two services starting together on one database: one inserts, one updates
-            row = s.get(Tank, DEFAULT_TANK)
+            row = s.get(TankRow, DEFAULT_TANK)
             if row is None:
-                row = Tank(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`", **values)
+                row = TankRow(name=DEFAULT_TANK, description="the tank of `tankside serve --tank ...`", **values)
                 changes = None
             else:
                 changes = {k: (getattr(row, k), v) for k, v in given.items() if getattr(row, k) != v}
@@ -131,13 +131,13 @@ class TankRegistry:
         else:
             log.info("tank %s kept as stored (%s)", DEFAULT_TANK, _describe({k: getattr(row, k) for k in values}))
 
-    def _setup(self, row: Tank) -> tuple[TankSetup, object]:
+    def _setup(self, row: TankRow) -> tuple[TankSetup, object]:
         setup = TankSetup.from_record(row, self.settings.sim_speed, self.data_dir)
         if row.name == DEFAULT_TANK and self.settings.sim_speed:
             setup = TankSetup(**{**setup.__dict__, "sim_speed": self.settings.sim_speed})
         return setup, setup.config(self.settings.config_path)
 
-    def _add(self, row: Tank) -> TankService:
+    def _add(self, row: TankRow) -> TankService:
         setup, cfg = self._setup(row)
         hub = self.default_hub if row.name == self.default_name else TelemetryHub()
         if hub is not self.default_hub:  # every tank's trial ends reach the results cache
@@ -181,28 +181,28 @@ class TankRegistry:
     # -- records --------------------------------------------------------------------------------------
     def public(self, name: str) -> TankPublic:
         with Session(self.engine) as s:
-            row = s.get(Tank, name)
+            row = s.get(TankRow, name)
             if row is None:
                 raise NotFound(f"tank {name!r} not found")
             return self._public(row)
 
     def all_public(self) -> list[TankPublic]:
         with Session(self.engine) as s:
-            return [self._public(r) for r in s.exec(select(Tank).order_by(Tank.name)) if r.name in self.services]
+            return [self._public(r) for r in s.exec(select(TankRow).order_by(TankRow.name)) if r.name in self.services]
 
-    def _public(self, row: Tank) -> TankPublic:
+    def _public(self, row: TankRow) -> TankPublic:
         return TankPublic.model_validate(row, update={"default": row.name == self.default_name,
                                                       "live": overview(self.services[row.name])})
 
     def create(self, body: TankCreate) -> TankPublic:
         with self._lock:
             with Session(self.engine) as s:
-                if s.get(Tank, body.name) is not None or body.name in self.services:
+                if s.get(TankRow, body.name) is not None or body.name in self.services:
                     raise Conflict(f"tank {body.name!r} exists already; choose another name or PATCH it")
                 fields = body.model_dump()
                 fields["background"] = check_background(self.data_dir, fields["background"])
                 check_camera(self.data_dir, fields["camera"])
-                row = Tank(**fields)
+                row = TankRow(**fields)
                 try:
                     self._setup(row)
                 except ValueError as err:  # bad configuration overrides
@@ -220,7 +220,7 @@ class TankRegistry:
         with self._lock:
             svc = self.get(name)
             with Session(self.engine) as s:
-                row = s.get(Tank, name)
+                row = s.get(TankRow, name)
                 if row is None:
                     raise NotFound(f"tank {name!r} not found")
                 if svc.active is not None:
@@ -251,7 +251,7 @@ class TankRegistry:
             if svc.active is not None:
                 raise Conflict(f"tank {name} is running trial {svc.active.trial_id}; stop it before deleting the tank")
             with Session(self.engine) as s:
-                row = s.get(Tank, name)
+                row = s.get(TankRow, name)
                 if row is not None:
                     s.delete(row)
                     s.commit()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from server.tank.records import DEFAULT_TANK
+from server.tank.models import DEFAULT_TANK
 
 SNAPSHOT_TIMEOUT_S = 5.0  # a snapshot waits this long for the camera's first frame
 BACKGROUND_FRAMES = 15  # the background is the median of this many frames ...

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from controller.config import TanksideConfig
 from controller.messages import TRACE_FIELDS, TRACE_INTERVAL_S, finite, json_safe
-from controller.record import PHASE_NAMES, STAGE_NAMES, Event
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, Event
 
 
 def analyse_track(path: Path, cfg: TanksideConfig, retry_s: float = 0.0) -> tuple[dict | None, list[Event], str | None]:

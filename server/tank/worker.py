@@ -38,7 +38,7 @@ from controller.messages import (
     TracePoint,
     json_safe,
 )
-from controller.record import Stage
+from controller.trial_log import Stage
 
 STEPS_EVERY_S = 0.5  # step durations (and the tank's health) are sent in batches, this often (wall time)
 CAMERA_WIDTH_PX = 640  # the camera view's JPEG is at most this wide
@@ -197,11 +197,11 @@ def run_trial_worker(conn, job: TrialJob) -> None:
         ended = rec.stage == Stage.ENDED
         if t >= state["next_trace_t"] or ended:
             state["next_trace_t"] = t + TRACE_INTERVAL_S - 1e-9
-            send(TracePoint.from_record(rec))
+            send(TracePoint.from_step(rec))
         now = time.perf_counter()
         if now >= state["next_publish"] or ended:
             state["next_publish"] = now + min_publish_s
-            send(Telemetry.from_record(rec, trial_id, mode))
+            send(Telemetry.from_step(rec, trial_id, mode))
         if now >= state["next_steps"]:
             flush_steps(now)
 

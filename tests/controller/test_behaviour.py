@@ -16,7 +16,7 @@ from controller.behaviour.milling import milling_target
 from controller.config import TanksideConfig, config_from_dict
 from controller.geometry import Tank, milling_centre
 from controller.metrics import carefulness_arrays, score_arrays
-from controller.record import Phase
+from controller.trial_log import Phase
 from controller.world import Pose
 
 CFG = TanksideConfig()

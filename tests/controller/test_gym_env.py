@@ -14,7 +14,7 @@ from controller.config import load_config
 from controller.insilico import TrialSpec, run_trial
 from controller.leaders import ENV_VAR
 from controller.loop import simulated_trial
-from controller.record import Stage
+from controller.trial_log import Stage
 
 
 def test_registered_and_passes_the_checker():

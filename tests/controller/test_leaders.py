@@ -18,7 +18,7 @@ from controller.config import load_config
 from controller.insilico import TrialSpec, run_trial
 from controller.leaders import Command, check_command
 from controller.loop import TrialPlan, TrialRun, run_unpaced, simulated_trial
-from controller.record import Phase, Stage
+from controller.trial_log import Phase, Stage
 from controller.tracks import read_track
 from tests.support.scripted_world import ScriptedWorld
 

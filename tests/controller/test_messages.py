@@ -24,23 +24,23 @@ from controller.messages import (
     TracePoint,
     json_safe,
 )
-from controller.record import Event as LogEvent
-from controller.record import Phase, Stage, StepRecord
+from controller.trial_log import Event as LogEvent
+from controller.trial_log import Phase, Stage, StepRow
 from controller.world import Pose
 
 
-def _record(**kw) -> StepRecord:
+def _record(**kw) -> StepRow:
     values = dict(step=12, t_s=0.48, stage=Stage.TRIAL, phase=Phase.LEAD, fish=[Pose(10.123456, 20.5, 1.0), None],
                   robot=Pose(30.0, 40.0, -0.5), target_cm=(50.12345, 60.0), carefulness=0.25,
                   avoidance_score=math.nan, follow_score=0.75, quality=1.0, trial_time_s=0.08)
     values.update(kw)
-    return StepRecord(**values)
+    return StepRow(**values)
 
 
 def test_every_message_crosses_the_pipe_unchanged():
     rec = _record()
-    messages = [Started(), Error("Traceback ...\nValueError: no camera"), Telemetry.from_record(rec, 3, "fixed"),
-                TracePoint.from_record(rec), EventMessage(1.5, "prompt", "door_opened", "door_opened"),
+    messages = [Started(), Error("Traceback ...\nValueError: no camera"), Telemetry.from_step(rec, 3, "fixed"),
+                TracePoint.from_step(rec), EventMessage(1.5, "prompt", "door_opened", "door_opened"),
                 Prompt("door_opened", 1.5), StepDurations([0.001, 0.002]),
                 Finish(EndReason.STOPPED, "stopped by the experimenter", {"n": 1}, None),
                 Stop("why"), Abort("why"), Acknowledge("lid_removed")]
@@ -50,7 +50,7 @@ def test_every_message_crosses_the_pipe_unchanged():
 
 
 def test_telemetry_json_has_every_field_by_name_and_no_nan():
-    tel = Telemetry.from_record(_record(), 3, "fixed")
+    tel = Telemetry.from_step(_record(), 3, "fixed")
     msg = tel.to_json()
     assert msg["type"] == "telemetry"
     assert set(msg) - {"type"} == {f.name for f in dataclasses.fields(Telemetry)}
@@ -61,7 +61,7 @@ def test_telemetry_json_has_every_field_by_name_and_no_nan():
 
 
 def test_trace_point_fields_are_the_trace_fields():
-    p = TracePoint.from_record(_record(fish=[]))
+    p = TracePoint.from_step(_record(fish=[]))
     assert tuple(f.name for f in dataclasses.fields(TracePoint)) == TRACE_FIELDS
     assert p.stage == "trial" and p.phase == "lead" and p.fish_xy is None and p.robot_xy == [30.0, 40.0]
 

@@ -14,7 +14,7 @@ from controller.modes import Mode
 from controller.statuses import TrialStatus
 
 ROOT = Path(__file__).resolve().parents[2]
-DEFINED_IN = {"controller/statuses.py", "controller/modes.py", "controller/record.py"}
+DEFINED_IN = {"controller/statuses.py", "controller/modes.py", "controller/trial_log.py"}
 
 
 def bare_literals(values: set[str], root: Path = ROOT) -> list[str]:

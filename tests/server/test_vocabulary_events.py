@@ -18,7 +18,7 @@ from controller.analysis.summary import summarise
 from controller.config import load_config
 from controller.experimenter import SimulatedExperimenter
 from controller.loop import TrialPlan, TrialRun, run_unpaced
-from controller.record import Event
+from controller.trial_log import Event
 from controller.statuses import FINISHED_STATUSES, INCLUDABLE_STATUSES
 from controller.tracks import read_track
 from server import db

@@ -1,4 +1,4 @@
-"""The layouts of the engine's parameter and state arrays, and the record codes (controller.record).
+"""The layouts of the engine's parameter and state arrays, and the record codes (controller.trial_log).
 
 Each name list gives one array's layout (the fields of the typed records GuppyParams, GuppyState and
 TrialParams, and the engine's own states); its index constants (``G_<name>``, ``GS_``, ``B_``, ``BS_``, ``TS_``)
@@ -92,7 +92,7 @@ TIMELINE_STATE = (
 )
 
 
-# record codes (controller.record.Stage / Phase)
+# record codes (controller.trial_log.Stage / Phase)
 ST_ACCLIM, ST_EMERGENCE, ST_TRIAL, ST_ENDED = 0, 1, 2, 3
 PH_MILLING, PH_APPROACH, PH_LEAD, PH_STOPPED = 0, 1, 2, 3
 END_COMPLETED, END_STOPPED = 1, 2

@@ -13,7 +13,7 @@ import pytest
 from controller.analysis.counting import NEVER_STARTED, analysed_counts, what_counts
 from controller.analysis.export import report_html, trials_csv
 from controller.analysis.results import experiment_results
-from controller.record import Event
+from controller.trial_log import Event
 from server.scheduling import alternated_modes
 from server.session_values import parse_number, session_value
 from server.tank.real_end import end_text, with_real_end

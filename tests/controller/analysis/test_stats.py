@@ -86,14 +86,14 @@ def test_compare_treatments_by_summary_key():
 
 def _trial(path, n_approaches: int):
     """A trial of n approach phases of 1 s, each followed by 9 s of lead with O = 0.2 (no following)."""
-    from controller.record import Phase, Stage, StepRecord
+    from controller.trial_log import Phase, Stage, StepRow
     from controller.tracks import TrackWriter
     from controller.world import Pose
 
     w = TrackWriter(path, fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04, attrs={"mode": "x"})
     for i in range(250 * n_approaches):
         phase = Phase.APPROACH if i % 250 < 25 else Phase.LEAD
-        w.append(StepRecord(i, i * 0.04, Stage.TRIAL, phase, [Pose(0, 0, 0)], Pose(5, 0, 0), None,
+        w.append(StepRow(i, i * 0.04, Stage.TRIAL, phase, [Pose(0, 0, 0)], Pose(5, 0, 0), None,
                             0.5, 0.5, 0.2))
     w.close()
     return str(path)

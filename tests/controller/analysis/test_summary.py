@@ -11,7 +11,7 @@ import pytest
 
 from controller.analysis.summary import summarise
 from controller.config import TanksideConfig, load_config
-from controller.record import Event, Phase, Stage, StepRecord
+from controller.trial_log import Event, Phase, Stage, StepRow
 from controller.tracks import TrackWriter, read_track
 from controller.world import Pose
 from tests.support.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
@@ -47,7 +47,7 @@ def _scripted_track(path: Path) -> Path:
             fx += (5.0 if approach else 10.0) * DT  # fish 5 cm/s in approach, 10 cm/s otherwise
             rx += (8.0 if approach else 0.0) * DT  # robot 8 cm/s in approach, still otherwise
             in_trial = stage == Stage.TRIAL
-            w.append(StepRecord(
+            w.append(StepRow(
                 step=i, t_s=i * DT, stage=stage, phase=phase,
                 fish=[None if i == 120 else Pose(fx, 0.0, 0.0)],  # one lost sample inside A1
                 robot=Pose(rx, 30.0, 0.0), target_cm=None,
@@ -106,7 +106,7 @@ def test_trial_that_never_started(tmp_path):
     w = TrackWriter(tmp_path / "t.hdf5", fish_names=["fish_1"], robot_name="robot_1", dt_s=DT,
                     attrs={"mode": "fixed"})
     for i in range(50):
-        w.append(StepRecord(i, i * DT, Stage.EMERGENCE, Phase.MILLING, [Pose(0, 0, 0)], Pose(1, 1, 0),
+        w.append(StepRow(i, i * DT, Stage.EMERGENCE, Phase.MILLING, [Pose(0, 0, 0)], Pose(1, 1, 0),
                             None, 0.5, 0.5, 0.5))
     w.close()
     s = summarise(read_track(tmp_path / "t.hdf5"), TanksideConfig())

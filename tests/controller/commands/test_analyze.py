@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from controller.record import Phase, Stage, StepRecord
+from controller.trial_log import Phase, Stage, StepRow
 from controller.tracks import TrackWriter
 from controller.world import Pose
 from tests.support.reference_data import real_data, robot_trial_reference, write_stand_in_robot_trial
@@ -25,7 +25,7 @@ def _good(path: Path) -> Path:
     w = TrackWriter(path, fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04, attrs={"mode": "fixed"})
     for i in range(300):
         phase = Phase.APPROACH if i < 50 else Phase.LEAD
-        w.append(StepRecord(i, i * 0.04, Stage.TRIAL, phase, [Pose(0.1 * i, 0, 0)], Pose(0.1 * i + 5, 0, 0),
+        w.append(StepRow(i, i * 0.04, Stage.TRIAL, phase, [Pose(0.1 * i, 0, 0)], Pose(0.1 * i + 5, 0, 0),
                             None, 0.528, 0.4, 0.8 if i >= 50 else 0.2, trial_time_s=i * 0.04))
     w.close()
     return path

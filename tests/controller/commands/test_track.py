@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from controller.sim.camera import BoxState, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, Entity
 
 pytestmark = pytest.mark.slow  # videos written and tracked back by subprocesses
 
 RES = 512
 N = 150
 DT = 0.04
-NO_BOX = BoxState(False, False, False)
+NO_BOX = DrawnBox(False, False, False)
 
 
 def truth(k: int):

@@ -18,8 +18,8 @@ from controller.config import load_config
 from controller.experimenter import ManualExperimenter
 from controller.hardware import HardwareError, RealTankWorld, UdpRobotLink, real_trial, trial_on_world
 from controller.hardware.robot_emulator import RobotEmulator
-from controller.record import Stage
-from controller.sim.camera import BoxState, CameraRenderer, Entity
+from controller.trial_log import Stage
+from controller.sim.camera import DrawnBox, CameraRenderer, Entity
 from controller.tracking.calibration import Calibration
 from controller.tracks import read_track
 
@@ -73,7 +73,7 @@ def write_video(path, cfg, seconds: float) -> CameraRenderer:
         t = k / FPS
         fx, fy, fh = fish_pose(t)
         rx, ry, rh = robot_pose(t)
-        box = BoxState(present=t < 5.0, lid=t < 4.0, door_open=t >= 2.5)
+        box = DrawnBox(present=t < 5.0, lid=t < 4.0, door_open=t >= 2.5)
         w.write(ren.render([Entity(fx, fy, fh, 3.0), Entity(rx, ry, rh, cfg.robot.body_length_cm, "robot")], box))
     w.release()
     return ren

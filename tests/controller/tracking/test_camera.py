@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from controller.sim.camera import BoxState, CameraRenderer, Entity, body_outline
+from controller.sim.camera import DrawnBox, CameraRenderer, Entity, body_outline
 from controller.tracking.sources import LiveCameraSource, SimulatedCamera, SourceError, VideoFileSource
 
 CFG = TanksideConfig()
@@ -43,11 +43,11 @@ def test_frames_are_deterministic_given_the_seed_and_vary_per_frame():
 
 def test_scene_contents_box_lighting_and_bodies():
     c = cam(res=1024)
-    box_in = c.render([], BoxState(True, True, False), noise_index=0).astype(int)
-    box_out = c.render([], BoxState(False, False, False), noise_index=0).astype(int)
+    box_in = c.render([], DrawnBox(True, True, False), noise_index=0).astype(int)
+    box_out = c.render([], DrawnBox(False, False, False), noise_index=0).astype(int)
     u, v = c.world_to_px(*c.tank.door)
     assert box_in[int(v), int(u)] < box_out[int(v), int(u)] - 30  # the closed door's wall
-    open_door = c.render([], BoxState(True, True, True), noise_index=0).astype(int)
+    open_door = c.render([], DrawnBox(True, True, True), noise_index=0).astype(int)
     assert abs(open_door[int(v), int(u)] - box_out[int(v), int(u)]) < 30  # an open door is a gap
     # uneven lighting: the centre is lighter than near a corner of the floor
     uc, vc = c.world_to_px(0, 0)
@@ -56,7 +56,7 @@ def test_scene_contents_box_lighting_and_bodies():
     # the walls outside the area are darker than the floor
     assert box_out[5, 5] < box_out[int(vc), int(uc)] - 50
     # a fish: dark, and its dark pixels are centred on its pose and as long as the fish
-    img = c.render([Entity(10.0, -5.0, 0.0, 3.0, "fish")], BoxState(False, False, False), noise_index=0)
+    img = c.render([Entity(10.0, -5.0, 0.0, 3.0, "fish")], DrawnBox(False, False, False), noise_index=0)
     d = np.clip(box_out - img.astype(int), 0, None)
     d[d < 30] = 0
     ys, xs = np.nonzero(d)
@@ -149,7 +149,7 @@ def test_simulated_camera_renders_the_world_truth():
     assert len(frames) == 3 and src.status == "ended"
     assert frames[0][1].shape == (400, 400)
     # three dark bodies in the frame
-    bg = src.renderer.render([], BoxState(False, False, False), noise_index=0).astype(int)
+    bg = src.renderer.render([], DrawnBox(False, False, False), noise_index=0).astype(int)
     dark = (bg - frames[0][1].astype(int)) > 40
     n, _ = cv2.connectedComponents(dark.astype(np.uint8))
     assert n - 1 >= 2  # two or three (bodies may touch)

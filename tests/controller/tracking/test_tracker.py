@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from controller.sim.camera import BoxState, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, Entity
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
 from controller.tracking.tracker import Q_LOST, Q_MEASURED, Q_PREDICTED, FrameError, Tracker
 
 DT = 0.04
-NO_BOX = BoxState(False, False, False)
+NO_BOX = DrawnBox(False, False, False)
 
 
 class Rig:

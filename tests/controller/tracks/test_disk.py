@@ -30,14 +30,14 @@ DT_S = 0.04
 CHILD = textwrap.dedent("""
     import json, os, shutil, sys
     from pathlib import Path
-    from controller.record import Event, Phase, Stage, StepRecord
+    from controller.trial_log import Event, Phase, Stage, StepRow
     from controller.tracks import TrackWriter
     from controller.world import Pose
 
     disk, flag, out = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
 
     def rec(i):
-        return StepRecord(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2),
+        return StepRow(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2),
                           (1.0, 2.0), 0.5, 0.1, 0.2, truth_fish=[Pose(1.0, 2.0, 0.0)], truth_robot=Pose(3.0, 4.0, 0.0),
                           trial_time_s=i * 0.04)
 
@@ -86,14 +86,14 @@ CHILD = textwrap.dedent("""
 CHILD_RACE = textwrap.dedent("""
     import json, sys
     from pathlib import Path
-    from controller.record import Event, Phase, Stage, StepRecord
+    from controller.trial_log import Event, Phase, Stage, StepRow
     from controller.tracks import TrackWriter, writing
     from controller.world import Pose
 
     disk, flag = Path(sys.argv[1]), Path(sys.argv[2])
 
     def rec(i):
-        return StepRecord(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2),
+        return StepRow(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2),
                           (1.0, 2.0), 0.5, 0.1, 0.2, trial_time_s=i * 0.04)
 
     w = TrackWriter(disk / "race.hdf5", fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04,
@@ -219,10 +219,10 @@ def test_a_flush_that_fails_inside_hdf5_is_written_again_after_the_file_is_reope
 
 
 def _rec(i: int):
-    from controller.record import Phase, Stage, StepRecord
+    from controller.trial_log import Phase, Stage, StepRow
     from controller.world import Pose
 
-    return StepRecord(i, i * DT_S, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2), (1.0, 2.0),
+    return StepRow(i, i * DT_S, Stage.TRIAL, Phase.LEAD, [Pose(0.5 * i, 2.0, 0.1)], Pose(3.0, 4.0, 0.2), (1.0, 2.0),
                       0.5, 0.1, 0.2, truth_fish=[Pose(1.0, 2.0, 0.0)], truth_robot=Pose(3.0, 4.0, 0.0),
                       trial_time_s=i * DT_S)
 

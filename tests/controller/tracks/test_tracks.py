@@ -15,7 +15,7 @@ import h5py
 import numpy as np
 import pytest
 
-from controller.record import PHASE_NAMES, STAGE_NAMES, Event, Phase, Stage, StepRecord
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, Event, Phase, Stage, StepRow
 from controller.tracks import TrackError, TrackWriter, read_track
 from controller.world import Pose
 from tests.support.reference_data import (live_pairs_reference, real_data, robot_trial_reference, write_stand_in_pair,
@@ -23,8 +23,8 @@ from tests.support.reference_data import (live_pairs_reference, real_data, robot
 
 
 
-def _rec(i: int, *, fish_lost: bool = False, robot_lost: bool = False, target=(1.5, -2.5)) -> StepRecord:
-    return StepRecord(
+def _rec(i: int, *, fish_lost: bool = False, robot_lost: bool = False, target=(1.5, -2.5)) -> StepRow:
+    return StepRow(
         step=i,
         t_s=i * 0.04,
         stage=Stage.TRIAL if i >= 2 else Stage.EMERGENCE,
@@ -140,7 +140,7 @@ def test_real_robot_trial_loads(tmp_path):
 
 _CHILD = textwrap.dedent("""
     import sys, time
-    from controller.record import Event, Phase, Stage, StepRecord
+    from controller.trial_log import Event, Phase, Stage, StepRow
     from controller.tracks import TrackWriter
     from controller.world import Pose
     w = TrackWriter(sys.argv[1], fish_names=["fish_1"], robot_name="robot_1", dt_s=0.04,
@@ -148,7 +148,7 @@ _CHILD = textwrap.dedent("""
     i = 0
     last = -1
     while True:
-        w.append(StepRecord(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(i * 0.5, 1.0, 0.0)], Pose(0.0, 0.0, 0.0),
+        w.append(StepRow(i, i * 0.04, Stage.TRIAL, Phase.LEAD, [Pose(i * 0.5, 1.0, 0.0)], Pose(0.0, 0.0, 0.0),
                             (1.0, 2.0), 0.5, 0.5, 0.5, 1.0, [Pose(0.0, 0.0, 0.0)], Pose(0.0, 0.0, 0.0), i * 0.04))
         if i % 10 == 0:
             w.add_event(Event(i * 0.04, "note", str(i)))
