@@ -181,7 +181,8 @@ def _load_class(path: str, what: str) -> Any:
 def _version_of(obj: Any, dist_version: str | None) -> str:
     v = getattr(obj, "version", None) or dist_version
     if not v:
-        mod = importlib.import_module(obj.__module__) if hasattr(obj, "__module__") else None
+        name = getattr(obj, "__module__", None)
+        mod = importlib.import_module(name) if name else None
         v = getattr(mod, "__version__", None)
     return str(v) if v else "unknown"
 

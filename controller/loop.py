@@ -157,7 +157,7 @@ class TrialRun:
             robot_name=robot_name,
             dt_s=self.dt_s,
             attrs=attrs,
-            truth=getattr(world, "provides_truth", True),
+            truth=world.provides_truth,
         )
         self.events: list[Event] = []
         self.pending_prompts: list[str] = []
@@ -463,8 +463,9 @@ class TrialRun:
         self.world.close()
         if self.status == EndReason.ABORTED:
             return None
-        if hasattr(self.writer, "track"):  # in memory: the Track the file would have given
-            return summarise(self.writer.track(), self.cfg)
+        in_memory = self.writer.memory_track()  # kept in memory: the Track the file would have given
+        if in_memory is not None:
+            return summarise(in_memory, self.cfg)
         if self.writer.disk_problem is not None:  # the disk refused the end: the file's rows and those in memory
             if self.status != EndReason.FAILED:
                 self.status, self.end_detail = EndReason.FAILED, self.writer.failure

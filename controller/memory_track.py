@@ -79,6 +79,10 @@ class MemoryTrack:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    def memory_track(self) -> Track:
+        """The trial's steps as a Track without a file (TrackWriter's answers None): what ``track`` gives."""
+        return self.track()
+
     def track(self) -> Track:
         """The Track of the rows so far, as ``read_track`` gives it for the written file."""
         recs = self._recs

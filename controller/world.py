@@ -40,12 +40,28 @@ class Observation:
 
 
 class World(Protocol):
-    """The tank as the control loop uses it. One call of ``advance`` is one control step (dt_s)."""
+    """The tank as the control loop uses it. One call of ``advance`` is one control step (dt_s).
+
+    Besides the step, a world declares what else it can tell (:data:`WORLD_CAPABILITIES`); every world
+    has each of them, answering None (or False) where it has nothing to tell, so nobody probes for them:
+
+    - ``provides_truth``: observations carry true poses (recorded under /tankside/truth);
+    - ``has_camera``: it sees the tank through a camera of ours (``last_frame``, ``calibration``,
+      ``tracker``, ``background``): a simulated tank tracked on its rendered camera, a real tank's camera;
+      not a simulated tank tracked from its truth nor an outside tracker's poses;
+    - ``last_frame``: the camera's latest picture (None without a camera, or before the first frame);
+    - ``link_state()``: the robot link (connected, age of the last report, round trip), None without one;
+    - ``latency()``: the end-to-end latency (frame captured -> command sent), None where nothing is timed;
+    - ``tracking_state()``: the tracking's counters (frames, lost, predicted, identity confidence,
+      quality, lost now), None where poses are the truth.
+    """
 
     dt_s: float
     n_fish: int
     has_robot: bool
-    provides_truth: bool  # optional, default True: observations carry true poses (recorded under /tankside/truth)
+    provides_truth: bool
+    has_camera: bool
+    last_frame: object | None
 
     def observe(self) -> Observation:
         """The poses at the current step."""
@@ -66,3 +82,14 @@ class World(Protocol):
     def remove_box(self) -> None: ...
 
     def close(self) -> None: ...
+
+    def link_state(self) -> dict | None: ...
+
+    def latency(self) -> dict | None: ...
+
+    def tracking_state(self) -> dict | None: ...
+
+
+# What a world tells besides the step (see World): every world has each of these.
+WORLD_CAPABILITIES: tuple[str, ...] = ("provides_truth", "has_camera", "last_frame", "link_state", "latency",
+                                       "tracking_state")

@@ -190,6 +190,7 @@ class BioTrackerSource:
     """
 
     gives_poses = True
+    reconnects = None  # FrameSource: it reopens no camera
 
     def __init__(self, address: str, *, n_fish: int, width_cm: float, height_cm: float,
                  settings: HardwareSettings = DEFAULT, timeout_s: float | None = None) -> None:

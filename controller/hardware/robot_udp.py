@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 from controller.config import TanksideConfig
 from controller.hardware.settings import DEFAULT, HardwareSettings
+from controller.robot.link import LinkCapabilities
 from controller.world import Pose
 
 PROTOCOL_VERSION = 1
@@ -174,7 +175,7 @@ def decode_report(data: bytes) -> tuple[int, Pose, int | None] | None:
     return seq, Pose(float(x), float(y), float(h)), ack
 
 
-class UdpRobotLink:
+class UdpRobotLink(LinkCapabilities):
     """controller.robot.link.RobotLink over UDP to ``address`` ("host:port" or (host, port)).
 
     ``send`` clamps the target inside the walls and the cap to ``cfg.robot.speed_cap_cm_s`` (docs/method.md §7), sends
@@ -214,6 +215,8 @@ class UdpRobotLink:
     @property
     def local_address(self) -> tuple:
         return self.sock.getsockname()
+
+    tells_camera_pose = True
 
     # -- RobotLink ----------------------------------------------------------------------------------
     def send(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:

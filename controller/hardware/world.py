@@ -150,10 +150,12 @@ class RealTankWorld:
         self.last_result = None
         self._lost_fish_obs = [None] * self.n_fish
         self._lost_quality = [0.0] * self.n_fish
-        self._tells_pose = hasattr(link, "camera_pose")
-        self._polls = callable(getattr(link, "poll", None))
-        self._odometry = getattr(link, "fresh_odometry", None)
+        # the link's capabilities (controller.robot.link.LinkCapabilities), declared, not probed
+        self._tells_pose = link is not None and link.tells_camera_pose
+        self._polls = link is not None
+        self._odometry = link.fresh_odometry if link is not None else None
         self.gives_poses = bool(getattr(source, "gives_poses", False))
+        self.has_camera = not self.gives_poses  # an outside tracker's poses: no frames of ours
         if self.gives_poses:  # an outside tracker (BioTracker): no background, no tracker of ours
             self.background = None
             self.tracker = None
@@ -354,11 +356,10 @@ class RealTankWorld:
         source_stats = getattr(self.source, "stats", None)
         if callable(source_stats):
             out.update(source_stats())
-        if hasattr(self.source, "reconnects"):
+        if self.source.reconnects is not None:  # a source that reopens its camera (FrameSource.reconnects)
             out["camera_reconnects"] = self.source.reconnects
-        link_stats = getattr(self.link, "stats", None)
-        if callable(link_stats):
-            out.update(link_stats())
+        if self.link is not None:
+            out.update(self.link.stats())
         return out
 
     def close(self) -> None:

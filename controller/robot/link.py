@@ -11,7 +11,10 @@ A target of ``None`` means "hold still" (tracking lost, phase stopped).
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    from controller.world import Pose
 
 
 @runtime_checkable
@@ -29,3 +32,27 @@ class RobotLink(Protocol):
     def close(self) -> None:
         """Stop the robot and release the transport."""
         ...
+
+
+class LinkCapabilities:
+    """What a link may do besides ``send``, declared with what a link that cannot answers; a link that
+    can (controller.hardware.robot_udp.UdpRobotLink) overrides them. The real tank's world
+    (controller.hardware.world.RealTankWorld) calls them on every link, probing for none:
+
+    - ``tells_camera_pose``: the link passes the camera's robot pose on (``camera_pose``, set each step);
+    - ``poll()``: read the robot's reports (None: none new, or the link reads none);
+    - ``fresh_odometry(max_age_s)``: the robot's own pose if reported within ``max_age_s`` (else None);
+    - ``stats()``: the link's counters for the trial's summary ({} when it keeps none).
+    """
+
+    tells_camera_pose: bool = False
+    camera_pose: Pose | None = None
+
+    def poll(self) -> object | None:
+        return None
+
+    def fresh_odometry(self, max_age_s: float) -> Pose | None:
+        return None
+
+    def stats(self) -> dict:
+        return {}

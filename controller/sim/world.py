@@ -27,7 +27,12 @@ from controller.world import Observation, Pose
 
 
 class SimulatedWorld:
-    """Simulated fish and robot behind the World interface (one ``advance`` = one control step)."""
+    """Simulated fish and robot behind the World interface (one ``advance`` = one control step).
+    Its observations are the truth: no camera, no link, no latency, no tracking to report."""
+
+    provides_truth = True
+    has_camera = False
+    last_frame = None
 
     def __init__(self, cfg: TanksideConfig, rng: np.random.Generator, n_fish: int = 1, with_robot: bool = True,
                  fish_in_box: bool = True, traits: list[GuppyTraits] | None = None,
@@ -166,6 +171,15 @@ class SimulatedWorld:
                 f.in_box = False
                 if f.free_since_s is None:
                     f.free_since_s = f.t_s
+
+    def link_state(self) -> None:
+        return None
+
+    def latency(self) -> None:
+        return None
+
+    def tracking_state(self) -> None:
+        return None
 
     def close(self) -> None:
         if self.robot is not None:

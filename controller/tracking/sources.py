@@ -37,6 +37,7 @@ class Frame:
 
 class FrameSource(Protocol):
     status: str  # "ok", "ended" or "failed: <reason>"
+    reconnects: int | None  # times the camera was reopened; None for a source that never reopens one
 
     def read(self, timeout_s: float | None = None) -> Frame | None: ...
 
@@ -55,6 +56,8 @@ def to_grey(img: np.ndarray) -> np.ndarray:
 
 class FrameIteration:
     """``for t_s, image in source``: read() until the source ends or fails (gives None)."""
+
+    reconnects: int | None = None  # FrameSource: a source that reopens its camera counts (ReconnectingCamera)
 
     def __iter__(self) -> Iterator[tuple[float, np.ndarray]]:
         while True:

@@ -90,6 +90,9 @@ class AccuracyReport:
 class TrackedWorld:
     """controller.world.World over a SimulatedWorld, observed through the rendered camera and the tracker."""
 
+    provides_truth = True  # the inner world's truth travels beside the tracked poses
+    has_camera = True
+
     def __init__(self, inner, cfg: TanksideConfig, resolution: int = 1024, seed: int = 0) -> None:
         self.inner = inner
         self.cfg = cfg
@@ -202,6 +205,21 @@ class TrackedWorld:
         if name == "inner":
             raise AttributeError(name)
         return getattr(self.inner, name)
+
+    def link_state(self) -> None:
+        return None  # a simulated robot: no link
+
+    def latency(self) -> None:
+        return None
+
+    def tracking_state(self) -> dict:
+        """The tracking's counters for the live page (as RealTankWorld.tracking_state): frames, frames
+        lost, frames predicted, identity confidence (the lowest per-fish quality of the last frame)."""
+        rep, res = self.report, self.last_result
+        fq = list(res.fish_quality) if res is not None else []
+        return {"frames": rep.frames, "frames_lost": rep.frames_lost, "predicted": rep.frames_predicted,
+                "identity_confidence": round(min(fq), 3) if fq else None,
+                "quality": None if res is None else round(float(res.quality), 3), "lost_now": False}
 
     def accuracy(self) -> dict:
         return self.report.summary()

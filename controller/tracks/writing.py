@@ -203,6 +203,10 @@ class TrackWriter:
         """Track time of the steps in memory, not yet in the file (s)."""
         return len(self._recs) * self.dt_s
 
+    def memory_track(self) -> None:
+        """None: the steps go to the file (controller.memory_track.MemoryTrack answers with its Track)."""
+        return None
+
     def storage_state(self) -> dict | None:
         """None while the disk takes every flush; else what the live page shows (docs/api.md)."""
         problem = self.disk_problem

@@ -10,8 +10,7 @@ def has_camera(world) -> bool:
     """The world sees the tank through a camera of ours: frames (``last_frame``), a calibration and a
     tracker (a simulated tank tracked on its rendered camera, a real tank's camera). An outside tracker's
     poses (BioTracker) and a simulated tank tracked from its truth have no frames to record."""
-    return (hasattr(world, "last_frame") and not getattr(world, "gives_poses", False)
-            and getattr(world, "tracker", None) is not None and getattr(world, "calibration", None) is not None)
+    return world.has_camera  # declared by every World (controller/world.py)
 
 
 def record_video(run, settings: VideoSettings) -> VideoRecorder | None:
@@ -23,7 +22,7 @@ def record_video(run, settings: VideoSettings) -> VideoRecorder | None:
     cal, tracker = world.calibration, world.tracker
     bg = world.background.image
     height, width = bg.shape[:2]
-    lengths = [float(t.length_cm) for t in tracker.targets if t.kind == "fish"] if hasattr(tracker, "targets") else []
+    lengths = [float(t.length_cm) for t in tracker.targets if t.kind == "fish"]
     extra = {"fish_lengths_cm": lengths, "robot_length_cm": run.cfg.robot.body_length_cm if world.has_robot else None,
              "n_fish": int(world.n_fish), "robot": bool(world.has_robot), "dt_s": run.dt_s}
     recorder = VideoRecorder(run.track_path, settings, width_px=width, height_px=height, fps=1.0 / run.dt_s,

@@ -129,7 +129,7 @@ def _record_run_parameters(request: Request, session, trial_id: int, tank) -> No
     trial = get_trial_or_404(session, trial_id)
     exp = session.get(Experiment, trial.experiment_id)
     cfg = with_trial_values(trial_config(tank.cfg, exp), trial)
-    trial.run_parameters = {"tank": trial.tank if hasattr(trial, "tank") else request.app.state.settings.tank,
+    trial.run_parameters = {"tank": trial.tank,
                             "tank_kind": getattr(tank, "kind", request.app.state.settings.tank), "sim_speed": getattr(tank, "speed", None),
                             "software_version": __version__, "config": cfg.model_dump(mode="json")}
     session.add(trial)

@@ -97,18 +97,9 @@ def tank_health(world, writer=None, run_video=None) -> TankHealth:
     """The robot link, the latency and the tracking quality of a trial's world, and the state of its
     track file's disk (``writer.storage_state()``) (read from another thread than the step's: plain
     attribute reads, no locks)."""
-    link = world.link_state() if hasattr(world, "link_state") else None
-    latency = world.latency() if hasattr(world, "latency") else None
-    if hasattr(world, "tracking_state"):
-        tracking = world.tracking_state()
-    elif hasattr(world, "report"):  # the simulated camera (controller.tracking.world.TrackedWorld)
-        rep, res = world.report, world.last_result
-        fq = list(getattr(res, "fish_quality", []) or []) if res is not None else []
-        tracking = {"frames": rep.frames, "frames_lost": rep.frames_lost, "predicted": rep.frames_predicted,
-                    "identity_confidence": round(min(fq), 3) if fq else None,
-                    "quality": None if res is None else round(float(res.quality), 3), "lost_now": False}
-    else:
-        tracking = None
+    link = world.link_state()  # the capabilities every World declares (controller/world.py)
+    latency = world.latency()
+    tracking = world.tracking_state()
     if tracking is not None:
         tracking["poor"] = poor_tracking(tracking)
     track = writer.storage_state() if writer is not None else None
@@ -127,13 +118,13 @@ def gives_pictures(world, camera_fps: float) -> bool:
     """The trial sends camera pictures (CameraFrame): its world has a camera (a real tank's, or a simulated
     tank's rendered one: ``last_frame``) and the camera view is on (``camera_fps`` > 0). A simulated tank
     tracked from its truth has none; neither has a real tank whose poses come from an outside tracker."""
-    return camera_fps > 0 and hasattr(world, "last_frame") and not getattr(world, "gives_poses", False)
+    return camera_fps > 0 and world.has_camera
 
 
 def camera_frame(world, t_s: float) -> CameraFrame | None:
     """The world's latest camera picture, scaled to at most CAMERA_WIDTH_PX and JPEG-encoded (None
     without a camera). cv2 releases the GIL while it scales and encodes, so the step is not held up."""
-    image = getattr(world, "last_frame", None)
+    image = world.last_frame
     if image is None:
         return None
     import cv2

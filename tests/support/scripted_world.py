@@ -11,6 +11,10 @@ from controller.world import Observation, Pose
 
 
 class ScriptedWorld:
+    provides_truth = True  # its poses are the script's, the truth
+    has_camera = False
+    last_frame = None
+
     def __init__(self, fish_path: Callable[[float, "ScriptedWorld"], tuple[float, float]], dt_s: float = 0.04,
                  robot_start=(-25.0, -25.0), with_robot: bool = True):
         self.dt_s = dt_s
@@ -59,6 +63,15 @@ class ScriptedWorld:
     def remove_box(self):
         self.box_present = False
         self.log.append((self.t_s, "box removed"))
+
+    def link_state(self):
+        return None
+
+    def latency(self):
+        return None
+
+    def tracking_state(self):
+        return None
 
     def close(self):
         pass
