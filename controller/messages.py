@@ -38,7 +38,7 @@ TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 __all__ = [
     "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "EventMessage", "Finish",
     "NextPrompt", "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
-    "CameraFrame", "EmergencyStop", "TankHealth",
+    "CameraFrame", "EmergencyStop", "PoseMessage", "TankHealth",
 ]
 
 
@@ -62,10 +62,34 @@ def json_safe(v):
     return v
 
 
-def _pose(p) -> dict | None:
-    if p is None:
-        return None
-    return {"x_cm": round(p.x_cm, 3), "y_cm": round(p.y_cm, 3), "heading_rad": round(p.heading_rad, 4)}
+@dataclass(slots=True, frozen=True)
+class PoseMessage:
+    """A pose as the panel gets it: cm rounded to 0.001, rad to 0.0001 (docs/method.md §1)."""
+
+    x_cm: float
+    y_cm: float
+    heading_rad: float
+
+    @classmethod
+    def of(cls, p) -> PoseMessage | None:
+        """The rounded pose of a controller.world.Pose (None where not seen)."""
+        if p is None:
+            return None
+        return cls(round(p.x_cm, 3), round(p.y_cm, 3), round(p.heading_rad, 4))
+
+    def public(self) -> dict:
+        return {"x_cm": self.x_cm, "y_cm": self.y_cm, "heading_rad": self.heading_rad}
+
+    def __reduce__(self):
+        return (PoseMessage, (self.x_cm, self.y_cm, self.heading_rad))
+
+
+def _pose(p) -> PoseMessage | None:
+    return PoseMessage.of(p)
+
+
+def _public(p: PoseMessage | None) -> dict | None:
+    return None if p is None else p.public()
 
 
 def _xy(p) -> list | None:
@@ -106,8 +130,8 @@ class Telemetry:
     stage: str  # a name of STAGE_NAMES
     phase: str  # a name of PHASE_NAMES
     mode: str
-    fish: list[dict | None]  # {x_cm, y_cm, heading_rad} per fish, None where not seen
-    robot: dict | None
+    fish: list[PoseMessage | None]  # per fish, None where not seen; JSON {x_cm, y_cm, heading_rad}
+    robot: PoseMessage | None
     target_cm: list[float] | None
     carefulness: float | None
     avoidance_score: float | None
@@ -133,7 +157,7 @@ class Telemetry:
         return {
             "type": "telemetry", "trial_id": self.trial_id, "step": self.step, "t_s": self.t_s,
             "trial_time_s": self.trial_time_s, "stage": self.stage, "phase": self.phase, "mode": self.mode,
-            "fish": self.fish, "robot": self.robot, "target_cm": self.target_cm, "carefulness": self.carefulness,
+            "fish": [_public(p) for p in self.fish], "robot": _public(self.robot), "target_cm": self.target_cm, "carefulness": self.carefulness,
             "avoidance_score": self.avoidance_score, "follow_score": self.follow_score, "quality": self.quality,
         }
 

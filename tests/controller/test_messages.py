@@ -83,3 +83,18 @@ def test_an_error_names_its_last_line_and_summaries_become_json_safe():
 
     assert json_safe({"a": np.float64(1.5), "b": [math.inf, np.array([1, 2])], 3: math.nan}) == \
         {"a": 1.5, "b": [None, [1, 2]], "3": None}
+
+
+def test_typed_telemetry_gives_the_json_it_always_gave():
+    from controller.messages import PoseMessage
+
+    tel = Telemetry.from_step(_record(), 3, "fixed")
+    assert tel.fish == [PoseMessage(10.123, 20.5, 1.0), None] and tel.robot == PoseMessage(30.0, 40.0, -0.5)
+    back = pickle.loads(pickle.dumps(tel))
+    assert back == tel and isinstance(back.robot, PoseMessage)
+    # the wire shape of docs/api.md ("telemetry"), byte for byte as before the poses were typed
+    assert json.dumps(back.to_json(), sort_keys=True) == json.dumps({
+        "type": "telemetry", "trial_id": 3, "step": 12, "t_s": 0.48, "trial_time_s": 0.08, "stage": "trial",
+        "phase": "lead", "mode": "fixed", "fish": [{"x_cm": 10.123, "y_cm": 20.5, "heading_rad": 1.0}, None],
+        "robot": {"x_cm": 30.0, "y_cm": 40.0, "heading_rad": -0.5}, "target_cm": [50.123, 60.0],
+        "carefulness": 0.25, "avoidance_score": None, "follow_score": 0.75, "quality": 1.0}, sort_keys=True)
