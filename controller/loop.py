@@ -28,7 +28,7 @@ from controller.config import TanksideConfig, dump_config
 from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES, Mode
-from controller.record import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRecord
+from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRow
 from controller.safety import LostTracking, lost_tracking
 from controller.statuses import TrialStatus
 from controller.world import Observation, Pose, World
@@ -157,7 +157,7 @@ class TrialRun:
             robot_name=robot_name,
             dt_s=self.dt_s,
             attrs=attrs,
-            truth=getattr(world, "provides_truth", True),
+            truth=world.provides_truth,
         )
         self.events: list[Event] = []
         self.pending_prompts: list[str] = []
@@ -303,7 +303,7 @@ class TrialRun:
         self.stage = Stage.ENDED
         self._event(t, "stage", f"ended ({status}): {reason}", stage=Stage.ENDED, end_reason=status)
 
-    def step(self) -> StepRecord:
+    def step(self) -> StepRow:
         """One control step. Returns the record of what was seen and done."""
         if self.done:
             raise RuntimeError("the trial has ended")
@@ -347,7 +347,7 @@ class TrialRun:
                 target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
 
-        rec = StepRecord(
+        rec = StepRow(
             step=self.step_index,
             t_s=t,
             stage=stage,
@@ -463,8 +463,9 @@ class TrialRun:
         self.world.close()
         if self.status == EndReason.ABORTED:
             return None
-        if hasattr(self.writer, "track"):  # in memory: the Track the file would have given
-            return summarise(self.writer.track(), self.cfg)
+        in_memory = self.writer.memory_track()  # kept in memory: the Track the file would have given
+        if in_memory is not None:
+            return summarise(in_memory, self.cfg)
         if self.writer.disk_problem is not None:  # the disk refused the end: the file's rows and those in memory
             if self.status != EndReason.FAILED:
                 self.status, self.end_detail = EndReason.FAILED, self.writer.failure

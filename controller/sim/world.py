@@ -22,12 +22,17 @@ from controller.sim.draws import Draws
 from controller.sim.guppy import SimulatedGuppy
 from controller.sim.hard_core import separate_bodies
 from controller.sim.population import GuppyTraits, draw_population
-from controller.sim.start_box import BoxState
+from controller.sim.start_box import StartBox
 from controller.world import Observation, Pose
 
 
 class SimulatedWorld:
-    """Simulated fish and robot behind the World interface (one ``advance`` = one control step)."""
+    """Simulated fish and robot behind the World interface (one ``advance`` = one control step).
+    Its observations are the truth: no camera, no link, no latency, no tracking to report."""
+
+    provides_truth = True
+    has_camera = False
+    last_frame = None
 
     def __init__(self, cfg: TanksideConfig, rng: np.random.Generator, n_fish: int = 1, with_robot: bool = True,
                  fish_in_box: bool = True, traits: list[GuppyTraits] | None = None,
@@ -43,7 +48,7 @@ class SimulatedWorld:
         self.tank = Tank.from_config(cfg.tank)
         self.t_s = 0.0
         self.step_index = 0
-        self._box = BoxState(box_present=bool(fish_in_box))
+        self._box = StartBox(box_present=bool(fish_in_box))
         self.traits = list(traits) if traits is not None else draw_population(cfg.guppy, rng, self.n_fish)
         if len(self.traits) != self.n_fish:
             raise ValueError("traits must have one entry per fish")
@@ -166,6 +171,15 @@ class SimulatedWorld:
                 f.in_box = False
                 if f.free_since_s is None:
                     f.free_since_s = f.t_s
+
+    def link_state(self) -> None:
+        return None
+
+    def latency(self) -> None:
+        return None
+
+    def tracking_state(self) -> None:
+        return None
 
     def close(self) -> None:
         if self.robot is not None:

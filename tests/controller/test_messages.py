@@ -24,23 +24,23 @@ from controller.messages import (
     TracePoint,
     json_safe,
 )
-from controller.record import Event as LogEvent
-from controller.record import Phase, Stage, StepRecord
+from controller.trial_log import Event as LogEvent
+from controller.trial_log import Phase, Stage, StepRow
 from controller.world import Pose
 
 
-def _record(**kw) -> StepRecord:
+def _record(**kw) -> StepRow:
     values = dict(step=12, t_s=0.48, stage=Stage.TRIAL, phase=Phase.LEAD, fish=[Pose(10.123456, 20.5, 1.0), None],
                   robot=Pose(30.0, 40.0, -0.5), target_cm=(50.12345, 60.0), carefulness=0.25,
                   avoidance_score=math.nan, follow_score=0.75, quality=1.0, trial_time_s=0.08)
     values.update(kw)
-    return StepRecord(**values)
+    return StepRow(**values)
 
 
 def test_every_message_crosses_the_pipe_unchanged():
     rec = _record()
-    messages = [Started(), Error("Traceback ...\nValueError: no camera"), Telemetry.from_record(rec, 3, "fixed"),
-                TracePoint.from_record(rec), EventMessage(1.5, "prompt", "door_opened", "door_opened"),
+    messages = [Started(), Error("Traceback ...\nValueError: no camera"), Telemetry.from_step(rec, 3, "fixed"),
+                TracePoint.from_step(rec), EventMessage(1.5, "prompt", "door_opened", "door_opened"),
                 Prompt("door_opened", 1.5), StepDurations([0.001, 0.002]),
                 Finish(EndReason.STOPPED, "stopped by the experimenter", {"n": 1}, None),
                 Stop("why"), Abort("why"), Acknowledge("lid_removed")]
@@ -50,7 +50,7 @@ def test_every_message_crosses_the_pipe_unchanged():
 
 
 def test_telemetry_json_has_every_field_by_name_and_no_nan():
-    tel = Telemetry.from_record(_record(), 3, "fixed")
+    tel = Telemetry.from_step(_record(), 3, "fixed")
     msg = tel.to_json()
     assert msg["type"] == "telemetry"
     assert set(msg) - {"type"} == {f.name for f in dataclasses.fields(Telemetry)}
@@ -61,7 +61,7 @@ def test_telemetry_json_has_every_field_by_name_and_no_nan():
 
 
 def test_trace_point_fields_are_the_trace_fields():
-    p = TracePoint.from_record(_record(fish=[]))
+    p = TracePoint.from_step(_record(fish=[]))
     assert tuple(f.name for f in dataclasses.fields(TracePoint)) == TRACE_FIELDS
     assert p.stage == "trial" and p.phase == "lead" and p.fish_xy is None and p.robot_xy == [30.0, 40.0]
 
@@ -83,3 +83,18 @@ def test_an_error_names_its_last_line_and_summaries_become_json_safe():
 
     assert json_safe({"a": np.float64(1.5), "b": [math.inf, np.array([1, 2])], 3: math.nan}) == \
         {"a": 1.5, "b": [None, [1, 2]], "3": None}
+
+
+def test_typed_telemetry_gives_the_json_it_always_gave():
+    from controller.messages import PoseMessage
+
+    tel = Telemetry.from_step(_record(), 3, "fixed")
+    assert tel.fish == [PoseMessage(10.123, 20.5, 1.0), None] and tel.robot == PoseMessage(30.0, 40.0, -0.5)
+    back = pickle.loads(pickle.dumps(tel))
+    assert back == tel and isinstance(back.robot, PoseMessage)
+    # the wire shape of docs/api.md ("telemetry"), byte for byte as before the poses were typed
+    assert json.dumps(back.to_json(), sort_keys=True) == json.dumps({
+        "type": "telemetry", "trial_id": 3, "step": 12, "t_s": 0.48, "trial_time_s": 0.08, "stage": "trial",
+        "phase": "lead", "mode": "fixed", "fish": [{"x_cm": 10.123, "y_cm": 20.5, "heading_rad": 1.0}, None],
+        "robot": {"x_cm": 30.0, "y_cm": 40.0, "heading_rad": -0.5}, "target_cm": [50.123, 60.0],
+        "carefulness": 0.25, "avoidance_score": None, "follow_score": 0.75, "quality": 1.0}, sort_keys=True)

@@ -1,4 +1,4 @@
-"""Tanks as records: the table, its request bodies and answers, and the checks of a tank's set-up.
+"""Tanks as rows: the table, its request bodies and answers, and the checks of a tank's set-up.
 
 A service drives several tanks (server/tank/registry.py, one :class:`server.tank.service.TankService` each). Each tank
 is a row: its ``name`` (the key, in URLs), its ``kind`` (``sim``, ``sim-manual`` or ``real``), for a
@@ -166,7 +166,10 @@ def check_setup(kind: str, camera: str | None, corners: str | None, robot_udp: s
                                  "robot_udp host:port)")
 
 
-class Tank(TankFields, table=True):
+class TankRow(TankFields, table=True):
+    """A row of the table ``tank`` (migration 0006): one tank the service drives."""
+
+    __tablename__ = "tank"
     name: str = Field(primary_key=True, max_length=64)
     kind: str = Field(default="sim", max_length=16)
     tracking: str = Field(default="truth", max_length=16)
@@ -186,5 +189,5 @@ class TankPublic(TankFields):
     live: dict[str, Any]  # state, trial, trial clock, prompts waiting (TankService.overview)
 
 
-__all__ = ["DEFAULT_TANK", "TANK_KINDS", "Tank", "TankCreate", "TankPublic", "TankSetupError", "TankUpdate",
+__all__ = ["DEFAULT_TANK", "TANK_KINDS", "TankRow", "TankCreate", "TankPublic", "TankSetupError", "TankUpdate",
            "check_corners_text", "check_setup"]

@@ -68,7 +68,7 @@ class Event:
 
 
 @dataclass(slots=True)
-class StepRecord:
+class StepRow:
     """One control step. Times in s since the fish was placed in the box (the file's first sample)."""
 
     step: int
