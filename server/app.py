@@ -35,6 +35,7 @@ from server.api_document import ERROR_RESPONSES
 from server.cache import ResponseCache
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
+from server.retrack_jobs import RetrackJobs
 from server.routes import experiments, fish, health, live, meta, replays, results, tanks as tank_routes, trials, video
 from server.access.gate import RequestGuard
 from server.settings import Settings
@@ -108,6 +109,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.hub = hub
+    app.state.retracks = RetrackJobs()  # re-tracks of finished trials' videos (server/retrack_jobs.py)
     tokens = TokenCheck(settings.service_token())
     app.state.tokens = tokens
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)

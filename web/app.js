@@ -52,7 +52,8 @@ function route() {
     if (a.dataset.page === match.nav) a.setAttribute("aria-current", "page"); else a.removeAttribute("aria-current");
   }
   unmount = match.page.mount(main, { live, params: match.params }) || null;
-  main.focus({ preventScroll: true });
+  // no focus moved into the page: Tab goes the document's way, the header, the notices (a body-size
+  // field), then the page ("Skip to content" jumps to it); focusing <main> here put both after the page
 }
 
 // --- connection badge --------------------------------------------------------------------------------

@@ -54,6 +54,9 @@ export class Replay {
     this.fishes = Array.isArray(trace.fish) && trace.fish.length ? trace.fish : [{ name: "fish", xy: this.fish }];
     this.fish = this.fishes[0].xy || this.fish;
     this.robotHeadings = trace.robot ? trace.robot.heading_rad : null;
+    this.live = { fishes: this.fishes, fish: this.fish, robot: this.robot, robotHeadings: this.robotHeadings };
+    this.second = null; // a re-track of the video (same clock and samples): drawn instead of or over the live track
+    this.track = "live"; // "live" | "second" | "both"
     this.t0 = this.ts[0] ?? 0;
     this.t1 = this.ts[this.ts.length - 1] ?? 0;
     this.t = this.t0;
@@ -112,6 +115,22 @@ export class Replay {
     this.slider.title = keys.textContent;
   }
 
+  /** The entities of a trace (GET .../trace or .../retracks/{job}/trace). */
+  static entities(trace) {
+    const fish = trace.fish_xy || [];
+    const fishes = Array.isArray(trace.fish) && trace.fish.length ? trace.fish : [{ name: "fish", xy: fish }];
+    return { fishes, fish: fishes[0].xy || fish, robot: trace.robot ? trace.robot.xy : trace.robot_xy || [],
+      robotHeadings: trace.robot ? trace.robot.heading_rad : null };
+  }
+
+  /** Which track to draw: "live", "second" (the re-track `second`, a trace) or "both" (the second as outlines). */
+  useTrack(track, second = this.second) {
+    this.second = second ? Replay.entities(second) : null;
+    this.track = this.second ? track : "live";
+    Object.assign(this, this.track === "second" ? this.second : this.live);
+    this.setTime(this.t);
+  }
+
   /** Draw the recorded moment at or before `t` (s since the fish was placed). */
   setTime(t) {
     const t_ = Math.min(this.t1, Math.max(this.t0, Number(t)));
@@ -124,19 +143,23 @@ export class Replay {
       heading_rad: heads && heads[i] !== null && heads[i] !== undefined ? heads[i] : heading(pts, i) } : null);
     const phase = this.trace.phase ? this.trace.phase[i] : null;
     const robot = pose(this.robot, this.robotHeadings);
+    const other = this.track === "both" && this.second ? this.second : null;
+    const outlines = other ? [...other.fishes.map((f, k) => ({ k, pose: pose(f.xy, f.heading_rad) })),
+      { robot: true, pose: pose(other.robot, other.robotHeadings) }] : [];
     if (this.mode === "moment") {
       let j = i;
       while (j > 0 && this.ts[j - 1] >= t_ - TRAIL_S) j--;
       const fishes = this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: (f.xy || []).slice(j, i + 1) }));
-      this.tank.drawFrame({ fishes, robot, robotTrail: this.robot.slice(j, i + 1), phase });
+      this.tank.drawFrame({ fishes, robot, robotTrail: this.robot.slice(j, i + 1), phase, outlines });
     } else {
       const end = this.mode === "all" ? this.ts.length : i + 1;
       this.tank.drawPaths(this.fish.slice(0, end), this.robot.slice(0, end), { times: this.ts.slice(0, end), window: [this.t0, this.mode === "all" ? this.t1 : Math.max(t_, this.t0 + 1e-6)],
         moreFish: this.fishes.slice(1).map((f) => (f.xy || []).slice(0, end)) });
-      this.tank.drawFrame({ fishes: this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: null })), robot, phase, keep: true });
+      this.tank.drawFrame({ fishes: this.fishes.map((f) => ({ pose: pose(f.xy, f.heading_rad), trail: null })), robot, phase, keep: true, outlines });
     }
     this.drawn = { i, t_s: this.ts[i], fish: this.fish[i], robot: this.robot[i] ?? null,
-      fishes: this.fishes.map((f) => ({ name: f.name, xy: f.xy ? f.xy[i] : null })) };
+      fishes: this.fishes.map((f) => ({ name: f.name, xy: f.xy ? f.xy[i] : null })), track: this.track,
+      outlines: outlines.map((o) => (o.pose ? [o.pose.x_cm, o.pose.y_cm] : null)) };
     if (this.chart) this.chart.setCursor(this.ts[i]);
     for (const f of this.followers) f(t_, this.drawn);
     const tt = this.trialStart !== null && this.ts[i] >= this.trialStart - 1e-6 ? ` · trial time ${clock(this.ts[i] - this.trialStart)}` : " · trial clock not started";

@@ -192,7 +192,7 @@ export class TankView {
   }
 
   /** Replay: the poses at one moment with trails (arrays of [x, y] up to now) and the recent target. */
-  drawFrame({ fish, robot, fishTrail, robotTrail, phase, keep = false, fishes = null }) {
+  drawFrame({ fish, robot, fishTrail, robotTrail, phase, keep = false, fishes = null, outlines = [] }) {
     if (!keep) { // keep: draw over what is there (the paths)
       this.fit();
       this._background({ showCorners: phase === "lead" });
@@ -216,6 +216,20 @@ export class TankView {
     line(robotTrail, COLORS.robot);
     all.forEach((f, k) => { if (f.pose) this._animal(f.pose, fishColor(k), 3, false); });
     if (robot) this._animal(robot, COLORS.robot, 3.5, true);
+    // a second track of the same moment (a re-track of the video): its animals as dashed outlines
+    for (const o of outlines) if (o.pose) this._outline(o.pose, o.robot ? COLORS.robot : fishColor(o.k || 0), o.robot ? 3.5 : 3);
+  }
+
+  /** An animal's shape as a dashed outline only (a second track drawn over the first). */
+  _outline(pose, color, lengthCm) {
+    const ctx = this.ctx;
+    const L = Math.max(14, lengthCm * this.scale * 1.3);
+    ctx.save();
+    ctx.translate(this.px(pose.x_cm), this.py(pose.y_cm));
+    ctx.rotate(-(pose.heading_rad || 0));
+    ctx.strokeStyle = color; ctx.lineWidth = 2; ctx.setLineDash([3, 2]);
+    ctx.beginPath(); ctx.ellipse(0, 0, L / 2 + 3, L / 5 + 3, 0, 0, 2 * Math.PI); ctx.stroke();
+    ctx.restore();
   }
 
   /**

@@ -40,6 +40,8 @@ def retrack(track_path: str | Path, out: str | Path, cfg: TanksideConfig | None 
     from controller.tracks import TrackWriter, read_track
 
     track_path = Path(track_path)
+    if Path(out).resolve() == track_path.resolve():
+        raise ValueError("the re-track's file would replace the live track; choose another file")
     files = VideoFiles(track_path)
     index = read_index(track_path)
     meta = index.meta

@@ -259,3 +259,70 @@ def test_the_experiment_archive_takes_videos_1_to_include_them(srv, c, tmp_path)
     (tmp_path / "v.mp4").write_bytes(with_videos.read(mp4))
     index = c.get(f"/api/trials/{done['id']}/video/index")
     assert len(decoded_times_s((tmp_path / "v.mp4").read_bytes(), tmp_path)) == index["frames"]
+
+
+def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_the_live_track(srv, c, tmp_path):
+    """POST .../retrack: 202 with a job, a second one while it runs 409, progress in GET .../retracks, the
+    result a second track file (the live one untouched) whose fish lies within 0.5 cm of the live track's;
+    bad settings 422, no video 404."""
+    camera_tank(c)
+    done = run_trial(c, "cam")
+    tid = done["id"]
+    live_before = httpx.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content
+    r = httpx.post(f"{srv.url}/api/trials/{tid}/retrack", json={}, timeout=20)
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert job["state"] == "tracking" and job["job_id"] == 1 and job["trial_id"] == tid
+    with pytest.raises(ClientError) as e:
+        c.post(f"/api/trials/{tid}/retrack")
+    assert e.value.status == 409 and "is running" in e.value.detail
+    seen_progress = []
+
+    def finished():
+        (j,) = c.get(f"/api/trials/{tid}/retracks")["retracks"]
+        seen_progress.append(j["frames_done"])
+        return j if j["state"] != "tracking" else None
+
+    j = wait_for(finished, 300, "the re-track to end")
+    assert j["state"] == "done", j
+    assert j["result"]["fish_distance_median_cm"] < 0.5, j["result"]
+    assert j["frames_done"] == j["result"]["frames"] > 0
+    # the live track is untouched; the re-track is a file of its own beside it
+    assert httpx.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content == live_before
+    tracks = list((srv.data_dir / "tracks").glob(f"trial-{tid:05d}-*.retrack-1.hdf5"))
+    assert len(tracks) == 1 and tracks[0].name == j["track_file"]
+    again_file = tmp_path / "again.hdf5"
+    again_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{tid}/retracks/1/track", timeout=20).content)
+    live_file = tmp_path / "live.hdf5"
+    live_file.write_bytes(live_before)
+    from controller.video.retrack import fish_distance_cm
+
+    assert fish_distance_cm(read_track(live_file), read_track(again_file)) == pytest.approx(
+        j["result"]["fish_distance_median_cm"])
+    # its trace is on the live trace's clock, sample for sample
+    live_trace = c.get(f"/api/trials/{tid}/trace")
+    trace = c.get(f"/api/trials/{tid}/retracks/1/trace")
+    assert trace["t_s"] == live_trace["t_s"]
+    both = [(a, b) for a, b in zip(live_trace["fish_xy"], trace["fish_xy"]) if a and b]
+    assert len(both) > 0.9 * len(trace["t_s"])
+    # bad input: a setting that is not one, a trial without a video, a re-track that does not exist
+    with pytest.raises(ClientError) as e:
+        c.post(f"/api/trials/{tid}/retrack", {"tracking": {"treshold": 30}})
+    assert e.value.status == 422 and "treshold" in e.value.detail and "unknown key" in e.value.detail
+    with pytest.raises(ClientError) as e:
+        c.post(f"/api/trials/{tid}/retrack", {"tracking": {"threshold": -1}})
+    assert e.value.status == 422 and "threshold" in e.value.detail
+    with pytest.raises(ClientError) as e:
+        c.get(f"/api/trials/{tid}/retracks/7/trace")
+    assert e.value.status == 404 and "no re-track 7" in e.value.detail
+    truth = run_trial(c, "default", duration_s=2.0)
+    with pytest.raises(ClientError) as e:
+        c.post(f"/api/trials/{truth['id']}/retrack")
+    assert e.value.status == 404 and "no video" in e.value.detail
+    # a second re-track with other settings: job 2, the first kept
+    r = httpx.post(f"{srv.url}/api/trials/{tid}/retrack", json={"tracking": {"threshold": 30}}, timeout=20)
+    assert r.status_code == 202 and r.json()["job_id"] == 2 and r.json()["settings"] == {"threshold": 30}
+    wait_for(lambda: all(x["state"] != "tracking" for x in c.get(f"/api/trials/{tid}/retracks")["retracks"]), 300,
+             "the second re-track")
+    jobs = c.get(f"/api/trials/{tid}/retracks")["retracks"]
+    assert [x["job_id"] for x in jobs] == [1, 2] and all(x["state"] == "done" for x in jobs)

@@ -85,3 +85,40 @@ def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(serv
         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
         for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n; }""")
     assert drawn > 100, drawn
+
+
+def test_a_retrack_started_from_the_trial_page_is_drawn_beside_the_live_track(server, trial, pages):
+    """"Re-track the video" starts a re-track in the service; its progress shows, then the choice of the
+    track to draw and the median distance; "both" draws the re-tracked animals as outlines over the live
+    ones (other pixels than the live track alone), "re-track" draws the re-tracked poses."""
+    done, _ = trial
+    pg = pages.new()
+    pg.goto(f"{server.url}/#/trials/{done['id']}")
+    button = pg.get_by_role("button", name="Re-track the video")
+    expect(button).to_be_visible(timeout=20000)
+    button.click()
+    card = pg.get_by_role("region", name="Re-track")
+    expect(card).to_contain_text("Re-tracking (job", timeout=20000)  # the progress, while it runs
+    expect(button).to_be_disabled()
+    expect(card).to_contain_text("median distance of the fish to the live track", timeout=300000)
+    expect(button).to_be_enabled()
+    jobs = server.api("GET", f"/api/trials/{done['id']}/retracks")["retracks"]
+    d = jobs[-1]["result"]["fish_distance_median_cm"]
+    expect(card).to_contain_text(f"{d:.2f} cm")
+    choice = pg.get_by_label("Track in the replay")
+    pg.get_by_label(SLIDER).evaluate("(e) => { e.value = '3'; e.dispatchEvent(new Event('input', {bubbles: true})); }")
+    live_pixels = pg.evaluate("() => document.querySelector('canvas.tank.paths').toDataURL()")
+    assert pg.evaluate("() => window.tankside.replay.drawn.track") == "live"
+    choice.select_option(f"both:{jobs[-1]['job_id']}")
+    wait_for(lambda: pg.evaluate("() => window.tankside.replay.drawn.track") == "both", 10, "both tracks drawn")
+    drawn = pg.evaluate("() => window.tankside.replay.drawn")
+    assert drawn["outlines"][0] is not None, drawn  # the re-tracked fish at this moment
+    assert abs(drawn["outlines"][0][0] - drawn["fish"][0]) < 1.0 and abs(drawn["outlines"][0][1] - drawn["fish"][1]) < 1.0
+    assert pg.evaluate("() => document.querySelector('canvas.tank.paths').toDataURL()") != live_pixels
+    retrace = server.api("GET", f"/api/trials/{done['id']}/retracks/{jobs[-1]['job_id']}/trace")
+    choice.select_option(f"second:{jobs[-1]['job_id']}")
+    wait_for(lambda: pg.evaluate("() => window.tankside.replay.drawn.track") == "second", 10, "the re-track drawn")
+    drawn = pg.evaluate("() => window.tankside.replay.drawn")
+    assert drawn["fish"] == retrace["fish_xy"][drawn["i"]] and drawn["outlines"] == []
+    choice.select_option("live")
+    wait_for(lambda: pg.evaluate("() => window.tankside.replay.drawn.track") == "live", 10, "the live track again")

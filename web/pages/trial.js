@@ -4,6 +4,7 @@ import { get, post, patch, errorSlot, meta, measureLabel } from "../api.js";
 import { TankView, legend as tankLegend } from "../tank.js";
 import { Replay } from "../replay.js";
 import { TrialVideo } from "../video.js";
+import { RetrackPanel } from "../retrack.js";
 import { trialStartFromEvents } from "./live.js";
 import { ScoreChart, leadIntervals } from "../charts.js";
 import { askBodySize, measurable } from "../bodysize.js";
@@ -34,6 +35,7 @@ export function mount(root, { params, live }) {
     summary, events, countsBox, sessionBox, paramsBox, auditBox);
   let chart = null;
   let replay = null;
+  let retrack = null;
   const tank = new TankView(canvas);
   tank.setGeometry(live.geometry || meta.geometry);
   let alive = true;
@@ -232,7 +234,9 @@ export function mount(root, { params, live }) {
     try { index = await get(`/api/trials/${id}/video/index`); } catch (e) { setChildren(videoBox, h("p", { class: "muted", text: `No video: ${e.message}` })); return; }
     if (!alive || rp !== replay) return;
     const video = new TrialVideo(id, index);
-    setChildren(videoBox, video.el);
+    if (retrack) retrack.destroy();
+    retrack = trial.status !== "running" ? new RetrackPanel(id, rp) : null; // the live track stays; a re-track is drawn beside it
+    setChildren(videoBox, video.el, retrack ? retrack.el : null);
     window.tankside.video = video; // read by the tests
     rp.followers.push((t, drawn) => video.follow(t, drawn));
     video.follow(rp.t, rp.drawn);
@@ -245,7 +249,7 @@ export function mount(root, { params, live }) {
     live.on("trial", (t) => { if (t && t.id === id && trial && (t.status !== trial.status || t.excluded !== trial.excluded)) load(); }),
     live.on("event", (m) => { if (m && m.trial_id === id && m.event?.type === "note" && trial && trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load(); })];
   load();
-  return () => { alive = false; root.classList.remove("trial-page"); offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (chart) chart.destroy(); };
+  return () => { alive = false; root.classList.remove("trial-page"); offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (retrack) retrack.destroy(); if (chart) chart.destroy(); };
 }
 
 /** [[x, y], ...] from [[x, y], ...], [[[x, y], ...] per fish] or {x: [...], y: [...]}. */
