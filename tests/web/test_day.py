@@ -84,7 +84,11 @@ def test_live_page_at_tablet_width_keeps_the_controls_and_prompts_beside_the_tan
     pg.goto(server.url + "/#/live")
     expect(pg.get_by_role("heading", name="No trial is running")).to_be_visible()
     queued_trial(server, unique("G-006"))
-    pg.keyboard.press("Tab")  # the page's first stop is Start, not the 3D view
+    for _ in range(20):  # through the header (the skip link, the pages, the tools) into the page
+        pg.keyboard.press("Tab")
+        if pg.evaluate("() => Boolean(document.activeElement.closest('main'))"):
+            break
+    # the page's first stop is Start, not the 3D view
     expect(pg.get_by_role("button", name="Start", exact=True)).to_be_focused()
     pg.get_by_role("button", name="Start", exact=True).click()
     door = pg.get_by_role("button", name="Door opened")
@@ -132,10 +136,17 @@ def test_a_prompt_vanishes_from_every_page_when_answered_and_shows_on_every_page
     b.goto(server.url + "/#/live")
     other.goto(server.url + "/#/fish")  # someone on another page: a banner
     expect(other.get_by_role("heading", name="Fish", exact=True, level=1)).to_be_visible()
-    trial = running_trial(server)
     banner = other.get_by_role("region", name="Prompts for the experimenter")
-    # before the door prompt falls due: a countdown to it
+    # before the door prompt falls due: a countdown to it. On a tank at real speed, so that the door
+    # prompt is 40 s of wall time away: at the module's 20x it fell due 2 s after the start, and on a
+    # loaded machine the pages got the trial later than that and never showed the countdown (the flake)
+    if "slow-door" not in {t["name"] for t in server.api("GET", "/api/tanks")}:
+        server.api("POST", "/api/tanks", {"name": "slow-door", "kind": "sim-manual", "sim_speed": 1.0})
+    slow = queued_trial(server)
+    server.api("POST", f"/api/trials/{slow['id']}/start", {"tank": "slow-door"})
     expect(banner).to_contain_text(re.compile(r"Next prompt: “Open the door of the start box” in \d+:\d\d"))
+    server.api("POST", f"/api/trials/{slow['id']}/abort")
+    trial = running_trial(server)
     for pg in (a, b, other):
         expect(pg.get_by_role("button", name="Door opened")).to_be_visible(timeout=20_000)
     assert other.evaluate("() => window.tankside.chimes || 0") >= 1, "no chime when the prompt fell due"
