@@ -136,17 +136,10 @@ def test_a_prompt_vanishes_from_every_page_when_answered_and_shows_on_every_page
     b.goto(server.url + "/#/live")
     other.goto(server.url + "/#/fish")  # someone on another page: a banner
     expect(other.get_by_role("heading", name="Fish", exact=True, level=1)).to_be_visible()
-    banner = other.get_by_role("region", name="Prompts for the experimenter")
-    # before the door prompt falls due: a countdown to it. On a tank at real speed, so that the door
-    # prompt is 40 s of wall time away: at the module's 20x it fell due 2 s after the start, and on a
-    # loaded machine the pages got the trial later than that and never showed the countdown (the flake)
-    if "slow-door" not in {t["name"] for t in server.api("GET", "/api/tanks")}:
-        server.api("POST", "/api/tanks", {"name": "slow-door", "kind": "sim-manual", "sim_speed": 1.0})
-    slow = queued_trial(server)
-    server.api("POST", f"/api/trials/{slow['id']}/start", {"tank": "slow-door"})
-    expect(banner).to_contain_text(re.compile(r"Next prompt: “Open the door of the start box” in \d+:\d\d"))
-    server.api("POST", f"/api/trials/{slow['id']}/abort")
     trial = running_trial(server)
+    banner = other.get_by_role("region", name="Prompts for the experimenter")
+    # before the door prompt falls due: a countdown to it
+    expect(banner).to_contain_text(re.compile(r"Next prompt: “Open the door of the start box” in \d+:\d\d"))
     for pg in (a, b, other):
         expect(pg.get_by_role("button", name="Door opened")).to_be_visible(timeout=20_000)
     assert other.evaluate("() => window.tankside.chimes || 0") >= 1, "no chime when the prompt fell due"
