@@ -84,7 +84,11 @@ def test_live_page_at_tablet_width_keeps_the_controls_and_prompts_beside_the_tan
     pg.goto(server.url + "/#/live")
     expect(pg.get_by_role("heading", name="No trial is running")).to_be_visible()
     queued_trial(server, unique("G-006"))
-    pg.keyboard.press("Tab")  # the page's first stop is Start, not the 3D view
+    for _ in range(20):  # through the header (the skip link, the pages, the tools) into the page
+        pg.keyboard.press("Tab")
+        if pg.evaluate("() => Boolean(document.activeElement.closest('main'))"):
+            break
+    # the page's first stop is Start, not the 3D view
     expect(pg.get_by_role("button", name="Start", exact=True)).to_be_focused()
     pg.get_by_role("button", name="Start", exact=True).click()
     door = pg.get_by_role("button", name="Door opened")
