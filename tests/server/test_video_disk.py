@@ -1,5 +1,5 @@
 """A data disk that fills during a camera trial stops the video, never the track (docs/video.md, "Disk"):
-the service with the write-refusing layer of tests/faults preloaded (every write under the data folder
+the service with the write-refusing layer of tests/support/faults preloaded (every write under the data folder
 fails with ENOSPC while a flag file exists), a simulated tank tracked from its rendered camera. While
 the disk is full, GET /api/health says the video has stopped and why; the trial ends completed, its
 track whole, and its video plays up to the moment the disk filled. Also: the start of a camera trial
@@ -16,7 +16,7 @@ pytest.importorskip("av", reason="PyAV is not installed (pip install -e .)")
 
 from controller.tracks import read_track  # noqa: E402
 from server.client import ClientError  # noqa: E402
-from tests.faults import build_full_disk, full_disk_env  # noqa: E402
+from tests.support.faults import build_full_disk, full_disk_env  # noqa: E402
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
