@@ -139,6 +139,20 @@ def run_compiled(run) -> dict:
             "avoidance_score": values[:steps, 1].copy(), "follow_score": values[:steps, 2].copy()}
 
 
+def warm() -> float:
+    """Compile the engine now, or load it from numba's cache when it is current (its key covers every file
+    it compiles, controller/sim/engine/cache.py): one short trial. The seconds it took. scripts/test runs it
+    before the suite, so that parallel test workers and the processes they start load one compiled engine
+    instead of each compiling it at once."""
+    import time
+
+    from controller.config import load_config
+
+    t0 = time.perf_counter()
+    run_seeded(load_config(None, {"protocol": {"trial_duration_s": 2.0}}), Mode.COMPETENT, 0)
+    return time.perf_counter() - t0
+
+
 def run_seeded(cfg, mode: str, seed: int) -> tuple:
     """The trial of ``simulated_trial(cfg, mode, seed, None, in_memory=True)`` run in the kernel: the
     built TrialRun (its world closed) and the record of run_compiled."""
