@@ -5,12 +5,15 @@
 /api/): the action (register, edit, delete, body-size, create, queue, start, stop, abort, acknowledge,
 note), the resource (fish, experiment, trial) and its id (for a queued trial, each id the answer names).
 The rows go through the durable writer (server/durable.py), so a locked database delays them but does
-not lose them. ``GET /api/audit`` lists them; ``GET /api/trials/{id}/audit`` a trial's (the trial page).
+not lose them; they are stored before the answer is sent (:class:`AuditTrail`). A request that changed
+nothing (409, e.g. the second of two simultaneous aborts) has none. ``GET /api/audit`` lists them; ``GET /api/trials/{id}/audit`` a trial's (the trial page).
 """
 
 from __future__ import annotations
 
+import asyncio
 import json
+import logging
 import re
 
 from fastapi import APIRouter, Query
@@ -21,6 +24,8 @@ from server.deps import AuthDep, SessionDep
 from server.ids import TrialId
 from server.errors import NotFound
 from server.models import Trial, utcnow
+
+log = logging.getLogger("tankside.audit")
 
 CHANGING = frozenset({"POST", "PATCH", "PUT", "DELETE"})
 CAPTURE_LIMIT_BYTES = 256 * 1024
@@ -121,7 +126,15 @@ def store_entries(engine, entries: list[AuditEntry]) -> None:
         s.commit()
 
 
+AUDIT_WAIT_S = 5.0  # how long an answer waits for its audit entry to be stored (a locked database: longer)
+
+
 class AuditTrail:
+    """Writes the entries of an accepted change *before* the answer goes out: a 2xx answer's messages are
+    held until its entries are stored (at most :data:`AUDIT_WAIT_S`; while the database refuses, the
+    durable writer keeps retrying and the answer goes out without waiting longer), so a client that
+    reads the audit log right after the answer finds the entry. Other answers pass through at once."""
+
     def __init__(self, app) -> None:
         self.app = app
 
@@ -133,6 +146,7 @@ class AuditTrail:
         status = 0
         request_body = bytearray()
         response_body = bytearray()
+        held: list[dict] = []  # a 2xx answer's messages, until its entries are stored
 
         async def capture_receive():
             msg = await receive()
@@ -146,17 +160,36 @@ class AuditTrail:
                 status = message["status"]
             elif message["type"] == "http.response.body" and len(response_body) < CAPTURE_LIMIT_BYTES:
                 response_body.extend(message.get("body", b""))
-            await send(message)
+            if not 200 <= status < 300:
+                await send(message)
+                return
+            held.append(message)
+            if message["type"] == "http.response.body" and not message.get("more_body", False):
+                await self._store(scope, method, status, bytes(request_body), bytes(response_body))
+                for m in held:
+                    await send(m)
+                held.clear()
 
         await self.app(scope, capture_receive, capture_send)
-        if 200 <= status < 300:
-            state = scope["app"].state
-            writer = getattr(state, "writer", None)
-            if writer is None:
-                return
-            actor = scope.get("state", {}).get("actor", ANONYMOUS)
-            entries = entries_for(actor, method, scope["path"], status, bytes(request_body), bytes(response_body))
-            writer.submit(store_entries, state.engine, entries, what=f"the audit entry of {method} {scope['path']}")
+        for m in held:  # (an app that never sent its last body part)
+            await send(m)
+
+    @staticmethod
+    async def _store(scope, method: str, status: int, request_body: bytes, response_body: bytes) -> None:
+        state = scope["app"].state
+        writer = getattr(state, "writer", None)
+        if writer is None:
+            return
+        actor = scope.get("state", {}).get("actor", ANONYMOUS)
+        entries = entries_for(actor, method, scope["path"], status, request_body, response_body)
+        stored = writer.submit(store_entries, state.engine, entries, what=f"the audit entry of {method} {scope['path']}")
+        try:
+            await asyncio.wait_for(asyncio.shield(asyncio.wrap_future(stored)), AUDIT_WAIT_S)
+        except asyncio.TimeoutError:
+            log.warning("the audit entry of %s %s is not stored yet; answering, the writer keeps retrying",
+                        method, scope["path"])
+        except Exception:  # noqa: BLE001 - logged by the writer; the change itself is done
+            pass
 
 
 router = APIRouter(tags=["audit"], dependencies=[AuthDep])

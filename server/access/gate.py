@@ -15,7 +15,9 @@ In this order, each refusal a JSON ``{"detail": ...}`` that says what to fix:
    the 3-D view (its page and its WebSocket, GET only) may carry it as the cookie ``tankside_token``
    (path /viewer, SameSite=Strict, set by the panel): the page is loaded by an iframe and viser's own
    client opens the WebSocket, neither of which can send a header or a sub-protocol of ours. The
-   cookie counts for nothing else, so another site cannot use it to change data.
+   cookie counts for nothing else, so another site cannot use it to change data. A revoked person's
+   token is refused (401, naming whose token was revoked) wherever it is offered, also on loopback and
+   for reads that need no token (not /api/health): a script still using it learns at once, rather than passing as anonymous.
 5. **Body** (415, 413): a changing request to /api/ with a body must send ``Content-Type:
    application/json`` (an HTML form or ``text/plain`` cannot); at most ``max_body_bytes``, refused from
    ``Content-Length`` before reading, or as soon as a chunked body goes over.
@@ -263,6 +265,12 @@ class RequestGuard:
             t = viewer_cookie_token(scope)
             authorization = f"Bearer {t}" if t else None
         actor = self.tokens.identify(authorization) if authorization else None
+        revoked_owner = (self.tokens.revoked(authorization)
+                         if authorization and actor is None and not path.startswith(ALWAYS_OPEN) else None)
+        if revoked_owner is not None:  # also where no token is needed (reads, or loopback without tokens)
+            await self._refuse(scope, send, 401, f"the token of {revoked_owner} was revoked; send no token "
+                               "(where none is needed) or a valid one (tankside token create NAME)", auth=True)
+            return
         if self.tokens.enabled:
             needed = changing or (self.reads_need_token and needs_token_for_read(path))
             if needed and actor is None:

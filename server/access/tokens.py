@@ -129,6 +129,7 @@ class TokenCheck:
     def __init__(self, service_token: str | None) -> None:
         self.service_token = service_token
         self._named: dict[str, str] = {}  # sha256 -> name
+        self._revoked: dict[str, str] = {}  # sha256 -> name, of revoked tokens (refused even where none is needed)
         self._read_at = -1e9
         self._lock = threading.Lock()
         self.engine = None
@@ -150,9 +151,9 @@ class TokenCheck:
                 return
             try:
                 with Session(self.engine) as s:
-                    rows = s.exec(select(ApiToken.token_sha256, ApiToken.name)
-                                  .where(col(ApiToken.revoked_at).is_(None))).all()
-                self._named = {h: n for h, n in rows}
+                    rows = s.exec(select(ApiToken.token_sha256, ApiToken.name, ApiToken.revoked_at)).all()
+                self._named = {h: n for h, n, revoked in rows if revoked is None}
+                self._revoked = {h: n for h, n, revoked in rows if revoked is not None}
             except Exception:  # noqa: BLE001 - keep the last list while the database does not answer
                 pass
             self._read_at = time.monotonic()
@@ -175,6 +176,11 @@ class TokenCheck:
         """The token of ``Authorization: Bearer <token>``."""
         scheme, _, given = (authorization or "").partition(" ")
         return given.strip() if scheme.lower() == "bearer" and given.strip() else None
+
+    def revoked(self, authorization: str) -> str | None:
+        """The owner's name if ``Authorization: Bearer <token>`` offers a revoked token, else None."""
+        given = self.given(authorization)
+        return None if given is None else self._revoked.get(token_sha256(given))
 
     def identify(self, authorization: str) -> str | None:
         """The name behind ``Authorization: Bearer <token>``, None if it names no valid token."""

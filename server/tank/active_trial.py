@@ -31,6 +31,7 @@ class ActiveTrial:
     ended: Finish | None = None
     worker_done: threading.Event = field(default_factory=threading.Event)
     abort_requested: bool = False  # an abort that came after the worker had ended: stored as aborted
+    stop_requested: bool = False  # a stop was sent (a second stop changes nothing: 409)
     store_refused: str | None = None  # why the database refused the end so far (None: not refused)
     finished: threading.Event = field(default_factory=threading.Event)  # the end is stored
 

@@ -135,10 +135,13 @@ class TrialEnder:
                         what = "a queued or running" if abort else "a running"
                         raise Conflict(f"trial {trial_id} is {trial.status}; only {what} trial can be "
                                        f"{'aborted' if abort else 'stopped'}")
+            if forward is None:
+                self._refuse_repeat(active, abort)  # of simultaneous requests, one changes the trial
             if forward is None and abort:
                 active.abort_requested = True  # also if the worker has ended already: stored as aborted
                 active.command(Abort("aborted by the experimenter"))
             elif forward is None:
+                active.stop_requested = True
                 active.command(Stop("stopped by the experimenter"))
         if forward is not None:
             self.tank.leases.send(*forward)
@@ -147,6 +150,17 @@ class TrialEnder:
             log.warning("the worker of trial %d did not end after the abort; killing it", trial_id)
             active.process.kill()  # its reader then stores the end from the track (abort always works)
         self._wait_for_end(active)
+
+    @staticmethod
+    def _refuse_repeat(active: ActiveTrial, abort: bool) -> None:
+        """409 for an abort of a trial being aborted already, or a stop of one being stopped or aborted:
+        the request changes nothing (so the audit log gets one entry per change, not one per request)."""
+        if active.abort_requested:
+            raise Conflict(f"trial {active.trial_id} is being aborted already (by an earlier request); "
+                           "nothing more to do")
+        if active.stop_requested and not abort:
+            raise Conflict(f"trial {active.trial_id} is being stopped already (by an earlier request); "
+                           "nothing more to do")
 
     def emergency_stop(self) -> dict:
         """Hold the robot at once and end the running trial as stopped (waits until its end is stored).
