@@ -112,7 +112,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.tokens = tokens
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
     app.add_middleware(ExposeWriteBuffer)
-    app.add_middleware(ResponseCache, enabled=not settings.database_shared)
+    app.add_middleware(ResponseCache, enabled=not settings.database_shared, state=app.state)
     for r in (health, meta, fish, experiments, trials, video, live, audit, replays):
         app.include_router(r.router)
     tank_routes.install(app)  # /api/tanks: records, emergency stop, camera, calibration (server/tank/registry.py)

@@ -122,6 +122,9 @@ def run_serve(args: argparse.Namespace) -> int:
         db.check_reachable(settings.database_url)
     except ConnectionError as err:
         raise UsageError(str(err)) from None
+    from server.memory_debug import install_from_environment
+
+    install_from_environment()  # TANKSIDE_TRACEMALLOC_DIR: tracemalloc snapshots on SIGUSR1 (debugging)
     app = create_app(settings)
     sock = listening_socket(settings.host, settings.port)
     port = sock.getsockname()[1]  # (--port 0: any free port)

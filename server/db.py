@@ -121,8 +121,13 @@ class DataVersion:
     def __init__(self) -> None:
         self.value = 0
 
-    def bump(self, *_args) -> None:
+    def bump(self, session=None, *_args) -> None:
+        if session is not None and session.info.get(BOOKKEEPING):
+            return  # (the leases' heartbeat: no answer of the cache shows it)
         self.value += 1
+
+
+BOOKKEEPING = "tankside_bookkeeping"  # Session(engine, info={BOOKKEEPING: True}): its commits change no data shown
 
 
 data_version = DataVersion()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -191,15 +192,23 @@ def count_records(session: Session, exp: Experiment) -> list[dict]:
              **trial_facts(t)} for t in trials]
 
 
+MAX_RESULTS = 32  # (experiment, include) entries kept, least recently used first out
+MAX_FIGURE_BYTES = 16 * 1024 * 1024  # rendered figures kept, all together
+
+
 class ResultsCache:
-    """Results per (experiment, include), valid while the experiment's fingerprint is unchanged."""
+    """Results per (experiment, include), valid while the experiment's fingerprint is unchanged.
+
+    Bounded: at most :data:`MAX_RESULTS` results and :data:`MAX_FIGURE_BYTES` of rendered figures, least
+    recently used first out (an entry is computed again when asked for after it went out)."""
 
     def __init__(self, cfg: TanksideConfig, data_dir: Path) -> None:
         self.cfg = cfg
         self.data_dir = data_dir
         self.extracts = TrackExtracts(cfg)
-        self._entries: dict[tuple[int, tuple[str, ...]], tuple[tuple, list[dict], dict]] = {}
-        self._figures: dict[tuple, bytes] = {}
+        self._entries: OrderedDict[tuple[int, tuple[str, ...]], tuple[tuple, list[dict], dict]] = OrderedDict()
+        self._figures: OrderedDict[tuple, bytes] = OrderedDict()
+        self.figure_bytes = 0
         self._lock = threading.Lock()
         self.computed = 0
         self.get_engine = lambda: None  # the service's engine, for the recompute after a trial ends
@@ -210,8 +219,9 @@ class ResultsCache:
         key = (exp.id, include)
         with self._lock:
             hit = self._entries.get(key)
-        if hit is not None and hit[0] == fp:
-            return hit
+            if hit is not None and hit[0] == fp:
+                self._entries.move_to_end(key)
+                return hit
         records = load_records(session, exp, self.data_dir, self.extracts)
         from server.session_values import session_field_types
 
@@ -219,6 +229,9 @@ class ResultsCache:
         entry = (fp, records, results)
         with self._lock:
             self._entries[key] = entry
+            self._entries.move_to_end(key)
+            while len(self._entries) > MAX_RESULTS:
+                self._entries.popitem(last=False)
             self.computed += 1
         return entry
 
@@ -226,21 +239,31 @@ class ResultsCache:
         """A rendered figure by (experiment, include, name, format, fingerprint), made once."""
         with self._lock:
             hit = self._figures.get(key)
-        if hit is not None:
-            return hit
+            if hit is not None:
+                self._figures.move_to_end(key)
+                return hit
         data = make()
         with self._lock:
-            if len(self._figures) > 256:
-                self._figures.clear()
+            old = self._figures.pop(key, None)
+            self.figure_bytes += len(data) - (len(old) if old is not None else 0)
             self._figures[key] = data
+            while self._figures and self.figure_bytes > MAX_FIGURE_BYTES:
+                _, out = self._figures.popitem(last=False)
+                self.figure_bytes -= len(out)
         return data
+
+    def sizes(self) -> dict:
+        """How much the cache holds: results entries, figures and their bytes, track extracts."""
+        with self._lock:
+            return {"results": len(self._entries), "figures": len(self._figures), "figure_bytes": self.figure_bytes,
+                    "tracks": len(self.extracts._by_path)}
 
     def drop(self, experiment_id: int) -> None:
         with self._lock:
             for k in [k for k in self._entries if k[0] == experiment_id]:
                 del self._entries[k]
             for k in [k for k in self._figures if k[0] == experiment_id]:
-                del self._figures[k]
+                self.figure_bytes -= len(self._figures.pop(k))
 
     def trial_changed(self, trial: dict) -> None:
         """A trial subscriber of the live hub (``trial``: its JSON): when a trial has ended, drop its

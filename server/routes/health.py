@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from fastapi import APIRouter, HTTPException, Request
 from sqlalchemy import text
 
@@ -58,3 +60,24 @@ async def control_step_times(tank: TankDep):
         "late_p99_ms": round(1000.0 * late[min(len(late) - 1, int(0.99 * len(late)))], 4) if late else None,
         "late_max_ms": round(1000.0 * late[-1], 4) if late else None,
     }
+
+
+def rss_mb() -> float | None:
+    """This process's resident memory (Linux: /proc/self/status), None where it cannot be read."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    return None
+
+
+@router.get("/api/health/memory")
+async def memory(request: Request):
+    """The service's memory and what its caches hold (each bounded, docs/service.md "Memory")."""
+    state = request.app.state
+    cache = getattr(state, "response_cache", None)
+    results = getattr(state, "results", None)
+    return {"rss_mb": rss_mb(), "response_cache": cache.sizes() if cache is not None else None,
+            "results_cache": results.sizes() if results is not None else None}

@@ -31,6 +31,7 @@ from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlmodel import Field, Session, SQLModel, col, select
 
 from controller.statuses import TrialStatus
+from server.db import BOOKKEEPING
 from server.errors import Conflict, NotFound, Unavailable
 
 log = logging.getLogger("tankside.leases")
@@ -248,7 +249,7 @@ class LeaseKeeper:
                     held = sorted(self.held)
                 if held and now - beat >= HEARTBEAT_S:
                     beat = now
-                    with Session(self.engine) as s:
+                    with Session(self.engine, info={BOOKKEEPING: True}) as s:  # (leaves the GET cache valid)
                         n = s.execute(update(TankLease).where(TankLease.holder == self.me,
                                                               col(TankLease.tank).in_(held))
                                       .values(heartbeat_s=time.time())).rowcount
@@ -266,7 +267,7 @@ class LeaseKeeper:
                 log.exception("leases")
 
     def _take_commands(self) -> None:
-        with Session(self.engine) as s:
+        with Session(self.engine, info={BOOKKEEPING: True}) as s:  # (5 times a second: leaves the GET cache valid)
             open_ = list(s.exec(select(TankCommand).where(TankCommand.holder == self.me,
                                                           col(TankCommand.taken_by).is_(None))))
             mine = []

@@ -1,0 +1,114 @@
+"""Memory under generated requests: a real `tankside serve`, a few fish, experiments and a finished trial,
+then Schemathesis (every operation of the API document, generated valid and invalid requests, a fixed
+seed). Printed, not asserted: the service's RSS (its own process, from /proc) after the start, after a
+warm-up (every experiment's results, figures, archive and CSV fetched once; the baseline) and after the
+generated requests, with the ratio after/baseline, and what the caches hold
+(GET /api/health/memory). With --tracemalloc the service runs with TANKSIDE_TRACEMALLOC_DIR and the lines that
+grew most between the baseline and the end are printed (server/memory_debug.py).
+
+    .venv/bin/python benchmarks/soak_memory.py [--examples 100] [--seed 20261215] [--tracemalloc]
+
+Issue 22 measured 596 MB after about 17,000 requests (--examples 100 makes about that many here);
+the bound is 300 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.support.server_process import TOKEN, ServerProcess, fast_config  # noqa: E402
+
+
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def snapshot(pid: int, folder: Path, n: int) -> Path:
+    os.kill(pid, signal.SIGUSR1)
+    done = folder / f"snapshot-{n}.done"
+    deadline = time.monotonic() + 300
+    while not done.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return folder / f"snapshot-{n}.tracemalloc"
+
+
+def warm_up(c, experiments: list[int]) -> None:
+    """The loops of issue 22's second figure: results, every figure, the archive and the CSV."""
+    for exp_id in experiments:
+        for path in (f"/api/experiments/{exp_id}/results", f"/api/experiments/{exp_id}/trials.csv",
+                     f"/api/experiments/{exp_id}/archive"):
+            c.http.get(path, timeout=600)
+        for name in ("avoidance", "follow", "approaches", "episodes", "speeds", "carefulness"):
+            for fmt in ("svg", "png"):
+                c.http.get(f"/api/experiments/{exp_id}/figures/{name}.{fmt}", timeout=600)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--examples", type=int, default=100, help="Schemathesis examples per operation and phase")
+    ap.add_argument("--seed", type=int, default=20261215)
+    ap.add_argument("--tracemalloc", action="store_true", help="print the allocation sites that grew most")
+    args = ap.parse_args()
+    schemathesis = Path(sys.executable).parent / "schemathesis"
+    with tempfile.TemporaryDirectory(prefix="tankside-soak-memory-") as tmp:
+        tmp_path = Path(tmp)
+        trace_dir = tmp_path / "tracemalloc"
+        env = {"TANKSIDE_TRACEMALLOC_DIR": str(trace_dir)} if args.tracemalloc else {}
+        with ServerProcess(tmp_path / "data", config=fast_config(tmp_path), token=TOKEN, env=env,
+                           extra_args=("--reads-need-token",)) as srv, srv.client() as c:
+            pid = srv.proc.pid
+            fish = [c.register_fish(f"mem-{i}", arrived_on="2026-11-01") for i in range(6)]
+            exp = c.create_experiment("mem-experiment", "fixed", trial_duration_s=20)
+            trials = c.queue_batch(exp["id"], fish_ids=[f["id"] for f in fish[:3]])
+            c.start(trials[0]["id"])
+            c.wait(trials[0]["id"], timeout_s=120)
+            c.add_body_size(fish[0]["id"], 21.5)
+            started = rss_mb(pid)
+            warm_up(c, [exp["id"]])
+            baseline = rss_mb(pid)
+            before = snapshot(pid, trace_dir, 1) if args.tracemalloc else None
+            t0 = time.monotonic()
+            cmd = [str(schemathesis), "--config-file", str(ROOT / "tests" / "support" / "schemathesis.toml"),
+                   "run", f"{srv.url}/openapi.json", "--header", f"Authorization: Bearer {TOKEN}",
+                   "--checks", "not_a_server_error", "--max-examples", str(args.examples), "--seed", str(args.seed),
+                   "--workers", "1", "--request-timeout", "30", "--no-shrink"]
+            r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path,
+                               env={**os.environ, "NO_COLOR": "1", "SCHEMATHESIS_HOOKS": "tests.support.schemathesis_hooks",
+                                    "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])})
+            elapsed = time.monotonic() - t0
+            out = r.stdout + r.stderr
+            after = rss_mb(pid)
+            generated = [line.strip() for line in out.splitlines() if "generated" in line.lower()][-1:]
+            print(f"schemathesis: {args.examples} examples per operation, seed {args.seed}, {elapsed:.0f} s, "
+                  f"exit {r.returncode}; {' '.join(generated)}")
+            print(f"service RSS: {started:.0f} MB after the start, {baseline:.0f} MB after the warm-up (baseline), "
+                  f"{after:.0f} MB after the generated requests; ratio after/baseline {after / baseline:.2f}")
+            memory = c.http.get("/api/health/memory")
+            if memory.status_code == 200:  # (a service without it: before the caches were bounded)
+                print("caches (GET /api/health/memory):", json.dumps({k: v for k, v in memory.json().items() if k != "rss_mb"}))
+            if args.tracemalloc:
+                from server.memory_debug import top_growth
+
+                end = snapshot(pid, trace_dir, 2)
+                print("grew most between the baseline and the end (tracemalloc):")
+                for line in top_growth(before, end):
+                    print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
