@@ -97,6 +97,8 @@ def main() -> int:
                   f"exit {r.returncode}; {' '.join(generated)}")
             print(f"service RSS: {started:.0f} MB after the start, {baseline:.0f} MB after the warm-up (baseline), "
                   f"{after:.0f} MB after the generated requests; ratio after/baseline {after / baseline:.2f}")
+            if r.returncode != 0:  # what Schemathesis found, to look at (the figures stand regardless)
+                print(out[out.rfind("FAILURES"):][:3000] if "FAILURES" in out else out[-3000:])
             memory = c.http.get("/api/health/memory")
             if memory.status_code == 200:  # (a service without it: before the caches were bounded)
                 print("caches (GET /api/health/memory):", json.dumps({k: v for k, v in memory.json().items() if k != "rss_mb"}))
