@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from controller.cli import add_config_option
+from controller.commands.options import add_config_option
 from controller.errors import UsageError
 
 
