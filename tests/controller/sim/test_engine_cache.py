@@ -17,7 +17,7 @@ from controller.sim import compiled_trial
 
 pytestmark = pytest.mark.skipif(not compiled_trial.available(), reason="numba is not installed")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]  # the repository (tests/controller/sim/ is three below)
 
 # one short trial in both engines, printed as JSON (run in a fresh interpreter each time)
 _TRIAL = """
