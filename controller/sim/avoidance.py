@@ -21,99 +21,82 @@ from controller.sim.guppy_formulas import (
     unsettling_rate_per_s,
     wrap,
 )
-from controller.sim.population import GuppyTraits
+from controller.sim.guppy_records import GuppyParams
 
 
 class Avoidance:
-    """The guppy's avoidance of the robot. Part of SimulatedGuppy (uses its pose, ``dt_s``, ``t_s``, the
-    draws ``_d``, the wall term ``_wall_sum`` and the kick timing)."""
+    """The guppy's avoidance of the robot: the personal zone, the unease, the escape hazard, the escape and
+    the flight after it. A collaborator of SimulatedGuppy, given explicit references: the typed parameters
+    ``p``, the fish whose state it reads (pose, ``t_s``, ``dt_s``, ``following``) and writes (``zone_factor``,
+    ``unease``, ``wariness``, ``refr_left``, ``flee_until``, ``escapes`` and, at an escape, the turn, speed,
+    ``kick_left``, ``resting``, ``following``), its draws and its walls (``wall_sum``, the turn at an escape)."""
 
-    def _init_avoidance(self, g, traits: GuppyTraits, dt: float) -> None:
-        self._zone_r = traits.zone_radius_cm
-        self._z0 = g.zone_factor_initial
-        self._zmin, self._zmax = g.zone_factor_min, g.zone_factor_max
-        self._intrusion = g.zone_intrusion_speed_cm_s
-        self._grow, self._shrink = traits.zone_grow, g.zone_shrink
-        self._tol = traits.tolerance_cm_s
-        self._threat_range = g.threat_range_cm
-        self._speed_scale = g.threat_speed_scale_cm_s
-        self._dpow = g.directness_power
-        self._esc_rate, self._zone_rate = g.escape_rate_per_s, g.zone_escape_rate_per_s
-        self._zone_speed = g.zone_escape_speed_cm_s
-        self._v_esc = g.escape_speed_cm_s
-        self._esc_sd = g.escape_heading_sd_rad
-        self._esc_steps = max(1, int(round(g.escape_turn_s / dt)))
-        self._refractory = g.escape_refractory_s
-        self._flee_s = g.flee_duration_s
-        self._flee_speed = g.flee_speed_cm_s
-        self._w_gain = g.wariness_gain
-        self._w_decay = math.exp(-dt / g.wariness_decay_s)
-        self._w_sens = g.wariness_sensitisation
-        self._u_gain = g.unease_gain_per_s
-        self._u_range = g.unease_range_cm
-        self._u_decay = math.exp(-dt / g.unease_decay_s)
-        # state
-        self.zone_factor = self._z0
-        self.wariness = 0.0
-        self.unease = g.unease_initial * (1.0 - traits.boldness)
-        self.escapes = 0
-        self._refr_left = 0.0
-        self._flee_until = -1.0
+    __slots__ = ("p", "fish", "draws", "walls")
 
-    @property
+    def __init__(self, p: GuppyParams, fish, draws, walls) -> None:
+        self.p = p
+        self.fish = fish
+        self.draws = draws
+        self.walls = walls
+
     def zone_radius_cm(self) -> float:
-        return self._zone_r * self.zone_factor
+        return self.p.zone_r * self.fish.zone_factor
 
-    def _sense_the_robot(self, rx: float, ry: float, rvx: float, rvy: float) -> None:
+    def sense_the_robot(self, rx: float, ry: float, rvx: float, rvy: float) -> None:
         """Every step, out of the box: the personal zone adapts (x zone_grow while the robot is inside and
         coming closer, else x zone_shrink), and (after the refractory time, within the threat range, the
         robot coming closer) the escape hazard may start an escape."""
-        dx = self.x_cm - rx
-        dy = self.y_cm - ry
+        p = self.p
+        f = self.fish
+        dx = f.x_cm - rx
+        dy = f.y_cm - ry
         dist = math.sqrt(dx * dx + dy * dy) + 1e-9
         u = (rvx * dx + rvy * dy) / dist  # robot speed towards the fish
         # the personal zone grows while the robot is inside it and coming closer, else it shrinks
-        z, in_zone = personal_zone_factor(self.zone_factor, dist, self._zone_r, u, self._intrusion, self._grow,
-                                          self._shrink, self._zmin, self._zmax)
-        self.zone_factor = z
+        z, in_zone = personal_zone_factor(f.zone_factor, dist, p.zone_r, u, p.intrusion, p.grow, p.shrink,
+                                          p.zmin, p.zmax)
+        f.zone_factor = z
         # unease: a robot coming closer faster than tolerated unsettles the fish
-        if self._u_gain > 0.0 and not self.following:
-            r = unsettling_rate_per_s(self._u_gain, u, self._tol, self._speed_scale, dist, self._u_range)
+        if p.u_gain > 0.0 and not f.following:
+            r = unsettling_rate_per_s(p.u_gain, u, p.tol, p.speed_scale, dist, p.u_range)
             if r > 0.0:
-                self.unease = unease_after(self.unease, r, self.dt_s)
+                f.unease = unease_after(f.unease, r, p.dt_s)
         # the escape hazard
-        if self._refr_left > 0.0:
-            self._refr_left -= self.dt_s
-        elif dist < self._threat_range:
+        if f.refr_left > 0.0:
+            f.refr_left -= p.dt_s
+        elif dist < p.threat_range:
             if u > 0.0:
                 directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
-                hz = escape_hazard_per_s(self._esc_rate, self._zone_rate, 1.0 - dist / self._threat_range,
-                                         u, self._tol, self._speed_scale, directness, self._dpow,
-                                         z / self._z0, in_zone, self._w_sens, self.wariness, self._zone_speed)
-                if hz > 0.0 and self._d.uniform() < hz * self.dt_s:
-                    self._escape(dx, dy)
+                hz = escape_hazard_per_s(p.esc_rate, p.zone_rate, 1.0 - dist / p.threat_range, u, p.tol,
+                                         p.speed_scale, directness, p.dpow, z / p.z0, in_zone, p.w_sens,
+                                         f.wariness, p.zone_speed)
+                if hz > 0.0 and self.draws.uniform() < hz * p.dt_s:
+                    self.escape(dx, dy)
 
-    def _escape(self, dx: float, dy: float) -> None:
+    def escape(self, dx: float, dy: float) -> None:
         """A fast start away from the robot (dx, dy = fish - robot)."""
-        d = self._d
-        away = math.atan2(dy, dx) + self._esc_sd * d.normal()
-        turn = wrap(away - self.heading_rad) + self._wall_sum(self.x_cm, self.y_cm, away)[0]
-        self._turn_left = self._esc_steps
-        self._turn_per_step = turn / self._esc_steps
-        self.speed_cm_s = self._v_esc * math.exp(0.2 * d.normal())
-        self._kick_left = kick_duration_s(self._tau_min, self._tau_mean, d.uniform(), d.uniform())
-        self._refr_left = self._refractory
-        self._flee_until = self.t_s + self._flee_s
-        self.wariness += self._w_gain * (1.0 - self.wariness)
-        self.resting = False
-        self.following = False
-        self.escapes += 1
+        p = self.p
+        f = self.fish
+        d = self.draws
+        away = math.atan2(dy, dx) + p.esc_sd * d.normal()
+        turn = wrap(away - f.heading_rad) + self.walls.wall_sum(f.x_cm, f.y_cm, away)[0]
+        f.turn_left = p.esc_steps
+        f.turn_per_step = turn / p.esc_steps
+        f.speed_cm_s = p.v_esc * math.exp(0.2 * d.normal())
+        f.kick_left = kick_duration_s(p.tau_min, p.tau_mean, d.uniform(), d.uniform())
+        f.refr_left = p.refractory
+        f.flee_until = f.t_s + p.flee_s
+        f.wariness += p.w_gain * (1.0 - f.wariness)
+        f.resting = False
+        f.following = False
+        f.escapes += 1
 
-    def _flee(self, turn: float, v0: float, rx: float, ry: float) -> tuple[float, float]:
+    def flee(self, turn: float, v0: float, rx: float, ry: float) -> tuple[float, float]:
         """At a kick after an escape: half the turn away from the robot, and at least the flee speed."""
-        away = math.atan2(self.y_cm - ry, self.x_cm - rx)
-        turn = 0.5 * turn + 0.5 * wrap(away - self.heading_rad)
-        vf = self._flee_speed * math.exp(self._v_kick_sd * self._d.normal())
+        f = self.fish
+        away = math.atan2(f.y_cm - ry, f.x_cm - rx)
+        turn = 0.5 * turn + 0.5 * wrap(away - f.heading_rad)
+        vf = self.p.flee_speed * math.exp(self.p.v_kick_sd * self.draws.normal())
         if vf > v0:
             v0 = vf
         return turn, v0

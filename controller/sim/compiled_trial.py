@@ -112,12 +112,12 @@ def compiled_inputs(run) -> tuple:
     reference = np.asarray(c.reference_distribution, dtype=np.float64)
     brng = pol._rng if isinstance(pol, RandomCarefulness) else np.random.default_rng(0)
     corners = tuple((float(x), float(y)) for x, y in beh.lead.corners)
-    normals, uniforms, idx = _draw_buffers(fish._d)
+    normals, uniforms, idx = _draw_buffers(fish.draws)
     dt = cfg.dt_s
     n_max = int(math.ceil((p.acclimatisation_s + p.experimenter_reaction_s + p.max_emergence_s
                            + p.trial_duration_s) / dt)) + 10
     return (MODE_CODES[beh.mode], gp, gs, rp, rs, _pid(robot.heading_pid), _pid(robot.speed_pid), bp, corners,
-            reference, fish._d.rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
+            reference, fish.draws.rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
 
 
 def run_compiled(run) -> dict:

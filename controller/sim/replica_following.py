@@ -23,87 +23,79 @@ from controller.sim.guppy_formulas import (
     interest,
     repulsion_turn_rad,
 )
-from controller.sim.population import GuppyTraits
+from controller.sim.guppy_records import GuppyParams
 
 
 class ReplicaFollowing:
-    """The guppy's response to the replica at a kick. Part of SimulatedGuppy (uses its pose, ``t_s``,
-    ``free_since_s``, ``wariness``, the personal zone, the soft repulsion and the draws ``_d``)."""
+    """The guppy's response to the replica at a kick: the interest, the following bouts, the attraction or
+    the keeping away. A collaborator of SimulatedGuppy, given explicit references: the typed parameters
+    ``p``, the fish whose state it reads (pose, ``t_s``, ``free_since_s``, ``wariness``, ``unease``,
+    ``zone_factor``, ``resting``, ``frozen``, ``flee_until``, ``last_kick_t``) and writes (``following``,
+    ``follow_bouts``, ``resting``), and its draws."""
 
-    def _init_replica_following(self, g, traits: GuppyTraits) -> None:
-        self._interest0 = traits.interest0
-        self._hab = traits.habituation_s
-        self._floor = g.interest_floor
-        self._replica_range = g.replica_range_cm
-        self._grep, self._garep = g.replica_attraction_gamma, g.replica_alignment_gamma
-        self._follow_d = g.follow_distance_cm
-        self._follow_gain = g.follow_gain_per_s
-        self._follow_vmax = g.follow_speed_max_cm_s
-        self._follow_match = g.follow_speed_match
-        self._follow_start = g.follow_start_rate_per_s
-        self._follow_stop = g.follow_stop_rate_per_s
-        self._idle_gain = g.idle_attraction
-        self._keep_away = g.keep_away_cm
-        self._keep_gain = g.keep_away_gain
-        self._keep_speed = g.keep_away_speed_cm_s
-        self._w_slowing = g.wariness_slowing
-        self._follow_power = g.follow_interest_power
-        self._join_gain, self._join_range = g.follow_join_gain, g.follow_join_range_cm
-        self._follow_pause = g.follow_pause_after_escape_s
-        self._u_power = g.unease_power
-        # state
-        self.following = False
-        self.follow_bouts = 0
+    __slots__ = ("p", "fish", "draws")
+
+    def __init__(self, p: GuppyParams, fish, draws) -> None:
+        self.p = p
+        self.fish = fish
+        self.draws = draws
 
     def calm_now(self) -> float:
         """(1 - wariness) * (1 - unease)^p: how little the fish's encounters with the robot have unsettled it."""
-        return calm(self.wariness, self.unease, self._u_power)
+        return calm(self.fish.wariness, self.fish.unease, self.p.u_power)
 
     def interest_now(self) -> float:
         """interest0 * (floor + (1 - floor) * exp(-t_free / habituation)) * calm; 0 inside the box."""
-        if self.free_since_s is None:
+        f = self.fish
+        if f.free_since_s is None:
             return 0.0
-        return interest(self._interest0, self._floor, self._hab, self.t_s - self.free_since_s, self.calm_now())
+        p = self.p
+        return interest(p.interest0, p.floor, p.hab, f.t_s - f.free_since_s, self.calm_now())
 
-    def _respond_to_replica(self, turn: float, v0: float, rx: float, ry: float, rvx: float, rvy: float,
-                            r_heading: float, t: float) -> tuple[float, float]:
+    def respond_to_replica(self, turn: float, v0: float, rx: float, ry: float, rvx: float, rvy: float,
+                           r_heading: float, t: float) -> tuple[float, float]:
         """At a kick out of the box: the following bout starts or ends, a replica closer than the repulsion
         range pushes the heading away, and within ``replica_range_cm`` it attracts (turn, kick speed)."""
+        p = self.p
+        f = self.fish
         interest = self.interest_now()
-        h = self.heading_rad
-        ox, oy = rx - self.x_cm, ry - self.y_cm
+        h = f.heading_rad
+        ox, oy = rx - f.x_cm, ry - f.y_cm
         dd = math.sqrt(ox * ox + oy * oy) + 1e-9
-        self._start_or_end_bout(dd, interest, t - self._last_kick_t, t)
-        if not self.following:
-            v0 *= 1.0 - self._w_slowing * self.wariness  # a frightened fish swims less
-        if dd < self._rep_range:
-            turn += repulsion_turn_rad(self._rep_gamma, self._rep_range, dd, math.atan2(oy, ox) - h)
-        if dd < self._replica_range:
-            turn, v0 = self._attraction_to_replica(turn, v0, dd, math.atan2(oy, ox) - h, interest,
-                                                   rvx, rvy, r_heading)
+        self.start_or_end_bout(dd, interest, t - f.last_kick_t, t)
+        if not f.following:
+            v0 *= 1.0 - p.w_slowing * f.wariness  # a frightened fish swims less
+        if dd < p.rep_range:
+            turn += repulsion_turn_rad(p.rep_gamma, p.rep_range, dd, math.atan2(oy, ox) - h)
+        if dd < p.replica_range:
+            turn, v0 = self.attraction_to_replica(turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy,
+                                                  r_heading)
         return turn, v0
 
-    def _start_or_end_bout(self, dd: float, interest: float, elapsed: float, t: float) -> None:
+    def start_or_end_bout(self, dd: float, interest: float, elapsed: float, t: float) -> None:
         """A bout ends or starts (the rule :func:`bout_change`)."""
-        d = self._d
+        p = self.p
+        f = self.fish
+        d = self.draws
         following, started = bout_change(
-            self.following, dd, interest, elapsed, t, self._replica_range, self._follow_stop, self._follow_start,
-            self._follow_power, self._join_gain, self._join_range, self._flee_until - self._flee_s,
-            self._follow_pause, d.rng, d.uniforms, d.idx)
-        self.following = following
+            f.following, dd, interest, elapsed, t, p.replica_range, p.follow_stop, p.follow_start,
+            p.follow_power, p.join_gain, p.join_range, f.flee_until - p.flee_s, p.follow_pause, d.rng,
+            d.uniforms, d.idx)
+        f.following = following
         if started:
-            self.follow_bouts += 1
+            f.follow_bouts += 1
 
-    def _attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
-                               rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
+    def attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
+                              rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
         """The rule :func:`replica_attraction` for this fish (a fish that swims off or catches up stops resting)."""
+        p = self.p
+        f = self.fish
         turn, v0, wake = replica_attraction(
-            turn, v0, dd, psi, interest, rvx, rvy, r_heading, self.heading_rad, self._zone_r * self.zone_factor,
-            self.following, self.resting, self.frozen, self._follow_d, self._keep_away, self._keep_gain,
-            self._keep_speed, self._idle_gain, self._grep, self._garep, self._replica_range, self._follow_gain,
-            self._follow_vmax, self._follow_match)
+            turn, v0, dd, psi, interest, rvx, rvy, r_heading, f.heading_rad, p.zone_r * f.zone_factor,
+            f.following, f.resting, f.frozen, p.follow_d, p.keep_away, p.keep_gain, p.keep_speed, p.idle_gain,
+            p.grep, p.garep, p.replica_range, p.follow_gain, p.follow_vmax, p.follow_match)
         if wake:
-            self.resting = False
+            f.resting = False
         return turn, v0
 
 

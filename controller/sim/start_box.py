@@ -1,7 +1,7 @@
 """The start box for the simulated guppy (docs/method.md §2, §11; docs/guppy-model.md "Walls and the start box").
 
 :class:`BoxState` is the box as the world sets it (present, door, lid), shared by the world and its fish.
-:class:`StartBoxSides` is the part of :class:`controller.sim.guppy.SimulatedGuppy` that meets the box: its
+:class:`StartBoxSides` is the collaborator of :class:`controller.sim.guppy.SimulatedGuppy` that meets the box: its
 hypotenuse is a wall from both sides, crossed only through the open door by a fish that has decided to
 leave (the exit hazard), never back in. Distances in cm, times in s.
 """
@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import math
 
-from controller.geometry import Tank
 from controller.rules import rule
 from controller.sim.guppy_formulas import wall_turn_rad, wrap
-from controller.sim.population import GuppyTraits
+from controller.sim.guppy_records import GuppyParams
 
 _SQRT_HALF = math.sqrt(0.5)
 
@@ -148,91 +147,80 @@ class BoxState:
 
 
 class StartBoxSides:
-    """The guppy and the start box: the box's wall, the door, the decision to leave.
+    """The guppy and the start box: the box's wall, the door, the decision to leave. A collaborator of
+    SimulatedGuppy, given explicit references: the typed parameters ``p``, the box as the world sets it
+    (:class:`BoxState`), the fish whose state it reads (pose, ``t_s``, ``last_kick_t``) and writes
+    (``in_box``, ``free_since_s``, ``exiting_until``, ``resting``, ``speed_cm_s`` when blocked), and its
+    draws."""
 
-    Part of SimulatedGuppy (uses its pose, ``t_s``, ``_box``, the tank limits ``_lim_x`` / ``_lim_y``, the
-    kick speed ``_v_kick`` and ``_last_kick_t``)."""
+    __slots__ = ("p", "box", "fish", "draws")
 
-    def _init_start_box(self, g, traits: GuppyTraits, tank: Tank, in_box: bool) -> None:
-        self._bcx, self._bcy = tank.box_corner
-        self._bsx, self._bsy = tank.sx, tank.sy
-        self._leg = tank.box_leg_cm
-        # the fish's centre must pass the door posts by half its body width
-        self._door_half = 0.5 * tank.door_width_cm - 0.5 * g.body_width_ratio * traits.body_length_cm
-        self._door_x, self._door_y = tank.door
-        self._door_open_half = 0.5 * tank.door_width_cm
-        self._box_clear_cm = g.wall_clearance_cm
-        nx, ny = tank.door_normal
-        out = traits.body_length_cm  # a leaving fish aims one body length beyond the door (docs/method.md §2)
-        self._exit_x, self._exit_y = self._door_x + out * nx, self._door_y + out * ny
-        self._emerge_rate = g.emergence_rate_per_s * traits.emergence_drive
-        self._emerge_pull = g.emergence_replica_pull
-        self._emerge_range = g.emergence_replica_range_cm
-        self._lid_urge = g.lid_urge_factor
-        self._patience = g.exit_patience_s
-        self._door_steer = g.door_steer
-        # state
-        self.in_box = bool(in_box)
-        self.free_since_s = None if in_box else 0.0
-        self._exiting_until = -1.0
-
-    @property
-    def start_box_present(self) -> bool:
-        return self._box.box_present
+    def __init__(self, p: GuppyParams, box: BoxState, fish, draws) -> None:
+        self.p = p
+        self.box = box
+        self.fish = fish
+        self.draws = draws
 
     def exit_hazard_per_s(self, has_robot: bool, rx: float, ry: float) -> float:
         """Rate (1/s) of deciding to leave the open box (the rule :func:`exit_hazard_per_s`); 0 while the door
         is closed."""
-        box = self._box
-        if not (box.box_present and box.door_open and self.in_box):
+        box = self.box
+        if not (box.box_present and box.door_open and self.fish.in_box):
             return 0.0
-        return exit_hazard_per_s(self._emerge_rate, self._lid_urge, self._emerge_pull, self._interest0,
-                                 self._emerge_range, self._door_x, self._door_y, box.lid_present, has_robot, rx, ry)
+        p = self.p
+        return exit_hazard_per_s(p.emerge_rate, p.lid_urge, p.emerge_pull, p.interest0, p.emerge_range,
+                                 p.door_x, p.door_y, box.lid_present, has_robot, rx, ry)
 
-    def _leave_the_box(self, turn: float, v0: float, has_robot: bool, rx: float, ry: float,
-                       t: float) -> tuple[float, float]:
+    def leave_the_box(self, turn: float, v0: float, has_robot: bool, rx: float, ry: float,
+                      t: float) -> tuple[float, float]:
         """At a kick inside the open box: a fish that has decided to leave steers to a point beyond the door
         and kicks at least its usual speed; otherwise it may decide now (the exit hazard)."""
-        if t < self._exiting_until:
-            bearing = math.atan2(self._exit_y - self.y_cm, self._exit_x - self.x_cm)
-            turn = (1.0 - self._door_steer) * turn + self._door_steer * wrap(bearing - self.heading_rad)
-            if v0 < self._v_kick:
-                v0 = self._v_kick
-            self.resting = False
-        elif self._d.uniform() < self.exit_hazard_per_s(has_robot, rx, ry) * (t - self._last_kick_t):
-            self._exiting_until = t + self._patience
+        p = self.p
+        f = self.fish
+        if t < f.exiting_until:
+            bearing = math.atan2(p.exit_y - f.y_cm, p.exit_x - f.x_cm)
+            turn = (1.0 - p.door_steer) * turn + p.door_steer * wrap(bearing - f.heading_rad)
+            if v0 < p.v_kick:
+                v0 = p.v_kick
+            f.resting = False
+        elif self.draws.uniform() < self.exit_hazard_per_s(has_robot, rx, ry) * (t - f.last_kick_t):
+            f.exiting_until = t + p.patience
         return turn, v0
 
-    def _box_wall_term(self, x: float, y: float, h: float, reach: float, turn: float,
-                       rmin: float) -> tuple[float, float]:
+    def box_wall_term(self, x: float, y: float, h: float, reach: float, turn: float,
+                      rmin: float) -> tuple[float, float]:
         """The hypotenuse's wall term added to ``turn`` (and the minimum wall distance), except at the door
         of a fish on its way out."""
-        return box_wall_term(self._bcx, self._bcy, self._bsx, self._bsy, self._leg, self._door_half, self._gw,
-                             self._lw, self._ew, self._box.door_open, self.t_s < self._exiting_until, x, y, h,
-                             reach, turn, rmin)
+        p = self.p
+        return box_wall_term(p.bcx, p.bcy, p.bsx, p.bsy, p.leg, p.door_half, p.gw, p.lw, p.ew, self.box.door_open,
+                             self.fish.t_s < self.fish.exiting_until, x, y, h, reach, turn, rmin)
 
-    def _keep_to_own_side(self, nx: float, ny: float) -> tuple[float, float] | None:
+    def keep_to_own_side(self, nx: float, ny: float) -> tuple[float, float] | None:
         """A contact push must not cross the box's wall: back onto the fish's side of the hypotenuse (the push
         slides along it), then clear of it. None when the push cannot stay on this side."""
-        ok, nx, ny = keep_to_own_side(self._bcx, self._bcy, self._bsx, self._bsy, self._leg, self._lim_x,
-                                      self._lim_y, self.in_box, nx, ny)
-        return self._box_clear(nx, ny) if ok else None
+        p = self.p
+        ok, nx, ny = keep_to_own_side(p.bcx, p.bcy, p.bsx, p.bsy, p.leg, p.lim_x, p.lim_y, self.fish.in_box,
+                                      nx, ny)
+        return self.box_clear(nx, ny) if ok else None
 
-    def _box_clear(self, x: float, y: float) -> tuple[float, float]:
+    def box_clear(self, x: float, y: float) -> tuple[float, float]:
         """The box's hypotenuse keeps ``wall_clearance_cm`` from the fish's centre (rule :func:`box_clear_cm`)."""
-        return box_clear_cm(self._bcx, self._bcy, self._bsx, self._bsy, self._leg, self._box_clear_cm,
-                            self._door_open_half, self._lim_x, self._lim_y, self.in_box, self._box.door_open, x, y)
+        p = self.p
+        return box_clear_cm(p.bcx, p.bcy, p.bsx, p.bsy, p.leg, p.box_clear_cm, p.door_open_half, p.lim_x,
+                            p.lim_y, self.fish.in_box, self.box.door_open, x, y)
 
-    def _box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
+    def box_collide(self, x: float, y: float, nx: float, ny: float, h: float) -> tuple[float, float, float]:
         """A step from (x, y) to (nx, ny) that crosses the hypotenuse: through the open door for a fish on its
         way out (it is free from now on), else blocked, sliding along the wall at half speed."""
-        outcome, nx, ny, h, inside = box_crossing(self._bcx, self._bcy, self._bsx, self._bsy, self._leg,
-                                                  self._door_half, self._lim_x, self._lim_y, self._box.door_open,
-                                                  self.in_box, self.t_s < self._exiting_until, x, y, nx, ny, h)
+        p = self.p
+        f = self.fish
+        outcome, nx, ny, h, inside = box_crossing(p.bcx, p.bcy, p.bsx, p.bsy, p.leg, p.door_half, p.lim_x,
+                                                  p.lim_y, self.box.door_open, f.in_box, f.t_s < f.exiting_until,
+                                                  x, y, nx, ny, h)
         if outcome == BOX_THROUGH_DOOR:
-            self.in_box = inside
-            if not inside and self.free_since_s is None:
-                self.free_since_s = self.t_s
+            f.in_box = inside
+            if not inside and f.free_since_s is None:
+                f.free_since_s = f.t_s
         elif outcome == BOX_BLOCKED:
-            self.speed_cm_s *= 0.5
+            f.speed_cm_s *= 0.5
         return nx, ny, h

@@ -37,7 +37,7 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
     else:
         v0 = gp[G_v_kick] * math.exp(gp[G_v_kick_sd] * next_normal(rng, nbuf, idx))
     inside = gs[GS_in_box] != 0.0 and box_present
-    if t < gs[GS_flee_until]:  # _flee
+    if t < gs[GS_flee_until]:  # Avoidance.flee
         away = math.atan2(gs[GS_y_cm] - ry, gs[GS_x_cm] - rx)
         turn = 0.5 * turn + 0.5 * wrap(away - gs[GS_heading_rad])
         vf = gp[G_flee_speed] * math.exp(gp[G_v_kick_sd] * next_normal(rng, nbuf, idx))
@@ -45,7 +45,7 @@ def _kick(gp, gs, rx, ry, rvx, rvy, r_heading, rng, nbuf, ubuf, idx, box_present
             v0 = vf
     if not inside:
         turn, v0 = _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, ubuf, idx)
-    if inside and door_open:  # _leave_the_box
+    if inside and door_open:  # StartBoxSides.leave_the_box
         if t < gs[GS_exiting_until]:
             bearing = math.atan2(gp[G_exit_y] - gs[GS_y_cm], gp[G_exit_x] - gs[GS_x_cm])
             steer = gp[G_door_steer]

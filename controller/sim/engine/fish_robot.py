@@ -26,7 +26,7 @@ from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 @inlined
 def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
-    """avoidance.Avoidance._escape."""
+    """avoidance.Avoidance.escape."""
     away = math.atan2(dy, dx) + gp[G_esc_sd] * next_normal(rng, nbuf, idx)
     turn = wrap(away - gs[GS_heading_rad]) + _wall_sum(gp, gs, gs[GS_x_cm], gs[GS_y_cm], away, box_present,
                                                         door_open)[0]
@@ -46,7 +46,7 @@ def _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open):
 
 @inlined
 def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present, door_open):
-    """avoidance.Avoidance._sense_the_robot (with _adapt_personal_zone)."""
+    """avoidance.Avoidance.sense_the_robot."""
     dx = gs[GS_x_cm] - rx
     dy = gs[GS_y_cm] - ry
     dist = math.sqrt(dx * dx + dy * dy) + 1e-9
@@ -86,7 +86,7 @@ def _interest_now(gp, gs):
 
 @inlined
 def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, ubuf, idx):
-    """replica_following: _respond_to_replica, _start_or_end_bout, _attraction_to_replica."""
+    """replica_following.ReplicaFollowing: respond_to_replica, start_or_end_bout, attraction_to_replica."""
     interest = _interest_now(gp, gs)
     h = gs[GS_heading_rad]
     ox = rx - gs[GS_x_cm]

@@ -22,14 +22,14 @@ from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 
 @inlined
 def _box_clear(gp, x, y, in_box, door_open):
-    """start_box.StartBoxSides._box_clear."""
+    """start_box.StartBoxSides.box_clear."""
     return box_clear_cm(gp[G_bcx], gp[G_bcy], gp[G_bsx], gp[G_bsy], gp[G_leg], gp[G_box_clear_cm],
                         gp[G_door_open_half], gp[G_lim_x], gp[G_lim_y], in_box, door_open, x, y)
 
 
 @inlined
 def _wall_sum(gp, gs, x, y, h, box_present, door_open):
-    """guppy.SimulatedGuppy._wall_sum (with _thigmotaxis_turn and start_box._box_wall_term)."""
+    """guppy.TankWalls.wall_sum (with start_box.StartBoxSides.box_wall_term)."""
     gw = gp[G_gw]
     lw = gp[G_lw]
     ew = gp[G_ew]
@@ -42,7 +42,7 @@ def _wall_sum(gp, gs, x, y, h, box_present, door_open):
 
 @inlined
 def _coast(gp, gs, rng, nbuf, idx, box_present, door_open):
-    """guppy.SimulatedGuppy._coast (with _slide_along_tank_wall and start_box._box_collide)."""
+    """guppy.SimulatedGuppy._coast (with start_box.StartBoxSides.box_collide)."""
     dt = gp[G_dt_s]
     x = gs[GS_x_cm]
     y = gs[GS_y_cm]
@@ -83,7 +83,7 @@ def _coast(gp, gs, rng, nbuf, idx, box_present, door_open):
 
 @inlined
 def _nudge(gp, gs, dx, dy, box_present, door_open):
-    """guppy.SimulatedGuppy.nudge (with start_box._keep_to_own_side)."""
+    """guppy.SimulatedGuppy.nudge (with start_box.StartBoxSides.keep_to_own_side)."""
     nx = gs[GS_x_cm] + dx
     ny = gs[GS_y_cm] + dy
     lx = gp[G_lim_x]

@@ -185,8 +185,8 @@ def test_personal_zone_grows_while_intruded_and_shrinks_otherwise():
     w = SimulatedWorld(CFG, np.random.default_rng(1), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
     f = w.fish[0]
     f.x_cm, f.y_cm, f.speed_cm_s = 1.0, 0.0, 0.0
-    f._kick_left = 100.0  # no kick during the check
-    f._refr_left = 100.0  # and no escape
+    f.kick_left = 100.0  # no kick during the check
+    f.refr_left = 100.0  # and no escape
     f.zone_factor = z0 = 0.5
     # robot at the origin moving towards the fish faster than zone_intrusion_speed_cm_s, inside the zone:
     # x zone_grow per step
@@ -206,8 +206,8 @@ def test_coasting_and_sliding_along_a_tank_wall_by_hand():
     g = CFG.guppy
     w = SimulatedWorld(CFG, np.random.default_rng(1), n_fish=1, with_robot=False, fish_in_box=False)
     f = w.fish[0]
-    f._kick_left = 100.0  # no kick during the check
-    f._turn_left = 0
+    f.kick_left = 100.0  # no kick during the check
+    f.turn_left = 0
     lim = w.tank.half_width_cm - g.wall_clearance_cm  # 50 - 1.767 = 48.233 cm
     # in open water: the speed coasts down by exp(-dt / coast_decay_s) and the fish moves v dt along its heading
     f.x_cm, f.y_cm, f.heading_rad, f.speed_cm_s = 0.0, 0.0, 0.0, 20.0
@@ -348,20 +348,20 @@ def test_speed_matching_with_the_replica_by_hand():
     g = cfg.guppy
     d0 = max(g.follow_distance_cm, f.zone_radius_cm)
     # caught up (d = d0) behind a replica at rest: catch-up speed 0, a 12 cm/s kick -> 12 - 0.75 * 12 = 3
-    _, v0 = f._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    _, v0 = f.replica.attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)
     assert v0 == pytest.approx(3.0)
     # 2 cm beyond d0, the replica ahead moving at 4 cm/s: catch-up follow_gain * 2 + 4 (0.368 cm/s per cm:
     # 4.736 cm/s)
     catch = g.follow_gain_per_s * 2.0 + 4.0
-    _, v0 = f._attraction_to_replica(0.0, 12.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
+    _, v0 = f.replica.attraction_to_replica(0.0, 12.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
     assert v0 == pytest.approx(12.0 - 0.75 * (12.0 - catch))
-    _, v0 = f._attraction_to_replica(0.0, 3.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
+    _, v0 = f.replica.attraction_to_replica(0.0, 3.0, d0 + 2.0, 0.0, 0.5, 4.0, 0.0, 0.0)
     assert v0 == pytest.approx(catch)
     # without matching (0) the fast kick stays; outside a bout nothing is matched
     _, f0 = _following_fish(0.0)
-    assert f0._attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
+    assert f0.replica.attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
     f.following = False
-    assert f._attraction_to_replica(0.0, 12.0, 40.0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
+    assert f.replica.attraction_to_replica(0.0, 12.0, 40.0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
 
 
 def test_too_close_to_the_replica_the_fish_drifts_back_by_hand():
@@ -370,10 +370,10 @@ def test_too_close_to_the_replica_the_fish_drifts_back_by_hand():
     cfg, f = _following_fish(0.75)
     d0 = max(cfg.guppy.follow_distance_cm, f.zone_radius_cm)
     # 12 cm/s kick pulled down towards follow_gain * 2 + 0 (0.736 cm/s) by 0.75: 12 - 0.75 * (12 - 0.736)
-    _, v0 = f._attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    _, v0 = f.replica.attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
     assert v0 == pytest.approx(12.0 - 0.75 * (12.0 - 2.0 * cfg.guppy.follow_gain_per_s))
     cfg1, f1 = _following_fish(1.0)
-    _, v1 = f1._attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+    _, v1 = f1.replica.attraction_to_replica(0.0, 12.0, d0 - 2.0, 0.0, 0.5, 0.0, 0.0, 0.0)
     assert v1 == pytest.approx(2.0 * cfg1.guppy.follow_gain_per_s)
 
 
@@ -404,7 +404,7 @@ def test_a_frightened_fish_swims_less_outside_a_bout():
     f.free_since_s = 0.0
     f.wariness = 0.5
     f.following = False
-    _, v0 = f._respond_to_replica(0.0, 10.0, 80.0, 80.0, 0.0, 0.0, 0.0, f.t_s)  # replica out of range
+    _, v0 = f.replica.respond_to_replica(0.0, 10.0, 80.0, 80.0, 0.0, 0.0, 0.0, f.t_s)  # replica out of range
     assert v0 == pytest.approx(10.0 * (1.0 - 0.6 * 0.5))
 
 
@@ -418,7 +418,7 @@ def _zone_escapes(zone_speed_cm_s: float, robot_speed_cm_s: float, seed: int = 3
     w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
     f = w.fish[0]
     for _ in range(steps):
-        f.x_cm, f.y_cm, f.speed_cm_s, f._kick_left = 4.0, 0.0, 0.0, 100.0  # held in place, no kick
+        f.x_cm, f.y_cm, f.speed_cm_s, f.kick_left = 4.0, 0.0, 0.0, 100.0  # held in place, no kick
         f.zone_factor = 1.0
         f.step(True, 0.0, 0.0, robot_speed_cm_s, 0.0, 0.0)
     return f.escapes
@@ -447,11 +447,11 @@ def test_no_following_bout_starts_soon_after_an_escape():
     f = w.fish[0]
     f.free_since_s = f.t_s
     escaped_at = f.t_s - 5.0  # 5 s ago
-    f._flee_until = escaped_at + cfg.guppy.flee_duration_s
+    f.flee_until = escaped_at + cfg.guppy.flee_duration_s
     for _ in range(200):  # a start rate of 0.8 x interest x 7 per s over 10 s a try: certain without the pause
-        f._start_or_end_bout(2.0, 0.9, 10.0, f.t_s)
+        f.replica.start_or_end_bout(2.0, 0.9, 10.0, f.t_s)
     assert not f.following and f.follow_bouts == 0
-    f._start_or_end_bout(2.0, 0.9, 10.0, escaped_at + 20.0)  # the pause is over
+    f.replica.start_or_end_bout(2.0, 0.9, 10.0, escaped_at + 20.0)  # the pause is over
     assert f.following and f.follow_bouts == 1
 
 
@@ -466,7 +466,7 @@ def _lone_fish_beside_a_still_replica(freeze: float, seconds: float = 60.0, seed
     w = SimulatedWorld(cfg, np.random.default_rng(seed), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
     f = w.fish[0]
     f.free_since_s = f.t_s
-    f._rest_p = 0.0
+    f.set_params(f.p._replace(rest_p=0.0))
     resting, freezes, was = 0, 0, False
     steps = int(seconds / cfg.dt_s)
     for _ in range(steps):

@@ -54,7 +54,7 @@ def _held_fish_under_a_robot(robot_speed_cm_s: float, seconds: float = 2.0, foll
                escape_rate_per_s=0.0, zone_escape_rate_per_s=0.0, **guppy)
     f = _free_fish(cfg)
     for _ in range(int(round(seconds / DT))):
-        f.x_cm, f.y_cm, f.speed_cm_s, f._kick_left = 8.0, 0.0, 0.0, 100.0  # held in place, no kick
+        f.x_cm, f.y_cm, f.speed_cm_s, f.kick_left = 8.0, 0.0, 0.0, 100.0  # held in place, no kick
         f.following = following
         f.step(True, 0.0, 0.0, robot_speed_cm_s, 0.0, 0.0)
     return f
