@@ -20,6 +20,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,6 +57,20 @@ def fish_has_left_box(tank: Tank, fish: Pose, body_length_cm: float) -> bool:
     hypotenuse (box_depth is the signed distance from it, positive inside).
     """
     return tank.box_depth(fish.x_cm, fish.y_cm) <= -0.5 * body_length_cm
+
+
+class TimelineParams(NamedTuple):
+    """The timeline's parameters (docs/method.md §2; TrialRun.timeline_params; what the compiled engine
+    takes, under the same names in its TrialParams): acclimatisation, lid and box prompts, the longest
+    emergence and the simulated experimenter's reaction (s), the fish's body length (cm, the start box's
+    emergence test)."""
+
+    acclimatisation_s: float
+    lid_after_s: float
+    box_after_s: float
+    max_emergence_s: float
+    reaction_s: float
+    body_length_cm: float
 
 
 class TrialRun:
@@ -191,6 +206,15 @@ class TrialRun:
             self._trial_start_t = 0.0
             if self.behaviour is not None:
                 self._start_leader(0.0)
+
+    def timeline_params(self) -> TimelineParams:
+        """This trial's timeline parameters as one typed record (the experimenter's reaction: 0 without a
+        simulated experimenter)."""
+        return TimelineParams(
+            acclimatisation_s=float(self._acclimatisation_s), lid_after_s=float(self._lid_after_s),
+            box_after_s=float(self._box_after_s), max_emergence_s=float(self._max_emergence_s),
+            reaction_s=float(self.experimenter.reaction_s) if isinstance(self.experimenter, SimulatedExperimenter)
+            else 0.0, body_length_cm=float(self._body_length_cm))
 
     # -- requests from outside (any thread) ----------------------------------------------------------
     def request_stop(self, reason: str = "stopped by the experimenter") -> None:

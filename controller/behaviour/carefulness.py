@@ -182,6 +182,11 @@ class RandomCarefulness:
         self.draws: list[int] = []  # bins drawn, in order (for the record and the tests)
         self.reset()
 
+    @property
+    def rng(self) -> np.random.Generator:
+        """The Generator the bins are drawn from (the compiled engine draws from it too)."""
+        return self._rng
+
     def reset(self) -> None:
         """chi back to the reference distribution; no bin in use."""
         self.chi = list(self._reference)

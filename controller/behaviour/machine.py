@@ -21,6 +21,7 @@ and timers do not advance. Timers count valid steps times dt.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -54,6 +55,36 @@ class Decision:
     avoidance_score: float
     follow_score: float
     events: list[Event] = field(default_factory=list)
+
+
+class BehaviourParams(NamedTuple):
+    """The behaviour's parameters as derived from the configuration and the tank (Behaviour.params; what the
+    compiled engine takes, under the same names in its TrialParams): the target limits ``lx``, ``ly`` (cm),
+    the milling circle (centre, radius cm, look-ahead rad, speed cm/s, docs/method.md §2), the approach's
+    target distance (cm), maximum turn (rad), speed (v_max, base, normaliser) and transitions (comfort,
+    too close cm, lead after s, docs/method.md §5), the lead's waiting distance (cm), losing time (s), speed
+    cap (cm/s) and bursts (cm, docs/method.md §6)."""
+
+    lx: float
+    ly: float
+    mill_cx: float
+    mill_cy: float
+    mill_r: float
+    mill_ahead: float
+    mill_cap: float
+    target_d: float
+    max_turn: float
+    v_max: float
+    speed_base: float
+    speed_norm: float
+    comfort: float
+    too_close: float
+    lead_after: float
+    wait_within: float
+    lose_after: float
+    lead_cap: float
+    burst_cm: float
+    burst_done_cm: float
 
 
 class Behaviour:
@@ -107,6 +138,16 @@ class Behaviour:
         self._far_steps = 0  # consecutive valid lead steps with the fish beyond wait_within_cm
         self._cap = self._mill_cap
         self.approach_count = 0
+
+    def params(self) -> BehaviourParams:
+        """This behaviour's parameters as one typed record (what the compiled engine takes)."""
+        return BehaviourParams(
+            lx=self._lx, ly=self._ly, mill_cx=self._mill_cx, mill_cy=self._mill_cy, mill_r=self._mill_r,
+            mill_ahead=self._mill_ahead, mill_cap=self._mill_cap, target_d=self._target_d, max_turn=self._max_turn,
+            v_max=self._v_max, speed_base=self._speed_base, speed_norm=self._speed_norm, comfort=self._comfort,
+            too_close=self._too_close, lead_after=self._lead_after, wait_within=self._wait_within,
+            lose_after=self._lose_after, lead_cap=self._lead_cap, burst_cm=self.lead.burst_cm,
+            burst_done_cm=self.lead.done_cm)
 
     # -- the contract ----------------------------------------------------------------------------------
     def mill(self, robot: Pose | None, t_s: float) -> Decision:

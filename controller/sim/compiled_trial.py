@@ -58,7 +58,9 @@ def _draw_buffers(draws) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def compiled_inputs(run) -> tuple:
     """The kernel's arguments from a freshly built TrialRun of ``simulated_trial`` (one fish, a robot, the
-    start box, the simulated experimenter, not yet stepped): parameters and state copied from its objects."""
+    start box, the simulated experimenter, not yet stepped): parameters and state from its objects' typed
+    records (the fish's GuppyParams / GuppyState, the robot's RobotParams, Behaviour.params,
+    TrialRun.timeline_params, SimulatedWorld.contact_params) and the configuration."""
     from controller.behaviour.carefulness import AdaptiveCarefulness, FixedCarefulness, RandomCarefulness
     from controller.experimenter import SimulatedExperimenter
     from controller.robot.simulated import RobotParams
@@ -82,14 +84,8 @@ def compiled_inputs(run) -> tuple:
     m = cfg.metrics
     p = cfg.protocol
     tank = run.tank
-    r_core, r_half = world._robot_core
     values = {
-        "lx": beh._lx, "ly": beh._ly, "mill_cx": beh._mill_cx, "mill_cy": beh._mill_cy, "mill_r": beh._mill_r,
-        "mill_ahead": beh._mill_ahead, "mill_cap": beh._mill_cap, "target_d": beh._target_d,
-        "max_turn": beh._max_turn, "v_max": beh._v_max, "speed_base": beh._speed_base,
-        "speed_norm": beh._speed_norm, "comfort": beh._comfort, "too_close": beh._too_close,
-        "lead_after": beh._lead_after, "wait_within": beh._wait_within, "lose_after": beh._lose_after,
-        "lead_cap": beh._lead_cap, "burst_cm": beh.lead.burst_cm, "burst_done_cm": beh.lead.done_cm,
+        **beh.params()._asdict(),  # Behaviour.params: BehaviourParams
         "care_initial": float(c.initial), "care_eta": float(c.eta), "care_base": float(c.baseline),
         "care_printed": 1.0 if c.form == "printed" else 0.0, "care_sign": -1.0 if beh.mode == Mode.INVERSE else 1.0,
         "fixed_value": float(c.fixed_value), "trial_duration_s": float(p.trial_duration_s),
@@ -97,27 +93,27 @@ def compiled_inputs(run) -> tuple:
         "sc_beta_e": float(m.avoidance_beta), "sc_scale_e": float(m.avoidance_scale),
         "sc_beta_o": float(m.follow_beta), "sc_scale_o": float(m.follow_scale), "sc_decay_o": float(m.follow_decay),
         "sc_e0": float(m.avoidance_initial), "sc_o0": float(m.follow_initial),
-        "acclimatisation_s": run._acclimatisation_s, "lid_after_s": run._lid_after_s,
-        "box_after_s": run._box_after_s, "max_emergence_s": run._max_emergence_s,
-        "reaction_s": float(run.experimenter.reaction_s), "body_length_cm": run._body_length_cm,
+        **run.timeline_params()._asdict(),  # TrialRun.timeline_params: TimelineParams
         "tank_bcx": tank.box_corner[0], "tank_bcy": tank.box_corner[1], "tank_sx": tank.sx, "tank_sy": tank.sy,
-        "tank_leg": tank.box_leg_cm, "robot_core_r": r_core, "robot_core_half": r_half,
-        "max_push_cm": world._max_push_cm,
+        "tank_leg": tank.box_leg_cm,
+        **world.contact_params()._asdict(),  # SimulatedWorld.contact_params: BodyContactParams
     }
+    if set(values) != set(TrialParams._fields):
+        raise AssertionError(f"TrialParams and its sources differ: {sorted(set(values) ^ set(TrialParams._fields))}")
     bp = np.array(TrialParams(**{k: float(v) for k, v in values.items()}), dtype=np.float64)
     expected = {Mode.COMPETENT: AdaptiveCarefulness, Mode.INVERSE: AdaptiveCarefulness, Mode.FIXED: FixedCarefulness,
                 Mode.RANDOM: RandomCarefulness}[beh.mode]
     if not isinstance(pol, expected):
         raise ValueError(f"unexpected carefulness policy {type(pol).__name__} for {beh.mode}")
     reference = np.asarray(c.reference_distribution, dtype=np.float64)
-    brng = pol._rng if isinstance(pol, RandomCarefulness) else np.random.default_rng(0)
+    brng = pol.rng if isinstance(pol, RandomCarefulness) else np.random.default_rng(0)
     corners = tuple((float(x), float(y)) for x, y in beh.lead.corners)
     normals, uniforms, idx = _draw_buffers(fish.draws)
     dt = cfg.dt_s
     n_max = int(math.ceil((p.acclimatisation_s + p.experimenter_reaction_s + p.max_emergence_s
                            + p.trial_duration_s) / dt)) + 10
     return (MODE_CODES[beh.mode], gp, gs, rp, rs, _pid(robot.heading_pid), _pid(robot.speed_pid), bp, corners,
-            reference, fish.draws.rng, normals, uniforms, idx, brng, n_max, world._rx_prev, world._ry_prev)
+            reference, fish.draws.rng, normals, uniforms, idx, brng, n_max, *world.robot_previous_cm)
 
 
 def run_compiled(run) -> dict:

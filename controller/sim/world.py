@@ -12,6 +12,7 @@ then the start poses, then every later random number in blocks.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -24,6 +25,15 @@ from controller.sim.hard_core import separate_bodies
 from controller.sim.population import GuppyTraits, draw_population
 from controller.sim.start_box import BoxState
 from controller.world import Observation, Pose
+
+
+class BodyContactParams(NamedTuple):
+    """The world's body contacts (controller.sim.hard_core): the robot's hard core (radius and half length of
+    its capsule, cm) and the largest push per step (cm)."""
+
+    robot_core_r: float
+    robot_core_half: float
+    max_push_cm: float
 
 
 class SimulatedWorld:
@@ -82,6 +92,18 @@ class SimulatedWorld:
         self._max_push_cm = g.contact_push_speed_cm_s * cfg.dt_s
         self._rx_prev = self.robot.x_cm if self.robot else 0.0
         self._ry_prev = self.robot.y_cm if self.robot else 0.0
+
+    def contact_params(self) -> BodyContactParams:
+        """The robot's hard core and the largest contact push per step as one typed record (what the
+        compiled engine takes)."""
+        r_core, r_half = self._robot_core
+        return BodyContactParams(robot_core_r=float(r_core), robot_core_half=float(r_half),
+                                 max_push_cm=float(self._max_push_cm))
+
+    @property
+    def robot_previous_cm(self) -> tuple[float, float]:
+        """The robot's position at the previous step (its velocity for the fish is the difference), cm."""
+        return self._rx_prev, self._ry_prev
 
     def _start_position(self, rng: np.random.Generator, in_box: bool, body_cm: float) -> tuple[float, float]:
         tank = self.tank

@@ -73,3 +73,27 @@ def test_the_response_to_the_replica_away_from_its_defaults():
     for mode, seed in (("competent", 41), ("fixed", 42), ("random", 43)):
         fast, slow = _both(cfg, mode, seed)
         assert fast == slow, (mode, seed)
+
+
+def test_the_engine_takes_the_objects_typed_records():
+    # compiled_inputs builds TrialParams from Behaviour.params, TrialRun.timeline_params and
+    # SimulatedWorld.contact_params (no private attributes): each carries the configured values
+    from controller.loop import simulated_trial
+    from controller.modes import Mode
+    from controller.sim.engine.layout import TrialParams
+
+    cfg = load_config(overrides={"protocol": {"acclimatisation_s": 7.0, "lid_prompt_after_s": 33.0},
+                                 "robot": {"target_margin_cm": 4.0}, "guppy": {"contact_push_speed_cm_s": 9.0}})
+    run = simulated_trial(cfg, Mode.COMPETENT, 5, None, in_memory=True)
+    try:
+        beh, timeline, contacts = run.behaviour.params(), run.timeline_params(), run.world.contact_params()
+        assert beh.lx == run.tank.half_width_cm - 4.0 and beh.ly == run.tank.half_height_cm - 4.0
+        assert timeline.acclimatisation_s == 7.0 and timeline.lid_after_s == 33.0
+        assert timeline.reaction_s == run.experimenter.reaction_s > 0.0
+        assert contacts.max_push_cm == pytest.approx(9.0 * cfg.dt_s)
+        bp = TrialParams(*compiled_trial.compiled_inputs(run)[7])
+        for record in (beh, timeline, contacts):
+            for name, value in record._asdict().items():
+                assert getattr(bp, name) == value, name
+    finally:
+        run.world.close()
