@@ -1,7 +1,8 @@
-"""The simulated guppy's parameters and state as typed records: what crosses from SimulatedGuppy to the
-compiled engine (controller.sim.engine), whose array layouts are these records' field orders.
+"""The simulated guppy's parameters and state as typed records: what SimulatedGuppy and its collaborators
+read (``fish.p``, built once by controller.sim.guppy.guppy_params) and what crosses to the compiled engine
+(controller.sim.engine), whose array layouts are these records' field orders.
 
-Units as in the guppy's attributes: cm, s, cm/s, rad, rates per s; per-step factors (decays, steps) are
+Units: cm, s, cm/s, rad, rates per s; per-step factors (decays, steps) are
 for the configured dt. States: flags 0/1, ``free_since_s`` -1 while the fish is still in the box.
 """
 
@@ -14,7 +15,8 @@ from controller.rules import layout
 
 @layout
 class GuppyParams(NamedTuple):
-    """SimulatedGuppy's parameters (docs/method.md §11, docs/guppy-model.md): SimulatedGuppy.params()."""
+    """SimulatedGuppy's parameters (docs/method.md §11, docs/guppy-model.md): guppy.guppy_params, the fish's
+    ``p`` (SimulatedGuppy.params())."""
 
     decay: float
     tau_min: float
@@ -122,7 +124,8 @@ class GuppyParams(NamedTuple):
 
 @layout
 class GuppyState(NamedTuple):
-    """SimulatedGuppy's state for one fish alone with the robot: SimulatedGuppy.state()."""
+    """SimulatedGuppy's state for one fish alone with the robot (the fish's attributes of the same names):
+    SimulatedGuppy.state()."""
 
     x_cm: float
     y_cm: float
