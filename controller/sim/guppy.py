@@ -107,11 +107,11 @@ def guppy_params(cfg: TanksideConfig, traits: GuppyTraits, tank: Tank) -> GuppyP
 class TankWalls:
     """The walls a guppy turns from: the tank's four (and thigmotaxis) and, while present, the start box's
     hypotenuse. A collaborator of SimulatedGuppy, given explicit references: the typed parameters ``p``, the
-    box (BoxState) and the fish's start-box sides (the hypotenuse's term)."""
+    box (StartBox) and the fish's start-box sides (the hypotenuse's term)."""
 
     __slots__ = ("p", "box", "box_sides")
 
-    def __init__(self, p: GuppyParams, box: BoxState, box_sides: StartBoxSides) -> None:
+    def __init__(self, p: GuppyParams, box: StartBox, box_sides: StartBoxSides) -> None:
         self.p = p
         self.box = box
         self.box_sides = box_sides

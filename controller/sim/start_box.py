@@ -149,13 +149,13 @@ class StartBox:
 class StartBoxSides:
     """The guppy and the start box: the box's wall, the door, the decision to leave. A collaborator of
     SimulatedGuppy, given explicit references: the typed parameters ``p``, the box as the world sets it
-    (:class:`BoxState`), the fish whose state it reads (pose, ``t_s``, ``last_kick_t``) and writes
+    (:class:`StartBox`), the fish whose state it reads (pose, ``t_s``, ``last_kick_t``) and writes
     (``in_box``, ``free_since_s``, ``exiting_until``, ``resting``, ``speed_cm_s`` when blocked), and its
     draws."""
 
     __slots__ = ("p", "box", "fish", "draws")
 
-    def __init__(self, p: GuppyParams, box: BoxState, fish, draws) -> None:
+    def __init__(self, p: GuppyParams, box: StartBox, fish, draws) -> None:
         self.p = p
         self.box = box
         self.fish = fish

@@ -138,8 +138,9 @@ def test_a_prompt_vanishes_from_every_page_when_answered_and_shows_on_every_page
     expect(other.get_by_role("heading", name="Fish", exact=True, level=1)).to_be_visible()
     trial = running_trial(server)
     banner = other.get_by_role("region", name="Prompts for the experimenter")
-    # before the door prompt falls due: a countdown to it
-    expect(banner).to_contain_text(re.compile(r"Next prompt: “Open the door of the start box” in \d+:\d\d"))
+    # (the countdown before the door prompt falls due is checked in tests/web/test_vocabulary_panel.py, whose
+    # door prompt comes 30 s of wall time after the start: here it comes after 3 s, and under load the pages
+    # got the trial after the prompt was due, so the countdown had come and gone before the check)
     for pg in (a, b, other):
         expect(pg.get_by_role("button", name="Door opened")).to_be_visible(timeout=20_000)
     assert other.evaluate("() => window.tankside.chimes || 0") >= 1, "no chime when the prompt fell due"

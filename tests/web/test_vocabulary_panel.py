@@ -44,6 +44,11 @@ def test_the_live_page_counts_down_to_the_workers_next_prompt(server, pages):
     late = pages.new()
     late.goto(server.url + "/#/live")
     expect(late.get_by_role("region", name="Prompts for the experimenter")).to_contain_text(countdown, timeout=20_000)
+    # someone on another page sees the countdown in the banner too
+    other = pages.new()
+    other.goto(server.url + "/#/fish")
+    expect(other.get_by_role("heading", name="Fish", exact=True, level=1)).to_be_visible()
+    expect(other.get_by_role("region", name="Prompts for the experimenter")).to_contain_text(countdown, timeout=20_000)
     # due: the button, and no countdown (the worker says no prompt is timed until the door is opened)
     expect(pg.get_by_role("button", name="Door opened")).to_be_visible(timeout=45_000)
     expect(box).not_to_contain_text("Next prompt", timeout=5_000)
