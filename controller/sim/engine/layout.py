@@ -11,7 +11,10 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from controller.behaviour.machine import BehaviourParams
+from controller.loop import TimelineParams
 from controller.sim.guppy_records import GuppyParams, GuppyState
+from controller.sim.world import BodyContactParams
 
 # ---------------------------------------------------------------------------------------------- parameters
 # the guppy's parameters and state: the fields of its typed records (controller.sim.guppy_records)
@@ -19,61 +22,22 @@ GUPPY_PARAMS = GuppyParams._fields
 GUPPY_STATE = GuppyState._fields
 
 
-class TrialParams(NamedTuple):
-    """The behaviour's, the scores' and the timeline's parameters of one compiled trial
-    (controller.sim.compiled_trial.compiled_inputs builds it; cm, s, cm/s, rad; flags 0/1)."""
-
-    lx: float
-    ly: float
-    mill_cx: float
-    mill_cy: float
-    mill_r: float
-    mill_ahead: float
-    mill_cap: float
-    target_d: float
-    max_turn: float
-    v_max: float
-    speed_base: float
-    speed_norm: float
-    comfort: float
-    too_close: float
-    lead_after: float
-    wait_within: float
-    lose_after: float
-    lead_cap: float
-    burst_cm: float
-    burst_done_cm: float
-    care_initial: float
-    care_eta: float
-    care_base: float
-    care_printed: float
-    care_sign: float
-    fixed_value: float
-    trial_duration_s: float
-    sc_lo: float
-    sc_hi: float
-    sc_zone: float
-    sc_beta_e: float
-    sc_scale_e: float
-    sc_beta_o: float
-    sc_scale_o: float
-    sc_decay_o: float
-    sc_e0: float
-    sc_o0: float
-    acclimatisation_s: float
-    lid_after_s: float
-    box_after_s: float
-    max_emergence_s: float
-    reaction_s: float
-    body_length_cm: float
-    tank_bcx: float
-    tank_bcy: float
-    tank_sx: float
-    tank_sy: float
-    tank_leg: float
-    robot_core_r: float
-    robot_core_half: float
-    max_push_cm: float
+# the carefulness's and the scores' parameters (from the configuration, docs/method.md §3-4) and the start
+# box's corner and sides (cm), which compiled_inputs adds to the typed records of the behaviour, the
+# timeline and the bodies' contact
+CAREFULNESS_AND_SCORE_FIELDS = (
+    "care_initial", "care_eta", "care_base", "care_printed", "care_sign", "fixed_value", "trial_duration_s",
+    "sc_lo", "sc_hi", "sc_zone", "sc_beta_e", "sc_scale_e", "sc_beta_o", "sc_scale_o", "sc_decay_o", "sc_e0",
+    "sc_o0",
+)
+START_BOX_FIELDS = ("tank_bcx", "tank_bcy", "tank_sx", "tank_sy", "tank_leg")
+# The behaviour's, the scores' and the timeline's parameters of one compiled trial (cm, s, cm/s, rad; flags
+# 0/1; controller.sim.compiled_trial.compiled_inputs builds it): the fields of BehaviourParams
+# (Behaviour.params), the carefulness and scores, TimelineParams (TrialRun.timeline_params), the start box
+# and BodyContactParams (SimulatedWorld.contact_params), each list written once, where its record is.
+TrialParams = NamedTuple("TrialParams", [(name, float) for name in (
+    *BehaviourParams._fields, *CAREFULNESS_AND_SCORE_FIELDS, *TimelineParams._fields, *START_BOX_FIELDS,
+    *BodyContactParams._fields)])
 
 
 BEHAVIOUR_PARAMS = TrialParams._fields
