@@ -43,14 +43,19 @@ def run_online() -> None:
         with context.begin_transaction():
             context.run_migrations()
         return
-    from server.db import make_engine
+    from server.db import check_foreign_keys, foreign_keys_off, make_engine
 
     engine = make_engine(_url())
     try:
         with engine.connect() as conn:
+            sqlite = conn.dialect.name == "sqlite"
+            if sqlite:  # a table copied by batch mode must not take its ON DELETE CASCADE children with it
+                foreign_keys_off(conn)
             _configure(conn)
             with context.begin_transaction():
                 context.run_migrations()
+                if sqlite:
+                    check_foreign_keys(conn)
     finally:
         engine.dispose()
 

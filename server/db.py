@@ -70,14 +70,37 @@ def _migrate(url: str, action: str, revision: str) -> None:
 
     engine = make_engine(url)
     try:
-        with engine.begin() as conn:
-            if conn.dialect.name == "postgresql":  # services starting together migrate one after the other
-                conn.exec_driver_sql(f"SELECT pg_advisory_xact_lock({MIGRATION_LOCK_ID})")
-            cfg = alembic_config(url)
-            cfg.attributes["connection"] = conn
-            getattr(command, action)(cfg, revision)
+        with engine.connect() as conn:
+            if conn.dialect.name == "sqlite":
+                foreign_keys_off(conn)
+            with conn.begin():
+                if conn.dialect.name == "postgresql":  # services starting together migrate one after the other
+                    conn.exec_driver_sql(f"SELECT pg_advisory_xact_lock({MIGRATION_LOCK_ID})")
+                cfg = alembic_config(url)
+                cfg.attributes["connection"] = conn
+                getattr(command, action)(cfg, revision)
+                if conn.dialect.name == "sqlite":
+                    check_foreign_keys(conn)
     finally:
         engine.dispose()
+
+
+def foreign_keys_off(conn) -> None:
+    """SQLite changes a table by copying it and dropping the old one (Alembic's batch mode); with foreign
+    keys on, dropping ``trial`` deletes every ``trial_event`` (ON DELETE CASCADE). So migrations run with
+    foreign keys off (the pragma only takes effect outside a transaction), and are checked after."""
+    conn.exec_driver_sql("PRAGMA foreign_keys=OFF")
+    conn.commit()
+    if conn.exec_driver_sql("PRAGMA foreign_keys").scalar() != 0:
+        raise RuntimeError("cannot migrate the SQLite database: foreign keys could not be switched off")
+    conn.commit()
+
+
+def check_foreign_keys(conn) -> None:
+    bad = conn.exec_driver_sql("PRAGMA foreign_key_check").all()
+    if bad:
+        raise RuntimeError(f"the migration left {len(bad)} rows whose foreign key points nowhere "
+                           f"(first: table {bad[0][0]}, row {bad[0][1]}, parent {bad[0][2]})")
 
 
 def check_reachable(url: str, timeout_s: float = 5.0) -> None:
