@@ -376,14 +376,17 @@ class TrackWriter:
 
 
 def append_events(path, events) -> None:
-    """Add events (``controller.trial_log.Event``: t_s, type, text) to a closed track file's event log, e.g.
-    the service's record of how a trial really ended after its worker had closed the file
-    (docs/track-format.md). Raises OSError or h5py's errors if the file cannot be opened for writing."""
-    rows = [(float(e.t_s), str(e.type), str(e.text)) for e in events]
+    """Add events (``controller.trial_log.Event``: t_s, type, text and the typed fields) to a closed track
+    file's event log, e.g. the service's record of how a trial really ended after its worker had closed the
+    file (docs/track-format.md). Raises OSError or h5py's errors if the file cannot be opened for writing."""
+    rows = [event_row(e) for e in events]
     if not rows:
         return
     with h5py.File(path, "r+") as f:
         ds = f["tankside"]["events"]
+        if ds.dtype.names != EVENT_DTYPE.names:  # a file from before the typed fields: the fields it has
+            keep = [EVENT_DTYPE.names.index(name) for name in ds.dtype.names]
+            rows = [tuple(r[i] for i in keep) for r in rows]
         n = ds.shape[0]
         ds.resize(n + len(rows), axis=0)
-        ds[n:] = np.array(rows, dtype=EVENT_DTYPE)
+        ds[n:] = np.array(rows, dtype=ds.dtype)

@@ -5,6 +5,7 @@ the stage events of the database and in the track file's event log (docs/service
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 
 from sqlmodel import Session, select
@@ -30,24 +31,30 @@ def end_text(text: str, status: str) -> str:
     return text if old is None or old == status else f"{ENDED}{status}){text[len(ENDED) + len(old) + 1:]}"
 
 
+def is_end(ev) -> bool:
+    """The event that ends the trial: a stage event with a typed ``end_reason`` (controller/trial_log.py:
+    Event; nothing is parsed out of the text)."""
+    return ev.type == "stage" and ev.end_reason is not None
+
+
 def with_real_end(status: str, summary: dict | None, events: list[LogEvent]) -> tuple[dict | None, list[LogEvent]]:
-    """(summary, events) of the track, saying the trial's real end ``status``."""
+    """(summary, events) of the track, saying the trial's real end ``status`` (the ending events' typed
+    ``end_reason`` and their text)."""
     if summary is not None and summary.get("status") not in (None, status):
         summary = {**summary, "status": status}
-    return summary, [LogEvent(e.t_s, e.type, end_text(e.text, status)) if e.type == "stage" else e for e in events]
+    return summary, [replace(e, text=end_text(e.text, status), end_reason=str(status)) if is_end(e) else e
+                     for e in events]
 
 
 def store_real_end(s: Session, trial_id: int, status: str, reason: str, track_path: Path | None) -> None:
-    """Make the database's stage events and the track file say ``status``: events stored as the worker
-    sent them are rewritten; the track file gets one more stage event (its last "ended (...)" wins)."""
-    last = None
+    """Make the database's ending events and the track file say ``status``: events stored as the worker
+    sent them are rewritten (``end_reason`` and text); the track file gets one more ending event (the
+    last one wins: controller/analysis/summary.py reads the last typed ``end_reason``)."""
     for ev in s.exec(select(TrialEvent).where(TrialEvent.trial_id == trial_id, TrialEvent.type == "stage")):
-        if ended_status(ev.text) is not None:
-            last = ev if last is None or (ev.t_s or 0.0) >= (last.t_s or 0.0) else last
-            fixed = end_text(ev.text, status)
-            if fixed != ev.text:
-                ev.text = fixed
-                s.add(ev)
+        if is_end(ev) and (ev.end_reason != status or end_text(ev.text, status) != ev.text):
+            ev.end_reason = str(status)
+            ev.text = end_text(ev.text, status)
+            s.add(ev)
     if track_path is None or not track_path.is_file():
         return
     try:
@@ -55,8 +62,9 @@ def store_real_end(s: Session, trial_id: int, status: str, reason: str, track_pa
         from controller.tracks.writing import append_events
 
         track = read_track(track_path)
-        ends = [e for e in track.events if e.type == "stage" and ended_status(e.text) is not None]
-        if ends and ended_status(ends[-1].text) != status:
-            append_events(track_path, [LogEvent(ends[-1].t_s, "stage", f"{ENDED}{status}): {reason}")])
+        ends = [e for e in track.events if is_end(e)]
+        if ends and ends[-1].end_reason != status:
+            append_events(track_path, [LogEvent(ends[-1].t_s, "stage", f"{ENDED}{status}): {reason}",
+                                                stage="ended", end_reason=str(status))])
     except Exception as err:  # noqa: BLE001 - a track that cannot take the note is still the record
         log.warning("could not record the real end of trial %d in its track: %s", trial_id, err)

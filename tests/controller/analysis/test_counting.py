@@ -87,10 +87,14 @@ def test_session_fields_and_notes_are_columns_of_the_csv_and_in_the_report():
 
 
 def test_the_real_end_of_an_interrupted_trial_is_in_its_summary_and_events():
-    events = [Event(1.0, "stage", "acclimatisation"), Event(9.0, "stage", "ended (aborted): the service stopped"),
+    # one vocabulary (test_vocabulary_events): the ending event is the stage event with a typed end_reason,
+    # not a text that starts with "ended ("; its end_reason and its text both say the real end
+    events = [Event(1.0, "stage", "acclimatisation", stage="acclimatisation"),
+              Event(9.0, "stage", "ended (aborted): the service stopped", stage="ended", end_reason="aborted"),
               Event(9.0, "note", "ended (aborted) in a note stays")]
     summary, fixed = with_real_end("interrupted", {"status": "aborted", "duration_s": 3.0}, events)
     assert summary["status"] == "interrupted"
     assert [e.text for e in fixed] == ["acclimatisation", "ended (interrupted): the service stopped",
                                        "ended (aborted) in a note stays"]
+    assert [e.end_reason for e in fixed] == [None, "interrupted", None]
     assert end_text("ended (completed): x", "completed") == "ended (completed): x"
