@@ -136,9 +136,13 @@ def test_a_note_is_sent_to_every_live_client(server, api):
         for ws in (a, b):
             assert json.loads(ws.recv(timeout=10))["type"] == "hello"
         api("POST", f"/api/trials/{t['id']}/events", {"type": "note", "text": "fish looks calm"})
+        # typed events (docs/api.md, EventMessage): an event carries stage, end_reason and prompt_kind
+        # (null where they do not apply); the old "prompt" key is prompt_kind now
+        note_event = {"t_s": None, "type": "note", "text": "fish looks calm", "stage": None, "end_reason": None,
+                      "prompt_kind": None}
         for ws in (a, b):
             def note():
                 msg = json.loads(ws.recv(timeout=10))
-                return msg["type"] == "event" and msg["event"] == {"t_s": None, "type": "note", "text": "fish looks calm", "prompt": None} and msg
+                return msg["type"] == "event" and msg["event"] == note_event and msg
             assert wait_for(note, 10, "the note as an event message")["trial_id"] == t["id"]
     api("POST", f"/api/trials/{t['id']}/abort")
