@@ -82,13 +82,18 @@ def test_scheduling_alternation_never_twice_and_crash_recovery(tmp_path, db_url)
         assert sorted(s for s, _ in res) == [200] + [409] * 5, res
         done = c.wait(t1["id"], timeout_s=60)
         assert done["status"] == "completed" and done["summary"] is not None
-        # a queued trial aborted before it started frees its fish and does not count for the balance:
-        # competent t1 (completed), t3 and the fish-5 trial (queued); fixed: t4 only
+        # a queued trial aborted before it started frees its fish and does not count for the balance.
+        # Rule (docs/api.md "Mode alternation"): after every removal the queued trials' modes are given again
+        # in queue order after the trials that ran: t1 competent (completed), then t3 fixed, t4 competent,
+        # the fish-5 trial fixed; two each, the last fixed, so the next one is competent
         assert c.abort(ts[1]["id"])["status"] == "aborted"
         exp = c.experiment(e["id"])
-        assert exp["next_mode"] == "fixed", exp["counts"]
+        queued = c.trials(status="queued", experiment_id=e["id"])
+        assert [(t["fish_id"], t["mode"]) for t in queued] == [(fs[2]["id"], "fixed"), (fs[3]["id"], "competent"),
+                                                               (f5["id"], "fixed")], exp["counts"]
+        assert exp["next_mode"] == "competent", exp["counts"]
         again = c.queue_trial(e["id"], fish_id=ts[1]["fish_id"])
-        assert again["mode"] == "fixed" and again["status"] == "queued"
+        assert again["mode"] == "competent" and again["status"] == "queued"
 
         # crash recovery: a long trial runs, the service is SIGKILLed and started again on the same database
         long = c.create_experiment(unique("crash"), "inverse", trial_duration_s=600)
