@@ -27,8 +27,12 @@ PROTOCOL = {"acclimatisation_s": 30.0, "trial_duration_s": 30.0}  # the robot mi
 def emulator(tmp_path):
     cfg = load_config(fast_config(tmp_path, **PROTOCOL))
     em = RobotEmulator(cfg, resolution_px=RES, seed=5)
-    bg = tmp_path / "empty.png"
-    cv2.imwrite(str(bg), em.empty_frame())
+    # a tank registered through the API names its background in the data folder's backgrounds/, relative
+    # (server/tank/paths.py: an absolute path in a request is refused), so the picture is put there
+    folder = tmp_path / "data" / "backgrounds"
+    folder.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(folder / "empty.png"), em.empty_frame())
+    bg = "backgrounds/empty.png"
     em.start(1.0)
     url = em.serve_mjpeg("127.0.0.1:0")
     try:
@@ -49,7 +53,7 @@ def test_the_emergency_stop_holds_the_emulators_robot_within_half_a_second(emula
     with ServerProcess(tmp_path / "data", config=fast_config(tmp_path, **PROTOCOL), tank="sim") as srv, \
             srv.client() as c:
         tank = c.create_tank("rig", kind="real", camera=url, corners=em.tank_corners_text(),
-                             robot_udp=em.address_text, background=str(bg))
+                             robot_udp=em.address_text, background=bg)
         assert tank["kind"] == "real"
         fish = c.register_fish("estop-1", arrived_on="2000-01-01")
         exp = c.create_experiment("estop", "fixed", trial_duration_s=30.0)
