@@ -116,7 +116,9 @@ def test_a_tank_is_added_and_edited_in_the_panel(server, pages):
     pg.goto(server.url + "/#/tanks")
     pg.get_by_label("Name", exact=True).fill("room-c")
     pg.get_by_role("button", name="Add tank").click()
-    expect(pg.get_by_role("heading", name="Tank room-c")).to_be_visible()
+    # the calibration card names its tank too ("Calibration of tank room-c", docs/web.md): the page title is
+    # the heading that is exactly "Tank room-c"
+    expect(pg.get_by_role("heading", name="Tank room-c", exact=True)).to_be_visible()
     pg.get_by_label("Kind").select_option("real")
     pg.get_by_role("button", name="Save set-up").click()
     expect(pg.get_by_role("alert").filter(has_text="a real tank needs camera")).to_be_visible()
@@ -148,7 +150,9 @@ def test_set_up_changes_made_before_the_page_has_loaded_are_kept(server, pages):
 
     pg.route("**/api/tanks/room-d", hold_the_first_get)
     pg.goto(server.url + "/#/tanks/room-d")
-    expect(pg.get_by_role("heading", name="Tank room-d")).to_be_visible()
+    # the calibration card names its tank too ("Calibration of tank room-d", docs/web.md): the page title is
+    # the heading that is exactly "Tank room-d"
+    expect(pg.get_by_role("heading", name="Tank room-d", exact=True)).to_be_visible()
     wait_for(lambda: held, 10, "the page asking for the tank")
     pg.get_by_label("Kind").select_option("real")
     held[0].continue_()
