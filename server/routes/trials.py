@@ -178,7 +178,7 @@ def _publish_trial(request: Request, trial_id: int) -> None:
     with Session(request.app.state.engine) as s:
         trial = s.get(Trial, trial_id)
         if trial is not None:
-            tank._publish_trial(s, trial)
+            tank.publish_trial(s, trial)
 
 
 @router.post("/{trial_id}/move", response_model=list[TrialPublic])
