@@ -56,7 +56,7 @@ def test_the_api_is_what_its_document_says(tmp_path):
         print(f"schemathesis seed {seed} (rerun exactly: {SEED_VARIABLE}={seed})")
         cmd = [str(Path(sys.executable).parent / "schemathesis"), "--config-file", str(ROOT / "tests" / "support" / "schemathesis.toml"),
                "run", f"{srv.url}/openapi.json",
-               "--header", f"Authorization: Bearer {TOKEN}", "--checks", "all",
+               "--header", f"Authorization: Bearer {TOKEN}",  # every check: [checks] in schemathesis.toml
                "--max-examples", str(MAX_EXAMPLES), "--seed", str(seed), "--workers", "1",
                "--request-timeout", "30", "--no-shrink"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path,
