@@ -10,7 +10,7 @@ from __future__ import annotations
 from datetime import date, datetime, timezone
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, PlainSerializer, field_validator, model_validator
+from pydantic import ConfigDict, PlainSerializer, StrictFloat, field_validator, model_validator
 from sqlalchemy import JSON, Column, Index, false, text
 from sqlmodel import Field, SQLModel
 
@@ -351,8 +351,9 @@ class TrialUpdate(_Input):
 
     model_config = ConfigDict(json_schema_extra=_trial_update_rules)
 
+    # a value is text (at most 200 characters) or a JSON number: a long numeric text is not a number (StrictFloat)
     session: dict[Annotated[str, Field(min_length=1, max_length=60)],
-                  Annotated[str, Field(max_length=200)] | float | None] | None = Field(default=None, max_length=20)
+                  Annotated[str, Field(max_length=200)] | StrictFloat | None] | None = Field(default=None, max_length=20)
     excluded: bool | None = None
     excluded_reason: str | None = Field(default=None, max_length=500)
 
