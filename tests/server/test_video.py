@@ -30,7 +30,10 @@ RESOLUTION_PX = 384
 @pytest.fixture(scope="module")
 def srv(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("video")
-    cfg = fast_config(tmp, acclimatisation_s=1.0, trial_duration_s=5.0)
+    # the lid and the box go early, so a fish that stays in the box does not stretch a trial past the
+    # wait of run_trial (at the default 180 s + 180 s a trial at speed 2 could take over 3 min of wall time)
+    cfg = fast_config(tmp, acclimatisation_s=1.0, trial_duration_s=5.0, lid_prompt_after_s=4.0,
+                      box_prompt_after_s=8.0)
     with ServerProcess(tmp / "data", config=cfg, speed=2.0) as s:
         yield s
 
