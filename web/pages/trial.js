@@ -42,7 +42,18 @@ export function mount(root, { params, live }) {
   let trial = null;
   let loadedTrace = null; // the status and track availability the replay was made for
 
+  // A change announced while the page is loading (another tab's note or exclusion) may not be in what the
+  // load fetched: it is loaded again once the load in flight is done.
+  let loading = false;
+  let again = false;
   async function load() {
+    loading = true;
+    again = false;
+    try { await loadOnce(); } finally { loading = false; }
+    if (again && alive) load();
+  }
+
+  async function loadOnce() {
     try { trial = await get(`/api/trials/${id}`); } catch (e) {
       err.show(e);
       if (!trial && alive) { // nothing to show (e.g. #/trials/999): say so instead of "Loading…"
@@ -246,8 +257,16 @@ export function mount(root, { params, live }) {
   window.addEventListener("resize", onResize);
   // another tab's change (a note, an exclusion, the trial's end) and the service back after a restart
   const offs = [live.on("reconnected", () => load()),
-    live.on("trial", (t) => { if (t && t.id === id && trial && (t.status !== trial.status || t.excluded !== trial.excluded)) load(); }),
-    live.on("event", (m) => { if (m && m.trial_id === id && m.event?.type === "note" && trial && trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load(); })];
+    live.on("trial", (t) => {
+      if (!t || t.id !== id) return;
+      if (!trial || loading) again = true;
+      else if (t.status !== trial.status || t.excluded !== trial.excluded) load();
+    }),
+    live.on("event", (m) => {
+      if (!m || m.trial_id !== id || m.event?.type !== "note") return;
+      if (!trial || loading) again = true;
+      else if (trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load();
+    })];
   load();
   return () => { alive = false; root.classList.remove("trial-page"); offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (retrack) retrack.destroy(); if (chart) chart.destroy(); };
 }
