@@ -46,7 +46,10 @@ def test_twenty_simultaneous_aborts_are_one_change_and_one_entry(srv):
         statuses = sorted(s for s, _ in answers)
         assert statuses == [200] + [409] * 19, statuses
         refused = [body["detail"] for s, body in answers if s == 409]
-        assert all("aborted already" in d for d in refused), refused[:3]
+        # a loser that comes while the winner's abort is under way hears "being aborted already"; one that
+        # comes after it is stored hears that the trial is aborted: either way, one change and one entry
+        late = f"trial {t['id']} is aborted; "
+        assert all("aborted already" in d or d.startswith(late) for d in refused), sorted(set(refused))
         assert c.trial(t["id"])["status"] == "aborted"
         rows = httpx.get(f"{srv.url}/api/trials/{t['id']}/audit", timeout=10).json()
         assert [r["action"] for r in rows] == ["queue", "start", "abort"]
