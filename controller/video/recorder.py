@@ -254,12 +254,7 @@ class VideoRecorder:
         self._closed = True
         if self._proc is not None:
             self._close_process()
-            self.meta.update(frames=self.frames, dropped=self.dropped, finished=True, stopped=self.stopped)
-            try:
-                self.files.meta.write_text(json.dumps(self.meta, indent=1))
-            except OSError as err:
-                self.stopped = self.stopped or f"the video's description could not be written: {err}"
-            return self.meta
+            return self._finish_meta()
         self._queue.put(_END)
         self._thread.join()
         try:
@@ -273,6 +268,10 @@ class VideoRecorder:
             self._times.close()
         except OSError:
             pass
+        return self._finish_meta()
+
+    def _finish_meta(self) -> dict:
+        """The video's description, finished, written beside it (a failed write is said in ``stopped``)."""
         self.meta.update(frames=self.frames, dropped=self.dropped, finished=True, stopped=self.stopped)
         try:
             self.files.meta.write_text(json.dumps(self.meta, indent=1))
