@@ -10,49 +10,22 @@ from __future__ import annotations
 
 import re
 import time
-from pathlib import Path
-
-import httpx
 import pytest
 
-from tests.support.server_process import ServerProcess, fast_config
-from tests.support.server_process import wait_for as shared_wait_for
+from tests.support.panel_browser import expect, wait_for
+from tests.support.server_process import fast_config
 
-CHROMIUM = "/usr/bin/chromium"
-ROOT = Path(__file__).resolve().parents[2]
-ARTIFACTS = ROOT / "test-artifacts"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run", "--disable-quic"]
 SIM_SPEED = 20.0
 
 pytestmark = [pytest.mark.integration, pytest.mark.browser]
 
-if not Path(CHROMIUM).exists():
-    pytest.skip(f"Debian's Chromium is not installed at {CHROMIUM} (scripts/setup --browser installs it)",
-                allow_module_level=True)
-if not (ROOT / "web" / "node_modules" / "uplot").is_dir():
-    pytest.skip("the panel's npm packages are missing: run scripts/setup (npm ci in web/)", allow_module_level=True)
-
-sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (Python) is not installed: pip install -e '.[dev]'")
-expect = sync_api.expect
-
-
-# ---------------------------------------------------------------------------------------------- server
-class PanelServer(ServerProcess):
-    """The service helper's test server (tests/support/server_process.py), with the 3-D viewer on a free port."""
-
-    def command(self) -> list[str]:
-        cmd = [c for c in super().command() if c != "--no-viewer"]
-        return cmd + ["--viewer-port", "0"]
-
-    def api(self, method: str, path: str, body: dict | None = None):
-        r = httpx.request(method, self.url + path, json=body, timeout=10)
-        r.raise_for_status()
-        return r.json() if r.content else None
-
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
+    """A service without the 3-D view: tests/web/test_viewer.py loads viser's client in the panel. Here it would
+    share the panel's renderer thread (same-origin iframe) with software WebGL for the whole trial."""
+    from tests.support.panel_browser import PanelServer
+
     d = tmp_path_factory.mktemp("web-e2e")
     # A short protocol: the door prompt falls due after 2 s; a fish still in the box is prompted for the
     # lid after 20 s (simulated time). The trial duration comes from the experiment.
@@ -63,34 +36,9 @@ def server(tmp_path_factory):
     srv.stop()
 
 
-# ---------------------------------------------------------------------------------------------- browser
-@pytest.fixture(scope="module")
-def browser():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
 @pytest.fixture
-def page(browser, server, request):
-    context = browser.new_context(viewport={"width": 1366, "height": 900}, accept_downloads=True)
-    pg = context.new_page()
-    errors: list[str] = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    pg.set_default_timeout(15_000)
-    failed_before = request.session.testsfailed
-    yield pg
-    if request.session.testsfailed > failed_before:  # this test failed: keep what the page showed
-        ARTIFACTS.mkdir(exist_ok=True)
-        name = re.sub(r"[^A-Za-z0-9_.-]+", "_", request.node.name)
-        try:
-            pg.screenshot(path=str(ARTIFACTS / f"{name}.png"), full_page=True)
-            (ARTIFACTS / f"{name}.errors.txt").write_text("\n".join(errors))
-        except Exception:  # noqa: BLE001 - a failed screenshot must not hide the real failure
-            pass
-    context.close()
-    assert not errors, f"JavaScript errors on the page: {errors}"
+def page(pages):
+    return pages.new()
 
 
 def live_state(pg) -> dict:
@@ -100,11 +48,6 @@ def live_state(pg) -> dict:
                 fish: l.last && l.last.fish, phase: l.last && l.last.phase, telemetry: l.stats.telemetry,
                 connection: l.connection};
     }""")
-
-
-
-def wait_for(pred, timeout_s: float = 15.0, what: str = "condition"):
-    return shared_wait_for(pred, timeout_s, what, poll_s=0.1)
 
 
 # ---------------------------------------------------------------------------------------------- tests
@@ -162,14 +105,9 @@ def test_a_whole_trial_through_the_panel(page, server, tmp_path):
     drawn = pg.evaluate("() => document.querySelector('.chart .u-over') !== null")
     assert drawn, "the score chart is not drawn"
 
-    # the 3-D view (viser, its own port) opens inside the page
+    # the 3-D view is off on this service: the panel says so (tests/web/test_viewer.py opens it)
     pg.get_by_text("3D view", exact=True).click()
-    frame = pg.get_by_title("3D view of the tank (viser)")
-    expect(frame).to_be_visible()
-    viewer_url = frame.get_attribute("src")
-    assert httpx.get(viewer_url, timeout=5).status_code == 200
-    pg.get_by_text("3D view", exact=True).click()  # closing it unloads the view (WebGL costs CPU)
-    expect(frame).to_have_count(0)
+    expect(pg.get_by_text("The 3D view is off")).to_be_visible()
 
     # the door prompt waits for the experimenter: acknowledge it with its button
     door = pg.get_by_role("button", name="Door opened")

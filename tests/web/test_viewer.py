@@ -127,6 +127,11 @@ def test_the_panel_loads_the_3d_view_through_the_service(panel_service, pages):
     assert iframe.get_attribute("src") == srv.url + "/viewer/"  # the service's own host and port
     # viser's client connected back through /viewer: its GUI (sent over the WebSocket) is shown
     expect(pg.frame_locator(".viewer iframe").get_by_text(VIEWER_LABEL)).to_be_attached(timeout=30_000)
+    # closing "3D view" unloads viser's client (its WebGL costs CPU while open). The iframe is same-origin, so
+    # it shares the panel's renderer thread: with software WebGL on a loaded machine a click can wait over
+    # 15 s for that thread (seen in CI), hence the longer wait for this one click.
+    pg.get_by_text("3D view", exact=True).click(timeout=60_000)
+    expect(iframe).to_have_count(0)
 
 
 @pytest.mark.integration
