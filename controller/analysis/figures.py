@@ -21,15 +21,11 @@ import io
 import threading
 from collections.abc import Callable, Sequence
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from controller.analysis.results import MAX_APPROACH_INDEX, NO_TRIAL, approaches_for_following  # noqa: E402
-from controller.analysis.series import follow_duration_grid  # noqa: E402
-from controller.analysis.stats import format_p  # noqa: E402
+from controller.analysis.results import MAX_APPROACH_INDEX, NO_TRIAL, approaches_for_following
+from controller.analysis.series import follow_duration_grid
+from controller.analysis.stats import format_p
 
 COLOURS = ("#e6820e", "#1f6fb4")  # the first mode (competent) orange, the control blue, as in the paper
 FIGURES = ("avoidance", "follow", "approaches", "episodes", "speeds", "carefulness")
@@ -48,7 +44,19 @@ _FORMAT = threading.local()  # the format render() asked for: "svg" or "png"
 _RENDER_LOCK = threading.Lock()
 
 
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend, imported at the first figure: importing it costs about 0.4 s,
+    which every start of the service (it imports this module for the results routes) would pay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def _svg(fig) -> bytes:
+    plt = _pyplot()
     buf = io.BytesIO()
     fmt = getattr(_FORMAT, "value", "svg")
     fig.savefig(buf, format=fmt, bbox_inches="tight", dpi=110,
@@ -94,6 +102,7 @@ def _mean_band(rows: list[list[float | None]]) -> tuple[np.ndarray, np.ndarray, 
 
 
 def fig_avoidance(records, modes, results) -> bytes:
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4))
     drawn = False
     for m, rs in _groups(records, modes).items():
@@ -132,6 +141,7 @@ def _half_violin(ax, values, x, colour, left: bool) -> None:
 
 
 def fig_follow(records, modes, results) -> bytes:
+    plt = _pyplot()
     fig = plt.figure(figsize=(8, 4.8))
     gs = fig.add_gridspec(2, 2, height_ratios=(1, 3), width_ratios=(3, 1.2), hspace=0.08, wspace=0.3)
     bars, ax, vio = fig.add_subplot(gs[0, 0]), fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[:, 1])
@@ -164,6 +174,7 @@ def fig_follow(records, modes, results) -> bytes:
 
 
 def fig_approaches(records, modes, results) -> bytes:
+    plt = _pyplot()
     fig = plt.figure(figsize=(8, 5))
     gs = fig.add_gridspec(2, 2, height_ratios=(1, 3), width_ratios=(4, 1), hspace=0.08, wspace=0.08)
     ax = fig.add_subplot(gs[1, 0])
@@ -211,6 +222,7 @@ def fig_approaches(records, modes, results) -> bytes:
 
 
 def fig_episodes(records, modes, results) -> bytes:
+    plt = _pyplot()
     fig, (h, s) = plt.subplots(1, 2, figsize=(9, 3.8))
     drawn = False
     longest_min = max([r["series"]["duration_s"] for r in records if r.get("series")], default=600.0) / 60.0
@@ -243,6 +255,7 @@ def fig_episodes(records, modes, results) -> bytes:
 
 
 def fig_speeds(records, modes, results) -> bytes:
+    plt = _pyplot()
     fig = plt.figure(figsize=(8, 6))
     gs = fig.add_gridspec(2, 2, width_ratios=(3, 1.2), hspace=0.35, wspace=0.3)
     k = np.arange(1, MAX_APPROACH_INDEX + 1)
@@ -275,6 +288,7 @@ def fig_speeds(records, modes, results) -> bytes:
 
 
 def fig_carefulness(records, modes, results, reference: Sequence[float] | None = None) -> bytes:
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     centres = np.arange(10) * 0.1 + 0.05
     groups = [(m, results.get("carefulness", {}).get(m) or {}) for m in modes]
@@ -311,6 +325,7 @@ RENDER: dict[str, Callable] = {
 def render(name: str, records: Sequence[dict], modes: Sequence[str], results: dict,
            reference: Sequence[float] | None = None, fmt: str = "svg") -> bytes:
     """One figure as SVG (or PNG) bytes. ``records``: the trials the results used (with summary and series)."""
+    plt = _pyplot()
     if name not in RENDER:
         raise KeyError(f"no figure {name!r}; the figures are {', '.join(FIGURES)}")
     if fmt not in ("svg", "png"):

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from controller.tracking.detection import Blob
 from controller.tracking.targets import FISH, ROBOT, Target
@@ -78,6 +77,8 @@ def best_assignment(cost: np.ndarray, seats: list[int],
                     blobs: list[Blob]) -> tuple[dict[int, Blob], set[int], dict[int, list[int]]]:
     """The Hungarian method on the seats: (target -> blob for the first target on each blob, blobs used,
     blob -> further targets seated on it)."""
+    from scipy.optimize import linear_sum_assignment  # imported here: scipy.optimize costs 0.3 s at import
+
     rows, cols = linear_sum_assignment(cost)
     out: dict[int, Blob] = {}
     used: set[int] = set()

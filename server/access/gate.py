@@ -191,10 +191,19 @@ def ws_token(scope) -> str | None:
 
 
 def route_methods(app) -> list[tuple[re.Pattern, set[str]]]:
-    """(path pattern, methods) of every operation in the app's API document (HEAD with GET)."""
+    """(path pattern, methods) of every API operation of the app (HEAD with GET). Read off the routes:
+    building the whole API document for this took a fifth of the service's start."""
+    from fastapi import routing
+
+    if hasattr(routing, "iter_route_contexts"):  # FastAPI >= 0.16x keeps included routers as such
+        found = [(c.path_format, c.methods) for c in routing.iter_route_contexts(app.routes)
+                 if isinstance(c.original_route, routing.APIRoute) and getattr(c, "include_in_schema", True)]
+    else:
+        found = [(r.path_format, r.methods) for r in app.routes
+                 if isinstance(r, routing.APIRoute) and r.include_in_schema]
     out = []
-    for template, ops in app.openapi().get("paths", {}).items():
-        methods = {m.upper() for m in ops if m.lower() in ("get", "post", "put", "patch", "delete")}
+    for template, route_methods_ in found:
+        methods = {m.upper() for m in route_methods_ or ()} & {"GET", "POST", "PUT", "PATCH", "DELETE"}
         if "GET" in methods:
             methods.add("HEAD")
         rx = re.compile("^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template)) + "$")

@@ -93,6 +93,20 @@ def _raw(srv, head: bytes, body: bytes = b"", timeout_s: float = 5.0) -> tuple[i
     return status, data
 
 
+def test_another_method_on_an_api_path_is_405_with_the_methods_it_has(open_server):
+    srv = open_server
+    t = _queued_trial(srv)
+    r = httpx.put(f"{srv.url}/api/fish", json={})
+    assert r.status_code == 405
+    assert {"GET", "POST"} <= set(r.headers["allow"].split(", ")) <= {"GET", "HEAD", "POST"}
+    assert "PUT is not a method of /api/fish" in r.json()["detail"]
+    # a path with a parameter: the trial's own path takes GET and PATCH, its start only POST
+    r = httpx.delete(f"{srv.url}/api/trials/{t['id']}/start")
+    assert r.status_code == 405 and r.headers["allow"] == "POST"
+    r = httpx.post(f"{srv.url}/api/trials/{t['id']}")
+    assert r.status_code == 405 and {"GET", "PATCH"} <= set(r.headers["allow"].split(", "))
+
+
 def test_bodies_are_bounded(open_server):
     srv = open_server
     big = json.dumps({"tag": "x", "notes": "n" * 200_000}).encode()
