@@ -33,9 +33,12 @@ print(json.dumps({"compiled": fast, "python": slow, "formulas": f.__file__}))
 """
 
 
-def _run(copy: Path, cache: Path) -> dict:
+ENGINE_CACHE = Path("controller", "sim", "engine", "__pycache__", "tankside-engine")  # without NUMBA_CACHE_DIR
+
+
+def _run(copy: Path) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
-    env.update(PYTHONPATH=str(copy), NUMBA_CACHE_DIR=str(cache))
+    env.update(PYTHONPATH=str(copy))
     out = subprocess.run([sys.executable, "-c", _TRIAL], cwd=copy, env=env, capture_output=True, text=True,
                          timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
@@ -45,8 +48,10 @@ def _run(copy: Path, cache: Path) -> dict:
 def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
     copy = tmp_path / "src"
     shutil.copytree(ROOT / "controller", copy / "controller", ignore=shutil.ignore_patterns("__pycache__"))
-    cache = tmp_path / "numba-cache"
-    warm = _run(copy, cache)  # compiles and fills the cache
+    cache = copy / ENGINE_CACHE
+    if (ROOT / ENGINE_CACHE).is_dir():  # the checkout's warm cache (scripts/test fills it): same sources, same key
+        shutil.copytree(ROOT / ENGINE_CACHE, cache)
+    warm = _run(copy)  # loads the copied cache, or compiles and fills it
     assert warm["formulas"].startswith(str(copy))
     assert warm["compiled"] == warm["python"]
     assert any(cache.rglob("*.nbi")), "the engine wrote no cache"
@@ -55,7 +60,7 @@ def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
     old = "    return (1.0 - wariness) * (1.0 - unease) ** power\n"
     assert text.count(old) == 1
     formulas.write_text(text.replace(old, "    return 0.0\n"))  # calm = 0: no interest in the replica
-    changed = _run(copy, cache)
+    changed = _run(copy)
     assert changed["compiled"] == changed["python"]  # the compiled engine runs the new formula too
     assert changed["python"] != warm["python"]  # and the change matters to this trial
 
