@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 from controller.experimenter import PROMPTS
+from controller.health import Latency, LinkState, TrackingState
 from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, StepRow
 from controller.trial_log import Event as LogEvent
 
@@ -285,14 +286,17 @@ class TankHealth:
     (``None`` while it takes every flush; else its problem, the steps waiting in memory: TrackWriter's
     ``storage_state``). Times in s."""
 
-    link: dict | None
-    latency: dict | None
-    tracking: dict | None
+    link: LinkState | None
+    latency: Latency | None
+    tracking: TrackingState | None
     track: dict | None = None
+    video: dict | None = None  # the video recorder's state, shown with the tracking (docs/video.md)
 
     def to_json(self, tank: str) -> dict:
-        return {"type": "health", "tank": tank, "link": self.link, "latency": self.latency,
-                "tracking": self.tracking, "track": self.track}
+        return {"type": "health", "tank": tank, "link": None if self.link is None else self.link.to_json(),
+                "latency": None if self.latency is None else self.latency.to_json(),
+                "tracking": None if self.tracking is None else self.tracking.to_json(self.video),
+                "track": self.track}
 
 
 @dataclass(slots=True)

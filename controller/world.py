@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from controller.health import Latency, LinkState, TrackingState
+
 
 @dataclass(slots=True)
 class Pose:
@@ -83,11 +85,11 @@ class World(Protocol):
 
     def close(self) -> None: ...
 
-    def link_state(self) -> dict | None: ...
+    def link_state(self) -> LinkState | None: ...
 
-    def latency(self) -> dict | None: ...
+    def latency(self) -> Latency | None: ...
 
-    def tracking_state(self) -> dict | None: ...
+    def tracking_state(self) -> TrackingState | None: ...
 
 
 # What a world tells besides the step (see World): every world has each of these.

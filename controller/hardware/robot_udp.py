@@ -287,6 +287,11 @@ class UdpRobotLink(LinkCapabilities):
             self.odometry = OdometryReport(seq, pose, now, ack)
         return self.odometry
 
+    def report_age_s(self) -> float | None:
+        """How long ago (s, on the link's clock) the last odometry report arrived; None before the first."""
+        odo = self.odometry
+        return None if odo is None else self._clock() - odo.received_s
+
     def fresh_odometry(self, max_age_s: float) -> Pose | None:
         """The newest odometry pose if it arrived within ``max_age_s``, else None."""
         odo = self.odometry

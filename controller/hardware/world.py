@@ -42,6 +42,7 @@ import numpy as np
 
 from controller.config import TanksideConfig
 from controller.hardware.settings import DEFAULT, HardwareSettings
+from controller.health import Latency, LinkState, TrackingState
 from controller.trial_log import Event
 from controller.tracking.background import BackgroundModel, median_background
 from controller.tracking.calibration import Calibration
@@ -296,38 +297,35 @@ class RealTankWorld:
             with self._send_lock:
                 self.link.send(None, 0.0)
 
-    def link_state(self, connected_within_s: float = 1.0) -> dict | None:
+    def link_state(self, connected_within_s: float = 1.0) -> LinkState | None:
         """The robot link as the live page shows it: address, connected (an odometry report within
         ``connected_within_s``), age of the last report, round trip (s); None without a link."""
         link = self.link
         if link is None:
             return None
-        odo = getattr(link, "odometry", None)
-        clock = getattr(link, "_clock", time.monotonic)
-        age = None if odo is None else clock() - odo.received_s
-        return {"address": getattr(link, "address_text", None), "connected": age is not None and age <= connected_within_s,
-                "last_report_age_s": None if age is None else round(age, 3), "rtt_s": getattr(link, "last_rtt_s", None),
-                "datagrams_sent": getattr(link, "sent", None), "held": self.held}
+        age = link.report_age_s()
+        return LinkState(address=link.address_text, connected=age is not None and age <= connected_within_s,
+                         last_report_age_s=None if age is None else round(age, 3), rtt_s=link.last_rtt_s,
+                         datagrams_sent=link.sent, held=self.held)
 
-    def tracking_state(self) -> dict:
+    def tracking_state(self) -> TrackingState:
         """Tracking quality for the live page: frames, frames lost, targets now predicted (not seen)
         and the identity confidence (the lowest per-fish quality of the last frame, 0..1)."""
         res = self.last_result
         predicted = None
         if self.tracker is not None:
-            predicted = sum(1 for t in self.tracker.targets if getattr(t, "active", True) and getattr(t, "missed", 0) > 0)
-        fq = list(getattr(res, "fish_quality", []) or []) if res is not None else []
-        return {"frames": self.frames, "frames_lost": self.frames_lost, "predicted": predicted,
-                "identity_confidence": round(min(fq), 3) if fq else None,
-                "quality": None if res is None else round(float(res.quality), 3), "lost_now": self._lost_now}
+            predicted = sum(1 for t in self.tracker.targets if t.active and t.missed > 0)
+        fq = list(res.fish_quality) if res is not None else []
+        return TrackingState(frames=self.frames, frames_lost=self.frames_lost, predicted=predicted,
+                             identity_confidence=round(min(fq), 3) if fq else None,
+                             quality=None if res is None else round(float(res.quality), 3), lost_now=self._lost_now)
 
-    def latency(self) -> dict:
+    def latency(self) -> Latency:
         """Median and 99th percentile (s) of the last ``latency_window`` end-to-end latencies."""
         if not self._latencies:
-            return {"latency_n": 0, "latency_median_s": None, "latency_p99_s": None}
+            return Latency(0, None, None)
         a = np.fromiter(self._latencies, float)
-        return {"latency_n": int(a.size), "latency_median_s": float(np.median(a)),
-                "latency_p99_s": float(np.percentile(a, 99))}
+        return Latency(int(a.size), float(np.median(a)), float(np.percentile(a, 99)))
 
     def advance(self) -> None:
         self.step_index += 1  # the real world moves on by itself; observe() waits for its next frame
@@ -351,7 +349,7 @@ class RealTankWorld:
             "first_lost_t_s": self.first_lost_t_s,
             "camera_status": self.source.status,
             "full_frame_searches": self.tracker.full_frames if self.tracker is not None else 0,
-            **self.latency(),
+            **self.latency().to_json(),
         }
         source_stats = getattr(self.source, "stats", None)
         if callable(source_stats):

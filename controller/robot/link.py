@@ -42,11 +42,20 @@ class LinkCapabilities:
     - ``tells_camera_pose``: the link passes the camera's robot pose on (``camera_pose``, set each step);
     - ``poll()``: read the robot's reports (None: none new, or the link reads none);
     - ``fresh_odometry(max_age_s)``: the robot's own pose if reported within ``max_age_s`` (else None);
-    - ``stats()``: the link's counters for the trial's summary ({} when it keeps none).
+    - ``stats()``: the link's counters for the trial's summary ({} when it keeps none);
+    - ``report_age_s()``: how long ago the robot last reported (s; None: never, or the link reads none);
+    - ``address_text``, ``last_rtt_s``, ``sent``: where it sends, the last round trip (s), datagrams sent
+      (None where the link does not say).
     """
 
     tells_camera_pose: bool = False
     camera_pose: Pose | None = None
+    address_text: str | None = None
+    last_rtt_s: float | None = None
+    sent: int | None = None
+
+    def report_age_s(self) -> float | None:
+        return None
 
     def poll(self) -> object | None:
         return None

@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from controller.config import TanksideConfig
+from controller.health import TrackingState
 from controller.sim.camera import CameraRenderer, entities_from_observation
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
@@ -212,14 +213,14 @@ class TrackedWorld:
     def latency(self) -> None:
         return None
 
-    def tracking_state(self) -> dict:
+    def tracking_state(self) -> TrackingState:
         """The tracking's counters for the live page (as RealTankWorld.tracking_state): frames, frames
         lost, frames predicted, identity confidence (the lowest per-fish quality of the last frame)."""
         rep, res = self.report, self.last_result
         fq = list(res.fish_quality) if res is not None else []
-        return {"frames": rep.frames, "frames_lost": rep.frames_lost, "predicted": rep.frames_predicted,
-                "identity_confidence": round(min(fq), 3) if fq else None,
-                "quality": None if res is None else round(float(res.quality), 3), "lost_now": False}
+        return TrackingState(frames=rep.frames, frames_lost=rep.frames_lost, predicted=rep.frames_predicted,
+                             identity_confidence=round(min(fq), 3) if fq else None,
+                             quality=None if res is None else round(float(res.quality), 3), lost_now=False)
 
     def accuracy(self) -> dict:
         return self.report.summary()

@@ -100,18 +100,9 @@ def tank_health(world, writer=None, run_video=None) -> TankHealth:
     link = world.link_state()  # the capabilities every World declares (controller/world.py)
     latency = world.latency()
     tracking = world.tracking_state()
-    if tracking is not None:
-        tracking["poor"] = poor_tracking(tracking)
+    video = run_video.state() if tracking is not None and run_video is not None else None  # docs/video.md
     track = writer.storage_state() if writer is not None else None
-    if tracking is not None and run_video is not None:  # recording, or stopped and why (docs/video.md)
-        tracking["video"] = run_video.state()
-    return TankHealth(link, latency, tracking, track)
-
-
-def poor_tracking(t: dict) -> bool:
-    """The live page warns: frames are being lost, or a pose is only predicted or barely certain."""
-    q, ident = t.get("quality"), t.get("identity_confidence")
-    return bool(t.get("lost_now")) or (q is not None and q < 0.5) or (ident is not None and ident < 0.5)
+    return TankHealth(link, latency, tracking, track, video)
 
 
 def gives_pictures(world, camera_fps: float) -> bool:

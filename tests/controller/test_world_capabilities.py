@@ -48,10 +48,10 @@ def test_every_world_declares_every_capability_and_answers_what_it_is(cfg):
     assert (sim.link_state(), sim.latency(), sim.tracking_state()) == (None, None, None)
     assert (scripted.provides_truth, scripted.has_camera, scripted.tracking_state()) == (True, False, None)
     assert tracked.has_camera and tracked.provides_truth and tracked.last_frame is not None
-    assert tracked.link_state() is None and tracked.tracking_state()["frames"] == 1
+    assert tracked.link_state() is None and tracked.tracking_state().frames == 1
     assert real.has_camera and not real.provides_truth and real.last_frame is not None
-    assert real.link_state() is None and real.tracking_state()["frames"] == 1
-    assert real.latency()["latency_n"] >= 0
+    assert real.link_state() is None and real.tracking_state().frames == 1
+    assert real.latency().n >= 0
     assert "camera_reconnects" not in real.stats()  # the simulated camera reopens nothing (reconnects None)
 
 
