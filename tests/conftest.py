@@ -45,11 +45,13 @@ def pytest_collection_modifyitems(config, items):
     # The modules with a slow test first, each module's tests kept together (its module-scoped service is
     # started once): under pytest-xdist (scripts/test: -n, --dist loadfile) the longest modules then start
     # at once instead of last, when the other workers would wait for them.
-    slow = {module_of(item) for item in items if item.get_closest_marker("slow") is not None}
+    slow = {module_of(item) for item in items
+            if item.get_closest_marker("slow") is not None
+            or (item.get_closest_marker("wheel") is not None and config.getoption("--wheel"))}
     items.sort(key=lambda item: module_of(item) not in slow)
     if config.getoption("--wheel"):
         return
-    skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does, after the suite)")
+    skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does)")
     for item in items:
         if "wheel" in item.keywords:
             item.add_marker(skip)
