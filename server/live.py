@@ -13,7 +13,8 @@ e.g. the results cache (server/experiment_results.py).
 Each tank has its own hub (``/ws/live?tank=NAME``: one tank's stream per page); what concerns the whole lab
 goes to every page whatever tank it follows: ``lab_clients``, one set shared by the hubs of all tanks
 (server/tank/registry.py), holds every client of every hub, and :meth:`TelemetryHub.publish_lab` offers a message
-to all of them (the ``prompts`` message: the prompts waiting on a tank).
+to all of them (the ``prompts`` message: the prompts waiting on a tank; the ``record`` message: a trial's
+record changed, :func:`record_change`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,16 @@ QUEUE_SIZE = 256
 
 def encode(msg: dict) -> str:
     return json.dumps(msg, separators=(",", ":"), allow_nan=False)
+
+
+def record_change(change: str, trial: dict, text: str | None = None) -> dict:
+    """The lab-wide ``record`` message (docs/api.md "Live messages"): the record of ``trial`` (its TrialPublic
+    as JSON) changed, ``change`` says how: ``trial`` (it started, ended, was excluded or included again)
+    or ``note`` (``text``: the note). Small on purpose: a page that shows the trial fetches it again."""
+    return {"type": "record", "change": change, "tank": trial.get("tank"), "trial_id": trial["id"],
+            "experiment_id": trial.get("experiment_id"), "fish_id": trial.get("fish_id"),
+            "fish_tag": trial.get("fish_tag"), "status": trial.get("status"),
+            "excluded": bool(trial.get("excluded")), "text": text}
 
 
 class LiveClient:
@@ -102,12 +113,20 @@ class TelemetryHub:
     def publish_event(self, trial_id: int, ev: EventMessage) -> None:
         self.publish(ev.to_json(trial_id))
 
+    def publish_note(self, trial: dict, ev: EventMessage) -> None:
+        """A note stored for ``trial`` (its TrialPublic as JSON): an ``event`` message to this tank's pages
+        (the trial's tank), a ``record`` message to every page of every tank."""
+        self.publish_event(trial["id"], ev)
+        self.publish_lab(record_change("note", trial, ev.text))
+
     def publish_prompt(self, trial_id: int, prompt: Prompt) -> None:
         self.publish(prompt.to_json(trial_id))
 
     def publish_trial(self, trial: dict) -> None:
-        """A trial changed (started, ended ...): ``trial`` is its TrialPublic as JSON."""
+        """A trial changed (started, ended ...): ``trial`` is its TrialPublic as JSON. The ``trial`` message
+        goes to this tank's pages, a ``record`` message to every page of every tank."""
         self.publish({"type": "trial", "trial": trial})
+        self.publish_lab(record_change("trial", trial))
         for fn in self.trial_subscribers:
             try:
                 fn(trial)

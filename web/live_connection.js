@@ -1,145 +1,17 @@
 // The live connection: WebSocket /ws/live with reconnect and back-off, catch-up from GET /api/live,
-// and the running trial's state (latest telemetry, whole-trial series, trails, prompts).
-import { get, getToken, meta } from "./api.js";
+// the running trial's state (latest telemetry, whole-trial series, trails, prompts), and the pages' data
+// kept fresh (keepFresh: fetched again on a reconnect and on a record change of any tank).
+import { get, getToken } from "./api.js";
+import { Series, Trail } from "./series.js";
 
-// The series keep each phase as its index in the service's list of phases (GET /api/meta).
-const phaseCode = (name) => Math.max(0, meta.phases.indexOf(name));
-
-/**
- * The per-trial series, one sample per telemetry message (every step is kept).
- * Memory is bounded: past `cap` samples the series is halved (every second sample kept) and the
- * stride doubles, so a trial of any length costs at most `cap` samples per series.
- */
-export class Series {
-  constructor(cap = 40000) {
-    this.cap = cap;
-    this.reset();
-  }
-  reset() {
-    this.n = 0;
-    this.stride = 1;
-    this.skip = 0;
-    this.t = new Float64Array(1024);
-    this.c = new Float32Array(1024);
-    this.e = new Float32Array(1024);
-    this.o = new Float32Array(1024);
-    this.p = new Uint8Array(1024);
-    this.version = 0;
-  }
-  _grow() {
-    const size = Math.min(this.t.length * 2, this.cap);
-    for (const k of ["t", "c", "e", "o", "p"]) {
-      const next = new this[k].constructor(size);
-      next.set(this[k].subarray(0, this.n));
-      this[k] = next;
-    }
-  }
-  _halve() {
-    const m = Math.floor(this.n / 2);
-    for (const k of ["t", "c", "e", "o", "p"]) {
-      const a = this[k];
-      for (let i = 0; i < m; i++) a[i] = a[2 * i];
-    }
-    this.n = m;
-    this.stride *= 2;
-  }
-  push(t, c, e, o, phase) {
-    if (this.stride > 1) {
-      this.skip = (this.skip + 1) % this.stride;
-      if (this.skip !== 0) return;
-    }
-    if (this.n && t < this.t[this.n - 1]) return; // out of order (late message after catch-up)
-    if (this.n === this.t.length) {
-      if (this.t.length < this.cap) this._grow();
-      else this._halve();
-    }
-    const i = this.n++;
-    this.t[i] = t;
-    this.c[i] = c ?? NaN;
-    this.e[i] = e ?? NaN;
-    this.o[i] = o ?? NaN;
-    this.p[i] = phaseCode(phase);
-    this.version++;
-  }
-  /** Replace everything with a trace object of GET /api/live ({t_s, phase, carefulness, ...}). */
-  load(trace) {
-    this.reset();
-    if (!trace || !Array.isArray(trace.t_s)) return;
-    const { t_s, phase = [], carefulness = [], avoidance_score = [], follow_score = [] } = trace;
-    for (let i = 0; i < t_s.length; i++) this.push(t_s[i], carefulness[i], avoidance_score[i], follow_score[i], phase[i]);
-  }
-  get last() { return this.n ? this.t[this.n - 1] : -Infinity; }
-  /**
-   * At most `points` samples for drawing (plain arrays for uPlot) and the lead intervals
-   * [[t0, t1], ...] computed from every stored sample.
-   */
-  view(points = 1200) {
-    const n = this.n;
-    const k = Math.max(1, Math.ceil(n / points));
-    const m = Math.ceil(n / k);
-    const t = new Array(m), c = new Array(m), e = new Array(m), o = new Array(m);
-    for (let j = 0, i = 0; i < n; i += k, j++) {
-      t[j] = this.t[i]; c[j] = nan(this.c[i]); e[j] = nan(this.e[i]); o[j] = nan(this.o[i]);
-    }
-    if (n && (n - 1) % k !== 0) { // always end on the newest sample
-      t.push(this.t[n - 1]); c.push(nan(this.c[n - 1])); e.push(nan(this.e[n - 1])); o.push(nan(this.o[n - 1]));
-    }
-    const lead = [];
-    const LEAD = phaseCode("lead");
-    let start = null;
-    for (let i = 0; i < n; i++) {
-      const inLead = this.p[i] === LEAD;
-      if (inLead && start === null) start = this.t[i];
-      if (!inLead && start !== null) { lead.push([start, this.t[i]]); start = null; }
-    }
-    if (start !== null) lead.push([start, this.t[n - 1]]);
-    return { t, c, e, o, lead };
-  }
-}
-
-function nan(x) { return Number.isNaN(x) ? null : x; }
-
-/**
- * The recent (x, y) points of one animal with their times: a ring of fixed size, drawn only back to
- * `windowS` seconds of trial-record time before the newest point (so a trail spans the same time at
- * any simulation speed).
- */
-export class Trail {
-  constructor(size, windowS) {
-    this.size = size;
-    this.windowS = windowS;
-    this.x = new Float32Array(size);
-    this.y = new Float32Array(size);
-    this.t = new Float64Array(size);
-    this.n = 0;
-    this.head = 0;
-  }
-  clear() { this.n = 0; this.head = 0; }
-  push(x, y, t) {
-    this.x[this.head] = x;
-    this.y[this.head] = y;
-    this.t[this.head] = t;
-    this.head = (this.head + 1) % this.size;
-    if (this.n < this.size) this.n++;
-  }
-  /** Calls fn(x, y, i) from the oldest point within the window to the newest. */
-  forEach(fn) {
-    if (!this.n) return;
-    const newest = this.t[(this.head - 1 + this.size) % this.size];
-    const start = (this.head - this.n + this.size) % this.size;
-    let k = 0;
-    for (let i = 0; i < this.n; i++) {
-      const j = (start + i) % this.size;
-      if (newest - this.t[j] > this.windowS) continue;
-      fn(this.x[j], this.y[j], k++);
-    }
-  }
-}
+export { Series, Trail };
 
 /**
  * One live connection for the whole panel, to one tank at a time (``setTank``). Listeners:
- * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts"|"reconnected"|"body-size", fn);
- * "reconnected": the stream is back after a loss (each page loads its data again).
+ * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts"|"opened"|"reconnected"|"body-size"|"record", fn);
+ * "opened": the stream (re)opened; "reconnected": it is back after a loss; "record": a record changed on any
+ * tank (a ``record`` message: {change: "trial"|"note", trial_id, experiment_id, fish_id, ...}, or a
+ * ``body_size`` message as {change: "body_size", fish_id, fish_tag, ...}). Pages use keepFresh for these.
  * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry, camera
  * (the running trial gives camera pictures), labPrompts (the prompts waiting on every tank)}
  */
@@ -263,6 +135,7 @@ export class LiveConnection {
       this.refresh();
       // every open page fetches its state again: the service may have restarted meanwhile (a trial
       // interrupted by a crash, a fish to measure) and a fresh page would show that
+      this.emit("opened", this);
       if (wasRetry) this.emit("reconnected", this);
     };
     ws.onmessage = (ev) => { if (this.ws === ws) this._onMessage(ev.data); }; // not an old tank's
@@ -353,6 +226,10 @@ export class LiveConnection {
         break;
       case "body_size": // a fish was measured (in any tab, on any tank): its body-size question is answered
         this.emit("body-size", msg);
+        this.emit("record", { ...msg, change: "body_size" });
+        break;
+      case "record": // a trial's record changed (on any tank): the pages that show it fetch it again
+        this.emit("record", msg);
         break;
       case "prompts": // the prompts waiting on one tank (any tank, not only the one followed)
         this.labPrompts.set(msg.tank, msg);
@@ -432,6 +309,43 @@ export class LiveConnection {
     if (m.robot) this.robotTrail.push(m.robot.x_cm, m.robot.y_cm, m.t_s);
     this.series.push(m.t_s, m.carefulness, m.avoidance_score, m.follow_score, m.phase);
     this.emit("telemetry", m);
+  }
+
+  /**
+   * A page's data kept fresh, one mechanism for every page: ``fetch`` (async: fetch and show) runs now, again
+   * each time the stream opens (a reconnect: the service may have restarted, a trial been interrupted), and
+   * again on a record change of any tank (on("record")) that ``concerns(change)`` the page, unless
+   * ``known(change)`` says the page shows it already (its own edit coming back). A change or a reconnect
+   * while a fetch is in flight may not be in what that fetch gets: the page fetches once more when it is done.
+   * Returns {load, stop}: load() fetches on the page's own account (after it changed something; during a
+   * fetch it just asks for the one more), stop() when the page goes.
+   */
+  keepFresh(fetch, { concerns = () => true, known = () => false } = {}) {
+    let loading = null; // the fetch in flight (a promise), else null
+    let again = false;
+    let stopped = false;
+    const load = () => {
+      if (stopped) return Promise.resolve();
+      if (loading) { again = true; return loading; }
+      loading = (async () => {
+        try {
+          do {
+            again = false;
+            try { await fetch(); } catch (err) { console.error(err); }
+          } while (again && !stopped);
+        } finally { loading = null; }
+      })();
+      return loading;
+    };
+    const offs = [
+      this.on("opened", () => load()),
+      this.on("record", (change) => {
+        if (stopped || !concerns(change)) return;
+        if (loading) again = true; else if (!known(change)) load();
+      }),
+    ];
+    load();
+    return { load, stop() { stopped = true; offs.forEach((off) => off()); } };
   }
 
   /** The prompt was acknowledged through the API: drop it here at once. */

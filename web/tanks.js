@@ -60,6 +60,7 @@ export function installTankTools(live) {
   };
   onTanks(render);
   live.on("tank", () => render(tanksCache));
+  live.on("record", (c) => { if (c.change === "trial") refreshTanks(); }); // a trial started or ended on some tank
   refreshTanks();
   setInterval(refreshTanks, OVERVIEW_MS * 5);
 }

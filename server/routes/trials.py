@@ -232,17 +232,20 @@ def add_event(trial_id: TrialId, body: TrialEventCreate, request: Request, sessi
         t_s = tank.note_time_s(trial_id)
         session.add(TrialEvent(trial_id=trial_id, t_s=t_s, type="note", text=note, source="api"))
         session.commit()
-        _publish_note(request, trial_id, t_s, note)
+        pub = _public(request, session, trial_id)
+        _publish_note(request, pub.model_dump(mode="json"), t_s, note)
+        return pub
     return _public(request, session, trial_id)
 
 
-def _publish_note(request: Request, trial_id: int, t_s: float | None, text: str) -> None:
-    """Every open page sees a note the moment it is stored (an ``event`` message, as the controller's)."""
+def _publish_note(request: Request, trial: dict, t_s: float | None, text: str) -> None:
+    """Every open page sees a note the moment it is stored: the pages of the trial's tank as an ``event``
+    message (as the controller's), every page of every tank as a ``record`` message (server/live.py)."""
     tanks = getattr(request.app.state, "tanks", None)  # the hub of the trial's tank (server/tank/registry.py)
-    tank = tanks.for_trial(trial_id) if tanks is not None else request.app.state.tank
+    tank = tanks.for_trial(trial["id"]) if tanks is not None else request.app.state.tank
     hub, loop = tank.hub, tank.loop
     try:
-        loop.call_soon_threadsafe(hub.publish_event, trial_id, EventMessage(t_s, "note", text))
+        loop.call_soon_threadsafe(hub.publish_note, trial, EventMessage(t_s, "note", text))
     except RuntimeError:  # the loop has closed (the service is shutting down)
         pass
 

@@ -2,7 +2,8 @@
 health messages say whether the running trial gives camera pictures (a simulated tank tracked from its
 truth: no; one tracked through its rendered camera: yes), and the stream of every page, whatever tank it
 follows, carries the prompts waiting on every tank (the hello's ``prompts``, then a ``prompts`` message at
-each change: the prompt falling due on another tank, its acknowledgement, the trial's end)."""
+each change: the prompt falling due on another tank, its acknowledgement, the trial's end) and every change
+of a trial's record on any tank (``record`` messages: its end, a note, an exclusion)."""
 
 from __future__ import annotations
 
@@ -104,3 +105,36 @@ def test_every_page_gets_the_prompts_waiting_on_every_tank(srv, c):
         ended = next_message(ws, lambda m: m["type"] == "prompts" and m["tank"] == "b",
                              what="tank b's prompts after its trial ended")
         assert ended == {"type": "prompts", "tank": "b", "tank_kind": "sim-manual", "trial_id": None, "prompts": []}
+
+
+def test_a_record_change_on_one_tank_reaches_a_page_following_another(srv, c):
+    """Notes, exclusions and a trial's end go to every page as ``record`` messages (docs/api.md), whatever
+    tank it follows; the tank's own ``event`` and ``trial`` messages stay with that tank."""
+    t = start_one(c, "b")
+    with connect(srv.ws_url + "?tank=default") as ws:  # a page following the default tank
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+        c.abort(t["id"])
+        ended = next_message(ws, lambda m: m["type"] == "record" and m["trial_id"] == t["id"] and m["status"] == "aborted",
+                             what="the record message of tank b's trial ending")
+        assert ended["change"] == "trial" and ended["tank"] == "b" and ended["excluded"] is False
+        assert ended["experiment_id"] == t["experiment_id"] and ended["fish_id"] == t["fish_id"]
+        c.note(t["id"], "the water was cloudy")
+        note = next_message(ws, lambda m: m["type"] == "record" and m["change"] == "note",
+                            what="the record message of a note on tank b's trial")
+        assert (note["trial_id"], note["tank"], note["text"]) == (t["id"], "b", "the water was cloudy")
+        c.request("PATCH", f"/api/trials/{t['id']}", json={"excluded": True, "excluded_reason": "the fish jumped"})
+        excluded = next_message(ws, lambda m: m["type"] == "record" and m["excluded"],
+                                what="the record message of the exclusion")
+        assert (excluded["change"], excluded["trial_id"], excluded["status"]) == ("trial", t["id"], "aborted")
+    # the trial's own tank: its pages get the event and the trial message too, and the record message
+    with connect(srv.ws_url + "?tank=b") as ws:
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+        c.note(t["id"], "seen on b")
+        kinds = set()
+        while {"event", "record"} - kinds:
+            m = next_message(ws, lambda m: m["type"] in ("event", "record"), what="the note's messages on tank b")
+            if m["type"] == "event":
+                assert m["trial_id"] == t["id"] and m["event"]["text"] == "seen on b"
+            else:
+                assert m["text"] == "seen on b"
+            kinds.add(m["type"])

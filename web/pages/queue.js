@@ -29,7 +29,11 @@ export function mount(root, { live }) {
   let alive = true;
   const sorts = new Map(); // experiment id -> {key, dir}
 
-  async function load() {
+  let fresh = null;
+  const load = () => fresh.load(); // after this page's own change (queue, move, remove)
+  const shown = new Map(); // trial id -> "status|excluded" as last fetched
+
+  async function show() {
     let experiments, trials, due, fish, tanks;
     try {
       [experiments, trials, due, fish, tanks] = await Promise.all([get("/api/experiments"), get("/api/trials"), get("/api/fish?due=true"), get("/api/fish"), get("/api/tanks")]);
@@ -39,6 +43,8 @@ export function mount(root, { live }) {
     }
     if (!alive) return;
     pageErr.clear();
+    shown.clear();
+    for (const t of trials) shown.set(t.id, `${t.status}|${!!t.excluded}`);
     if (!experiments.length) {
       setChildren(body, h("p", {}, "No experiment yet. ", h("a", { href: "#/experiments", text: "Create one on the Experiments page" }), "."));
       return;
@@ -51,7 +57,7 @@ export function mount(root, { live }) {
     const tankLine = h("p", { class: "card tanks-running", "aria-label": "What each tank runs" }, h("strong", { text: "Tanks: " }),
       ...tanks.map((tk, k) => {
         const t = running.find((r) => r.tank === tk.name);
-        return h("span", {}, k ? " · " : "", `${tk.name}: `, t ? h("span", {}, "runs ", trialLink(t), ` (${t.mode}, ${t.experiment_name || `experiment ${t.experiment_id}`})`) : "idle");
+        return h("span", { "data-tank": tk.name }, k ? " · " : "", `${tk.name}: `, t ? h("span", {}, "runs ", trialLink(t), ` (${t.mode}, ${t.experiment_name || `experiment ${t.experiment_id}`})`) : "idle");
       }));
     setChildren(body, tankLine,
       ...open.map((ex) => experimentSection(ex, trials.filter((t) => t.experiment_id === ex.id), ctx)),
@@ -151,13 +157,17 @@ export function mount(root, { live }) {
       ex.archived ? h("p", { class: "muted", text: "Archived: take it out of the archive on the Experiments page to queue trials." })
         : h("div", { class: "forms" }, queueForm, batchForm),
       ex.archived ? null : h("div", { class: "controls" }, startBtn, h("span", { class: "muted", text: " " + startNote }), startErr.el),
-      simpleTable("Running", active), queuedTable(queued), finishedTable(ex, finished, due));
+      runningTable(active, ctx.running), queuedTable(queued), finishedTable(ex, finished, due));
   }
 
-  function simpleTable(caption, trials) {
-    if (!trials.length) return h("p", { class: "muted", text: `${caption}: none.` });
+  function runningTable(trials, everywhere) {
+    if (!trials.length) {
+      // nothing of this experiment runs; what runs elsewhere is said, by tank
+      const others = everywhere.map((t) => `tank ${t.tank} runs #${t.id} of ${t.experiment_name || `experiment ${t.experiment_id}`}`);
+      return h("p", { class: "muted", text: others.length ? `Running: none of this experiment's trials (${others.join("; ")}).` : "Running: none." });
+    }
     return h("table", {},
-      h("caption", { text: `${caption} (${trials.length})` }),
+      h("caption", { text: `Running (${trials.length})` }),
       h("thead", {}, h("tr", {}, ...["Trial", "Fish", "Mode", "Tank", "Status", "Started"].map((c) => h("th", { scope: "col", text: c })))),
       h("tbody", {}, ...trials.map((t) => h("tr", {},
         h("td", {}, trialLink(t)), h("td", { class: "tag", text: String(t.fish_tag ?? t.fish_id ?? "–") }), h("td", { text: t.mode }), h("td", { text: t.tank }),
@@ -226,7 +236,11 @@ export function mount(root, { live }) {
     return table;
   }
 
-  const offs = [live.on("trial", () => load()), live.on("reconnected", () => load())];
-  load();
-  return () => { alive = false; offs.forEach((off) => off()); };
+  // fetched again when the service is back after a loss and when a trial starts, ends or is excluded on any
+  // tank (a record change; not this page's own change coming back)
+  fresh = live.keepFresh(show, {
+    concerns: (c) => c.change === "trial",
+    known: (c) => shown.get(c.trial_id) === `${c.status}|${!!c.excluded}`,
+  });
+  return () => { alive = false; fresh.stop(); };
 }

@@ -44,7 +44,10 @@ export function mount(root, { params, live }) {
 
   const query = () => (include.size === defaults.length && defaults.every((s) => include.has(s)) ? "" : `include=${[...include].join(",")}`);
 
-  async function load() {
+  let fresh = null;
+  const load = () => fresh.load(); // after a change of what is analysed (the boxes above)
+
+  async function show() {
     let res;
     const q = query();
     try { res = await get(`/api/experiments/${id}/results${q ? `?${q}` : ""}`); } catch (e) { err.show(e); return; }
@@ -152,9 +155,11 @@ export function mount(root, { params, live }) {
         : h("p", { class: "muted", text: "No analysed trial yet." }));
   }
 
-  const offs = [live.on("trial", (t) => { if (t && t.experiment_id === id && finished.has(t.status)) load(); }),
-    live.on("reconnected", () => load())];
-  const off = () => offs.forEach((f) => f());
-  load();
-  return () => { alive = false; off(); };
+  // fetched again when the service is back after a loss, when a trial of this experiment ends or is excluded
+  // or included again (on any tank), and when one of its fish is measured
+  fresh = live.keepFresh(show, {
+    concerns: (c) => (c.change === "body_size" ? !last || last.trials.some((r) => r.fish_tag === c.fish_tag)
+      : c.change === "trial" && c.experiment_id === id && finished.has(c.status)),
+  });
+  return () => { alive = false; fresh.stop(); };
 }

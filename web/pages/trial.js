@@ -42,17 +42,6 @@ export function mount(root, { params, live }) {
   let trial = null;
   let loadedTrace = null; // the status and track availability the replay was made for
 
-  // A change announced while the page is loading (another tab's note or exclusion) may not be in what the
-  // load fetched: it is loaded again once the load in flight is done.
-  let loading = false;
-  let again = false;
-  async function load() {
-    loading = true;
-    again = false;
-    try { await loadOnce(); } finally { loading = false; }
-    if (again && alive) load();
-  }
-
   async function loadOnce() {
     try { trial = await get(`/api/trials/${id}`); } catch (e) {
       err.show(e);
@@ -255,20 +244,14 @@ export function mount(root, { params, live }) {
 
   const onResize = () => { if (replay) replay.setTime(replay.t); };
   window.addEventListener("resize", onResize);
-  // another tab's change (a note, an exclusion, the trial's end) and the service back after a restart
-  const offs = [live.on("reconnected", () => load()),
-    live.on("trial", (t) => {
-      if (!t || t.id !== id) return;
-      if (!trial || loading) again = true;
-      else if (t.status !== trial.status || t.excluded !== trial.excluded) load();
-    }),
-    live.on("event", (m) => {
-      if (!m || m.trial_id !== id || m.event?.type !== "note") return;
-      if (!trial || loading) again = true;
-      else if (trial.status !== "running" && !(trial.events || []).some((e) => e.type === "note" && e.text === m.event.text)) load();
-    })];
-  load();
-  return () => { alive = false; root.classList.remove("trial-page"); offs.forEach((off) => off()); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (retrack) retrack.destroy(); if (chart) chart.destroy(); };
+  // fetched again when the service is back after a loss and on a change of this trial made anywhere (another
+  // tab's note or exclusion, its end; whatever tank it is on), except this page's own edit coming back
+  const fresh = live.keepFresh(loadOnce, {
+    concerns: (c) => c.trial_id === id,
+    known: (c) => !!trial && (c.change === "note" ? (trial.events || []).some((e) => e.type === "note" && e.text === c.text)
+      : c.change === "trial" && c.status === trial.status && c.excluded === !!trial.excluded),
+  });
+  return () => { alive = false; fresh.stop(); root.classList.remove("trial-page"); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (retrack) retrack.destroy(); if (chart) chart.destroy(); };
 }
 
 /** [[x, y], ...] from [[x, y], ...], [[[x, y], ...] per fish] or {x: [...], y: [...]}. */
