@@ -180,3 +180,56 @@ def test_reference_distribution_from_config():
         pol.begin_approach(float(i))
         assert pol.value == pytest.approx(0.25)
         pol.end_approach(float(i) + 700.0)  # zeroes bin 2 -> reset to the reference, bin 2 again
+
+
+def test_random_draws_and_correction_by_hand_on_the_method_table():
+    # docs/method.md §4, worked by hand on the reference table (the weights sum to 1.000000):
+    # cumulative .112739 .144349 .178475 .220817 .290535 .370851 .436002 .544999 .671345 1.000000
+    from controller.behaviour.carefulness import correct_chi, draw_approach_bin
+
+    ref = list(REFERENCE_CAREFULNESS)
+    chi = list(ref)
+    # u = 0.5: .436002 <= 0.5 < .544999 -> bin 7, carefulness 0.75 for the whole phase
+    k = draw_approach_bin(chi, ref, 0.5)
+    assert k == 7 and bin_centres()[k] == pytest.approx(0.75)
+    # the phase lasts 60 s of a 600 s trial: chi_7 <- max(0, .108997 - 60 / 600) = .008997
+    correct_chi(chi, ref, k, 60.0, 600.0)
+    assert chi[7] == pytest.approx(0.008997)
+    assert chi[:7] == ref[:7] and chi[8:] == ref[8:]
+    # chi now sums to 0.9; u = 0.44 -> 0.396 of it: bin 5 ends at .370851, bin 6 at .436002 -> bin 6
+    assert draw_approach_bin(chi, ref, 0.44) == 6
+    # u = 0.49 -> 0.441: bin 6 ends at .436002, bin 7 (now .008997) at .444999 -> bin 7, still drawable
+    assert draw_approach_bin(chi, ref, 0.49) == 7
+    # a 6 s phase in bin 7 empties it: max(0, .008997 - .01) = 0, and it is never drawn again
+    correct_chi(chi, ref, 7, 6.0, 600.0)
+    assert chi[7] == 0.0
+    assert all(draw_approach_bin(chi, ref, u) != 7 for u in np.linspace(0.0, 0.999, 400))
+    # bin 9 (.328655) takes 197.2 s to empty: 197 s leaves .000322, so it is still drawn at u close to 1
+    correct_chi(chi, ref, 9, 197.0, 600.0)
+    assert chi[9] == pytest.approx(0.328655 - 197.0 / 600.0)
+    assert draw_approach_bin(chi, ref, 0.9999999) == 9
+
+
+def test_random_time_share_follows_the_reference_only_when_phases_last_alike():
+    # docs/method.md §4: the correction subtracts T / trial_duration. When every phase lasts 10 s the time
+    # per bin follows the reference (above); when a careful phase lasts longer (here 5 s + 25 s x a, as
+    # the simulated approaches do: a fish that keeps still is circled), the time drifts to the careful
+    # bins, because one trial's ~300 s of approaches empties at most half of chi: the rule, not a bug.
+    def share(length_of):
+        time_in_bin = np.zeros(10)
+        for trial in range(60):
+            pol = RandomCarefulness(C, np.random.default_rng(100 + trial), TRIAL_S)
+            t = 0.0
+            while t < 300.0:
+                pol.begin_approach(t)
+                length = length_of(pol.value)
+                time_in_bin[pol.bin] += length
+                t += length
+                pol.end_approach(t)
+        return time_in_bin / time_in_bin.sum()
+
+    centres = np.asarray(bin_centres())
+    alike = share(lambda a: 10.0)
+    careful_longer = share(lambda a: 5.0 + 25.0 * a)
+    assert abs(float(alike @ centres) - float(REF @ centres)) < 0.03  # reference mean 0.653
+    assert float(careful_longer @ centres) > float(REF @ centres) + 0.05
