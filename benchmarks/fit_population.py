@@ -310,33 +310,89 @@ def conflict_lines() -> list[str]:
     return out
 
 
-def studies_table(results: dict[str, list[dict]], replicates: int, seed: int) -> str:
-    """Studies of the paper's size (23 + 23 fish in experiment 1, 20 + 20 in experiment 2) drawn from the
-    simulated pools (paper_reference.paper_sized_check): per measure and mode, the 90 % range of such a
-    study's median with the share of studies within the target, and the share of studies with the paper's
-    direction. '!': the paper's median lies outside the range, so it is not a study of this model."""
-    lines = ["| experiment: per-trial median | competent: paper, 90 % of paper-sized studies (share within target) "
-             "| control: the same | share in the paper's direction |", "| --- | --- | --- | --- |"]
+# the issue's direction targets: the share of paper-sized studies with the paper's sign of competent minus control
+DIRECTION_TARGETS = {("E1", "follow_mean_s"): 0.8, ("E1", "approach_count"): 0.8, ("E1", "avoidance_mean"): 0.8,
+                     ("E2", "follow_mean_s"): 0.6, ("E2", "approach_count"): 0.6}
+DIRECTION_TARGET_OTHERS = 0.5
+COUNTED = tuple(key for key, _ in MEASURES if key != "robot_speed_approach_mean")  # the 19 medians' measures
+
+
+def paper_sized_checks(results: dict[str, list[dict]], replicates: int, seed: int, central: float = 0.95) -> dict:
+    """paper_reference.paper_sized_check for every experiment and measure: {(experiment, key): check}. Studies
+    of the paper's size: 23 + 23 fish in experiment 1, 20 + 20 in experiment 2, drawn from the simulated pools."""
+    out = {}
     for ex, trials in results.items():
         ctrl = paper.CONTROL[ex]
         n1, n2 = (paper.TRIALS[ex] + 1) // 2, paper.TRIALS[ex] // 2
         ref = paper.EXPERIMENTS[ex]
-        tol = tolerance(ex)
-        for key, label in MEASURES:
+        for key, _ in MEASURES:
             pools = [per_trial_values(trials, m, key) for m in ("competent", ctrl)]
-            if not pools[0] or not pools[1]:
-                continue
-            c = paper.paper_sized_check(key, pools[0], pools[1], ref["competent"][key], ref[ctrl][key], n1, n2,
-                                        tol, replicates, seed, fixed_control=paper.constant_by_design(key, ctrl))
-            cells = []
-            for mode, name in (("competent", "competent"), ("control", ctrl)):
+            if pools[0] and pools[1]:
+                out[(ex, key)] = paper.paper_sized_check(
+                    key, pools[0], pools[1], ref["competent"][key], ref[ctrl][key], n1, n2, tolerance(ex),
+                    replicates, seed, fixed_control=paper.constant_by_design(key, ctrl), central=central)
+    return out
+
+
+def studies_table(results: dict[str, list[dict]], replicates: int, seed: int, central: float = 0.95) -> str:
+    """The issue's table: per experiment, mode and measure the paper's median, the simulated population's, the
+    central ``central`` range of the medians of paper-sized studies drawn from it and whether the paper's
+    median is inside; the count of the 19 medians inside (the fixed robot's carefulness is set, not measured;
+    the robot's speed is shown, not counted); then the share of studies with the paper's direction, fitted
+    (E1) and held-out (E2) columns, against the issue's targets."""
+    checks = paper_sized_checks(results, replicates, seed, central)
+    labels = dict(MEASURES)
+    pct = f"{100 * central:.0f} %"
+    lines = [f"| experiment: per-trial median | paper | simulated population | {pct} of paper-sized studies | inside? |",
+             "| --- | --- | --- | --- | --- |"]
+    inside = {ex: [0, 0] for ex in results}
+    for ex in results:
+        ctrl = paper.CONTROL[ex]
+        kind = "fitted" if ex == "E1" else "held out"
+        for mode, name in (("competent", "competent"), ("control", ctrl)):
+            for key, label in MEASURES:
+                c = checks.get((ex, key))
+                if c is None or paper.constant_by_design(key, name):
+                    continue
                 r = c[mode]
-                cells.append(f"{_fmt(ref[name][key], key)}{'' if r['plausible'] else '!'}, "
-                             f"{_fmt(r['p05'], key)}-{_fmt(r['p95'], key)} ({r['within']:.2f})")
-            d = "-" if c["direction"] is None else f"{c['direction']:.2f}"
-            lines.append(f"| {ex} ({ctrl}): {label} | {cells[0]} | {cells[1]} | {d} |")
-    lines.append(f"{replicates} studies per experiment, fish drawn with replacement from the simulated trials; "
-                 "'!': the paper's median is outside the 90 % range")
+                counted = key in COUNTED
+                if counted:
+                    inside[ex][1] += 1
+                    inside[ex][0] += bool(r["plausible"])
+                verdict = ("yes" if r["plausible"] else "**no**") + ("" if counted else " (not counted)")
+                lines.append(f"| {ex} ({kind}) {name}: {label} | {_fmt(paper.EXPERIMENTS[ex][name][key], key)} | "
+                             f"{_fmt(r['population'], key)} | {_fmt(r['lo'], key)}-{_fmt(r['hi'], key)} | {verdict} |")
+    total = sum(v[0] for v in inside.values())
+    of = sum(v[1] for v in inside.values())
+    lines.append(f"{total} of {of} paper medians inside the central {pct} of {replicates} paper-sized studies ("
+                 + ", ".join(f"{ex}: {v[0]} of {v[1]}" for ex, v in inside.items())
+                 + "); fish drawn with replacement from the simulated trials")
+    lines.append("")
+    head = "| difference, competent vs control (paper's sign) |"
+    sep = "| --- |"
+    for ex in results:
+        head += f" {ex} ({'fitted' if ex == 'E1' else 'held out'}): share of studies (target) |"
+        sep += " --- |"
+    lines += [head, sep]
+    met = n_dir = 0
+    for key, label in MEASURES:
+        if key not in COUNTED:
+            continue
+        row = f"| {label} |"
+        for ex in results:
+            c = checks.get((ex, key))
+            ref = paper.EXPERIMENTS[ex]
+            if c is None or c["direction"] is None:
+                row += " - |"
+                continue
+            sign = "competent higher" if ref["competent"][key] > ref[paper.CONTROL[ex]][key] else "competent lower"
+            want = DIRECTION_TARGETS.get((ex, key), DIRECTION_TARGET_OTHERS)
+            ok = c["direction"] >= want
+            met += ok
+            n_dir += 1
+            row += f" {c['direction']:.2f} ({sign}; >= {want:.2f}{'' if ok else ', **missed**'}) |"
+        lines.append(row)
+    lines.append(f"{met} of {n_dir} differences in the paper's direction in at least their target share of studies")
     return "\n".join(lines)
 
 

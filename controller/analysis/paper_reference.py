@@ -139,14 +139,19 @@ def study_medians(values: Sequence[float], n_fish: int, replicates: int, rng: np
 
 def paper_sized_check(key: str, competent: Sequence[float], control: Sequence[float], paper_competent: float,
                       paper_control: float, n_competent: int, n_control: int, tolerance: tuple[float, float],
-                      replicates: int = 1000, seed: int = 0, fixed_control: bool = False) -> dict:
+                      replicates: int = 1000, seed: int = 0, fixed_control: bool = False,
+                      central: float = 0.95) -> dict:
     """One measure of one experiment, from pools of simulated per-trial values: ``replicates`` studies of the
-    paper's size (``n_competent`` and ``n_control`` fish) drawn from the pools, and for each mode the 5 and 95 %
-    points of the studies' medians, whether the paper's median lies between them (``plausible``: the paper's
-    figure could be a study of this model), and the share of studies whose median is within ``tolerance`` of
-    the paper's (``within``); ``direction``: the share of studies whose competent-vs-control difference of the
-    medians has the paper's sign. ``fixed_control``: the control's value is constant by design (the fixed
-    robot's carefulness), counted as within and plausible."""
+    paper's size (``n_competent`` and ``n_control`` fish) drawn from the pools, and for each mode the
+    population's own median (``population``: over the whole pool), the bounds ``lo`` and ``hi`` of the central
+    ``central`` share of the studies' medians (0.95: their 2.5 and 97.5 % points), whether the paper's median
+    lies between them (``plausible``: the paper's figure could be a study of this model), and the share of
+    studies whose median is within ``tolerance`` of the paper's (``within``); ``direction``: the share of
+    studies whose competent-vs-control difference of the medians has the paper's sign. ``fixed_control``: the
+    control's value is constant by design (the fixed robot's carefulness), counted as within and plausible."""
+    if not 0.0 < central < 1.0:
+        raise ValueError(f"central: a share of the studies strictly between 0 and 1 (got {central})")
+    tail = 50.0 * (1.0 - central)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5354554459]))
     out: dict = {}
     meds = {}
@@ -154,11 +159,12 @@ def paper_sized_check(key: str, competent: Sequence[float], control: Sequence[fl
                                ("control", control, paper_control, n_control)):
         m = study_medians(pool, n, replicates, rng)
         meds[mode] = m
-        lo, hi = (float(x) for x in np.percentile(m, [5, 95]))
+        lo, hi = (float(x) for x in np.percentile(m, [tail, 100.0 - tail]))
         constant = mode == "control" and fixed_control
         ok = np.abs(m - ref) <= target_half_width(key, ref, tolerance)  # within(), for every study at once
-        out[mode] = {"p05": lo, "p95": hi, "plausible": constant or lo <= ref <= hi,
-                     "within": 1.0 if constant else float(ok.mean())}
+        v = np.asarray(pool, dtype=np.float64)
+        out[mode] = {"population": float(np.median(v[np.isfinite(v)])), "lo": lo, "hi": hi,
+                     "plausible": constant or lo <= ref <= hi, "within": 1.0 if constant else float(ok.mean())}
     sign = np.sign(paper_competent - paper_control)
     out["direction"] = (None if fixed_control or sign == 0
                         else float(np.mean(np.sign(meds[Mode.COMPETENT] - meds["control"]) == sign)))

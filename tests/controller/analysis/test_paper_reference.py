@@ -70,17 +70,24 @@ def test_paper_sized_check_by_hand():
     # (not within 25 % of 3.1); the paper's competent 53.4 lies outside a range of exactly 50, the direction
     # (competent longer) holds in every study
     c = paper_sized_check("follow_mean_s", [50.0] * 10, [20.0] * 10, 53.4, 3.1, 23, 23, (0.25, 0.07), 200)
-    assert c["competent"] == {"p05": 50.0, "p95": 50.0, "plausible": False, "within": 1.0}
+    assert c["competent"] == {"population": 50.0, "lo": 50.0, "hi": 50.0, "plausible": False, "within": 1.0}
     assert c["control"]["within"] == 0.0 and c["direction"] == 1.0
     # the other way round: never the paper's direction
     assert paper_sized_check("follow_mean_s", [2.0] * 5, [20.0] * 5, 53.4, 3.1, 23, 23, (0.25, 0.07),
                              50)["direction"] == 0.0
     # a pool of 0..99 and 23 fish: the paper's 53.4 is inside the 90 % range, which is about the pool's
     # median 49.5 +- 1.645 SE, with the median's standard error 1 / (2 f sqrt(n)) = 1 / (2 * 0.01 * sqrt(23))
-    # = 10.4 (f: the pool's density, 1 per 100): 32-67
+    # = 10.4 (f: the pool's density, 1 per 100): 32-67; the 95 % range +- 1.96 SE: 29-70
     w = paper_sized_check("follow_mean_s", np.arange(100.0), np.arange(100.0) / 10, 53.4, 3.1, 23, 23,
-                          (0.25, 0.07), 4000)
-    assert w["competent"]["plausible"] and 29 <= w["competent"]["p05"] <= 36 and 63 <= w["competent"]["p95"] <= 70
+                          (0.25, 0.07), 4000, central=0.90)
+    assert w["competent"]["plausible"] and 29 <= w["competent"]["lo"] <= 36 and 63 <= w["competent"]["hi"] <= 70
+    assert w["competent"]["population"] == 49.5
+    w95 = paper_sized_check("follow_mean_s", np.arange(100.0), np.arange(100.0) / 10, 53.4, 3.1, 23, 23,
+                            (0.25, 0.07), 4000)
+    assert 26 <= w95["competent"]["lo"] <= 32 and 67 <= w95["competent"]["hi"] <= 73
+    assert w95["competent"]["lo"] < w["competent"]["lo"] and w95["competent"]["hi"] > w["competent"]["hi"]
+    with pytest.raises(ValueError, match="central"):
+        paper_sized_check("follow_mean_s", [1.0], [1.0], 53.4, 3.1, 23, 23, (0.25, 0.07), 10, central=1.0)
 
 
 def test_a_constant_fixed_carefulness_counts_as_met():
@@ -94,16 +101,22 @@ def test_the_fit_script_prints_paper_sized_studies():
                           "--experiments", "E1", "--seed", "940000", "--studies", "200"],
                          capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert out.returncode == 0, out.stderr
-    rows = [ln for ln in out.stdout.splitlines() if ln.startswith("| E1 (fixed): ")]
-    assert len(rows) == 6, out.stdout
-    follow = next(r for r in rows if "mean follow episode" in r)
-    # the competent cell: the paper's 53.4, then a range lo-hi with lo < hi and a share in [0, 1]
-    cell = follow.split("|")[2].strip()
-    head, rng_share = cell.split(", ", 1)
-    lo, hi = (float(x) for x in rng_share.split(" ")[0].split("-"))
-    share = float(rng_share.split("(")[1].rstrip(")"))
-    assert head.rstrip("!") == "53.4" and lo < hi and 0.0 <= share <= 1.0
-    assert "200 studies per experiment" in out.stdout
+    rows = [ln for ln in out.stdout.splitlines() if ln.startswith("| E1 (fitted) ")]
+    # competent: 6 measures; fixed: 5 (its carefulness is set, not measured)
+    assert len(rows) == 11, out.stdout
+    follow = next(r for r in rows if r.startswith("| E1 (fitted) competent: mean follow episode"))
+    # paper, population, a 95 % range lo-hi with lo <= population <= hi, and whether the paper's 53.4 is in it
+    _, _, paper_cell, pop_cell, range_cell, verdict, _ = follow.split("|")
+    lo, hi = (float(x) for x in range_cell.strip().split("-"))
+    assert float(paper_cell) == 53.4 and lo <= float(pop_cell) <= hi
+    assert verdict.strip() == ("yes" if lo <= 53.4 <= hi else "**no**")
+    # the count covers the 9 medians of experiment 1 (robot speed shown, not counted)
+    count = next(ln for ln in out.stdout.splitlines() if "paper medians inside the central 95 %" in ln)
+    n_inside = sum(1 for r in rows if r.rstrip().endswith("| yes |"))
+    assert count.startswith(f"{n_inside} of 9 paper medians") and "of 200 paper-sized studies" in count
+    directions = [ln for ln in out.stdout.splitlines() if ln.startswith("| ") and "E1 (fitted): share" in ln]
+    assert len(directions) == 1
+    assert any(ln.startswith("| approaches per trial | ") and ">= 0.80" in ln for ln in out.stdout.splitlines())
 
 
 def test_the_fit_script_names_the_targets_one_population_cannot_meet():
