@@ -14,7 +14,7 @@ Each tank has its own hub (``/ws/live?tank=NAME``: one tank's stream per page); 
 goes to every page whatever tank it follows: ``lab_clients``, one set shared by the hubs of all tanks
 (server/tank/registry.py), holds every client of every hub, and :meth:`TelemetryHub.publish_lab` offers a message
 to all of them (the ``prompts`` message: the prompts waiting on a tank; the ``record`` message: a trial's
-record changed, :func:`record_change`).
+record or the queue changed, :func:`record_change`).
 """
 
 from __future__ import annotations
@@ -35,11 +35,16 @@ def encode(msg: dict) -> str:
     return json.dumps(msg, separators=(",", ":"), allow_nan=False)
 
 
-def record_change(change: str, trial: dict, text: str | None = None) -> dict:
+def record_change(change: str, trial: dict, text: str | None = None, trial_ids: list[int] | None = None) -> dict:
     """The lab-wide ``record`` message (docs/api.md "Live messages"): the record of ``trial`` (its TrialPublic
-    as JSON) changed, ``change`` says how: ``trial`` (it started, ended, was excluded or included again)
-    or ``note`` (``text``: the note). Small on purpose: a page that shows the trial fetches it again."""
-    return {"type": "record", "change": change, "tank": trial.get("tank"), "trial_id": trial["id"],
+    as JSON) changed, ``change`` says how: ``trial`` (it started, ended, was excluded or included again),
+    ``note`` (``text``: the note), ``session`` (its session fields) or ``queue`` (it was queued, moved or
+    taken off the queue; ``tank``: the tank it is queued to, null for any). ``trial_ids``: every trial the
+    change touched (a batch queued, the trials whose mode the alternation changed), ``trial`` first.
+    Small on purpose: a page that shows one of them fetches it again."""
+    ids = [trial["id"], *(i for i in (trial_ids or ()) if i != trial["id"])]
+    tank = trial.get("queued_tank") if change == "queue" else trial.get("tank")
+    return {"type": "record", "change": change, "tank": tank, "trial_id": trial["id"], "trial_ids": ids,
             "experiment_id": trial.get("experiment_id"), "fish_id": trial.get("fish_id"),
             "fish_tag": trial.get("fish_tag"), "status": trial.get("status"),
             "excluded": bool(trial.get("excluded")), "text": text}
@@ -122,11 +127,12 @@ class TelemetryHub:
     def publish_prompt(self, trial_id: int, prompt: Prompt) -> None:
         self.publish(prompt.to_json(trial_id))
 
-    def publish_trial(self, trial: dict) -> None:
+    def publish_trial(self, trial: dict, change: str = "trial", trial_ids: list[int] | None = None) -> None:
         """A trial changed (started, ended ...): ``trial`` is its TrialPublic as JSON. The ``trial`` message
-        goes to this tank's pages, a ``record`` message to every page of every tank."""
+        goes to this tank's pages, a ``record`` message to every page of every tank (``change``: ``queue``
+        for a trial taken off the queue, with ``trial_ids`` the trials whose mode changed with it)."""
         self.publish({"type": "trial", "trial": trial})
-        self.publish_lab(record_change("trial", trial))
+        self.publish_lab(record_change(change, trial, trial_ids=trial_ids))
         for fn in self.trial_subscribers:
             try:
                 fn(trial)

@@ -23,6 +23,7 @@ from server.models import (
     TrialQueue,
 )
 from server.routes import results
+from server.routes.trials import publish_record
 from server.scheduling import FishTaken, pick_fish, queue_trials
 from server.views import experiment_public, trials_public
 
@@ -134,7 +135,10 @@ def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | Non
             time.sleep(random.uniform(0.005, 0.03) * (attempt + 1))
     for t in trials:
         session.refresh(t)
-    return trials_public(session, trials, request.app.state.settings.data_dir)
+    public = trials_public(session, trials, request.app.state.settings.data_dir)
+    if public:  # every open page hears of the queue edit (a ``record`` message, change ``queue``)
+        publish_record(request, "queue", public[0].model_dump(mode="json"), [p.id for p in public])
+    return public
 
 
 @router.post("/{experiment_id}/trials", response_model=TrialPublic, status_code=201)

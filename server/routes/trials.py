@@ -166,7 +166,10 @@ def update_trial(trial_id: TrialId, body: TrialUpdate, request: Request, session
     session.commit()
     if body.excluded is not None:
         _publish_trial(request, trial_id)
-    return _public(request, session, trial_id)
+    pub = _public(request, session, trial_id)
+    if body.session is not None:  # every open page of the trial shows the values recorded (``session``)
+        publish_record(request, "session", pub.model_dump(mode="json"))
+    return pub
 
 
 def _publish_trial(request: Request, trial_id: int) -> None:
@@ -179,6 +182,15 @@ def _publish_trial(request: Request, trial_id: int) -> None:
         trial = s.get(Trial, trial_id)
         if trial is not None:
             tank.publish_trial(s, trial)
+
+
+def publish_record(request: Request, change: str, trial: dict, trial_ids: list[int] | None = None) -> None:
+    """A ``record`` message (server/live.py record_change) to every open page of every tank, e.g. a queue
+    edit (``queue``) or session fields recorded (``session``); ``trial`` is a TrialPublic as JSON."""
+    from server.live import record_change
+
+    tank = request.app.state.tank  # any tank's hub: the lab's clients are shared (server/tank/registry.py)
+    tank.to_loop(tank.hub.publish_lab, record_change(change, trial, trial_ids=trial_ids))
 
 
 @router.post("/{trial_id}/move", response_model=list[TrialPublic])
@@ -196,10 +208,13 @@ def move_trial(trial_id: TrialId, body: TrialMove, request: Request, session: Se
         t.queue_rank = key
         session.add(t)
     session.flush()
-    realign_queued_modes(session, trial.experiment_id)  # the modes follow the new order
+    realigned = [t.id for t in realign_queued_modes(session, trial.experiment_id)]  # the modes follow the new order
     session.commit()
     rows = list(session.exec(select(Trial).where(Trial.status == TrialStatus.QUEUED).order_by(*queue_order())))
-    return trials_public(session, rows, request.app.state.settings.data_dir)
+    public = trials_public(session, rows, request.app.state.settings.data_dir)
+    moved = next(p for p in public if p.id == trial_id)
+    publish_record(request, "queue", moved.model_dump(mode="json"), realigned)
+    return public
 
 
 @router.post("/{trial_id}/stop", response_model=TrialPublic)

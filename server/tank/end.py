@@ -123,10 +123,12 @@ class TrialEnder:
                         trial.end_reason = "aborted before it started"
                         s.add(trial)
                         s.add(TrialEvent(trial_id=trial.id, type="note", text=trial.end_reason, source="api"))
-                        realign_queued_modes(s, trial.experiment_id)  # the alternation without it
+                        realigned = realign_queued_modes(s, trial.experiment_id)  # the alternation without it
+                        realigned_ids = [t.id for t in realigned]
                         s.commit()
                         s.refresh(trial)
-                        self.tank.publish_trial(s, trial)
+                        # taken off the queue: a queue change of the record (the modes of others may have changed)
+                        self.tank.publish_trial(s, trial, "queue", realigned_ids)
                         return
                     holder = self._driver_elsewhere(trial)
                     if holder is not None:  # another service drives it: the stop goes there

@@ -145,9 +145,12 @@ class TankService:
         except RuntimeError:  # the loop has closed (service shutting down)
             pass
 
-    def publish_trial(self, session: Session, trial: Trial) -> dict:
+    def publish_trial(self, session: Session, trial: Trial, change: str = "trial",
+                      trial_ids: list[int] | None = None) -> dict:
+        """``trial`` changed: its ``trial`` message to this tank's pages, a ``record`` message (``change``,
+        server/live.py record_change) to every page."""
         pub = trial_public(session, trial, self.data_dir).model_dump(mode="json")
-        self.to_loop(self.hub.publish_trial, pub)
+        self.to_loop(self.hub.publish_trial, pub, change, trial_ids)
         return pub
 
     # -- the worker's messages (the reader thread) -------------------------------------------------------

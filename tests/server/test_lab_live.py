@@ -138,3 +138,47 @@ def test_a_record_change_on_one_tank_reaches_a_page_following_another(srv, c):
             else:
                 assert m["text"] == "seen on b"
             kinds.add(m["type"])
+
+
+def queue_records(ws, what: str) -> dict:
+    return next_message(ws, lambda m: m["type"] == "record" and m["change"] == "queue", what=what)
+
+
+def test_every_queue_edit_reaches_every_page_as_a_queue_record(srv, c):
+    """Queueing one trial or a batch, moving a trial, taking one off the queue and re-queueing its fish are
+    each one ``record`` message with ``change`` ``queue`` to every page, whatever tank it follows: the trial
+    the edit is about, every trial it touched (``trial_ids``: the batch, the trials whose mode the alternation
+    changed) and the tank it is queued to. Session fields recorded are a ``session`` record."""
+    fish = [c.register_fish(unique("q"), arrived_on="2000-01-01") for _ in range(4)]
+    e = c.create_experiment(unique("queue"), "fixed", trial_duration_s=600)
+    with connect(srv.ws_url + "?tank=default") as ws:  # a page following the default tank
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+        one = c.queue_trial(e["id"], fish_id=fish[0]["id"], tank="b")
+        m = queue_records(ws, "the record of a trial queued to tank b")
+        assert (m["trial_id"], m["trial_ids"], m["tank"], m["status"]) == (one["id"], [one["id"]], "b", "queued")
+        assert (m["experiment_id"], m["fish_id"], m["fish_tag"]) == (e["id"], fish[0]["id"], fish[0]["tag"])
+
+        batch = c.queue_batch(e["id"], fish_ids=[f["id"] for f in fish[1:]])
+        m = queue_records(ws, "the record of a batch queued to any tank")
+        assert m["trial_ids"] == [t["id"] for t in batch] and m["trial_id"] == batch[0]["id"] and m["tank"] is None
+
+        before = {t["id"]: t["mode"] for t in c.get("/api/trials", experiment_id=e["id"])}
+        c.post(f"/api/trials/{batch[-1]['id']}/move", {"position": 1})
+        m = queue_records(ws, "the record of a move")
+        after = {t["id"]: t["mode"] for t in c.get("/api/trials", experiment_id=e["id"])}
+        changed = {i for i in after if after[i] != before[i]} - {batch[-1]["id"]}
+        assert changed, (before, after)  # the move changed the alternation of others: they are named
+        assert m["trial_id"] == batch[-1]["id"] and set(m["trial_ids"][1:]) == changed
+
+        c.abort(batch[0]["id"])  # taken off the queue
+        m = queue_records(ws, "the record of a trial taken off the queue")
+        assert (m["trial_id"], m["status"], m["tank"]) == (batch[0]["id"], "aborted", None)
+        requeued = c.queue_trial(e["id"], fish_id=batch[0]["fish_id"])  # its fish queued again
+        m = queue_records(ws, "the record of the fish re-queued")
+        assert m["trial_ids"] == [requeued["id"]] and m["fish_id"] == batch[0]["fish_id"]
+
+        c.request("PATCH", f"/api/trials/{one['id']}", json={"session": {"experimenter": "Ada"}})
+        m = next_message(ws, lambda m: m["type"] == "record" and m["change"] == "session", what="the session record")
+        assert (m["trial_id"], m["tank"]) == (one["id"], "default")  # a queued trial's tank until it runs
+    for t in c.get("/api/trials", experiment_id=e["id"], status="queued"):
+        c.abort(t["id"])
