@@ -1,7 +1,7 @@
 // The panel's entry: hash routing, the one live connection, the connection badge and the global
 // notices (the body size request after a trial ends).
 import { h, setChildren } from "./dom.js";
-import { getToken, loadMeta, setToken } from "./api.js";
+import { getToken, loadMeta, meta, setToken } from "./api.js";
 import { askBodySize, measurable, askForUnmeasured, bodySizeMeasured } from "./bodysize.js";
 import { installPromptBanner } from "./prompts.js";
 import { LiveConnection } from "./live_connection.js";
@@ -93,8 +93,13 @@ if (noticesEl && window.ResizeObserver) {
     window.dispatchEvent(new Event("resize")); // the canvases fit their new size
   }).observe(noticesEl);
 }
-// back after a loss (e.g. the service was restarted): what a fresh page would ask, this one asks too
-live.on("reconnected", () => askForUnmeasured());
+// what a fresh page would ask, an open page asks too: at each open of the stream (the first, and back after a
+// loss, e.g. the service restarted and a trial was interrupted) and when a trial ends on any tank, also one
+// this page does not follow (its "record" message; the followed tank's own "trial" message asked already)
+live.on("opened", () => askForUnmeasured());
+live.on("record", (c) => {
+  if (c.change === "trial" && meta.finished_statuses.includes(c.status) && c.status !== "aborted") askForUnmeasured({ trialId: c.trial_id });
+});
 live.on("body-size", (m) => bodySizeMeasured(m)); // measured in another tab: the question goes here too
 
 // --- access token ----------------------------------------------------------------------------------------
@@ -114,8 +119,7 @@ try {
   installPromptBanner(live);
   installTankTools(live); // the tank switcher and the emergency stop, on every page (web/tanks.js)
   route();
-  live.start();
-  askForUnmeasured(); // e.g. a trial interrupted by a crash of the service: its fish still needs measuring
+  live.start(); // its first open asks for a body size still to measure ("opened" above)
 } catch (err) {
   setChildren(document.getElementById("main"), h("section", {}, h("h1", { text: "The service does not answer" }),
     h("p", { text: `${err.message} Start it (tankside serve) and reload this page.` })));

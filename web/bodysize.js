@@ -25,6 +25,9 @@ export function measurable(trial) {
   return meta.finished_statuses.includes(trial.status) && trial.status !== "aborted";
 }
 const asked = new Set();
+// fish id -> the latest measured_at (ISO) a body_size message said: a question fetched before that
+// measurement was stored (its GET answered first) is not shown after it
+const measuredAt = new Map();
 
 /** The experimenter is typing somewhere else (a note, a form field): a notice must not take the focus from it. */
 function typingElsewhere() {
@@ -35,7 +38,7 @@ function typingElsewhere() {
 
 export function askBodySize(trial, { focus = true } = {}) {
   if (!trial || trial.fish_id === null || trial.fish_id === undefined) return;
-  if (asked.has(trial.id)) { document.getElementById(`bs-${trial.id}`)?.focus(); return; }
+  if (asked.has(trial.id)) { if (focus) document.getElementById(`bs-${trial.id}`)?.focus(); return; }
   asked.add(trial.id);
   const input = lengthInput(`bs-${trial.id}`);
   const save = h("button", { type: "submit", class: "primary", text: "Save body size" });
@@ -71,6 +74,8 @@ export function askBodySize(trial, { focus = true } = {}) {
  */
 export function bodySizeMeasured(msg) {
   if (!msg || msg.fish_id === undefined) return;
+  const at = String(msg.measured_at ?? "");
+  if (at > (measuredAt.get(Number(msg.fish_id)) ?? "")) measuredAt.set(Number(msg.fish_id), at);
   for (const box of document.querySelectorAll(`#notices section.notice[data-fish="${Number(msg.fish_id)}"]`)) {
     if (box.dataset.saving || box.querySelector(".ok")) continue; // answered here: its "Saved" line stays
     box.remove();
@@ -78,16 +83,21 @@ export function bodySizeMeasured(msg) {
 }
 
 /**
- * At start: the most recently ended trial, if its fish has not been measured since the trial started
- * (a trial that ended while no page was open, or one interrupted by a crash of the service), asks again.
+ * The rule a fresh page asks by, and every open page on each (re)open of the stream and at the end of a
+ * trial on any tank (app.js): the most recently ended trial (finished, not aborted), if its fish has not been
+ * measured since the trial started (a trial that ended while no page was open, one interrupted by a crash
+ * of the service, one that ended on a tank this page does not follow), asks. ``trialId``: ask only if that
+ * trial is the one (a trial's end; an older trial's change asks nothing).
  */
-export async function askForUnmeasured() {
+export async function askForUnmeasured({ trialId = null } = {}) {
   try {
     const trials = await get("/api/trials");
     const ended = trials.filter((t) => t.ended_at && measurable(t)).sort((a, b) => (a.ended_at < b.ended_at ? 1 : -1));
     const last = ended[0];
-    if (!last) return;
+    if (!last || (trialId !== null && last.id !== trialId) || asked.has(last.id)) return;
+    const since = last.started_at || last.created_at;
     const sizes = await get(`/api/fish/${last.fish_id}/body-sizes`);
-    if (!sizes.some((s) => s.measured_at >= (last.started_at || last.created_at))) askBodySize(last, { focus: false });
+    if (sizes.some((s) => s.measured_at >= since) || (measuredAt.get(last.fish_id) ?? "") >= since) return;
+    askBodySize(last, { focus: false });
   } catch { /* the service does not answer: the connection badge says so */ }
 }

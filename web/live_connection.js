@@ -10,12 +10,13 @@ export { Series, Trail };
  * One live connection for the whole panel, to one tank at a time (``setTank``). Listeners:
  * on("status"|"state"|"telemetry"|"event"|"prompt"|"trial"|"health"|"tank"|"lab-prompts"|"opened"|"reconnected"|"body-size"|"record", fn);
  * "opened": the stream (re)opened; "reconnected": it is back after a loss; "record": a record changed on any
- * tank (a ``record`` message: {change: "trial"|"note", trial_id, experiment_id, fish_id, ...}, or a
+ * tank (a ``record`` message: {change: "trial"|"note"|"session"|"queue", trial_id, trial_ids, experiment_id, fish_id, ...}, or a
  * ``body_size`` message as {change: "body_size", fish_id, fish_tag, ...}). Pages use keepFresh for these.
  * state: {connection, live (last GET /api/live or hello), trial, last, stage, prompts, geometry, camera
  * (the running trial gives camera pictures), labPrompts (the prompts waiting on every tank)}
  */
 const TANK_KEY = "tankside.tank";
+const FIRST_OPEN_WAIT_MS = 3000; // a page's first fetch waits this long at most for the stream's first open
 
 function initialTank() {
   const m = location.search.match(/[?&]tank=([^&]+)/);
@@ -312,8 +313,9 @@ export class LiveConnection {
   }
 
   /**
-   * A page's data kept fresh, one mechanism for every page: ``fetch`` (async: fetch and show) runs now, again
-   * each time the stream opens (a reconnect: the service may have restarted, a trial been interrupted), and
+   * A page's data kept fresh, one mechanism for every page: ``fetch`` (async: fetch and show) runs now (while
+   * the stream's first open is on its way: at that open, once), again each time the stream opens (a
+   * reconnect: the service may have restarted, a trial been interrupted), and
    * again on a record change of any tank (on("record")) that ``concerns(change)`` the page, unless
    * ``known(change)`` says the page shows it already (its own edit coming back). A change or a reconnect
    * while a fetch is in flight may not be in what that fetch gets: the page fetches once more when it is done.
@@ -344,7 +346,22 @@ export class LiveConnection {
         if (loading) again = true; else if (!known(change)) load();
       }),
     ];
-    load();
+    if (this.connection === "connecting") {
+      // the stream's first open is on its way (the panel starting, a tank switch): the first fetch is the
+      // open's ("opened" above), once the stream hears every change, so nothing between the two is missed
+      // and the page fetches once, not now and again at the open. A stream that does not open (the service
+      // away, a proxy that holds it) does not hold the page: it fetches when the stream fails or after 3 s.
+      const timer = setTimeout(() => { offStatus(); load(); }, FIRST_OPEN_WAIT_MS);
+      const offStatus = this.on("status", ({ status }) => {
+        if (status === "connecting") return;
+        clearTimeout(timer);
+        offStatus();
+        if (status !== "connected") load();
+      });
+      offs.push(offStatus, () => clearTimeout(timer));
+    } else {
+      load();
+    }
     return { load, stop() { stopped = true; offs.forEach((off) => off()); } };
   }
 

@@ -1,11 +1,16 @@
 """Pages tell the truth whatever tank they follow (headless Chromium, a real service with two tanks): a note
 and an exclusion made on a finished trial of tank b reach the trial's page and the results page of a
 panel following the default tank (the lab-wide ``record`` message, docs/api.md); the queue page of that
-panel says that tank b runs a trial started after the page was opened, and which."""
+panel says that tank b runs a trial started after the page was opened, and which, and shows the trials
+queued and moved elsewhere after it was opened (fetching once at start, once per edit); the body size of a
+trial that ended on tank b is asked for there as on a fresh page, and answering it in one tab takes the
+question away in the other."""
 
 from __future__ import annotations
 
 import pytest
+
+from urllib.parse import urlparse
 
 from tests.support.panel_browser import PanelServer, expect, wait_for
 from tests.support.server_process import fast_config, unique
@@ -77,3 +82,50 @@ def test_the_queue_page_says_which_tank_runs_what(server, pages):
     finally:
         server.api("POST", f"/api/trials/{t['id']}/abort")
     expect(tanks.locator("[data-tank='b']")).to_contain_text("b: idle")
+
+
+def test_a_queue_edit_made_elsewhere_shows_on_an_open_queue_page(server, pages):
+    """Queued and moved through the API (another tab, another person) after the page was opened: the page
+    shows it without a reload, and it fetched once at its start (not again at the stream's first open) and
+    once for the edit."""
+    f = [server.api("POST", "/api/fish", {"tag": unique("QE"), "arrived_on": "2000-01-01"}) for _ in range(2)]
+    e = server.api("POST", "/api/experiments", {"name": unique("queue-edit"), "control_mode": "fixed"})
+    pg = pages.new()
+    fetches = []  # the queue page's fetch: GET /api/experiments (the list), once per show
+    pg.on("request", lambda r: fetches.append(r.url) if urlparse(r.url).path == "/api/experiments" else None)
+    pg.goto(f"{server.url}/#/queue")
+    expect(pg.locator("#connection")).to_have_text("Live: connected")
+    section = pg.get_by_role("region", name=f"Experiment {e['name']}")
+    expect(section).to_contain_text("Queued: none.")
+
+    t = server.api("POST", f"/api/experiments/{e['id']}/trials", {"fish_id": f[0]["id"], "tank": "b"})
+    queued = section.get_by_role("table").filter(has_text="Queued (1)")
+    expect(queued.get_by_role("row").nth(1)).to_contain_text(f"#{t['id']} {f[0]['tag']}")
+    assert len(fetches) == 2, fetches  # the start, and the edit
+
+    later = server.api("POST", f"/api/experiments/{e['id']}/trials/batch", {"fish_ids": [f[1]["id"]]})[0]
+    queued = section.get_by_role("table").filter(has_text="Queued (2)")
+    expect(queued.get_by_role("row").nth(2)).to_contain_text(f"#{later['id']}")
+    server.api("POST", f"/api/trials/{later['id']}/move", {"position": 1})
+    expect(queued.get_by_role("row").nth(1)).to_contain_text(f"#{later['id']}")
+    for x in (t, later):
+        server.api("POST", f"/api/trials/{x['id']}/abort")
+    expect(section).to_contain_text("Queued: none.")
+
+
+def test_a_trial_ended_on_tank_b_asks_for_the_body_size_in_every_tab_and_an_answer_clears_it(server, pages):
+    """Two tabs following the default tank: tank b's trial ends; each asks for the fish's body size as a
+    freshly loaded page does (web/bodysize.js askForUnmeasured); answered in one, the other's question goes."""
+    t, _ = queue_one(server, duration_s=600)
+    tabs = [following_default(pages, f"{server.url}/#/queue") for _ in range(2)]
+    server.api("POST", f"/api/trials/{t['id']}/start", {"tank": "b"})
+    wait_for(lambda: server.api("GET", f"/api/trials/{t['id']}")["status"] == "running", 30, "the trial to run on tank b")
+    server.api("POST", f"/api/trials/{t['id']}/stop")
+    notices = [pg.get_by_role("region", name=f"Body size of fish {t['fish_tag']}") for pg in tabs]
+    for n in notices:
+        expect(n).to_be_visible()
+    tabs[0].locator(f"#bs-{t['id']}").fill("21,5")
+    notices[0].get_by_role("button", name="Save body size").click()
+    expect(notices[0]).to_contain_text("is 21.5 mm long")
+    expect(notices[1]).to_have_count(0)
+    assert [s["standard_length_mm"] for s in server.api("GET", f"/api/fish/{t['fish_id']}/body-sizes")] == [21.5]

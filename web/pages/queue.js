@@ -236,11 +236,12 @@ export function mount(root, { live }) {
     return table;
   }
 
-  // fetched again when the service is back after a loss and when a trial starts, ends or is excluded on any
-  // tank (a record change; not this page's own change coming back)
+  // fetched again when the service is back after a loss, when a trial starts, ends or is excluded on any
+  // tank, and at every queue edit made anywhere (queued, moved, taken off the queue: a "queue" record) (a
+  // trial's change this page shows already is not fetched again)
   fresh = live.keepFresh(show, {
-    concerns: (c) => c.change === "trial",
-    known: (c) => shown.get(c.trial_id) === `${c.status}|${!!c.excluded}`,
+    concerns: (c) => c.change === "trial" || c.change === "queue",
+    known: (c) => c.change === "trial" && shown.get(c.trial_id) === `${c.status}|${!!c.excluded}`,
   });
   return () => { alive = false; fresh.stop(); };
 }

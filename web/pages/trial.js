@@ -98,6 +98,7 @@ export function mount(root, { params, live }) {
 
   function renderEvents(evs) {
     const start = trialStartFromEvents(evs);
+    const typed = typingIn(document.getElementById(`note-${id}`)); // a note being typed: kept through the re-render
     const noteIn = h("input", { id: `note-${id}`, type: "text", maxlength: 2000, autocomplete: "off" });
     const noteBtn = h("button", { type: "submit", text: "Add note" });
     const noteErr = errorSlot(noteIn);
@@ -106,8 +107,13 @@ export function mount(root, { params, live }) {
     form.addEventListener("submit", async (ev) => {
       ev.preventDefault();
       if (!noteIn.value.trim()) { noteErr.show("Note: write something first."); noteIn.focus(); return; }
-      const res = await noteErr.run(() => post(`/api/trials/${id}/events`, { type: "note", text: noteIn.value.trim() }), noteBtn);
-      if (!noteErr.failed && res) { trial = res; renderEvents(res.events); document.getElementById(`note-${id}`)?.focus(); }
+      const sent = noteIn.value.trim();
+      const res = await noteErr.run(() => post(`/api/trials/${id}/events`, { type: "note", text: sent }), noteBtn);
+      if (!noteErr.failed && res) {
+        const now = document.getElementById(`note-${id}`); // (a refresh meanwhile may have replaced noteIn)
+        if (now && now.value.trim() === sent) now.value = ""; // sent: not carried into the new field
+        trial = res; renderEvents(res.events); document.getElementById(`note-${id}`)?.focus();
+      }
     });
     const jumpBtn = (e) => (replay && e.t_s !== null && e.t_s !== undefined
       ? h("button", { type: "button", class: "small", text: "Replay here", "aria-label": `Replay from ${num(e.t_s, 1)} s`, onclick: () => { replay.jumpTo(e.t_s); replayBox.scrollIntoView({ block: "nearest" }); } }) : null);
@@ -117,6 +123,7 @@ export function mount(root, { params, live }) {
           h("td", { text: start !== null && e.t_s !== null && e.t_s >= start - 1e-6 ? clock(e.t_s - start) : "–" }),
           h("td", { text: eventWords(e, meta.prompts).type }), h("td", { text: eventWords(e, meta.prompts).text }), h("td", {}, jumpBtn(e)))))))
         : h("p", { class: "muted", text: "No events." }), form);
+    carryTyping(typed, noteIn);
   }
 
   // Whether the results analyse this trial, and the experimenter's exclusion (PATCH excluded, with a reason).
@@ -124,6 +131,7 @@ export function mount(root, { params, live }) {
     const finished = meta.finished_statuses.includes(trial.status) && trial.status !== "aborted";
     if (!finished) { countsBox.hidden = true; return; }
     countsBox.hidden = false;
+    const typed = typingIn(countsBox.querySelector("input[name=excluded_reason]")); // a reason being typed: kept
     const reason = field("Reason to exclude", { name: "excluded_reason", value: "", hint: "e.g. the fish jumped out; the water was too warm" });
     const btn = h("button", { type: "submit", text: trial.excluded ? "Include it again" : "Exclude from the results" });
     const e = errorSlot(btn);
@@ -140,35 +148,65 @@ export function mount(root, { params, live }) {
         ? h("p", {}, h("strong", { text: "Excluded by the experimenter: " }), String(trial.excluded_reason || ""), ". It is left out of the results, figures, CSV and report.")
         : h("p", { class: "muted", text: "The results analyse this trial unless its trial clock never started or its status is not analysed (the results page lists what is left out and why)." }),
       form);
+    if (!trial.excluded) carryTyping(typed, reason.input);
   }
 
+  // the session form as shown: {key (its field names), fields: Map name -> {input, shown (the value shown)}}
+  let sessionForm = null;
+  let sessionGen = 0;
   async function renderSession() {
+    const gen = ++sessionGen;
     let types = [];
     try { types = (await get(`/api/experiments/${trial.experiment_id}`)).session_field_types || []; } catch { /* shown without the list */ }
+    if (!alive || gen !== sessionGen) return; // a newer render is on its way
     const values = trial.session || {};
     const byName = new Map(types.map((f) => [f.name, f]));
     const names = [...new Set([...types.map((f) => f.name), ...Object.keys(values)])];
+    const text = (n) => (values[n] === undefined || values[n] === null ? "" : String(values[n]));
+    if (sessionForm && sessionForm.key === names.join("\n")) {
+      // the same fields: the values recorded meanwhile (another tab's) are shown, except in a field being
+      // typed in (it has the focus, or its value was changed since shown): the keystrokes are never lost
+      let changed = false;
+      for (const [n, f] of sessionForm.fields) {
+        const typing = f.input === document.activeElement || f.input.value !== f.shown;
+        if (typing || f.shown === text(n)) continue;
+        f.input.value = f.shown = text(n);
+        changed = true;
+      }
+      if (changed) sessionBox.querySelector("form .ok")?.remove(); // "Saved." no longer says what is shown
+      return;
+    }
+    const before = sessionForm ? sessionForm.fields : new Map();
     const inputs = names.map((n) => {
       const f = byName.get(n);
       const number = f && f.kind === "number";
       const label = f && f.unit ? `${n} (${f.unit})` : n;
-      const v = values[n];
-      const fl = field(label, { name: n, value: v === undefined || v === null ? "" : String(v),
-        hint: number ? "a number; a decimal comma is fine (26,5)" : null });
+      const fl = field(label, { name: n, value: text(n), hint: number ? "a number; a decimal comma is fine (26,5)" : null });
       if (number) fl.input.setAttribute("inputmode", "decimal");
+      const old = before.get(n);
+      if (old && old.input.value !== old.shown) fl.input.value = old.input.value; // being typed: kept
       return fl;
     });
+    const focused = [...before].find(([, f]) => f.input === document.activeElement)?.[0];
+    sessionForm = { key: names.join("\n"), fields: new Map(names.map((n, k) => [n, { input: inputs[k].input, shown: text(n) }])) };
     const save = h("button", { type: "submit", class: "primary", text: "Save session fields" });
     const e = errorSlot(save);
     const form = h("form", { class: "grid-form", novalidate: true, "aria-label": `Session fields of trial #${id}` }, ...inputs.map((i) => i.wrap), h("div", { class: "field" }, save), e.el);
+    const shownForm = sessionForm;
     form.addEventListener("submit", async (ev) => {
       ev.preventDefault();
       const body = { session: Object.fromEntries(names.map((n, k) => [n, inputs[k].input.value.trim() || null])) };
       const res = await e.run(() => patch(`/api/trials/${id}`, body), save);
-      if (!e.failed && res) { trial = res; form.appendChild(h("p", { class: "ok", text: "Saved." })); }
+      if (!e.failed && res) {
+        trial = res;
+        for (const f of shownForm.fields.values()) f.shown = f.input.value; // saved: no longer being typed
+        form.querySelector(".ok")?.remove();
+        form.appendChild(h("p", { class: "ok", text: "Saved." }));
+      }
     });
     setChildren(sessionBox, h("h2", { text: "Session" }),
       h("p", { class: "muted", text: "Recorded with the trial, also after it (the list is the experiment's: Experiments page)." }), form);
+    if (focused !== undefined) sessionForm.fields.get(focused)?.input.focus();
   }
 
   function renderParams() {
@@ -247,11 +285,27 @@ export function mount(root, { params, live }) {
   // fetched again when the service is back after a loss and on a change of this trial made anywhere (another
   // tab's note or exclusion, its end; whatever tank it is on), except this page's own edit coming back
   const fresh = live.keepFresh(loadOnce, {
-    concerns: (c) => c.trial_id === id,
+    concerns: (c) => c.trial_id === id || (c.trial_ids || []).includes(id), // (a queue edit may change its mode)
     known: (c) => !!trial && (c.change === "note" ? (trial.events || []).some((e) => e.type === "note" && e.text === c.text)
       : c.change === "trial" && c.status === trial.status && c.excluded === !!trial.excluded),
   });
   return () => { alive = false; fresh.stop(); root.classList.remove("trial-page"); window.removeEventListener("resize", onResize); if (replay) replay.destroy(); if (retrack) retrack.destroy(); if (chart) chart.destroy(); };
+}
+
+/** What is being typed in ``input`` (before a re-render replaces it): its value, focus and caret; else null. */
+function typingIn(input) {
+  if (!input || (!input.value && input !== document.activeElement)) return null;
+  return { value: input.value, focused: input === document.activeElement, start: input.selectionStart, end: input.selectionEnd };
+}
+
+/** ``typed`` (typingIn of the input replaced) goes on in ``input``: the keystrokes, the focus, the caret. */
+function carryTyping(typed, input) {
+  if (!typed) return;
+  input.value = typed.value;
+  if (typed.focused && input.isConnected) {
+    input.focus();
+    try { input.setSelectionRange(typed.start, typed.end); } catch { /* not a text field */ }
+  }
 }
 
 /** [[x, y], ...] from [[x, y], ...], [[[x, y], ...] per fish] or {x: [...], y: [...]}. */
