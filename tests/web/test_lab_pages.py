@@ -129,3 +129,36 @@ def test_a_trial_ended_on_tank_b_asks_for_the_body_size_in_every_tab_and_an_answ
     expect(notices[0]).to_contain_text("is 21.5 mm long")
     expect(notices[1]).to_have_count(0)
     assert [s["standard_length_mm"] for s in server.api("GET", f"/api/fish/{t['fish_id']}/body-sizes")] == [21.5]
+
+
+def test_session_fields_recorded_elsewhere_show_and_what_is_being_typed_stays(server, pages):
+    """Another tab records session fields and adds a note: the open trial page shows the values, except in a
+    field being typed in, and the note being typed keeps its keystrokes and the focus."""
+    f = server.api("POST", "/api/fish", {"tag": unique("SF"), "arrived_on": "2000-01-01"})
+    e = server.api("POST", "/api/experiments", {"name": unique("session"), "control_mode": "fixed"})
+    assert [x["name"] for x in e["session_field_types"]] == ["experimenter", "water temperature"]  # the defaults
+    t = server.api("POST", f"/api/experiments/{e['id']}/trials", {"fish_id": f["id"]})
+    pg = following_default(pages, f"{server.url}/#/trials/{t['id']}")
+    experimenter = pg.get_by_role("textbox", name="experimenter")
+    temperature = pg.get_by_label("water temperature (°C)")
+    note = pg.get_by_label("Note", exact=True)
+    experimenter.fill("Bo")  # typed, not saved
+    note.click()
+    pg.keyboard.type("half a note")
+    server.api("PATCH", f"/api/trials/{t['id']}", {"session": {"experimenter": "Ada", "water temperature": "26,5"}})
+    expect(temperature).to_have_value("26.5")
+    expect(experimenter).to_have_value("Bo")
+    server.api("POST", f"/api/trials/{t['id']}/events", {"type": "note", "text": "from the other tab"})
+    expect(pg.get_by_role("region", name="Events")).to_contain_text("from the other tab")
+    expect(note).to_have_value("half a note")
+    expect(note).to_be_focused()
+    pg.keyboard.type(" more")
+    expect(note).to_have_value("half a note more")
+    # this page's own save: the values as stored, "Saved." stays
+    experimenter.fill("Cy")
+    temperature.fill("27,5")
+    pg.get_by_role("button", name="Save session fields").click()
+    expect(pg.get_by_text("Saved.")).to_be_visible()
+    expect(temperature).to_have_value("27.5")
+    assert server.api("GET", f"/api/trials/{t['id']}")["session"] == {"experimenter": "Cy", "water temperature": 27.5}
+    server.api("POST", f"/api/trials/{t['id']}/abort")

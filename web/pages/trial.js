@@ -199,7 +199,12 @@ export function mount(root, { params, live }) {
       const res = await e.run(() => patch(`/api/trials/${id}`, body), save);
       if (!e.failed && res) {
         trial = res;
-        for (const f of shownForm.fields.values()) f.shown = f.input.value; // saved: no longer being typed
+        // saved: shown as stored ("26,5" is 26.5), no longer being typed (a field typed in meanwhile stays)
+        const stored = res.session || {};
+        for (const [n, f] of shownForm.fields) {
+          if (f.input.value.trim() !== (body.session[n] ?? "")) continue;
+          f.input.value = f.shown = stored[n] === undefined || stored[n] === null ? "" : String(stored[n]);
+        }
         form.querySelector(".ok")?.remove();
         form.appendChild(h("p", { class: "ok", text: "Saved." }));
       }
