@@ -43,6 +43,8 @@ class SimulatedExperimenter:
         self._due[kind] = t_s + self.reaction_s
 
     def poll(self, t_s: float) -> list[str]:
+        if not self._due:  # most steps: nothing prompted
+            return []
         done = [k for k, t in self._due.items() if t <= t_s]
         for k in done:
             del self._due[k]

@@ -89,11 +89,15 @@ class TrialRun:
         extra_attrs: dict | None = None,
         in_memory: bool = False,
         leader=None,
+        guard_paper_mode: bool = False,
     ) -> None:
         """``in_memory``: no track file; the rows stay in memory (controller.memory_track.MemoryTrack)
         and :meth:`finish` summarises them, with the same numbers as the file would give.
         ``leader``: a leader object (controller/leaders.py) to run instead of the one named by the plan's
-        mode (the Gymnasium environment's); the plan's mode is then its name."""
+        mode (the Gymnasium environment's); the plan's mode is then its name.
+        ``guard_paper_mode``: run a paper mode through the plug-in path too (Observation, StepGuard,
+        check_command; docs/leaders.md "Safety") instead of calling its behaviour directly; the same rows
+        (tests/controller/test_leaders.py), slower (benchmarks/bench_trial.py's baseline)."""
         from controller.tracks import TrackWriter  # local: keeps import of the loop light
 
         self.cfg = cfg
@@ -113,6 +117,7 @@ class TrialRun:
         self.behaviour = None  # the protocol's milling (docs/method.md §2); for a paper mode also its leader
         self.leader = None  # controller.leaders: what drives the robot in the trial stage
         self.leader_spec = None
+        self._direct = False  # a paper mode's behaviour called directly in the trial stage (_paper_step)
         if plan.mode is not None:
             from controller import leaders
 
@@ -133,6 +138,7 @@ class TrialRun:
                 self.behaviour = Behaviour(cfg, plan.mode, rng, self.tank)
                 self.leader = leaders.PaperLeader(plan.mode, self.behaviour)
                 self.leader_spec = leaders.LeaderSpec(plan.mode, "paper", __version__)
+                self._direct = not guard_paper_mode
             else:
                 try:
                     self.leader_spec = spec = leaders.find_leader(plan.mode)
@@ -409,6 +415,8 @@ class TrialRun:
         (an exception or a step over the budget stops the trial: the robot holds, the reason is an event),
         its command checked against the tank and the speed caps. Returns phase, target, cap, carefulness,
         avoidance and follow score."""
+        if self._direct:
+            return self._paper_step(fish0, obs.robot, t)
         plugin = self.leader_spec.factory is not None
         lobs = _make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self._trial_start_t,
                                 self.tank.half_width_cm, self.tank.half_height_cm)
@@ -446,6 +454,23 @@ class TrialRun:
             ca = math.nan if cmd.carefulness is None else float(cmd.carefulness)
             return phase, target, cap, ca, av, fo
         return _LABEL_PHASES[label], target, cap, cmd.carefulness, cmd.avoidance_score, cmd.follow_score
+
+    def _paper_step(self, fish: Pose | None, robot: Pose | None, t: float):
+        """One trial step of a paper mode (docs/method.md §3-§6): its behaviour called directly, without
+        the leader interface's Observation, Command, StepGuard and check_command. The software's own
+        behaviour keeps the same bounds by construction (targets clamped ``robot.target_margin_cm`` inside
+        the walls, speed caps at most the approach cap at carefulness 0); ``guard_paper_mode`` runs the
+        checked path, with the same rows. Unseen (NaN) poses are None, as in make_observation."""
+        if fish is not None and not (fish.x_cm == fish.x_cm and fish.y_cm == fish.y_cm):
+            fish = None
+        if robot is not None and not (robot.x_cm == robot.x_cm and robot.y_cm == robot.y_cm):
+            robot = None
+        d = self.behaviour.step(fish, robot, t)
+        if d.events:
+            for ev in d.events:
+                self.events.append(ev)
+                self.writer.add_event(ev)
+        return d.phase, d.target_cm, d.speed_cap_cm_s, d.carefulness, d.avoidance_score, d.follow_score
 
     def _held_phase(self) -> Phase:
         return self.behaviour.phase if self.leader_spec.factory is None else Phase.STOPPED
@@ -535,9 +560,10 @@ def simulated_trial(
     resolution: int = 1024,
     experimenter: Experimenter | None = None,
     in_memory: bool = False,
+    guard_paper_mode: bool = False,
 ) -> TrialRun:
     """A trial in the simulated tank. ``mode=None`` with ``robot=False``: fish only, no start box.
-    ``in_memory``: no track file, the summary from memory (TrialRun)."""
+    ``in_memory``: no track file, the summary from memory; ``guard_paper_mode``: see TrialRun."""
     from controller.sim.world import SimulatedWorld
 
     seeds = np.random.SeedSequence(seed).spawn(3)
@@ -560,4 +586,5 @@ def simulated_trial(
         behaviour_rng=np.random.default_rng(seeds[1]),
         extra_attrs=extra,
         in_memory=in_memory,
+        guard_paper_mode=guard_paper_mode,
     )
