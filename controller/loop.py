@@ -30,7 +30,7 @@ from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES, Mode
 from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRow
-from controller.safety import LostTracking, lost_tracking
+from controller.safety import SEEN, lost_tracking
 from controller.statuses import TrialStatus
 from controller.world import Observation, Pose, World
 
@@ -199,7 +199,7 @@ class TrialRun:
         self._max_emergence_s = cfg.protocol.max_emergence_s
         self._duration_s = cfg.protocol.trial_duration_s
         self._last_decision = None
-        self._lost = LostTracking()  # controller/safety.py: hold the robot when tracking is lost too long
+        self._lost = SEEN  # controller/safety.py: hold the robot when tracking is lost too long
         self._hold_when_lost_s = cfg.robot.hold_when_lost_s
         self.emergency_hold = False  # set by emergency_stop(): the robot gets no target from then on
         self.video = None  # a controller.video.VideoRecorder: each step offers it the camera's frame
@@ -337,7 +337,7 @@ class TrialRun:
         """One control step. Returns the record of what was seen and done."""
         if self.done:
             raise RuntimeError("the trial has ended")
-        t = self.t_s
+        t = self.step_index * self.dt_s  # self.t_s
         world = self.world
         obs = world.observe()
         if self.video is not None:  # never waits: a frame the encoder cannot take is dropped and counted
@@ -377,22 +377,9 @@ class TrialRun:
                 target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
 
-        rec = StepRow(
-            step=self.step_index,
-            t_s=t,
-            stage=stage,
-            phase=phase,
-            fish=obs.fish,
-            robot=obs.robot,
-            target_cm=target,
-            carefulness=carefulness,
-            avoidance_score=avoidance,
-            follow_score=follow,
-            quality=obs.quality,
-            truth_fish=obs.truth_fish,
-            truth_robot=obs.truth_robot,
-            trial_time_s=None if self._trial_start_t is None else t - self._trial_start_t,
-        )
+        start = self._trial_start_t
+        rec = StepRow(self.step_index, t, stage, phase, obs.fish, obs.robot, target, carefulness, avoidance,
+                      follow, obs.quality, obs.truth_fish, obs.truth_robot, None if start is None else t - start)
         self.writer.append(rec)
         if (news := self.writer.take_news()) is not None:  # the data disk filled up or took the track again
             self._event(t, "disk", news)
@@ -486,6 +473,8 @@ class TrialRun:
             return None, 0.0
         seen = obs.robot is not None and (stage != Stage.TRIAL or bool(obs.fish) and obs.fish[0] is not None)
         prev = self._lost
+        if seen and prev is SEEN:  # most steps: seen, and seen before (lost_tracking's answer, no event)
+            return target, cap
         self._lost = now = lost_tracking(prev, seen, t, self._hold_when_lost_s)
         if now.holding and not prev.holding:
             what = "the replica" if obs.robot is None else "the fish"

@@ -20,13 +20,16 @@ class LostTracking:
     holding: bool = False
 
 
+SEEN = LostTracking()  # everything seen (frozen: one object for every step)
+
+
 def lost_tracking(prev: LostTracking, seen: bool, t_s: float, hold_after_s: float) -> LostTracking:
     """The guard's next state: holding once a needed pose has been missing for ``hold_after_s`` or more
     (``t_s - since_s >= hold_after_s``), released in the first step it is seen again."""
     if seen:
-        return LostTracking()
+        return SEEN
     since = t_s if prev.since_s is None else prev.since_s
     return LostTracking(since, t_s - since >= hold_after_s - 1e-9)
 
 
-__all__ = ["LostTracking", "lost_tracking"]
+__all__ = ["SEEN", "LostTracking", "lost_tracking"]

@@ -18,7 +18,7 @@ import numpy as np
 
 from controller.config import TanksideConfig
 from controller.geometry import Tank, milling_centre
-from controller.robot.simulated import SimulatedRobot
+from controller.robot.simulated import RS_HEADING, RS_X, RS_Y, SimulatedRobot
 from controller.sim.draws import Draws
 from controller.sim.guppy import SimulatedGuppy
 from controller.sim.hard_core import separate_bodies
@@ -141,7 +141,11 @@ class SimulatedWorld:
     def observe(self) -> Observation:
         fish = [Pose(f.x_cm, f.y_cm, f.body_heading_rad) for f in self.fish]
         rob = self.robot
-        robot = Pose(rob.x_cm, rob.y_cm, rob.heading_rad) if rob is not None else None
+        if rob is not None:
+            s = rob.state  # layout RS_* (SimulatedRobot: its x_cm, y_cm, heading_rad)
+            robot = Pose(s[RS_X], s[RS_Y], s[RS_HEADING])
+        else:
+            robot = None
         return Observation(self.t_s, fish, robot, 1.0, list(fish), robot, [1.0] * len(fish))
 
     def command(self, target_cm: tuple[float, float] | None, speed_cap_cm_s: float) -> None:
@@ -152,7 +156,8 @@ class SimulatedWorld:
         rob = self.robot
         if rob is not None:
             rob.step()
-            rx, ry, rh = rob.x_cm, rob.y_cm, rob.heading_rad
+            s = rob.state
+            rx, ry, rh = s[RS_X], s[RS_Y], s[RS_HEADING]
             inv_dt = 1.0 / self.dt_s
             rvx = (rx - self._rx_prev) * inv_dt
             rvy = (ry - self._ry_prev) * inv_dt
