@@ -72,14 +72,18 @@ def approach_speed_cm_s(
 
 @rule
 def clip_normalise(x: float, lo: float, hi: float) -> float:
-    """docs/method.md §3: |x|_lo^hi = (clip(x, lo, hi) - lo) / (hi - lo), in [0, 1]."""
-    return (min(max(x, lo), hi) - lo) / (hi - lo)
+    """docs/method.md §3: |x|_lo^hi = (clip(x, lo, hi) - lo) / (hi - lo), in [0, 1].
+    (The clip written out: min(max(x, lo), hi) to the bit, NaN kept, several times faster in CPython.)"""
+    c = lo if x < lo else x
+    c = hi if c > hi else c
+    return (c - lo) / (hi - lo)
 
 
 @rule
 def clip01(x: float) -> float:
-    """Clip to [0, 1] (the outer |.|_0^1 of docs/method.md §3 and 4)."""
-    return min(max(x, 0.0), 1.0)
+    """Clip to [0, 1] (the outer |.|_0^1 of docs/method.md §3 and 4): min(max(x, 0.0), 1.0) written out."""
+    c = 0.0 if x < 0.0 else x
+    return 1.0 if c > 1.0 else c
 
 
 @rule

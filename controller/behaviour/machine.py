@@ -239,19 +239,15 @@ class Behaviour:
             h = 0.0
         x, y = approach_target(fish.x_cm, fish.y_cm, h, robot.x_cm, robot.y_cm, a, self._target_d, self._max_turn)
         self._cap = cap = approach_speed_cap_cm_s(a, self._v_max, self._speed_base, self._speed_norm)
-        lx = self._lx
-        ly = self._ly
         sc = self.scores
-        return Decision(_APPROACH, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, a, sc.avoidance, sc.follow, events)
+        return Decision(_APPROACH, self._clamped(x, y), cap, a, sc.avoidance, sc.follow, events)
 
     def _lead_decision(self, robot: Pose, dist: float, events: list[Event]) -> Decision:
         """docs/method.md §6: the current burst's target (LeadState), at the lead speed cap."""
         x, y = self.lead.target(robot.x_cm, robot.y_cm, dist)
         self._cap = cap = self._lead_cap
-        lx = self._lx
-        ly = self._ly
         sc = self.scores
-        return Decision(_LEAD, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, self.policy.value, sc.avoidance,
+        return Decision(_LEAD, self._clamped(x, y), cap, self.policy.value, sc.avoidance,
                         sc.follow, events)
 
     # -- transitions -----------------------------------------------------------------------------------
@@ -290,13 +286,18 @@ class Behaviour:
         return []
 
     def _decide(self, phase: Phase, x: float, y: float, cap: float, events: list[Event]) -> Decision:
-        """The Decision with the target clamped ``target_margin_cm`` inside the walls. (The approach and lead
-        decisions, which run every step, build theirs the same way without this call.)"""
+        """The Decision with the target clamped ``target_margin_cm`` inside the walls."""
+        sc = self.scores
+        return Decision(phase, self._clamped(x, y), cap, self.policy.value, sc.avoidance, sc.follow, events)
+
+    def _clamped(self, x: float, y: float) -> tuple[float, float]:
+        """The target clamped ``target_margin_cm`` inside the walls: (min(max(x, -lx), lx), min(max(y, -ly),
+        ly)) written out (to the bit, NaN kept; builtin min and max cost most of a step's decision)."""
         lx = self._lx
         ly = self._ly
-        sc = self.scores
-        return Decision(phase, (min(max(x, -lx), lx), min(max(y, -ly), ly)), cap, self.policy.value,
-                        sc.avoidance, sc.follow, events)
+        x = -lx if x < -lx else x
+        y = -ly if y < -ly else y
+        return (lx if x > lx else x, ly if y > ly else y)
 
     def _hold(self, phase: Phase, cap: float, events: list[Event]) -> Decision:
         """A Decision with no target: the robot holds still."""

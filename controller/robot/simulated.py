@@ -171,10 +171,14 @@ def robot_step(p: RobotParams, s, hpid, spid, has_target: bool, tx: float, ty: f
     v_goal, omega_goal = _goals(p, s, hpid, has_target, tx, ty, cap)
     # linear ramps of the speed reference
     ref = s[RS_SPEED_REF]
-    if v_goal > ref:
-        ref = min(v_goal, ref + p.accel_step_cm_s)
+    if v_goal > ref:  # min(v_goal, ref + accel) and max(v_goal, ref - decel), written out
+        ref += p.accel_step_cm_s
+        if not ref < v_goal:
+            ref = v_goal
     else:
-        ref = max(v_goal, ref - p.decel_step_cm_s)
+        ref -= p.decel_step_cm_s
+        if not ref > v_goal:
+            ref = v_goal
     if ref > cap:
         ref = cap
     s[RS_SPEED_REF] = ref

@@ -395,7 +395,8 @@ class SimulatedGuppy:
                 self.resting = False
                 self.active_until = t + p.rest_refractory
                 v0 = p.v_kick * math.exp(p.v_kick_sd * d.normal())
-        v0 *= max(0.2, 1.0 + self._speed_match * boost) * (brake if brake > 0.0 else 0.0)
+        m = 1.0 + self._speed_match * boost  # max(0.2, m), written out
+        v0 *= (m if m > 0.2 else 0.2) * (brake if brake > 0.0 else 0.0)
         return turn, v0
 
 
