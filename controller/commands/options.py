@@ -4,11 +4,11 @@ registers the commands, so no module imports one that imports it back (tests/pac
 
 from __future__ import annotations
 
-from controller.modes import Mode
 import argparse
 
 from controller.config import MAX_TRIAL_DURATION_S, TanksideConfig, load_config
 from controller.errors import UsageError
+from controller.modes import Mode
 
 __all__ = ["add_config_option", "add_duration_option", "add_leader_option", "check_control", "check_duration",
            "load_leaders", "load_trial_config"]
@@ -58,13 +58,16 @@ def load_leaders(args: argparse.Namespace) -> dict:
 
 def check_control(args: argparse.Namespace, option: str = "--control") -> str:
     """The control treatment of ``--control NAME``: a leader other than the competent one (the paper's control
-    modes or a plug-in). Without --control: the leader of the last ``--leader``, else fixed. Sets args.control."""
+    modes or a plug-in; controller.leaders.control_leader_names). Without --control: the leader of the last
+    ``--leader``, else fixed. Sets args.control."""
+    from controller.leaders import control_leader_names
+
     specs = load_leaders(args)
     value = args.control
     if value is None:
         paths = list(getattr(args, "leader", None) or [])
         value = next((n for n, s in specs.items() if paths and s.source == f"--leader {paths[-1]}"), Mode.FIXED)
-    names = [n for n in specs if n != Mode.COMPETENT]
+    names = control_leader_names()
     if value not in names:
         raise UsageError(f"{option} must be one of {', '.join(names)} (a leader other than competent), got {value!r}")
     args.control = value
