@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from controller.config import ProtocolConfig, TankConfig
-from controller.rules import rule
+from controller.rules import layout, rule
 
 _CORNER_SIGNS = {
     "bottom_left": (-1.0, -1.0),
@@ -28,6 +29,18 @@ def box_depth_cm(corner_x_cm: float, corner_y_cm: float, sx: float, sy: float, l
     u = (x_cm - corner_x_cm) * sx
     v = (y_cm - corner_y_cm) * sy
     return (leg_cm - u - v) / math.sqrt(2.0)
+
+
+@layout
+class StartBoxParams(NamedTuple):
+    """The start box as box_depth_cm takes it (Tank.start_box_params; the compiled engine's TrialParams has
+    these fields): its corner (cm), the directions from it into the tank (+1 or -1) and its leg (cm)."""
+
+    tank_bcx: float
+    tank_bcy: float
+    tank_sx: float
+    tank_sy: float
+    tank_leg: float
 
 
 @dataclass(frozen=True)
@@ -69,6 +82,11 @@ class Tank:
         the tank; the hypotenuse is the line u + v = leg.
         """
         return box_depth_cm(self.box_corner[0], self.box_corner[1], self.sx, self.sy, self.box_leg_cm, x, y)
+
+    def start_box_params(self) -> StartBoxParams:
+        """The start box's corner, sides and leg as one typed record (the arguments of box_depth_cm)."""
+        return StartBoxParams(float(self.box_corner[0]), float(self.box_corner[1]), float(self.sx), float(self.sy),
+                              float(self.box_leg_cm))
 
     def in_box(self, x: float, y: float) -> bool:
         return self.box_depth(x, y) > 0.0 and self.inside(x, y)

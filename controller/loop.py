@@ -63,7 +63,7 @@ class TimelineParams(NamedTuple):
     """The timeline's parameters (docs/method.md §2; TrialRun.timeline_params; what the compiled engine
     takes, under the same names in its TrialParams): acclimatisation, lid and box prompts, the longest
     emergence and the simulated experimenter's reaction (s), the fish's body length (cm, the start box's
-    emergence test)."""
+    emergence test), the trial's duration (s)."""
 
     acclimatisation_s: float
     lid_after_s: float
@@ -71,6 +71,7 @@ class TimelineParams(NamedTuple):
     max_emergence_s: float
     reaction_s: float
     body_length_cm: float
+    trial_duration_s: float
 
 
 class TrialRun:
@@ -213,6 +214,12 @@ class TrialRun:
             if self.behaviour is not None:
                 self._start_leader(0.0)
 
+    @property
+    def leader_checked(self) -> bool:
+        """Whether the trial stage's commands pass the leader interface's checks (StepGuard, check_command):
+        a plug-in's always, a paper mode's only with ``guard_paper_mode``."""
+        return self.leader is not None and not self._direct
+
     def timeline_params(self) -> TimelineParams:
         """This trial's timeline parameters as one typed record (the experimenter's reaction: 0 without a
         simulated experimenter)."""
@@ -220,7 +227,7 @@ class TrialRun:
             acclimatisation_s=float(self._acclimatisation_s), lid_after_s=float(self._lid_after_s),
             box_after_s=float(self._box_after_s), max_emergence_s=float(self._max_emergence_s),
             reaction_s=float(self.experimenter.reaction_s) if isinstance(self.experimenter, SimulatedExperimenter)
-            else 0.0, body_length_cm=float(self._body_length_cm))
+            else 0.0, body_length_cm=float(self._body_length_cm), trial_duration_s=float(self._duration_s))
 
     # -- requests from outside (any thread) ----------------------------------------------------------
     def request_stop(self, reason: str = "stopped by the experimenter") -> None:

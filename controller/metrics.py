@@ -25,11 +25,12 @@ Units: positions in cm, d_t in cm/s, dt in s. Frame: docs/method.md §1 (y up), 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from controller.config import CarefulnessConfig, MetricsConfig
-from controller.rules import rule
+from controller.rules import layout, rule
 
 
 NAN = float("nan")
@@ -46,7 +47,9 @@ __all__ = [
     "carefulness_integrator",
     "carefulness_printed",
     "carefulness_update_function",
+    "ScoreParams",
     "ScoreState",
+    "score_params",
     "score_arrays",
     "carefulness_arrays",
 ]
@@ -176,6 +179,32 @@ def carefulness_step(a_prev: float, avoidance: float, eta: float, baseline: floa
 
 
 # ---------------------------------------------------------------------------------------------- step-wise
+@layout
+class ScoreParams(NamedTuple):
+    """docs/method.md §3's parameters as ScoreState and the compiled engine take them (its TrialParams has
+    these fields): the clip bounds of d_t (cm/s), the interaction zone d_I (cm), beta, scale (and decay) of
+    the avoidance and follow scores, and their initial values E_0, O_0."""
+
+    sc_lo: float
+    sc_hi: float
+    sc_zone: float
+    sc_beta_e: float
+    sc_scale_e: float
+    sc_beta_o: float
+    sc_scale_o: float
+    sc_decay_o: float
+    sc_e0: float
+    sc_o0: float
+
+
+def score_params(cfg: MetricsConfig) -> ScoreParams:
+    """The configuration's ``[metrics]`` as ScoreParams (floats)."""
+    return ScoreParams(float(cfg.clip_low_cm_s), float(cfg.clip_high_cm_s), float(cfg.interaction_zone_cm),
+                       float(cfg.avoidance_beta), float(cfg.avoidance_scale), float(cfg.follow_beta),
+                       float(cfg.follow_scale), float(cfg.follow_decay), float(cfg.avoidance_initial),
+                       float(cfg.follow_initial))
+
+
 class ScoreState:
     """docs/method.md §3 step by step: call :meth:`update` once per control step with the current positions (cm).
 
@@ -194,17 +223,14 @@ class ScoreState:
 
     def __init__(self, cfg: MetricsConfig, dt_s: float):
         self._dt = float(dt_s)
-        self._lo = float(cfg.clip_low_cm_s)
-        self._hi = float(cfg.clip_high_cm_s)
-        self._zone = float(cfg.interaction_zone_cm)
-        self._beta_e = float(cfg.avoidance_beta)
-        self._scale_e = float(cfg.avoidance_scale)
-        self._beta_o = float(cfg.follow_beta)
-        self._scale_o = float(cfg.follow_scale)
-        self._decay_o = float(cfg.follow_decay)
-        self._e0 = float(cfg.avoidance_initial)
-        self._o0 = float(cfg.follow_initial)
+        (self._lo, self._hi, self._zone, self._beta_e, self._scale_e, self._beta_o, self._scale_o, self._decay_o,
+         self._e0, self._o0) = score_params(cfg)
         self.reset()
+
+    def params(self) -> ScoreParams:
+        """This state's parameters as one typed record (what the compiled engine takes)."""
+        return ScoreParams(self._lo, self._hi, self._zone, self._beta_e, self._scale_e, self._beta_o,
+                           self._scale_o, self._decay_o, self._e0, self._o0)
 
     def reset(self) -> None:
         """Back to E_0, O_0 (docs/method.md §3: at the start of each trial) with no stored positions."""

@@ -14,19 +14,40 @@ random report the value they use in approach (random: the last one drawn).
 
 from __future__ import annotations
 
-from controller.modes import Mode
 import math
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from controller.config import CarefulnessConfig
 from controller.metrics import carefulness_step, carefulness_update_function
-from controller.modes import MODES
-from controller.rules import rule
+from controller.modes import MODES, Mode
+from controller.rules import layout, rule
 
 
 N_BINS = 10
+
+
+@layout
+class CarefulnessParams(NamedTuple):
+    """docs/method.md §4's parameters of one mode, as the policies and the compiled engine take them (its
+    TrialParams has these fields): the initial carefulness, eta, the baseline b_e, the form (1.0: printed,
+    0.0: integrator), the sign (-1.0 for inverse, else 1.0) and fixed's value."""
+
+    care_initial: float
+    care_eta: float
+    care_base: float
+    care_printed: float
+    care_sign: float
+    fixed_value: float
+
+
+def carefulness_params(cfg: CarefulnessConfig, mode: str) -> CarefulnessParams:
+    """The configuration's ``[carefulness]`` for ``mode`` as CarefulnessParams (an unknown form: ValueError)."""
+    carefulness_update_function(cfg.form)  # rejects an unknown form
+    return CarefulnessParams(float(cfg.initial), float(cfg.eta), float(cfg.baseline),
+                             1.0 if cfg.form == "printed" else 0.0, -1.0 if mode == Mode.INVERSE else 1.0,
+                             float(cfg.fixed_value))
 
 
 class CarefulnessPolicy(Protocol):
@@ -52,14 +73,14 @@ class AdaptiveCarefulness:
     __slots__ = ("mode", "value", "_initial", "_eta", "_base", "_dt", "_sign", "_printed")
 
     def __init__(self, cfg: CarefulnessConfig, dt_s: float, *, inverse: bool = False):
-        carefulness_update_function(cfg.form)  # rejects an unknown form
         self.mode = Mode.INVERSE if inverse else Mode.COMPETENT
-        self._initial = float(cfg.initial)
-        self._eta = float(cfg.eta)
-        self._base = float(cfg.baseline)
+        p = carefulness_params(cfg, self.mode)
+        self._initial = p.care_initial
+        self._eta = p.care_eta
+        self._base = p.care_base
         self._dt = float(dt_s)
-        self._sign = -1.0 if inverse else 1.0
-        self._printed = cfg.form == "printed"
+        self._sign = p.care_sign
+        self._printed = p.care_printed != 0.0
         self.value = self._initial
 
     def reset(self) -> None:
@@ -86,7 +107,7 @@ class FixedCarefulness:
 
     def __init__(self, cfg: CarefulnessConfig):
         self.mode = Mode.FIXED
-        self.value = float(cfg.fixed_value)
+        self.value = carefulness_params(cfg, Mode.FIXED).fixed_value
 
     def reset(self) -> None:
         pass
@@ -178,7 +199,7 @@ class RandomCarefulness:
         self._centres = bin_centres(len(self._reference))
         self._trial_s = float(trial_duration_s)
         self._rng = rng
-        self._initial = float(cfg.initial)
+        self._initial = carefulness_params(cfg, Mode.RANDOM).care_initial
         self.draws: list[int] = []  # bins drawn, in order (for the record and the tests)
         self.reset()
 

@@ -59,12 +59,14 @@ def _draw_buffers(draws) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def compiled_inputs(run) -> tuple:
     """The kernel's arguments from a freshly built TrialRun of ``simulated_trial`` (one fish, a robot, the
     start box, the simulated experimenter, not yet stepped): parameters and state from its objects' typed
-    records (the fish's GuppyParams / GuppyState, the robot's RobotParams, Behaviour.params,
-    TrialRun.timeline_params, SimulatedWorld.contact_params) and the configuration."""
-    from controller.behaviour.carefulness import AdaptiveCarefulness, FixedCarefulness, RandomCarefulness
+    records (the fish's GuppyParams / GuppyState, the robot's RobotParams, and TrialParams from
+    Behaviour.params, carefulness_params, ScoreState.params, TrialRun.timeline_params,
+    Tank.start_box_params and SimulatedWorld.contact_params)."""
+    from controller.behaviour.carefulness import (AdaptiveCarefulness, FixedCarefulness, RandomCarefulness,
+                                                  carefulness_params)
     from controller.experimenter import SimulatedExperimenter
     from controller.robot.simulated import RobotParams
-    from controller.sim.engine.layout import TrialParams
+    from controller.sim.engine.layout import TRIAL_RECORDS
 
     world = run.world
     if run.step_index != 0 or world.n_fish != 1 or world.robot is None or not run.plan.use_start_box:
@@ -81,26 +83,12 @@ def compiled_inputs(run) -> tuple:
     rs = np.array(robot.state, dtype=np.float64)
     pol = beh.policy
     c = cfg.carefulness
-    m = cfg.metrics
     p = cfg.protocol
-    tank = run.tank
-    values = {
-        **beh.params()._asdict(),  # Behaviour.params: BehaviourParams
-        "care_initial": float(c.initial), "care_eta": float(c.eta), "care_base": float(c.baseline),
-        "care_printed": 1.0 if c.form == "printed" else 0.0, "care_sign": -1.0 if beh.mode == Mode.INVERSE else 1.0,
-        "fixed_value": float(c.fixed_value), "trial_duration_s": float(p.trial_duration_s),
-        "sc_lo": float(m.clip_low_cm_s), "sc_hi": float(m.clip_high_cm_s), "sc_zone": float(m.interaction_zone_cm),
-        "sc_beta_e": float(m.avoidance_beta), "sc_scale_e": float(m.avoidance_scale),
-        "sc_beta_o": float(m.follow_beta), "sc_scale_o": float(m.follow_scale), "sc_decay_o": float(m.follow_decay),
-        "sc_e0": float(m.avoidance_initial), "sc_o0": float(m.follow_initial),
-        **run.timeline_params()._asdict(),  # TrialRun.timeline_params: TimelineParams
-        "tank_bcx": tank.box_corner[0], "tank_bcy": tank.box_corner[1], "tank_sx": tank.sx, "tank_sy": tank.sy,
-        "tank_leg": tank.box_leg_cm,
-        **world.contact_params()._asdict(),  # SimulatedWorld.contact_params: BodyContactParams
-    }
-    if set(values) != set(TrialParams._fields):
-        raise AssertionError(f"TrialParams and its sources differ: {sorted(set(values) ^ set(TrialParams._fields))}")
-    bp = np.array(TrialParams(**{k: float(v) for k, v in values.items()}), dtype=np.float64)
+    records = (beh.params(), carefulness_params(c, beh.mode), beh.scores.params(), run.timeline_params(),
+               run.tank.start_box_params(), world.contact_params())  # in the order of TRIAL_RECORDS
+    if tuple(type(r) for r in records) != TRIAL_RECORDS:
+        raise AssertionError("compiled_inputs and TRIAL_RECORDS (controller/sim/engine/layout.py) differ")
+    bp = np.array([float(v) for r in records for v in r], dtype=np.float64)
     expected = {Mode.COMPETENT: AdaptiveCarefulness, Mode.INVERSE: AdaptiveCarefulness, Mode.FIXED: FixedCarefulness,
                 Mode.RANDOM: RandomCarefulness}[beh.mode]
     if not isinstance(pol, expected):

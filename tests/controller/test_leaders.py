@@ -124,6 +124,31 @@ def test_a_paper_mode_runs_as_a_leader_and_its_file_names_it(tmp_path):
     assert summary["status"] == "completed" and summary["mode"] == "competent"
 
 
+@pytest.mark.parametrize("mode", ["competent", "fixed", "random", "inverse"])
+def test_the_paper_modes_direct_path_records_what_the_checked_path_does(mode):
+    """The paper's modes skip the interface's Observation, StepGuard and check_command (TrialRun._paper_step):
+    they keep its bounds by construction, so the checked path (guard_paper_mode) records the same steps and
+    events, to the bit (repr of every row: floats round-trip, NaN included)."""
+    cfg = load_config(overrides={**SHORT, "protocol": {**SHORT["protocol"], "trial_duration_s": 120.0}})
+    out = {}
+    for checked in (False, True):
+        run = simulated_trial(cfg, mode, 3, None, in_memory=True, guard_paper_mode=checked)
+        assert run.leader_checked is checked
+        rows = []
+        while not run.done:
+            rows.append(repr(run.step()))
+        out[checked] = rows, [repr(e) for e in run.events], run.finish()
+    direct, checked = out[False], out[True]
+    assert len(direct[0]) > 3000 and any("approach -> lead" in e for e in direct[1])  # both phases ran
+    assert direct == checked
+
+
+def test_a_plugin_is_always_checked(plugins, monkeypatch):
+    use(monkeypatch, "Racer")
+    run = simulated_trial(load_config(overrides=SHORT), "racer", 1, None, in_memory=True, guard_paper_mode=False)
+    assert run.leader_checked
+
+
 def test_check_command_bounds_and_caps():
     ok = check_command(Command((49.0, -10.0), "lead", 100.0), 50, 50, 5, 21.8, 30.0)
     assert ok == ((45.0, -10.0), 30.0, None)  # clamped inside the margin like the paper's; cap at 30 cm/s
@@ -243,7 +268,7 @@ def test_cli_leader_path_runs_and_bad_names_exit_2(plugins, tmp_path):
 
 
 def test_the_paper_leader_wrapper_keeps_the_papers_numbers():
-    """The per-step path through the Leader interface gives the compiled engine's numbers (as before)."""
+    """The per-step path of a paper mode (its behaviour called directly) gives the compiled engine's numbers."""
     cfg = load_config(overrides={"protocol": {"trial_duration_s": 60.0}})
     python = run_trial(cfg, TrialSpec(0, "random", 5, None), engine="python")
     compiled = run_trial(cfg, TrialSpec(0, "random", 5, None), engine="compiled")

@@ -11,8 +11,11 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from controller.behaviour.carefulness import CarefulnessParams
 from controller.behaviour.machine import BehaviourParams
+from controller.geometry import StartBoxParams
 from controller.loop import TimelineParams
+from controller.metrics import ScoreParams
 from controller.sim.guppy_records import GuppyParams, GuppyState
 from controller.sim.world import BodyContactParams
 
@@ -22,22 +25,14 @@ GUPPY_PARAMS = GuppyParams._fields
 GUPPY_STATE = GuppyState._fields
 
 
-# the carefulness's and the scores' parameters (from the configuration, docs/method.md §3-4) and the start
-# box's corner and sides (cm), which compiled_inputs adds to the typed records of the behaviour, the
-# timeline and the bodies' contact
-CAREFULNESS_AND_SCORE_FIELDS = (
-    "care_initial", "care_eta", "care_base", "care_printed", "care_sign", "fixed_value", "trial_duration_s",
-    "sc_lo", "sc_hi", "sc_zone", "sc_beta_e", "sc_scale_e", "sc_beta_o", "sc_scale_o", "sc_decay_o", "sc_e0",
-    "sc_o0",
-)
-START_BOX_FIELDS = ("tank_bcx", "tank_bcy", "tank_sx", "tank_sy", "tank_leg")
 # The behaviour's, the scores' and the timeline's parameters of one compiled trial (cm, s, cm/s, rad; flags
-# 0/1; controller.sim.compiled_trial.compiled_inputs builds it): the fields of BehaviourParams
-# (Behaviour.params), the carefulness and scores, TimelineParams (TrialRun.timeline_params), the start box
-# and BodyContactParams (SimulatedWorld.contact_params), each list written once, where its record is.
-TrialParams = NamedTuple("TrialParams", [(name, float) for name in (
-    *BehaviourParams._fields, *CAREFULNESS_AND_SCORE_FIELDS, *TimelineParams._fields, *START_BOX_FIELDS,
-    *BodyContactParams._fields)])
+# 0/1; controller.sim.compiled_trial.compiled_inputs builds it): the fields of the typed records
+# BehaviourParams (Behaviour.params), CarefulnessParams (controller.behaviour.carefulness.carefulness_params),
+# ScoreParams (ScoreState.params), TimelineParams (TrialRun.timeline_params), StartBoxParams
+# (Tank.start_box_params) and BodyContactParams (SimulatedWorld.contact_params), each list written once,
+# where its record is.
+TRIAL_RECORDS = (BehaviourParams, CarefulnessParams, ScoreParams, TimelineParams, StartBoxParams, BodyContactParams)
+TrialParams = NamedTuple("TrialParams", [(name, float) for record in TRIAL_RECORDS for name in record._fields])
 
 
 BEHAVIOUR_PARAMS = TrialParams._fields

@@ -76,23 +76,36 @@ def test_the_response_to_the_replica_away_from_its_defaults():
 
 
 def test_the_engine_takes_the_objects_typed_records():
-    # compiled_inputs builds TrialParams from Behaviour.params, TrialRun.timeline_params and
-    # SimulatedWorld.contact_params (no private attributes): each carries the configured values
+    # compiled_inputs builds TrialParams from Behaviour.params, carefulness_params, ScoreState.params,
+    # TrialRun.timeline_params, Tank.start_box_params and SimulatedWorld.contact_params (no private
+    # attributes, no field filled by hand): each carries the configured values
+    from controller.behaviour.carefulness import carefulness_params
     from controller.loop import simulated_trial
     from controller.modes import Mode
     from controller.sim.engine.layout import TrialParams
 
-    cfg = load_config(overrides={"protocol": {"acclimatisation_s": 7.0, "lid_prompt_after_s": 33.0},
-                                 "robot": {"target_margin_cm": 4.0}, "guppy": {"contact_push_speed_cm_s": 9.0}})
-    run = simulated_trial(cfg, Mode.COMPETENT, 5, None, in_memory=True)
+    cfg = load_config(overrides={"protocol": {"acclimatisation_s": 7.0, "lid_prompt_after_s": 33.0,
+                                              "trial_duration_s": 123.0},
+                                 "robot": {"target_margin_cm": 4.0}, "guppy": {"contact_push_speed_cm_s": 9.0},
+                                 "metrics": {"interaction_zone_cm": 41.0, "follow_decay": 2.5},
+                                 "carefulness": {"eta": 0.07, "form": "printed"},
+                                 "tank": {"start_box_corner": "top_right"}})
+    run = simulated_trial(cfg, Mode.INVERSE, 5, None, in_memory=True)
     try:
         beh, timeline, contacts = run.behaviour.params(), run.timeline_params(), run.world.contact_params()
+        care, scores, box = (carefulness_params(cfg.carefulness, Mode.INVERSE), run.behaviour.scores.params(),
+                             run.tank.start_box_params())
         assert beh.lx == run.tank.half_width_cm - 4.0 and beh.ly == run.tank.half_height_cm - 4.0
         assert timeline.acclimatisation_s == 7.0 and timeline.lid_after_s == 33.0
-        assert timeline.reaction_s == run.experimenter.reaction_s > 0.0
+        assert timeline.reaction_s == run.experimenter.reaction_s > 0.0 and timeline.trial_duration_s == 123.0
         assert contacts.max_push_cm == pytest.approx(9.0 * cfg.dt_s)
+        assert (care.care_eta, care.care_printed, care.care_sign) == (0.07, 1.0, -1.0)
+        assert scores.sc_zone == 41.0 and scores.sc_decay_o == 2.5
+        assert (box.tank_sx, box.tank_sy) == (-1.0, -1.0) and box.tank_bcx == run.tank.half_width_cm
         bp = TrialParams(*compiled_trial.compiled_inputs(run)[7])
-        for record in (beh, timeline, contacts):
+        records = (beh, care, scores, timeline, box, contacts)
+        assert sum(len(r) for r in records) == len(TrialParams._fields)
+        for record in records:
             for name, value in record._asdict().items():
                 assert getattr(bp, name) == value, name
     finally:
