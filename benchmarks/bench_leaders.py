@@ -6,6 +6,8 @@ following it at 8 cm). Baseline: Behaviour.step(fish, robot, t). Through the int
 make_observation -> StepGuard.call(PaperLeader.step) -> check_command. A plug-in that returns a constant
 command is timed through the same path (its own cost ~0). Times are CPU time of this process
 (time.process_time), best of --repeat runs. No target: the figures for docs/leaders.md ("Safety").
+The control loop takes this path for plug-ins (and for a paper mode with ``guard_paper_mode``); the paper's
+modes call the behaviour directly, the baseline here (benchmarks/bench_trial.py times a whole trial both ways).
 
     .venv/bin/python benchmarks/bench_leaders.py [--repeat 5]
 """
