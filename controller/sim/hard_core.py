@@ -100,7 +100,7 @@ def _push_fish_off_replica(fish: list, box_on: bool, robot_xyh: tuple[float, flo
     contacts = 0
     rx, ry, rh = robot_xyh
     rr, rhl = robot_core
-    rux, ruy = math.cos(rh), math.sin(rh)
+    rux = ruy = None  # the replica's axis, computed at the first fish near enough (most steps: none)
     for a in fish:
         if box_on and a.in_box:
             continue
@@ -108,6 +108,8 @@ def _push_fish_off_replica(fish: list, box_on: bool, robot_xyh: tuple[float, flo
         dx, dy = a.x_cm - rx, a.y_cm - ry
         if dx > reach or dx < -reach or dy > reach or dy < -reach:
             continue
+        if rux is None:
+            rux, ruy = math.cos(rh), math.sin(rh)
         ha = a.body_heading_rad
         g, ex, ey = axis_gap_cm(a.x_cm, a.y_cm, math.cos(ha), math.sin(ha), a.core_half_cm,
                                 rx, ry, rux, ruy, rhl)
