@@ -13,9 +13,11 @@ service's trial workers and Dask's workers find it too).
 
 The control loop (controller.loop.TrialRun) calls a leader only in the trial stage; milling in the
 acclimatisation and emergence stages belongs to the protocol (docs/method.md §2) and is the same for
-every leader. Every command passes :func:`check_command` (inside the tank, docs/method.md §1; clamped
-``robot.target_margin_cm`` inside the walls like the paper's targets; speed capped at the paper's
-highest cap) and :class:`StepGuard` (an exception or a step over ``STEP_BUDGET_S`` ends the trial).
+every leader. Every plug-in's command passes :func:`check_command` (inside the tank, docs/method.md §1;
+clamped ``robot.target_margin_cm`` inside the walls like the paper's targets; speed capped at the paper's
+highest cap) and :class:`StepGuard` (an exception or a step over ``STEP_BUDGET_S`` ends the trial). The
+paper's modes keep those bounds by construction: the loop calls their behaviour directly (PaperLeader is
+their path through the checks, taken with TrialRun's ``guard_paper_mode``).
 """
 
 from __future__ import annotations
