@@ -30,7 +30,7 @@ from controller.experimenter import Experimenter, SimulatedExperimenter
 from controller.geometry import Tank
 from controller.modes import MODES, Mode
 from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRow
-from controller.safety import LostTracking, lost_tracking
+from controller.safety import SEEN, lost_tracking
 from controller.statuses import TrialStatus
 from controller.world import Observation, Pose, World
 
@@ -63,7 +63,7 @@ class TimelineParams(NamedTuple):
     """The timeline's parameters (docs/method.md §2; TrialRun.timeline_params; what the compiled engine
     takes, under the same names in its TrialParams): acclimatisation, lid and box prompts, the longest
     emergence and the simulated experimenter's reaction (s), the fish's body length (cm, the start box's
-    emergence test)."""
+    emergence test), the trial's duration (s)."""
 
     acclimatisation_s: float
     lid_after_s: float
@@ -71,6 +71,7 @@ class TimelineParams(NamedTuple):
     max_emergence_s: float
     reaction_s: float
     body_length_cm: float
+    trial_duration_s: float
 
 
 class TrialRun:
@@ -89,11 +90,15 @@ class TrialRun:
         extra_attrs: dict | None = None,
         in_memory: bool = False,
         leader=None,
+        guard_paper_mode: bool = False,
     ) -> None:
         """``in_memory``: no track file; the rows stay in memory (controller.memory_track.MemoryTrack)
         and :meth:`finish` summarises them, with the same numbers as the file would give.
         ``leader``: a leader object (controller/leaders.py) to run instead of the one named by the plan's
-        mode (the Gymnasium environment's); the plan's mode is then its name."""
+        mode (the Gymnasium environment's); the plan's mode is then its name.
+        ``guard_paper_mode``: run a paper mode through the plug-in path too (Observation, StepGuard,
+        check_command; docs/leaders.md "Safety") instead of calling its behaviour directly; the same rows
+        (tests/controller/test_leaders.py), slower (benchmarks/bench_trial.py's baseline)."""
         from controller.tracks import TrackWriter  # local: keeps import of the loop light
 
         self.cfg = cfg
@@ -113,6 +118,7 @@ class TrialRun:
         self.behaviour = None  # the protocol's milling (docs/method.md §2); for a paper mode also its leader
         self.leader = None  # controller.leaders: what drives the robot in the trial stage
         self.leader_spec = None
+        self._direct = False  # a paper mode's behaviour called directly in the trial stage (_paper_step)
         if plan.mode is not None:
             from controller import leaders
 
@@ -133,6 +139,7 @@ class TrialRun:
                 self.behaviour = Behaviour(cfg, plan.mode, rng, self.tank)
                 self.leader = leaders.PaperLeader(plan.mode, self.behaviour)
                 self.leader_spec = leaders.LeaderSpec(plan.mode, "paper", __version__)
+                self._direct = not guard_paper_mode
             else:
                 try:
                     self.leader_spec = spec = leaders.find_leader(plan.mode)
@@ -193,7 +200,7 @@ class TrialRun:
         self._max_emergence_s = cfg.protocol.max_emergence_s
         self._duration_s = cfg.protocol.trial_duration_s
         self._last_decision = None
-        self._lost = LostTracking()  # controller/safety.py: hold the robot when tracking is lost too long
+        self._lost = SEEN  # controller/safety.py: hold the robot when tracking is lost too long
         self._hold_when_lost_s = cfg.robot.hold_when_lost_s
         self.emergency_hold = False  # set by emergency_stop(): the robot gets no target from then on
         self.video = None  # a controller.video.VideoRecorder: each step offers it the camera's frame
@@ -207,6 +214,12 @@ class TrialRun:
             if self.behaviour is not None:
                 self._start_leader(0.0)
 
+    @property
+    def leader_checked(self) -> bool:
+        """Whether the trial stage's commands pass the leader interface's checks (StepGuard, check_command):
+        a plug-in's always, a paper mode's only with ``guard_paper_mode``."""
+        return self.leader is not None and not self._direct
+
     def timeline_params(self) -> TimelineParams:
         """This trial's timeline parameters as one typed record (the experimenter's reaction: 0 without a
         simulated experimenter)."""
@@ -214,7 +227,7 @@ class TrialRun:
             acclimatisation_s=float(self._acclimatisation_s), lid_after_s=float(self._lid_after_s),
             box_after_s=float(self._box_after_s), max_emergence_s=float(self._max_emergence_s),
             reaction_s=float(self.experimenter.reaction_s) if isinstance(self.experimenter, SimulatedExperimenter)
-            else 0.0, body_length_cm=float(self._body_length_cm))
+            else 0.0, body_length_cm=float(self._body_length_cm), trial_duration_s=float(self._duration_s))
 
     # -- requests from outside (any thread) ----------------------------------------------------------
     def request_stop(self, reason: str = "stopped by the experimenter") -> None:
@@ -331,7 +344,7 @@ class TrialRun:
         """One control step. Returns the record of what was seen and done."""
         if self.done:
             raise RuntimeError("the trial has ended")
-        t = self.t_s
+        t = self.step_index * self.dt_s  # self.t_s
         world = self.world
         obs = world.observe()
         if self.video is not None:  # never waits: a frame the encoder cannot take is dropped and counted
@@ -371,22 +384,9 @@ class TrialRun:
                 target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
 
-        rec = StepRow(
-            step=self.step_index,
-            t_s=t,
-            stage=stage,
-            phase=phase,
-            fish=obs.fish,
-            robot=obs.robot,
-            target_cm=target,
-            carefulness=carefulness,
-            avoidance_score=avoidance,
-            follow_score=follow,
-            quality=obs.quality,
-            truth_fish=obs.truth_fish,
-            truth_robot=obs.truth_robot,
-            trial_time_s=None if self._trial_start_t is None else t - self._trial_start_t,
-        )
+        start = self._trial_start_t
+        rec = StepRow(self.step_index, t, stage, phase, obs.fish, obs.robot, target, carefulness, avoidance,
+                      follow, obs.quality, obs.truth_fish, obs.truth_robot, None if start is None else t - start)
         self.writer.append(rec)
         if (news := self.writer.take_news()) is not None:  # the data disk filled up or took the track again
             self._event(t, "disk", news)
@@ -409,6 +409,8 @@ class TrialRun:
         (an exception or a step over the budget stops the trial: the robot holds, the reason is an event),
         its command checked against the tank and the speed caps. Returns phase, target, cap, carefulness,
         avoidance and follow score."""
+        if self._direct:
+            return self._paper_step(fish0, obs.robot, t)
         plugin = self.leader_spec.factory is not None
         lobs = _make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self._trial_start_t,
                                 self.tank.half_width_cm, self.tank.half_height_cm)
@@ -447,6 +449,23 @@ class TrialRun:
             return phase, target, cap, ca, av, fo
         return _LABEL_PHASES[label], target, cap, cmd.carefulness, cmd.avoidance_score, cmd.follow_score
 
+    def _paper_step(self, fish: Pose | None, robot: Pose | None, t: float):
+        """One trial step of a paper mode (docs/method.md §3-§6): its behaviour called directly, without
+        the leader interface's Observation, Command, StepGuard and check_command. The software's own
+        behaviour keeps the same bounds by construction (targets clamped ``robot.target_margin_cm`` inside
+        the walls, speed caps at most the approach cap at carefulness 0); ``guard_paper_mode`` runs the
+        checked path, with the same rows. Unseen (NaN) poses are None, as in make_observation."""
+        if fish is not None and not (fish.x_cm == fish.x_cm and fish.y_cm == fish.y_cm):
+            fish = None
+        if robot is not None and not (robot.x_cm == robot.x_cm and robot.y_cm == robot.y_cm):
+            robot = None
+        d = self.behaviour.step(fish, robot, t)
+        if d.events:
+            for ev in d.events:
+                self.events.append(ev)
+                self.writer.add_event(ev)
+        return d.phase, d.target_cm, d.speed_cap_cm_s, d.carefulness, d.avoidance_score, d.follow_score
+
     def _held_phase(self) -> Phase:
         return self.behaviour.phase if self.leader_spec.factory is None else Phase.STOPPED
 
@@ -461,6 +480,8 @@ class TrialRun:
             return None, 0.0
         seen = obs.robot is not None and (stage != Stage.TRIAL or bool(obs.fish) and obs.fish[0] is not None)
         prev = self._lost
+        if seen and prev is SEEN:  # most steps: seen, and seen before (lost_tracking's answer, no event)
+            return target, cap
         self._lost = now = lost_tracking(prev, seen, t, self._hold_when_lost_s)
         if now.holding and not prev.holding:
             what = "the replica" if obs.robot is None else "the fish"
@@ -535,9 +556,10 @@ def simulated_trial(
     resolution: int = 1024,
     experimenter: Experimenter | None = None,
     in_memory: bool = False,
+    guard_paper_mode: bool = False,
 ) -> TrialRun:
     """A trial in the simulated tank. ``mode=None`` with ``robot=False``: fish only, no start box.
-    ``in_memory``: no track file, the summary from memory (TrialRun)."""
+    ``in_memory``: no track file, the summary from memory; ``guard_paper_mode``: see TrialRun."""
     from controller.sim.world import SimulatedWorld
 
     seeds = np.random.SeedSequence(seed).spawn(3)
@@ -560,4 +582,5 @@ def simulated_trial(
         behaviour_rng=np.random.default_rng(seeds[1]),
         extra_attrs=extra,
         in_memory=in_memory,
+        guard_paper_mode=guard_paper_mode,
     )
