@@ -4,8 +4,9 @@ numba's ``cache=True`` keys a function's cache on the file that defines it (a ha
 change in a rule of another file that the function calls (controller.rules) would leave the old machine
 code in use. :class:`EngineCacheLocator` is put first among numba's cache locators and applies only to the
 functions compiled through :func:`compiled`: their source stamp is one hash of every file of the engine
-package and every file that defines a rule (:func:`engine_sources`), so a change in any of them recompiles
-the whole engine at its next use. The cache lives in ``NUMBA_CACHE_DIR`` when that is set, else in a
+package and every file that defines a rule (:func:`engine_sources`), with the field order of every record
+that lays out its arrays (:func:`layout_signature`), so a change in any of them recompiles the whole engine
+at its next use. The cache lives in ``NUMBA_CACHE_DIR`` when that is set, else in a
 ``__pycache__/tankside-engine`` folder next to the engine (or, when that is not writable, in the temporary
 folder).
 """
@@ -87,11 +88,24 @@ def engine_sources() -> list[str]:
     return sorted(files)
 
 
+def layout_signature() -> bytes:
+    """The field names, in order, of every record whose fields are an array layout of the engine
+    (controller/sim/engine/layout.py: the guppy's records and TRIAL_RECORDS, and every ``@layout`` record):
+    numba freezes the layout's index constants, and some of these records live in files outside the key
+    (controller/loop.py, controller/behaviour/machine.py ...), so a reordered field must change the key too."""
+    from controller.rules import LAYOUTS
+    from controller.sim.engine import layout
+
+    records = [*layout.TRIAL_RECORDS, layout.GuppyParams, layout.GuppyState, *LAYOUTS]
+    return repr([(r.__module__, r.__qualname__, tuple(r._fields)) for r in records]).encode()
+
+
 def source_stamp(paths: list[str] | None = None) -> str:
     """One hash of the contents of ``paths`` (default :func:`engine_sources`; names relative to the package
-    root)."""
+    root) and of :func:`layout_signature`."""
     root = os.path.dirname(os.path.dirname(os.path.dirname(_ENGINE_DIR)))
     h = hashlib.sha256()
+    h.update(layout_signature())
     for path in engine_sources() if paths is None else paths:
         h.update(os.path.relpath(path, root).encode())
         with open(path, "rb") as f:

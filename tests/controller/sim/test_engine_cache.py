@@ -112,3 +112,20 @@ def test_the_stamp_follows_every_source(tmp_path):
     stamp = cache.source_stamp([str(a), str(b)])
     b.write_text("y = 3\n")  # the second of two files changes: a new stamp
     assert cache.source_stamp([str(a), str(b)]) != stamp
+
+
+def test_a_reordered_layout_record_changes_the_stamp(monkeypatch):
+    """Some records that lay out the engine's arrays live outside the key's files (TimelineParams in
+    controller/loop.py ...): their field order is in the stamp itself."""
+    from typing import NamedTuple
+
+    from controller.sim.engine import cache, layout
+
+    before = cache.source_stamp()
+    first = layout.TRIAL_RECORDS[0]
+    swapped = NamedTuple(first.__name__, [(n, float) for n in reversed(first._fields)])
+    swapped.__module__, swapped.__qualname__ = first.__module__, first.__qualname__
+    monkeypatch.setattr(layout, "TRIAL_RECORDS", (swapped, *layout.TRIAL_RECORDS[1:]))
+    assert cache.source_stamp() != before
+    monkeypatch.undo()
+    assert cache.source_stamp() == before
