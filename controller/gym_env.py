@@ -12,7 +12,7 @@ action is the leader's command.
 - action: the robot's next target ``(x_cm, y_cm)`` in tank coordinates (docs/method.md §1), a Box of the tank;
   it passes the same checks as every leader's (clamped ``robot.target_margin_cm`` inside the walls, the lead
   speed cap, controller/leaders.py).
-- observation: the leader's Observation as a vector (:func:`observation_vector`, ``OBSERVATION_FIELDS``).
+- observation: the leader's LeaderObservation as a vector (:func:`observation_vector`, ``OBSERVATION_FIELDS``).
 - reward: the follow score of the step (docs/method.md §3), or ``reward_fn(record)`` of the step's StepRow.
 - terminated when the trial ends (its duration, docs/method.md §2); never truncated by the environment.
 
@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from controller.config import TanksideConfig, load_config
-from controller.leaders import Command, Observation, make_observation
+from controller.leaders import Command, LeaderObservation, make_observation
 from controller.trial_log import Stage, StepRow
 
 ENV_ID = "Tankside/LeadGuppy-v0"
@@ -40,8 +40,8 @@ OBSERVATION_FIELDS = ("trial_time_s", "dt_s", "stage", "fish_seen", "fish_x_cm",
                       "robot_heading_sin")
 
 
-def observation_vector(obs: Observation) -> np.ndarray:
-    """The Observation as the environment's vector (float32, ``OBSERVATION_FIELDS``): an unseen fish or robot
+def observation_vector(obs: LeaderObservation) -> np.ndarray:
+    """The LeaderObservation as the environment's vector (float32, ``OBSERVATION_FIELDS``): an unseen fish or robot
     gives seen 0 and zeros; headings as cosine and sine (no jump at ±pi)."""
     def part(xy, h):
         if xy is None:
@@ -67,7 +67,7 @@ class _ActionLeader:
     def reset(self, seed: int) -> None:
         self.action = None
 
-    def step(self, obs: Observation) -> Command:
+    def step(self, obs: LeaderObservation) -> Command:
         return Command(self.action, "lead")
 
 
@@ -148,8 +148,8 @@ class LeadGuppyEnv(gym.Env):
             self.run.abort("episode left")
         self.run = None
 
-    def leader_observation(self) -> Observation:
-        """The Observation the leader sees in the next step (as the loop will make it)."""
+    def leader_observation(self) -> LeaderObservation:
+        """The LeaderObservation the leader sees in the next step (as the loop will make it)."""
         run = self.run
         obs = run.world.observe()
         fish = obs.fish[0] if obs.fish else None

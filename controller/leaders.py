@@ -3,7 +3,7 @@
     class Leader(Protocol):
         name: str                                   # the mode's name in experiments, results and files
         def reset(self, seed: int) -> None: ...     # before each trial
-        def step(self, obs: Observation) -> Command: ...   # once per control step (25 Hz)
+        def step(self, obs: LeaderObservation) -> Command: ...   # once per control step (25 Hz)
 
 The paper's four modes (controller.modes.MODES) are leaders (:class:`PaperLeader`, a wrapper of
 controller.behaviour.machine.Behaviour); a plug-in leader is found through the entry-point group
@@ -45,7 +45,7 @@ class LeaderError(ValueError):
 
 
 @dataclass(frozen=True, slots=True)
-class Observation:
+class LeaderObservation:
     """What a leader sees in one control step, in tank coordinates (docs/method.md §1: cm, origin at the
     tank's centre, y up; headings in rad from +x, counter-clockwise). ``fish_*`` None while the fish is
     unseen, ``robot_*`` None while the replica is. ``t_s``: the track file's time; ``trial_time_s``:
@@ -64,8 +64,8 @@ class Observation:
 
 
 def make_observation(t_s: float, dt_s: float, stage: str, fish: Any, robot: Any, trial_time_s: float,
-                     half_width_cm: float, half_height_cm: float) -> Observation:
-    """The leader's Observation from the world's poses (controller.world.Pose or None; NaN coordinates: unseen).
+                     half_width_cm: float, half_height_cm: float) -> LeaderObservation:
+    """The leader's LeaderObservation from the world's poses (controller.world.Pose or None; NaN coordinates: unseen).
     The control loop and the Gymnasium environment (controller/gym_env.py) make it the same way."""
     fxy = fh = rxy = rh = None
     if fish is not None:
@@ -76,7 +76,7 @@ def make_observation(t_s: float, dt_s: float, stage: str, fish: Any, robot: Any,
         rx, ry = robot.x_cm, robot.y_cm
         if rx == rx and ry == ry:
             rxy, rh = (rx, ry), robot.heading_rad
-    return Observation(t_s, dt_s, stage, fxy, fh, rxy, rh, trial_time_s, half_width_cm, half_height_cm)
+    return LeaderObservation(t_s, dt_s, stage, fxy, fh, rxy, rh, trial_time_s, half_width_cm, half_height_cm)
 
 
 @dataclass(slots=True)
@@ -105,7 +105,7 @@ class Leader(Protocol):
 
     def reset(self, seed: int) -> None: ...
 
-    def step(self, obs: Observation) -> Command: ...
+    def step(self, obs: LeaderObservation) -> Command: ...
 
 
 # -- the paper's modes as leaders ------------------------------------------------------------------------
@@ -126,7 +126,7 @@ class PaperLeader:
     def start_trial(self, t_s: float) -> None:
         self.behaviour.start_trial(t_s)
 
-    def step(self, obs: Observation) -> Command:
+    def step(self, obs: LeaderObservation) -> Command:
         fxy = obs.fish_xy_cm
         rxy = obs.robot_xy_cm
         fish = None if fxy is None else _Pose(fxy[0], fxy[1], obs.fish_heading_rad)
@@ -369,7 +369,7 @@ class StepGuard:
         self.slowest_s = 0.0
         self.late_steps = 0  # consecutive steps that waited beyond the budget
 
-    def call(self, step: Callable[[Observation], Any], obs: Observation) -> tuple[Any, str | None]:
+    def call(self, step: Callable[[LeaderObservation], Any], obs: LeaderObservation) -> tuple[Any, str | None]:
         clock = time.perf_counter
         cpu0 = time.thread_time()
         gc0 = _COLLECTOR.total_s

@@ -96,7 +96,7 @@ class TrialRun:
         and :meth:`finish` summarises them, with the same numbers as the file would give.
         ``leader``: a leader object (controller/leaders.py) to run instead of the one named by the plan's
         mode (the Gymnasium environment's); the plan's mode is then its name.
-        ``guard_paper_mode``: run a paper mode through the plug-in path too (Observation, StepGuard,
+        ``guard_paper_mode``: run a paper mode through the plug-in path too (LeaderObservation, StepGuard,
         check_command; docs/leaders.md "Safety") instead of calling its behaviour directly; the same rows
         (tests/controller/test_leaders.py), slower (benchmarks/bench_trial.py's baseline)."""
         from controller.tracks import TrackWriter  # local: keeps import of the loop light
@@ -451,7 +451,7 @@ class TrialRun:
 
     def _paper_step(self, fish: Pose | None, robot: Pose | None, t: float):
         """One trial step of a paper mode (docs/method.md §3-§6): its behaviour called directly, without
-        the leader interface's Observation, Command, StepGuard and check_command. The software's own
+        the leader interface's LeaderObservation, Command, StepGuard and check_command. The software's own
         behaviour keeps the same bounds by construction (targets clamped ``robot.target_margin_cm`` inside
         the walls, speed caps at most the approach cap at carefulness 0); ``guard_paper_mode`` runs the
         checked path, with the same rows. Unseen (NaN) poses are None, as in make_observation."""

@@ -126,7 +126,7 @@ def test_a_paper_mode_runs_as_a_leader_and_its_file_names_it(tmp_path):
 
 @pytest.mark.parametrize("mode", ["competent", "fixed", "random", "inverse"])
 def test_the_paper_modes_direct_path_records_what_the_checked_path_does(mode):
-    """The paper's modes skip the interface's Observation, StepGuard and check_command (TrialRun._paper_step):
+    """The paper's modes skip the interface's LeaderObservation, StepGuard and check_command (TrialRun._paper_step):
     they keep its bounds by construction, so the checked path (guard_paper_mode) records the same steps and
     events, to the bit (repr of every row: floats round-trip, NaN included)."""
     cfg = load_config(overrides={**SHORT, "protocol": {**SHORT["protocol"], "trial_duration_s": 120.0}})

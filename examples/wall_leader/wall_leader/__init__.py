@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from controller.leaders import Command, Observation
+from controller.leaders import Command, LeaderObservation
 
 __version__ = "0.1.0"
 
@@ -71,7 +71,7 @@ class WallLeader:
     def reset(self, seed: int) -> None:
         pass  # no state between steps
 
-    def step(self, obs: Observation) -> Command:
+    def step(self, obs: LeaderObservation) -> Command:
         if obs.robot_xy_cm is None:
             return Command(None, "idle")
         rx, ry = obs.robot_xy_cm

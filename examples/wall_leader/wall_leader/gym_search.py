@@ -18,7 +18,7 @@ import os
 
 import numpy as np
 
-from controller.leaders import Command, Observation
+from controller.leaders import Command, LeaderObservation
 
 FIELDS = None  # filled on first use from controller.gym_env.OBSERVATION_FIELDS
 
@@ -78,7 +78,7 @@ class AheadLeader:
     def reset(self, seed: int) -> None:
         pass
 
-    def step(self, obs: Observation) -> Command:
+    def step(self, obs: LeaderObservation) -> Command:
         from controller.gym_env import observation_vector
 
         target = ahead_policy(observation_vector(obs), self.ahead_cm)
