@@ -21,12 +21,14 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from server.malloc_arenas import OFF_VARIABLE  # noqa: E402
 from tests.support.server_process import TOKEN, ServerProcess, fast_config  # noqa: E402
 
 
@@ -35,6 +37,20 @@ def rss_mb(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024
     return float("nan")
+
+
+class RssSampler(threading.Thread):
+    """The service's RSS every ``every_s`` seconds while the generated requests run (MB over time)."""
+
+    def __init__(self, pid: int, every_s: float = 15.0) -> None:
+        super().__init__(daemon=True)
+        self.pid, self.every_s, self.samples = pid, every_s, []
+        self.stopped = threading.Event()
+
+    def run(self) -> None:
+        t0 = time.monotonic()
+        while not self.stopped.wait(self.every_s):
+            self.samples.append((time.monotonic() - t0, rss_mb(self.pid)))
 
 
 def snapshot(pid: int, folder: Path, n: int) -> Path:
@@ -57,17 +73,21 @@ def warm_up(c, experiments: list[int]) -> None:
                 c.http.get(f"/api/experiments/{exp_id}/figures/{name}.{fmt}", timeout=600)
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--examples", type=int, default=100, help="Schemathesis examples per operation and phase")
-    ap.add_argument("--seed", type=int, default=20261215)
-    ap.add_argument("--tracemalloc", action="store_true", help="print the allocation sites that grew most")
-    args = ap.parse_args()
+def requests_made(out: str) -> int | None:
+    """The number of generated requests Schemathesis reports ("3009 generated")."""
+    import re
+
+    found = re.findall(r"(\d[\d,]*) generated", out)
+    return int(found[-1].replace(",", "")) if found else None
+
+
+def soak(args, label: str, env: dict) -> dict:
+    """One service, the warm-up and the generated requests; prints and returns the figures."""
     schemathesis = Path(sys.executable).parent / "schemathesis"
     with tempfile.TemporaryDirectory(prefix="tankside-soak-memory-") as tmp:
         tmp_path = Path(tmp)
         trace_dir = tmp_path / "tracemalloc"
-        env = {"TANKSIDE_TRACEMALLOC_DIR": str(trace_dir)} if args.tracemalloc else {}
+        env = {**env, "TANKSIDE_TRACEMALLOC_DIR": str(trace_dir)} if args.tracemalloc else env
         with ServerProcess(tmp_path / "data", config=fast_config(tmp_path), token=TOKEN, env=env,
                            extra_args=("--reads-need-token",)) as srv, srv.client() as c:
             pid = srv.proc.pid
@@ -81,27 +101,34 @@ def main() -> int:
             warm_up(c, [exp["id"]])
             baseline = rss_mb(pid)
             before = snapshot(pid, trace_dir, 1) if args.tracemalloc else None
-            t0 = time.monotonic()
             cmd = [str(schemathesis), "--config-file", str(ROOT / "tests" / "support" / "schemathesis.toml"),
                    "run", f"{srv.url}/openapi.json", "--header", f"Authorization: Bearer {TOKEN}",
                    "--checks", "not_a_server_error", "--max-examples", str(args.examples), "--seed", str(args.seed),
                    "--workers", "1", "--request-timeout", "30", "--no-shrink"]
+            c.http.get("/openapi.json", timeout=300)  # built once (under tracemalloc it takes longer than Schemathesis waits)
+            sampler = RssSampler(pid)
+            sampler.start()
+            t0 = time.monotonic()
             r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path,
                                env={**os.environ, "NO_COLOR": "1", "SCHEMATHESIS_HOOKS": "tests.support.schemathesis_hooks",
                                     "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])})
             elapsed = time.monotonic() - t0
+            sampler.stopped.set()
             out = r.stdout + r.stderr
             after = rss_mb(pid)
-            generated = [line.strip() for line in out.splitlines() if "generated" in line.lower()][-1:]
-            print(f"schemathesis: {args.examples} examples per operation, seed {args.seed}, {elapsed:.0f} s, "
-                  f"exit {r.returncode}; {' '.join(generated)}")
-            print(f"service RSS: {started:.0f} MB after the start, {baseline:.0f} MB after the warm-up (baseline), "
-                  f"{after:.0f} MB after the generated requests; ratio after/baseline {after / baseline:.2f}")
+            n = requests_made(out)
+            per_1000 = (after - baseline) / n * 1000 if n else float("nan")
+            print(f"[{label}] schemathesis: {args.examples} examples per operation, seed {args.seed}, {elapsed:.0f} s, "
+                  f"exit {r.returncode}; {n} requests generated")
+            print(f"[{label}] service RSS: {started:.0f} MB after the start, {baseline:.0f} MB after the warm-up "
+                  f"(baseline), {after:.0f} MB after the generated requests; ratio after/baseline "
+                  f"{after / baseline:.2f}; {per_1000:+.1f} MB per 1000 requests")
+            print(f"[{label}] RSS over the run (s: MB):", ", ".join(f"{t:.0f}: {m:.0f}" for t, m in sampler.samples))
             if r.returncode != 0:  # what Schemathesis found, to look at (the figures stand regardless)
                 print(out[out.rfind("FAILURES"):][:3000] if "FAILURES" in out else out[-3000:])
             memory = c.http.get("/api/health/memory")
             if memory.status_code == 200:  # (a service without it: before the caches were bounded)
-                print("caches (GET /api/health/memory):", json.dumps({k: v for k, v in memory.json().items() if k != "rss_mb"}))
+                print(f"[{label}] GET /api/health/memory:", json.dumps({k: v for k, v in memory.json().items() if k != "rss_mb"}))
             if args.tracemalloc:
                 from server.memory_debug import top_growth
 
@@ -109,6 +136,25 @@ def main() -> int:
                 print("grew most between the baseline and the end (tracemalloc):")
                 for line in top_growth(before, end):
                     print(line)
+    return {"baseline": baseline, "after": after, "requests": n, "per_1000": per_1000}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--examples", type=int, default=100, help="Schemathesis examples per operation and phase")
+    ap.add_argument("--seed", type=int, default=20261215)
+    ap.add_argument("--tracemalloc", action="store_true", help="print the allocation sites that grew most")
+    ap.add_argument("--compare", action="store_true",
+                    help="first the same run with glibc's malloc defaults (TANKSIDE_MALLOC_DEFAULTS=1), then as the service sets it")
+    args = ap.parse_args()
+    runs = [("glibc defaults", {OFF_VARIABLE: "1"})] if args.compare else []
+    runs.append(("service", {}))
+    done = {label: soak(args, label, env) for label, env in runs}
+    if args.compare:
+        old, new = done["glibc defaults"], done["service"]
+        print(f"after the generated requests: {old['after']:.0f} MB with glibc's defaults, {new['after']:.0f} MB as "
+              f"the service sets malloc (x{new['after'] / old['after']:.2f}); growth per 1000 requests "
+              f"{old['per_1000']:+.1f} MB -> {new['per_1000']:+.1f} MB")
     return 0
 
 

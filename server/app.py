@@ -33,6 +33,7 @@ from server.viewer import proxy as viewer_proxy
 from server.access.tokens import TokenCheck
 from server.api_document import ERROR_RESPONSES
 from server.cache import ResponseCache
+from server.malloc_arenas import TrimAfterRequests
 from server.errors import install_error_handlers
 from server.live import TelemetryHub
 from server.retrack_jobs import RetrackJobs
@@ -114,6 +115,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.tokens = tokens
     install_error_handlers(app)  # NotFound 404, Conflict 409, validation 422, integrity 409 (server/errors.py)
     app.add_middleware(ExposeWriteBuffer)
+    app.add_middleware(TrimAfterRequests)  # freed malloc pages back to the system (server/malloc_arenas.py)
     app.add_middleware(ResponseCache, enabled=not settings.database_shared, state=app.state)
     for r in (health, meta, fish, experiments, trials, video, live, audit, replays):
         app.include_router(r.router)

@@ -122,7 +122,10 @@ def run_serve(args: argparse.Namespace) -> int:
         db.check_reachable(settings.database_url)
     except ConnectionError as err:
         raise UsageError(str(err)) from None
+    from server import malloc_arenas
     from server.memory_debug import install_from_environment
+
+    malloc_arenas.limit_arenas()  # before the service's threads: at most 2 malloc arenas (server/malloc_arenas.py)
 
     install_from_environment()  # TANKSIDE_TRACEMALLOC_DIR: tracemalloc snapshots on SIGUSR1 (debugging)
     app = create_app(settings)

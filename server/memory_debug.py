@@ -34,13 +34,20 @@ def install_from_environment() -> Path | None:
     return out
 
 
-def top_growth(before: Path, after: Path, limit: int = 15, key: str = "traceback") -> list[str]:
+def top_growth(before: Path, after: Path, limit: int = 15, key: str = "traceback",
+               frames_shown: int = 6) -> list[str]:
     """The allocation sites that grew most between two dumped snapshots, as printable lines."""
     old = tracemalloc.Snapshot.load(str(before))
     new = tracemalloc.Snapshot.load(str(after))
-    lines = []
+    total_old = sum(s.size for s in old.statistics("filename"))
+    total_new = sum(s.size for s in new.statistics("filename"))
+    lines = [f"traced by Python: {total_old / 1e6:.1f} MB at the first snapshot, {total_new / 1e6:.1f} MB at the second"]
+    lines.append("by file:")
+    for stat in new.compare_to(old, "filename")[:limit]:
+        lines.append(f"{stat.size_diff / 1e6:+9.2f} MB {stat.count_diff:+8d} blocks  {stat.traceback[0].filename}")
+    lines.append(f"by {key}:")
     for stat in new.compare_to(old, key)[:limit]:
         lines.append(f"{stat.size_diff / 1e6:+9.2f} MB {stat.count_diff:+8d} blocks")
         frames = stat.traceback.format()
-        lines.extend("    " + f for f in frames[-12:])
+        lines.extend("    " + f for f in frames[-2 * frames_shown:])
     return lines

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 from fastapi import APIRouter, HTTPException, Request
@@ -79,5 +80,10 @@ async def memory(request: Request):
     state = request.app.state
     cache = getattr(state, "response_cache", None)
     results = getattr(state, "results", None)
-    return {"rss_mb": rss_mb(), "response_cache": cache.sizes() if cache is not None else None,
+    tanks = getattr(state, "tanks", None)
+    from server import malloc_arenas
+
+    return {"rss_mb": rss_mb(), "threads": threading.active_count(),
+            "tanks": len(tanks.services) if tanks is not None else None, "malloc": malloc_arenas.sizes(),
+            "response_cache": cache.sizes() if cache is not None else None,
             "results_cache": results.sizes() if results is not None else None}
