@@ -6,10 +6,13 @@ generated requests, with the ratio after/baseline, and what the caches hold
 (GET /api/health/memory). With --tracemalloc the service runs with TANKSIDE_TRACEMALLOC_DIR and the lines that
 grew most between the baseline and the end are printed (server/memory_debug.py).
 
-    .venv/bin/python benchmarks/soak_memory.py [--examples 100] [--seed 20261215] [--tracemalloc]
+    .venv/bin/python benchmarks/soak_memory.py [--examples 100] [--seed 20261215] [--compare] [--tracemalloc]
 
-Issue 22 measured 596 MB after about 17,000 requests (--examples 100 makes about that many here);
-the bound is 300 MB.
+--compare first runs the same soak with glibc's malloc defaults (TANKSIDE_MALLOC_DEFAULTS=1: the
+service's arena limit and trims off, server/malloc_arenas.py), then as the service sets malloc, and
+prints both with the growth per 1000 requests. Issue 22 measured 596 MB after about 17,000 requests; the
+bound is 300 MB. With Schemathesis 4.32, --examples 100 makes about 6,400 requests and --examples 280
+about 17,000 (docs/service.md "Memory").
 """
 
 from __future__ import annotations
