@@ -149,9 +149,11 @@ def main() -> int:
     ap.add_argument("--tracemalloc", action="store_true", help="print the allocation sites that grew most")
     ap.add_argument("--compare", action="store_true",
                     help="first the same run with glibc's malloc defaults (TANKSIDE_MALLOC_DEFAULTS=1), then as the service sets it")
+    ap.add_argument("--glibc-defaults", action="store_true", help="only the run with glibc's malloc defaults")
     args = ap.parse_args()
-    runs = [("glibc defaults", {OFF_VARIABLE: "1"})] if args.compare else []
-    runs.append(("service", {}))
+    runs = [("glibc defaults", {OFF_VARIABLE: "1"})] if args.compare or args.glibc_defaults else []
+    if not args.glibc_defaults:
+        runs.append(("service", {}))
     done = {label: soak(args, label, env) for label, env in runs}
     if args.compare:
         old, new = done["glibc defaults"], done["service"]
