@@ -78,25 +78,52 @@ def main() -> None:
     ap.add_argument("--no-video", action="store_true", help="only the run without recording")
     ap.add_argument("--thread-too", action="store_true", help="also a run with the encoder in a thread of this process")
     ap.add_argument("--unpaced", action="store_true", help="step as fast as possible (the encoder then drops most frames)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs of each (without, with, without, with ...: alternating, so both see the same load)")
     args = ap.parse_args()
-    results = {"without recording": measure(args, record=False)}
-    if not args.no_video:
-        results["with recording"] = measure(args, record=True)
-        if args.thread_too:
-            results["with recording (thread)"] = measure(args, record=True, encoder_in="thread")
-    print("\nthe step's p99 (controller step + publish), with and without recording the video:")
-    for name, r in results.items():
-        print(f"  {name:<18} p50 {r['p50']:6.3f} ms   p99 {r['p99']:6.3f} ms   "
-              f"({'met' if r['p99'] < 5.0 else 'NOT met'}: p99 < 5 ms)")
-    r0 = results["without recording"]
-    for name, r in results.items():
-        if "video" not in r:
+    names = ["without recording"] + ([] if args.no_video else ["with recording"])
+    if args.thread_too and not args.no_video:
+        names.append("with recording (thread)")
+    runs: dict[str, list[dict]] = {n: [] for n in names}
+    for i in range(max(1, args.repeat)):
+        for name in names:
+            print(f"\n-- run {i + 1} of {args.repeat}: {name}")
+            runs[name].append(measure(args, record=name != "without recording",
+                                      encoder_in="thread" if "thread" in name else "process"))
+    report(runs)
+
+
+def median_of(runs: list[dict], key: str) -> float:
+    return float(np.median([r[key] for r in runs]))
+
+
+def report(runs: dict[str, list[dict]]) -> None:
+    """The medians of the runs, with and without recording, their difference and the runs' own spread."""
+    print("\nthe step (controller step + publish; whole step = + the simulated camera's rendering), "
+          "medians of the runs:")
+    for name, rs in runs.items():
+        p99s = " ".join(f"{r['p99']:.2f}" for r in rs)
+        print(f"  {name:<24} p50 {median_of(rs, 'p50'):6.3f} ms   p99 {median_of(rs, 'p99'):6.3f} ms "
+              f"(runs: {p99s})   whole step p99 {median_of(rs, 'whole_p99'):6.3f} ms   "
+              f"({'met' if median_of(rs, 'p99') < 5.0 else 'NOT met'}: p99 < 5 ms)")
+    r0 = runs["without recording"]
+    p99_0, p50_0 = median_of(r0, "p99"), median_of(r0, "p50")
+    spread = max(r["p99"] for r in r0) - min(r["p99"] for r in r0)
+    for name, rs in runs.items():
+        if name == "without recording":
             continue
-        v = r["video"]
-        print(f"  {name}: ratio p99 with / without {r['p99'] / r0['p99']:.2f}, p50 {r['p50'] / r0['p50']:.2f}; "
-              f"{v['frames']} frames encoded, {v['dropped']} dropped, encoder {v['enc_ms']:.1f} ms CPU per frame "
-              f"(core {v['core']}); {v['bytes'] / 1e6:.2f} MB = {v['bytes'] / max(v['frames'], 1) / 1e3:.1f} kB per "
-              f"frame -> {v['mb_per_10min']:.0f} MB per 10 minutes")
+        p99, p50 = median_of(rs, "p99"), median_of(rs, "p50")
+        own = max(r["p99"] for r in rs) - min(r["p99"] for r in rs)
+        noise = max(spread, own)
+        print(f"  {name}: p99 {p99:.3f} - {p99_0:.3f} = {p99 - p99_0:+.3f} ms (ratio {p99 / p99_0:.2f}), "
+              f"p50 {p50 - p50_0:+.3f} ms (ratio {p50 / p50_0:.2f}); the runs' own p99 spread "
+              f"{noise:.3f} ms: {'within' if abs(p99 - p99_0) <= noise else 'NOT within'} the noise")
+        for r in rs:
+            v = r["video"]
+            print(f"    {v['frames']} frames encoded, {v['dropped']} dropped, encoder {v['enc_ms']:.1f} ms CPU per "
+                  f"frame (core {v['core']}); {v['bytes'] / 1e6:.2f} MB = {v['bytes'] / max(v['frames'], 1) / 1e3:.1f}"
+                  f" kB per frame -> {v['mb_per_10min']:.0f} MB per 10 minutes; frames written into the ring "
+                  f"{v['in_place']} of {v['frames'] + v['dropped']}")
 
 
 def measure(args, record: bool, encoder_in: str = "process") -> dict:
@@ -144,6 +171,15 @@ def measure(args, record: bool, encoder_in: str = "process") -> dict:
         return out
 
     renderer.render, tracker.update = timed_render, timed_update
+    in_place = [0]  # frames the renderer drew straight into the recorder's ring (no copy in the step)
+    if recorder is not None:
+        offer_fn = recorder.offer
+
+        def counted_offer(frame, t_s):
+            in_place[0] += frame is not None and frame is recorder._handed_out  # noqa: SLF001
+            return offer_fn(frame, t_s)
+
+        recorder.offer = counted_offer
     # The track file is flushed every flush_interval_s of wall time (controller/tracks/writing.py): in real time
     # every 25 steps. Unpaced, this loop runs ~10x faster than real time and would flush 10x less often
     # per step, so the flush is done here by step count, inside the timed step, at the real-time cadence.
@@ -225,7 +261,7 @@ def measure(args, record: bool, encoder_in: str = "process") -> dict:
 
         profiler.dump_stats(args.profile)
         pstats.Stats(profiler).sort_stats("cumulative").print_stats(25)
-    out = {"p50": pct(controller + publish, 50), "p99": c99}
+    out = {"p50": pct(controller + publish, 50), "p99": c99, "whole_p99": pct(step + publish, 99)}
     if recorder is not None:
         meta = recorder.meta
         size = recorder.path.stat().st_size
@@ -235,7 +271,7 @@ def measure(args, record: bool, encoder_in: str = "process") -> dict:
         else:  # the encoder process's CPU time
             r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
             enc_ms = (r1.ru_utime + r1.ru_stime - children_cpu0.ru_utime - children_cpu0.ru_stime) / max(frames, 1) * 1e3
-        out["video"] = {"frames": frames, "dropped": meta["dropped"], "bytes": size, "core": core, "enc_ms": enc_ms,
+        out["video"] = {"in_place": in_place[0], "frames": frames, "dropped": meta["dropped"], "bytes": size, "core": core, "enc_ms": enc_ms,
                         "mb_per_10min": size / max(frames, 1) * (600.0 / cfg.dt_s) / 1e6}
     tmp.cleanup()
     return out

@@ -50,6 +50,9 @@ class World(Protocol):
       ``tracker``, ``background``): a simulated tank tracked on its rendered camera, a real tank's camera;
       not a simulated tank tracked from its truth nor an outside tracker's poses;
     - ``last_frame``: the camera's latest picture (None without a camera, or before the first frame);
+    - ``frame_buffers``: where the camera writes its next frame: None (the camera makes a new array each
+      frame), or the video recorder (``frame_buffer()``: a slot of its ring, or None), set by
+      controller.video.attach.record_video so that recording copies nothing in the step;
     - ``link_state()``: the robot link (connected, age of the last report, round trip), None without one;
     - ``latency()``: the end-to-end latency (frame captured -> command sent), None where nothing is timed;
     - ``tracking_state()``: the tracking's counters (frames, lost, predicted, identity confidence,
@@ -62,6 +65,7 @@ class World(Protocol):
     provides_truth: bool
     has_camera: bool
     last_frame: object | None
+    frame_buffers: object | None
 
     def observe(self) -> Observation:
         """The poses at the current step."""
@@ -91,5 +95,5 @@ class World(Protocol):
 
 
 # What a world tells besides the step (see World): every world has each of these.
-WORLD_CAPABILITIES: tuple[str, ...] = ("provides_truth", "has_camera", "last_frame", "link_state", "latency",
-                                       "tracking_state")
+WORLD_CAPABILITIES: tuple[str, ...] = ("provides_truth", "has_camera", "last_frame", "frame_buffers", "link_state",
+                                       "latency", "tracking_state")

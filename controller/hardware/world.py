@@ -148,6 +148,7 @@ class RealTankWorld:
         self.box_present = True
         self.last_frame: np.ndarray | None = None
         self.last_result = None
+        self._frame_buffers = None
         self._lost_fish_obs = [None] * self.n_fish
         self._lost_quality = [0.0] * self.n_fish
         # the link's capabilities (controller.robot.link.LinkCapabilities), declared, not probed
@@ -175,6 +176,19 @@ class RealTankWorld:
                                robot_length_cm=cfg.robot.body_length_cm if self.has_robot else None,
                                dt_s=self.dt_s)
         self._labels = labels_cm
+
+    @property
+    def frame_buffers(self):
+        """controller.world.World.frame_buffers: handed on to the camera (a source that can write into a
+        given array does: the simulated camera, a video file; a live camera's frames are copied by the
+        recorder)."""
+        return self._frame_buffers
+
+    @frame_buffers.setter
+    def frame_buffers(self, value) -> None:
+        self._frame_buffers = value
+        if hasattr(self.source, "frame_buffers"):
+            self.source.frame_buffers = value
 
     # -- events ---------------------------------------------------------------------------------------
     @property

@@ -187,11 +187,21 @@ class CameraRenderer:
             self._outline[key] = o
         return o
 
-    def render(self, entities: list[Entity], box: DrawnBox = DrawnBox(), *, noise_index: int | None = None) -> np.ndarray:
-        """One uint8 grey frame with the given bodies (world poses) and box state."""
+    def render(self, entities: list[Entity], box: DrawnBox = DrawnBox(), *, noise_index: int | None = None,
+               out: np.ndarray | None = None) -> np.ndarray:
+        """One uint8 grey frame with the given bodies (world poses) and box state. ``out``: the array to draw
+        it into (a slot of the video recorder's ring, controller/video/recorder.py), returned; else a new one.
+        The frame is the same either way."""
         clean, noisy = self._background(box)
         k = int(self._rng.integers(len(noisy))) if noise_index is None else noise_index % len(noisy)
-        frame = noisy[k].copy()
+        if out is None:
+            frame = noisy[k].copy()
+        else:
+            if out.shape != noisy[k].shape or out.dtype != np.uint8:
+                raise ValueError(f"the frame buffer is {out.shape} {out.dtype}, the camera renders "
+                                 f"{noisy[k].shape} uint8")
+            np.copyto(out, noisy[k])
+            frame = out
         noise = self._noise[k]
         self.frame_index += 1
         if not entities:

@@ -43,6 +43,7 @@ class SimulatedWorld:
     provides_truth = True
     has_camera = False
     last_frame = None
+    frame_buffers = None  # no camera: nothing to write frames into
 
     def __init__(self, cfg: TanksideConfig, rng: np.random.Generator, n_fish: int = 1, with_robot: bool = True,
                  fish_in_box: bool = True, traits: list[GuppyTraits] | None = None,

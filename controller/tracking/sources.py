@@ -46,18 +46,33 @@ class FrameSource(Protocol):
     def __iter__(self) -> Iterator[tuple[float, np.ndarray]]: ...
 
 
-def to_grey(img: np.ndarray) -> np.ndarray:
-    if img.ndim == 3:
-        if img.shape[2] == 1:
-            return img[:, :, 0]
-        return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
-    return img
+def to_grey(img: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The grey picture of ``img``; written into ``out`` (and ``out`` returned) when given and of the
+    picture's size (a slot of the video recorder's ring), else a new array or ``img`` itself."""
+    fits = out is not None and out.shape == img.shape[:2] and out.dtype == np.uint8 and img.dtype == np.uint8
+    if img.ndim == 3 and img.shape[2] != 1:
+        code = cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        return cv2.cvtColor(img, code, dst=out) if fits else cv2.cvtColor(img, code)
+    grey = img[:, :, 0] if img.ndim == 3 else img
+    if fits:
+        np.copyto(out, grey)
+        return out
+    return grey
+
+
+def next_buffer(frame_buffers) -> np.ndarray | None:
+    """The array a source writes its next frame into: the video recorder's slot, or None (a new array)."""
+    return frame_buffers.frame_buffer() if frame_buffers is not None else None
 
 
 class FrameIteration:
     """``for t_s, image in source``: read() until the source ends or fails (gives None)."""
 
     reconnects: int | None = None  # FrameSource: a source that reopens its camera counts (ReconnectingCamera)
+    # where the next frame goes (controller.world.World.frame_buffers): the sources that can write into a
+    # given array use it (the simulated camera, a video file); the others make their own arrays, which the
+    # recorder then copies
+    frame_buffers = None
 
     def __iter__(self) -> Iterator[tuple[float, np.ndarray]]:
         while True:
@@ -85,7 +100,7 @@ class SimulatedCamera(FrameIteration):
 
     def render_observation(self, obs) -> np.ndarray:
         ents, box = self._entities(obs, self.world)
-        return self.renderer.render(ents, box)
+        return self.renderer.render(ents, box, out=next_buffer(self.frame_buffers))
 
     def read(self, timeout_s: float | None = None) -> Frame | None:
         if self.status != "ok":
@@ -133,7 +148,7 @@ class VideoFileSource(FrameIteration):
         if not ok or img is None:
             self.status = "ended"
             return None
-        f = Frame(self.index / self.fps, to_grey(img), self.index)
+        f = Frame(self.index / self.fps, to_grey(img, next_buffer(self.frame_buffers)), self.index)
         self.index += 1
         return f
 

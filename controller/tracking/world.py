@@ -121,12 +121,14 @@ class TrackedWorld:
         self._cap = 0.0
         self.last_frame: np.ndarray | None = None
         self.last_result: TrackResult | None = None
+        self.frame_buffers = None  # the video recorder: the camera renders into the slot it hands out
 
     # -- World ------------------------------------------------------------------------------------
     def observe(self) -> Observation:
         truth = self.inner.observe()
         ents, box = entities_from_observation(truth, self.inner, self.cfg.robot.body_length_cm)
-        frame = self.renderer.render(ents, box)
+        buf = self.frame_buffers.frame_buffer() if self.frame_buffers is not None else None
+        frame = self.renderer.render(ents, box, out=buf)
         labels = None
         if self._first:
             labels = [(p.x_cm, p.y_cm) for p in truth.truth_fish]

@@ -28,4 +28,5 @@ def record_video(run, settings: VideoSettings) -> VideoRecorder | None:
     recorder = VideoRecorder(run.track_path, settings, width_px=width, height_px=height, fps=1.0 / run.dt_s,
                              corners_px=cal.corners_px, background=bg, extra=extra)
     run.video = recorder
+    world.frame_buffers = recorder  # the camera writes each frame into the recorder's ring: no copy in the step
     return recorder

@@ -52,6 +52,7 @@ def main(argv: list[str]) -> int:
         if not parts or parts[0] == "end":
             break
         slot, t_s, dropped = int(parts[0]), float(parts[1]), int(parts[2])
+        freed = False  # "free <slot>" once per frame, also when the muxing fails after the conversion
         if not stopped:
             try:
                 pts = round(t_s / TIME_BASE)
@@ -60,6 +61,7 @@ def main(argv: list[str]) -> int:
                     vf.pts, vf.time_base = pts, TIME_BASE
                     packets = stream.encode(vf)  # the frame is converted (copied) here: the slot is free
                     say(f"free {slot}")
+                    freed = True
                     for p in packets:
                         out.mux(p)
                     last_pts = pts
@@ -69,7 +71,8 @@ def main(argv: list[str]) -> int:
             except (OSError, av.FFmpegError, ValueError) as err:
                 stopped = True
                 say("stopped " + f"the video stopped at t = {t_s:.1f} s: {err}".replace("\n", " "))
-        say(f"free {slot}")
+        if not freed:
+            say(f"free {slot}")
     try:
         if not stopped:
             for p in stream.encode():

@@ -1,11 +1,15 @@
-"""The recorder: a trial's camera frames into a video file, encoded in a thread of its own.
+"""The recorder: a trial's camera frames into a video file, encoded off the control loop.
 
-The control step hands each frame over with :meth:`VideoRecorder.offer`, which never waits: the frame
-(the camera's array, not copied: the renderer and the camera sources give a new array each frame) goes
-into a bounded queue, or, when the encoder has fallen behind and the queue is full, it is dropped and
-counted. The encoder thread (PyAV/FFmpeg: the array is wrapped, not copied, and the conversion and the
-codec run with the GIL released) converts grey to YUV 4:2:0, encodes, muxes and appends the frame's time to the times file. A disk that refuses the video
-stops the recording (``stopped`` says why), never the trial. docs/video.md.
+The encoder runs in a process of its own (controller/video/encoder_process.py; the default) or in a
+thread of this process (``encoder_in = "thread"``). To the process, frames go through a ring of
+shared-memory slots (controller/video/slots.py): the camera writes the step's frame straight into the
+slot :meth:`VideoRecorder.frame_buffer` hands out (the simulated renderer, a video file source), so the
+step copies nothing; :meth:`VideoRecorder.offer` then tells the encoder the slot and the frame's time (one
+short line on its pipe). A frame that lies elsewhere (a camera that cannot write into the ring) is
+copied into a free slot. Neither ever waits: when every slot is still being encoded, the frame is
+dropped and counted. The encoder converts grey to YUV 4:2:0, frees the slot, encodes, muxes and appends
+the frame's time to the times file. A disk that refuses the video stops the recording (``stopped`` says
+why), never the trial. docs/video.md.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 
 from controller.video.files import VideoFiles
 from controller.video.settings import CODECS, VideoSettings
+from controller.video.slots import FrameSlots
 
 TIME_BASE = Fraction(1, 1000)  # the video's timestamps: milliseconds of the track file's clock
 _END = None
@@ -101,7 +106,8 @@ class VideoRecorder:
         except (KeyError, AttributeError):
             pass
         self._slots = np.ndarray((n, self.height, self.width), np.uint8, buffer=self._shm.buf)
-        self._free = list(range(n))
+        self._ring = FrameSlots(n)
+        self._handed_out: np.ndarray | None = None  # the view of the slot handed out to the camera
         spec = {"shm": self._shm.name, "width": self.width, "height": self.height, "slots": n,
                 "path": str(self.path), "times": str(self.files.times), "encoder": encoder,
                 "muxer_options": muxer_options, "options": self._codec_options(), "rate": round(self.fps),
@@ -135,13 +141,29 @@ class VideoRecorder:
         for raw in lines:
             line = raw.decode(errors="replace")
             if line.startswith("free "):
-                self._free.append(int(line[5:]))
+                self._ring.freed(int(line[5:]))
             elif line.startswith("stopped "):
                 self.stopped = self.stopped or line[8:]
             elif line.startswith("done "):
                 self._done = int(line[5:])
 
     # -- the control step's side ------------------------------------------------------------------
+    def frame_buffer(self) -> np.ndarray | None:
+        """Where the camera writes the next frame (grey uint8, ``height`` x ``width``): a slot of the
+        encoder's ring, the same one until the frame is offered. None when the frame cannot be recorded
+        without a copy or a wait (the encoder in a thread, recording stopped, every slot being encoded):
+        the camera then makes its own array, and a frame for which no slot was free is dropped."""
+        if self._proc is None or self._closed or self.stopped is not None:
+            return None
+        self._collect()  # the slots the encoder has freed since (one non-blocking read)
+        slot = self._ring.hand_out()
+        if slot is None:
+            self._handed_out = None
+            return None
+        if self._handed_out is None:
+            self._handed_out = self._slots[slot]
+        return self._handed_out
+
     def offer(self, frame: np.ndarray | None, t_s: float) -> bool:
         """Hand a frame over without waiting; False if it was dropped (queue full) or recording stopped."""
         if frame is None or self._closed or self.stopped is not None:
@@ -159,11 +181,14 @@ class VideoRecorder:
         self._collect()  # freed slots, and whether the encoder has stopped (one non-blocking read)
         if self.stopped is not None:
             return False
-        if not self._free:
+        in_place = frame is self._handed_out and frame is not None
+        slot = self._ring.take(in_place)
+        self._handed_out = None
+        if slot is None:  # every slot was being encoded when the camera asked: dropped, never waited for
             self.dropped += 1
             return False
-        slot = self._free.pop()
-        np.copyto(self._slots[slot], frame)  # one memcpy (numpy releases the GIL for it)
+        if not in_place:  # a camera that gave its own array: one memcpy (numpy releases the GIL for it)
+            np.copyto(self._slots[slot], frame)
         try:
             self._proc.stdin.write(f"{slot} {t_s!r} {self.dropped}\n".encode())
         except OSError as err:  # the encoder process has gone

@@ -13,6 +13,7 @@ from controller.world import Observation, Pose
 class ScriptedWorld:
     provides_truth = True  # its poses are the script's, the truth
     has_camera = False
+    frame_buffers = None
     last_frame = None
 
     def __init__(self, fish_path: Callable[[float, "ScriptedWorld"], tuple[float, float]], dt_s: float = 0.04,
