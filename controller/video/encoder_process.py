@@ -2,8 +2,8 @@
 so that encoding never shares the control loop's GIL.
 
 Frames come through shared memory: ``slots`` frames of ``height`` x ``width`` bytes in the block named
-on the command line. The parent writes ``"<slot> <t_s>\\n"`` to stdin after copying a frame into the
-slot; this process encodes it, then answers ``"free <slot>\\n"`` on stdout, so that the slot can be
+on the command line. The parent writes ``"<slot> <t_s> <dropped>\\n"`` to stdin once the frame is in the
+slot (drawn there by the camera, or copied); this process encodes it, then answers ``"free <slot>\\n"`` on stdout, so that the slot can be
 used again, appends the frame's line to the times file, and after a refused write answers
 ``"stopped <why>\\n"`` once. ``"end\\n"`` (or the end of stdin: the parent died) finishes the file;
 the last line is ``"done <frames>\\n"``. ``"ready\\n"`` first, once the file is open.
@@ -21,10 +21,19 @@ import numpy as np
 TIME_BASE = Fraction(1, 1000)
 
 
+ENCODER_NICE = 10  # below the control loop: on a busy machine the encoder yields (and drops frames), not the step
+
+
 def main(argv: list[str]) -> int:
+    import os
+
     import av
 
     spec = json.loads(argv[0])
+    try:  # the frames are best effort (a late one is dropped); the control step is not
+        os.nice(ENCODER_NICE)
+    except OSError:
+        pass
     shm = shared_memory.SharedMemory(name=spec["shm"])
     try:  # the name goes at once: no crash of either process can leave the block behind
         shm.unlink()  # (also takes it off this process's resource tracker, which registered it at attach)

@@ -26,7 +26,8 @@ class VideoSettings(Section):
     """How a camera trial's frames are encoded. ``quality``: the constant-rate factor (0 best .. 51
     worst; h264 28 and vp9 40 keep the tracker's poses, docs/video.md); ``keyframe_s``: a keyframe, and
     so a fragment of the file a crash cannot lose, this often; ``queue_frames``: frames waiting for the
-    encoder at most; a frame that finds the queue full is dropped and counted."""
+    encoder at most (the slots of its shared-memory ring); a frame that finds none free is dropped and
+    counted."""
 
     codec: Literal["h264", "vp9"] = "h264"
     quality: int = Field(default=28, ge=0, le=63)

@@ -476,3 +476,33 @@ def test_reconnecting_camera_comes_back_with_a_continuous_clock(cfg):
         em.close()
     assert rc.status == "ended" and rc.read() is None
 
+
+
+def test_a_recorded_trial_from_a_video_file_decodes_its_frames_into_the_recorders_ring(cfg, video, tmp_path):
+    """The real-camera path through the same interface as the simulated camera: the world hands the
+    recorder (``frame_buffers``) on to its source, the file's frames are converted into the ring's slots
+    (no copy in the step), and the track is the one of the same trial without recording."""
+    from controller.video import VideoSettings, read_index
+    from controller.video.attach import record_video
+
+    path, corners = video
+    plain = real_trial(cfg, "competent", 3, tmp_path / "plain.hdf5", camera=str(path), tank_corners=corners,
+                       experimenter=ManualExperimenter())
+    recorded = real_trial(cfg, "competent", 3, tmp_path / "rec.hdf5", camera=str(path), tank_corners=corners,
+                          experimenter=ManualExperimenter())
+    rec = record_video(recorded, VideoSettings(queue_frames=250))  # room for every frame: none dropped
+    assert recorded.world.frame_buffers is rec and recorded.world.source.frame_buffers is rec
+    steps = in_ring = 0
+    for _ in range(60):
+        a, b = plain.step(), recorded.step()
+        frame = recorded.world.last_frame
+        in_ring += any(np.shares_memory(frame, rec._slots[s]) for s in range(250))  # noqa: SLF001
+        assert np.array_equal(plain.world.last_frame, frame)
+        assert (a.fish, a.robot) == (b.fish, b.robot)
+        steps += 1
+    rec.close()
+    assert in_ring == steps
+    index = read_index(tmp_path / "rec.hdf5")
+    assert (index.frames, index.dropped) == (steps, 0)
+    plain.world.close()
+    recorded.world.close()
