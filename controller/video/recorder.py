@@ -31,6 +31,21 @@ TIME_BASE = Fraction(1, 1000)  # the video's timestamps: milliseconds of the tra
 _END = None
 
 
+def map_ring(name: str, size: int) -> np.ndarray:
+    """The shared block ``name`` mapped as bytes, for as long as any array made from it lives: the camera's
+    frames lie in it (``world.last_frame``, a live view's JPEG being made), so it is unmapped only when the
+    last of them goes (SharedMemory.close would unmap it under them). POSIX shared memory: /dev/shm."""
+    import mmap
+    import os
+
+    fd = os.open(f"/dev/shm/{name.lstrip('/')}", os.O_RDWR)
+    try:
+        ring = mmap.mmap(fd, size)
+    finally:
+        os.close(fd)
+    return np.frombuffer(ring, np.uint8)
+
+
 class VideoRecorder:
     """Records frames of ``width_px`` x ``height_px`` (grey uint8) beside the track at ``track_path``.
 
@@ -105,7 +120,8 @@ class VideoRecorder:
             resource_tracker.unregister(self._shm._name, "shared_memory")  # noqa: SLF001
         except (KeyError, AttributeError):
             pass
-        self._slots = np.ndarray((n, self.height, self.width), np.uint8, buffer=self._shm.buf)
+        self._slots = map_ring(self._shm.name, n * self.width * self.height).reshape(n, self.height, self.width)
+        self._shm.close()  # its own mapping only; the ring's stays while any frame drawn into it is referenced
         self._ring = FrameSlots(n)
         self._handed_out: np.ndarray | None = None  # the view of the slot handed out to the camera
         spec = {"shm": self._shm.name, "width": self.width, "height": self.height, "slots": n,
@@ -118,7 +134,10 @@ class VideoRecorder:
         if first.strip() != b"ready":
             self._proc.kill()
             self._proc.wait()
-            self._shm.close()
+            try:
+                self._shm.unlink()
+            except FileNotFoundError:
+                pass
             raise ValueError(f"the video encoder did not start (it said {first[:200]!r}); record_video false runs the tank without video")
         os.set_blocking(self._proc.stdout.fileno(), False)
         self._pending = b""
@@ -259,8 +278,8 @@ class VideoRecorder:
         self.frames = self._done if self._done is not None else self.frames
         if self._done is None:
             self.stopped = self.stopped or f"the video encoder ended with status {self._proc.returncode}"
-        del self._slots
-        self._shm.close()
+        del self._slots  # the mapping goes with the last frame that lies in it (world.last_frame ...)
+        self._handed_out = None
 
     def _collect_all(self) -> None:
         lines = self._pending.split(b"\n")

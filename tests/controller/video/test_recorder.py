@@ -5,6 +5,7 @@ stands for one that has fallen behind."""
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import time
@@ -98,3 +99,17 @@ def test_a_recorded_camera_trial_tracks_the_same_frames_as_one_without_and_copie
     index = read_index(tmp_path / "rec.hdf5")
     assert (index.frames, index.dropped) == (steps, 0)
     assert len(_levels(rec.path)) == steps
+
+
+def test_a_frame_drawn_into_the_ring_stays_readable_after_the_recorder_closed(tmp_path):
+    """world.last_frame (and a live view's JPEG being made from it) may outlive the recorder: the ring is
+    unmapped only with the last frame that lies in it."""
+    rec = VideoRecorder(tmp_path / "t.hdf5", VideoSettings(queue_frames=2), width_px=W_PX, height_px=H_PX, fps=25.0)
+    buf = rec.frame_buffer()
+    buf[:] = 99
+    assert rec.offer(buf, 0.0)
+    assert rec.close()["frames"] == 1
+    del rec
+    gc.collect()
+    assert int(buf.min()) == int(buf.max()) == 99
+    buf[:] = 1  # still mapped, still writable
