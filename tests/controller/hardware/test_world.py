@@ -478,7 +478,7 @@ def test_reconnecting_camera_comes_back_with_a_continuous_clock(cfg):
 
 
 
-def test_a_recorded_trial_from_a_video_file_decodes_its_frames_into_the_recorders_ring(cfg, video, tmp_path):
+def test_a_recorded_trial_from_a_video_file_decodes_its_frames_into_the_recorders_ring(cfg, video, robot_socket, tmp_path):
     """The real-camera path through the same interface as the simulated camera: the world hands the
     recorder (``frame_buffers``) on to its source, the file's frames are converted into the ring's slots
     (no copy in the step), and the track is the one of the same trial without recording."""
@@ -486,10 +486,10 @@ def test_a_recorded_trial_from_a_video_file_decodes_its_frames_into_the_recorder
     from controller.video.attach import record_video
 
     path, corners = video
-    plain = real_trial(cfg, "competent", 3, tmp_path / "plain.hdf5", camera=str(path), tank_corners=corners,
-                       experimenter=ManualExperimenter())
-    recorded = real_trial(cfg, "competent", 3, tmp_path / "rec.hdf5", camera=str(path), tank_corners=corners,
-                          experimenter=ManualExperimenter())
+    host, port = robot_socket.getsockname()
+    plain, recorded = (real_trial(cfg, "competent", 3, tmp_path / name, camera=str(path), tank_corners=corners,
+                                  robot_udp=f"{host}:{port}", experimenter=ManualExperimenter())
+                       for name in ("plain.hdf5", "rec.hdf5"))
     rec = record_video(recorded, VideoSettings(queue_frames=250))  # room for every frame: none dropped
     assert recorded.world.frame_buffers is rec and recorded.world.source.frame_buffers is rec
     steps = in_ring = 0
