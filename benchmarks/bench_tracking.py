@@ -18,21 +18,21 @@ import cv2
 import numpy as np
 
 from controller.config import TanksideConfig
-from controller.sim.camera import DrawnBox, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, DrawnBody
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
 from controller.tracking.tracker import Tracker
 
 
-def scene(n: int, dt: float) -> list[list[Entity]]:
+def scene(n: int, dt: float) -> list[list[DrawnBody]]:
     """A fish circling and the replica on a crossing circle: they meet (and touch) twice per lap."""
     out = []
     for k in range(n):
         t = k * dt
         fa, ra = 0.5 * t, -0.5 * t + math.pi
         out.append([
-            Entity(20 * math.cos(fa), 20 * math.sin(fa), fa + math.pi / 2, 3.0, "fish"),
-            Entity(21 * math.cos(ra), 21 * math.sin(ra), ra - math.pi / 2, 3.5, "robot"),
+            DrawnBody(20 * math.cos(fa), 20 * math.sin(fa), fa + math.pi / 2, 3.0, "fish"),
+            DrawnBody(21 * math.cos(ra), 21 * math.sin(ra), ra - math.pi / 2, 3.5, "robot"),
         ])
     return out
 

@@ -33,7 +33,7 @@ ROBOT = "robot"
 
 
 @dataclass(slots=True)
-class Entity:
+class DrawnBody:
     """One body to draw: pose in the world frame (cm, y up, rad) and its length; kind 'fish' or 'robot'."""
 
     x_cm: float
@@ -187,7 +187,7 @@ class CameraRenderer:
             self._outline[key] = o
         return o
 
-    def render(self, entities: list[Entity], box: DrawnBox = DrawnBox(), *, noise_index: int | None = None,
+    def render(self, entities: list[DrawnBody], box: DrawnBox = DrawnBox(), *, noise_index: int | None = None,
                out: np.ndarray | None = None) -> np.ndarray:
         """One uint8 grey frame with the given bodies (world poses) and box state. ``out``: the array to draw
         it into (a slot of the video recorder's ring, controller/video/recorder.py), returned; else a new one.
@@ -236,25 +236,25 @@ class CameraRenderer:
         return frame
 
 
-def entities_from_world(world, robot_body_length_cm: float | None = None) -> tuple[list[Entity], DrawnBox]:
+def entities_from_world(world, robot_body_length_cm: float | None = None) -> tuple[list[DrawnBody], DrawnBox]:
     """The bodies and box state of a SimulatedWorld-like object (truth poses, body lengths, box flags)."""
     return entities_from_observation(world.observe(), world, robot_body_length_cm)
 
 
-def entities_from_observation(obs, world, robot_body_length_cm: float | None = None) -> tuple[list[Entity], DrawnBox]:
+def entities_from_observation(obs, world, robot_body_length_cm: float | None = None) -> tuple[list[DrawnBody], DrawnBox]:
     lengths = list(getattr(world, "fish_body_lengths_cm", []) or [])
-    ents: list[Entity] = []
+    ents: list[DrawnBody] = []
     truth_fish = obs.truth_fish if obs.truth_fish is not None else obs.fish
     for i, p in enumerate(truth_fish):
         if p is None:
             continue
         L = lengths[i] if i < len(lengths) else 3.0
-        ents.append(Entity(p.x_cm, p.y_cm, p.heading_rad, L, FISH))
+        ents.append(DrawnBody(p.x_cm, p.y_cm, p.heading_rad, L, FISH))
     r = obs.truth_robot if obs.truth_robot is not None else obs.robot
     if r is not None:
         if robot_body_length_cm is None:
             robot_body_length_cm = world.cfg.robot.body_length_cm
-        ents.append(Entity(r.x_cm, r.y_cm, r.heading_rad, robot_body_length_cm, ROBOT))
+        ents.append(DrawnBody(r.x_cm, r.y_cm, r.heading_rad, robot_body_length_cm, ROBOT))
     box = DrawnBox(bool(getattr(world, "box_present", False)), bool(getattr(world, "lid_present", False)),
                    bool(getattr(world, "door_open", False)))
     return ents, box

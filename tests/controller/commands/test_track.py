@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from controller.sim.camera import DrawnBox, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, DrawnBody
 
 pytestmark = pytest.mark.slow  # videos written and tracked back by subprocesses
 
@@ -39,7 +39,7 @@ def write_video(path: Path, with_animals: bool = True, n: int = N) -> str:
     assert vw.isOpened()
     for k in range(n):
         f, r = truth(k)
-        ents = [Entity(*f, 3.0, "fish"), Entity(*r, 3.5, "robot")] if with_animals else []
+        ents = [DrawnBody(*f, 3.0, "fish"), DrawnBody(*r, 3.5, "robot")] if with_animals else []
         vw.write(cv2.cvtColor(cam.render(ents, NO_BOX), cv2.COLOR_GRAY2BGR))  # a colour video
     vw.release()
     return ";".join(f"{x:.2f},{y:.2f}" for x, y in cam.tank_corners_px())

@@ -19,7 +19,7 @@ from controller.experimenter import ManualExperimenter
 from controller.hardware import HardwareError, RealTankWorld, UdpRobotLink, real_trial, trial_on_world
 from controller.hardware.robot_emulator import RobotEmulator
 from controller.trial_log import Stage
-from controller.sim.camera import DrawnBox, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, DrawnBody
 from controller.tracking.calibration import Calibration
 from controller.tracks import read_track
 
@@ -74,7 +74,7 @@ def write_video(path, cfg, seconds: float) -> CameraRenderer:
         fx, fy, fh = fish_pose(t)
         rx, ry, rh = robot_pose(t)
         box = DrawnBox(present=t < 5.0, lid=t < 4.0, door_open=t >= 2.5)
-        w.write(ren.render([Entity(fx, fy, fh, 3.0), Entity(rx, ry, rh, cfg.robot.body_length_cm, "robot")], box))
+        w.write(ren.render([DrawnBody(fx, fy, fh, 3.0), DrawnBody(rx, ry, rh, cfg.robot.body_length_cm, "robot")], box))
     w.release()
     return ren
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from controller.sim.camera import DrawnBox, CameraRenderer, Entity, body_outline
+from controller.sim.camera import DrawnBox, CameraRenderer, DrawnBody, body_outline
 from controller.tracking.sources import LiveCameraSource, SimulatedCamera, SourceError, VideoFileSource
 
 CFG = TanksideConfig()
@@ -32,7 +32,7 @@ def test_body_outline_is_centred_and_of_real_size():
 
 
 def test_frames_are_deterministic_given_the_seed_and_vary_per_frame():
-    e = [Entity(3.0, -4.0, 1.0, 3.0, "fish"), Entity(-10, 10, 0.0, 3.5, "robot")]
+    e = [DrawnBody(3.0, -4.0, 1.0, 3.0, "fish"), DrawnBody(-10, 10, 0.0, 3.5, "robot")]
     a, b = cam(seed=5), cam(seed=5)
     fa = [a.render(e) for _ in range(3)]
     fb = [b.render(e) for _ in range(3)]
@@ -56,7 +56,7 @@ def test_scene_contents_box_lighting_and_bodies():
     # the walls outside the area are darker than the floor
     assert box_out[5, 5] < box_out[int(vc), int(uc)] - 50
     # a fish: dark, and its dark pixels are centred on its pose and as long as the fish
-    img = c.render([Entity(10.0, -5.0, 0.0, 3.0, "fish")], DrawnBox(False, False, False), noise_index=0)
+    img = c.render([DrawnBody(10.0, -5.0, 0.0, 3.0, "fish")], DrawnBox(False, False, False), noise_index=0)
     d = np.clip(box_out - img.astype(int), 0, None)
     d[d < 30] = 0
     ys, xs = np.nonzero(d)
@@ -67,7 +67,7 @@ def test_scene_contents_box_lighting_and_bodies():
 
 
 def test_resolution_up_to_2040():
-    assert cam(res=2040).render([Entity(0, 0, 0, 3, "fish")]).shape == (2040, 2040)
+    assert cam(res=2040).render([DrawnBody(0, 0, 0, 3, "fish")]).shape == (2040, 2040)
     with pytest.raises(ValueError, match="2040"):
         cam(res=4096)
 
@@ -82,7 +82,7 @@ def _video(path, frames, fps=25.0):
 
 def test_video_file_source_reads_frames_with_timestamps_then_ends(tmp_path):
     c = cam(res=256)
-    _video(tmp_path / "v.avi", [c.render([Entity(0, 0, 0, 3, "fish")]) for _ in range(12)], fps=20.0)
+    _video(tmp_path / "v.avi", [c.render([DrawnBody(0, 0, 0, 3, "fish")]) for _ in range(12)], fps=20.0)
     src = VideoFileSource(tmp_path / "v.avi")
     assert src.fps == pytest.approx(20.0) and src.frame_count == 12
     assert len(src.sample(5)) == 5  # the background sample rewinds the file

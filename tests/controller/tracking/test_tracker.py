@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
-from controller.sim.camera import DrawnBox, CameraRenderer, Entity
+from controller.sim.camera import DrawnBox, CameraRenderer, DrawnBody
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
 from controller.tracking.tracker import Q_LOST, Q_MEASURED, Q_PREDICTED, FrameError, Tracker
@@ -35,10 +35,10 @@ class Rig:
 
     def step(self, fish, robot=None, *, hide=(), prior=None, labels=None):
         """fish: list of (x, y, heading); robot: (x, y, heading) or None. ``hide``: fish indices not drawn."""
-        ents = [Entity(x, y, h, L, "fish") for i, ((x, y, h), L) in enumerate(zip(fish, self.fish_lengths))
+        ents = [DrawnBody(x, y, h, L, "fish") for i, ((x, y, h), L) in enumerate(zip(fish, self.fish_lengths))
                 if i not in hide]
         if robot is not None:
-            ents.append(Entity(*robot, self.robot_length, "robot"))
+            ents.append(DrawnBody(*robot, self.robot_length, "robot"))
         img = self.cam.render(ents, NO_BOX)
         res = self.tracker.update(img, self.k * DT, robot_prior_cm=prior, labels_cm=labels)
         self.k += 1
