@@ -267,9 +267,11 @@ class LeaseKeeper:
                 log.exception("leases")
 
     def _take_commands(self) -> None:
-        with Session(self.engine, info={BOOKKEEPING: True}) as s:  # (5 times a second: leaves the GET cache valid)
+        with Session(self.engine) as s:  # 5 times a second: a read; it commits only when it takes a command
             open_ = list(s.exec(select(TankCommand).where(TankCommand.holder == self.me,
                                                           col(TankCommand.taken_by).is_(None))))
+            if not open_:
+                return  # nothing written: the session ends without a commit (the GET cache stays valid)
             mine = []
             for cmd in open_:
                 took = s.execute(update(TankCommand).where(TankCommand.id == cmd.id,
