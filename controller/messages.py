@@ -21,6 +21,10 @@ Worker -> service:
 
 Service -> worker: :class:`Stop`, :class:`Abort`, :class:`Acknowledge`, :class:`EmergencyStop`.
 
+Service -> browser, besides the worker's messages above: :class:`Hello` (the first message of ``/ws/live``),
+:class:`TrialChanged` (to the trial's tank's pages), and to every page of every tank :class:`TankPrompts`,
+:class:`RecordChange` and :class:`BodySizeRecorded`.
+
 Stages and phases travel by name (``controller.trial_log.STAGE_NAMES`` / ``PHASE_NAMES``), never by code.
 """
 
@@ -40,6 +44,7 @@ __all__ = [
     "TRACE_FIELDS", "TRACE_INTERVAL_S", "Abort", "Acknowledge", "EndReason", "Error", "EventMessage", "Finish",
     "NextPrompt", "Prompt", "Started", "StepDurations", "Stop", "Telemetry", "TracePoint", "finite", "json_safe",
     "CameraFrame", "EmergencyStop", "PoseMessage", "TankHealth",
+    "BodySizeRecorded", "Hello", "RecordChange", "TankPrompts", "TrialChanged",
 ]
 
 
@@ -346,3 +351,91 @@ class EmergencyStop:
 
 
 Command = Stop | Abort | Acknowledge | EmergencyStop
+
+
+# -- service -> browser -----------------------------------------------------------------------------------
+@dataclass(slots=True)
+class TankPrompts:
+    """The prompts waiting on a tank now (all of them: each message replaces the one before); ``trial_id``:
+    its running trial (None when none runs, with no prompts)."""
+
+    tank: str
+    tank_kind: str
+    trial_id: int | None
+    prompts: list[dict]
+
+    def to_json(self) -> dict:
+        return {"type": "prompts", "tank": self.tank, "tank_kind": self.tank_kind, "trial_id": self.trial_id,
+                "prompts": self.prompts}
+
+
+@dataclass(slots=True)
+class Hello:
+    """The first message of a live connection: the followed tank's state (``GET /api/live``) and the prompts
+    waiting on every tank."""
+
+    live: dict
+    prompts: list[TankPrompts]
+
+    def to_json(self) -> dict:
+        return {"type": "hello", "live": self.live, "prompts": [p.to_json() for p in self.prompts]}
+
+
+@dataclass(slots=True)
+class TrialChanged:
+    """A trial changed (started, ended ...): ``trial`` is its record as the API gives it (TrialPublic)."""
+
+    trial: dict
+
+    def to_json(self) -> dict:
+        return {"type": "trial", "trial": self.trial}
+
+
+RECORD_CHANGES = ("trial", "note", "session", "queue")
+
+
+@dataclass(slots=True)
+class RecordChange:
+    """A trial's record changed, for every page of every tank; ``change`` (RECORD_CHANGES): ``trial`` (it
+    started, ended, was excluded or included again), ``note`` (``text``: the note), ``session`` (its session
+    fields) or ``queue`` (it was queued, moved or taken off the queue; ``tank``: the tank it is queued to,
+    None for any). ``trial_ids``: every trial the change touched, this one first. Small on purpose: a page
+    that shows one of them fetches it again."""
+
+    change: str
+    trial_id: int
+    trial_ids: list[int]
+    tank: str | None
+    experiment_id: int | None
+    fish_id: int | None
+    fish_tag: str | None
+    status: str | None
+    excluded: bool
+    text: str | None = None
+
+    @classmethod
+    def of(cls, change: str, trial: dict, text: str | None = None,
+           trial_ids: list[int] | None = None) -> "RecordChange":
+        """From a trial's record as the API gives it (TrialPublic as JSON)."""
+        if change not in RECORD_CHANGES:
+            raise ValueError(f"unknown record change {change!r}; one of {', '.join(RECORD_CHANGES)}")
+        ids = [trial["id"], *(i for i in (trial_ids or ()) if i != trial["id"])]
+        tank = trial.get("queued_tank") if change == "queue" else trial.get("tank")
+        return cls(change, trial["id"], ids, tank, trial.get("experiment_id"), trial.get("fish_id"),
+                   trial.get("fish_tag"), trial.get("status"), bool(trial.get("excluded")), text)
+
+    def to_json(self) -> dict:
+        return {"type": "record", "change": self.change, "tank": self.tank, "trial_id": self.trial_id,
+                "trial_ids": self.trial_ids, "experiment_id": self.experiment_id, "fish_id": self.fish_id,
+                "fish_tag": self.fish_tag, "status": self.status, "excluded": self.excluded, "text": self.text}
+
+
+@dataclass(slots=True)
+class BodySizeRecorded:
+    """A fish was measured: ``size`` is the stored body size as the API gives it (BodySizePublic)."""
+
+    fish_tag: str
+    size: dict
+
+    def to_json(self) -> dict:
+        return {"type": "body_size", "fish_tag": self.fish_tag, **self.size}

@@ -14,7 +14,7 @@ Each tank has its own hub (``/ws/live?tank=NAME``: one tank's stream per page); 
 goes to every page whatever tank it follows: ``lab_clients``, one set shared by the hubs of all tanks
 (server/tank/registry.py), holds every client of every hub, and :meth:`TelemetryHub.publish_lab` offers a message
 to all of them (the ``prompts`` message: the prompts waiting on a tank; the ``record`` message: a trial's
-record or the queue changed, :func:`record_change`).
+record or the queue changed, controller.messages.RecordChange).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import json
 import logging
 from collections.abc import Callable
 
-from controller.messages import TRACE_FIELDS, EventMessage, Prompt, Telemetry, TracePoint
+from controller.messages import TRACE_FIELDS, EventMessage, Prompt, RecordChange, Telemetry, TracePoint, TrialChanged
 
 log = logging.getLogger("tankside.live")
 
@@ -33,21 +33,6 @@ QUEUE_SIZE = 256
 
 def encode(msg: dict) -> str:
     return json.dumps(msg, separators=(",", ":"), allow_nan=False)
-
-
-def record_change(change: str, trial: dict, text: str | None = None, trial_ids: list[int] | None = None) -> dict:
-    """The lab-wide ``record`` message (docs/api.md "Live messages"): the record of ``trial`` (its TrialPublic
-    as JSON) changed, ``change`` says how: ``trial`` (it started, ended, was excluded or included again),
-    ``note`` (``text``: the note), ``session`` (its session fields) or ``queue`` (it was queued, moved or
-    taken off the queue; ``tank``: the tank it is queued to, null for any). ``trial_ids``: every trial the
-    change touched (a batch queued, the trials whose mode the alternation changed), ``trial`` first.
-    Small on purpose: a page that shows one of them fetches it again."""
-    ids = [trial["id"], *(i for i in (trial_ids or ()) if i != trial["id"])]
-    tank = trial.get("queued_tank") if change == "queue" else trial.get("tank")
-    return {"type": "record", "change": change, "tank": tank, "trial_id": trial["id"], "trial_ids": ids,
-            "experiment_id": trial.get("experiment_id"), "fish_id": trial.get("fish_id"),
-            "fish_tag": trial.get("fish_tag"), "status": trial.get("status"),
-            "excluded": bool(trial.get("excluded")), "text": text}
 
 
 class LiveClient:
@@ -122,7 +107,7 @@ class TelemetryHub:
         """A note stored for ``trial`` (its TrialPublic as JSON): an ``event`` message to this tank's pages
         (the trial's tank), a ``record`` message to every page of every tank."""
         self.publish_event(trial["id"], ev)
-        self.publish_lab(record_change("note", trial, ev.text))
+        self.publish_lab(RecordChange.of("note", trial, ev.text).to_json())
 
     def publish_prompt(self, trial_id: int, prompt: Prompt) -> None:
         self.publish(prompt.to_json(trial_id))
@@ -131,8 +116,8 @@ class TelemetryHub:
         """A trial changed (started, ended ...): ``trial`` is its TrialPublic as JSON. The ``trial`` message
         goes to this tank's pages, a ``record`` message to every page of every tank (``change``: ``queue``
         for a trial taken off the queue, with ``trial_ids`` the trials whose mode changed with it)."""
-        self.publish({"type": "trial", "trial": trial})
-        self.publish_lab(record_change(change, trial, trial_ids=trial_ids))
+        self.publish(TrialChanged(trial).to_json())
+        self.publish_lab(RecordChange.of(change, trial, trial_ids=trial_ids).to_json())
         for fn in self.trial_subscribers:
             try:
                 fn(trial)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, Query, Request, Response
 from sqlmodel import col, func, select
 
+from controller.messages import BodySizeRecorded
 from server.ids import FishId
 from server.deps import AuthDep, SessionDep, commit_or_409
 from server.errors import Conflict, NotFound
@@ -108,7 +109,7 @@ def _publish_body_size(request: Request, size: dict, tag: str) -> None:
     if tank is None:
         return
     try:
-        tank.loop.call_soon_threadsafe(tank.hub.publish_lab, {"type": "body_size", "fish_tag": tag, **size})
+        tank.loop.call_soon_threadsafe(tank.hub.publish_lab, BodySizeRecorded(tag, size).to_json())
     except RuntimeError:  # the loop has closed (the service is shutting down)
         pass
 

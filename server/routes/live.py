@@ -7,6 +7,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 
+from controller.messages import Hello
 from server.deps import TankDep
 from server.live import encode
 from server.websocket_flow import unsent_bytes, until_either, wait_until_read
@@ -39,7 +40,7 @@ async def live_stream(ws: WebSocket):
         state = await run_in_threadpool(tank.live_state)
         # the prompts waiting on every tank (then each change as a ``prompts`` message, server/live.py)
         prompts = [tank.prompts_message()] if tanks is None else tanks.prompts_everywhere()
-        await ws.send_text(encode({"type": "hello", "live": state, "prompts": prompts}))
+        await ws.send_text(encode(Hello(state, prompts).to_json()))
 
         unsent = unsent_bytes(ws)
 

@@ -9,7 +9,7 @@ from fastapi.responses import FileResponse
 from sqlalchemy import and_, not_, or_
 from sqlmodel import col, select
 
-from controller.messages import EventMessage
+from controller.messages import EventMessage, RecordChange
 from controller.statuses import TrialStatus
 from server.ids import MAX_ID, TrialId
 from server.deps import AuthDep, SessionDep, TankDep
@@ -185,12 +185,10 @@ def _publish_trial(request: Request, trial_id: int) -> None:
 
 
 def publish_record(request: Request, change: str, trial: dict, trial_ids: list[int] | None = None) -> None:
-    """A ``record`` message (server/live.py record_change) to every open page of every tank, e.g. a queue
+    """A ``record`` message (controller.messages.RecordChange) to every open page of every tank, e.g. a queue
     edit (``queue``) or session fields recorded (``session``); ``trial`` is a TrialPublic as JSON."""
-    from server.live import record_change
-
     tank = request.app.state.tank  # any tank's hub: the lab's clients are shared (server/tank/registry.py)
-    tank.to_loop(tank.hub.publish_lab, record_change(change, trial, trial_ids=trial_ids))
+    tank.to_loop(tank.hub.publish_lab, RecordChange.of(change, trial, trial_ids=trial_ids).to_json())
 
 
 @router.post("/{trial_id}/move", response_model=list[TrialPublic])

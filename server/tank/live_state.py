@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sqlmodel import Session
 
-from controller.messages import Acknowledge
+from controller.messages import Acknowledge, TankPrompts
 from server.db import data_version
 from server.errors import Conflict, NotFound
 from server.models import Trial
@@ -43,18 +43,17 @@ class LiveView:
             raise Conflict(f"no {kind} prompt is pending (pending: {', '.join(pending) or 'none'})")
         active.command(Acknowledge(kind))
 
-    def prompts_message(self, active=None) -> dict:
+    def prompts_message(self, active=None) -> TankPrompts:
         """The lab-wide ``prompts`` message of this tank: the prompts waiting on it now (all of them, so
         that each message replaces the one before); ``active``: the running trial (default: the tank's)."""
         a = self.tank.active if active is None else active
         running = a is not None and a.ended is None
-        return {"type": "prompts", "tank": self.tank.name, "tank_kind": self.tank.kind,
-                "trial_id": a.trial_id if running else None,
-                "prompts": [p.public() for p in list(a.pending_prompts)] if running else []}
+        return TankPrompts(self.tank.name, self.tank.kind, a.trial_id if running else None,
+                           [p.public() for p in list(a.pending_prompts)] if running else [])
 
     def publish_prompts(self, active=None) -> None:
         """Send this tank's ``prompts`` message to every page of every tank (any thread)."""
-        self.tank.to_loop(self.hub.publish_lab, self.prompts_message(active))
+        self.tank.to_loop(self.hub.publish_lab, self.prompts_message(active).to_json())
 
     def note_time_s(self, trial_id: int) -> float | None:
         """The track time of a note added now (None if the trial is not running)."""

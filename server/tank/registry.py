@@ -27,6 +27,7 @@ from pathlib import Path
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, select
 
+from controller.messages import TankPrompts
 from controller.statuses import TrialStatus
 from server.errors import Conflict, NotFound
 from server.live import TelemetryHub
@@ -174,7 +175,7 @@ class TankRegistry:
             return self.services[trial.tank]
         return self.default
 
-    def prompts_everywhere(self) -> list[dict]:
+    def prompts_everywhere(self) -> list[TankPrompts]:
         """The ``prompts`` message of every tank served (the hello's ``prompts``)."""
         return [svc.prompts_message() for svc in list(self.services.values())]
 

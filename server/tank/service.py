@@ -39,6 +39,7 @@ from controller.messages import (
     StepDurations,
     Stop,
     TankHealth,
+    TankPrompts,
     Telemetry,
     TracePoint,
 )
@@ -114,7 +115,7 @@ class TankService:
     def acknowledge(self, trial_id: int, kind: str) -> None:
         self.live.acknowledge(trial_id, kind)
 
-    def prompts_message(self, active=None) -> dict:
+    def prompts_message(self, active=None) -> TankPrompts:
         return self.live.prompts_message(active)
 
     def publish_prompts(self, active=None) -> None:
@@ -148,7 +149,7 @@ class TankService:
     def publish_trial(self, session: Session, trial: Trial, change: str = "trial",
                       trial_ids: list[int] | None = None) -> dict:
         """``trial`` changed: its ``trial`` message to this tank's pages, a ``record`` message (``change``,
-        server/live.py record_change) to every page."""
+        controller.messages.RecordChange) to every page."""
         pub = trial_public(session, trial, self.data_dir).model_dump(mode="json")
         self.to_loop(self.hub.publish_trial, pub, change, trial_ids)
         return pub

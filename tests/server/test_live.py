@@ -108,10 +108,12 @@ def stalled_connection(url: str):
 
 
 def test_a_stalled_client_loses_only_its_own_oldest_messages(tmp_path):
-    # 1000 telemetry messages per second (100 x real time) so that the stalled client's buffers (socket
-    # send buffer 256 KiB, see server/commands.py, + 256 queued messages: ~1500 messages) overflow soon
+    # thousands of telemetry messages (100 x real time, up to 10000 a second) so that the stalled client's
+    # buffers (socket send buffer 256 KiB, see server/commands.py, + 256 queued messages: ~1500 messages)
+    # overflow soon. The paced runner steps in bursts: at most one message per 1/telemetry-hz of wall time
+    # inside a burst, so at 1000 a second a fast step gave only a few hundred messages a second.
     srv = ServerProcess(tmp_path / "data", config=fast_config(tmp_path), speed=100,
-                        extra_args=("--telemetry-hz", "1000"))
+                        extra_args=("--telemetry-hz", "10000"))
     with srv, srv.client() as c:
         t = one_trial(c, duration_s=300.0)
         stalled = stalled_connection(srv.ws_url)
@@ -134,6 +136,7 @@ def test_a_stalled_client_loses_only_its_own_oldest_messages(tmp_path):
     # the healthy client saw the whole trial, to its last step
     assert good[-1]["trial"]["status"] == "completed" and good_steps[-1] == late_steps[-1]
     # the stalled one kept its newest messages (the end) but lost a long run of old ones
+    assert len(good_steps) > 2000, f"too few messages to overflow the stalled client: {len(good_steps)}"
     assert len(late_steps) < len(good_steps), (len(late_steps), len(good_steps))
     assert max_gap(late_steps) > max(256, max_gap(good_steps))  # more than its whole queue in one run
 
