@@ -89,11 +89,7 @@ class VideoRecorder:
         self._times = open(self.files.times, "w", buffering=1)  # noqa: SIM115 - closed by the encoder thread
         self._out = av.open(str(self.path), "w", options=muxer_options)
         gop = max(1, round(settings.keyframe_s * self.fps))
-        if settings.codec == "h264":
-            options = {"preset": "ultrafast", "tune": "zerolatency", "crf": str(settings.quality)}
-        else:
-            options = {"deadline": "realtime", "cpu-used": "8", "crf": str(settings.quality), "b": "0", "row-mt": "1"}
-        stream = self._out.add_stream(encoder, rate=round(self.fps), options=options)
+        stream = self._out.add_stream(encoder, rate=round(self.fps), options=self._codec_options())
         stream.width, stream.height, stream.pix_fmt = self.width, self.height, "yuv420p"
         stream.gop_size = gop
         stream.codec_context.time_base = TIME_BASE
@@ -103,6 +99,7 @@ class VideoRecorder:
         self._thread.start()
 
     def _codec_options(self) -> dict:
+        """The encoder's options (the encoder thread's and the encoder process's): fast, one frame in, one out."""
         if self.settings.codec == "h264":
             return {"preset": "ultrafast", "tune": "zerolatency", "crf": str(self.settings.quality)}
         return {"deadline": "realtime", "cpu-used": "8", "crf": str(self.settings.quality), "b": "0", "row-mt": "1"}
