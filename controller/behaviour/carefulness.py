@@ -166,11 +166,20 @@ def any_positive(weights) -> bool:
 
 
 @rule
+def reset_chi(chi, reference) -> None:
+    """chi back to the reference distribution, in place. Written as a loop: numba (the compiled engine)
+    types ``chi[:] = reference`` in an inlined function as a literal-slice store it cannot always lower
+    (seen once in CI: "No definition for lowering static_setitem(array, slice<a:b>, array)")."""
+    for k in range(len(chi)):
+        chi[k] = reference[k]
+
+
+@rule
 def draw_approach_bin(chi, reference, u: float) -> int:
     """docs/method.md §4 random, an approach begins: chi back to the reference when it is all zero, then the
     bin drawn from it (``u`` uniform in [0, 1)). ``chi`` is changed in place."""
     if not any_positive(chi):
-        chi[:] = reference
+        reset_chi(chi, reference)
     return draw_bin(chi, u)
 
 
@@ -180,7 +189,7 @@ def correct_chi(chi, reference, k: int, duration_s: float, trial_duration_s: flo
     chi_k <- max(0, chi_k - T / trial_duration), chi back to the reference when it is all zero (in place)."""
     chi[k] = max(0.0, chi[k] - duration_s / trial_duration_s)
     if not any_positive(chi):
-        chi[:] = reference
+        reset_chi(chi, reference)
 
 
 class RandomCarefulness:

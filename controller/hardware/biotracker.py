@@ -218,6 +218,7 @@ class BioTrackerSource:
         self._slots: dict[int, int] = {}
         self._t0: float | None = None
         self._q: queue.Queue = queue.Queue(maxsize=1)
+        self._end_why: str | None = None  # set by the reader when the stream ended
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="biotracker-reader", daemon=True)
         self._thread.start()
@@ -260,7 +261,11 @@ class BioTrackerSource:
             if newest is not None:
                 self._put((now, newest))
         if not self._stop.is_set():
-            self._put(("end", why))
+            # the end never replaces the newest pose still waiting (it would lose the stream's last frame):
+            # read() gives that pose first, then the end
+            self._end_why = why
+            if self._q.empty():
+                self._q.put(("end", why))
 
     # -- poses ----------------------------------------------------------------------------------------
     def _pose_frame(self, now: float, msg: BioTrackerMessage) -> PoseFrame:
@@ -289,6 +294,9 @@ class BioTrackerSource:
 
     def read(self, timeout_s: float | None = None) -> PoseFrame | None:
         if self.status != "ok":
+            return None
+        if self._end_why is not None and self._q.empty():
+            self.status = f"failed: {self._end_why}"
             return None
         try:
             now, item = self._q.get(timeout=self.timeout_s if timeout_s is None else timeout_s)

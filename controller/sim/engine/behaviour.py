@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from controller.behaviour.approach import approach_speed_cap_cm_s, approach_target, approach_transition
-from controller.behaviour.carefulness import bin_centre, correct_chi, draw_approach_bin
+from controller.behaviour.carefulness import bin_centre, correct_chi, draw_approach_bin, reset_chi
 from controller.behaviour.lead import LEAD_NEW_BURST, first_corner_index, lead_target, lead_transition
 from controller.behaviour.milling import milling_target
 from controller.metrics import carefulness_step, score_step
@@ -24,7 +24,7 @@ MODE_COMPETENT, MODE_FIXED, MODE_RANDOM, MODE_INVERSE = 0, 1, 2, 3
 @inlined
 def initial_state(bs, bp, mode):
     """Behaviour.__init__: milling, the mode's first carefulness, the initial scores."""
-    bs[:] = 0.0
+    bs.fill(0.0)
     bs[BS_phase] = PH_MILLING
     bs[BS_care] = bp[B_fixed_value] if mode == MODE_FIXED else bp[B_care_initial]
     bs[BS_rbin] = -1.0
@@ -70,7 +70,7 @@ def start_trial(bs, bp, chi, reference, mode, brng, t):
     if mode == MODE_COMPETENT or mode == MODE_INVERSE:
         bs[BS_care] = bp[B_care_initial]
     elif mode == MODE_RANDOM:
-        chi[:] = reference
+        reset_chi(chi, reference)
         bs[BS_rbin] = -1.0
         bs[BS_care] = bp[B_care_initial]
         bs[BS_has_t0] = 0.0

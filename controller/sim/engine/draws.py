@@ -5,8 +5,12 @@ from __future__ import annotations
 
 
 def refill_normals(rng, buf):
-    buf[:] = rng.standard_normal(buf.size)
+    drawn = rng.standard_normal(buf.size)
+    for i in range(buf.size):  # not buf[:] = ...: see controller.behaviour.carefulness.reset_chi
+        buf[i] = drawn[i]
 
 
 def refill_uniforms(rng, buf):
-    buf[:] = 1.0 - rng.random(buf.size)
+    drawn = rng.random(buf.size)
+    for i in range(buf.size):
+        buf[i] = 1.0 - drawn[i]

@@ -17,7 +17,7 @@ from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
 @inlined
 def initial_state(ts):
     """The box in place with its lid, the door shut, acclimatisation, nothing prompted."""
-    ts[:] = 0.0
+    ts.fill(0.0)
     ts[TS_box_present] = 1.0
     ts[TS_lid_present] = 1.0
     ts[TS_stage] = ST_ACCLIM

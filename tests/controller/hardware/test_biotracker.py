@@ -215,3 +215,23 @@ def test_a_biotracker_that_is_not_listening_is_refused_in_one_line(cfg, tmp_path
                    robot_udp=None)
     assert "\n" not in str(e.value)
     assert not (tmp_path / "x.hdf5").exists()
+
+
+def test_the_last_pose_before_the_stream_ends_is_read_before_the_end():
+    """The reader keeps only the newest pose; the end of the stream must not replace it (a reader that
+    comes late still gets the stream's last frame, then the end)."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+    src = BioTrackerSource(f"biotracker:127.0.0.1:{port}", n_fish=1, width_cm=100.0, height_cm=100.0)
+    conn, _ = server.accept()
+    conn.sendall(b"".join(f"frame:{k};polygon:0;fishcount:1;1,{10 + k},20,0.5,3,1,1,0,F;end\n".encode()
+                          for k in range(5)))
+    conn.close()
+    server.close()
+    src._thread.join(5)  # the reader has read everything and seen the end before anyone reads
+    last = src.read(2.0)
+    assert last is not None and last.frame == 4, last
+    assert src.read(2.0) is None and src.status == "failed: BioTracker closed the connection"
+    src.close()
