@@ -306,8 +306,14 @@ def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_
     live_trace = c.get(f"/api/trials/{tid}/trace")
     trace = c.get(f"/api/trials/{tid}/retracks/1/trace")
     assert trace["t_s"] == live_trace["t_s"]
-    both = [(a, b) for a, b in zip(live_trace["fish_xy"], trace["fish_xy"]) if a and b]
-    assert len(both) > 0.9 * len(trace["t_s"])
+    # where the video has a frame (the encoder drops frames it cannot take in time: counted, under load
+    # many), the re-track sees the fish where the live track did
+    index = c.get(f"/api/trials/{tid}/video/index")
+    frame_s = 1.0 / index["fps"]
+    recorded = [any(abs(t - f) <= frame_s for f in index["t_s"]) for t in trace["t_s"]]
+    assert sum(recorded) > 0, index
+    both = [(a, b) for a, b, r in zip(live_trace["fish_xy"], trace["fish_xy"], recorded) if a and b and r]
+    assert len(both) > 0.9 * sum(1 for a, r in zip(live_trace["fish_xy"], recorded) if a and r), index["dropped"]
     # bad input: a setting that is not one, a trial without a video, a re-track that does not exist
     with pytest.raises(ClientError) as e:
         c.post(f"/api/trials/{tid}/retrack", {"tracking": {"treshold": 30}})
