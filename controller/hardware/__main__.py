@@ -1,7 +1,7 @@
 """``python -m controller.hardware``: run one trial on the real tank (or the emulator) from a terminal.
 
     python -m controller.hardware --camera 0 --tank-corners "x,y;x,y;x,y;x,y" --robot-udp robot-bridge.local:9000 \
-        --mode competent --seed 1 --out trial.hdf5 [--background empty.png] [--config FILE]
+        --mode competent --seed 1 --out trial.hdf5 [--background empty.png] [--config FILE] [--leader MODULE:CLASS]
 
 The trial is paced in real time (controller.pacing.PacedRunner). Prompts and camera events are printed;
 press Enter when you have done what a prompt asks (or type ``door``, ``lid``, ``box``), ``stop`` ends the
@@ -21,10 +21,12 @@ WORDS = {"door": "door_opened", "lid": "lid_removed", "box": "box_removed"}
 
 
 def main(argv: list[str] | None = None) -> int:
+    from controller.commands.options import add_leader_option, load_leaders
     from controller.config import ConfigError, load_config
+    from controller.errors import UsageError
     from controller.hardware.trial import real_trial
     from controller.hardware.world import HardwareError
-    from controller.modes import MODES, Mode
+    from controller.modes import Mode
     from controller.pacing import PacedRunner
 
     p = argparse.ArgumentParser(prog="python -m controller.hardware", description=__doc__.split("\n\n")[0])
@@ -32,13 +34,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tank-corners", required=True, metavar="X,Y;X,Y;X,Y;X,Y",
                    help="the tank's corners in pixels, clockwise from the top-left")
     p.add_argument("--robot-udp", metavar="HOST:PORT", help="the robot's UDP address")
-    p.add_argument("--mode", choices=MODES, default=Mode.COMPETENT)
+    p.add_argument("--mode", default=Mode.COMPETENT, metavar="LEADER",
+                   help="the leader: competent (default), fixed, random, inverse or a plug-in (docs/leaders.md)")
+    add_leader_option(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fish", type=int, default=1)
     p.add_argument("--out", required=True, metavar="FILE", help="track file to write (.hdf5)")
     p.add_argument("--background", metavar="IMAGE", help="an image of the empty tank")
     p.add_argument("--config", metavar="FILE", help="TOML configuration")
     args = p.parse_args(argv)
+    try:
+        names = list(load_leaders(args))
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.mode not in names:
+        print(f"error: --mode must name a leader ({', '.join(names)}), got {args.mode!r}", file=sys.stderr)
+        return 2
     try:
         cfg = load_config(args.config)
         run = real_trial(cfg, args.mode, args.seed, args.out, camera=args.camera, tank_corners=args.tank_corners,

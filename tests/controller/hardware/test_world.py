@@ -433,6 +433,10 @@ def test_trial_tool_refuses_bad_setups_in_one_line(video, tmp_path, capsys):
         (["--tank-corners", corners], "needs the robot"),
         (["--tank-corners", corners, "--robot-udp", "127.0.0.1:9", "--config", str(tmp_path / "no.toml")],
          "configuration file not found"),
+        (["--tank-corners", corners, "--mode", "bogus"], "--mode must name a leader (competent, fixed"),
+        (["--tank-corners", corners, "--leader", "no_such_module:Leader"], "no_such_module"),
+        # a plug-in leader is a mode of the real tank too (installed here: examples/wall_leader)
+        (["--tank-corners", corners, "--mode", "wall"], "mode 'wall' needs the robot"),
     ]:
         assert main(base + extra) == 2
         err = capsys.readouterr().err
