@@ -45,6 +45,15 @@ def frame_time(index: dict, t: float) -> float:
     return ts[-1] if ts else index["t_s"][0]
 
 
+def shows_the_frame_of(index: dict, t: float, got: float) -> bool:
+    """The video stands at the frame taken at or before the replay's time ``t``: within one frame of ``t``,
+    unless the frames after it were dropped (the encoder drops what it cannot take in time; under load many)."""
+    fps = index["fps"]
+    if abs(got - frame_time(index, t)) > 0.5 / fps:
+        return False
+    return abs(got - t) <= 1.0 / fps + 1e-3 or index["dropped"] > 0
+
+
 def settled(pg, expected: float, fps: float) -> float:
     """The video's currentTime once it has seeked near ``expected`` (fails after a timeout)."""
     return wait_for(lambda: (v := pg.evaluate("() => { const v = document.getElementById('trial-video'); "
@@ -63,14 +72,14 @@ def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(serv
     for t in (1.0, 2.37, 4.51, 0.13):  # also times between the trace's samples and between frames
         slider.evaluate("(e, t) => { e.value = String(t); e.dispatchEvent(new Event('input', {bubbles: true})); }", t)
         got = settled(pg, frame_time(index, t), fps)
-        assert abs(got - t) <= 1.0 / fps + 1e-3, (t, got)
+        assert shows_the_frame_of(index, t, got), (t, got, index["dropped"])
     # play, then pause: the video stands at the replay's time
     pg.get_by_role("button", name="Play", exact=True).click()
     pg.wait_for_timeout(700)
     pg.get_by_role("button", name="Pause", exact=True).click()
     t = pg.evaluate("() => window.tankside.replay.t")
     got = settled(pg, frame_time(index, t), fps)
-    assert abs(got - t) <= 1.0 / fps + 1e-3, (t, got)
+    assert shows_the_frame_of(index, t, got), (t, got, index["dropped"])
     # jump to an event: the slider's time and the video's agree
     jump = pg.get_by_label("Jump to an event")
     values = jump.locator("option").evaluate_all("os => os.map(o => o.value).filter(v => v !== '')")
@@ -78,7 +87,7 @@ def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(serv
     jump.select_option(values[-1])
     t = pg.evaluate("() => window.tankside.replay.t")
     got = settled(pg, frame_time(index, t), fps)
-    assert abs(got - t) <= 1.0 / fps + 1e-3, (t, got)
+    assert shows_the_frame_of(index, t, got), (t, got, index["dropped"])
     # the overlay of the corners and the tracked poses
     pg.get_by_label("Overlay the tank's corners and the tracked poses").check()
     drawn = pg.evaluate("""() => { const c = document.querySelector('.video-overlay');
