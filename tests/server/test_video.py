@@ -317,8 +317,8 @@ def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_
     # where the video has a frame (the encoder drops frames it cannot take in time: counted, under load
     # many), the re-track sees the fish where the live track did
     index = c.get(f"/api/trials/{tid}/video/index")
-    frame_s = 1.0 / index["fps"]
-    recorded = [any(abs(t - f) <= frame_s for f in index["t_s"]) for t in trace["t_s"]]
+    half_frame_s = 0.5 / index["fps"]  # a sample's own frame: the trace's samples are at step times
+    recorded = [any(abs(t - f) <= half_frame_s for f in index["t_s"]) for t in trace["t_s"]]
     assert sum(recorded) > 0, index
     both = [(a, b) for a, b, r in zip(live_trace["fish_xy"], trace["fish_xy"], recorded) if a and b and r]
     assert len(both) > 0.9 * sum(1 for a, r in zip(live_trace["fish_xy"], recorded) if a and r), index["dropped"]
