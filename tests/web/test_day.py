@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+from controller.experimenter import PROMPTS, PROMPTS_DONE
 from tests.support.panel_browser import PanelServer, box, expect, in_viewport, live_trial_id, wait_for
 from tests.support.server_process import fast_config, unique
 
@@ -154,8 +155,18 @@ def test_a_prompt_vanishes_from_every_page_when_answered_and_shows_on_every_page
     # gone everywhere, without a reload, and nobody is left with a button that gives an error
     for pg in (a, b, other):
         expect(pg.get_by_role("button", name="Door opened")).to_have_count(0, timeout=5_000)
-    expect(b.get_by_role("list", name="Prompts")).to_contain_text("No prompt waiting")
     assert "door_opened" not in pending(server)
+    # b's list is what the service still asks, no more: "No prompt waiting", or the lid (and box) prompts,
+    # which fall due 1 s of wall time after the door, so on a loaded machine they may be there already
+    prompts_b = b.get_by_role("list", name="Prompts")
+    expect(prompts_b).not_to_contain_text(PROMPTS["door_opened"])
+
+    def b_shows_what_is_pending() -> bool:
+        asked = pending(server)
+        if not asked:
+            return "No prompt waiting" in prompts_b.inner_text()
+        return prompts_b.get_by_role("button").all_inner_texts() == [PROMPTS_DONE[k] for k in asked]
+    wait_for(b_shows_what_is_pending, 10, "the second page to show exactly the prompts still pending")
     # the banner answers prompts too: the lid prompt, from the fish page (if the fish is still in the box)
     lid_button = other.get_by_role("button", name="Lid removed")
     try:
