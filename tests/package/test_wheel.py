@@ -121,7 +121,9 @@ def installed(tmp_path_factory) -> Path:
         assert needed in names, f"{needed} is not in {wheel.name}"
     venv = tmp / "venv"
     run([sys.executable, "-m", "venv", venv], tmp, "python -m venv")
-    run([venv / "bin" / "python", "-m", "pip", "install", "-q", wheel], tmp, "pip install the wheel")
+    # --no-compile: pip would byte-compile every dependency (numpy, scipy, numba ...: about 20 s of CPU); the
+    # service compiles what it imports.
+    run([venv / "bin" / "python", "-m", "pip", "install", "-q", "--no-compile", wheel], tmp, "pip install the wheel")
     where = run([venv / "bin" / "python", "-c", "import server.app; print(server.app.__file__)"], tmp, "import").stdout
     assert Path(where.strip()).is_relative_to(venv), f"server imported from {where.strip()}, not the venv"
     return venv

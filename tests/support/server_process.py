@@ -1,5 +1,7 @@
-"""A real Tankside service for tests: `tankside serve` as a subprocess on a free port, with its own data
-folder (SQLite file migrated by Alembic at start), stopped (or SIGKILLed) by the test.
+"""A real Tankside service for tests: `tankside serve` as a process of its own on a free port, with its own
+data folder (SQLite file migrated by Alembic at start), stopped (or SIGKILLed) by the test. The process is
+forked by the test process's service launcher, which has imported the service once
+(tests/support/service_launcher.py), or started fresh where the test's environment needs that.
 
     from tests.support.server_process import ServerProcess, fast_config
     with ServerProcess(tmp_path, config=fast_config(tmp_path)) as srv:
@@ -19,6 +21,7 @@ from pathlib import Path
 import httpx
 
 from server.client import TanksideClient
+from tests.support.service_launcher import launch
 
 STARTUP_TIMEOUT_S = 60.0
 DEFAULT_SPEED = 100.0
@@ -94,10 +97,7 @@ class ServerProcess:
     def start(self) -> "ServerProcess":
         env = {k: v for k, v in os.environ.items() if not k.startswith("TANKSIDE_")} | self.env
         self.starts += 1
-        log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(self.command(), stdout=log, stderr=subprocess.STDOUT, env=env,
-                                     cwd=self.data_dir)
-        log.close()
+        self.proc = launch(self.command(), self.log_path, env, self.data_dir, self.env)
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
