@@ -7,6 +7,10 @@ the robot link, the end-to-end latency and the tracking quality. A world answers
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from controller.video.recorder import VideoState
 
 POOR_QUALITY = 0.5  # below this tracking quality or identity confidence the live page warns
 
@@ -59,7 +63,7 @@ class TrackingState:
         q, ident = self.quality, self.identity_confidence
         return self.lost_now or (q is not None and q < POOR_QUALITY) or (ident is not None and ident < POOR_QUALITY)
 
-    def to_json(self, video: dict | None = None) -> dict:
+    def to_json(self, video: VideoState | None = None) -> dict:
         """With ``poor``, and the video recorder's state when the trial records one (docs/video.md)."""
         out = {**asdict(self), "poor": self.poor}
         if video is not None:

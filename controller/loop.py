@@ -1,4 +1,4 @@
-"""The control step and the trial timeline (docs/method.md §2): one implementation for every world and pace.
+"""The control step (docs/method.md §2): one implementation for every world and pace.
 
 One call of :meth:`TrialRun.step` is one control step (dt = 1 / control_rate_hz):
 
@@ -8,10 +8,11 @@ One call of :meth:`TrialRun.step` is one control step (dt = 1 / control_rate_hz)
 The world is simulated or real (controller.world.World); the pace is the caller's: unpaced in
 ``tankside simulate`` (:func:`run_unpaced`), real time or faster in the service (controller.pacing).
 
-Timeline (docs/method.md §2): fish in the closed box, robot milling (acclimatisation) -> the door opens (prompt
-``door_opened``) -> milling until the fish has left the box with its whole body (emergence; prompts to
-remove the lid and then the box fall due after 3 min each) -> the trial clock starts and the mode's
-behaviour runs -> at the trial duration the robot stops and the trial ends.
+The timeline (controller/timeline.py, one method per stage): fish in the closed box, robot milling
+(acclimatisation) -> the door opens (prompt ``door_opened``) -> milling until the fish has left the box
+with its whole body (emergence; prompts to remove the lid and then the box fall due after 3 min each) ->
+the trial clock starts and the mode's behaviour runs -> at the trial duration the robot stops and the
+trial ends.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,7 +33,11 @@ from controller.modes import MODES, Mode
 from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, Event, Phase, Stage, StepRow
 from controller.safety import SEEN, lost_tracking
 from controller.statuses import TrialStatus
+from controller.timeline import Timeline, TimelineParams
 from controller.world import Observation, Pose, World
+
+if TYPE_CHECKING:
+    from controller.analysis.summary import TrialSummary
 
 @dataclass(frozen=True)
 class TrialPlan:
@@ -48,30 +53,6 @@ from controller.leaders import make_observation as _make_observation  # noqa: E4
 
 _LABEL_PHASES = {"milling": Phase.MILLING, "approach": Phase.APPROACH, "lead": Phase.LEAD,
                  "stopped": Phase.STOPPED}  # a leader's phase label as recorded (others: Phase.OTHER)
-
-
-def fish_has_left_box(tank: Tank, fish: Pose, body_length_cm: float) -> bool:
-    """docs/method.md §2: the whole body (body_length_cm) is outside the start-box triangle.
-
-    Conservative for any heading: the body's centre lies at least half a body length beyond the
-    hypotenuse (box_depth is the signed distance from it, positive inside).
-    """
-    return tank.box_depth(fish.x_cm, fish.y_cm) <= -0.5 * body_length_cm
-
-
-class TimelineParams(NamedTuple):
-    """The timeline's parameters (docs/method.md §2; TrialRun.timeline_params; what the compiled engine
-    takes, under the same names in its TrialParams): acclimatisation, lid and box prompts, the longest
-    emergence and the simulated experimenter's reaction (s), the fish's body length (cm, the start box's
-    emergence test), the trial's duration (s)."""
-
-    acclimatisation_s: float
-    lid_after_s: float
-    box_after_s: float
-    max_emergence_s: float
-    reaction_s: float
-    body_length_cm: float
-    trial_duration_s: float
 
 
 class TrialRun:
@@ -182,37 +163,28 @@ class TrialRun:
             truth=world.provides_truth,
         )
         self.events: list[Event] = []
-        self.pending_prompts: list[str] = []
         self.step_index = 0
         self.status: str = TrialStatus.RUNNING  # then an EndReason (completed, stopped, aborted, failed)
         self.end_detail: str | None = None  # why it ended, in words
         self.done = False
         self._stop_reason: str | None = None
         self._abort_reason: str | None = None
-        self._door_open_t: float | None = None
-        self._lid_prompt_t: float | None = None
-        self._trial_start_t: float | None = None
-        self._prompted: set[str] = set()
-        self._body_length_cm = cfg.protocol.fish_body_length_cm
-        self._acclimatisation_s = cfg.protocol.acclimatisation_s
-        self._lid_after_s = cfg.protocol.lid_prompt_after_s
-        self._box_after_s = cfg.protocol.box_prompt_after_s
-        self._max_emergence_s = cfg.protocol.max_emergence_s
-        self._duration_s = cfg.protocol.trial_duration_s
         self._last_decision = None
         self._lost = SEEN  # controller/safety.py: hold the robot when tracking is lost too long
         self._hold_when_lost_s = cfg.robot.hold_when_lost_s
         self.emergency_hold = False  # set by emergency_stop(): the robot gets no target from then on
         self.video = None  # a controller.video.VideoRecorder: each step offers it the camera's frame
 
-        if plan.use_start_box and plan.mode is not None:
-            self.stage = Stage.ACCLIMATISATION
-            world.set_door_open(False)
-        else:
-            self.stage = Stage.TRIAL
-            self._trial_start_t = 0.0
-            if self.behaviour is not None:
-                self._start_leader(0.0)
+        pr = cfg.protocol
+        params = TimelineParams(
+            acclimatisation_s=float(pr.acclimatisation_s), lid_after_s=float(pr.lid_prompt_after_s),
+            box_after_s=float(pr.box_prompt_after_s), max_emergence_s=float(pr.max_emergence_s),
+            reaction_s=float(self.experimenter.reaction_s) if isinstance(self.experimenter, SimulatedExperimenter)
+            else 0.0, body_length_cm=float(pr.fish_body_length_cm), trial_duration_s=float(pr.trial_duration_s))
+        self.timeline = Timeline(params, self.tank, world, self.experimenter, self._event,
+                                 start_box=plan.use_start_box and plan.mode is not None)
+        if self.timeline.stage == Stage.TRIAL and self.behaviour is not None:
+            self._start_leader(0.0)
 
     @property
     def leader_checked(self) -> bool:
@@ -223,11 +195,20 @@ class TrialRun:
     def timeline_params(self) -> TimelineParams:
         """This trial's timeline parameters as one typed record (the experimenter's reaction: 0 without a
         simulated experimenter)."""
-        return TimelineParams(
-            acclimatisation_s=float(self._acclimatisation_s), lid_after_s=float(self._lid_after_s),
-            box_after_s=float(self._box_after_s), max_emergence_s=float(self._max_emergence_s),
-            reaction_s=float(self.experimenter.reaction_s) if isinstance(self.experimenter, SimulatedExperimenter)
-            else 0.0, body_length_cm=float(self._body_length_cm), trial_duration_s=float(self._duration_s))
+        return self.timeline.params
+
+    @property
+    def stage(self) -> Stage:
+        return self.timeline.stage
+
+    @property
+    def pending_prompts(self) -> list[str]:
+        """The prompts the experimenter has not acknowledged yet, oldest first."""
+        return self.timeline.pending_prompts
+
+    def next_prompt(self) -> tuple[str, float] | None:
+        """The next timed prompt (controller/timeline.py) as (kind, due_at_s in track time), or None."""
+        return self.timeline.next_prompt()
 
     # -- requests from outside (any thread) ----------------------------------------------------------
     def request_stop(self, reason: str = "stopped by the experimenter") -> None:
@@ -257,7 +238,8 @@ class TrialRun:
 
     @property
     def trial_time_s(self) -> float | None:
-        return None if self._trial_start_t is None else self.t_s - self._trial_start_t
+        start = self.timeline.trial_start_t
+        return None if start is None else self.t_s - start
 
     def _event(self, t_s: float, type_: str, text: str, *, prompt_kind: str | None = None,
                stage: Stage | None = None, end_reason: EndReason | None = None) -> None:
@@ -267,77 +249,10 @@ class TrialRun:
         self.events.append(ev)
         self.writer.add_event(ev)
 
-    def _prompt(self, kind: str, t_s: float) -> None:
-        self._prompted.add(kind)
-        self.pending_prompts.append(kind)
-        self.experimenter.prompt(kind, t_s)
-        self._event(t_s, "prompt", kind, prompt_kind=kind)  # its words: PROMPTS
-
-    def _acknowledged(self, kind: str, t_s: float) -> None:
-        if kind not in self.pending_prompts:
-            self._event(t_s, "note", f"acknowledgement {kind} without a pending prompt ignored")
-            return
-        self.pending_prompts.remove(kind)
-        self._event(t_s, "ack", kind, prompt_kind=kind)
-        if kind == "door_opened":
-            self.world.set_door_open(True)
-            self._door_open_t = t_s
-            self.stage = Stage.EMERGENCE
-            self._event(t_s, "stage", "emergence: door open, milling until the fish has left the box",
-                        stage=Stage.EMERGENCE)
-        elif kind == "lid_removed":
-            self.world.remove_lid()
-        elif kind == "box_removed":
-            self.world.remove_box()
-
-    def _timeline(self, obs: Observation, t: float) -> None:
-        for kind in self.experimenter.poll(t):
-            self._acknowledged(kind, t)
-        stage = self.stage
-        if stage == Stage.ACCLIMATISATION:
-            if t >= self._acclimatisation_s and "door_opened" not in self._prompted:
-                self._prompt("door_opened", t)
-        elif stage == Stage.EMERGENCE:
-            since_door = t - self._door_open_t
-            if since_door >= self._lid_after_s and "lid_removed" not in self._prompted:
-                self._lid_prompt_t = t
-                self._prompt("lid_removed", t)
-            if (
-                self._lid_prompt_t is not None
-                and t - self._lid_prompt_t >= self._box_after_s
-                and "box_removed" not in self._prompted
-            ):
-                self._prompt("box_removed", t)
-            fish = obs.fish[0] if obs.fish else None
-            if fish is not None and fish_has_left_box(self.tank, fish, self._body_length_cm):
-                self.stage = Stage.TRIAL
-                self._trial_start_t = t
-                self._event(t, "stage", f"trial: the fish left the start box {since_door:.2f} s after the door opened",
-                            stage=Stage.TRIAL)
-                self._start_leader(t)
-            elif since_door >= self._max_emergence_s:
-                self._stop_reason = f"the fish did not leave the start box within {self._max_emergence_s:.0f} s"
-        elif stage == Stage.TRIAL:
-            if t - self._trial_start_t >= self._duration_s - 1e-9:
-                self._end(t, EndReason.COMPLETED, f"trial duration {self._duration_s:.0f} s reached")
-
-    def next_prompt(self) -> tuple[str, float] | None:
-        """The next timed prompt of the timeline (docs/method.md §2) as (kind, due_at_s in track time), or
-        None when none is timed: the door after the acclimatisation, the lid ``lid_prompt_after_s`` after
-        the door opened, the box ``box_prompt_after_s`` after the lid prompt (while the fish is in the box)."""
-        if self.stage == Stage.ACCLIMATISATION and "door_opened" not in self._prompted:
-            return "door_opened", float(self._acclimatisation_s)
-        if self.stage == Stage.EMERGENCE and self._door_open_t is not None:
-            if "lid_removed" not in self._prompted:
-                return "lid_removed", round(self._door_open_t + self._lid_after_s, 4)
-            if self._lid_prompt_t is not None and "box_removed" not in self._prompted:
-                return "box_removed", round(self._lid_prompt_t + self._box_after_s, 4)
-        return None
-
     def _end(self, t: float, status: EndReason, reason: str) -> None:
         self.status = status
         self.end_detail = reason
-        self.stage = Stage.ENDED
+        self.timeline.stage = Stage.ENDED
         self._event(t, "stage", f"ended ({status}): {reason}", stage=Stage.ENDED, end_reason=status)
 
     def step(self) -> StepRow:
@@ -356,7 +271,13 @@ class TrialRun:
         elif self.writer.failure is not None:  # the disk refused the track longer than the writer holds it
             self._end(t, EndReason.FAILED, self.writer.failure)
         else:
-            self._timeline(obs, t)
+            now = self.timeline.advance(obs, t)
+            if now.trial_started:
+                self._start_leader(t)
+            elif now.stop is not None:
+                self._stop_reason = now.stop  # ends the trial at the next step
+            elif now.completed is not None:
+                self._end(t, EndReason.COMPLETED, now.completed)
 
         stage = self.stage
         behaviour = self.behaviour
@@ -384,7 +305,7 @@ class TrialRun:
                 target, cap = self._safe_command(obs, stage, t, target, cap)
                 world.command(target, cap)
 
-        start = self._trial_start_t
+        start = self.timeline.trial_start_t
         rec = StepRow(self.step_index, t, stage, phase, obs.fish, obs.robot, target, carefulness, avoidance,
                       follow, obs.quality, obs.truth_fish, obs.truth_robot, None if start is None else t - start)
         self.writer.append(rec)
@@ -412,7 +333,7 @@ class TrialRun:
         if self._direct:
             return self._paper_step(fish0, obs.robot, t)
         plugin = self.leader_spec.factory is not None
-        lobs = _make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self._trial_start_t,
+        lobs = _make_observation(t, self.dt_s, "trial", fish0, obs.robot, t - self.timeline.trial_start_t,
                                 self.tank.half_width_cm, self.tank.half_height_cm)
         if plugin:  # the scores of docs/method.md §3, kept by the loop for a leader that does not
             sc = self._scores
@@ -493,7 +414,7 @@ class TrialRun:
         return target, cap
 
     # -- the end ---------------------------------------------------------------------------------------
-    def finish(self) -> dict | None:
+    def finish(self) -> TrialSummary | None:
         """Close the track file and return the per-trial summary (docs/method.md §8); None for an aborted trial.
 
         The summary is computed from the written file by the same code as ``tankside analyze``, so
@@ -526,7 +447,7 @@ class TrialRun:
             self._tmpdir.cleanup()
 
 
-def write_summary(path: Path, summary: dict) -> None:
+def write_summary(path: Path, summary: TrialSummary) -> None:
     """Store the summary with the track (attribute ``/tankside.summary``, JSON)."""
     import json
 
@@ -536,7 +457,7 @@ def write_summary(path: Path, summary: dict) -> None:
         f.require_group("tankside").attrs["summary"] = json.dumps(summary)
 
 
-def run_unpaced(run: TrialRun) -> dict | None:
+def run_unpaced(run: TrialRun) -> TrialSummary | None:
     """Step the trial as fast as the machine allows and return its summary."""
     step = run.step
     while not run.done:

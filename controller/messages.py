@@ -32,11 +32,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING
 
 from controller.experimenter import PROMPTS
 from controller.health import Latency, LinkState, TrackingState
 from controller.trial_log import PHASE_NAMES, STAGE_NAMES, EndReason, StepRow
 from controller.trial_log import Event as LogEvent
+
+if TYPE_CHECKING:
+    from controller.analysis.summary import TrialSummary
+    from controller.tracks.writing import TrackStorageState
+    from controller.video.recorder import VideoState
 
 TRACE_INTERVAL_S = 0.2  # the trace of a trial: at most 5 Hz of trial time
 
@@ -272,13 +278,13 @@ class StepDurations:
 @dataclass(slots=True)
 class Finish:
     """The trial has ended. ``detail``: the reason in words (when ``reason`` is FAILED: the error in one
-    line, or why the trial could not go on, e.g. a full data disk); ``summary``: JSON-safe (docs/method.md
-    §8), None if aborted (or failed without the steps to summarise); ``error``: the traceback if the
+    line, or why the trial could not go on, e.g. a full data disk); ``summary``: its TrialSummary
+    (controller/analysis/summary.py, docs/method.md §8; JSON-safe), None if aborted (or failed without the steps to summarise); ``error``: the traceback if the
     controller raised."""
 
     reason: EndReason
     detail: str | None = None
-    summary: dict | None = None
+    summary: TrialSummary | None = None
     error: str | None = None
 
 
@@ -294,8 +300,8 @@ class TankHealth:
     link: LinkState | None
     latency: Latency | None
     tracking: TrackingState | None
-    track: dict | None = None
-    video: dict | None = None  # the video recorder's state, shown with the tracking (docs/video.md)
+    track: TrackStorageState | None = None
+    video: VideoState | None = None  # the video recorder's state, shown with the tracking (docs/video.md)
 
     def to_json(self, tank: str) -> dict:
         return {"type": "health", "tank": tank, "link": None if self.link is None else self.link.to_json(),

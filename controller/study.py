@@ -18,6 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from controller.analysis.results import experiment_results
+from controller.analysis.trial_record import TrialRecord
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
 from controller.insilico import TrialSpec, plan_trials, run_trials
 from controller.modes import Mode
@@ -44,15 +45,15 @@ def plan_study(experiment: int, fish: int, pretrials: int, seed: int,
     return pre, plan_trials(control, fish, seed + pretrials, exp_dir)
 
 
-def trial_records(results: list[dict]) -> list[dict]:
+def trial_records(results: list[dict]) -> list[TrialRecord]:
     """run_trial's {"summary", "series", "body_size_mm"} records as controller.analysis.results wants them."""
     out = []
     for r in results:
         s = r["summary"]
-        out.append({"trial_id": s["trial_index"] + 1, "fish_tag": f"seed {s['seed']}",
-                    "body_size_mm": r.get("body_size_mm"), "mode": s.get("mode"),
-                    "status": s.get("status") or TrialStatus.ABORTED, "summary": s if s.get("mode") else None,
-                    "series": r.get("series"), "problem": None})
+        out.append(TrialRecord(trial_id=s["trial_index"] + 1, fish_tag=f"seed {s['seed']}",
+                               body_size_mm=r.get("body_size_mm"), mode=s.get("mode"),
+                               status=s.get("status") or TrialStatus.ABORTED, summary=s if s.get("mode") else None,
+                               series=r.get("series"), problem=None))
     return out
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 from sqlmodel import Session, col, func, select
 
 from controller.analysis.results import experiment_results
+from controller.analysis.trial_record import TrialRecord
 from controller.config import TanksideConfig
 from controller.modes import Mode
 from controller.statuses import INCLUDABLE_STATUSES, TrialStatus
@@ -139,8 +140,8 @@ class TrackExtracts:
             return _Extract(key, None, None, f"the track could not be analysed: {err}")
 
 
-def load_records(session: Session, exp: Experiment, data_dir: Path, extracts: TrackExtracts) -> list[dict]:
-    """The experiment's finished trials as trial records (controller/analysis/results.py)."""
+def load_records(session: Session, exp: Experiment, data_dir: Path, extracts: TrackExtracts) -> list[TrialRecord]:
+    """The experiment's finished trials as trial records (controller/analysis/trial_record.py)."""
     trials = list(session.exec(select(Trial).where(Trial.experiment_id == exp.id,
                                                    col(Trial.status).in_(FINISHED_STATUSES)).order_by(col(Trial.id))))
     fish_ids = {t.fish_id for t in trials}
@@ -149,9 +150,9 @@ def load_records(session: Session, exp: Experiment, data_dir: Path, extracts: Tr
     notes = experimenter_notes(session, [t.id for t in trials])
     records = []
     for t in trials:
-        rec = {"trial_id": t.id, "fish_tag": tags.get(t.fish_id, ""), "body_size_mm": sizes.get(t.fish_id, (0, None))[1],
-               "mode": t.mode, "status": t.status, "summary": t.summary, "series": None, "problem": None,
-               "track_file": t.track_file, **trial_facts(t), "experimenter_notes": notes.get(t.id, [])}
+        rec = TrialRecord(trial_id=t.id, fish_tag=tags.get(t.fish_id, ""), body_size_mm=sizes.get(t.fish_id, (0, None))[1],
+                          mode=t.mode, status=t.status, summary=t.summary, series=None, problem=None,
+                          track_file=t.track_file, **trial_facts(t), experimenter_notes=notes.get(t.id, []))
         if t.status != TrialStatus.ABORTED:
             if not t.track_file:
                 rec["problem"] = "the trial has no track file"
@@ -182,14 +183,14 @@ def trial_facts(t: Trial) -> dict:
             "session": dict(t.session or {})}
 
 
-def count_records(session: Session, exp: Experiment) -> list[dict]:
+def count_records(session: Session, exp: Experiment) -> list[TrialRecord]:
     """The experiment's finished trials as trial records for counting (the experiment's ``analysed``):
     the stored summary, no per-trial arrays; the track's problem only if the trial names none."""
     trials = session.exec(select(Trial).where(Trial.experiment_id == exp.id,
                                               col(Trial.status).in_(FINISHED_STATUSES)).order_by(col(Trial.id)))
-    return [{"trial_id": t.id, "mode": t.mode, "status": t.status, "summary": t.summary,
-             "problem": None if t.track_file or t.status == TrialStatus.ABORTED else "the trial has no track file",
-             **trial_facts(t)} for t in trials]
+    return [TrialRecord(trial_id=t.id, mode=t.mode, status=t.status, summary=t.summary,
+                        problem=None if t.track_file or t.status == TrialStatus.ABORTED else "the trial has no track file",
+                        **trial_facts(t)) for t in trials]
 
 
 MAX_RESULTS = 32  # (experiment, include) entries kept, least recently used first out

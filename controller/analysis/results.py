@@ -2,7 +2,7 @@
 per-trial arrays. Pure: no files, no database; the service, `tankside report` and the tests hand in
 the trial records.
 
-A trial record is a dict::
+A trial record is a :class:`controller.analysis.trial_record.TrialRecord`::
 
     {"trial_id": 3, "fish_tag": "F3", "body_size_mm": 28.0 | None, "mode": "competent",
      "status": "completed", "summary": {...} | None, "series": {...} | None, "problem": str | None}
@@ -23,6 +23,7 @@ import numpy as np
 
 from controller.analysis.counting import what_counts
 from controller.analysis.series import CAREFULNESS_BINS, approaches_before_follow
+from controller.analysis.trial_record import TrialRecord
 from controller.analysis.stats import (
     TREATMENT_KEYS,
     format_mann_whitney,
@@ -147,7 +148,7 @@ def approaches_for_following(series: Sequence[dict | None], grid_s: Sequence[flo
             if se else [None] * len(grid_s) for se in series]
 
 
-def experiment_results(records: Sequence[dict], modes: Sequence[str], include: Sequence[str] = DEFAULT_INCLUDE,
+def experiment_results(records: Sequence[TrialRecord], modes: Sequence[str], include: Sequence[str] = DEFAULT_INCLUDE,
                        kind: str = "experiment", session_fields: Sequence[dict] = ()) -> dict:
     """The results object of one experiment (docs/analysis.md): see the module docstring for ``records``.
     ``session_fields``: the experiment's session fields ``{name, kind, unit}``; each analysed trial's row

@@ -11,12 +11,46 @@ scores computed from the positions with :func:`controller.metrics.score_arrays`.
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numpy as np
 
 from controller.analysis.episodes import follow_episodes, runs
 from controller.config import TanksideConfig
 from controller.trial_log import Phase, Stage
 from controller.tracks import Track
+
+
+
+class TrialSummary(TypedDict):
+    """One trial's summary, as :func:`summarise` gives it, the worker's Finish carries it, the database
+    stores it and ``GET /api/trials/{id}`` serves it (JSON; docs/analysis.md says what each key means).
+    Times in s since the file's first sample, speeds in cm/s; None where a measure does not apply (no
+    approach phases in a file without phases, no trial stage ...)."""
+
+    mode: str | None  # the mode recorded with the trial; None for a file without phases
+    status: str | None  # the trial's end (EndReason's value), from its ending event
+    fish: str
+    frequency_hz: float
+    file_duration_s: float
+    duration_s: float  # the trial proper
+    left_start_box_s: float | None
+    follow_episodes: list[list[float]]  # [start_s, end_s] of each episode
+    follow_count: int
+    follow_total_s: float
+    follow_mean_s: float  # total / count, 0 when none
+    approach_count: int | None
+    approaches_before_follow: int | None  # before follow_before_approaches_s of following in total
+    follow_before_approaches_s: float
+    approach_duration_mean_s: float | None
+    follow_by_approach_s: list[float] | None  # following after each approach, up to the next one
+    avoidance_mean: float | None
+    carefulness_mean: float | None
+    robot_speed_approach_mean: float | None  # cm/s
+    fish_speed_approach_mean: float | None  # cm/s
+    fish_speed_mean: float | None  # cm/s, the trial proper
+    notes: list[str]
+
 
 _TIME_DECIMALS = 6  # times are multiples of dt; rounding removes float noise such as 8.040000000000001
 
@@ -61,7 +95,7 @@ def _status(track: Track) -> str | None:
     return None
 
 
-def summarise(track: Track, cfg: TanksideConfig) -> dict:
+def summarise(track: Track, cfg: TanksideConfig) -> TrialSummary:
     """docs/method.md §8 per-trial metrics (see docs/analysis.md for every key)."""
     from controller.metrics import score_arrays  # local: the metrics module is only needed for foreign files
 
@@ -151,7 +185,7 @@ def summarise(track: Track, cfg: TanksideConfig) -> dict:
         by_approach = None
         notes.append("no approach phases in a file without phases: approach metrics are null")
 
-    return {
+    summary: TrialSummary = {
         "mode": track.params.get("mode") if ours else None,
         "status": _status(track),
         "fish": fish.name,
@@ -175,4 +209,5 @@ def summarise(track: Track, cfg: TanksideConfig) -> dict:
         "fish_speed_mean": _mean(speed_cm_s(fish.positions, dt)[s0:s1]),
         "notes": notes,
     }
+    return summary
 

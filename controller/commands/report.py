@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from controller.analysis.trial_record import TrialRecord
 from controller.commands.options import add_config_option
 from controller.errors import UsageError
 from controller.statuses import TrialStatus
@@ -43,8 +44,8 @@ def names_of(text: str) -> tuple[str, str]:
     return names  # type: ignore[return-value]
 
 
-def records_from_files(files: list[str], mode: str, cfg, first_id: int) -> list[dict]:
-    """Trial records (controller/analysis/results.py) of track files; a bad file is a UsageError naming it."""
+def records_from_files(files: list[str], mode: str, cfg, first_id: int) -> list[TrialRecord]:
+    """Trial records (controller/analysis/trial_record.py) of track files; a bad file is a UsageError naming it."""
     from controller.analysis.series import trial_series
     from controller.analysis.summary import summarise
     from controller.tracks import TrackError, read_track
@@ -59,8 +60,8 @@ def records_from_files(files: list[str], mode: str, cfg, first_id: int) -> list[
             raise UsageError(str(err)) from None
         except Exception as err:  # noqa: BLE001 - a file that reads but cannot be analysed
             raise UsageError(f"{name}: cannot be analysed: {err}") from None
-        out.append({"trial_id": first_id + i, "fish_tag": Path(name).stem, "body_size_mm": None, "mode": mode,
-                    "status": TrialStatus.COMPLETED, "summary": summary, "series": series, "problem": None, "file": name})
+        out.append(TrialRecord(trial_id=first_id + i, fish_tag=Path(name).stem, body_size_mm=None, mode=mode,
+                               status=TrialStatus.COMPLETED, summary=summary, series=series, problem=None, file=name))
     return out
 
 

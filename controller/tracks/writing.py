@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import TypedDict
 
 import h5py
 import numpy as np
@@ -66,6 +67,19 @@ def _h5_attr(v):
     if isinstance(v, (list, tuple)) and v and all(isinstance(x, str) for x in v):
         return np.asarray(v, dtype=h5py.string_dtype("utf-8"))
     return json.dumps(jsonable(v))
+
+
+class TrackStorageState(TypedDict):
+    """The track file's disk while it refuses flushes (the tank's health; docs/api.md): the problem, the
+    seconds of track waiting in memory and the most it holds, how far the file is written (s, None before
+    the first flush), the failure once the trial must end, and all of it in words for the live page."""
+
+    problem: str
+    backlog_s: float
+    written_up_to_s: float | None
+    limit_s: float
+    failure: str | None
+    text: str
 
 
 class TrackWriter:
@@ -207,15 +221,16 @@ class TrackWriter:
         """None: the steps go to the file (controller.memory_track.MemoryTrack answers with its Track)."""
         return None
 
-    def storage_state(self) -> dict | None:
+    def storage_state(self) -> TrackStorageState | None:
         """None while the disk takes every flush; else what the live page shows (docs/api.md)."""
         problem = self.disk_problem
         if problem is None:
             return None
         backlog = round(self.backlog_s, 2)
-        return {"problem": problem, "backlog_s": backlog, "written_up_to_s": self.written_up_to_s,
-                "limit_s": self.backlog_limit_s, "failure": self.failure,
-                "text": f"{problem.rsplit(f' at {self.path.parent}', 1)[0]}: {backlog:.1f} s of track waiting to be written"}
+        return TrackStorageState(
+            problem=problem, backlog_s=backlog, written_up_to_s=self.written_up_to_s, limit_s=self.backlog_limit_s,
+            failure=self.failure,
+            text=f"{problem.rsplit(f' at {self.path.parent}', 1)[0]}: {backlog:.1f} s of track waiting to be written")
 
     def take_news(self) -> str | None:
         """Once per change of the disk's state: what changed, in words (an event of the trial's log)."""

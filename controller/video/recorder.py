@@ -20,6 +20,7 @@ import threading
 import time
 from fractions import Fraction
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -44,6 +45,16 @@ def map_ring(name: str, size: int) -> np.ndarray:
     finally:
         os.close(fd)
     return np.frombuffer(ring, np.uint8)
+
+
+class VideoState(TypedDict):
+    """The recorder's state for the tank's health (docs/video.md): whether it records, the frames
+    encoded and dropped, and why it stopped (None while it records or after a normal end)."""
+
+    recording: bool
+    frames: int
+    dropped: int
+    stopped: str | None
 
 
 class VideoRecorder:
@@ -213,10 +224,10 @@ class VideoRecorder:
         self.frames += 1
         return True
 
-    def state(self) -> dict:
+    def state(self) -> VideoState:
         """For the tank's health: recording or stopped (and why), frames encoded and dropped."""
-        return {"recording": self.stopped is None and not self._closed, "frames": self.frames,
-                "dropped": self.dropped, "stopped": self.stopped}
+        return VideoState(recording=self.stopped is None and not self._closed, frames=self.frames,
+                          dropped=self.dropped, stopped=self.stopped)
 
     # -- the encoder thread -----------------------------------------------------------------------
     def _encode_loop(self) -> None:

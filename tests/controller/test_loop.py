@@ -14,7 +14,8 @@ import pytest
 from controller.config import TanksideConfig, load_config
 from controller.experimenter import ManualExperimenter, SimulatedExperimenter
 from controller.geometry import Tank
-from controller.loop import TrialPlan, TrialRun, fish_has_left_box, run_unpaced, simulated_trial
+from controller.loop import TrialPlan, TrialRun, run_unpaced, simulated_trial
+from controller.timeline import fish_has_left_box
 from controller.trial_log import Phase, Stage
 from controller.world import Pose
 from tests.support.scripted_world import ScriptedWorld

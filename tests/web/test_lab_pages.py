@@ -43,6 +43,12 @@ def following_default(pages, url: str):
     return pg
 
 
+# After each change the results page fetches the results again, which the service computes anew (the note
+# changes them too: notes are in the CSV and the report), and its six figures with them; in a loaded CI run
+# the note's and the exclusion's recomputations took the service longer than playwright's 5 s.
+RESULTS_AGAIN_MS = 20000
+
+
 def test_a_note_and_an_exclusion_on_tank_b_reach_a_page_following_the_default_tank(server, pages):
     t, _ = queue_one(server)
     server.api("POST", f"/api/trials/{t['id']}/start", {"tank": "b"})
@@ -57,12 +63,13 @@ def test_a_note_and_an_exclusion_on_tank_b_reach_a_page_following_the_default_ta
     expect(events).to_contain_text("the water was cloudy")
     server.api("PATCH", f"/api/trials/{t['id']}", {"excluded": True, "excluded_reason": "the fish jumped"})
     expect(trial_page.get_by_role("region", name="In the results")).to_contain_text("Excluded by the experimenter: the fish jumped")
-    expect(results_page.get_by_text("1 trial(s) left out")).to_be_visible()
+    expect(results_page.get_by_text("1 trial(s) left out")).to_be_visible(timeout=RESULTS_AGAIN_MS)
     expect(results_page.get_by_role("region", name="Trials")).not_to_contain_text(f"Trial #{t['id']}")
     # and included again
     server.api("PATCH", f"/api/trials/{t['id']}", {"excluded": False})
     expect(trial_page.get_by_role("button", name="Exclude from the results")).to_be_visible()
-    expect(results_page.get_by_role("region", name="Trials")).to_contain_text(f"Trial #{t['id']}")
+    expect(results_page.get_by_role("region", name="Trials")).to_contain_text(f"Trial #{t['id']}",
+                                                                              timeout=RESULTS_AGAIN_MS)
 
 
 def test_the_queue_page_says_which_tank_runs_what(server, pages):

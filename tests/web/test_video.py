@@ -115,7 +115,13 @@ def test_a_retrack_started_from_the_trial_page_is_drawn_beside_the_live_track(se
     d = jobs[-1]["result"]["fish_distance_median_cm"]
     expect(card).to_contain_text(f"{d:.2f} cm")
     choice = pg.get_by_label("Track in the replay")
-    pg.get_by_label(SLIDER).evaluate("(e) => { e.value = '3'; e.dispatchEvent(new Event('input', {bubbles: true})); }")
+    # a moment from 3 s on whose frame is in the video (the encoder drops frames on a loaded machine, never
+    # waiting for them: a dropped frame has no re-tracked pose), and where the live track has the fish too
+    retrace = server.api("GET", f"/api/trials/{done['id']}/retracks/{jobs[-1]['job_id']}/trace")
+    live = server.api("GET", f"/api/trials/{done['id']}/trace")
+    t_at = next(t for t, re_xy, live_xy in zip(retrace["t_s"], retrace["fish_xy"], live["fish_xy"])
+                if t >= 3.0 and re_xy is not None and live_xy is not None)
+    pg.get_by_label(SLIDER).evaluate(f"(e) => {{ e.value = '{t_at}'; e.dispatchEvent(new Event('input', {{bubbles: true}})); }}")
     live_pixels = pg.evaluate("() => document.querySelector('canvas.tank.paths').toDataURL()")
     assert pg.evaluate("() => window.tankside.replay.drawn.track") == "live"
     choice.select_option(f"both:{jobs[-1]['job_id']}")
@@ -124,7 +130,6 @@ def test_a_retrack_started_from_the_trial_page_is_drawn_beside_the_live_track(se
     assert drawn["outlines"][0] is not None, drawn  # the re-tracked fish at this moment
     assert abs(drawn["outlines"][0][0] - drawn["fish"][0]) < 1.0 and abs(drawn["outlines"][0][1] - drawn["fish"][1]) < 1.0
     assert pg.evaluate("() => document.querySelector('canvas.tank.paths').toDataURL()") != live_pixels
-    retrace = server.api("GET", f"/api/trials/{done['id']}/retracks/{jobs[-1]['job_id']}/trace")
     choice.select_option(f"second:{jobs[-1]['job_id']}")
     wait_for(lambda: pg.evaluate("() => window.tankside.replay.drawn.track") == "second", 10, "the re-track drawn")
     drawn = pg.evaluate("() => window.tankside.replay.drawn")

@@ -92,7 +92,7 @@ def layout_signature() -> bytes:
     """The field names, in order, of every record whose fields are an array layout of the engine
     (controller/sim/engine/layout.py: the guppy's records and TRIAL_RECORDS, and every ``@layout`` record):
     numba freezes the layout's index constants, and some of these records live in files outside the key
-    (controller/loop.py, controller/behaviour/machine.py ...), so a reordered field must change the key too."""
+    (controller/timeline.py, controller/behaviour/machine.py ...), so a reordered field must change the key too."""
     from controller.rules import LAYOUTS
     from controller.sim.engine import layout
 

@@ -14,7 +14,7 @@ from typing import NamedTuple
 from controller.behaviour.carefulness import CarefulnessParams
 from controller.behaviour.machine import BehaviourParams
 from controller.geometry import StartBoxParams
-from controller.loop import TimelineParams
+from controller.timeline import TimelineParams
 from controller.metrics import ScoreParams
 from controller.sim.guppy_records import GuppyParams, GuppyState
 from controller.sim.world import BodyContactParams
@@ -28,7 +28,7 @@ GUPPY_STATE = GuppyState._fields
 # The behaviour's, the scores' and the timeline's parameters of one compiled trial (cm, s, cm/s, rad; flags
 # 0/1; controller.sim.compiled_trial.compiled_inputs builds it): the fields of the typed records
 # BehaviourParams (Behaviour.params), CarefulnessParams (controller.behaviour.carefulness.carefulness_params),
-# ScoreParams (ScoreState.params), TimelineParams (TrialRun.timeline_params), StartBoxParams
+# ScoreParams (ScoreState.params), TimelineParams (controller/timeline.py, TrialRun.timeline_params), StartBoxParams
 # (Tank.start_box_params) and BodyContactParams (SimulatedWorld.contact_params), each list written once,
 # where its record is.
 TRIAL_RECORDS = (BehaviourParams, CarefulnessParams, ScoreParams, TimelineParams, StartBoxParams, BodyContactParams)

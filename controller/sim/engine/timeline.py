@@ -1,8 +1,8 @@
-"""The docs/method.md §2 timeline in the compiled trial: loop.TrialRun._timeline with the simulated
+"""The docs/method.md §2 timeline in the compiled trial: controller/timeline.py's Timeline with the simulated
 experimenter (every prompt acknowledged ``reaction_s`` later), one fish and the start box.
 
 Its state is one array (layout TIMELINE_STATE, ``ts``; flags 0/1). The fish has left the box by the
-model's rule (geometry.box_depth_cm, loop.fish_has_left_box).
+model's rule (geometry.box_depth_cm, timeline.fish_has_left_box).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def initial_state(ts):
 
 @inlined
 def _acknowledgements(ts, gs, t):
-    """The experimenter's acknowledgements that are due, in the order prompted (TrialRun._acknowledged)."""
+    """The experimenter's acknowledgements that are due, in the order prompted (Timeline._acknowledged)."""
     if ts[TS_due_door] <= t:
         ts[TS_due_door] = math.inf
         ts[TS_door_open] = 1.0
@@ -76,7 +76,7 @@ def _emergence(ts, bp, t, step, fx, fy):
 
 @inlined
 def advance(ts, gs, bp, t, step, fx, fy):
-    """TrialRun._timeline at time t (with the stop requested at an earlier step); True when the trial starts
+    """Timeline.advance at time t (with the stop requested at an earlier step); True when the trial starts
     at this step (the caller starts the behaviour's trial)."""
     if ts[TS_stop_requested] != 0.0:
         ts[TS_stage] = ST_ENDED

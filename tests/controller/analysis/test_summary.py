@@ -9,7 +9,10 @@ import h5py
 import numpy as np
 import pytest
 
-from controller.analysis.summary import summarise
+import types
+import typing
+
+from controller.analysis.summary import TrialSummary, summarise
 from controller.config import TanksideConfig, load_config
 from controller.trial_log import Event, Phase, Stage, StepRow
 from controller.tracks import TrackWriter, read_track
@@ -77,6 +80,17 @@ def test_scripted_trial_has_the_hand_worked_summary(tmp_path):
     assert s["carefulness_mean"] == pytest.approx(0.5)  # 500 steps at 0.3, 500 at 0.7
     assert s["fish_speed_approach_mean"] == pytest.approx(5.0)  # the lost sample's NaN steps left out
     assert s["robot_speed_approach_mean"] == pytest.approx(8.0)
+
+
+def test_the_summary_has_exactly_the_keys_and_kinds_its_type_declares(tmp_path):
+    s = summarise(read_track(_scripted_track(tmp_path / "t.hdf5")), TanksideConfig())
+    hints = typing.get_type_hints(TrialSummary)
+    assert list(s) == list(hints)  # the same keys, in the declared order
+    for key, value in s.items():
+        hint = hints[key]
+        alternatives = typing.get_args(hint) if isinstance(hint, types.UnionType) else (hint,)
+        kinds = tuple(typing.get_origin(a) or a for a in alternatives)  # list[float] -> list
+        assert isinstance(value, kinds), f"{key}: {value!r} is not a {hint}"
 
 
 @pytest.mark.parametrize("x_s, expected", [

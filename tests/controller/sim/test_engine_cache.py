@@ -116,7 +116,7 @@ def test_the_stamp_follows_every_source(tmp_path):
 
 def test_a_reordered_layout_record_changes_the_stamp(monkeypatch):
     """Some records that lay out the engine's arrays live outside the key's files (TimelineParams in
-    controller/loop.py ...): their field order is in the stamp itself."""
+    controller/timeline.py ...): their field order is in the stamp itself."""
     from typing import NamedTuple
 
     from controller.sim.engine import cache, layout
