@@ -12,6 +12,8 @@ headless Chromium, PostgreSQL or a Dask cluster (``-m "not integration"`` runs t
 
 from __future__ import annotations
 
+import sys
+
 import pytest
 
 # A test that asks for one of these fixtures starts a service, a browser or PostgreSQL.
@@ -55,3 +57,10 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "wheel" in item.keywords:
             item.add_marker(skip)
+
+
+def pytest_sessionfinish(session):
+    """Close this test process's shared Chromium (tests/support/panel_browser.py), if a test started it."""
+    browser = sys.modules.get("tests.support.panel_browser")
+    if browser is not None:
+        browser.close_shared_chromium()

@@ -20,8 +20,6 @@ from controller.loop import run_unpaced, simulated_trial
 
 pytestmark = [pytest.mark.integration, pytest.mark.browser]  # opens the report in headless Chromium
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
 
 
 @pytest.fixture(scope="module")
@@ -43,12 +41,10 @@ def _tankside(*args, cwd=None) -> subprocess.CompletedProcess:
 
 
 def _open_offline(page_path: Path) -> dict:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"Chromium is not installed at {CHROMIUM}")
+    from tests.support.panel_browser import chromium  # skips without Chromium or Playwright
+
     requests, errors = [], []
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+    with chromium() as b:
         ctx = b.new_context(offline=True)
         pg = ctx.new_page()
         pg.on("request", lambda r: requests.append(r.url))
@@ -61,7 +57,6 @@ def _open_offline(page_path: Path) -> dict:
                 svg: !!f.querySelector('svg'), w: f.querySelector('svg') ? f.querySelector('svg').getBoundingClientRect().width : 0})),
             rows: [...document.querySelectorAll('table')[0].querySelectorAll('tbody tr')].map(r => r.textContent),
         })""")
-        b.close()
     found["requests"] = requests
     found["errors"] = errors
     return found

@@ -58,14 +58,42 @@ class PanelServer(ServerProcess):
         return r.status_code, (r.json() if r.content else None)
 
 
+_shared: tuple | None = None  # (Playwright, Browser): this test process's Chromium
+
+
+def shared_chromium():
+    """This test process's headless Chromium, launched at its first use (about 1.2 s of CPU a launch; every
+    test opens its pages in browser contexts of its own, which share no cookies, storage or cache)."""
+    global _shared
+    if _shared is None or not _shared[1].is_connected():
+        close_shared_chromium()
+        p = sync_api.sync_playwright().start()
+        _shared = (p, p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS))
+    return _shared[1]
+
+
+def close_shared_chromium() -> None:
+    global _shared
+    if _shared is not None:
+        p, b = _shared
+        _shared = None
+        with contextlib.suppress(Exception):
+            b.close()
+        with contextlib.suppress(Exception):
+            p.stop()
+
+
 @contextlib.contextmanager
 def chromium():
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
+    """The shared Chromium for a block: the browser contexts opened in it are closed at its end."""
+    b = shared_chromium()
+    before = set(b.contexts)
+    try:
+        yield b
+    finally:
+        for context in [c for c in b.contexts if c not in before]:
+            with contextlib.suppress(Exception):
+                context.close()
 
 
 class Pages:

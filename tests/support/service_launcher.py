@@ -114,6 +114,7 @@ def _run_service(conn: socket.socket, request: dict) -> int:
     os.close(null)
     os.close(log)
     os.chdir(request["cwd"])
+    sys.path[0] = request["cwd"]  # as `python -m` puts the working folder first
     os.environ.clear()
     os.environ.update(request["env"])
     cli = importlib.import_module("server.cli")
