@@ -87,6 +87,17 @@ class GuppyConfig(Section):
     follow_distance_cm: float = Field(7.1, gt=0)
     follow_gain_per_s: float = Field(0.1377, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(15.73, gt=0)
+    welcome_speed_cm_s: float = Field(
+        0.0, ge=0, description="outside a bout, a replica slower than this invites a calm fish to swim up to it: "
+        "welcome w = calm x max(0, 1 - robot speed / this) (0: no welcome)")
+    welcome_unease_power: float = Field(
+        1.0, ge=0, description="the welcome's calm: (1 - wariness) x (1 - unease)^this (0: wariness alone)")
+    welcome_crossing_power: float = Field(
+        0.0, ge=0, description="the welcome x (1 - |cos|)^this, cos between the replica's heading and its bearing to "
+        "the fish: a replica turned across the fish welcomes, one facing it or leading away does not (0: any)")
+    welcome_gain: float = Field(0.0, ge=0, description="the welcome's pull towards the replica, x w (added to the idle pull)")
+    welcome_kick_speed_cm_s: float = Field(
+        0.0, ge=0, description="a welcomed fish beyond its keeping distance kicks at least this x w towards the replica")
     follow_speed_match: float = Field(
         0.879, ge=0, le=1, description="in a bout, a kick faster than the catch-up speed is pulled this far down to it"
     )

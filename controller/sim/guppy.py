@@ -80,7 +80,9 @@ def guppy_params(cfg: TanksideConfig, traits: GuppyTraits, tank: Tank) -> GuppyP
         follow_stop=g.follow_stop_rate_per_s, idle_gain=g.idle_attraction, keep_away=g.keep_away_cm,
         keep_gain=g.keep_away_gain, keep_speed=g.keep_away_speed_cm_s, w_slowing=g.wariness_slowing,
         follow_power=g.follow_interest_power, join_gain=g.follow_join_gain, join_range=g.follow_join_range_cm,
-        follow_pause=g.follow_pause_after_escape_s,
+        follow_pause=g.follow_pause_after_escape_s, welcome_speed=g.welcome_speed_cm_s, welcome_gain=g.welcome_gain,
+        welcome_kick=g.welcome_kick_speed_cm_s, welcome_power=g.welcome_unease_power,
+        welcome_crossing=g.welcome_crossing_power,
         # pauses
         idle_pause=g.idle_pause_factor, idle_rest_mean=g.rest_mean_s * g.idle_pause_length_factor,
         freeze=g.freeze_chance_per_kick,

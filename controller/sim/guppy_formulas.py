@@ -131,6 +131,27 @@ def calm(wariness: float, unease: float, power: float) -> float:
 
 
 @rule
+def welcome(wariness: float, unease: float, unease_power: float, robot_speed_cm_s: float,
+            welcome_speed_cm_s: float, facing: float, crossing_power: float) -> float:
+    """docs/method.md §11 welcome: a replica slower than ``welcome_speed_cm_s`` and turned across the fish (not
+    facing it or away from it) invites a fish at ease to swim up to it:
+
+        (1 - wariness) (1 - unease)^unease_power * max(0, 1 - v / welcome_speed) * (1 - |facing|)^crossing_power
+
+    ``facing``: the cosine of the angle between the replica's heading and its bearing to the fish (1: it faces
+    the fish, -1: it faces away, as when it leads). 0 when welcome_speed is 0."""
+    if welcome_speed_cm_s <= 0.0:
+        return 0.0
+    w = 1.0 - robot_speed_cm_s / welcome_speed_cm_s
+    if w <= 0.0:
+        return 0.0
+    across = 1.0 - abs(facing)
+    if crossing_power > 0.0:
+        w *= across ** crossing_power if across > 0.0 else 0.0
+    return calm(wariness, unease, unease_power) * w
+
+
+@rule
 def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join_gain: float = 0.0,
                           join_range_cm: float = 1.0, d_cm: float = 1.0) -> float:
     """docs/method.md §11: a following bout starts at follow_start * i^k * (1 + join * max(0, 1 - d / range))

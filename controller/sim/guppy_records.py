@@ -71,6 +71,11 @@ class GuppyParams(NamedTuple):
     join_gain: float
     join_range: float
     follow_pause: float
+    welcome_speed: float
+    welcome_gain: float
+    welcome_kick: float
+    welcome_power: float
+    welcome_crossing: float
     idle_pause: float
     idle_rest_mean: float
     freeze: float

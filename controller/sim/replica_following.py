@@ -22,6 +22,7 @@ from controller.sim.guppy_formulas import (
     calm,
     interest,
     repulsion_turn_rad,
+    welcome,
 )
 from controller.sim.guppy_records import GuppyParams
 
@@ -68,8 +69,11 @@ class ReplicaFollowing:
         if dd < p.rep_range:
             turn += repulsion_turn_rad(p.rep_gamma, p.rep_range, dd, math.atan2(oy, ox) - h)
         if dd < p.replica_range:
+            w = 0.0 if t < f.flee_until else welcome(
+                f.wariness, f.unease, p.welcome_power, math.sqrt(rvx * rvx + rvy * rvy), p.welcome_speed,
+                -(math.cos(r_heading) * ox + math.sin(r_heading) * oy) / dd, p.welcome_crossing)
             turn, v0 = self.attraction_to_replica(turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy,
-                                                  r_heading)
+                                                  r_heading, w)
         return turn, v0
 
     def start_or_end_bout(self, dd: float, interest: float, elapsed: float, t: float) -> None:
@@ -86,14 +90,15 @@ class ReplicaFollowing:
             f.follow_bouts += 1
 
     def attraction_to_replica(self, turn: float, v0: float, dd: float, psi: float, interest: float,
-                              rvx: float, rvy: float, r_heading: float) -> tuple[float, float]:
+                              rvx: float, rvy: float, r_heading: float, welcome_now: float = 0.0) -> tuple[float, float]:
         """The rule :func:`replica_attraction` for this fish (a fish that swims off or catches up stops resting)."""
         p = self.p
         f = self.fish
         turn, v0, wake = replica_attraction(
             turn, v0, dd, psi, interest, rvx, rvy, r_heading, f.heading_rad, p.zone_r * f.zone_factor,
             f.following, f.resting, f.frozen, p.follow_d, p.keep_away, p.keep_gain, p.keep_speed, p.idle_gain,
-            p.grep, p.garep, p.replica_range, p.follow_gain, p.follow_vmax, p.follow_match)
+            p.grep, p.garep, p.replica_range, p.follow_gain, p.follow_vmax, p.follow_match, welcome_now,
+            p.welcome_gain, p.welcome_kick)
         if wake:
             f.resting = False
         return turn, v0
@@ -104,10 +109,13 @@ def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: 
                        r_heading: float, h: float, zone_cm: float, following: bool, resting: bool, frozen: bool,
                        follow_d: float, keep_away: float, keep_gain: float, keep_speed: float, idle_gain: float,
                        grep: float, garep: float, replica_range: float, follow_gain: float, follow_vmax: float,
-                       follow_match: float) -> tuple[float, float, bool]:
+                       follow_match: float, welcome_now: float = 0.0, welcome_gain: float = 0.0,
+                       welcome_kick: float = 0.0) -> tuple[float, float, bool]:
     """docs/method.md §11: Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing
     ``psi``: in a bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping
-    away (turn off and swim off when too close) or weakly pulled. Returns (turn, kick speed, whether the fish
+    away (turn off and swim off when too close) or weakly pulled, and, by a slow replica that welcomes it
+    (``welcome_now``, guppy_formulas.welcome), pulled by ``welcome_gain`` x w and kicking at least
+    ``welcome_kick`` x w towards it (waking from a pause, a freeze too). Returns (turn, kick speed, whether the fish
     stops resting)."""
     wake = False
     rv2 = rvx * rvx + rvy * rvy
@@ -126,7 +134,11 @@ def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: 
                 v0 = keep
                 wake = True
         else:
-            gain = idle_gain * interest
+            gain = idle_gain * interest + welcome_gain * welcome_now
+            come = welcome_kick * welcome_now
+            if come > v0 and math.cos(psi) > 0.0:
+                v0 = come
+                wake = True
     turn += gain * attraction_turn_rad(grep, d0, replica_range, dd, psi)
     if rv2 > 1.0:
         turn += gain * alignment_turn_rad(garep, replica_range, dd, r_heading - h)

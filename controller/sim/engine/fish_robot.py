@@ -19,6 +19,7 @@ from controller.sim.guppy_formulas import (
     repulsion_turn_rad,
     unease_after,
     unsettling_rate_per_s,
+    welcome,
     wrap,
 )
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
@@ -103,11 +104,15 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     if dd < gp[G_rep_range]:
         turn += repulsion_turn_rad(gp[G_rep_gamma], gp[G_rep_range], dd, math.atan2(oy, ox) - h)
     if dd < rr:
+        w = 0.0 if t < gs[GS_flee_until] else welcome(
+            gs[GS_wariness], gs[GS_unease], gp[G_welcome_power], math.sqrt(rvx * rvx + rvy * rvy),
+            gp[G_welcome_speed], -(math.cos(r_heading) * ox + math.sin(r_heading) * oy) / dd, gp[G_welcome_crossing])
         turn, v0, wake = replica_attraction(
             turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy, r_heading, h,
             gp[G_zone_r] * gs[GS_zone_factor], gs[GS_following] != 0.0, gs[GS_resting] != 0.0, gs[GS_frozen] != 0.0,
             gp[G_follow_d], gp[G_keep_away], gp[G_keep_gain], gp[G_keep_speed], gp[G_idle_gain], gp[G_grep],
-            gp[G_garep], rr, gp[G_follow_gain], gp[G_follow_vmax], gp[G_follow_match])
+            gp[G_garep], rr, gp[G_follow_gain], gp[G_follow_vmax], gp[G_follow_match], w,
+            gp[G_welcome_gain], gp[G_welcome_kick])
         if wake:
             gs[GS_resting] = 0.0
     return turn, v0

@@ -23,6 +23,11 @@ _GUPPY = {  # parameter: (low, high), within the configuration's bounds
     "unease_gain_per_s": (0.0, 60.0),
     "unease_power": (0.0, 9.0),
     "unease_initial": (0.0, 0.8),
+    "welcome_speed_cm_s": (0.0, 15.0),
+    "welcome_gain": (0.0, 5.0),
+    "welcome_kick_speed_cm_s": (0.0, 25.0),
+    "welcome_unease_power": (0.0, 6.0),
+    "welcome_crossing_power": (0.0, 4.0),
 }
 
 
