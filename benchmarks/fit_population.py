@@ -94,6 +94,11 @@ SPACE = (
     ("unease_decay_s", 10.0, 600.0, True),
     ("unease_power", 1.0, 12.0, True),
     ("unease_initial", 0.0, 1.0, False),
+    ("welcome_speed_cm_s", 3.0, 20.0, True),
+    ("welcome_gain", 0.0, 6.0, False),
+    ("welcome_kick_speed_cm_s", 0.0, 30.0, False),
+    ("welcome_unease_power", 0.0, 8.0, False),
+    ("welcome_crossing_power", 0.0, 4.0, False),
 )
 
 
