@@ -59,6 +59,16 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
+def pytest_runtest_setup(item):
+    """Playwright's sync API keeps an asyncio loop running in this thread while the shared Chromium is open
+    (tests/support/panel_browser.py), so ``asyncio.run`` fails in it: a test not marked ``browser`` gets
+    the shared Chromium closed first (the browser modules come one after another, and share one launch)."""
+    if item.get_closest_marker("browser") is None:
+        browser = sys.modules.get("tests.support.panel_browser")
+        if browser is not None:
+            browser.close_shared_chromium()
+
+
 def pytest_sessionfinish(session):
     """Close this test process's shared Chromium (tests/support/panel_browser.py), if a test started it."""
     browser = sys.modules.get("tests.support.panel_browser")

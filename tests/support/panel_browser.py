@@ -106,6 +106,8 @@ class Pages:
         self.failed_before = request.session.testsfailed
 
     def new(self, width: int = 1366, height: int = 900):
+        if not self.browser.is_connected():  # closed for a test that is not a browser's (tests/conftest.py)
+            self.browser = shared_chromium()
         context = self.browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True)
         pg = context.new_page()
         errors: list[str] = []
