@@ -185,15 +185,15 @@ def measure(args, record: bool, encoder_in: str = "process", encoder_nice: int |
         nice = os.getpriority(os.PRIO_PROCESS, recorder._proc.pid) if recorder._proc is not None else None
     renderer, tracker = world.renderer, world.tracker
     timing = {"render": 0.0, "track": 0.0, "render_cpu": 0.0}
-    perf, cpu = time.perf_counter, time.thread_time  # wall time, and this thread's CPU time (not preempted)
+    perf, thread_cpu = time.perf_counter, time.thread_time  # wall time, and this thread's CPU time (not preempted)
 
     render_fn, update_fn = renderer.render, tracker.update
 
     def timed_render(*a, **kw):
-        t0, c0 = perf(), cpu()
+        t0, c0 = perf(), thread_cpu()
         out = render_fn(*a, **kw)
         timing["render"] += perf() - t0
-        timing["render_cpu"] += cpu() - c0
+        timing["render_cpu"] += thread_cpu() - c0
         return out
 
     def timed_update(*a, **kw):
@@ -242,7 +242,7 @@ def measure(args, record: bool, encoder_in: str = "process", encoder_nice: int |
         timing["render"] = timing["track"] = timing["render_cpu"] = 0.0
         if profiler is not None:
             profiler.enable()
-        t0, c0 = perf(), cpu()
+        t0, c0 = perf(), thread_cpu()
         rec = run.step()
         if rec.step % flush_every == flush_every - 1:
             writer.flush()
@@ -253,7 +253,7 @@ def measure(args, record: bool, encoder_in: str = "process", encoder_nice: int |
         blob = pickle.dumps(msg)
         t2 = perf()
         encode(pickle.loads(blob).to_json())
-        t3, c3 = perf(), cpu()
+        t3, c3 = perf(), thread_cpu()
         cpu_s.append(c3 - c0 - timing["render_cpu"])
         frame = world.last_frame
         d = cv2.absdiff(frame, bg)

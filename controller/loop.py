@@ -175,14 +175,9 @@ class TrialRun:
         self.emergency_hold = False  # set by emergency_stop(): the robot gets no target from then on
         self.video = None  # a controller.video.VideoRecorder: each step offers it the camera's frame
 
-        pr = cfg.protocol
-        params = TimelineParams(
-            acclimatisation_s=float(pr.acclimatisation_s), lid_after_s=float(pr.lid_prompt_after_s),
-            box_after_s=float(pr.box_prompt_after_s), max_emergence_s=float(pr.max_emergence_s),
-            reaction_s=float(self.experimenter.reaction_s) if isinstance(self.experimenter, SimulatedExperimenter)
-            else 0.0, body_length_cm=float(pr.fish_body_length_cm), trial_duration_s=float(pr.trial_duration_s))
-        self.timeline = Timeline(params, self.tank, world, self.experimenter, self._event,
-                                 start_box=plan.use_start_box and plan.mode is not None)
+        reaction_s = self.experimenter.reaction_s if isinstance(self.experimenter, SimulatedExperimenter) else 0.0
+        self.timeline = Timeline(TimelineParams.from_protocol(cfg.protocol, reaction_s), self.tank, world,
+                                 self.experimenter, self._event, start_box=plan.use_start_box and plan.mode is not None)
         if self.timeline.stage == Stage.TRIAL and self.behaviour is not None:
             self._start_leader(0.0)
 

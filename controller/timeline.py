@@ -37,6 +37,14 @@ class TimelineParams(NamedTuple):
     body_length_cm: float
     trial_duration_s: float
 
+    @classmethod
+    def from_protocol(cls, protocol, reaction_s: float = 0.0) -> TimelineParams:
+        """From the configuration's [protocol]; ``reaction_s``: the simulated experimenter's (0 for a person)."""
+        return cls(acclimatisation_s=float(protocol.acclimatisation_s), lid_after_s=float(protocol.lid_prompt_after_s),
+                   box_after_s=float(protocol.box_prompt_after_s), max_emergence_s=float(protocol.max_emergence_s),
+                   reaction_s=float(reaction_s), body_length_cm=float(protocol.fish_body_length_cm),
+                   trial_duration_s=float(protocol.trial_duration_s))
+
 
 class TimelineStep(NamedTuple):
     """What one step of the timeline decided: the trial clock started (``trial_started``), the trial is

@@ -31,7 +31,7 @@ ARENAS = 2
 TRIM_EVERY_S = 5.0
 M_ARENA_MAX = -8  # glibc's malloc.h
 VARIABLE = "MALLOC_ARENA_MAX"
-OFF_VARIABLE = "TANKSIDE_MALLOC_DEFAULTS"  # =1: glibc's defaults (benchmarks/soak_memory.py --baseline)
+OFF_VARIABLE = "TANKSIDE_MALLOC_DEFAULTS"  # =1: glibc's defaults (benchmarks/soak_memory.py --glibc-defaults, --compare)
 
 _libc = None
 state = {"arena_max": None, "trims": 0}
@@ -44,6 +44,10 @@ def _glibc():
             lib = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
             lib.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
             lib.malloc_trim.argtypes = [ctypes.c_size_t]
+            lib.fopen.restype = ctypes.c_void_p
+            lib.fopen.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
+            lib.fclose.argtypes = [ctypes.c_void_p]
+            lib.malloc_info.argtypes = [ctypes.c_int, ctypes.c_void_p]
             _libc = lib
         except (OSError, AttributeError):  # not glibc (musl, macOS): nothing to tune
             _libc = False
@@ -84,15 +88,14 @@ class TrimAfterRequests:
     """Pure ASGI middleware: after an HTTP request, ``malloc_trim`` in a worker thread if the last one is
     older than :data:`TRIM_EVERY_S` (so a burst of requests trims once, an idle service not at all)."""
 
-    def __init__(self, app, every_s: float = TRIM_EVERY_S) -> None:
+    def __init__(self, app) -> None:
         self.app = app
-        self.every_s = every_s
         self.enabled = _glibc() is not None and not defaults_kept()
         self._last = time.monotonic()
 
     async def __call__(self, scope, receive, send) -> None:
         await self.app(scope, receive, send)
-        if self.enabled and scope["type"] == "http" and time.monotonic() - self._last >= self.every_s:
+        if self.enabled and scope["type"] == "http" and time.monotonic() - self._last >= TRIM_EVERY_S:
             self._last = time.monotonic()
             from anyio import to_thread
 
@@ -106,10 +109,6 @@ def arenas_in_use() -> int | None:
         return None
     import tempfile
 
-    lib.fopen.restype = ctypes.c_void_p
-    lib.fopen.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
-    lib.fclose.argtypes = [ctypes.c_void_p]
-    lib.malloc_info.argtypes = [ctypes.c_int, ctypes.c_void_p]
     with tempfile.NamedTemporaryFile(prefix="tankside-malloc-", suffix=".xml") as f:
         fp = lib.fopen(f.name.encode(), b"w")
         if not fp:

@@ -10,8 +10,8 @@ from controller.config import MAX_TRIAL_DURATION_S, TanksideConfig, load_config
 from controller.errors import UsageError
 from controller.modes import Mode
 
-__all__ = ["add_config_option", "add_duration_option", "add_leader_option", "check_control", "check_duration",
-           "load_leaders", "load_trial_config"]
+__all__ = ["add_config_option", "add_duration_option", "add_leader_option", "add_mode_option", "check_control",
+           "check_duration", "check_mode", "load_leaders", "load_trial_config"]
 
 
 def add_config_option(p: argparse.ArgumentParser) -> None:
@@ -42,6 +42,21 @@ def add_leader_option(p: argparse.ArgumentParser) -> None:
     importable from PYTHONPATH (docs/leaders.md)."""
     p.add_argument("--leader", action="append", default=[], metavar="MODULE:CLASS",
                    help="a plug-in leader not installed (package.module:Class on PYTHONPATH); repeatable")
+
+
+def add_mode_option(p: argparse.ArgumentParser) -> None:
+    """Commands that run one trial take ``--mode LEADER`` (checked by check_mode) and ``--leader``."""
+    p.add_argument("--mode", default=Mode.COMPETENT, metavar="LEADER",
+                   help="the leader: competent (default), fixed, random, inverse or a plug-in (docs/leaders.md)")
+    add_leader_option(p)
+
+
+def check_mode(args: argparse.Namespace) -> str:
+    """``--mode`` names a leader (the paper's modes, the installed plug-ins and those of ``--leader``)."""
+    names = list(load_leaders(args))
+    if args.mode not in names:
+        raise UsageError(f"--mode must name a leader ({', '.join(names)}), got {args.mode!r}")
+    return args.mode
 
 
 def load_leaders(args: argparse.Namespace) -> dict:

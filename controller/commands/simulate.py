@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from controller.commands.options import (add_config_option, add_duration_option, add_leader_option, check_duration,
-                            load_leaders, load_trial_config)
+from controller.commands.options import (add_config_option, add_duration_option, add_mode_option, check_duration,
+                                         check_mode, load_trial_config)
 from controller.commands import print_json
 from controller.loop import run_unpaced, simulated_trial
 from controller.errors import UsageError
-from controller.modes import MODES, Mode
 
 MAX_FISH = 50
 
@@ -24,9 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
             "simulate a group of fish without the robot and without the start box."
         ),
     )
-    p.add_argument("--mode", default=Mode.COMPETENT, metavar="LEADER",
-                   help="the leader: competent (default), fixed, random, inverse or a plug-in (docs/leaders.md)")
-    add_leader_option(p)
+    add_mode_option(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the fish population, the robot and the policy")
     add_duration_option(p)
     p.add_argument("--out", metavar="FILE", help="track file to write (default: tankside-MODE-seedN.hdf5)")
@@ -47,9 +44,7 @@ def _check(args: argparse.Namespace) -> None:
         raise UsageError(f"--resolution must be between 64 and 2040 px, got {args.resolution}")
     if args.seed < 0:
         raise UsageError(f"--seed must be a non-negative integer, got {args.seed}")
-    names = list(load_leaders(args))
-    if args.mode not in names:
-        raise UsageError(f"--mode must name a leader ({', '.join(names)}), got {args.mode!r}")
+    check_mode(args)
 
 
 def run(args: argparse.Namespace) -> int:

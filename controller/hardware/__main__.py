@@ -21,12 +21,11 @@ WORDS = {"door": "door_opened", "lid": "lid_removed", "box": "box_removed"}
 
 
 def main(argv: list[str] | None = None) -> int:
-    from controller.commands.options import add_leader_option, load_leaders
+    from controller.commands.options import add_mode_option, check_mode
     from controller.config import ConfigError, load_config
     from controller.errors import UsageError
     from controller.hardware.trial import real_trial
     from controller.hardware.world import HardwareError
-    from controller.modes import Mode
     from controller.pacing import PacedRunner
 
     p = argparse.ArgumentParser(prog="python -m controller.hardware", description=__doc__.split("\n\n")[0])
@@ -34,9 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tank-corners", required=True, metavar="X,Y;X,Y;X,Y;X,Y",
                    help="the tank's corners in pixels, clockwise from the top-left")
     p.add_argument("--robot-udp", metavar="HOST:PORT", help="the robot's UDP address")
-    p.add_argument("--mode", default=Mode.COMPETENT, metavar="LEADER",
-                   help="the leader: competent (default), fixed, random, inverse or a plug-in (docs/leaders.md)")
-    add_leader_option(p)
+    add_mode_option(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fish", type=int, default=1)
     p.add_argument("--out", required=True, metavar="FILE", help="track file to write (.hdf5)")
@@ -44,18 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", metavar="FILE", help="TOML configuration")
     args = p.parse_args(argv)
     try:
-        names = list(load_leaders(args))
-    except UsageError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    if args.mode not in names:
-        print(f"error: --mode must name a leader ({', '.join(names)}), got {args.mode!r}", file=sys.stderr)
-        return 2
-    try:
+        check_mode(args)
         cfg = load_config(args.config)
         run = real_trial(cfg, args.mode, args.seed, args.out, camera=args.camera, tank_corners=args.tank_corners,
                          robot_udp=args.robot_udp, n_fish=args.fish, background=args.background)
-    except (HardwareError, ConfigError) as err:
+    except (UsageError, HardwareError, ConfigError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

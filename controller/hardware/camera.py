@@ -33,20 +33,6 @@ class ReconnectingCamera(FrameIteration):
         self.failures = 0
         self.last_failure: str | None = None
         self.index = 0
-        self._frame_buffers = None
-
-    @property
-    def frame_buffers(self):
-        """Passed on to the camera inside (and to each one reopened)."""
-        return self._frame_buffers
-
-    @frame_buffers.setter
-    def frame_buffers(self, value) -> None:
-        self._frame_buffers = value
-        with self._lock:
-            inner = self.inner
-        if inner is not None and hasattr(inner, "frame_buffers"):
-            inner.frame_buffers = value
 
     def read(self, timeout_s: float | None = None):
         with self._lock:
@@ -92,8 +78,6 @@ class ReconnectingCamera(FrameIteration):
                 if self._stop.is_set():
                     src.close()
                     return
-                if hasattr(src, "frame_buffers"):
-                    src.frame_buffers = self._frame_buffers
                 self.inner = src
                 self.reconnects += 1
                 self.status = "ok"

@@ -231,14 +231,9 @@ class CameraRenderer:
             patch_clean = clean[y1:y2, x1:x2]
             body = level * patch_clean / max(self.cfg.floor_level, 1.0)
             under = frame[y1:y2, x1:x2].astype(np.float32) - noise[y1:y2, x1:x2]
-            out = under * (1 - a) + body * a + noise[y1:y2, x1:x2]
-            frame[y1:y2, x1:x2] = np.clip(out, 0, 255).astype(np.uint8)
+            patch = under * (1 - a) + body * a + noise[y1:y2, x1:x2]
+            frame[y1:y2, x1:x2] = np.clip(patch, 0, 255).astype(np.uint8)
         return frame
-
-
-def entities_from_world(world, robot_body_length_cm: float | None = None) -> tuple[list[DrawnBody], DrawnBox]:
-    """The bodies and box state of a SimulatedWorld-like object (truth poses, body lengths, box flags)."""
-    return entities_from_observation(world.observe(), world, robot_body_length_cm)
 
 
 def entities_from_observation(obs, world, robot_body_length_cm: float | None = None) -> tuple[list[DrawnBody], DrawnBox]:

@@ -145,10 +145,22 @@ def welcome(wariness: float, unease: float, unease_power: float, robot_speed_cm_
     w = 1.0 - robot_speed_cm_s / welcome_speed_cm_s
     if w <= 0.0:
         return 0.0
-    across = 1.0 - abs(facing)
-    if crossing_power > 0.0:
-        w *= across ** crossing_power if across > 0.0 else 0.0
+    w *= max(0.0, 1.0 - abs(facing)) ** crossing_power
     return calm(wariness, unease, unease_power) * w
+
+
+@rule
+def replica_welcome(t_s: float, flee_until_s: float, wariness: float, unease: float, unease_power: float,
+                    rvx_cm_s: float, rvy_cm_s: float, r_heading_rad: float, ox_cm: float, oy_cm: float, dd_cm: float,
+                    welcome_speed_cm_s: float, crossing_power: float) -> float:
+    """The :func:`welcome` of the replica at (ox_cm, oy_cm) from the fish (distance dd_cm), moving at
+    (rvx_cm_s, rvy_cm_s) with heading r_heading_rad: 0 while the fish flees (t_s < flee_until_s) or with the
+    welcome off (welcome_speed_cm_s 0), before its speed and facing are worked out."""
+    if welcome_speed_cm_s <= 0.0 or t_s < flee_until_s:
+        return 0.0
+    facing = -(math.cos(r_heading_rad) * ox_cm + math.sin(r_heading_rad) * oy_cm) / dd_cm
+    return welcome(wariness, unease, unease_power, math.sqrt(rvx_cm_s * rvx_cm_s + rvy_cm_s * rvy_cm_s),
+                   welcome_speed_cm_s, facing, crossing_power)
 
 
 @rule

@@ -22,7 +22,7 @@ from controller.sim.guppy_formulas import (
     calm,
     interest,
     repulsion_turn_rad,
-    welcome,
+    replica_welcome,
 )
 from controller.sim.guppy_records import GuppyParams
 
@@ -69,9 +69,8 @@ class ReplicaFollowing:
         if dd < p.rep_range:
             turn += repulsion_turn_rad(p.rep_gamma, p.rep_range, dd, math.atan2(oy, ox) - h)
         if dd < p.replica_range:
-            w = 0.0 if t < f.flee_until else welcome(
-                f.wariness, f.unease, p.welcome_power, math.sqrt(rvx * rvx + rvy * rvy), p.welcome_speed,
-                -(math.cos(r_heading) * ox + math.sin(r_heading) * oy) / dd, p.welcome_crossing)
+            w = replica_welcome(t, f.flee_until, f.wariness, f.unease, p.welcome_power, rvx, rvy, r_heading,
+                                ox, oy, dd, p.welcome_speed, p.welcome_crossing)
             turn, v0 = self.attraction_to_replica(turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy,
                                                   r_heading, w)
         return turn, v0

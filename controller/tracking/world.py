@@ -27,6 +27,7 @@ from controller.health import TrackingState
 from controller.sim.camera import CameraRenderer, entities_from_observation
 from controller.tracking.background import BackgroundModel
 from controller.tracking.calibration import Calibration
+from controller.tracking.sources import next_buffer
 from controller.tracking.tracker import TrackResult, Tracker
 from controller.world import Observation, Pose
 
@@ -128,7 +129,7 @@ class TrackedWorld:
     def observe(self) -> Observation:
         truth = self.inner.observe()
         ents, box = entities_from_observation(truth, self.inner, self.cfg.robot.body_length_cm)
-        buf = self.frame_buffers.frame_buffer() if self.frame_buffers is not None else None
+        buf = next_buffer(self.frame_buffers)
         frame = self.renderer.render(ents, box, out=buf)
         labels = None
         if self._first:

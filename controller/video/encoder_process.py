@@ -12,6 +12,7 @@ the last line is ``"done <frames>\\n"``. ``"ready\\n"`` first, once the file is 
 from __future__ import annotations
 
 import json
+import os
 import sys
 from fractions import Fraction
 from multiprocessing import shared_memory
@@ -25,8 +26,6 @@ ENCODER_NICE = 10  # below the control loop: on a busy machine the encoder yield
 
 
 def main(argv: list[str]) -> int:
-    import os
-
     import av
 
     spec = json.loads(argv[0])

@@ -108,10 +108,7 @@ def _publish_body_size(request: Request, size: dict, tag: str) -> None:
     tank = getattr(request.app.state, "tank", None)
     if tank is None:
         return
-    try:
-        tank.loop.call_soon_threadsafe(tank.hub.publish_lab, BodySizeRecorded(tag, size).to_json())
-    except RuntimeError:  # the loop has closed (the service is shutting down)
-        pass
+    tank.to_loop(tank.hub.publish_lab, BodySizeRecorded(tag, size).to_json())
 
 
 @router.get("/{fish_id}/body-sizes", response_model=list[BodySizePublic])

@@ -9,6 +9,7 @@ from fastapi import APIRouter, HTTPException, Request
 from sqlalchemy import text
 
 from controller import __version__
+from server import malloc_arenas
 from server.deps import SessionDep, SettingsDep, TankDep
 
 router = APIRouter(tags=["health"])
@@ -81,8 +82,6 @@ async def memory(request: Request):
     cache = getattr(state, "response_cache", None)
     results = getattr(state, "results", None)
     tanks = getattr(state, "tanks", None)
-    from server import malloc_arenas
-
     return {"rss_mb": rss_mb(), "threads": threading.active_count(),
             "tanks": len(tanks.services) if tanks is not None else None, "malloc": malloc_arenas.sizes(),
             "response_cache": cache.sizes() if cache is not None else None,

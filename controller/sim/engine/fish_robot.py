@@ -19,7 +19,7 @@ from controller.sim.guppy_formulas import (
     repulsion_turn_rad,
     unease_after,
     unsettling_rate_per_s,
-    welcome,
+    replica_welcome,
     wrap,
 )
 from controller.sim.engine.layout import *  # noqa: F403 (the index constants)
@@ -104,9 +104,8 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     if dd < gp[G_rep_range]:
         turn += repulsion_turn_rad(gp[G_rep_gamma], gp[G_rep_range], dd, math.atan2(oy, ox) - h)
     if dd < rr:
-        w = 0.0 if t < gs[GS_flee_until] else welcome(
-            gs[GS_wariness], gs[GS_unease], gp[G_welcome_power], math.sqrt(rvx * rvx + rvy * rvy),
-            gp[G_welcome_speed], -(math.cos(r_heading) * ox + math.sin(r_heading) * oy) / dd, gp[G_welcome_crossing])
+        w = replica_welcome(t, gs[GS_flee_until], gs[GS_wariness], gs[GS_unease], gp[G_welcome_power], rvx, rvy,
+                            r_heading, ox, oy, dd, gp[G_welcome_speed], gp[G_welcome_crossing])
         turn, v0, wake = replica_attraction(
             turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy, r_heading, h,
             gp[G_zone_r] * gs[GS_zone_factor], gs[GS_following] != 0.0, gs[GS_resting] != 0.0, gs[GS_frozen] != 0.0,
