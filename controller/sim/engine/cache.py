@@ -96,8 +96,12 @@ def layout_signature() -> bytes:
     from controller.rules import LAYOUTS
     from controller.sim.engine import layout
 
-    records = [*layout.TRIAL_RECORDS, layout.GuppyParams, layout.GuppyState, *LAYOUTS]
-    return repr([(r.__module__, r.__qualname__, tuple(r._fields)) for r in records]).encode()
+    for name in MODEL_SOURCES:  # every ``@layout`` record registered, whatever this process imported so far
+        importlib.import_module(name)
+    records = {*layout.TRIAL_RECORDS, layout.GuppyParams, layout.GuppyState, *LAYOUTS}
+    # sorted: LAYOUTS is in import order, which differs between processes (a key that did would make the
+    # processes of one run invalidate each other's cache and compile the engine again and again)
+    return repr(sorted((r.__module__, r.__qualname__, tuple(r._fields)) for r in records)).encode()
 
 
 def source_stamp(paths: list[str] | None = None) -> str:

@@ -129,3 +129,17 @@ def test_a_reordered_layout_record_changes_the_stamp(monkeypatch):
     assert cache.source_stamp() != before
     monkeypatch.undo()
     assert cache.source_stamp() == before
+
+
+@pytest.mark.parametrize("first", ["controller.behaviour.machine", "controller.sim.guppy_records", "server.app"])
+def test_the_key_does_not_depend_on_what_a_process_imported_first(first):
+    """Processes of one run import the model's modules in different orders (a service, a command, a test
+    worker): the key is the same in all of them, or they would invalidate each other's cache and each
+    compile the engine again (about 20 s of CPU each)."""
+    from controller.sim.engine import cache
+
+    code = f"import {first}\nfrom controller.sim.engine import cache\nprint(cache.source_stamp())"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == cache.source_stamp()
