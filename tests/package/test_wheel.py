@@ -1,8 +1,10 @@
 """The wheel works outside the checkout: `python -m build`, a fresh virtual environment with only the
-wheel installed (pip resolves its dependencies), `tankside serve` from there in a folder of its own,
-every file the panel loads answers 200, and one short trial runs through the REST API.
+wheel installed (its dependencies resolved from the package index, by uv where the project's set-up put
+it in the venv, else by pip), `tankside serve` from there in a folder of its own, every file the panel
+loads answers 200, and one short trial runs through the REST API.
 
-Slow (a minute or two, mostly pip): it runs only with ``--wheel``; scripts/test runs it after the suite.
+Slow (about a minute with uv, two with pip): it runs only with ``--wheel``; scripts/test runs it first, on
+one worker, beside the rest of the suite.
 """
 
 from __future__ import annotations
@@ -113,17 +115,25 @@ def installed(tmp_path_factory) -> Path:
     """A fresh virtual environment (outside the checkout) with the wheel built from the checkout."""
     tmp = tmp_path_factory.mktemp("wheel")
     dist = tmp / "dist"
-    run([sys.executable, "-m", "build", "--outdir", dist, ROOT], tmp, "python -m build")
+    uv = Path(sys.executable).parent / "uv"  # scripts/setup installs with uv: the same metadata, about 8x faster
+    installer = ["--installer", "uv"] if uv.exists() else []
+    run([sys.executable, "-m", "build", *installer, "--outdir", dist, ROOT], tmp, "python -m build")
     (wheel,) = dist.glob("tankside-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     for needed in ("server/static/index.html", "server/static/node_modules/uplot/dist/uPlot.esm.js",
                    "migrations/alembic.ini", "migrations/versions/0001_initial.py"):
         assert needed in names, f"{needed} is not in {wheel.name}"
     venv = tmp / "venv"
-    run([sys.executable, "-m", "venv", venv], tmp, "python -m venv")
-    # --no-compile: pip would byte-compile every dependency (numpy, scipy, numba ...: about 20 s of CPU); the
-    # service compiles what it imports.
-    run([venv / "bin" / "python", "-m", "pip", "install", "-q", "--no-compile", wheel], tmp, "pip install the wheel")
+    if uv.exists():
+        run([sys.executable, "-m", "venv", "--without-pip", venv], tmp, "python -m venv")
+        # uv, like pip with --no-compile, does not byte-compile the dependencies: the service compiles what
+        # it imports
+        run([uv, "pip", "install", "-q", "--python", venv / "bin" / "python", wheel], tmp, "uv pip install the wheel")
+    else:
+        run([sys.executable, "-m", "venv", venv], tmp, "python -m venv")
+        # --no-compile: pip would byte-compile every dependency (numpy, scipy, numba ...: about 20 s of CPU)
+        run([venv / "bin" / "python", "-m", "pip", "install", "-q", "--no-compile", wheel], tmp,
+            "pip install the wheel")
     where = run([venv / "bin" / "python", "-c", "import server.app; print(server.app.__file__)"], tmp, "import").stdout
     assert Path(where.strip()).is_relative_to(venv), f"server imported from {where.strip()}, not the venv"
     return venv

@@ -22,6 +22,12 @@ from tests.support.server_process import ServerProcess, fast_config, unique, wai
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
 
 
+# The lid and the box go early: the trials' seeds are drawn afresh, and a fish that stays in the box would
+# stretch a trial at speed 2 past its wait (with the default 180 s + 180 s, up to 3 min of wall time; seen
+# once as "trial 1 is still running after 120 s", the fish still in the box at 243 s).
+EARLY_LID_AND_BOX = {"lid_prompt_after_s": 3.0, "box_prompt_after_s": 3.0}
+
+
 def _trial(c, duration_s: float) -> dict:
     f = c.register_fish(unique("fish"), arrived_on="2000-01-01")
     e = c.create_experiment(unique("exp"), "fixed", trial_duration_s=duration_s)
@@ -36,7 +42,7 @@ def test_a_disk_that_fills_stops_the_video_not_the_track(tmp_path):
         pytest.skip(str(err))
     data, flag = tmp_path / "data", tmp_path / "disk-full"
     (data / "tracks").mkdir(parents=True)  # the layer resolves its folder when the process starts
-    cfg = fast_config(tmp_path, acclimatisation_s=1.0, trial_duration_s=8.0)
+    cfg = fast_config(tmp_path, acclimatisation_s=1.0, trial_duration_s=8.0, **EARLY_LID_AND_BOX)
     with ServerProcess(data, config=cfg, speed=2.0, env=full_disk_env(lib, data / "tracks", flag),
                        extra_args=("--db", f"sqlite:///{tmp_path / 'db.sqlite'}")) as srv, srv.client() as c:
         c.create_tank("cam", kind="sim", tracking="camera", config={"camera": {"resolution_px": 256}})
@@ -70,7 +76,7 @@ def test_a_disk_that_cannot_hold_the_expected_video_refuses_the_start_with_the_f
     if r.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode(errors='replace').strip()[:200]}")
     try:
-        cfg = fast_config(tmp_path, acclimatisation_s=1.0, trial_duration_s=8.0)
+        cfg = fast_config(tmp_path, acclimatisation_s=1.0, trial_duration_s=8.0, **EARLY_LID_AND_BOX)
         with ServerProcess(disk / "data", config=cfg, speed=2.0,
                            extra_args=("--db", f"sqlite:///{tmp_path / 'db.sqlite'}")) as srv, srv.client() as c:
             c.create_tank("big", kind="sim", tracking="camera", config={"camera": {"resolution_px": 2040}})

@@ -20,7 +20,9 @@ SLIDER = "Replay time (s since the fish was placed)"
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     d = tmp_path_factory.mktemp("web-video")
-    cfg = fast_config(d, acclimatisation_s=1.0, trial_duration_s=6.0)
+    # the lid and the box go early: a fish that stays in the box (the seed is drawn afresh) would stretch the
+    # trial at speed 2 by minutes (the default 180 s + 180 s)
+    cfg = fast_config(d, acclimatisation_s=1.0, trial_duration_s=6.0, lid_prompt_after_s=3.0, box_prompt_after_s=3.0)
     with PanelServer(d / "data", config=cfg, speed=2.0, tank="sim") as srv:
         yield srv
 
