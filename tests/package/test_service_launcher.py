@@ -8,10 +8,10 @@ import os
 import signal
 import subprocess
 
-import httpx
 import psutil
 import pytest
 
+from tests.support import http
 from tests.support import service_launcher
 from tests.support.server_process import TOKEN, ServerProcess, fast_config
 
@@ -26,8 +26,8 @@ def test_a_launched_service_is_its_own_process_with_its_folder_environment_and_l
         assert me.pid != os.getpid() and me.ppid() != os.getpid()  # forked by the launcher, not by this test
         assert me.cwd() == str(srv.data_dir)
         # the token from the environment (TANKSIDE_TOKEN) is in force: without it the API refuses a change
-        assert httpx.post(srv.url + "/api/fish", json={"tag": "L1"}, timeout=5).status_code == 401
-        assert httpx.post(srv.url + "/api/fish", json={"tag": "L1"}, headers={"Authorization": f"Bearer {TOKEN}"},
+        assert http.post(srv.url + "/api/fish", json={"tag": "L1"}, timeout=5).status_code == 401
+        assert http.post(srv.url + "/api/fish", json={"tag": "L1"}, headers={"Authorization": f"Bearer {TOKEN}"},
                           timeout=5).status_code == 201
         assert srv.proc.poll() is None
         # SIGTERM: uvicorn shuts down gracefully, then raises the signal again (as a fresh service does)

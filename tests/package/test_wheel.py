@@ -22,6 +22,7 @@ from urllib.parse import urljoin, urlparse
 import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import fast_config, free_port, wait_for
 
 pytestmark = pytest.mark.integration  # builds the wheel and starts its service
@@ -79,7 +80,7 @@ def crawl_panel(base: str) -> dict[str, int]:
         url = todo.pop()
         if url in seen:
             continue
-        r = httpx.get(url, timeout=10)
+        r = http.get(url, timeout=10)
         seen[url] = r.status_code
         if r.status_code == 200:
             todo += references(url, r.headers.get("content-type", ""), r.text)
@@ -155,7 +156,7 @@ def service(installed, tmp_path_factory):
         if proc.poll() is not None:
             raise AssertionError(f"tankside serve exited with {proc.returncode}:\n{(folder / 'server.log').read_text()}")
         try:
-            return httpx.get(base + "/api/health", timeout=1).status_code == 200
+            return http.get(base + "/api/health", timeout=1).status_code == 200
         except httpx.HTTPError:
             return False
 
@@ -182,7 +183,7 @@ def test_the_installed_service_serves_the_whole_panel(service):
     paths = {urlparse(u).path for u in statuses}
     assert {"/", "/app.js", "/style.css", "/vendor/uplot/dist/uPlot.min.css", "/vendor/uplot/dist/uPlot.esm.js"} <= paths
     assert len(paths) >= 10
-    assert httpx.get(f"http://127.0.0.1:{viewer_port}/", timeout=10).status_code == 200  # the 3-D view
+    assert http.get(f"http://127.0.0.1:{viewer_port}/", timeout=10).status_code == 200  # the 3-D view
     assert not (folder / "web").exists()
 
 

@@ -7,11 +7,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import httpx
 
 import pytest
 
 from server.client import TanksideClient
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, wait_for
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -38,7 +38,7 @@ def test_named_tokens_and_the_audit_log(tmp_path):
         again = _token(srv.data_dir, "create", "alice")
         assert again.returncode == 2 and "active token already" in again.stderr
         # once a person has a token, changes need one (within the 2 s the service caches the list)
-        wait_for(lambda: httpx.post(srv.url + "/api/fish", json={"tag": "anon"}).status_code == 401, 10,
+        wait_for(lambda: http.post(srv.url + "/api/fish", json={"tag": "anon"}).status_code == 401, 10,
                  "tokens to count")
         with TanksideClient(srv.url, token=alice) as a, TanksideClient(srv.url, token=bob) as b:
             f = a.register_fish("audited", arrived_on="2026-11-01")
@@ -48,7 +48,7 @@ def test_named_tokens_and_the_audit_log(tmp_path):
             a.note(t["id"], "fish calm")
             a.wait(t["id"], timeout_s=60)
             a.update_fish(f0["id"], notes="edited by alice")
-            assert httpx.get(srv.url + "/api/fish").status_code == 200  # reads stay open on loopback
+            assert http.get(srv.url + "/api/fish").status_code == 200  # reads stay open on loopback
 
             def trial_entries():
                 rows = a.get(f"/api/trials/{t['id']}/audit")
@@ -64,7 +64,7 @@ def test_named_tokens_and_the_audit_log(tmp_path):
             assert not any(r["status"] >= 400 for r in log)  # refused requests change nothing and are not logged
         # revoked: refused within seconds; the entries keep the name
         assert _token(srv.data_dir, "revoke", "bob").returncode == 0
-        wait_for(lambda: httpx.post(srv.url + "/api/fish", json={"tag": "by-bob"},
+        wait_for(lambda: http.post(srv.url + "/api/fish", json={"tag": "by-bob"},
                                     headers={"Authorization": f"Bearer {bob}"}).status_code == 401, 10, "the revocation")
         listed = _token(srv.data_dir, "list")
         assert "alice\tcreated" in listed.stdout and "bob\tcreated" in listed.stdout and "revoked" in listed.stdout

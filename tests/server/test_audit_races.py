@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, wait_for
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -26,7 +27,7 @@ def srv(tmp_path_factory):
 
 
 def _audit(srv, **params) -> list[dict]:
-    return httpx.get(srv.url + "/api/audit", params=params, timeout=10).json()
+    return http.get(srv.url + "/api/audit", params=params, timeout=10).json()
 
 
 def test_twenty_simultaneous_aborts_are_one_change_and_one_entry(srv):
@@ -38,7 +39,7 @@ def test_twenty_simultaneous_aborts_are_one_change_and_one_entry(srv):
         wait_for(lambda: c.trial(t["id"])["status"] == "running", 30, "the trial to run")
 
         def abort(_):
-            r = httpx.post(f"{srv.url}/api/trials/{t['id']}/abort", timeout=60)
+            r = http.post(f"{srv.url}/api/trials/{t['id']}/abort", timeout=60)
             return r.status_code, r.json()
 
         with ThreadPoolExecutor(20) as pool:
@@ -51,15 +52,15 @@ def test_twenty_simultaneous_aborts_are_one_change_and_one_entry(srv):
         late = f"trial {t['id']} is aborted; "
         assert all("aborted already" in d or d.startswith(late) for d in refused), sorted(set(refused))
         assert c.trial(t["id"])["status"] == "aborted"
-        rows = httpx.get(f"{srv.url}/api/trials/{t['id']}/audit", timeout=10).json()
+        rows = http.get(f"{srv.url}/api/trials/{t['id']}/audit", timeout=10).json()
         assert [r["action"] for r in rows] == ["queue", "start", "abort"]
         # and a queued trial: one abort takes it off the queue, the others find it aborted (409)
         q = c.queue_trial(e["id"], fish_id=f["id"])
         with ThreadPoolExecutor(20) as pool:
-            codes = sorted(pool.map(lambda _: httpx.post(f"{srv.url}/api/trials/{q['id']}/abort",
+            codes = sorted(pool.map(lambda _: http.post(f"{srv.url}/api/trials/{q['id']}/abort",
                                                          timeout=60).status_code, range(20)))
         assert codes == [200] + [409] * 19, codes
-        rows = httpx.get(f"{srv.url}/api/trials/{q['id']}/audit", timeout=10).json()
+        rows = http.get(f"{srv.url}/api/trials/{q['id']}/audit", timeout=10).json()
         assert [r["action"] for r in rows] == ["queue", "abort"]
 
 
@@ -85,19 +86,19 @@ def test_a_revoked_token_is_refused_on_loopback(tmp_path):
         made = token(s.data_dir, "create", "carol")
         assert made.returncode == 0, made.stderr
         carol = {"Authorization": f"Bearer {made.stdout.strip()}"}
-        wait_for(lambda: httpx.post(s.url + "/api/fish", json={"tag": "anon"}).status_code == 401, 10,
+        wait_for(lambda: http.post(s.url + "/api/fish", json={"tag": "anon"}).status_code == 401, 10,
                  "the token to count")
-        assert httpx.get(s.url + "/api/fish", headers=carol).status_code == 200
+        assert http.get(s.url + "/api/fish", headers=carol).status_code == 200
         assert token(s.data_dir, "revoke", "carol").returncode == 0
         # no active token is left: changes are open again on loopback, but not with carol's old token
-        wait_for(lambda: httpx.get(s.url + "/api/fish", headers=carol).status_code == 401, 10, "the revocation")
-        for r in (httpx.get(s.url + "/api/fish", headers=carol),
-                  httpx.post(s.url + "/api/fish", json={"tag": "by-carol"}, headers=carol)):
+        wait_for(lambda: http.get(s.url + "/api/fish", headers=carol).status_code == 401, 10, "the revocation")
+        for r in (http.get(s.url + "/api/fish", headers=carol),
+                  http.post(s.url + "/api/fish", json={"tag": "by-carol"}, headers=carol)):
             assert r.status_code == 401 and "token of carol was revoked" in r.json()["detail"], r.text
             assert r.headers["www-authenticate"] == "Bearer"
-        assert httpx.get(s.url + "/api/fish").status_code == 200  # reads without a token stay open
-        assert httpx.post(s.url + "/api/fish", json={"tag": "anon-again"}).status_code == 201
-        assert httpx.get(s.url + "/api/health", headers=carol).status_code == 200  # monitors keep working
-        tags = {f["tag"] for f in httpx.get(s.url + "/api/fish").json()}
+        assert http.get(s.url + "/api/fish").status_code == 200  # reads without a token stay open
+        assert http.post(s.url + "/api/fish", json={"tag": "anon-again"}).status_code == 201
+        assert http.get(s.url + "/api/health", headers=carol).status_code == 200  # monitors keep working
+        tags = {f["tag"] for f in http.get(s.url + "/api/fish").json()}
         assert "by-carol" not in tags and "anon-again" in tags
         assert not any(r["path"] == "/api/fish" and r["actor"] == "carol" for r in _audit(s))

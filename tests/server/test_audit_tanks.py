@@ -3,9 +3,9 @@ scheme too (issue 22, 9), through a real service."""
 
 from __future__ import annotations
 
-import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
@@ -20,12 +20,12 @@ def srv(tmp_path_factory):
 
 def test_tank_create_edit_and_estop_are_audited_with_the_tanks_name(srv):
     name = unique("aud")
-    assert httpx.post(srv.url + "/api/tanks", json={"name": name, "kind": "sim"}).status_code == 201
-    assert httpx.patch(srv.url + f"/api/tanks/{name}", json={"description": "left bench"}).status_code == 200
-    assert httpx.post(srv.url + f"/api/tanks/{name}/estop").status_code == 200
+    assert http.post(srv.url + "/api/tanks", json={"name": name, "kind": "sim"}).status_code == 201
+    assert http.patch(srv.url + f"/api/tanks/{name}", json={"description": "left bench"}).status_code == 200
+    assert http.post(srv.url + f"/api/tanks/{name}/estop").status_code == 200
 
     def entries():
-        got = [e for e in httpx.get(srv.url + "/api/audit").json() if e["resource"] == "tank"
+        got = [e for e in http.get(srv.url + "/api/audit").json() if e["resource"] == "tank"
                and e["path"].startswith(f"/api/tanks/{name}")]
         return got if len(got) == 3 else None
 
@@ -36,7 +36,7 @@ def test_tank_create_edit_and_estop_are_audited_with_the_tanks_name(srv):
 
 def test_the_origin_check_compares_the_scheme(srv):
     host = f"127.0.0.1:{srv.port}"
-    own = httpx.post(srv.url + "/api/fish", json={"tag": unique("o")}, headers={"Origin": f"http://{host}"})
+    own = http.post(srv.url + "/api/fish", json={"tag": unique("o")}, headers={"Origin": f"http://{host}"})
     assert own.status_code == 201, own.text
-    other = httpx.post(srv.url + "/api/fish", json={"tag": unique("o")}, headers={"Origin": f"https://{host}"})
+    other = http.post(srv.url + "/api/fish", json={"tag": unique("o")}, headers={"Origin": f"https://{host}"})
     assert other.status_code == 403 and "https://" in other.text, other.text

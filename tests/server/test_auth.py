@@ -7,10 +7,10 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import httpx
 import pytest
 
 from server.settings import Settings, SettingsError
+from tests.support import http
 from tests.support.server_process import TOKEN, ServerProcess, fast_config
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -38,13 +38,13 @@ def test_another_address_without_a_token_refuses_to_start(tmp_path):
 
 
 def test_reads_need_the_token_beyond_loopback(guarded):
-    assert httpx.get(guarded.url + "/api/health").json()["auth"] is True
-    assert httpx.get(guarded.url + "/api/fish").status_code == 401
-    assert httpx.get(guarded.url + "/api/live").status_code == 401
+    assert http.get(guarded.url + "/api/health").json()["auth"] is True
+    assert http.get(guarded.url + "/api/fish").status_code == 401
+    assert http.get(guarded.url + "/api/live").status_code == 401
     auth = {"Authorization": f"Bearer {TOKEN}"}
-    assert httpx.get(guarded.url + "/api/fish", headers=auth).status_code == 200
-    assert httpx.get(guarded.url + "/api/live", headers=auth).status_code == 200
-    paths = httpx.get(guarded.url + "/openapi.json").json()["paths"]
+    assert http.get(guarded.url + "/api/fish", headers=auth).status_code == 200
+    assert http.get(guarded.url + "/api/live", headers=auth).status_code == 200
+    paths = http.get(guarded.url + "/openapi.json").json()["paths"]
     assert {"/api/fish", "/api/experiments/{experiment_id}/trials/batch", "/api/trials/{trial_id}/events",
             "/api/trials/{trial_id}/track", "/api/live", "/api/health"} <= set(paths)
 
@@ -52,24 +52,24 @@ def test_reads_need_the_token_beyond_loopback(guarded):
 def test_reads_can_be_opened_beyond_loopback(tmp_path):
     with ServerProcess(tmp_path / "data", config=fast_config(tmp_path), host="0.0.0.0", token=TOKEN,
                        extra_args=("--no-reads-need-token",)) as srv:
-        assert httpx.get(srv.url + "/api/fish").status_code == 200
-        assert httpx.post(srv.url + "/api/fish", json={"tag": "x"}).status_code == 401
+        assert http.get(srv.url + "/api/fish").status_code == 200
+        assert http.post(srv.url + "/api/fish", json={"tag": "x"}).status_code == 401
 
 
 @pytest.mark.parametrize("header", [None, "Bearer wrong-token-xyz", TOKEN, f"Basic {TOKEN}"])
 def test_changes_need_the_token(guarded, header):
     headers = {"Authorization": header} if header else {}
     read = {"Authorization": f"Bearer {TOKEN}"}
-    before = httpx.get(guarded.url + "/api/fish", headers=read).json()
+    before = http.get(guarded.url + "/api/fish", headers=read).json()
     for method, path, body in (("POST", "/api/fish", {"tag": "intruder"}),
                                ("POST", "/api/experiments", {"name": "x", "control_mode": "fixed"}),
                                ("PATCH", "/api/fish/1", {"notes": "x"}),
                                ("DELETE", "/api/fish/1", None),
                                ("POST", "/api/trials/1/start", None)):
-        r = httpx.request(method, guarded.url + path, json=body, headers=headers)
+        r = http.request(method, guarded.url + path, json=body, headers=headers)
         assert r.status_code == 401, (method, path)
         assert "Authorization: Bearer" in r.json()["detail"]
-    assert httpx.get(guarded.url + "/api/fish", headers=read).json() == before  # refused requests changed nothing
+    assert http.get(guarded.url + "/api/fish", headers=read).json() == before  # refused requests changed nothing
 
 
 def test_with_the_token_everything_works(guarded):

@@ -8,12 +8,12 @@ from __future__ import annotations
 import json
 import time
 
-import httpx
 from websockets.sync.client import connect
 
 import pytest
 
 from controller.tracks import read_track
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for
 
 pytestmark = pytest.mark.integration  # a real service on a throw-away PostgreSQL
@@ -51,7 +51,7 @@ def test_a_trial_outlives_a_postgresql_outage_and_its_end_is_stored_when_it_is_b
                         seen.append(msg["trial_time_s"])
                 assert seen and seen[-1] >= TRIAL_S - 1, seen[-5:]
                 # its end waits for the database; the service answers meanwhile (503 naming the database)
-                r = wait_for(lambda: (r := httpx.get(srv.url + "/api/trials/%d" % t1["id"], timeout=10))
+                r = wait_for(lambda: (r := http.get(srv.url + "/api/trials/%d" % t1["id"], timeout=10))
                              .status_code == 503 and r, 10, "a 503 while the database is away")
                 assert "database" in r.json()["detail"].lower(), r.text
                 time.sleep(1.0)

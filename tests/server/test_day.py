@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import json
 
-import httpx
 import pytest
 from websockets.sync.client import connect
 
+from tests.support import http
 from tests.support.server_process import unique, wait_for
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -19,7 +19,7 @@ pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
 @pytest.fixture(scope="module")
 def api(server):
     def call(method: str, path: str, body=None, expect: int | None = None):
-        r = httpx.request(method, server.url + path, json=body, timeout=30)
+        r = http.request(method, server.url + path, json=body, timeout=30)
         if expect is not None:
             assert r.status_code == expect, (r.status_code, r.text)
         else:

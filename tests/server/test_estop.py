@@ -10,11 +10,11 @@ import threading
 import time
 
 import cv2
-import httpx
 import pytest
 
 from controller.config import load_config
 from controller.hardware.robot_emulator import RobotEmulator
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, wait_for
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -63,7 +63,7 @@ def test_the_emergency_stop_holds_the_emulators_robot_within_half_a_second(emula
         link = wait_for(lambda: (c.get("/api/live", tank="rig")["health"] or {}).get("link"), 10, "the link's state")
         assert link["address"] == em.address_text and link["datagrams_sent"] > 0
         assert "connected" in link and "last_report_age_s" in link
-        pic = wait_for(lambda: (x := httpx.get(srv.url + "/api/tanks/rig/camera.jpg", timeout=5)).status_code == 200
+        pic = wait_for(lambda: (x := http.get(srv.url + "/api/tanks/rig/camera.jpg", timeout=5)).status_code == 200
                        and x, 10, "the real camera's picture")
         assert pic.content[:2] == b"\xff\xd8" and pic.headers["x-camera-width"] == str(RES)
         t0 = time.monotonic()
@@ -82,7 +82,7 @@ def test_the_emergency_stop_holds_the_emulators_robot_within_half_a_second(emula
         # the robot stays still after the trial ended (the link's last datagram is a hold too)
         time.sleep(0.3)
         assert robot_speed_cm_s(em, 0.2) < 0.5
-        r = httpx.get(srv.url + "/api/tanks/rig/camera.jpg", timeout=5)
+        r = http.get(srv.url + "/api/tanks/rig/camera.jpg", timeout=5)
         assert r.status_code == 404  # no trial is running any more
         # with no trial running the service itself sends the robot "stop and hold"
         before = len(em.commands)

@@ -9,9 +9,9 @@ from __future__ import annotations
 import csv
 import io
 
-import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
@@ -28,7 +28,7 @@ def srv(tmp_path_factory):
 
 
 def call(srv, method, path, body=None, expect=None):
-    r = httpx.request(method, srv.url + path, json=body, timeout=60)
+    r = http.request(method, srv.url + path, json=body, timeout=60)
     if expect is not None:
         assert r.status_code == expect, (r.status_code, r.text)
     else:

@@ -3,10 +3,10 @@ a fish never queued twice, and failed requests that change nothing."""
 
 from __future__ import annotations
 
-import httpx
 import pytest
 
 from server.client import ClientError
+from tests.support import http
 from tests.support.server_process import unique
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -37,12 +37,12 @@ def test_names_are_unique_and_bad_input_names_the_field(client, server):
     client.create_experiment(name, "fixed")
     n = len(client.experiments())
     assert status_of(client.create_experiment, name, "random")[0] == 409
-    r = httpx.post(server.url + "/api/experiments", json={"name": unique("x"), "control_mode": "competent"})
+    r = http.post(server.url + "/api/experiments", json={"name": unique("x"), "control_mode": "competent"})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "control_mode"
-    r = httpx.post(server.url + "/api/experiments",
+    r = http.post(server.url + "/api/experiments",
                    json={"name": unique("x"), "control_mode": "fixed", "first_mode": "random"})
     assert r.status_code == 422 and "first_mode" in r.json()["detail"]
-    r = httpx.post(server.url + "/api/experiments",
+    r = http.post(server.url + "/api/experiments",
                    json={"name": unique("x"), "control_mode": "fixed", "trial_duration_s": 0})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "trial_duration_s"
     assert len(client.experiments()) == n
@@ -109,7 +109,7 @@ def test_a_failed_batch_queues_nothing(client, server):
     assert {f["id"] for f in client.list_fish(due=True)} >= {fs[0]["id"], fs[1]["id"]}
     for body, field in (({"count": 2, "fish_ids": [1]}, "body"), ({}, "body"), ({"count": 0}, "count"),
                         ({"fish_ids": [fs[0]["id"], fs[0]["id"]]}, "body")):
-        r = httpx.post(server.url + f"/api/experiments/{e['id']}/trials/batch", json=body)
+        r = http.post(server.url + f"/api/experiments/{e['id']}/trials/batch", json=body)
         assert r.status_code == 422, body
         assert r.json()["errors"][0]["field"] == field
     assert client.trials(experiment_id=e["id"]) == before

@@ -16,11 +16,11 @@ import subprocess
 import time
 from pathlib import Path
 
-import httpx
 import psutil
 import pytest
 
 from controller.tracks import read_track
+from tests.support import http
 from tests.support.faults import build_full_disk, full_disk_env
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for
 
@@ -70,14 +70,14 @@ def test_a_locked_database_delays_but_loses_no_end_and_no_event(tmp_path):
             t0 = time.monotonic()
             live = wait_for(lambda: (lambda s: s if s["end_pending"] else None)(c.live()), 30, "the end pending")
             assert live["trial"]["id"] == a["id"] and not live["running"]
-            assert httpx.get(srv.url + "/api/health").json()["running_trial_id"] == a["id"]
-            r = httpx.post(f"{srv.url}/api/trials/{b['id']}/start")
+            assert http.get(srv.url + "/api/health").json()["running_trial_id"] == a["id"]
+            r = http.post(f"{srv.url}/api/trials/{b['id']}/start")
             assert r.status_code == 409 and "not stored yet" in r.json()["detail"], r.text
-            r = httpx.post(srv.url + "/api/fish", json={"tag": "during-the-lock"})
+            r = http.post(srv.url + "/api/fish", json={"tag": "during-the-lock"})
             assert r.status_code == 503 and "locked" in r.json()["detail"] and "retry" in r.json()["detail"]
             assert r.headers["retry-after"]
-            assert httpx.get(srv.url + "/api/fish").status_code == 200  # reads still work
-            assert httpx.post(f"{srv.url}/api/trials/{a['id']}/stop", timeout=30).status_code == 503
+            assert http.get(srv.url + "/api/fish").status_code == 200  # reads still work
+            assert http.post(f"{srv.url}/api/trials/{a['id']}/stop", timeout=30).status_code == 503
             assert time.monotonic() - t0 < 30
         finally:
             lock.release()
@@ -103,15 +103,15 @@ def test_stop_and_abort_work_while_the_database_is_locked(tmp_path):
         lock = Lock(srv.data_dir / "tankside.sqlite")
         try:
             t0 = time.monotonic()
-            r = httpx.post(f"{srv.url}/api/trials/{a['id']}/stop", timeout=60)
+            r = http.post(f"{srv.url}/api/trials/{a['id']}/stop", timeout=60)
             assert r.status_code == 503, r.text
             assert "ended" in r.json()["detail"] and "locked" in r.json()["detail"]
             assert time.monotonic() - t0 < 15  # not the 30 s of before
             # another trial cannot start meanwhile (the ended trial's end is not stored yet) ...
-            other = httpx.post(f"{srv.url}/api/trials/{a['id'] + 1}/start")
+            other = http.post(f"{srv.url}/api/trials/{a['id'] + 1}/start")
             assert other.status_code in (404, 409, 503)
             # ... and the ended trial can still be aborted: it is then stored as aborted
-            r = httpx.post(f"{srv.url}/api/trials/{a['id']}/abort", timeout=60)
+            r = http.post(f"{srv.url}/api/trials/{a['id']}/abort", timeout=60)
             assert r.status_code == 503
         finally:
             lock.release()
@@ -236,12 +236,12 @@ def test_a_full_disk_delays_but_loses_no_end_and_no_event(tmp_path, full_disk):
             full_disk.fill()
             live = wait_for(lambda: (lambda s: s if s["end_pending"] else None)(c.live()), 30, "the end pending")
             assert live["trial"]["id"] == a["id"] and not live["running"]
-            assert httpx.get(srv.url + "/api/health").json()["running_trial_id"] == a["id"]
-            r = httpx.post(srv.url + "/api/fish", json={"tag": "on-a-full-disk", "notes": "x" * 2000})
+            assert http.get(srv.url + "/api/health").json()["running_trial_id"] == a["id"]
+            r = http.post(srv.url + "/api/fish", json={"tag": "on-a-full-disk", "notes": "x" * 2000})
             assert r.status_code == 503 and "full" in r.json()["detail"] and "retry" in r.json()["detail"], r.text
             assert r.headers["retry-after"]
-            assert httpx.get(srv.url + "/api/fish").status_code == 200  # reads still work
-            assert httpx.get(srv.url + "/api/health").status_code == 200
+            assert http.get(srv.url + "/api/fish").status_code == 200  # reads still work
+            assert http.get(srv.url + "/api/health").status_code == 200
         finally:
             full_disk.free()
         done = c.wait(a["id"], timeout_s=30)

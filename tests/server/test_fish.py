@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import httpx
 import pytest
 
 from server.client import ClientError
+from tests.support import http
 from tests.support.server_process import unique
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -36,13 +36,13 @@ def test_a_tag_is_unique_and_a_failed_request_changes_nothing(client):
 
 
 def test_validation_errors_name_the_field(server):
-    r = httpx.post(server.url + "/api/fish", json={"tagg": "x", "sex": "fishy", "arrived_on": "yesterday"})
+    r = http.post(server.url + "/api/fish", json={"tagg": "x", "sex": "fishy", "arrived_on": "yesterday"})
     assert r.status_code == 422
     body = r.json()
     fields = {e["field"] for e in body["errors"]}
     assert {"tag", "tagg", "sex", "arrived_on"} <= fields
     assert "tag: Field required" in body["detail"]
-    r = httpx.post(server.url + "/api/fish", json={"tag": "   "})
+    r = http.post(server.url + "/api/fish", json={"tag": "   "})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "tag"
 
 
@@ -50,8 +50,8 @@ def test_unknown_ids_are_404(client, server):
     assert status_of(client.fish, 999999)[0] == 404
     assert status_of(client.update_fish, 999999, notes="x")[0] == 404
     assert status_of(client.add_body_size, 999999, 20.0)[0] == 404
-    assert httpx.delete(server.url + "/api/fish/999999").status_code == 404
-    assert httpx.get(server.url + "/api/fish/abc").status_code == 422
+    assert http.delete(server.url + "/api/fish/999999").status_code == 404
+    assert http.get(server.url + "/api/fish/abc").status_code == 422
 
 
 def test_update(client):
@@ -87,7 +87,7 @@ def test_delete_a_fish_without_trial_but_not_one_with_a_trial(client, server):
     g = client.register_fish(unique("keep"))
     exp = client.create_experiment(unique("del-exp"), "random")
     client.queue_trial(exp["id"], fish_id=g["id"])
-    r = httpx.delete(server.url + f"/api/fish/{g['id']}")
+    r = http.delete(server.url + f"/api/fish/{g['id']}")
     assert r.status_code == 409 and "trial" in r.json()["detail"]
     assert client.fish(g["id"])["tag"] == g["tag"]
 
@@ -101,8 +101,8 @@ def test_body_sizes(client, server):
     assert [s["id"] for s in client.body_sizes(f["id"])] == [a["id"], b["id"]]
     assert client.fish(f["id"])["standard_length_mm"] == 80.0  # the latest
     for bad in (4.9, 80.5, -1, "big"):
-        r = httpx.post(server.url + f"/api/fish/{f['id']}/body-sizes", json={"standard_length_mm": bad})
+        r = http.post(server.url + f"/api/fish/{f['id']}/body-sizes", json={"standard_length_mm": bad})
         assert r.status_code == 422 and r.json()["errors"][0]["field"] == "standard_length_mm"
-    r = httpx.post(server.url + f"/api/fish/{f['id']}/body-sizes", json={"length": 20})
+    r = http.post(server.url + f"/api/fish/{f['id']}/body-sizes", json={"length": 20})
     assert r.status_code == 422
     assert len(client.body_sizes(f["id"])) == 2

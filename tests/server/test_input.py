@@ -13,6 +13,7 @@ from collections import Counter
 import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -27,7 +28,7 @@ def srv(tmp_path_factory):
 
 @pytest.mark.parametrize("tag", ["a\x00b", "esc\x1b[31m", "rtl\u202eevil", "\u2066x", " lead"])
 def test_tags_with_control_or_bidi_characters_are_refused(srv, tag):
-    r = httpx.post(srv.url + "/api/fish", json={"tag": tag})
+    r = http.post(srv.url + "/api/fish", json={"tag": tag})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "tag", r.text
 
 
@@ -35,18 +36,18 @@ def test_numbers_must_be_numbers_and_in_range(srv):
     with srv.client() as c:
         f = c.register_fish(unique("strict"))
         e = c.create_experiment(unique("strict-exp"), "fixed")
-    r = httpx.post(f"{srv.url}/api/fish/{f['id']}/body-sizes", json={"standard_length_mm": "20"})
+    r = http.post(f"{srv.url}/api/fish/{f['id']}/body-sizes", json={"standard_length_mm": "20"})
     assert r.status_code == 422 and "number" in r.json()["detail"]
-    assert httpx.post(f"{srv.url}/api/fish/{f['id']}/body-sizes", json={"standard_length_mm": 20}).status_code == 201
-    r = httpx.post(f"{srv.url}/api/experiments/{e['id']}/trials/batch", json={"count": True})
+    assert http.post(f"{srv.url}/api/fish/{f['id']}/body-sizes", json={"standard_length_mm": 20}).status_code == 201
+    r = http.post(f"{srv.url}/api/experiments/{e['id']}/trials/batch", json={"count": True})
     assert r.status_code == 422
-    assert httpx.get(f"{srv.url}/api/experiments/{e['id']}/trials").json() == []  # nothing was queued
+    assert http.get(f"{srv.url}/api/experiments/{e['id']}/trials").json() == []  # nothing was queued
     for duration in (1e-300, 0.5, 0):
-        r = httpx.post(srv.url + "/api/experiments", json={"name": unique("short"), "control_mode": "fixed",
+        r = http.post(srv.url + "/api/experiments", json={"name": unique("short"), "control_mode": "fixed",
                                                            "trial_duration_s": duration})
         assert r.status_code == 422 and "trial_duration_s" in r.text
-    assert httpx.patch(f"{srv.url}/api/fish/{f['id']}", json={"tag": None}).status_code == 422
-    assert httpx.post(f"{srv.url}/api/experiments/{e['id']}/trials/batch", json={}).status_code == 422
+    assert http.patch(f"{srv.url}/api/fish/{f['id']}", json={"tag": None}).status_code == 422
+    assert http.post(f"{srv.url}/api/experiments/{e['id']}/trials/batch", json={}).status_code == 422
 
 
 def test_huge_ids_and_nul_bytes_are_client_errors_and_keep_the_connection(srv):
@@ -74,7 +75,7 @@ def test_two_requests_for_the_next_fish_both_get_one(srv):
         e = c.create_experiment(unique("race"), "fixed")
 
     def queue(_):
-        r = httpx.post(f"{srv.url}/api/experiments/{e['id']}/trials", json={}, timeout=60)
+        r = http.post(f"{srv.url}/api/experiments/{e['id']}/trials", json={}, timeout=60)
         return r.status_code, r.json()
 
     with cf.ThreadPoolExecutor(20) as pool:
@@ -82,7 +83,7 @@ def test_two_requests_for_the_next_fish_both_get_one(srv):
     assert Counter(s for s, _ in answers) == {201: 20}, [a for s, a in answers if s != 201][:3]
     fish = [a["fish_id"] for _, a in answers]
     assert len(set(fish)) == 20  # different fish
-    modes = Counter(t["mode"] for t in httpx.get(f"{srv.url}/api/experiments/{e['id']}/trials").json())
+    modes = Counter(t["mode"] for t in http.get(f"{srv.url}/api/experiments/{e['id']}/trials").json())
     assert modes == {"competent": 10, "fixed": 10}  # and the alternation holds
 
 

@@ -11,6 +11,7 @@ import sys
 import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
@@ -24,10 +25,10 @@ def srv(tmp_path_factory):
 
 
 def _queued(srv) -> dict:
-    f = httpx.post(srv.url + "/api/fish", json={"tag": unique("edge")}).json()
-    e = httpx.post(srv.url + "/api/experiments", json={"name": unique("edge"), "control_mode": "fixed",
+    f = http.post(srv.url + "/api/fish", json={"tag": unique("edge")}).json()
+    e = http.post(srv.url + "/api/experiments", json={"name": unique("edge"), "control_mode": "fixed",
                                                         "trial_duration_s": 20}).json()
-    return httpx.post(srv.url + f"/api/experiments/{e['id']}/trials", json={"fish_id": f["id"]}).json()
+    return http.post(srv.url + f"/api/experiments/{e['id']}/trials", json={"fish_id": f["id"]}).json()
 
 
 def _refused(r: httpx.Response, *words: str) -> None:
@@ -38,30 +39,30 @@ def _refused(r: httpx.Response, *words: str) -> None:
 def test_a_float_beyond_2_53_is_refused_where_a_whole_number_goes(srv):
     t = _queued(srv)
     for position in (9007199254740992.0, 1e300, 2.0 ** 63):
-        _refused(httpx.post(srv.url + f"/api/trials/{t['id']}/move", json={"position": position}), "range")
-    _refused(httpx.post(srv.url + f"/api/trials/{t['id']}/move", json={"position": 9007199254740992}), "range")
+        _refused(http.post(srv.url + f"/api/trials/{t['id']}/move", json={"position": position}), "range")
+    _refused(http.post(srv.url + f"/api/trials/{t['id']}/move", json={"position": 9007199254740992}), "range")
 
 
 def test_a_sim_speed_that_overflows_is_refused(srv):
     for speed in (5e-324, 1e-9, 0.0):
-        _refused(httpx.post(srv.url + "/api/tanks", json={"name": unique("s"), "kind": "sim", "sim_speed": speed}),
+        _refused(http.post(srv.url + "/api/tanks", json={"name": unique("s"), "kind": "sim", "sim_speed": speed}),
                  "sim_speed")
-    assert httpx.post(srv.url + "/api/tanks", json={"name": unique("s"), "kind": "sim", "sim_speed": 0.5}).status_code == 201
+    assert http.post(srv.url + "/api/tanks", json={"name": unique("s"), "kind": "sim", "sim_speed": 0.5}).status_code == 201
 
 
 def test_session_names_and_values_are_plain_text(srv):
     t = _queued(srv)
     for session, word in (({"a\x00b": "x"}, "name"), ({"../../x": "x"}, "name"), ({"a/b": "x"}, "name"),
                           ({"experimenter": "Ann\tB"}, "one line"), ({"experimenter": "A\u200bnn"}, "one line")):
-        _refused(httpx.patch(srv.url + f"/api/trials/{t['id']}", json={"session": session}), word)
-    ok = httpx.patch(srv.url + f"/api/trials/{t['id']}", json={"session": {"water temperature (°C)": "25.5"}})
+        _refused(http.patch(srv.url + f"/api/trials/{t['id']}", json={"session": session}), word)
+    ok = http.patch(srv.url + f"/api/trials/{t['id']}", json={"session": {"water temperature (°C)": "25.5"}})
     assert ok.status_code == 200 and ok.json()["session"]["water temperature (°C)"] == "25.5", ok.text
 
 
 @pytest.mark.parametrize("text", ["fish A\u202egnp.exe", "a\u200bb", "a\u200fb", "\ufeffnote", "a\u2066b"])
 def test_notes_refuse_bidirectional_and_zero_width_characters(srv, text):
     t = _queued(srv)
-    _refused(httpx.post(srv.url + f"/api/trials/{t['id']}/events", json={"type": "note", "text": text}),
+    _refused(http.post(srv.url + f"/api/trials/{t['id']}/events", json={"type": "note", "text": text}),
              "control characters")
 
 

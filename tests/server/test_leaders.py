@@ -13,11 +13,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import httpx
 import pytest
 
 import controller
 from controller.tracks import read_track
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config
 
 pytestmark = [pytest.mark.integration, pytest.mark.browser]  # real `tankside serve` processes; Chromium for the results page
@@ -51,7 +51,7 @@ def _run_trial(c, exp_id: int) -> dict:
 
 
 def test_meta_lists_every_leader(server):
-    meta = httpx.get(server.url + "/api/meta", timeout=10).json()
+    meta = http.get(server.url + "/api/meta", timeout=10).json()
     by_name = {x["name"]: x for x in meta["leaders"]}
     assert list(by_name)[:4] == ["competent", "fixed", "random", "inverse"]
     assert all(by_name[m]["paper"] and by_name[m]["source"] == "paper" for m in meta["modes"])
@@ -61,15 +61,15 @@ def test_meta_lists_every_leader(server):
                                  "paper": False}
     assert meta["experiment_control_modes"] == ["fixed", "random", "inverse", "wall", "centre"]
     # the API document offers them too
-    schema = httpx.get(server.url + "/openapi.json", timeout=10).json()["components"]["schemas"]["ExperimentCreate"]
+    schema = http.get(server.url + "/openapi.json", timeout=10).json()["components"]["schemas"]["ExperimentCreate"]
     assert "wall" in str(schema["oneOf"])
 
 
 def test_unknown_control_mode_is_422_naming_it(server):
-    r = httpx.post(server.url + "/api/experiments", json={"name": "bad", "control_mode": "bold"}, timeout=10)
+    r = http.post(server.url + "/api/experiments", json={"name": "bad", "control_mode": "bold"}, timeout=10)
     assert r.status_code == 422
     assert "'bold' names no leader" in r.text and "wall" in r.text
-    r = httpx.post(server.url + "/api/experiments", json={"name": "bad2", "control_mode": "competent"}, timeout=10)
+    r = http.post(server.url + "/api/experiments", json={"name": "bad2", "control_mode": "competent"}, timeout=10)
     assert r.status_code == 422
 
 
@@ -86,15 +86,15 @@ def test_whole_experiment_wall_against_competent(server, tmp_path):
     assert track.params["mode"] == "wall" and track.params["leader"] == "wall"
     assert track.params["leader_version"] == "0.1.0"
 
-    res = httpx.get(server.url + f"/api/experiments/{exp['id']}/results", timeout=60).json()
+    res = http.get(server.url + f"/api/experiments/{exp['id']}/results", timeout=60).json()
     assert res["N"] == {"competent": 2, "wall": 2}
     cmp = res["comparison"]["follow_mean_s"]
     assert cmp["N1"] == 2 and cmp["N2"] == 2 and cmp["text"].startswith("competent: ") and ", wall: " in cmp["text"]
     rows = list(csv.DictReader(io.StringIO(
-        httpx.get(server.url + f"/api/experiments/{exp['id']}/trials.csv", timeout=60).text)))
+        http.get(server.url + f"/api/experiments/{exp['id']}/trials.csv", timeout=60).text)))
     mode_column = next(k for k in rows[0] if k.startswith("mode"))
     assert sorted(r[mode_column] for r in rows) == ["competent", "competent", "wall", "wall"]
-    svg = httpx.get(server.url + f"/api/experiments/{exp['id']}/figures/follow.svg", timeout=60)
+    svg = http.get(server.url + f"/api/experiments/{exp['id']}/figures/follow.svg", timeout=60)
     assert svg.status_code == 200 and "wall" in svg.text
 
     # the results page shows the comparison (headless Chromium; skipped without it)

@@ -14,6 +14,7 @@ import httpx
 import numpy as np
 import pytest
 
+from tests.support import http
 from tests.support.server_process import TOKEN, ServerProcess, fast_config, unique
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
@@ -28,7 +29,7 @@ def srv(tmp_path_factory):
 
 def call(srv, method: str, path: str, body=None, token: str | None = TOKEN) -> httpx.Response:
     headers = {"Authorization": f"Bearer {token}"} if token else {}
-    return httpx.request(method, srv.url + path, json=body, headers=headers, timeout=30)
+    return http.request(method, srv.url + path, json=body, headers=headers, timeout=30)
 
 
 SECRET = "not-for-requests 8c1f"

@@ -3,8 +3,8 @@ a real service; a trial taken off the queue is not listed among the finished tri
 
 from __future__ import annotations
 
-import httpx
 
+from tests.support import http
 from tests.support.server_process import unique
 import pytest
 
@@ -12,7 +12,7 @@ pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (
 
 
 def call(server, method, path, body=None, expect=None):
-    r = httpx.request(method, server.url + path, json=body, timeout=30)
+    r = http.request(method, server.url + path, json=body, timeout=30)
     assert r.status_code == expect if expect else r.is_success, (r.status_code, r.text)
     return r.json() if r.content else None
 

@@ -11,13 +11,13 @@ import json
 import xml.etree.ElementTree as ET
 import zipfile
 
-import httpx
 import pytest
 
 from controller.analysis.figures import FIGURES
 from controller.analysis.summary import summarise
 from controller.config import load_config
 from controller.tracks import read_track
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, wait_for
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -33,13 +33,13 @@ def server(tmp_path_factory):
 
 
 def _get(srv, path, status=200, **params):
-    r = httpx.get(srv.url + path, params=params, timeout=60)
+    r = http.get(srv.url + path, params=params, timeout=60)
     assert r.status_code == status, (path, r.status_code, r.text[:300])
     return r
 
 
 def _post(srv, path, body, status=201):
-    r = httpx.post(srv.url + path, json=body, timeout=30)
+    r = http.post(srv.url + path, json=body, timeout=30)
     assert r.status_code == status, (path, r.status_code, r.text[:300])
     return r.json()
 
@@ -74,7 +74,7 @@ def test_pretrial_reference_results_figures_csv_archive(server, tmp_path):
     pre = _post(srv, "/api/experiments", {"name": "pretrials", "kind": "pretrial", "trial_duration_s": 20})
     assert pre["kind"] == "pretrial" and pre["modes"] == ["competent"] and pre["control_mode"] is None
     # no finished pre-trial yet: an experiment cannot take its reference
-    r = httpx.post(srv.url + "/api/experiments", json={"name": "e1", "control_mode": "fixed",
+    r = http.post(srv.url + "/api/experiments", json={"name": "e1", "control_mode": "fixed",
                                                       "reference_experiment_id": pre["id"]}, timeout=10)
     assert r.status_code == 409 and "no finished trial" in r.json()["detail"]
     empty = _get(srv, f"/api/experiments/{pre['id']}/results").json()
@@ -157,12 +157,12 @@ def test_bad_input(server):
     assert "avoidance" in _get(srv, f"/api/experiments/{e['id']}/figures/nope.svg", 404).json()["detail"]
     _get(srv, f"/api/experiments/{e['id']}/figures/follow.gif", 404)
     _get(srv, "/api/experiments/999/trials.csv", 404)
-    r = httpx.post(srv.url + "/api/experiments", json={"name": "x", "kind": "pretrial", "control_mode": "fixed"}, timeout=10)
+    r = http.post(srv.url + "/api/experiments", json={"name": "x", "kind": "pretrial", "control_mode": "fixed"}, timeout=10)
     assert r.status_code == 422 and "competent mode only" in r.text
-    r = httpx.post(srv.url + "/api/experiments", json={"name": "y", "control_mode": "fixed",
+    r = http.post(srv.url + "/api/experiments", json={"name": "y", "control_mode": "fixed",
                                                        "reference_experiment_id": e["id"]}, timeout=10)
     assert r.status_code == 409 and "not a pretrial" in r.text
-    r = httpx.post(srv.url + "/api/experiments", json={"name": "z"}, timeout=10)
+    r = http.post(srv.url + "/api/experiments", json={"name": "z"}, timeout=10)
     assert r.status_code == 422 and "control_mode" in r.text
     res = _get(srv, f"/api/experiments/{e['id']}/results").json()
     assert res["message"] == "no finished trial yet" and res["N"] == {"competent": 0, "random": 0}

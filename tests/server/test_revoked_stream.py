@@ -13,10 +13,10 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-import httpx
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from tests.support import http
 from tests.support.server_process import TOKEN, ServerProcess, fast_config, unique, wait_for
 import pytest
 
@@ -72,7 +72,7 @@ def test_revoking_a_token_closes_its_open_live_stream_within_2_s(tmp_path):
         assert closed["code"] == 4401 and "carol" in closed["reason"], closed
         assert took <= 2.0 + 0.5, took  # issue 22: within 2 s (0.5 s: this machine's scheduling)
         # the token changes nothing any more (on loopback reads need no token, so it reads as anyone)
-        assert httpx.post(srv.url + f"/api/trials/{t['id']}/stop", headers={"Authorization": f"Bearer {carol}"},
+        assert http.post(srv.url + f"/api/trials/{t['id']}/stop", headers={"Authorization": f"Bearer {carol}"},
                           timeout=30).status_code == 401
         # the service's own token's stream goes on
         assert own.recv(timeout=10)

@@ -16,6 +16,7 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
+from tests.support import http
 from tests.support.server_process import TOKEN, ServerProcess, fast_config, unique
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -41,34 +42,34 @@ def test_another_web_page_cannot_start_abort_or_queue(open_server):
     srv = open_server
     t = _queued_trial(srv)
     # the requests a page on another site can make without a preflight: form and text/plain posts
-    r = httpx.post(f"{srv.url}/api/trials/{t['id']}/start",
+    r = http.post(f"{srv.url}/api/trials/{t['id']}/start",
                    headers={"Origin": EVIL, "Content-Type": "application/x-www-form-urlencoded"})
     assert r.status_code == 403 and "evil.example" in r.json()["detail"]
-    r = httpx.post(f"{srv.url}/api/trials/{t['id']}/abort", content=b"x",
+    r = http.post(f"{srv.url}/api/trials/{t['id']}/abort", content=b"x",
                    headers={"Origin": EVIL, "Content-Type": "text/plain"})
     assert r.status_code == 403
-    r = httpx.post(f"{srv.url}/api/experiments/{t['experiment_id']}/trials", json={}, headers={"Origin": EVIL})
+    r = http.post(f"{srv.url}/api/experiments/{t['experiment_id']}/trials", json={}, headers={"Origin": EVIL})
     assert r.status_code == 403
-    assert httpx.get(f"{srv.url}/api/trials/{t['id']}").json()["status"] == "queued"  # nothing happened
+    assert http.get(f"{srv.url}/api/trials/{t['id']}").json()["status"] == "queued"  # nothing happened
     # without an Origin (not a browser) a form body is refused too: JSON only
-    r = httpx.post(f"{srv.url}/api/trials/{t['id']}/abort", content=b"a=1",
+    r = http.post(f"{srv.url}/api/trials/{t['id']}/abort", content=b"a=1",
                    headers={"Content-Type": "application/x-www-form-urlencoded"})
     assert r.status_code == 415 and "application/json" in r.json()["detail"]
-    r = httpx.post(f"{srv.url}/api/fish", content=json.dumps({"tag": "plain"}), headers={"Content-Type": "text/plain"})
+    r = http.post(f"{srv.url}/api/fish", content=json.dumps({"tag": "plain"}), headers={"Content-Type": "text/plain"})
     assert r.status_code == 415
     # the panel's own origin works
-    r = httpx.post(f"{srv.url}/api/trials/{t['id']}/abort", headers={"Origin": srv.url})
+    r = http.post(f"{srv.url}/api/trials/{t['id']}/abort", headers={"Origin": srv.url})
     assert r.status_code == 200 and r.json()["status"] == "aborted"
 
 
 def test_a_rebound_host_name_is_not_served(open_server):
     srv = open_server
-    r = httpx.get(f"{srv.url}/api/fish", headers={"Host": "attacker.example"})
+    r = http.get(f"{srv.url}/api/fish", headers={"Host": "attacker.example"})
     assert r.status_code == 421 and "attacker.example" in r.json()["detail"]
-    r = httpx.post(f"{srv.url}/api/fish", json={"tag": unique("rebind")}, headers={"Host": f"attacker.example:{srv.port}"})
+    r = http.post(f"{srv.url}/api/fish", json={"tag": unique("rebind")}, headers={"Host": f"attacker.example:{srv.port}"})
     assert r.status_code == 421
     for host in (f"localhost:{srv.port}", f"127.0.0.1:{srv.port}", "127.0.0.1"):
-        assert httpx.get(f"{srv.url}/api/health", headers={"Host": host}).status_code == 200
+        assert http.get(f"{srv.url}/api/health", headers={"Host": host}).status_code == 200
 
 
 def test_the_live_stream_refuses_another_origin(open_server):
@@ -96,28 +97,28 @@ def _raw(srv, head: bytes, body: bytes = b"", timeout_s: float = 5.0) -> tuple[i
 def test_another_method_on_an_api_path_is_405_with_the_methods_it_has(open_server):
     srv = open_server
     t = _queued_trial(srv)
-    r = httpx.put(f"{srv.url}/api/fish", json={})
+    r = http.put(f"{srv.url}/api/fish", json={})
     assert r.status_code == 405
     assert {"GET", "POST"} <= set(r.headers["allow"].split(", ")) <= {"GET", "HEAD", "POST"}
     assert "PUT is not a method of /api/fish" in r.json()["detail"]
     # a path with a parameter: the trial's own path takes GET and PATCH, its start only POST
-    r = httpx.delete(f"{srv.url}/api/trials/{t['id']}/start")
+    r = http.delete(f"{srv.url}/api/trials/{t['id']}/start")
     assert r.status_code == 405 and r.headers["allow"] == "POST"
-    r = httpx.post(f"{srv.url}/api/trials/{t['id']}")
+    r = http.post(f"{srv.url}/api/trials/{t['id']}")
     assert r.status_code == 405 and {"GET", "PATCH"} <= set(r.headers["allow"].split(", "))
 
 
 def test_bodies_are_bounded(open_server):
     srv = open_server
     big = json.dumps({"tag": "x", "notes": "n" * 200_000}).encode()
-    r = httpx.post(f"{srv.url}/api/fish", content=big, headers={"Content-Type": "application/json"})
+    r = http.post(f"{srv.url}/api/fish", content=big, headers={"Content-Type": "application/json"})
     assert r.status_code == 413 and "at most" in r.json()["detail"]
 
     def chunks():
         for _ in range(50):
             yield b" " * 10_000
 
-    r = httpx.post(f"{srv.url}/api/fish", content=chunks(), headers={"Content-Type": "application/json"})
+    r = http.post(f"{srv.url}/api/fish", content=chunks(), headers={"Content-Type": "application/json"})
     assert r.status_code == 413
     # a body announced as 200 MB is refused at once, from its Content-Length, without reading it
     status, _ = _raw(srv, b"POST /api/fish HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
@@ -134,11 +135,11 @@ def test_the_token_is_checked_before_the_body_is_read(tmp_path):
         assert status == 401 and b"www-authenticate: bearer" in data.lower()
         assert time.monotonic() - t0 < 4.0
         # a small body without the token: 401 as well, and with it the request works
-        assert httpx.post(srv.url + "/api/fish", json={"tag": "a"}).status_code == 401
-        ok = httpx.post(srv.url + "/api/fish", json={"tag": "a"}, headers={"Authorization": f"Bearer {TOKEN}"})
+        assert http.post(srv.url + "/api/fish", json={"tag": "a"}).status_code == 401
+        ok = http.post(srv.url + "/api/fish", json={"tag": "a"}, headers={"Authorization": f"Bearer {TOKEN}"})
         assert ok.status_code == 201
         # on loopback reads stay open
-        assert httpx.get(srv.url + "/api/fish").status_code == 200
+        assert http.get(srv.url + "/api/fish").status_code == 200
 
 
 def _serve(tmp_path, env: dict, host: str, *args: str) -> ServerProcess:
@@ -149,12 +150,12 @@ def test_beyond_loopback_reads_and_the_live_stream_need_the_token_from_the_envir
     # TANKSIDE_TOKEN in the environment is used (not overwritten by an absent --token)
     with _serve(tmp_path, {"TANKSIDE_TOKEN": TOKEN}, "0.0.0.0") as srv:
         for path in ("/api/fish", "/api/trials", "/api/live", "/api/trials/1/track", "/api/audit"):
-            r = httpx.get(srv.url + path)
+            r = http.get(srv.url + path)
             assert r.status_code == 401, path
-        assert httpx.get(srv.url + "/api/health").json()["auth"] is True  # monitors need no token
-        assert httpx.get(srv.url + "/").status_code == 200  # the panel loads and asks for the token
+        assert http.get(srv.url + "/api/health").json()["auth"] is True  # monitors need no token
+        assert http.get(srv.url + "/").status_code == 200  # the panel loads and asks for the token
         auth = {"Authorization": f"Bearer {TOKEN}"}
-        assert httpx.get(srv.url + "/api/fish", headers=auth).status_code == 200
+        assert http.get(srv.url + "/api/fish", headers=auth).status_code == 200
         with pytest.raises(InvalidStatus):
             with connect(srv.ws_url, open_timeout=5):
                 pass
@@ -173,8 +174,8 @@ def test_the_token_from_a_file(tmp_path):
     token_file.write_text(TOKEN + "\n")
     with _serve(tmp_path, {}, "127.0.0.2", "--token-file", str(token_file)) as srv:
         url = srv.url
-        assert httpx.get(url + "/api/fish").status_code == 401
-        assert httpx.get(url + "/api/fish", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+        assert http.get(url + "/api/fish").status_code == 401
+        assert http.get(url + "/api/fish", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
     # a token file that is missing is one line, exit 2
     r = subprocess.run([sys.executable, "-m", "server.cli", "serve", "--host", "127.0.0.2", "--port", "0",
                         "--data", str(tmp_path / "d2"), "--token-file", str(tmp_path / "nope")],

@@ -8,11 +8,11 @@ from __future__ import annotations
 import json
 import time
 
-import httpx
 import pytest
 from websockets.sync.client import connect
 
 from server.client import ClientError
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, free_port, unique, wait_for
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -133,14 +133,14 @@ def test_the_emergency_stop_ends_the_running_trial_as_stopped(c):
 
 def test_a_simulated_tank_tracked_by_its_camera_shows_its_picture_and_calibration(srv, c):
     ensure_tank(c, "cam", kind="sim-manual", tracking="camera", config={"camera": {"resolution_px": 256}})
-    r = httpx.get(srv.url + "/api/tanks/cam/snapshot.jpg", timeout=20)  # between trials: the rendered camera
+    r = http.get(srv.url + "/api/tanks/cam/snapshot.jpg", timeout=20)  # between trials: the rendered camera
     assert r.status_code == 200 and r.content[:2] == b"\xff\xd8" and r.headers["x-camera-width"] == "256"
-    r = httpx.get(srv.url + "/api/tanks/cam/camera.jpg", timeout=5)
+    r = http.get(srv.url + "/api/tanks/cam/camera.jpg", timeout=5)
     assert r.status_code == 404 and "no trial is running" in r.json()["detail"]
     (t,) = queued(c, 1)
     c.start(t["id"], tank="cam")
     try:
-        pic = wait_for(lambda: (x := httpx.get(srv.url + "/api/tanks/cam/camera.jpg", timeout=5)).status_code == 200
+        pic = wait_for(lambda: (x := http.get(srv.url + "/api/tanks/cam/camera.jpg", timeout=5)).status_code == 200
                        and x, 15, "the camera picture")
         assert pic.content[:2] == b"\xff\xd8" and pic.headers["x-camera-width"] == "256"
         live = wait_for(lambda: (x := c.get("/api/live", tank="cam"))["health"] and x, 10, "the tank's health")

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import time
 
-import httpx
 import pytest
 
 from controller.tracks import read_track
 from server.client import ClientError
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique
 from tests.support.server_process import wait_for as shared_wait_for
 
@@ -89,10 +89,10 @@ def test_conflicts_and_unknown_ids(client, server):
     stopped = client.stop(b)
     assert stopped["status"] == "stopped" and stopped["summary"] is not None and stopped["track_available"]
     for path in ("start", "stop", "abort"):
-        assert httpx.post(server.url + f"/api/trials/999999/{path}").status_code == 404
+        assert http.post(server.url + f"/api/trials/999999/{path}").status_code == 404
     for path in ("", "/track", "/trace"):
-        assert httpx.get(server.url + f"/api/trials/999999{path}").status_code == 404
-    assert httpx.post(server.url + "/api/trials/999999/events", json={"type": "note", "text": "x"}).status_code == 404
+        assert http.get(server.url + f"/api/trials/999999{path}").status_code == 404
+    assert http.post(server.url + "/api/trials/999999/events", json={"type": "note", "text": "x"}).status_code == 404
 
 
 def test_alternation_counts_finished_but_not_aborted_trials(client):
@@ -128,16 +128,16 @@ def test_list_in_queue_order_with_filters(client, server):
     positions = [t["queue_position"] for t in queued]
     assert positions == list(range(1, len(queued) + 1))
     assert [t["id"] for t in client.trials(status="queued", experiment_id=e["id"])] == [t["id"] for t in ts]
-    r = httpx.get(server.url + "/api/trials", params={"status": "finished"})
+    r = http.get(server.url + "/api/trials", params={"status": "finished"})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "status"
 
 
 def test_event_validation(client, server):
     _, (t,) = setup_trials(client, 1)
     url = server.url + f"/api/trials/{t['id']}/events"
-    r = httpx.post(url, json={"type": "fish_jumped"})
+    r = http.post(url, json={"type": "fish_jumped"})
     assert r.status_code == 422 and r.json()["errors"][0]["field"] == "type"
-    r = httpx.post(url, json={"type": "note"})
+    r = http.post(url, json={"type": "note"})
     assert r.status_code == 422 and "note needs a text" in r.json()["detail"]
     assert client.trial(t["id"])["events"] == []
     status, detail = status_of(client.acknowledge, t["id"], "lid_removed")

@@ -12,7 +12,6 @@ import os
 import signal
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 
@@ -20,6 +19,7 @@ av = pytest.importorskip("av", reason="PyAV is not installed (pip install -e .)"
 
 from controller.tracks import read_track  # noqa: E402
 from server.client import ClientError  # noqa: E402
+from tests.support import http
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
@@ -82,7 +82,7 @@ def test_a_camera_trial_records_its_video_on_the_tracks_clock_and_serves_it_with
     tid = done["id"]
     index = c.get(f"/api/trials/{tid}/video/index")
     track_file = tmp_path / "t.hdf5"
-    track_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content)
+    track_file.write_bytes(http.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content)
     track = read_track(track_file)
     track_t = np.asarray(track.tankside["t_s"])
     # every step's frame was either encoded or dropped (and counted)
@@ -95,14 +95,14 @@ def test_a_camera_trial_records_its_video_on_the_tracks_clock_and_serves_it_with
     nearest = np.abs(track_t[np.searchsorted(track_t, t_s).clip(0, len(track_t) - 1)] - t_s)
     assert nearest.max() < 1e-3  # each frame's time is one of the track's step times
     # the whole file, decoded: the same frames at the same times (the video's clock is the track's)
-    r = httpx.get(f"{srv.url}/api/trials/{tid}/video", timeout=30)
+    r = http.get(f"{srv.url}/api/trials/{tid}/video", timeout=30)
     assert r.status_code == 200 and r.headers["content-type"] == "video/mp4"
     assert r.headers.get("accept-ranges") == "bytes"
     times = decoded_times_s(r.content, tmp_path)
     assert len(times) == index["frames"]
     assert np.allclose(times, t_s, atol=1e-3)
     # a range request, as a browser's seek makes it
-    part = httpx.get(f"{srv.url}/api/trials/{tid}/video", headers={"Range": "bytes=100-1099"}, timeout=30)
+    part = http.get(f"{srv.url}/api/trials/{tid}/video", headers={"Range": "bytes=100-1099"}, timeout=30)
     assert part.status_code == 206 and part.content == r.content[100:1100]
     assert part.headers["content-range"] == f"bytes 100-1099/{len(r.content)}"
 
@@ -198,7 +198,7 @@ def test_a_sigkill_of_the_worker_and_its_encoder_leaves_a_video_that_plays_up_to
     assert ended["status"] != "running" and ended["video_available"] is True
     index = c.get(f"/api/trials/{t['id']}/video/index")
     assert index["finished"] is True and "killed" in (index["stopped"] or "")
-    r = httpx.get(f"{srv.url}/api/trials/{t['id']}/video", timeout=30)
+    r = http.get(f"{srv.url}/api/trials/{t['id']}/video", timeout=30)
     times_s = decoded_times_s(r.content, tmp_path)
     assert len(times_s) == index["frames"] and np.allclose(times_s, index["t_s"], atol=1e-3)
     assert times_s[-1] >= killed_at_s - 2.0, (times_s[-1], killed_at_s)
@@ -223,7 +223,7 @@ def test_retrack_of_a_stored_video_gives_back_the_live_track(srv, c, tmp_path):
     assert p.returncode == 0, p.stderr
     assert "re-tracking trial" in p.stderr  # the progress bar
     live_file = tmp_path / "live.hdf5"
-    live_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{done['id']}/track", timeout=20).content)
+    live_file.write_bytes(http.get(f"{srv.url}/api/trials/{done['id']}/track", timeout=20).content)
     from controller.video.retrack import fish_distance_cm
 
     live, again = read_track(live_file), read_track(out)
@@ -261,9 +261,9 @@ def test_the_experiment_archive_takes_videos_1_to_include_them(srv, c, tmp_path)
     done = run_trial(c, "cam", duration_s=3.0)
     assert done["video_available"]
     url = f"{srv.url}/api/experiments/{done['experiment_id']}/archive"
-    plain = zipfile.ZipFile(io.BytesIO(httpx.get(url, timeout=60).content)).namelist()
+    plain = zipfile.ZipFile(io.BytesIO(http.get(url, timeout=60).content)).namelist()
     assert any(n.startswith("tracks/") for n in plain) and not any(n.startswith("videos/") for n in plain)
-    with_videos = zipfile.ZipFile(io.BytesIO(httpx.get(url + "?videos=1", timeout=60).content))
+    with_videos = zipfile.ZipFile(io.BytesIO(http.get(url + "?videos=1", timeout=60).content))
     names = [n for n in with_videos.namelist() if n.startswith("videos/")]
     assert {n.rsplit(".", 1)[-1] for n in names} >= {"mp4", "json", "txt", "png"}, names
     mp4 = next(n for n in names if n.endswith(".mp4"))
@@ -279,8 +279,8 @@ def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_
     camera_tank(c)
     done = run_trial(c, "cam")
     tid = done["id"]
-    live_before = httpx.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content
-    r = httpx.post(f"{srv.url}/api/trials/{tid}/retrack", json={}, timeout=20)
+    live_before = http.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content
+    r = http.post(f"{srv.url}/api/trials/{tid}/retrack", json={}, timeout=20)
     assert r.status_code == 202, r.text
     job = r.json()
     assert job["state"] == "tracking" and job["job_id"] == 1 and job["trial_id"] == tid
@@ -299,11 +299,11 @@ def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_
     assert j["result"]["fish_distance_median_cm"] < 0.5, j["result"]
     assert j["frames_done"] == j["result"]["frames"] > 0
     # the live track is untouched; the re-track is a file of its own beside it
-    assert httpx.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content == live_before
+    assert http.get(f"{srv.url}/api/trials/{tid}/track", timeout=20).content == live_before
     tracks = list((srv.data_dir / "tracks").glob(f"trial-{tid:05d}-*.retrack-1.hdf5"))
     assert len(tracks) == 1 and tracks[0].name == j["track_file"]
     again_file = tmp_path / "again.hdf5"
-    again_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{tid}/retracks/1/track", timeout=20).content)
+    again_file.write_bytes(http.get(f"{srv.url}/api/trials/{tid}/retracks/1/track", timeout=20).content)
     live_file = tmp_path / "live.hdf5"
     live_file.write_bytes(live_before)
     from controller.video.retrack import fish_distance_cm
@@ -337,7 +337,7 @@ def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_
         c.post(f"/api/trials/{truth['id']}/retrack")
     assert e.value.status == 404 and "no video" in e.value.detail
     # a second re-track with other settings: job 2, the first kept
-    r = httpx.post(f"{srv.url}/api/trials/{tid}/retrack", json={"tracking": {"threshold": 30}}, timeout=20)
+    r = http.post(f"{srv.url}/api/trials/{tid}/retrack", json={"tracking": {"threshold": 30}}, timeout=20)
     assert r.status_code == 202 and r.json()["job_id"] == 2 and r.json()["settings"] == {"threshold": 30}
     wait_for(lambda: all(x["state"] != "tracking" for x in c.get(f"/api/trials/{tid}/retracks")["retracks"]), 300,
              "the second re-track")

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import subprocess
 
-import httpx
 import pytest
 
 pytest.importorskip("av", reason="PyAV is not installed (pip install -e .)")
 
 from controller.tracks import read_track  # noqa: E402
 from server.client import ClientError  # noqa: E402
+from tests.support import http
 from tests.support.faults import build_full_disk, full_disk_env  # noqa: E402
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for  # noqa: E402
 
@@ -52,7 +52,7 @@ def test_a_disk_that_fills_stops_the_video_not_the_track(tmp_path):
         wait_for(lambda: len(times.read_text().splitlines()) > 50, 30, "2 s of video")
         flag.touch()
         try:
-            health = wait_for(lambda: (h := httpx.get(srv.url + "/api/health?tank=cam", timeout=5).json())["video"]
+            health = wait_for(lambda: (h := http.get(srv.url + "/api/health?tank=cam", timeout=5).json())["video"]
                               and h["video"]["stopped"] and h, 20, "the health to say the video stopped")
             assert health["video"]["recording"] is False and "No space" in health["video"]["stopped"], health
         finally:
@@ -60,7 +60,7 @@ def test_a_disk_that_fills_stops_the_video_not_the_track(tmp_path):
         done = c.wait(t["id"], timeout_s=120)
         assert done["status"] == "completed", done  # the track held its steps and wrote them afterwards
         track_file = tmp_path / "t.hdf5"
-        track_file.write_bytes(httpx.get(f"{srv.url}/api/trials/{t['id']}/track", timeout=20).content)
+        track_file.write_bytes(http.get(f"{srv.url}/api/trials/{t['id']}/track", timeout=20).content)
         track = read_track(track_file)
         index = c.get(f"/api/trials/{t['id']}/video/index")
         assert index["stopped"] and "No space" in index["stopped"]

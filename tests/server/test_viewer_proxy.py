@@ -16,6 +16,7 @@ import zstandard
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
+from tests.support import http
 from tests.support.server_process import TOKEN, ServerProcess, fast_config, free_port
 
 pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
@@ -76,14 +77,14 @@ def guarded(tmp_path_factory):
 def test_without_the_token_the_3d_view_answers_401_and_refuses_its_websocket(guarded):
     srv = guarded
     for path in ("/viewer/", "/viewer/index.html", "/viewer"):
-        r = httpx.get(srv.url + path)
+        r = http.get(srv.url + path)
         assert r.status_code == 401, path
         assert r.headers["www-authenticate"] == "Bearer" and "Access token" in r.json()["detail"]
     assert httpx.head(srv.url + "/viewer/").status_code == 401
-    r = httpx.get(srv.url + "/viewer/", headers={"Host": "attacker.example", "Authorization": f"Bearer {TOKEN}"})
+    r = http.get(srv.url + "/viewer/", headers={"Host": "attacker.example", "Authorization": f"Bearer {TOKEN}"})
     assert r.status_code == 421  # a rebound DNS name is not served, as everywhere
-    assert httpx.get(srv.url + "/viewer/", headers={"Cookie": "tankside_token=wrong-token-1"}).status_code == 401
-    assert httpx.get(srv.url + "/viewer/", headers={"Authorization": "Bearer wrong-token-1"}).status_code == 401
+    assert http.get(srv.url + "/viewer/", headers={"Cookie": "tankside_token=wrong-token-1"}).status_code == 401
+    assert http.get(srv.url + "/viewer/", headers={"Authorization": "Bearer wrong-token-1"}).status_code == 401
     with pytest.raises(InvalidStatus) as refused:
         with connect(srv.viewer_ws, subprotocols=[VISER_PROTOCOL], open_timeout=5):
             pass
@@ -95,8 +96,8 @@ def test_without_the_token_the_3d_view_answers_401_and_refuses_its_websocket(gua
             pass
     # the cookie counts for the 3-D view only: not for the API, and never for a change
     cookie = {"Cookie": f"tankside_token={TOKEN}"}
-    assert httpx.get(srv.url + "/api/fish", headers=cookie).status_code == 401
-    assert httpx.post(srv.url + "/api/fish", json={"tag": "by-cookie"}, headers=cookie).status_code == 401
+    assert http.get(srv.url + "/api/fish", headers=cookie).status_code == 401
+    assert http.post(srv.url + "/api/fish", json={"tag": "by-cookie"}, headers=cookie).status_code == 401
     with pytest.raises(InvalidStatus):
         with connect(srv.ws_url, open_timeout=5, additional_headers=cookie):
             pass
@@ -104,18 +105,18 @@ def test_without_the_token_the_3d_view_answers_401_and_refuses_its_websocket(gua
 
 def test_with_the_token_the_page_and_viser_messages_come_through(guarded):
     srv = guarded
-    live = httpx.get(srv.url + "/api/live", headers={"Authorization": f"Bearer {TOKEN}"}).json()
+    live = http.get(srv.url + "/api/live", headers={"Authorization": f"Bearer {TOKEN}"}).json()
     assert live["viewer_url"] == "/viewer/"  # a path of the service, valid on any host
-    r = httpx.get(srv.url + "/viewer/", headers={"Authorization": f"Bearer {TOKEN}"})
+    r = http.get(srv.url + "/viewer/", headers={"Authorization": f"Bearer {TOKEN}"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
     assert "<title>Viser</title>" in r.text and len(r.content) > 100_000  # viser's client, one file
     assert r.headers["content-encoding"] == "gzip"  # passed on as viser sent it
     assert "frame-ancestors 'self'" in r.headers["content-security-policy"]
     # the panel's way: the cookie on the page and on viser's WebSocket, from the panel's own origin
-    r = httpx.get(srv.url + "/viewer/", headers={"Cookie": f"tankside_token={TOKEN}"})
+    r = http.get(srv.url + "/viewer/", headers={"Cookie": f"tankside_token={TOKEN}"})
     assert r.status_code == 200 and "<title>Viser</title>" in r.text
     # next to another application's cookies on the same host, one of them malformed
-    r = httpx.get(srv.url + "/viewer/", headers={"Cookie": f'other="a b"; bad{{=1; tankside_token={TOKEN}; x=2'})
+    r = http.get(srv.url + "/viewer/", headers={"Cookie": f'other="a b"; bad{{=1; tankside_token={TOKEN}; x=2'})
     assert r.status_code == 200
     with connect(srv.viewer_ws, subprotocols=[VISER_PROTOCOL], origin=srv.url, open_timeout=5, max_size=None,
                  additional_headers={"Cookie": f"tankside_token={TOKEN}"}) as ws:
@@ -163,8 +164,8 @@ def test_with_reads_open_viser_still_listens_on_loopback_only(tmp_path):
     srv = ViewerServer(tmp_path / "data", config=fast_config(tmp_path), host="0.0.0.0", token=TOKEN,
                        viewer_port=free_port(), extra_args=("--no-reads-need-token",))
     with srv:
-        assert httpx.get(srv.url + "/api/live").json()["viewer_url"] == "/viewer/"
-        assert httpx.get(f"http://127.0.0.2:{srv.port}/viewer/").status_code == 200
+        assert http.get(srv.url + "/api/live").json()["viewer_url"] == "/viewer/"
+        assert http.get(f"http://127.0.0.2:{srv.port}/viewer/").status_code == 200
         assert reachable("127.0.0.1", srv.viewer_port) and not reachable("127.0.0.2", srv.viewer_port)
         with connect(f"ws://127.0.0.2:{srv.port}/viewer", subprotocols=[VISER_PROTOCOL], open_timeout=5,
                      max_size=None) as ws:
@@ -173,9 +174,9 @@ def test_with_reads_open_viser_still_listens_on_loopback_only(tmp_path):
 
 def test_without_the_view_its_path_says_so(server):
     # the shared test service runs with --no-viewer (on loopback, no token)
-    r = httpx.get(server.url + "/viewer/")
+    r = http.get(server.url + "/viewer/")
     assert r.status_code == 404 and "--no-viewer" in r.json()["detail"]
-    assert httpx.get(server.url + "/api/live").json()["viewer_url"] is None
+    assert http.get(server.url + "/api/live").json()["viewer_url"] is None
     with pytest.raises(InvalidStatus):
         with connect(f"ws://{server.address}:{server.port}/viewer", subprotocols=[VISER_PROTOCOL], open_timeout=5):
             pass

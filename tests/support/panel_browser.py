@@ -12,9 +12,9 @@ import contextlib
 import re
 from pathlib import Path
 
-import httpx
 import pytest
 
+from tests.support import http
 from tests.support.server_process import ServerProcess
 from tests.support.server_process import wait_for as shared_wait_for
 
@@ -49,12 +49,12 @@ class PanelServer(ServerProcess):
         return cmd
 
     def api(self, method: str, path: str, body: dict | None = None):
-        r = httpx.request(method, self.url + path, json=body, timeout=20)
+        r = http.request(method, self.url + path, json=body, timeout=20)
         r.raise_for_status()
         return r.json() if r.content else None
 
     def status(self, method: str, path: str, body: dict | None = None) -> tuple[int, dict | None]:
-        r = httpx.request(method, self.url + path, json=body, timeout=20)
+        r = http.request(method, self.url + path, json=body, timeout=20)
         return r.status_code, (r.json() if r.content else None)
 
 

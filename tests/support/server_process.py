@@ -21,6 +21,7 @@ from pathlib import Path
 import httpx
 
 from server.client import TanksideClient
+from tests.support import http
 from tests.support.service_launcher import launch
 
 STARTUP_TIMEOUT_S = 60.0
@@ -103,7 +104,7 @@ class ServerProcess:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"the service exited with {self.proc.returncode}:\n{self.log_tail()}")
             try:
-                if httpx.get(self.url + "/api/health", timeout=1.0).status_code == 200:
+                if http.get(self.url + "/api/health", timeout=1.0).status_code == 200:
                     return self
             except httpx.HTTPError:
                 pass

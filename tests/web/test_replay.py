@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from controller.tracks import read_track
+from tests.support import http
 from tests.support.panel_browser import PanelServer, expect, wait_for
 from tests.support.server_process import fast_config
 
@@ -38,12 +39,10 @@ def finished(server, tmp_path_factory):
         server.api("POST", f"/api/trials/{t['id']}/start")
         trials.append(wait_for(lambda: (x := server.api("GET", f"/api/trials/{t['id']}"))["status"] == "completed" and x,
                                120, f"trial {t['id']} to complete"))
-    import httpx
-
     paths = []
     for t in trials:
         p = tmp_path_factory.mktemp("track") / f"trial-{t['id']}.hdf5"
-        p.write_bytes(httpx.get(f"{server.url}/api/trials/{t['id']}/track", timeout=20).content)
+        p.write_bytes(http.get(f"{server.url}/api/trials/{t['id']}/track", timeout=20).content)
         paths.append(p)
     return exp, trials, paths[0], paths
 

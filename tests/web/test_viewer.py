@@ -7,12 +7,12 @@ from __future__ import annotations
 import math
 import time
 
-import httpx
 import numpy as np
 import pytest
 
 from controller.config import TanksideConfig
 from server.viewer.scene import CM, heading_wxyz, start_viewer, trail_segments
+from tests.support import http
 
 
 def test_heading_quaternion_turns_about_z():
@@ -61,7 +61,7 @@ def viewer():
 
 
 def test_the_scene_follows_the_telemetry(viewer):
-    assert httpx.get(viewer.url, timeout=10).status_code == 200  # viser's page, from the viewer's port
+    assert http.get(viewer.url, timeout=10).status_code == 200  # viser's page, from the viewer's port
     for i in range(200):
         viewer.update(telemetry(i))
     last = telemetry(199)
@@ -142,7 +142,7 @@ def test_beyond_loopback_the_panel_sends_the_saved_token_to_the_3d_view(tmp_path
 
     with PanelServer(tmp_path / "data", config=fast_config(tmp_path), host="127.0.0.2", token=TOKEN,
                      viewer=True) as srv:
-        assert httpx.get(srv.url + "/viewer/").status_code == 401  # beyond loopback: reads need the token
+        assert http.get(srv.url + "/viewer/").status_code == 401  # beyond loopback: reads need the token
         pg = pages.new()
         pg.add_init_script(f"localStorage.setItem('tankside.token', {TOKEN!r})")  # saved under "Access token"
         open_3d_view(pg, srv.url)
