@@ -51,18 +51,23 @@ def emulator(tmp_path):
 
 
 def collect_live(srv, into: list, stop: threading.Event) -> threading.Thread:
-    """Read /ws/live in a thread until ``stop`` (messages appended to ``into``)."""
+    """Read /ws/live in a thread until ``stop`` (messages appended to ``into``); returns once the stream
+    has given its first message, so that nothing the trial sends after that is missed (a prompt goes out
+    once: a reader still connecting when the door fell due, as in a loaded run, never saw it)."""
+    connected = threading.Event()
 
     def read() -> None:
         with srv.client() as c:
             while not stop.is_set():
-                for msg in c.stream(timeout_s=0.5):
+                for msg in c.stream(timeout_s=60.0):  # one connection for the trial: a reconnection's gap loses messages
                     into.append(msg)
+                    connected.set()
                     if stop.is_set():
                         return
 
     t = threading.Thread(target=read, daemon=True, name="live-reader")
     t.start()
+    assert connected.wait(20), "/ws/live gave no message within 20 s"
     return t
 
 
