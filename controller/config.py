@@ -141,6 +141,10 @@ class LeadConfig(Section):
     speed_factor: float = Field(0.8717, gt=0)
     # not in the paper: when a burst counts as done
     burst_done_cm: float = Field(1.0, gt=0, description="a burst has ended when the robot is this close to its target")
+    first_corner_away: bool = Field(
+        False, description="the first corner of a lead is the first one clockwise (from the next) whose direction "
+        "from the robot points away from the fish, so the first burst does not drive at the fish (false: the next "
+        "corner clockwise from the robot)")
 
 
 # ---------------------------------------------------------------------------------------------- docs/method.md §7

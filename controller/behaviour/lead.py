@@ -38,6 +38,29 @@ def first_corner_index(corners_cw: list[tuple[float, float]], rx: float, ry: flo
 
 
 @rule
+def first_lead_corner(corners_cw: list[tuple[float, float]], rx: float, ry: float, fx: float, fy: float,
+                      away: bool) -> int:
+    """docs/method.md §6: the lead's first corner. The next corner clockwise from the robot
+    (:func:`first_corner_index`); with ``away``, the first corner clockwise from that one whose direction from
+    the robot makes an angle of at least 90 degrees with the direction to the fish at (fx, fy), so that the
+    first burst does not drive at the fish (the next one when none does, or the fish's position is unknown)."""
+    k = first_corner_index(corners_cw, rx, ry)
+    if not away:
+        return k
+    qx = fx - rx
+    qy = fy - ry
+    if not (qx == qx and qy == qy):
+        return k
+    n = len(corners_cw)
+    for j in range(n):
+        i = (k + j) % n
+        cx, cy = corners_cw[i]
+        if (cx - rx) * qx + (cy - ry) * qy <= 0.0:
+            return i
+    return k
+
+
+@rule
 def burst_target(rx: float, ry: float, cx: float, cy: float, burst_cm: float) -> tuple[float, float, bool]:
     """docs/method.md §6: the point ``burst_cm`` (15 cm) along the line from the robot to the corner, or the corner
     itself if it is closer. Returns (x, y, is_corner)."""
@@ -103,11 +126,11 @@ class LeadState:
     burst starts as soon as the fish is within ``wait_within_cm`` (until then the robot holds its target).
     """
 
-    __slots__ = ("corners", "burst_cm", "wait_within_cm", "done_cm", "corner_index", "burst", "burst_is_corner",
-                 "waiting", "corners_visited", "bursts", "_lx", "_ly")
+    __slots__ = ("corners", "burst_cm", "wait_within_cm", "done_cm", "first_away", "corner_index", "burst",
+                 "burst_is_corner", "waiting", "corners_visited", "bursts", "_lx", "_ly")
 
     def __init__(self, corners_cw: list[tuple[float, float]], burst_cm: float, wait_within_cm: float, done_cm: float,
-                 limits_cm: tuple[float, float] = (math.inf, math.inf)):
+                 limits_cm: tuple[float, float] = (math.inf, math.inf), first_away: bool = False):
         """``limits_cm``: burst targets are clamped to |x| <= lx, |y| <= ly (the robot's target margin), so
         that a burst the machine clamps can still be reached."""
         self._lx, self._ly = float(limits_cm[0]), float(limits_cm[1])
@@ -115,6 +138,7 @@ class LeadState:
         self.burst_cm = float(burst_cm)
         self.wait_within_cm = float(wait_within_cm)
         self.done_cm = float(done_cm)
+        self.first_away = bool(first_away)  # [lead] first_corner_away (first_lead_corner)
         self.corner_index = 0
         self.burst: tuple[float, float] | None = None
         self.burst_is_corner = False
@@ -126,8 +150,8 @@ class LeadState:
     def corner(self) -> tuple[float, float]:
         return self.corners[self.corner_index]
 
-    def begin(self, rx: float, ry: float) -> None:
-        self.corner_index = first_corner_index(self.corners, rx, ry)
+    def begin(self, rx: float, ry: float, fx: float = math.nan, fy: float = math.nan) -> None:
+        self.corner_index = first_lead_corner(self.corners, rx, ry, fx, fy, self.first_away)
         self.burst = None
         self.burst_is_corner = False
         self.waiting = False

@@ -85,6 +85,7 @@ class BehaviourParams(NamedTuple):
     lead_cap: float
     burst_cm: float
     burst_done_cm: float
+    first_away: float
 
 
 class Behaviour:
@@ -126,7 +127,7 @@ class Behaviour:
         # docs/method.md §6 lead
         ld = cfg.lead
         self.lead = LeadState(tank.corner_targets(ld.corner_inset_cm), ld.burst_cm, ld.wait_within_cm,
-                              ld.burst_done_cm, (self._lx, self._ly))
+                              ld.burst_done_cm, (self._lx, self._ly), ld.first_corner_away)
         self._wait_within = float(ld.wait_within_cm)
         self._lose_after = float(ld.lose_after_s)
         self._lead_cap = lead_speed_cap_cm_s(self._v_max, float(ld.speed_factor), self._speed_norm)
@@ -147,7 +148,7 @@ class Behaviour:
             v_max=self._v_max, speed_base=self._speed_base, speed_norm=self._speed_norm, comfort=self._comfort,
             too_close=self._too_close, lead_after=self._lead_after, wait_within=self._wait_within,
             lose_after=self._lose_after, lead_cap=self._lead_cap, burst_cm=self.lead.burst_cm,
-            burst_done_cm=self.lead.done_cm)
+            burst_done_cm=self.lead.done_cm, first_away=1.0 if self.lead.first_away else 0.0)
 
     # -- the contract ----------------------------------------------------------------------------------
     def mill(self, robot: Pose | None, t_s: float) -> Decision:
@@ -216,7 +217,7 @@ class Behaviour:
                                                    self._lead_after, self.dt_s)
         if go:
             near_s = self._near_steps * self.dt_s
-            self._enter_lead(t_s, f"fish within {self._comfort:.1f} cm for {near_s:.2f} s", robot, events)
+            self._enter_lead(t_s, f"fish within {self._comfort:.1f} cm for {near_s:.2f} s", fish, robot, events)
             return self._lead_decision(robot, dist, events)
         return self._approach_decision(fish, robot, events)
 
@@ -263,13 +264,13 @@ class Behaviour:
             (self._pending if events is None else events).append(Event(t_s, "carefulness", text))
         self._cap = approach_speed_cap_cm_s(pol.value, self._v_max, self._speed_base, self._speed_norm)
 
-    def _enter_lead(self, t_s: float, reason: str, robot: Pose, events: list[Event]) -> None:
+    def _enter_lead(self, t_s: float, reason: str, fish: Pose, robot: Pose, events: list[Event]) -> None:
         """Phase LEAD; the policy ends its approach (random corrects chi, docs/method.md §4); the first corner
         is chosen from the robot's position (docs/method.md §6)."""
         self.policy.end_approach(t_s)
         self._change(t_s, Phase.LEAD, reason, events)
         self._far_steps = 0
-        self.lead.begin(robot.x_cm, robot.y_cm)
+        self.lead.begin(robot.x_cm, robot.y_cm, fish.x_cm, fish.y_cm)
 
     def _change(self, t_s: float, new: Phase, reason: str, events: list[Event] | None = None) -> None:
         """The phase change and its event: into ``events`` (this step's) or, between steps, the pending ones."""

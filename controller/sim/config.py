@@ -87,6 +87,10 @@ class GuppyConfig(Section):
     follow_distance_cm: float = Field(7.1, gt=0)
     follow_gain_per_s: float = Field(0.1377, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(15.73, gt=0)
+    follow_coast_pace: float = Field(
+        0.0, ge=0, le=1, description="in a bout, the catch-up speed is the fish's mean speed over the coming kick "
+        "(it coasts down from its kick speed): kick speed = catch-up speed / (1 - this + this x the kick's mean "
+        "coasting factor) (0: the kick speed itself)")
     welcome_speed_cm_s: float = Field(
         0.0, ge=0, description="outside a bout, a replica slower than this invites a calm fish to swim up to it: "
         "welcome w = calm x max(0, 1 - robot speed / this) (0: no welcome)")

@@ -164,6 +164,22 @@ def replica_welcome(t_s: float, flee_until_s: float, wariness: float, unease: fl
 
 
 @rule
+def catch_up_kick_factor(pace: float, decay: float, kick_s: float, dt_s: float) -> float:
+    """docs/method.md §11 following: the factor from the catch-up speed (the mean speed a following fish needs)
+    to its kick speed. Between kicks the speed coasts down by ``decay`` per step, so over a kick of ``kick_s``
+    (n = kick_s / dt_s steps) the mean speed is the kick speed x m, m = decay (1 - decay^n) / (n (1 - decay));
+    the factor is 1 / (1 - pace + pace m): with ``pace`` 1 the fish keeps a replica's pace on average, with 0
+    its kick speed is the catch-up speed (it falls behind a replica moving steadily)."""
+    if pace <= 0.0:
+        return 1.0
+    n = kick_s / dt_s
+    if n < 1.0:
+        n = 1.0
+    m = decay * (1.0 - decay ** n) / (n * (1.0 - decay)) if decay < 1.0 else 1.0
+    return 1.0 / (1.0 - pace + pace * m)
+
+
+@rule
 def bout_start_rate_per_s(rate_per_s: float, interest: float, power: float, join_gain: float = 0.0,
                           join_range_cm: float = 1.0, d_cm: float = 1.0) -> float:
     """docs/method.md §11: a following bout starts at follow_start * i^k * (1 + join * max(0, 1 - d / range))

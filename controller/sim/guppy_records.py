@@ -60,6 +60,7 @@ class GuppyParams(NamedTuple):
     follow_gain: float
     follow_vmax: float
     follow_match: float
+    follow_pace: float
     follow_start: float
     follow_stop: float
     idle_gain: float

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from controller.behaviour import MODES, Behaviour
 from controller.behaviour.approach import approach_side, approach_speed_cap_cm_s, approach_target
-from controller.behaviour.lead import LeadState, burst_target, first_corner_index, lead_speed_cap_cm_s
+from controller.behaviour.lead import (LeadState, burst_target, first_corner_index, first_lead_corner,
+                                       lead_speed_cap_cm_s)
 from controller.behaviour.milling import milling_target
 from controller.config import TanksideConfig, config_from_dict
 from controller.geometry import Tank, milling_centre
@@ -209,6 +210,20 @@ def test_first_corner_is_next_clockwise(robot, corner):
     # robot exactly at TR's direction: TR counts as passed -> BR.
     # (-41, 45): 132.3 deg, just past TL (135) -> TR next; (-45, 41): 137.7 deg, TL 2.7 deg ahead -> TL.
     assert CORNERS[first_corner_index(CORNERS, *robot)] == corner
+
+
+def test_first_corner_away_from_the_fish_by_hand():
+    # robot (0, 30): the next corner clockwise is TR (40, 40). Fish at (8, 30), on the way to TR: (40, 10) . (8, 0)
+    # > 0, so with [lead] first_corner_away the next clockwise, BR (40, -40): (40, -70) . (8, 0) = 320 > 0 too,
+    # then BL (-40, -40): (-40, -70) . (8, 0) = -320 <= 0 -> BL. Fish at (-8, 30), behind: TR itself.
+    assert CORNERS[first_lead_corner(CORNERS, 0.0, 30.0, 8.0, 30.0, True)] == (-40, -40)
+    assert CORNERS[first_lead_corner(CORNERS, 0.0, 30.0, -8.0, 30.0, True)] == (40, 40)
+    # off, or the fish unknown: the next corner clockwise
+    assert CORNERS[first_lead_corner(CORNERS, 0.0, 30.0, 8.0, 30.0, False)] == (40, 40)
+    assert CORNERS[first_lead_corner(CORNERS, 0.0, 30.0, math.nan, math.nan, True)] == (40, 40)
+    lead = LeadState(CORNERS, 15.0, 28.0, 1.0, (45.0, 45.0), first_away=True)
+    lead.begin(0.0, 30.0, 8.0, 30.0)
+    assert lead.corner == (-40, -40)
 
 
 def test_burst_target_15cm_or_corner():

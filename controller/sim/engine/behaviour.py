@@ -12,7 +12,7 @@ import math
 
 from controller.behaviour.approach import approach_speed_cap_cm_s, approach_target, approach_transition
 from controller.behaviour.carefulness import bin_centre, correct_chi, draw_approach_bin, reset_chi
-from controller.behaviour.lead import LEAD_NEW_BURST, first_corner_index, lead_target, lead_transition
+from controller.behaviour.lead import LEAD_NEW_BURST, first_lead_corner, lead_target, lead_transition
 from controller.behaviour.milling import milling_target
 from controller.metrics import carefulness_step, score_step
 from controller.sim.engine.cache import inlined
@@ -142,7 +142,7 @@ def trial_step(bs, bp, corners, chi, reference, mode, brng, t, dt, fx, fy, fh, r
             _end_approach(bs, bp, chi, reference, mode, t)
             bs[BS_phase] = PH_LEAD
             bs[BS_far_steps] = 0.0
-            bs[BS_corner_index] = first_corner_index(corners, rx, ry)
+            bs[BS_corner_index] = first_lead_corner(corners, rx, ry, fx, fy, bp[B_first_away] != 0.0)
             bs[BS_has_burst] = 0.0
             bs[BS_burst_is_corner] = 0.0
     else:

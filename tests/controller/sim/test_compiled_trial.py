@@ -75,6 +75,16 @@ def test_the_response_to_the_replica_away_from_its_defaults():
         assert fast == slow, (mode, seed)
 
 
+def test_a_paced_follower_and_a_lead_away_from_the_fish_alike():
+    # [guppy] follow_coast_pace (guppy_formulas.catch_up_kick_factor) and [lead] first_corner_away
+    # (behaviour.lead.first_lead_corner) take their own branches in both engines: the same trials with them on
+    cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0},
+                                 "guppy": {"follow_coast_pace": 1.0}, "lead": {"first_corner_away": True}})
+    for mode, seed in (("competent", 51), ("fixed", 52), ("random", 53)):
+        fast, slow = _both(cfg, mode, seed)
+        assert fast == slow, (mode, seed)
+
+
 def test_the_engine_takes_the_objects_typed_records():
     # compiled_inputs builds TrialParams from Behaviour.params, carefulness_params, ScoreState.params,
     # TrialRun.timeline_params, Tank.start_box_params and SimulatedWorld.contact_params (no private

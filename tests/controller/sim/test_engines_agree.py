@@ -28,6 +28,7 @@ _GUPPY = {  # parameter: (low, high), within the configuration's bounds
     "welcome_kick_speed_cm_s": (0.0, 25.0),
     "welcome_unease_power": (0.0, 6.0),
     "welcome_crossing_power": (0.0, 4.0),
+    "follow_coast_pace": (0.0, 1.0),
 }
 
 
@@ -42,7 +43,8 @@ def configurations(draw):
     carefulness = {"form": draw(st.sampled_from(["integrator", "printed"])),
                    "eta": draw(st.floats(0.01, 0.5))}
     robot = {"speed_cap_cm_s": draw(st.floats(10.0, 40.0))}
-    return {"guppy": guppy, "protocol": protocol, "carefulness": carefulness, "robot": robot}
+    lead = {"first_corner_away": draw(st.booleans())}
+    return {"guppy": guppy, "protocol": protocol, "carefulness": carefulness, "robot": robot, "lead": lead}
 
 
 @pytest.mark.skipif(not compiled_trial.available(), reason="numba is not installed")

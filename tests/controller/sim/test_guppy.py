@@ -15,6 +15,7 @@ from controller.metrics import ScoreState
 from controller.sim.guppy_formulas import (
     bout_end_rate_per_s,
     bout_start_rate_per_s,
+    catch_up_kick_factor,
     alignment_turn_rad,
     attraction_turn_rad,
     escape_hazard_per_s,
@@ -362,6 +363,34 @@ def test_speed_matching_with_the_replica_by_hand():
     assert f0.replica.attraction_to_replica(0.0, 12.0, d0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
     f.following = False
     assert f.replica.attraction_to_replica(0.0, 12.0, 40.0, 0.0, 0.5, 0.0, 0.0, 0.0)[1] == 12.0
+
+
+def test_catch_up_kick_factor_by_hand():
+    """docs/guppy-model.md: with follow_coast_pace the catch-up speed is the mean over the coming kick. Decay
+    0.9 per step over a kick of 2 steps: mean 0.9 (1 - 0.81) / (2 x 0.1) = 0.855, so the kick is 1 / 0.855 of the
+    catch-up speed; half paced: 1 / (0.5 + 0.5 x 0.855); off: 1."""
+    assert catch_up_kick_factor(1.0, 0.9, 0.08, 0.04) == pytest.approx(1.0 / 0.855)
+    assert catch_up_kick_factor(0.5, 0.9, 0.08, 0.04) == pytest.approx(1.0 / 0.9275)
+    assert catch_up_kick_factor(0.0, 0.9, 0.08, 0.04) == 1.0
+    # a kick shorter than one step counts as one step: the speed of that step, decay x kick speed
+    assert catch_up_kick_factor(1.0, 0.9, 0.01, 0.04) == pytest.approx(1.0 / 0.9)
+
+
+def test_a_paced_follower_keeps_up_with_a_moving_replica():
+    """docs/guppy-model.md: a following fish behind a replica at 8 cm/s kicks so that it averages the catch-up
+    speed over the kick (follow_coast_pace 1), so it keeps up where the unpaced one falls behind."""
+    cfg = TanksideConfig.model_validate({"guppy": {"follow_coast_pace": 1.0}})
+    traits = [draw_traits(cfg.guppy, np.random.default_rng(5), boldness=0.5)]
+    w = SimulatedWorld(cfg, np.random.default_rng(5), n_fish=1, with_robot=False, fish_in_box=False, traits=traits)
+    f = w.fish[0]
+    f.following = True
+    d0 = max(cfg.guppy.follow_distance_cm, f.zone_radius_cm)
+    f.kick_left = 0.52
+    catch = cfg.guppy.follow_gain_per_s * 2.0 + 8.0
+    factor = catch_up_kick_factor(1.0, f.p.decay, 0.52, f.p.dt_s)
+    assert factor > 1.3
+    _, v0 = f.replica.attraction_to_replica(0.0, 3.0, d0 + 2.0, 0.0, 0.5, 8.0, 0.0, 0.0)
+    assert v0 == pytest.approx(min(catch * factor, cfg.guppy.follow_speed_max_cm_s))
 
 
 def test_too_close_to_the_replica_the_fish_drifts_back_by_hand():
