@@ -99,6 +99,7 @@ SPACE = (
     ("welcome_kick_speed_cm_s", 0.0, 30.0, False),
     ("welcome_unease_power", 0.0, 8.0, False),
     ("welcome_crossing_power", 0.0, 4.0, False),
+    ("follow_escape_factor", 0.0, 1.0, False),
 )
 
 

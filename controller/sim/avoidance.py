@@ -69,7 +69,7 @@ class Avoidance:
                 directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
                 hz = escape_hazard_per_s(p.esc_rate, p.zone_rate, 1.0 - dist / p.threat_range, u, p.tol,
                                          p.speed_scale, directness, p.dpow, z / p.z0, in_zone, p.w_sens,
-                                         f.wariness, p.zone_speed)
+                                         f.wariness, p.zone_speed, f.following, p.follow_esc)
                 if hz > 0.0 and self.draws.uniform() < hz * p.dt_s:
                     self.escape(dx, dy)
 

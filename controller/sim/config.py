@@ -87,6 +87,9 @@ class GuppyConfig(Section):
     follow_distance_cm: float = Field(7.1, gt=0)
     follow_gain_per_s: float = Field(0.1377, ge=0, description="catch-up kick speed per cm beyond the follow distance")
     follow_speed_max_cm_s: float = Field(15.73, gt=0)
+    follow_escape_factor: float = Field(
+        1.0, ge=0, le=1, description="in a following bout, the escape hazard from the replica x this (1: as outside "
+        "a bout; 0: a following fish does not flee the leader it follows)")
     follow_coast_pace: float = Field(
         0.0, ge=0, le=1, description="in a bout, the catch-up speed is the fish's mean speed over the coming kick "
         "(it coasts down from its kick speed): kick speed = catch-up speed / (1 - this + this x the kick's mean "

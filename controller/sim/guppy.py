@@ -76,7 +76,7 @@ def guppy_params(cfg: TanksideConfig, traits: GuppyTraits, tank: Tank) -> GuppyP
         interest0=traits.interest0, hab=traits.habituation_s, floor=g.interest_floor,
         replica_range=g.replica_range_cm, grep=g.replica_attraction_gamma, garep=g.replica_alignment_gamma,
         follow_d=g.follow_distance_cm, follow_gain=g.follow_gain_per_s, follow_vmax=g.follow_speed_max_cm_s,
-        follow_match=g.follow_speed_match, follow_pace=g.follow_coast_pace, follow_start=g.follow_start_rate_per_s,
+        follow_match=g.follow_speed_match, follow_pace=g.follow_coast_pace, follow_esc=g.follow_escape_factor, follow_start=g.follow_start_rate_per_s,
         follow_stop=g.follow_stop_rate_per_s, idle_gain=g.idle_attraction, keep_away=g.keep_away_cm,
         keep_gain=g.keep_away_gain, keep_speed=g.keep_away_speed_cm_s, w_slowing=g.wariness_slowing,
         follow_power=g.follow_interest_power, join_gain=g.follow_join_gain, join_range=g.follow_join_range_cm,

@@ -83,13 +83,14 @@ def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: floa
 def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
                         tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
                         zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float,
-                        zone_speed_cm_s: float = 0.0) -> float:
+                        zone_speed_cm_s: float = 0.0, following: bool = False, follow_factor: float = 1.0) -> float:
     """The escape hazard (1/s) of docs/method.md §11's avoidance: faster, closer, more head-on -> more likely.
 
     rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
     + zone_rate * directness * min(1, u / zone_speed) when the robot is inside the personal zone (the factor
     is 1 when zone_speed is 0): a replica creeping into the zone frightens less than one driving in.
-    directness in [0, 1].
+    directness in [0, 1]. In a following bout (``following``) the hazard is x ``follow_factor`` ([guppy]
+    follow_escape_factor: 1, as outside a bout; 0, a following fish does not flee its leader).
     """
     if directness <= 0.0:
         return 0.0
@@ -103,7 +104,8 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
         if zone_speed_cm_s > 0.0 and approach_cm_s < zone_speed_cm_s:
             pace = approach_cm_s / zone_speed_cm_s
         h += zone_rate_per_s * directness * pace
-    return h * (1.0 + sensitisation * wariness)
+    h *= 1.0 + sensitisation * wariness
+    return h * follow_factor if following else h
 
 
 @rule

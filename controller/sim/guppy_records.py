@@ -61,6 +61,7 @@ class GuppyParams(NamedTuple):
     follow_vmax: float
     follow_match: float
     follow_pace: float
+    follow_esc: float
     follow_start: float
     follow_stop: float
     idle_gain: float

@@ -67,7 +67,8 @@ def _sense_the_robot(gp, gs, rx, ry, rvx, rvy, rng, nbuf, ubuf, idx, box_present
             directness = u / (math.sqrt(rvx * rvx + rvy * rvy) + 1e-9)
             hz = escape_hazard_per_s(gp[G_esc_rate], gp[G_zone_rate], 1.0 - dist / gp[G_threat_range], u, gp[G_tol],
                                 gp[G_speed_scale], directness, gp[G_dpow], gs[GS_zone_factor] / gp[G_z0], in_zone,
-                                gp[G_w_sens], gs[GS_wariness], gp[G_zone_speed])
+                                gp[G_w_sens], gs[GS_wariness], gp[G_zone_speed], gs[GS_following] != 0.0,
+                                gp[G_follow_esc])
             if hz > 0.0 and next_uniform(rng, ubuf, idx) < hz * gp[G_dt_s]:
                 _escape(gp, gs, dx, dy, rng, nbuf, ubuf, idx, box_present, door_open)
 

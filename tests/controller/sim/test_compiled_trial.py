@@ -76,10 +76,12 @@ def test_the_response_to_the_replica_away_from_its_defaults():
 
 
 def test_a_paced_follower_and_a_lead_away_from_the_fish_alike():
-    # [guppy] follow_coast_pace (guppy_formulas.catch_up_kick_factor) and [lead] first_corner_away
-    # (behaviour.lead.first_lead_corner) take their own branches in both engines: the same trials with them on
+    # [guppy] follow_coast_pace (guppy_formulas.catch_up_kick_factor), follow_escape_factor (escape_hazard_per_s
+    # in a bout) and [lead] first_corner_away (behaviour.lead.first_lead_corner) take their own branches in both
+    # engines: the same trials with them on
     cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0},
-                                 "guppy": {"follow_coast_pace": 1.0}, "lead": {"first_corner_away": True}})
+                                 "guppy": {"follow_coast_pace": 1.0, "follow_escape_factor": 0.3},
+                                 "lead": {"first_corner_away": True}})
     for mode, seed in (("competent", 51), ("fixed", 52), ("random", 53)):
         fast, slow = _both(cfg, mode, seed)
         assert fast == slow, (mode, seed)

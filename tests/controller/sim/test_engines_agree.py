@@ -29,6 +29,7 @@ _GUPPY = {  # parameter: (low, high), within the configuration's bounds
     "welcome_unease_power": (0.0, 6.0),
     "welcome_crossing_power": (0.0, 4.0),
     "follow_coast_pace": (0.0, 1.0),
+    "follow_escape_factor": (0.0, 1.0),
 }
 
 

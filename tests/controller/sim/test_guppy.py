@@ -80,6 +80,10 @@ def test_escape_hazard_hand_worked():
     assert escape_hazard_per_s(**args, zone_speed_cm_s=0.0) == pytest.approx(1.46875)
     args["wariness"] = 0.5
     assert escape_hazard_per_s(**args) == pytest.approx(2.9375)
+    # in a following bout x follow_escape_factor: 0.25 -> 0.734375; outside a bout the factor does nothing
+    assert escape_hazard_per_s(**args, following=True, follow_factor=0.25) == pytest.approx(0.734375)
+    assert escape_hazard_per_s(**args, following=False, follow_factor=0.25) == pytest.approx(2.9375)
+    assert escape_hazard_per_s(**args, following=True, follow_factor=0.0) == 0.0
     # slower than tolerated and outside the zone: no hazard; moving away (directness <= 0): none
     args.update(approach_cm_s=9.0, in_zone=False, wariness=0.0)
     assert escape_hazard_per_s(**args) == 0.0
