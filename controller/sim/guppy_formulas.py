@@ -83,13 +83,14 @@ def repulsion_turn_rad(gamma: float, range_cm: float, d_cm: float, psi_rad: floa
 def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: float, approach_cm_s: float,
                         tolerance_cm_s: float, speed_scale_cm_s: float, directness: float, power: float,
                         zone_ratio: float, in_zone: bool, sensitisation: float, wariness: float,
-                        zone_speed_cm_s: float = 0.0) -> float:
+                        zone_speed_cm_s: float = 0.0, following: bool = False, follow_factor: float = 1.0) -> float:
     """The escape hazard (1/s) of docs/method.md §11's avoidance: faster, closer, more head-on -> more likely.
 
     rate * closeness^2 * max(0, u - tol)/scale * directness^power * zone_ratio * (1 + sens * wariness)
     + zone_rate * directness * min(1, u / zone_speed) when the robot is inside the personal zone (the factor
     is 1 when zone_speed is 0): a replica creeping into the zone frightens less than one driving in.
-    directness in [0, 1].
+    directness in [0, 1]. In a following bout (``following``) the hazard is x ``follow_factor`` ([guppy]
+    follow_escape_factor: 1, as outside a bout; 0, a following fish does not flee its leader).
     """
     if directness <= 0.0:
         return 0.0
@@ -103,7 +104,8 @@ def escape_hazard_per_s(rate_per_s: float, zone_rate_per_s: float, closeness: fl
         if zone_speed_cm_s > 0.0 and approach_cm_s < zone_speed_cm_s:
             pace = approach_cm_s / zone_speed_cm_s
         h += zone_rate_per_s * directness * pace
-    return h * (1.0 + sensitisation * wariness)
+    h *= 1.0 + sensitisation * wariness
+    return h * follow_factor if following else h
 
 
 @rule
@@ -161,6 +163,22 @@ def replica_welcome(t_s: float, flee_until_s: float, wariness: float, unease: fl
     facing = -(math.cos(r_heading_rad) * ox_cm + math.sin(r_heading_rad) * oy_cm) / dd_cm
     return welcome(wariness, unease, unease_power, math.sqrt(rvx_cm_s * rvx_cm_s + rvy_cm_s * rvy_cm_s),
                    welcome_speed_cm_s, facing, crossing_power)
+
+
+@rule
+def catch_up_kick_factor(pace: float, decay: float, kick_s: float, dt_s: float) -> float:
+    """docs/method.md §11 following: the factor from the catch-up speed (the mean speed a following fish needs)
+    to its kick speed. Between kicks the speed coasts down by ``decay`` per step, so over a kick of ``kick_s``
+    (n = kick_s / dt_s steps) the mean speed is the kick speed x m, m = decay (1 - decay^n) / (n (1 - decay));
+    the factor is 1 / (1 - pace + pace m): with ``pace`` 1 the fish keeps a replica's pace on average, with 0
+    its kick speed is the catch-up speed (it falls behind a replica moving steadily)."""
+    if pace <= 0.0:
+        return 1.0
+    n = kick_s / dt_s
+    if n < 1.0:
+        n = 1.0
+    m = decay * (1.0 - decay ** n) / (n * (1.0 - decay)) if decay < 1.0 else 1.0
+    return 1.0 / (1.0 - pace + pace * m)
 
 
 @rule
