@@ -56,16 +56,19 @@ def shows_the_frame_of(index: dict, t: float, got: float) -> bool:
     return abs(got - t) <= 1.0 / fps + 1e-3 or index["dropped"] > 0
 
 
-def settled(pg, expected: float, fps: float) -> float:
-    """The video's currentTime once it has seeked near ``expected`` (fails after a timeout)."""
-    return wait_for(lambda: (v := pg.evaluate("() => { const v = document.getElementById('trial-video'); "
-                                              "return v && !v.seeking && v.readyState >= 2 ? v.currentTime : null }")) is not None
-                    and abs(v - expected) <= 1.0 / fps and v, 20, f"the video at {expected:.3f} s")
+def settled(pg, index: dict, expected: float) -> float:
+    """The time on the track's clock (s) of the video's position once it has seeked near the frame taken at
+    ``expected`` (fails after a timeout). The video's own clock starts at its first frame, taken at
+    ``index["t_s"][0]`` (later than 0 when the encoder dropped the first frames, as under load)."""
+    first, fps = index["t_s"][0], index["fps"]
+    v = wait_for(lambda: (v := pg.evaluate("() => { const v = document.getElementById('trial-video'); "
+                                           "return v && !v.seeking && v.readyState >= 2 ? v.currentTime : null }")) is not None
+                 and abs(v + first - expected) <= 1.0 / fps and v, 20, f"the video at {expected:.3f} s of the track")
+    return v + first
 
 
 def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(server, trial, pages):
     done, index = trial
-    fps = index["fps"]
     pg = pages.new()
     pg.goto(f"{server.url}/#/trials/{done['id']}")
     expect(pg.locator("#trial-video")).to_be_visible(timeout=20000)
@@ -73,14 +76,14 @@ def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(serv
     slider = pg.get_by_label(SLIDER)
     for t in (1.0, 2.37, 4.51, 0.13):  # also times between the trace's samples and between frames
         slider.evaluate("(e, t) => { e.value = String(t); e.dispatchEvent(new Event('input', {bubbles: true})); }", t)
-        got = settled(pg, frame_time(index, t), fps)
+        got = settled(pg, index, frame_time(index, t))
         assert shows_the_frame_of(index, t, got), (t, got, index["dropped"])
     # play, then pause: the video stands at the replay's time
     pg.get_by_role("button", name="Play", exact=True).click()
     pg.wait_for_timeout(700)
     pg.get_by_role("button", name="Pause", exact=True).click()
     t = pg.evaluate("() => window.tankside.replay.t")
-    got = settled(pg, frame_time(index, t), fps)
+    got = settled(pg, index, frame_time(index, t))
     assert shows_the_frame_of(index, t, got), (t, got, index["dropped"])
     # jump to an event: the slider's time and the video's agree
     jump = pg.get_by_label("Jump to an event")
@@ -88,7 +91,7 @@ def test_the_video_follows_the_slider_play_and_event_jumps_within_one_frame(serv
     assert values, "the trial has events to jump to"
     jump.select_option(values[-1])
     t = pg.evaluate("() => window.tankside.replay.t")
-    got = settled(pg, frame_time(index, t), fps)
+    got = settled(pg, index, frame_time(index, t))
     assert shows_the_frame_of(index, t, got), (t, got, index["dropped"])
     # the overlay of the corners and the tracked poses
     pg.get_by_label("Overlay the tank's corners and the tracked poses").check()
