@@ -169,6 +169,7 @@ async def watch_revocation(app, scope, receive, send, tokens: TokenCheck, sha256
             continue
         revoked.set()
         log.warning("the token of %s was revoked: its open stream %s is closed", actor, scope.get("path"))
+        await asyncio.to_thread(tokens.refresh, True)  # and its requests are refused from now on, not in 2 s
         try:
             await send({"type": "websocket.close", "code": REVOKED_CLOSE_CODE,
                         "reason": f"the token of {actor} was revoked"[:120]})
@@ -274,6 +275,13 @@ class RequestGuard:
             t = viewer_cookie_token(scope)
             authorization = f"Bearer {t}" if t else None
         actor = self.tokens.identify(authorization) if authorization else None
+        if (kind == "websocket" and authorization and actor is None and self.tokens.revoked(authorization) is None
+                and self.tokens.given(authorization)):
+            # a stream offering a token the cache does not know yet (made in the last TOKEN_CACHE_S): read the
+            # tokens now, or a stream opened on loopback, where reads need none, would count as anonymous and
+            # outlive the revoke of the token it was opened with
+            await asyncio.to_thread(self.tokens.refresh, True)
+            actor = self.tokens.identify(authorization)
         revoked_owner = (self.tokens.revoked(authorization)
                          if authorization and actor is None and not path.startswith(ALWAYS_OPEN) else None)
         if revoked_owner is not None:  # also where no token is needed (reads, or loopback without tokens)

@@ -142,12 +142,13 @@ class TokenCheck:
     def stale(self) -> bool:
         return self.engine is not None and time.monotonic() - self._read_at >= TOKEN_CACHE_S
 
-    def refresh(self) -> None:
-        """Re-read the active named tokens if the last read is older than TOKEN_CACHE_S (any thread)."""
-        if self.engine is None or time.monotonic() - self._read_at < TOKEN_CACHE_S:
+    def refresh(self, force: bool = False) -> None:
+        """Re-read the active named tokens if the last read is older than TOKEN_CACHE_S, or now with
+        ``force`` (any thread)."""
+        if self.engine is None or (not force and time.monotonic() - self._read_at < TOKEN_CACHE_S):
             return
         with self._lock:
-            if time.monotonic() - self._read_at < TOKEN_CACHE_S:
+            if not force and time.monotonic() - self._read_at < TOKEN_CACHE_S:
                 return
             try:
                 with Session(self.engine) as s:

@@ -57,13 +57,17 @@ def collect_live(srv, into: list, stop: threading.Event) -> threading.Thread:
     connected = threading.Event()
 
     def read() -> None:
-        with srv.client() as c:
-            while not stop.is_set():
-                for msg in c.stream(timeout_s=60.0):  # one connection for the trial: a reconnection's gap loses messages
-                    into.append(msg)
-                    connected.set()
-                    if stop.is_set():
-                        return
+        try:
+            with srv.client() as c:
+                while not stop.is_set():
+                    for msg in c.stream(timeout_s=60.0):  # one connection: a reconnection's gap loses messages
+                        into.append(msg)
+                        connected.set()
+                        if stop.is_set():
+                            return
+        except Exception:
+            if not stop.is_set():  # the stream ending with the service, after the test, is no error
+                raise
 
     t = threading.Thread(target=read, daemon=True, name="live-reader")
     t.start()

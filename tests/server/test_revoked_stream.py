@@ -77,3 +77,32 @@ def test_revoking_a_token_closes_its_open_live_stream_within_2_s(tmp_path):
         # the service's own token's stream goes on
         assert own.recv(timeout=10)
         own.close()
+
+
+def test_a_stream_opened_with_a_token_made_just_before_is_closed_when_it_is_revoked(tmp_path):
+    """The service reads the people's tokens at most every 2 s. A stream opened with a token made since its
+    last read counted as anonymous on loopback (where reads need no token), so revoking that token left the
+    stream open (seen in a CI run: 567 messages after the revoke). Now an unknown token offered by a stream
+    makes the service read the tokens at once."""
+    from sqlmodel import Session, create_engine
+
+    from server.access.tokens import create_token
+
+    with ServerProcess(tmp_path / "data", config=fast_config(tmp_path), token=TOKEN) as srv:
+        time.sleep(2.2)  # the service's list of tokens is stale: the next request reads it
+        assert http.get(srv.url + "/api/health").status_code == 200  # read now, without dave
+        engine = create_engine(f"sqlite:///{srv.data_dir / 'tankside.sqlite'}")
+        with Session(engine) as s:  # made in the database at once (the CLI takes a second or two to start)
+            dave = create_token(s, "dave")
+        engine.dispose()
+        ws = connect(srv.ws_url, additional_headers={"Authorization": f"Bearer {dave}"}, open_timeout=10)
+        try:
+            assert ws.recv(timeout=10)  # the hello
+            _token_cli(srv, "revoke", "dave")
+            deadline = time.monotonic() + 10.0
+            with pytest.raises(ConnectionClosed) as closed:
+                while time.monotonic() < deadline:
+                    ws.recv(timeout=max(0.1, deadline - time.monotonic()))
+            assert closed.value.rcvd is not None and closed.value.rcvd.code == 4401, closed.value
+        finally:
+            ws.close()
