@@ -94,12 +94,11 @@ class ReplicaFollowing:
         """The rule :func:`replica_attraction` for this fish (a fish that swims off or catches up stops resting)."""
         p = self.p
         f = self.fish
-        pace = catch_up_kick_factor(p.follow_pace, p.decay, f.kick_left, p.dt_s) if f.following else 1.0
         turn, v0, wake = replica_attraction(
             turn, v0, dd, psi, interest, rvx, rvy, r_heading, f.heading_rad, p.zone_r * f.zone_factor,
             f.following, f.resting, f.frozen, p.follow_d, p.keep_away, p.keep_gain, p.keep_speed, p.idle_gain,
             p.grep, p.garep, p.replica_range, p.follow_gain, p.follow_vmax, p.follow_match, welcome_now,
-            p.welcome_gain, p.welcome_kick, pace)
+            p.welcome_gain, p.welcome_kick, p.follow_pace, p.decay, f.kick_left, p.dt_s)
         if wake:
             f.resting = False
         return turn, v0
@@ -111,14 +110,15 @@ def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: 
                        follow_d: float, keep_away: float, keep_gain: float, keep_speed: float, idle_gain: float,
                        grep: float, garep: float, replica_range: float, follow_gain: float, follow_vmax: float,
                        follow_match: float, welcome_now: float = 0.0, welcome_gain: float = 0.0,
-                       welcome_kick: float = 0.0, catch_factor: float = 1.0) -> tuple[float, float, bool]:
+                       welcome_kick: float = 0.0, follow_pace: float = 0.0, decay: float = 1.0,
+                       kick_left_s: float = 0.0, dt_s: float = 1.0) -> tuple[float, float, bool]:
     """docs/method.md §11: Calovi-form attraction and alignment towards the replica at distance ``dd``, bearing
     ``psi``: in a bout with equilibrium max(follow distance, zone) and a catch-up kick; outside a bout keeping
     away (turn off and swim off when too close) or weakly pulled, and, by a slow replica that welcomes it
     (``welcome_now``, guppy_formulas.welcome), pulled by ``welcome_gain`` x w and kicking at least
     ``welcome_kick`` x w towards it (waking from a pause, a freeze too). In a bout the catch-up speed is
-    multiplied by ``catch_factor`` (guppy_formulas.catch_up_kick_factor: the kick speed whose coasting gives
-    that speed on average) before the cap ``follow_vmax``. Returns (turn, kick speed, whether the fish
+    multiplied by guppy_formulas.catch_up_kick_factor(``follow_pace``, ``decay``, ``kick_left_s``, ``dt_s``)
+    (the kick speed whose coasting gives that speed on average) before the cap ``follow_vmax``. Returns (turn, kick speed, whether the fish
     stops resting)."""
     wake = False
     rv2 = rvx * rvx + rvy * rvy
@@ -148,7 +148,8 @@ def replica_attraction(turn: float, v0: float, dd: float, psi: float, interest: 
     if following:
         # catch-up speed: follow_gain * |d - d0| + the replica's speed, at most follow_speed_max: a fish too
         # close to the replica drifts back to d0 as one too far catches up (it does not sit still)
-        catch = (follow_gain * abs(dd - d0) + math.sqrt(rv2)) * catch_factor
+        catch = (follow_gain * abs(dd - d0) + math.sqrt(rv2)) * catch_up_kick_factor(follow_pace, decay,
+                                                                                     kick_left_s, dt_s)
         if catch > follow_vmax:
             catch = follow_vmax
         if dd > d0 and math.cos(psi) > 0.0 and catch > v0:

@@ -13,12 +13,14 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from server.access.tokens import create_token
+from server.db import make_engine
 from tests.support import http
 from tests.support.server_process import TOKEN, ServerProcess, fast_config, unique, wait_for
-import pytest
 
 pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
 
@@ -84,14 +86,12 @@ def test_a_stream_opened_with_a_token_made_just_before_is_closed_when_it_is_revo
     last read counted as anonymous on loopback (where reads need no token), so revoking that token left the
     stream open (seen in a CI run: 567 messages after the revoke). Now an unknown token offered by a stream
     makes the service read the tokens at once."""
-    from sqlmodel import Session, create_engine
-
-    from server.access.tokens import create_token
+    from sqlmodel import Session
 
     with ServerProcess(tmp_path / "data", config=fast_config(tmp_path), token=TOKEN) as srv:
         time.sleep(2.2)  # the service's list of tokens is stale: the next request reads it
         assert http.get(srv.url + "/api/health").status_code == 200  # read now, without dave
-        engine = create_engine(f"sqlite:///{srv.data_dir / 'tankside.sqlite'}")
+        engine = make_engine(f"sqlite:///{srv.data_dir / 'tankside.sqlite'}")
         with Session(engine) as s:  # made in the database at once (the CLI takes a second or two to start)
             dave = create_token(s, "dave")
         engine.dispose()

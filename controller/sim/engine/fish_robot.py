@@ -12,7 +12,6 @@ from controller.sim.replica_following import bout_change, replica_attraction
 from controller.sim.start_box import exit_hazard_per_s
 from controller.sim.guppy_formulas import (
     calm,
-    catch_up_kick_factor,
     escape_hazard_per_s,
     interest,
     kick_duration_s,
@@ -108,14 +107,12 @@ def _respond_to_replica(gp, gs, turn, v0, rx, ry, rvx, rvy, r_heading, t, rng, u
     if dd < rr:
         w = replica_welcome(t, gs[GS_flee_until], gs[GS_wariness], gs[GS_unease], gp[G_welcome_power], rvx, rvy,
                             r_heading, ox, oy, dd, gp[G_welcome_speed], gp[G_welcome_crossing])
-        pace = (catch_up_kick_factor(gp[G_follow_pace], gp[G_decay], gs[GS_kick_left], gp[G_dt_s])
-                if gs[GS_following] != 0.0 else 1.0)
         turn, v0, wake = replica_attraction(
             turn, v0, dd, math.atan2(oy, ox) - h, interest, rvx, rvy, r_heading, h,
             gp[G_zone_r] * gs[GS_zone_factor], gs[GS_following] != 0.0, gs[GS_resting] != 0.0, gs[GS_frozen] != 0.0,
             gp[G_follow_d], gp[G_keep_away], gp[G_keep_gain], gp[G_keep_speed], gp[G_idle_gain], gp[G_grep],
             gp[G_garep], rr, gp[G_follow_gain], gp[G_follow_vmax], gp[G_follow_match], w,
-            gp[G_welcome_gain], gp[G_welcome_kick], pace)
+            gp[G_welcome_gain], gp[G_welcome_kick], gp[G_follow_pace], gp[G_decay], gs[GS_kick_left], gp[G_dt_s])
         if wake:
             gs[GS_resting] = 0.0
     return turn, v0
