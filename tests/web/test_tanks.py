@@ -47,10 +47,13 @@ def test_the_tank_switcher_follows_another_tank_and_shows_its_camera(server, pag
                  15, "the live page following tank b's trial")
         # the camera picture of tank b with the calibration grid and the tracking drawn over it
         img = pg.locator("img.camera-img")
-        wait_for(lambda: pg.evaluate("() => document.querySelector('img.camera-img').naturalWidth") > 0, 15,
-                 "the camera picture")
-        assert pg.evaluate("() => document.querySelector('canvas.camera-overlay').width") == \
-            pg.evaluate("() => document.querySelector('img.camera-img').naturalWidth")
+        # both widths in one read of a loaded picture: the page replaces the picture every few hundred ms, and
+        # between two reads a new one may be loading (naturalWidth 0; seen once in a CI run)
+        overlay_w, picture_w = wait_for(lambda: pg.evaluate(
+            "() => { const i = document.querySelector('img.camera-img'); "
+            "return i && i.complete && i.naturalWidth > 0 ? "
+            "[document.querySelector('canvas.camera-overlay').width, i.naturalWidth] : null }"), 15, "the camera picture")
+        assert overlay_w == picture_w
         drawn = pg.evaluate("""() => { const c = document.querySelector('canvas.camera-overlay');
             const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data; let n = 0;
             for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n; }""")
