@@ -168,9 +168,17 @@ def pick_fish(session: Session, fish_ids: list[int] | None, count: int | None) -
 
 
 __all__ = ["alternated_modes", "realign_queued_modes", "choose_mode", "due_fish", "next_mode", "pick_fish", "queue_trials",
-           "holding_trial", "holds_fish"]
+           "holding_trial", "holds_fish", "trials_waiting"]
 
 
 def queue_order():
     """ORDER BY of the queued trials: their rank (set when one is moved), else the order queued."""
     return (func.coalesce(col(Trial.queue_rank), col(Trial.id)), col(Trial.id))
+
+
+def trials_waiting(engine, tank: str) -> bool:
+    """Whether a queued trial waits for ``tank`` (queued to it, or to any tank)."""
+    with Session(engine) as s:
+        q = select(Trial.id).where(Trial.status == TrialStatus.QUEUED,
+                                   col(Trial.queued_tank).is_(None) | (Trial.queued_tank == tank)).limit(1)
+        return s.exec(q).first() is not None

@@ -25,6 +25,7 @@ from server.models import (
 from server.routes import results
 from server.routes.trials import publish_record
 from server.scheduling import FishTaken, pick_fish, queue_trials
+from server.tank.trial_process import start_fork_server_in_background
 from server.views import experiment_public, trials_public
 
 QUEUE_ATTEMPTS = 10
@@ -135,6 +136,7 @@ def _queue(request: Request, session, exp: Experiment, fish_ids: list[int] | Non
             time.sleep(random.uniform(0.005, 0.03) * (attempt + 1))
     for t in trials:
         session.refresh(t)
+    start_fork_server_in_background()  # the trial's worker forks from it (server/tank/trial_process.py)
     public = trials_public(session, trials, request.app.state.settings.data_dir)
     if public:  # every open page hears of the queue edit (a ``record`` message, change ``queue``)
         publish_record(request, "queue", public[0].model_dump(mode="json"), [p.id for p in public])

@@ -47,6 +47,7 @@ from server.tank.active_trial import ActiveTrial
 from server.durable import DurableWriter
 from server.live import TelemetryHub
 from server.models import Trial, TrialEvent
+from server.scheduling import trials_waiting
 from server.settings import Settings
 from server.tank.end import WAIT_FOR_END_S, TrialEnder
 from server.tank.live_state import LiveView
@@ -97,7 +98,8 @@ class TankService:
         self.starter = TrialStarter(self, engine, settings, hub)
         self.ender = TrialEnder(self, engine, self.data_dir, self.writer)
         self.live = LiveView(self, engine, self.data_dir, hub)
-        start_fork_server_in_background()
+        if trials_waiting(engine, self.name):
+            start_fork_server_in_background()  # (else when a trial is queued: server/routes/experiments.py)
 
     # -- what requests call: handed to the collaborators ------------------------------------------------
     def start(self, trial_id: int) -> None:

@@ -45,7 +45,16 @@ def start_fork_server() -> None:
         log.exception("the fork server did not start")
 
 
+_fork_server_asked = threading.Event()
+
+
 def start_fork_server_in_background() -> None:
+    """Start the fork server in a thread of its own, once per process: the service asks when a trial is queued
+    (or is waiting in the queue at its start), so that a service that never runs a trial never imports the
+    controller a second time (about 0.6 s of CPU), and a queued trial still starts in milliseconds."""
+    if _fork_server_asked.is_set():
+        return
+    _fork_server_asked.set()
     threading.Thread(target=start_fork_server, daemon=True, name="tankside-forkserver").start()
 
 

@@ -165,3 +165,26 @@ def test_prompts_wait_for_the_api_on_a_manual_tank(tmp_path):
         assert trial["prompts"][0]["acknowledged"]
         assert [e["text"] for e in trial["events"] if e["type"] == "ack"] == ["door_opened"]
         assert c.stop(t["id"])["status"] == "stopped"
+
+
+def _has_fork_server(srv: ServerProcess) -> bool:
+    import psutil
+
+    return any("forkserver" in " ".join(c.cmdline()) for c in psutil.Process(srv.proc.pid).children())
+
+
+def test_the_fork_server_starts_when_a_trial_is_queued_or_waits_at_the_start(tmp_path):
+    """A service that runs no trial does not import the controller a second time; a queued trial has the fork
+    server ready (server/tank/trial_process.py), also when it was queued before the service started."""
+    srv = ServerProcess(tmp_path / "data", config=fast_config(tmp_path))
+    with srv, srv.client() as c:
+        c.register_fish("fork-1", arrived_on="2000-01-01")
+        e = c.create_experiment("fork-exp", "fixed", trial_duration_s=20.0)
+        time.sleep(1.0)  # what the service would have started by now, it has
+        assert not _has_fork_server(srv)
+        (t,) = c.queue_batch(e["id"], count=1)
+        wait_for(lambda: _has_fork_server(srv), 20.0, "the fork server after a trial was queued")
+    with srv, srv.client() as c:  # the same data folder, the trial still queued
+        wait_for(lambda: _has_fork_server(srv), 20.0, "the fork server at a start with a trial waiting")
+        c.start(t["id"])
+        assert c.wait(t["id"], timeout_s=120)["status"] == "completed"
