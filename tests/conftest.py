@@ -47,10 +47,20 @@ def pytest_collection_modifyitems(config, items):
     # The modules with a slow test first, each module's tests kept together (its module-scoped service is
     # started once): under pytest-xdist (scripts/test: -n, --dist loadfile) the longest modules then start
     # at once instead of last, when the other workers would wait for them.
+    # The browser modules come together, in the middle (the slow ones last among the slow, the others first
+    # among the rest): a test process closes its shared Chromium before any other test (pytest_runtest_setup
+    # below), so each change between the two costs a launch (about 3 s of CPU with its GPU process); a worker
+    # then changes about twice, where modules in any order made it launch 15 times in a run.
     slow = {module_of(item) for item in items
             if item.get_closest_marker("slow") is not None
             or (item.get_closest_marker("wheel") is not None and config.getoption("--wheel"))}
-    items.sort(key=lambda item: module_of(item) not in slow)
+    browser = {module_of(item) for item in items if item.get_closest_marker("browser") is not None}
+
+    def place(item) -> int:
+        m = module_of(item)
+        return (1 if m in browser else 0) if m in slow else (2 if m in browser else 3)
+
+    items.sort(key=place)
     if config.getoption("--wheel"):
         return
     skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does)")

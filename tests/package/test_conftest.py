@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 CONFTEST = Path(__file__).resolve().parents[1] / "conftest.py"
-MARKERS = '[pytest]\nmarkers =\n    integration: x\n    slow: x\n    wheel: x\n'
+MARKERS = '[pytest]\nmarkers =\n    integration: x\n    slow: x\n    wheel: x\n    browser: x\n'
 
 
 def collect(folder: Path, modules: dict[str, str]) -> subprocess.CompletedProcess:
@@ -37,3 +37,17 @@ def test_modules_with_a_slow_test_come_first_and_stay_together(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     ids = [line for line in r.stdout.splitlines() if "::" in line]
     assert ids == ["test_b.py::test_b1", "test_b.py::test_b2", "test_a.py::test_a1", "test_a.py::test_a2"]
+
+
+def test_the_browser_modules_come_together_between_the_others(tmp_path):
+    browser = "pytestmark = pytest.mark.browser\n\n"
+    r = collect(tmp_path, {"test_a.py": "def test_a():\n    pass\n",
+                           "test_b.py": browser + "def test_b():\n    pass\n",
+                           "test_c.py": "@pytest.mark.slow\ndef test_c():\n    pass\n",
+                           "test_d.py": browser + "@pytest.mark.slow\ndef test_d():\n    pass\n",
+                           "test_e.py": "def test_e():\n    pass\n"})
+    assert r.returncode == 0, r.stdout + r.stderr
+    ids = [line for line in r.stdout.splitlines() if "::" in line]
+    # slow first (the browser one last of them), then the browser ones, then the rest in their order
+    assert ids == ["test_c.py::test_c", "test_d.py::test_d", "test_b.py::test_b", "test_a.py::test_a",
+                   "test_e.py::test_e"]
