@@ -295,7 +295,7 @@ def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_
         return j if j["state"] != "tracking" else None
 
     j = wait_for(finished, 300, "the re-track to end")
-    assert j["state"] == "done", j
+    assert j["state"] == "done", f"the re-track failed: {j.get('error')} ({j})"
     assert j["result"]["fish_distance_median_cm"] < 0.5, j["result"]
     assert j["frames_done"] == j["result"]["frames"] > 0
     # the live track is untouched; the re-track is a file of its own beside it
