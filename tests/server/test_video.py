@@ -272,6 +272,7 @@ def test_the_experiment_archive_takes_videos_1_to_include_them(srv, c, tmp_path)
     assert len(decoded_times_s((tmp_path / "v.mp4").read_bytes(), tmp_path)) == index["frames"]
 
 
+@pytest.mark.slow  # 20-35 s (a camera trial, then its re-track); the module 85-105 s
 def test_a_retrack_from_the_service_runs_in_the_background_and_is_stored_beside_the_live_track(srv, c, tmp_path):
     """POST .../retrack: 202 with a job, a second one while it runs 409, progress in GET .../retracks, the
     result a second track file (the live one untouched) whose fish lies within 0.5 cm of the live track's;

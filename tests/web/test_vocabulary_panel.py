@@ -26,6 +26,7 @@ def server(tmp_path_factory):
     srv.stop()
 
 
+@pytest.mark.slow  # 30-40 s: 30 s of wall time before the prompt is due
 def test_the_live_page_counts_down_to_the_workers_next_prompt(server, pages):
     assert "timeline" not in server.api("GET", "/api/meta")  # the panel cannot compute it itself
     pg = pages.new()

@@ -45,6 +45,7 @@ def _run(copy: Path) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow  # 30-45 s: a cold compile of the engine
 def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
     copy = tmp_path / "src"
     shutil.copytree(ROOT / "controller", copy / "controller", ignore=shutil.ignore_patterns("__pycache__"))
