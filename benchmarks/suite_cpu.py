@@ -30,24 +30,23 @@ ROOT = Path(__file__).resolve().parents[1]
 TICK_S = os.sysconf("SC_CLK_TCK")
 
 
+# (words any of which in a command line make the kind, the kind), first match wins
+KINDS = [(("service_launcher", "server.cli serve", "tankside serve"), "service"),
+         (("multiprocessing.forkserver",), "fork server and trial workers"),
+         (("multiprocessing.spawn",), "spawned (re-tracks, Dask)"),
+         (("exec(eval(sys.stdin",), "pytest worker"),
+         (("server.cli", "controller.cli", "/tankside "), "command"),
+         (("schemathesis",), "Schemathesis"),
+         (("pytest",), "pytest")]
+
+
 def process_kind(cmdline: str, name: str) -> str:
     """What a process is, from its command line (the groups of the table)."""
-    if "service_launcher" in cmdline or "server.cli serve" in cmdline or "tankside serve" in cmdline:
-        return "service"
-    if "multiprocessing.forkserver" in cmdline:
-        return "fork server and trial workers"
-    if "multiprocessing.spawn" in cmdline:
-        return "spawned (re-tracks, Dask)"
-    if "exec(eval(sys.stdin" in cmdline:
-        return "pytest worker"
     if "chrom" in name:
         return "Chromium " + (cmdline.split("--type=")[1].split()[0] if "--type=" in cmdline else "browser")
-    if "server.cli" in cmdline or "controller.cli" in cmdline or "/tankside " in cmdline:
-        return "command"
-    if "schemathesis" in cmdline:
-        return "Schemathesis"
-    if "pytest" in cmdline:
-        return "pytest"
+    for words, kind in KINDS:
+        if any(w in cmdline for w in words):
+            return kind
     return name
 
 
