@@ -18,7 +18,7 @@ from pathlib import Path
 from controller.analysis.stats import compare_treatments
 from controller.config import TanksideConfig, config_from_dict, config_to_dict
 from controller.loop import run_unpaced, simulated_trial
-from controller.modes import CONTROL_MODES, MODES, Mode
+from controller.modes import MODES, Mode
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,8 @@ from controller.analysis.results import experiment_results
 from controller.analysis.trial_record import TrialRecord
 from controller.config import TanksideConfig
 from controller.modes import Mode
-from controller.statuses import INCLUDABLE_STATUSES, TrialStatus
-from server.models import FINISHED_STATUSES, BodySize, Experiment, Fish, Trial, TrialEvent
+from controller.statuses import FINISHED_STATUSES, INCLUDABLE_STATUSES, TrialStatus
+from server.models import BodySize, Experiment, Fish, Trial, TrialEvent
 
 log = logging.getLogger("tankside.results")
 

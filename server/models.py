@@ -19,7 +19,7 @@ from controller.experimenter import PROMPTS
 from server import input_rules
 from server.api_document import one_of_required
 from controller.modes import CONTROL_MODES, MODES, Mode
-from controller.statuses import FINISHED_STATUSES, TRIAL_STATUSES, TrialStatus
+from controller.statuses import TRIAL_STATUSES, TrialStatus
 
 EXPERIMENT_KINDS = ("experiment", "pretrial")  # a pre-trial runs the competent mode only
 ACK_KINDS = tuple(PROMPTS)  # an acknowledgement answers the prompt of the same kind

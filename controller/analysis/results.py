@@ -32,7 +32,7 @@ from controller.analysis.stats import (
     t_per_approach_index,
     unpaired_t,
 )
-from controller.statuses import DEFAULT_INCLUDED_STATUSES, INCLUDABLE_STATUSES, TrialStatus
+from controller.statuses import DEFAULT_INCLUDED_STATUSES, INCLUDABLE_STATUSES
 
 DEFAULT_INCLUDE: tuple[str, ...] = tuple(s.value for s in DEFAULT_INCLUDED_STATUSES)
 INCLUDABLE: tuple[str, ...] = tuple(s.value for s in INCLUDABLE_STATUSES)

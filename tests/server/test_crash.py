@@ -30,7 +30,8 @@ def test_a_killed_service_keeps_everything_and_marks_the_trial_interrupted(tmp_p
     srv.start()
     try:
         with srv.client() as c:
-            f1, f2 = c.register_fish("crash-1", arrived_on="2026-12-01"), c.register_fish("crash-2")
+            f1 = c.register_fish("crash-1", arrived_on="2026-12-01")
+            c.register_fish("crash-2")  # a second fish, never in a trial
             c.add_body_size(f1["id"], 19.5)
             e = c.create_experiment("crash", "inverse", trial_duration_s=600)
             t1, t2 = c.queue_batch(e["id"], count=2)

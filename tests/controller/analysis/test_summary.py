@@ -136,7 +136,7 @@ def test_foreign_file_every_frame_lead(tmp_path):
     so the whole file is one episode [0, 10 s] (touching both ends). E_0 = 0.5 (the first step has no d),
     then E_t = 0.5 * (1 - 0.0025)^t, so mean E = (0.5 + sum_{t=1}^{199} 0.5 * 0.9975^t) / 200.
     """
-    n, dt = 200, 0.05
+    n = 200  # steps of 0.05 s
     p = tmp_path / "foreign.hdf5"
     x = -50 + 0.5 * np.arange(n)
     with h5py.File(p, "w") as f:
