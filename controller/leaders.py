@@ -22,16 +22,16 @@ their path through the checks, taken with TrialRun's ``guard_paper_mode``).
 
 from __future__ import annotations
 
-from controller.modes import Mode
 import gc
 import importlib
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, runtime_checkable
 
-from controller.modes import MODES
+from controller.modes import MODES, Mode
 from controller.world import Pose as _Pose
 
 ENTRY_POINT_GROUP = "tankside.leaders"
@@ -216,12 +216,49 @@ def add_leader_paths(paths: list[str] | tuple[str, ...]) -> None:
     os.environ[ENV_VAR] = ",".join(known + new)
 
 
+def _installed_key() -> tuple:
+    """What the installed entry points depend on: the import path's folders and when each last changed (an
+    install or uninstall adds or removes a folder or a .pth file in one of them)."""
+    key = []
+    for entry in sys.path:
+        try:
+            key.append((entry, os.stat(entry or ".").st_mtime_ns))
+        except OSError:
+            key.append((entry, None))
+    return tuple(key)
+
+
+_INSTALLED: dict = {}  # {"key": _installed_key(), "specs": [LeaderSpec, ...]}: the last scan of the entry points
+
+
+def _installed_leaders() -> list[LeaderSpec]:
+    """The leaders of the installed entry points of ``tankside.leaders`` (those that do not import go to
+    BROKEN_ENTRY_POINTS). Scanning the installed distributions costs about 5 ms, and the panel's vocabulary
+    and every experiment's check ask for them: scanned again only when the import path's folders change."""
+    from importlib.metadata import entry_points
+
+    key = _installed_key()
+    if _INSTALLED.get("key") == key:
+        return _INSTALLED["specs"]
+    specs = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        dist = getattr(ep, "dist", None)
+        what = f"entry point {ep.name} = {ep.value}" + (f" of {dist.name}" if dist is not None else "")
+        try:
+            cls = _load_class(ep.value, f"the {what}")
+        except LeaderError as err:  # an installed plug-in that is broken must not stop the paper's modes
+            BROKEN_ENTRY_POINTS[ep.name] = str(err)
+            continue
+        specs.append(LeaderSpec(_name_of(cls, ep.value, what), what,
+                                _version_of(cls, dist.version if dist is not None else None), cls))
+    _INSTALLED.update(key=key, specs=specs)
+    return specs
+
+
 def available_leaders(extra_paths: list[str] | None = None) -> dict[str, LeaderSpec]:
     """Every leader by name: the paper's modes, the installed entry points of ``tankside.leaders`` and the
     import paths of ``TANKSIDE_LEADERS`` (or ``extra_paths``). Two leaders with one name: LeaderError
     naming both sources."""
-    from importlib.metadata import entry_points
-
     from controller import __version__
 
     specs: dict[str, LeaderSpec] = {m: LeaderSpec(m, "paper", __version__) for m in MODES}
@@ -232,16 +269,8 @@ def available_leaders(extra_paths: list[str] | None = None) -> dict[str, LeaderS
             raise LeaderError(f"two leaders are named {spec.name!r}: {old.source} and {spec.source}")
         specs[spec.name] = spec
 
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        dist = getattr(ep, "dist", None)
-        what = f"entry point {ep.name} = {ep.value}" + (f" of {dist.name}" if dist is not None else "")
-        try:
-            cls = _load_class(ep.value, f"the {what}")
-        except LeaderError as err:  # an installed plug-in that is broken must not stop the paper's modes
-            BROKEN_ENTRY_POINTS[ep.name] = str(err)
-            continue
-        add(LeaderSpec(_name_of(cls, ep.value, what), what,
-                       _version_of(cls, dist.version if dist is not None else None), cls))
+    for spec in _installed_leaders():
+        add(spec)
     for path in leader_paths_from_env() if extra_paths is None else extra_paths:
         cls = _load_class(path, "--leader")
         add(LeaderSpec(_name_of(cls, path, "--leader"), f"--leader {path}", _version_of(cls, None), cls))

@@ -299,3 +299,19 @@ def test_a_broken_installed_leader_does_not_stop_the_others(tmp_path, monkeypatc
     with pytest.raises(leaders.LeaderError, match="entry point broken = no_such_module_xyz:Leader of broken-leader "
                                                   "'no_such_module_xyz:Leader' does not import"):
         leaders.find_leader("broken")
+
+
+def test_the_installed_leaders_are_scanned_again_only_when_the_import_path_changes(tmp_path, monkeypatch):
+    """The entry points are read once (about 5 ms a scan, asked for by every page's vocabulary) and again when a
+    folder of the import path changes: a leader installed while the service runs is known at the next ask."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = leaders._installed_leaders()
+    assert leaders._installed_leaders() is first  # nothing changed: not scanned again
+    assert "late" not in leaders.available_leaders()
+    (tmp_path / "late_leader.py").write_text("class Late:\n    name = 'late'\n")
+    info = tmp_path / "late_leader-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: late-leader\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[tankside.leaders]\nlate = late_leader:Late\n")
+    assert leaders._installed_leaders() is not first
+    assert leaders.available_leaders()["late"].source == "entry point late = late_leader:Late of late-leader"
