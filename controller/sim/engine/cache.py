@@ -13,6 +13,7 @@ folder).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.util
@@ -148,13 +149,7 @@ class EngineCacheLocator(caching._CacheLocator):
     def from_function(cls, py_func, py_file):
         if py_func not in _COMPILED:
             return None
-        if config.CACHE_DIR:
-            candidates = [os.path.join(config.CACHE_DIR, cls.get_suitable_cache_subpath(py_file))]
-        else:
-            candidates = [os.path.join(os.path.dirname(py_file), "__pycache__", "tankside-engine")]
-        candidates.append(os.path.join(tempfile.gettempdir(), f"tankside-engine-{os.getuid()}",
-                                       cls.get_suitable_cache_subpath(py_file)))
-        for path in candidates:
+        for path in cache_folders(py_file):
             self = cls(py_func, py_file, path)
             try:
                 self.ensure_cache_path()
@@ -162,6 +157,48 @@ class EngineCacheLocator(caching._CacheLocator):
                 continue
             return self
         raise RuntimeError(f"no writable cache folder for the engine's {py_func.__qualname__}")
+
+
+def cache_folders(py_file: str) -> list[str]:
+    """Where the cache of the functions of ``py_file`` may live, first choice first: ``NUMBA_CACHE_DIR``, else
+    ``__pycache__/tankside-engine`` beside the file; then the temporary folder."""
+    sub = caching._CacheLocator.get_suitable_cache_subpath(py_file)
+    if config.CACHE_DIR:
+        first = os.path.join(config.CACHE_DIR, sub)
+    else:
+        first = os.path.join(os.path.dirname(py_file), "__pycache__", "tankside-engine")
+    return [first, os.path.join(tempfile.gettempdir(), f"tankside-engine-{os.getuid()}", sub)]
+
+
+@contextlib.contextmanager
+def compile_lock():
+    """Held while a process compiles the engine or loads it from the cache (its first trial): processes that
+    start together (the test workers, a Dask sweep's workers on a fresh install) then wait for the one that
+    compiles and load what it wrote, instead of each compiling the same code (20-45 s of CPU each). An
+    exclusive ``flock`` on ``compile.lock`` in the engine's cache folder; no lock where there is no flock
+    (Windows) or no writable folder."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    lock = None
+    for folder in cache_folders(os.path.join(_ENGINE_DIR, "trial.py")):
+        try:
+            os.makedirs(folder, exist_ok=True)
+            lock = open(os.path.join(folder, "compile.lock"), "a")
+            break
+        except OSError:
+            continue
+    if lock is None:
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 if EngineCacheLocator not in caching.CacheImpl._locator_classes:

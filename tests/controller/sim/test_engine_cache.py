@@ -1,6 +1,6 @@
 """The compiled engine's on-disk cache never runs old code (issue 21): its key is every source file the
 engine compiles (controller/sim/engine/cache.py), so a rule changed after a warm run is compiled anew and
-both engines still agree."""
+both engines still agree; processes that start together compile it once."""
 
 from __future__ import annotations
 
@@ -29,20 +29,27 @@ spec = TrialSpec(0, "competent", 12, None)
 fast = run_trial(cfg, spec, engine="compiled")
 slow = run_trial(cfg, spec, engine="python")
 import controller.sim.guppy_formulas as f
-print(json.dumps({"compiled": fast, "python": slow, "formulas": f.__file__}))
+from controller.sim.engine import trial
+compiled_here = sum(trial.run_trial.stats.cache_misses.values()) > 0  # compiled, not loaded from the cache
+print(json.dumps({"compiled": fast, "python": slow, "formulas": f.__file__, "compiled_here": compiled_here}))
 """
 
 
 ENGINE_CACHE = Path("controller", "sim", "engine", "__pycache__", "tankside-engine")  # without NUMBA_CACHE_DIR
 
 
-def _run(copy: Path) -> dict:
+def _run(copy: Path, processes: int = 1) -> list[dict]:
+    """The trial in ``processes`` fresh interpreters started together on the copy."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env.update(PYTHONPATH=str(copy))
-    out = subprocess.run([sys.executable, "-c", _TRIAL], cwd=copy, env=env, capture_output=True, text=True,
-                         timeout=900)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    runs = [subprocess.Popen([sys.executable, "-c", _TRIAL], cwd=copy, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True) for _ in range(processes)]
+    out = []
+    for p in runs:
+        stdout, stderr = p.communicate(timeout=900)
+        assert p.returncode == 0, stderr[-3000:]
+        out.append(json.loads(stdout.strip().splitlines()[-1]))
+    return out
 
 
 @pytest.mark.slow  # 30-45 s: a cold compile of the engine
@@ -52,7 +59,7 @@ def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
     cache = copy / ENGINE_CACHE
     if (ROOT / ENGINE_CACHE).is_dir():  # the checkout's warm cache (scripts/test fills it): same sources, same key
         shutil.copytree(ROOT / ENGINE_CACHE, cache)
-    warm = _run(copy)  # loads the copied cache, or compiles and fills it
+    (warm,) = _run(copy)  # loads the copied cache, or compiles and fills it
     assert warm["formulas"].startswith(str(copy))
     assert warm["compiled"] == warm["python"]
     assert any(cache.rglob("*.nbi")), "the engine wrote no cache"
@@ -61,9 +68,12 @@ def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
     old = "    return (1.0 - wariness) * (1.0 - unease) ** power\n"
     assert text.count(old) == 1
     formulas.write_text(text.replace(old, "    return 0.0\n"))  # calm = 0: no interest in the replica
-    changed = _run(copy)
-    assert changed["compiled"] == changed["python"]  # the compiled engine runs the new formula too
-    assert changed["python"] != warm["python"]  # and the change matters to this trial
+    both = _run(copy, processes=2)  # two at once, as test workers or a sweep's workers start
+    for changed in both:
+        assert changed["compiled"] == changed["python"]  # the compiled engine runs the new formula too
+        assert changed["python"] != warm["python"]  # and the change matters to this trial
+    # one compiled it; the other waited for it (cache.compile_lock) and loaded what it wrote
+    assert sorted(r["compiled_here"] for r in both) == [False, True]
 
 
 def test_every_compiled_function_is_keyed_on_its_file():
