@@ -40,7 +40,8 @@ from controller.analysis import paper_reference as paper  # noqa: E402
 from controller.config import config_from_dict, config_to_dict, load_config  # noqa: E402
 from controller.insilico import plan_trials  # noqa: E402
 from controller.trial_log import Stage  # noqa: E402
-from fit_tables import (MEASURES, careful_distribution, histogram_distance, medians, pooled,  # noqa: E402
+from fit_tables import (COUNTED, DIRECTION_TARGET_OTHERS, DIRECTION_TARGETS, MEASURES,  # noqa: E402
+                        careful_distribution, histogram_distance, medians, paper_sized_checks, pooled,
                         studies_table, table)
 
 
@@ -187,6 +188,48 @@ def objective(trials: list[dict]) -> tuple[float, dict]:
     return float(sum(e * e for e in parts.values())), parts
 
 
+STUDIES_REPLICATES = 500  # --objective studies: paper-sized studies per candidate (a fixed seed: common numbers)
+DIRECTION_UNIT = 0.2  # --objective studies: a direction share this far below its target is one unit of error
+
+
+def objective_studies(trials: list[dict]) -> tuple[float, dict]:
+    """The issue's criterion on E1 as an objective (``--objective studies``): for each of E1's 9 counted medians,
+    how far the paper's median lies from the simulated population's in units of the spread of paper-sized
+    studies towards it (the population's median to the edge of the central 95 % of the studies' medians on the
+    paper's side: 1 = on the edge, inside below 1); for each of E1's four differences, how far the share of
+    studies with the paper's sign falls short of the issue's target, in units of DIRECTION_UNIT (0 when met);
+    the pooled figures and the reference carefulness as in ``objective``. The approaches weigh here by how far
+    a study could stray, not by 25 % of the paper's median."""
+    checks = paper_sized_checks({"E1": trials}, STUDIES_REPLICATES, 0)
+    parts: dict = {}
+    for key in COUNTED:
+        c = checks.get(("E1", key))
+        for mode, name in (("competent", "competent"), ("control", "fixed")):
+            if paper.constant_by_design(key, name):
+                continue
+            ref = paper.EXPERIMENTS["E1"][name][key]
+            if c is None:
+                parts[f"{name}.{key}"] = 3.0
+                continue
+            r = c[mode]
+            pop = r["population"]
+            side = (r["hi"] - pop) if ref > pop else (pop - r["lo"])
+            parts[f"{name}.{key}"] = abs(ref - pop) / side if side > 1e-9 else (0.0 if ref == pop else 3.0)
+        if c is not None and c["direction"] is not None:
+            want = DIRECTION_TARGETS.get(("E1", key), DIRECTION_TARGET_OTHERS)
+            parts[f"direction.{key}"] = max(0.0, want - c["direction"]) / DIRECTION_UNIT
+    pool = pooled(trials)
+    parts["pooled.follow_fraction"] = abs(pool["follow_fraction"] - paper.FOLLOW_FRACTION) / 0.07
+    parts["pooled.episodes_first_3_min"] = abs(pool["episodes_first_3_min"] - paper.EPISODES_FIRST_3_MIN) / 0.1
+    parts["reference_carefulness"] = histogram_distance(
+        careful_distribution(trials), paper.CAREFULNESS_REFERENCE) / 0.07
+    return float(sum(e * e for e in parts.values())), parts
+
+
+OBJECTIVES = {"tolerance": objective, "studies": objective_studies}
+OBJECTIVE = objective
+
+
 def _parse_set(items: list[str]) -> dict:
     out: dict = {}
     for it in items:
@@ -247,7 +290,7 @@ def optimise(cfg, args, pool) -> list[tuple[float, dict]]:
     def evaluate(u: np.ndarray) -> None:
         params = base if u is None else _from_unit(u)
         trials = simulate(_with(cfg, params), "fixed", n, args.search_seed, pool)
-        obj, parts = objective(trials)
+        obj, parts = OBJECTIVE(trials)
         sc = score(parts)
         done.append((sc, params, _to_unit(params)))
         met = sum(1 for e in parts.values() if e <= 1.0)
@@ -290,7 +333,7 @@ def validate(cfg, candidates: list[dict], args, pool) -> list[tuple[float, dict,
         for b in range(args.validation_blocks):
             trials = simulate(_with(cfg, params), "fixed", args.trials or paper.TRIALS["E1"],
                               args.validation_seed + 10_000 * b, pool)
-            _, parts = objective(trials)
+            _, parts = OBJECTIVE(trials)
             scores.append(score(parts))
             met.append(sum(1 for e in parts.values() if e <= 1.0))
             first = parts if b == 0 else first
@@ -324,13 +367,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--studies", type=int, default=1000, metavar="K",
                     help="with at least 4 times the paper's trials: K studies of the paper's size drawn from "
                          "them (0: none)")
+    ap.add_argument("--objective", choices=tuple(OBJECTIVES), default="tolerance",
+                    help="--optimise: 'tolerance' (E1's medians within 25 %% of the paper's, the default) or "
+                         "'studies' (E1's medians and directions against paper-sized studies, the issue's criterion)")
     ap.add_argument("--only", metavar="KEY,KEY,...",
                     help="--optimise: search only these parameters of the search space (the others stay as set)")
     args = ap.parse_args(argv)
     if args.studies < 0:
         ap.error(f"--studies: a number of studies, 0 or more (got {args.studies})")
     cfg = load_config(args.config, _parse_set(args.set) or None)
-    global ENGINE, SPACE
+    global ENGINE, SPACE, OBJECTIVE
+    OBJECTIVE = OBJECTIVES[args.objective]
     if args.only:
         keys = [k.strip() for k in args.only.split(",") if k.strip()]
         unknown = sorted(set(keys) - {k for k, *_ in SPACE})
@@ -366,6 +413,11 @@ def main(argv: list[str] | None = None) -> int:
         met = sum(1 for e in parts.values() if e <= 1.0)
         print(f"on E1: search score {score(parts):.1f} ({met} of {len(parts)} terms within their target), "
               f"squared sum {obj:.2f}; largest terms: " + ", ".join(f"{k} {v:.2f}" for k, v in worst))
+        if len(results["E1"]) >= 4 * paper.TRIALS["E1"]:
+            obj, parts = objective_studies(results["E1"])
+            worst = sorted(parts.items(), key=lambda kv: -kv[1])[:6]
+            print(f"on E1 against paper-sized studies (--objective studies): score {score(parts):.1f}, squared sum "
+                  f"{obj:.2f}; largest terms: " + ", ".join(f"{k} {v:.2f}" for k, v in worst))
     return 0
 
 
