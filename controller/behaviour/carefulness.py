@@ -32,7 +32,8 @@ N_BINS = 10
 class CarefulnessParams(NamedTuple):
     """docs/method.md §4's parameters of one mode, as the policies and the compiled engine take them (its
     TrialParams has these fields): the initial carefulness, eta, the baseline b_e, the form (1.0: printed,
-    0.0: integrator), the sign (-1.0 for inverse, else 1.0) and fixed's value."""
+    0.0: integrator), the sign (-1.0 for inverse, else 1.0), fixed's value and random's correction span (1.0:
+    'held', the time from one draw to the next; 0.0: 'approach', the approach phase)."""
 
     care_initial: float
     care_eta: float
@@ -40,6 +41,7 @@ class CarefulnessParams(NamedTuple):
     care_printed: float
     care_sign: float
     fixed_value: float
+    random_held: float
 
 
 def carefulness_params(cfg: CarefulnessConfig, mode: str) -> CarefulnessParams:
@@ -47,7 +49,7 @@ def carefulness_params(cfg: CarefulnessConfig, mode: str) -> CarefulnessParams:
     carefulness_update_function(cfg.form)  # rejects an unknown form
     return CarefulnessParams(float(cfg.initial), float(cfg.eta), float(cfg.baseline),
                              1.0 if cfg.form == "printed" else 0.0, -1.0 if mode == Mode.INVERSE else 1.0,
-                             float(cfg.fixed_value))
+                             float(cfg.fixed_value), 1.0 if cfg.random_correction == "held" else 0.0)
 
 
 class CarefulnessPolicy(Protocol):
@@ -192,15 +194,32 @@ def correct_chi(chi, reference, k: int, duration_s: float, trial_duration_s: flo
         reset_chi(chi, reference)
 
 
+@rule
+def close_random_span(chi, reference, k: int, span_s: float, trial_duration_s: float, held: bool,
+                      at_draw: bool) -> bool:
+    """docs/method.md §4 random, when chi is corrected and by how long: ``at_draw`` False at the end of an
+    approach phase, True just before the next draw; ``span_s`` the time since bin k was drawn. With
+    ``held`` False ('approach') the correction comes at the approach's end, by its length; with ``held`` True
+    ('held') before the next draw, by the time the robot held bin k's carefulness (the approach and the lead
+    after it). Corrects chi (correct_chi) and returns True when this call closes the span; else leaves chi
+    alone and returns False (no bin in use, k < 0, or the other moment)."""
+    if k < 0 or held != at_draw:
+        return False
+    correct_chi(chi, reference, k, span_s, trial_duration_s)
+    return True
+
+
 class RandomCarefulness:
     """docs/method.md §4 random: each approach phase uses the centre of a bin drawn from chi (normalised).
 
     chi starts as the reference distribution. When an approach phase that used bin k ends after T s,
-    chi_k <- max(0, chi_k - T / trial_duration). When chi is all zero it is reset to the reference.
+    chi_k <- max(0, chi_k - T / trial_duration). When chi is all zero it is reset to the reference. With
+    ``[carefulness] random_correction = "held"``, T is the time from bin k's draw to the next draw instead
+    (close_random_span).
     """
 
     __slots__ = ("mode", "value", "chi", "bin", "draws", "_reference", "_centres", "_trial_s", "_rng", "_t0",
-                 "_initial")
+                 "_initial", "_held")
 
     def __init__(self, cfg: CarefulnessConfig, rng: np.random.Generator, trial_duration_s: float):
         self.mode = Mode.RANDOM
@@ -208,7 +227,9 @@ class RandomCarefulness:
         self._centres = bin_centres(len(self._reference))
         self._trial_s = float(trial_duration_s)
         self._rng = rng
-        self._initial = carefulness_params(cfg, Mode.RANDOM).care_initial
+        p = carefulness_params(cfg, Mode.RANDOM)
+        self._initial = p.care_initial
+        self._held = p.random_held != 0.0
         self.draws: list[int] = []  # bins drawn, in order (for the record and the tests)
         self.reset()
 
@@ -225,6 +246,10 @@ class RandomCarefulness:
         self._t0: float | None = None
 
     def begin_approach(self, t_s: float) -> None:
+        if self.bin is not None and self._t0 is not None:
+            if close_random_span(self.chi, self._reference, self.bin, t_s - self._t0, self._trial_s, self._held,
+                                 True):
+                self._t0 = None
         k = draw_approach_bin(self.chi, self._reference, float(self._rng.random()))
         self.bin = k
         self.draws.append(k)
@@ -234,8 +259,8 @@ class RandomCarefulness:
     def end_approach(self, t_s: float) -> None:
         if self.bin is None or self._t0 is None:
             return
-        correct_chi(self.chi, self._reference, self.bin, t_s - self._t0, self._trial_s)
-        self._t0 = None
+        if close_random_span(self.chi, self._reference, self.bin, t_s - self._t0, self._trial_s, self._held, False):
+            self._t0 = None
 
     def update(self, avoidance: float) -> float:
         return self.value

@@ -233,3 +233,76 @@ def test_random_time_share_follows_the_reference_only_when_phases_last_alike():
     careful_longer = share(lambda a: 5.0 + 25.0 * a)
     assert abs(float(alike @ centres) - float(REF @ centres)) < 0.03  # reference mean 0.653
     assert float(careful_longer @ centres) > float(REF @ centres) + 0.05
+
+
+def test_random_held_span_by_hand_on_the_method_table():
+    # docs/method.md §4, [carefulness] random_correction: "approach" corrects chi_k at the approach's end by
+    # its length; "held" before the next draw by the time bin k was held (approach and the lead after it).
+    from controller.behaviour.carefulness import close_random_span
+
+    ref = list(REFERENCE_CAREFULNESS)
+    # bin 9 (.328655) drawn at 0 s, approach ends at 30 s, the lead after it at 90 s (the next draw).
+    chi = list(ref)
+    assert not close_random_span(chi, ref, 9, 30.0, 600.0, True, False)  # held: nothing at the approach's end
+    assert chi == ref
+    assert close_random_span(chi, ref, 9, 90.0, 600.0, True, True)  # held: .328655 - 90 / 600 = .178655
+    assert chi[9] == pytest.approx(0.178655) and chi[:9] == ref[:9]
+    chi = list(ref)
+    assert close_random_span(chi, ref, 9, 30.0, 600.0, False, False)  # approach: .328655 - 30 / 600 = .278655
+    assert chi[9] == pytest.approx(0.278655)
+    assert not close_random_span(chi, ref, 9, 60.0, 600.0, False, True)  # approach: nothing at the next draw
+    assert chi[9] == pytest.approx(0.278655)
+    assert not close_random_span(chi, ref, -1, 60.0, 600.0, True, True)  # no bin in use (the trial's first draw)
+    assert chi[9] == pytest.approx(0.278655)
+
+
+def test_random_held_policy_counts_the_lead_after_the_approach():
+    # the policy with random_correction "held": bin drawn at 10 s, approach ends at 25 s, lead until 70 s;
+    # chi_k is untouched at 25 s and loses 60 / 600 = 0.1 at the next draw (70 s), before that draw.
+    held = CarefulnessConfig(random_correction="held")
+    pol = RandomCarefulness(held, np.random.default_rng(5), TRIAL_S)
+    pol.begin_approach(10.0)
+    k = pol.bin
+    pol.end_approach(25.0)
+    assert pol.chi == list(REFERENCE_CAREFULNESS)
+    pol.begin_approach(70.0)
+    expect = list(REFERENCE_CAREFULNESS)
+    expect[k] = max(0.0, expect[k] - 60.0 / TRIAL_S)
+    assert pol.chi == pytest.approx(expect)
+    # the default ("approach") corrects by the approach's 15 s at its end, and nothing at the next draw
+    pol = RandomCarefulness(C, np.random.default_rng(5), TRIAL_S)
+    pol.begin_approach(10.0)
+    pol.end_approach(25.0)
+    expect = list(REFERENCE_CAREFULNESS)
+    expect[k] = max(0.0, expect[k] - 15.0 / TRIAL_S)
+    assert pol.chi == pytest.approx(expect)
+    pol.begin_approach(70.0)
+    assert pol.chi == pytest.approx(expect)
+
+
+def test_random_held_time_share_follows_the_reference_when_careful_approaches_last_longer():
+    # With "held", the correction counts the whole time at a value; over a whole trial of phases where the
+    # careful ones last longer (5 s + 25 s x a) and each is followed by a lead of 10 s, the trial's time per bin
+    # comes nearer the reference than with "approach", which empties at most the approaches' share of chi.
+    def mean_over_trials(cfg):
+        centres = np.asarray(bin_centres())
+        means = []
+        for trial in range(200):
+            pol = RandomCarefulness(cfg, np.random.default_rng(300 + trial), TRIAL_S)
+            t = 0.0
+            weighted = 0.0
+            while t < TRIAL_S:
+                pol.begin_approach(t)
+                length = min(5.0 + 25.0 * pol.value, TRIAL_S - t)
+                pol.end_approach(t + length)
+                length += min(10.0, TRIAL_S - t - length)
+                weighted += centres[pol.bin] * length
+                t += length
+            means.append(weighted / TRIAL_S)
+        return float(np.mean(means))
+
+    ref_mean = float(REF @ np.asarray(bin_centres()))
+    approach = mean_over_trials(C)
+    held = mean_over_trials(CarefulnessConfig(random_correction="held"))
+    assert held < approach
+    assert abs(held - ref_mean) < abs(approach - ref_mean)

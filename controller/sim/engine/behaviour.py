@@ -3,7 +3,7 @@
 Its state is one array (layout BEHAVIOUR_STATE, ``bs``); its rules are the model's: the scores and the
 carefulness (controller.metrics.score_step, carefulness_step), the transitions (approach_transition,
 lead_transition), the targets (approach_target, lead_target, milling_target) and the random mode's bins
-(draw_approach_bin, correct_chi). ``mode``: 0 competent, 1 fixed, 2 random, 3 inverse.
+(draw_approach_bin, close_random_span). ``mode``: 0 competent, 1 fixed, 2 random, 3 inverse.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from controller.behaviour.approach import approach_speed_cap_cm_s, approach_target, approach_transition
-from controller.behaviour.carefulness import bin_centre, correct_chi, draw_approach_bin, reset_chi
+from controller.behaviour.carefulness import bin_centre, close_random_span, draw_approach_bin, reset_chi
 from controller.behaviour.lead import LEAD_NEW_BURST, first_lead_corner, lead_target, lead_transition
 from controller.behaviour.milling import milling_target
 from controller.metrics import carefulness_step, score_step
@@ -45,6 +45,9 @@ def _begin_approach(bs, bp, chi, reference, mode, brng, t):
     bs[BS_phase] = PH_APPROACH
     bs[BS_near_steps] = 0.0
     if mode == MODE_RANDOM:
+        if bs[BS_has_t0] != 0.0 and close_random_span(chi, reference, int(bs[BS_rbin]), t - bs[BS_rt0],
+                                                      bp[B_trial_duration_s], bp[B_random_held] != 0.0, True):
+            bs[BS_has_t0] = 0.0
         k = draw_approach_bin(chi, reference, brng.random())
         bs[BS_rbin] = k
         bs[BS_care] = bin_centre(k, chi.size)
@@ -55,10 +58,11 @@ def _begin_approach(bs, bp, chi, reference, mode, brng, t):
 
 @inlined
 def _end_approach(bs, bp, chi, reference, mode, t):
-    """policy.end_approach: the random mode corrects chi for the bin it used."""
-    if mode == MODE_RANDOM and bs[BS_rbin] >= 0.0 and bs[BS_has_t0] != 0.0:
-        correct_chi(chi, reference, int(bs[BS_rbin]), t - bs[BS_rt0], bp[B_trial_duration_s])
-        bs[BS_has_t0] = 0.0
+    """policy.end_approach: the random mode corrects chi for the bin it used (close_random_span)."""
+    if mode == MODE_RANDOM and bs[BS_has_t0] != 0.0:
+        if close_random_span(chi, reference, int(bs[BS_rbin]), t - bs[BS_rt0], bp[B_trial_duration_s],
+                             bp[B_random_held] != 0.0, False):
+            bs[BS_has_t0] = 0.0
 
 
 @inlined

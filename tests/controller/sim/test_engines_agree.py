@@ -42,7 +42,8 @@ def configurations(draw):
                 "lid_prompt_after_s": draw(st.sampled_from([1.0, 30.0, 180.0])),
                 "box_prompt_after_s": draw(st.sampled_from([1.0, 60.0]))}
     carefulness = {"form": draw(st.sampled_from(["integrator", "printed"])),
-                   "eta": draw(st.floats(0.01, 0.5))}
+                   "eta": draw(st.floats(0.01, 0.5)),
+                   "random_correction": draw(st.sampled_from(["approach", "held"]))}
     robot = {"speed_cap_cm_s": draw(st.floats(10.0, 40.0))}
     lead = {"first_corner_away": draw(st.booleans())}
     return {"guppy": guppy, "protocol": protocol, "carefulness": carefulness, "robot": robot, "lead": lead}
