@@ -15,6 +15,7 @@ keeping away, avoidance, wariness); the swimming kinematics stay as fitted to th
   python benchmarks/fit_population.py                      # 46 + 40 fresh trials, the side-by-side table
   python benchmarks/fit_population.py --set guppy.interest_mean=0.8 --trials 20 --experiments E1
   python benchmarks/fit_population.py --optimise 300 --log fit.jsonl  # the search, then validation seeds
+  python benchmarks/fit_population.py --optimise 400 --trials 138 --objective studies  # against paper-sized studies
 
 Trial seeds: the table uses fresh seeds (default --seed 500000); the search uses --search-seed (default
 0, the same 46 fish for every candidate) and its validation --validation-seed (900000, 910000), disjoint
