@@ -107,9 +107,9 @@ class CarefulnessConfig(Section):
     fixed_value: float = Field(0.528, ge=0, le=1)
     reference_distribution: tuple[float, ...] = Field(REFERENCE_CAREFULNESS)
     random_correction: Literal["approach", "held"] = Field(
-        "approach", description="random: chi_k corrected by the approach phase's length at its end ('approach'), "
-                                "or by the time bin k was held (its approach and the lead after it) before the "
-                                "next draw ('held')"
+        "held", description="random: chi_k corrected by the time bin k was held (its approach and the lead after "
+                            "it) before the next draw ('held'), or by the approach phase's length at its end "
+                            "('approach')"
     )
 
     @field_validator("reference_distribution")

@@ -3,9 +3,9 @@
 The machine (behaviour/machine.py) calls, per trial:
 
     policy.reset()                          # start of a trial
-    policy.begin_approach(t_s)              # each approach phase starts (random draws its bin here)
+    policy.begin_approach(t_s)              # each approach phase starts (random corrects chi, then draws its bin)
     a = policy.update(avoidance)            # every trial step whose scores advanced (competent, inverse)
-    policy.end_approach(t_s)                # each approach phase ends (random corrects chi here)
+    policy.end_approach(t_s)                # each approach phase ends (random with "approach" corrects chi here)
     policy.value                            # the carefulness to use / report now
 
 Outside approach: competent and inverse keep integrating (their score runs all trial long); fixed and
@@ -212,10 +212,10 @@ def close_random_span(chi, reference, k: int, span_s: float, trial_duration_s: f
 class RandomCarefulness:
     """docs/method.md §4 random: each approach phase uses the centre of a bin drawn from chi (normalised).
 
-    chi starts as the reference distribution. When an approach phase that used bin k ends after T s,
-    chi_k <- max(0, chi_k - T / trial_duration). When chi is all zero it is reset to the reference. With
-    ``[carefulness] random_correction = "held"``, T is the time from bin k's draw to the next draw instead
-    (close_random_span).
+    chi starts as the reference distribution. Just before each new draw, the bin k drawn last is corrected by the
+    time T it was held (its approach and the lead after it): chi_k <- max(0, chi_k - T / trial_duration)
+    (``[carefulness] random_correction = "held"``, the default; with "approach", T is the approach phase's
+    length, subtracted when the phase ends; close_random_span). When chi is all zero it is reset to the reference.
     """
 
     __slots__ = ("mode", "value", "chi", "bin", "draws", "_reference", "_centres", "_trial_s", "_rng", "_t0",

@@ -260,6 +260,7 @@ def test_random_held_policy_counts_the_lead_after_the_approach():
     # the policy with random_correction "held": bin drawn at 10 s, approach ends at 25 s, lead until 70 s;
     # chi_k is untouched at 25 s and loses 60 / 600 = 0.1 at the next draw (70 s), before that draw.
     held = CarefulnessConfig(random_correction="held")
+    assert CarefulnessConfig().random_correction == "held"  # the default
     pol = RandomCarefulness(held, np.random.default_rng(5), TRIAL_S)
     pol.begin_approach(10.0)
     k = pol.bin
@@ -269,8 +270,8 @@ def test_random_held_policy_counts_the_lead_after_the_approach():
     expect = list(REFERENCE_CAREFULNESS)
     expect[k] = max(0.0, expect[k] - 60.0 / TRIAL_S)
     assert pol.chi == pytest.approx(expect)
-    # the default ("approach") corrects by the approach's 15 s at its end, and nothing at the next draw
-    pol = RandomCarefulness(C, np.random.default_rng(5), TRIAL_S)
+    # "approach" corrects by the approach's 15 s at its end, and nothing at the next draw
+    pol = RandomCarefulness(CarefulnessConfig(random_correction="approach"), np.random.default_rng(5), TRIAL_S)
     pol.begin_approach(10.0)
     pol.end_approach(25.0)
     expect = list(REFERENCE_CAREFULNESS)
@@ -302,7 +303,7 @@ def test_random_held_time_share_follows_the_reference_when_careful_approaches_la
         return float(np.mean(means))
 
     ref_mean = float(REF @ np.asarray(bin_centres()))
-    approach = mean_over_trials(C)
+    approach = mean_over_trials(CarefulnessConfig(random_correction="approach"))
     held = mean_over_trials(CarefulnessConfig(random_correction="held"))
     assert held < approach
     assert abs(held - ref_mean) < abs(approach - ref_mean)

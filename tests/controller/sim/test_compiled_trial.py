@@ -87,11 +87,12 @@ def test_a_paced_follower_and_a_lead_away_from_the_fish_alike():
         assert fast == slow, (mode, seed)
 
 
-def test_the_random_robot_correcting_by_the_time_held_alike():
-    # [carefulness] random_correction "held" (behaviour.carefulness.close_random_span: chi corrected before the
-    # next draw by the time since the last) takes its own branch in both engines: the same random trials
+def test_the_random_robot_correcting_by_the_approach_alike():
+    # [carefulness] random_correction "approach" (behaviour.carefulness.close_random_span: chi corrected at the
+    # approach's end by its length; the default "held" runs in the other tests) takes its own branch in both
+    # engines: the same random trials
     cfg = load_config(overrides={"protocol": {"trial_duration_s": 120.0, "acclimatisation_s": 10.0},
-                                 "carefulness": {"random_correction": "held"}})
+                                 "carefulness": {"random_correction": "approach"}})
     for seed in (61, 62, 63):
         fast, slow = _both(cfg, "random", seed)
         assert fast == slow, seed
