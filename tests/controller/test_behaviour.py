@@ -14,7 +14,7 @@ from controller.behaviour.approach import approach_side, approach_speed_cap_cm_s
 from controller.behaviour.lead import (LeadState, burst_target, first_corner_index, first_lead_corner,
                                        lead_speed_cap_cm_s)
 from controller.behaviour.milling import milling_target
-from controller.config import TanksideConfig, config_from_dict
+from controller.config import TanksideConfig, config_from_dict, load_config
 from controller.geometry import Tank, milling_centre
 from controller.metrics import carefulness_arrays, score_arrays
 from controller.trial_log import Phase
@@ -459,11 +459,32 @@ def test_nan_poses_are_lost_and_nan_heading_gives_a_finite_target():
 
 
 def test_random_mode_corrects_chi_with_the_approach_duration():
-    # approach from t = 0 to the lead switch at t = 50 * 0.04 = 2.0 s: chi_k drops by 2.0 / 600
-    b = make("random", seed=9)
+    # random_correction "approach": approach from t = 0 to the lead switch at t = 50 * 0.04 = 2.0 s: chi_k
+    # drops by 2.0 / 600
+    cfg = load_config(overrides={"carefulness": {"random_correction": "approach"}})
+    b = make("random", cfg, seed=9)
     b.start_trial(0.0)
     k = b.policy.bin
     before = b.policy.chi[k]
     run(b, lambda k_: (0, 0, 0), lambda k_: (8, 0, 0), 51)
     assert b.phase == Phase.LEAD
     assert b.policy.chi[k] == pytest.approx(before - 2.0 / 600)
+
+
+def test_random_mode_corrects_chi_with_the_time_held_before_the_next_draw():
+    # random_correction "held" (the default, docs/method.md §4): nothing at the lead switch (2.0 s); the fish
+    # then 40 cm away: once it has been beyond 28 cm for more than 1 s the next approach begins (at t_draw),
+    # and chi_k drops by t_draw / 600 (the time since bin k was drawn at 0) just before that draw
+    b = make("random", seed=9)
+    b.start_trial(0.0)
+    k = b.policy.bin
+    before = b.policy.chi[k]
+    run(b, lambda k_: (0, 0, 0), lambda k_: (8, 0, 0), 51)
+    assert b.phase == Phase.LEAD
+    assert b.policy.chi[k] == before
+    out = run(b, lambda k_: (40, 0, 0), lambda k_: (0, 0, 0), 40, t0=51 * DT)
+    starts = [i for i, d in enumerate(out) if d.phase == Phase.APPROACH]
+    assert starts, "the fish was not lost"
+    t_draw = (51 + starts[0]) * DT
+    assert b.policy.draws[0] == k and len(b.policy.draws) == 2
+    assert b.policy.chi[k] == pytest.approx(max(0.0, before - t_draw / 600))

@@ -47,7 +47,8 @@ def test_draw_bin_inverse_cdf():
 
 
 def test_random_chi_correction_and_reset():
-    pol = RandomCarefulness(C, np.random.default_rng(5), TRIAL_S)
+    # random_correction "approach": chi_k corrected at the approach's end (the default "held": below)
+    pol = RandomCarefulness(CarefulnessConfig(random_correction="approach"), np.random.default_rng(5), TRIAL_S)
     assert pol.chi == list(REFERENCE_CAREFULNESS)
     pol.begin_approach(10.0)
     k = pol.bin
