@@ -181,6 +181,12 @@ def objective(trials: list[dict]) -> tuple[float, dict]:
         rc, rf = ref["competent"][key], ref["fixed"][key]
         if c is not None and f is not None and (c - f) * (rc - rf) <= 0:
             parts[f"direction.{key}"] = 2.0
+    return _with_pooled(trials, parts)
+
+
+def _with_pooled(trials: list[dict], parts: dict) -> tuple[float, dict]:
+    """``parts`` with the terms both objectives share (the pooled figures and the reference carefulness), and
+    the objective: the sum of the squared terms."""
     pool = pooled(trials)
     parts["pooled.follow_fraction"] = abs(pool["follow_fraction"] - paper.FOLLOW_FRACTION) / 0.07
     parts["pooled.episodes_first_3_min"] = abs(pool["episodes_first_3_min"] - paper.EPISODES_FIRST_3_MIN) / 0.1
@@ -219,12 +225,7 @@ def objective_studies(trials: list[dict]) -> tuple[float, dict]:
         if c is not None and c["direction"] is not None:
             want = DIRECTION_TARGETS.get(("E1", key), DIRECTION_TARGET_OTHERS)
             parts[f"direction.{key}"] = max(0.0, want - c["direction"]) / DIRECTION_UNIT
-    pool = pooled(trials)
-    parts["pooled.follow_fraction"] = abs(pool["follow_fraction"] - paper.FOLLOW_FRACTION) / 0.07
-    parts["pooled.episodes_first_3_min"] = abs(pool["episodes_first_3_min"] - paper.EPISODES_FIRST_3_MIN) / 0.1
-    parts["reference_carefulness"] = histogram_distance(
-        careful_distribution(trials), paper.CAREFULNESS_REFERENCE) / 0.07
-    return float(sum(e * e for e in parts.values())), parts
+    return _with_pooled(trials, parts)
 
 
 OBJECTIVES = {"tolerance": objective, "studies": objective_studies}
