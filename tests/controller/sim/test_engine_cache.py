@@ -57,8 +57,11 @@ def test_a_changed_rule_after_a_warm_run_is_compiled_anew(tmp_path):
     copy = tmp_path / "src"
     shutil.copytree(ROOT / "controller", copy / "controller", ignore=shutil.ignore_patterns("__pycache__"))
     cache = copy / ENGINE_CACHE
-    if (ROOT / ENGINE_CACHE).is_dir():  # the checkout's warm cache (scripts/test fills it): same sources, same key
-        shutil.copytree(ROOT / ENGINE_CACHE, cache)
+    from controller.sim.engine.cache import compile_lock
+
+    with compile_lock():  # scripts/test compiles the checkout's engine beside the suite's start: wait for it
+        if (ROOT / ENGINE_CACHE).is_dir():  # the checkout's warm cache: same sources, same key
+            shutil.copytree(ROOT / ENGINE_CACHE, cache, ignore=shutil.ignore_patterns("compile.lock"))
     (warm,) = _run(copy)  # loads the copied cache, or compiles and fills it
     assert warm["formulas"].startswith(str(copy))
     assert warm["compiled"] == warm["python"]
