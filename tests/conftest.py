@@ -56,11 +56,8 @@ def pytest_collection_modifyitems(config, items):
             or (item.get_closest_marker("wheel") is not None and config.getoption("--wheel"))}
     browser = {module_of(item) for item in items if item.get_closest_marker("browser") is not None}
 
-    def place(item) -> int:
-        m = module_of(item)
-        return (1 if m in browser else 0) if m in slow else (2 if m in browser else 3)
-
-    items.sort(key=place)
+    place = {(True, False): 0, (True, True): 1, (False, True): 2, (False, False): 3}  # (slow, browser) -> order
+    items.sort(key=lambda item: place[module_of(item) in slow, module_of(item) in browser])
     if config.getoption("--wheel"):
         return
     skip = pytest.mark.skip(reason="builds and installs the wheel: run with --wheel (scripts/test does)")

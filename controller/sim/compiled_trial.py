@@ -16,6 +16,7 @@ What it does not cover (use the per-trial path): several fish, a camera, a real 
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -27,11 +28,6 @@ MODE_CODES = {Mode.COMPETENT: 0, Mode.FIXED: 1, Mode.RANDOM: 2, Mode.INVERSE: 3}
 
 _KERNEL = None
 _LOADED = False  # this process has run the kernel once (compiled or loaded from the cache)
-
-
-def _mark_loaded() -> None:
-    global _LOADED
-    _LOADED = True
 
 
 def kernel():
@@ -123,14 +119,13 @@ def run_compiled(run) -> dict:
     robot = np.empty((n_max, 3))
     codes = np.empty((n_max, 2), dtype=np.int8)
     values = np.empty((n_max, 3))
-    if _LOADED:
-        steps, end, _ = kernel()(*args, fish, robot, codes, values)
-    else:  # this process's first trial compiles the engine or loads it: one process at a time
-        from controller.sim.engine.cache import compile_lock
+    global _LOADED
+    from controller.sim.engine.cache import compile_lock
 
-        with compile_lock():
-            steps, end, _ = kernel()(*args, fish, robot, codes, values)
-        _mark_loaded()
+    # this process's first trial compiles the engine or loads it from the cache: one process at a time
+    with contextlib.nullcontext() if _LOADED else compile_lock():
+        steps, end, _ = kernel()(*args, fish, robot, codes, values)
+    _LOADED = True
     return {"steps": int(steps), "end": {END_COMPLETED: TrialStatus.COMPLETED, END_STOPPED: TrialStatus.STOPPED}.get(end, TrialStatus.RUNNING),
             "fish": fish[:steps], "robot": robot[:steps], "stage": codes[:steps, 0].copy(),
             "phase": codes[:steps, 1].copy(), "carefulness": values[:steps, 0].copy(),

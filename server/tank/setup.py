@@ -9,8 +9,7 @@ tank's grid and the tracked poses over the camera picture.
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -147,29 +146,21 @@ def _corners(cfg) -> list[tuple[float, float]]:
 
 
 # -- pictures for the calibration -----------------------------------------------------------------------
-_EMPTY_PICTURES: OrderedDict[tuple[str, str, int], np.ndarray] = OrderedDict()
-_EMPTY_PICTURES_KEPT = 4  # a few tanks' pictures (each about 1 MB at the default 1024 px)
-_EMPTY_LOCK = threading.Lock()
-
-
 def _render_empty(cfg, n: int = 1) -> np.ndarray:
     """A simulated tank's empty camera (the median of ``n`` rendered frames), read-only. It depends only on
     the camera's and the tank's configuration, so each is rendered once (about 0.2-0.3 s of CPU) and kept."""
-    key = (cfg.camera.model_dump_json(), cfg.tank.model_dump_json(), n)
-    with _EMPTY_LOCK:
-        if key in _EMPTY_PICTURES:
-            _EMPTY_PICTURES.move_to_end(key)
-            return _EMPTY_PICTURES[key]
+    return _empty_picture(cfg.camera.model_dump_json(), cfg.tank.model_dump_json(), type(cfg.camera),
+                          type(cfg.tank), n)
+
+
+@functools.lru_cache(maxsize=4)  # a few tanks' pictures (each about 1 MB at the default 1024 px)
+def _empty_picture(camera_json: str, tank_json: str, camera_type, tank_type, n: int) -> np.ndarray:
     from controller.sim.camera import CameraRenderer
 
-    r = CameraRenderer(cfg.camera, cfg.tank, seed=1)
+    r = CameraRenderer(camera_type.model_validate_json(camera_json), tank_type.model_validate_json(tank_json), seed=1)
     frames = [r.render([]) for _ in range(n)]
     picture = frames[0] if n == 1 else np.median(np.stack(frames), axis=0).astype(np.uint8)
     picture.setflags(write=False)
-    with _EMPTY_LOCK:
-        _EMPTY_PICTURES[key] = picture
-        while len(_EMPTY_PICTURES) > _EMPTY_PICTURES_KEPT:
-            _EMPTY_PICTURES.popitem(last=False)
     return picture
 
 
