@@ -48,10 +48,12 @@ def test_the_tank_switcher_follows_another_tank_and_shows_its_camera(server, pag
         # the camera picture of tank b with the calibration grid and the tracking drawn over it
         img = pg.locator("img.camera-img")
         # both widths in one read of a loaded picture: the page replaces the picture every few hundred ms, and
-        # between two reads a new one may be loading (naturalWidth 0; seen once in a CI run)
+        # between two reads a new one may be loading (naturalWidth 0; seen once in a CI run). The frame is shown
+        # only after the load event, which also sizes the overlay: a decoded picture is `complete` before its load
+        # event has run (a CI run read the overlay's default 300 px width beside a 320 px picture)
         overlay_w, picture_w = wait_for(lambda: pg.evaluate(
             "() => { const i = document.querySelector('img.camera-img'); "
-            "return i && i.complete && i.naturalWidth > 0 ? "
+            "return i && i.complete && i.naturalWidth > 0 && !i.parentElement.hidden ? "
             "[document.querySelector('canvas.camera-overlay').width, i.naturalWidth] : null }"), 15, "the camera picture")
         assert overlay_w == picture_w
         drawn = pg.evaluate("""() => { const c = document.querySelector('canvas.camera-overlay');
