@@ -21,6 +21,7 @@ import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from sqlmodel import Session, col, func, select
 
@@ -74,7 +75,23 @@ def _file_state(data_dir: Path, rel: str | None) -> tuple[int, int] | None:
     return st.st_size, st.st_mtime_ns
 
 
-def fingerprint(session: Session, exp: Experiment, data_dir: Path) -> tuple:
+class Fingerprint(NamedTuple):
+    """What an experiment's results depend on (compared whole: equal fingerprints, equal results)."""
+
+    experiment: tuple  # kind, control mode, session fields
+    trials: tuple  # per finished trial (aborted ones too: they are listed as left out): id, status, end, track ...
+    files: tuple  # per trial in ``trials``: its track file's (size, mtime) or None
+    sizes: tuple  # the fish's latest body-size rows
+    notes: tuple  # (count, latest id) of the trials' notes
+
+    def of_trials(self, trial_ids) -> tuple:
+        """The part that some of the trials' figures depend on: the experiment and those trials' rows and files
+        (not the other trials, body sizes or notes, which no figure draws)."""
+        ids = set(trial_ids)
+        return (self.experiment, tuple((row, f) for row, f in zip(self.trials, self.files) if row[0] in ids))
+
+
+def fingerprint(session: Session, exp: Experiment, data_dir: Path) -> Fingerprint:
     """What the results depend on: the trials and body sizes in the database, the track files on disk."""
     rows = session.exec(
         select(Trial.id, Trial.status, Trial.ended_at, Trial.track_file, Trial.fish_id, Trial.mode, Trial.excluded,
@@ -86,8 +103,8 @@ def fingerprint(session: Session, exp: Experiment, data_dir: Path) -> tuple:
     rows = tuple((*r[:8], repr(sorted((r[8] or {}).items()))) for r in rows)  # (the JSON session as text)
     notes = session.exec(select(func.count(), func.max(TrialEvent.id)).select_from(TrialEvent).join(
         Trial, Trial.id == TrialEvent.trial_id).where(Trial.experiment_id == exp.id, TrialEvent.type == "note")).one()
-    return (exp.kind, exp.control_mode, repr(exp.session_fields), rows, files, tuple(sorted(sizes.items())),
-            tuple(notes))
+    return Fingerprint((exp.kind, exp.control_mode, repr(exp.session_fields)), rows, files,
+                       tuple(sorted(sizes.items())), tuple(notes))
 
 
 @dataclass
@@ -237,7 +254,8 @@ class ResultsCache:
         return entry
 
     def figure(self, key: tuple, make) -> bytes:
-        """A rendered figure by (experiment, include, name, format, fingerprint), made once."""
+        """A rendered figure by its key (server/routes/results.py figure_bytes: the experiment, name, format,
+        fingerprint, the trials drawn and the reference), made once."""
         with self._lock:
             hit = self._figures.get(key)
             if hit is not None:
@@ -259,20 +277,23 @@ class ResultsCache:
             return {"results": len(self._entries), "figures": len(self._figures), "figure_bytes": self.figure_bytes,
                     "tracks": len(self.extracts._by_path)}
 
-    def drop(self, experiment_id: int) -> None:
+    def drop(self, experiment_id: int, figures: bool = True) -> None:
+        """Forget the experiment's results (and, with ``figures``, its rendered figures)."""
         with self._lock:
             for k in [k for k in self._entries if k[0] == experiment_id]:
                 del self._entries[k]
-            for k in [k for k in self._figures if k[0] == experiment_id]:
-                self.figure_bytes -= len(self._figures.pop(k))
+            if figures:
+                for k in [k for k in self._figures if k[0] == experiment_id]:
+                    self.figure_bytes -= len(self._figures.pop(k))
 
     def trial_changed(self, trial: dict) -> None:
         """A trial subscriber of the live hub (``trial``: its JSON): when a trial has ended, drop its
-        experiment and recompute it in the background (the default include), so the page stays warm."""
+        experiment and recompute it in the background (the default include), so the page stays warm. An
+        aborted trial is never drawn: the experiment's figures stay."""
         if trial.get("status") not in FINISHED_STATUSES or trial.get("experiment_id") is None:
             return
         exp_id = int(trial["experiment_id"])
-        self.drop(exp_id)
+        self.drop(exp_id, figures=trial["status"] in INCLUDABLE_STATUSES)
         if self.get_engine() is not None:
             threading.Thread(target=self._recompute, args=(exp_id,), daemon=True, name="tankside-results").start()
 

@@ -44,19 +44,20 @@ NOT_COMPARED = ("frequency_hz", "follow_before_approaches_s", "file_duration_s")
 
 
 def check_include(include: Sequence[str]) -> tuple[str, ...]:
-    """The statuses to analyse; ValueError naming the bad one (aborted trials are never analysed)."""
-    out = []
+    """The statuses to analyse, once each and in the order of ``INCLUDABLE`` whatever the order given (a set:
+    "stopped,completed" is the same analysis, and the same cached results, as "completed,stopped"); ValueError
+    naming the bad one (aborted trials are never analysed)."""
+    given = set()
     for s in include:
         s = s.strip()
         if not s:
             continue
         if s not in INCLUDABLE:
             raise ValueError(f"include: {s!r} is not one of {', '.join(INCLUDABLE)} (aborted trials are never analysed)")
-        if s not in out:
-            out.append(s)
-    if not out:
+        given.add(s)
+    if not given:
         raise ValueError(f"include: name at least one of {', '.join(INCLUDABLE)}")
-    return tuple(out)
+    return tuple(s for s in INCLUDABLE if s in given)
 
 
 def _number(v) -> bool:

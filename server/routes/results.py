@@ -108,10 +108,15 @@ def _reference(request: Request, session, exp: Experiment, cache: ResultsCache) 
 
 
 def figure_bytes(request: Request, session, exp: Experiment, inc, fp, records, res, name: str, fmt: str) -> bytes:
+    """A figure, rendered once per state of the trials it draws: a figure reads only the trials the results
+    used and what the results computed from them. So two ``include`` values that select the same trials (say,
+    "completed,interrupted" where no trial was interrupted) share it, and a trial aborted, a note or a body
+    size entered since leaves it as it is."""
     cache = _cache(request)
     reference = _reference(request, session, exp, cache)
-    return cache.figure((exp.id, inc, name, fmt, fp, tuple(reference)),
-                        lambda: render(name, used_records(records, res), modes_of(exp), res, reference, fmt))
+    drawn = used_records(records, res)
+    return cache.figure((exp.id, name, fmt, fp.of_trials(r["trial_id"] for r in drawn), tuple(reference)),
+                        lambda: render(name, drawn, modes_of(exp), res, reference, fmt))
 
 
 @router.get("/{experiment_id}/figures/{filename}", responses={200: {

@@ -115,6 +115,25 @@ def test_pretrial_reference_results_figures_csv_archive(server, tmp_path):
         assert "N=" in _texts(root) or name == "episodes", name
     png = _get(srv, f"/api/experiments/{e1['id']}/figures/avoidance.png").content
     assert png.startswith(b"\x89PNG") and len(png) > 2000
+    # include is a set, and a figure is rendered once per set of trials drawn: the same statuses in another
+    # order, or one more status that no trial has (none was interrupted), render nothing new
+    held = _get(srv, "/api/health/memory").json()["results_cache"]
+    for include in ("stopped,completed", "completed,stopped,interrupted", "interrupted,stopped,completed,stopped"):
+        again = _get(srv, f"/api/experiments/{e1['id']}/figures/follow.svg", include=include).content
+        assert again == _get(srv, res["links"]["figures"]["follow"]).content
+    now = _get(srv, "/api/health/memory").json()["results_cache"]
+    assert now["figures"] == held["figures"], (held, now)
+    assert now["results"] == held["results"] + 1, (held, now)  # completed,stopped,interrupted: its own results
+    # nor does a trial aborted (never drawn) or a body size entered: the results change,
+    # the figures are the ones already rendered
+    aborted = srv.client().queue_trial(e1["id"])
+    _post(srv, f"/api/trials/{aborted['id']}/abort", {}, status=200)
+    _post(srv, f"/api/fish/{trials[0]['fish_id']}/body-sizes", {"standard_length_mm": 24.0})
+    changed = _get(srv, f"/api/experiments/{e1['id']}/results").json()
+    assert changed["body_size_t"] != res["body_size_t"]  # recomputed
+    for name in FIGURES:
+        _get(srv, res["links"]["figures"][name])
+    assert _get(srv, "/api/health/memory").json()["results_cache"]["figures"] == now["figures"]
 
     text = _get(srv, f"/api/experiments/{e1['id']}/trials.csv").text
     rows = list(csv.reader(io.StringIO(text)))

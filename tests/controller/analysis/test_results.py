@@ -127,6 +127,9 @@ def test_left_out_trials_say_why_and_include_changes_them():
     assert res2["N"]["fixed"] == 2 and 3 not in {r["trial_id"] for r in res2["left_out"]}
     with pytest.raises(ValueError, match="aborted"):
         check_include(["completed", "aborted"])
+    # a set: once each, in one order (the same analysis, the same cached results)
+    assert check_include(["stopped", " completed", "stopped", ""]) == ("completed", "stopped")
+    assert check_include(["interrupted", "completed"]) == ("completed", "interrupted")
 
 
 def test_empty_experiment_says_so():
