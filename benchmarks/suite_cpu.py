@@ -28,6 +28,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TICK_S = os.sysconf("SC_CLK_TCK")
+SETUP = "(set-up, collection, between modules)"
 
 
 # (words any of which in a command line make the kind, the kind), first match wins
@@ -62,6 +63,9 @@ class Sampler(threading.Thread):
         self.by_kind: collections.Counter = collections.Counter()
         self.count_kind: collections.Counter = collections.Counter()
         self.kind_of: dict[tuple[int, str], str] = {}
+        self.by_module_kind: collections.Counter = collections.Counter()  # (module, kind)
+        self.by_command: collections.Counter = collections.Counter()  # (kind, command line), CPU
+        self.cmd_of: dict[tuple[int, str], str] = {}
         self.other = 0.0  # CPU of processes not under the command (another job, the kernel)
 
     @staticmethod
@@ -123,9 +127,14 @@ class Sampler(threading.Thread):
                     except OSError:
                         cmd = name
                     self.kind_of[key] = process_kind(cmd, name)
+                    self.cmd_of[key] = " ".join(cmd.split())[:150]
                     self.count_kind[self.kind_of[key]] += 1
-                self.by_kind[self.kind_of[key]] += delta
-                self.by_module[current.get(worker, "(set-up, collection, between modules)")] += delta
+                kind = self.kind_of[key]
+                module = current.get(worker, SETUP)
+                self.by_kind[kind] += delta
+                self.by_module[module] += delta
+                self.by_module_kind[module, kind] += delta
+                self.by_command[kind, self.cmd_of[key]] += delta
             first = False
             self.stop.wait(0.5)
 
@@ -164,6 +173,13 @@ def main() -> int:
     print(f"\n{'CPU s':>7}  module (with every process it started)")
     for module, s in sampler.by_module.most_common(args.top):
         print(f"{s:7.1f}  {module}")
+    print(f"\n{'CPU s':>7}  kind, in {SETUP}")
+    for (module, kind), s in sampler.by_module_kind.most_common():
+        if module == SETUP and s >= 1.0:
+            print(f"{s:7.1f}  {kind}")
+    print(f"\n{'CPU s':>7}  the processes with the most CPU (kind: command line)")
+    for (kind, cmd), s in sampler.by_command.most_common(args.top):
+        print(f"{s:7.1f}  {kind}: {cmd}")
     spans = []
     for f in out.glob("spans-*.json"):
         worker = f.stem.removeprefix("spans-")
