@@ -59,6 +59,7 @@ class Sampler(threading.Thread):
         self.stop = threading.Event()
         self.last: dict[tuple[int, str], float] = {}
         self.worker_of_pid: dict[tuple[int, str], str | None] = {}
+        self.worker_pids: dict[int, str] = {}  # each pytest worker's own process (benchmarks/suite_cpu_plugin.py)
         self.by_module: collections.Counter = collections.Counter()
         self.by_kind: collections.Counter = collections.Counter()
         self.count_kind: collections.Counter = collections.Counter()
@@ -77,6 +78,8 @@ class Sampler(threading.Thread):
     def _worker(self, pid: int, procs: dict, depth: int = 0) -> str | None:
         if pid not in procs or depth > 15:
             return None
+        if pid in self.worker_pids:
+            return self.worker_pids[pid]
         key = (pid, procs[pid][3])
         if key in self.worker_of_pid:
             return self.worker_of_pid[key]
@@ -103,6 +106,11 @@ class Sampler(threading.Thread):
                 try:
                     current[f.name.removeprefix("current-")] = f.read_text()
                 except OSError:
+                    pass
+            for f in self.out.glob("pid-*"):
+                try:
+                    self.worker_pids[int(f.read_text())] = f.name.removeprefix("pid-")
+                except (OSError, ValueError):
                     pass
             procs = {}
             for pid in os.listdir("/proc"):
