@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.robot_trial_fish import describe, lead_losses, real_tracks
+from benchmarks.robot_trial_fish import describe, lead_losses, real_trial_tracks, real_tracks, spinning_share
 from controller.config import load_config
 from tests.support.reference_data import real_data
 
@@ -47,3 +47,33 @@ def test_the_real_trial_figures_quoted_in_the_docs():
     assert f["following_distance_p50"] == pytest.approx(20.3, abs=0.05)
     assert f["idle_speed_p50"] == pytest.approx(0.0, abs=0.05)
     assert f["idle_distance_p50"] == pytest.approx(41.6, abs=0.05)
+
+
+def test_a_robot_turning_on_the_spot_is_seen_spinning_and_one_driving_a_curve_is_not():
+    # 20 s at 25 Hz: 10 s turning on the spot at 90 deg/s, then 10 s driving a circle at 10 cm/s (0.5 rad/s)
+    dt = 0.04
+    n = 250
+    spin_h = np.arange(n) * dt * np.pi / 2
+    t = np.arange(n) * dt
+    drive_xy = np.stack([20 * np.sin(t / 2), 20 - 20 * np.cos(t / 2)], axis=1)
+    xy = np.vstack([np.zeros((n, 2)), drive_xy])
+    heading = np.r_[spin_h, spin_h[-1] + t / 2]
+    share = spinning_share(xy, heading, dt)
+    assert share == pytest.approx(0.5, abs=0.02)
+    assert spinning_share(drive_xy, t / 2, dt) == 0.0
+    fish = xy + [5.0, 0.0]
+    f = describe(fish, xy, dt, CFG, heading)
+    assert f["robot_spinning"] == pytest.approx(share)
+    assert np.isnan(describe(fish, xy, dt, CFG)["robot_spinning"])
+
+
+@pytest.mark.skipif(not real_data("robot-trials"), reason="the real robot trial is not next to the checkout")
+def test_the_real_robot_moves_on_while_its_fish_follows():
+    # docs/guppy-model-fits.md ("The robot side and the measurement"): 10.0 / 13.4 cm/s while the fish follows,
+    # on the spot in 2.6 % of the frames (the simulated robot about a third of them)
+    folder = real_data("robot-trials")[0].parent
+    (_, tr), = real_trial_tracks(folder)
+    f = describe(tr.fish[0].positions, tr.robot.positions, tr.dt_s, CFG, tr.robot.headings_rad)
+    assert f["robot_following_speed_p50"] == pytest.approx(10.0, abs=0.05)
+    assert f["robot_following_speed_p75"] == pytest.approx(13.4, abs=0.05)
+    assert f["robot_spinning"] == pytest.approx(0.026, abs=0.0005)
