@@ -27,7 +27,10 @@ sys.path.insert(0, str(ROOT))
 
 from tests.support.server_process import ServerProcess, fast_config  # noqa: E402
 
-CHROMIUM = "/usr/bin/chromium"
+# the full browser a lab's panel runs in where it is installed (apt install chromium), else the headless shell the
+# tests use (scripts/setup --browser)
+CHROMIUM = next((p for p in ("/usr/bin/chromium", "/usr/lib/chromium/chromium-headless-shell") if Path(p).exists()),
+                "/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--disable-quic"]
 

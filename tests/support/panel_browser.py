@@ -18,14 +18,20 @@ from tests.support import http
 from tests.support.server_process import ServerProcess
 from tests.support.server_process import wait_for as shared_wait_for
 
-CHROMIUM = "/usr/bin/chromium"
+# Debian's Chromium headless shell (package chromium-headless-shell: the same Blink and V8 as the browser, without
+# its window system; Playwright's own default for headless runs), the binary itself rather than its /usr/bin
+# wrapper script, so that Playwright's end of the browser ends the browser; Debian's full Chromium where the
+# shell is missing. The shell used about 37 % less CPU for the same panel tests (renderers 13 s against 22 s,
+# the browser process 2 s against 6 s; docs/architecture.md "Tests").
+CHROMIUM = next((p for p in ("/usr/lib/chromium/chromium-headless-shell", "/usr/bin/chromium") if Path(p).exists()),
+                "/usr/lib/chromium/chromium-headless-shell")
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "test-artifacts"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run", "--disable-quic", "--autoplay-policy=no-user-gesture-required"]
 
 if not Path(CHROMIUM).exists():
-    pytest.skip(f"Debian's Chromium is not installed at {CHROMIUM} (scripts/setup --browser installs it)",
+    pytest.skip(f"Debian's Chromium headless shell is not installed at {CHROMIUM} (scripts/setup --browser installs it)",
                 allow_module_level=True)
 if not (ROOT / "web" / "node_modules" / "uplot").is_dir():
     pytest.skip("the panel's npm packages are missing: run scripts/setup (npm ci in web/)", allow_module_level=True)
