@@ -15,7 +15,6 @@ so that other jobs on the machine disturb them less; best of --repeat runs.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np

@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import av
-import numpy as np
 
 from controller.config import load_config
 from controller.loop import simulated_trial

@@ -338,7 +338,8 @@ def validate(cfg, candidates: list[dict], args, pool) -> list[tuple[float, dict,
             _, parts = OBJECTIVE(trials)
             scores.append(score(parts))
             met.append(sum(1 for e in parts.values() if e <= 1.0))
-            first = parts if b == 0 else first
+            if b == 0:
+                first = parts
         out.append((float(np.mean(scores)), params, first))
         print(f"validation score {out[-1][0]:7.1f} (blocks: {', '.join(f'{x:.1f}' for x in scores)}; "
               f"terms met: {', '.join(map(str, met))})", flush=True)

@@ -171,7 +171,6 @@ def studies_table(results: dict[str, list[dict]], replicates: int, seed: int, ce
     the robot's speed is shown, not counted); then the share of studies with the paper's direction, fitted
     (E1) and held-out (E2) columns, against the issue's targets."""
     checks = paper_sized_checks(results, replicates, seed, central)
-    labels = dict(MEASURES)
     pct = f"{100 * central:.0f} %"
     lines = [f"| experiment: per-trial median | paper | simulated population | {pct} of paper-sized studies | inside? |",
              "| --- | --- | --- | --- | --- |"]
