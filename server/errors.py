@@ -10,10 +10,14 @@ turns them, request validation errors (422, one ``field: reason`` per problem), 
 
 from __future__ import annotations
 
-from fastapi import FastAPI, Request
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from typing import TYPE_CHECKING
+
 from sqlalchemy.exc import IntegrityError, OperationalError
+from starlette.responses import JSONResponse  # what fastapi.responses re-exports, without importing FastAPI
+
+if TYPE_CHECKING:  # the exceptions are raised outside the service too (the tank's leases in `tankside` commands)
+    from fastapi import FastAPI, Request
+    from fastapi.exceptions import RequestValidationError
 
 RETRY_AFTER_S = 5
 
@@ -91,6 +95,8 @@ async def _integrity_error(_request: Request, exc: IntegrityError) -> JSONRespon
 
 
 def install_error_handlers(app: FastAPI) -> None:
+    from fastapi.exceptions import RequestValidationError
+
     app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(Conflict, _conflict)
     app.add_exception_handler(RequestValidationError, _validation_error)

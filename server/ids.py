@@ -12,7 +12,7 @@ from typing import Annotated
 from fastapi import Path
 from pydantic import Field, StrictInt
 
-MAX_ID = 2**53 - 1
+from server.input_rules import MAX_ID  # where the body rules keep it: the models need it without FastAPI
 
 Id = Annotated[StrictInt, Field(ge=1, le=MAX_ID)]  # in a request body
 TrialId = Annotated[int, Path(ge=1, le=MAX_ID, description="a trial's id")]

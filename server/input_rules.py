@@ -3,7 +3,8 @@ document alike:
 
 - numbers are numbers, booleans booleans and dates text: ``"20"`` or ``true`` for a number, ``0`` for
   a boolean or a date is a 422 (a client that sends the wrong JSON type has a bug worth hearing about);
-- whole numbers are at most 2^53 - 1 (server/ids.py; beyond is a 422, not an overflow in the database);
+- whole numbers are at most 2^53 - 1 (``MAX_ID``, also the ids' bound in server/ids.py; beyond is a 422, not an
+  overflow in the database);
 - text holds no control characters (NUL, ESC ...; line breaks and tabs are fine in free text) and no
   bidirectional overrides (U+202A-U+202E, U+2066-U+2069), which make a tag display as another;
 - a fish's ``tag`` is letters, digits and `` ._:/#+-`` (it names the fish on labels and in files).
@@ -17,7 +18,8 @@ from datetime import date, datetime
 import typing
 from typing import Any
 
-from server.ids import MAX_ID
+# the largest whole number a request may hold: a browser's numbers are exact up to 2^53 - 1 (server/ids.py)
+MAX_ID = 2**53 - 1
 
 # free text: \t \n \r allowed; not: control characters, bidirectional marks and overrides, zero-width
 # characters and the byte-order mark (they make a text display as another)

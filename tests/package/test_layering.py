@@ -1,4 +1,5 @@
-"""Dependencies point one way: server uses controller, the controller never imports server (nor by name)."""
+"""Dependencies point one way: server uses controller, the controller never imports server (nor by name); what
+the commands use outside the service does not import FastAPI."""
 
 from __future__ import annotations
 
@@ -112,3 +113,17 @@ def test_the_circle_check_finds_a_circle_through_a_function_and_a_relative_impor
     graph = import_graph(tmp_path)
     assert graph["controller.commands.run"] == {"controller.cli"}
     assert import_circles(graph) == [["controller.cli", "controller.commands.run"]]
+
+
+def test_the_database_models_and_the_tank_leases_do_not_import_fastapi():
+    # the `tankside token`, `db` and lease-reading commands use them outside the service: FastAPI's import is
+    # about 0.3 s of each command's start (server/errors.py, server/input_rules.py)
+    import subprocess
+    import sys
+
+    code = ("import sys, server.models, server.access.tokens, server.tank.leases, server.errors, server.input_rules; "
+            "print(sorted(m for m in sys.modules if m == 'fastapi' or m.startswith('fastapi.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=CONTROLLER.parent)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
