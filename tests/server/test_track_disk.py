@@ -21,7 +21,7 @@ from controller.tracks import read_track
 from tests.support.faults import build_full_disk, full_disk_env
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for
 
-pytestmark = pytest.mark.integration  # starts a real `tankside serve` process
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # starts a real `tankside serve` process; about 30 s, mostly waiting on a full disk
 
 SPEED = 10.0  # 10 x real time: a 120 s trial takes about 13 s of the test's time
 DT_S = 0.04

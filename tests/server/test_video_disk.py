@@ -19,7 +19,7 @@ from tests.support import http
 from tests.support.faults import build_full_disk, full_disk_env  # noqa: E402
 from tests.support.server_process import ServerProcess, fast_config, unique, wait_for  # noqa: E402
 
-pytestmark = pytest.mark.integration  # starts real `tankside serve` processes (or PostgreSQL)
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # starts real `tankside serve` processes (or PostgreSQL); about 25 s, mostly waiting
 
 
 # The lid and the box go early: the trials' seeds are drawn afresh, and a fish that stays in the box would
