@@ -22,6 +22,7 @@ their path through the checks, taken with TrialRun's ``guard_paper_mode``).
 
 from __future__ import annotations
 
+import functools
 import gc
 import importlib
 import math
@@ -228,18 +229,17 @@ def _installed_key() -> tuple:
     return tuple(key)
 
 
-_INSTALLED: dict = {}  # {"key": _installed_key(), "specs": [LeaderSpec, ...]}: the last scan of the entry points
-
-
 def _installed_leaders() -> list[LeaderSpec]:
     """The leaders of the installed entry points of ``tankside.leaders`` (those that do not import go to
     BROKEN_ENTRY_POINTS). Scanning the installed distributions costs about 5 ms, and the panel's vocabulary
     and every experiment's check ask for them: scanned again only when the import path's folders change."""
+    return _scan_installed(_installed_key())
+
+
+@functools.lru_cache(maxsize=1)
+def _scan_installed(_key: tuple) -> list[LeaderSpec]:
     from importlib.metadata import entry_points
 
-    key = _installed_key()
-    if _INSTALLED.get("key") == key:
-        return _INSTALLED["specs"]
     specs = []
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         dist = getattr(ep, "dist", None)
@@ -251,7 +251,6 @@ def _installed_leaders() -> list[LeaderSpec]:
             continue
         specs.append(LeaderSpec(_name_of(cls, ep.value, what), what,
                                 _version_of(cls, dist.version if dist is not None else None), cls))
-    _INSTALLED.update(key=key, specs=specs)
     return specs
 
 

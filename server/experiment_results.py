@@ -277,23 +277,21 @@ class ResultsCache:
             return {"results": len(self._entries), "figures": len(self._figures), "figure_bytes": self.figure_bytes,
                     "tracks": len(self.extracts._by_path)}
 
-    def drop(self, experiment_id: int, figures: bool = True) -> None:
-        """Forget the experiment's results (and, with ``figures``, its rendered figures)."""
+    def drop(self, experiment_id: int) -> None:
+        """Forget the experiment's results. Its figures stay: each is keyed on the state of the trials it draws
+        (a figure whose trials changed is never asked for again and goes out by the byte bound)."""
         with self._lock:
             for k in [k for k in self._entries if k[0] == experiment_id]:
                 del self._entries[k]
-            if figures:
-                for k in [k for k in self._figures if k[0] == experiment_id]:
-                    self.figure_bytes -= len(self._figures.pop(k))
 
     def trial_changed(self, trial: dict) -> None:
         """A trial subscriber of the live hub (``trial``: its JSON): when a trial has ended, drop its
-        experiment and recompute it in the background (the default include), so the page stays warm. An
-        aborted trial is never drawn: the experiment's figures stay."""
+        experiment's results and recompute them in the background (the default include), so the page stays
+        warm."""
         if trial.get("status") not in FINISHED_STATUSES or trial.get("experiment_id") is None:
             return
         exp_id = int(trial["experiment_id"])
-        self.drop(exp_id, figures=trial["status"] in INCLUDABLE_STATUSES)
+        self.drop(exp_id)
         if self.get_engine() is not None:
             threading.Thread(target=self._recompute, args=(exp_id,), daemon=True, name="tankside-results").start()
 
